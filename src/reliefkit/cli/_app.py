@@ -1,0 +1,58 @@
+"""The typer application and the error boundary.
+
+Each command lives in its own module with a ``register(app)`` function; this
+module only joins them. Library errors (:class:`reliefkit.ReliefError`) become
+one line on stderr and the exit code they carry (2 bad input, 1 failure).
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import typer
+
+from ..errors import ReliefError
+
+app = typer.Typer(
+    name="relief",
+    help="reliefkit: displacement mapping, baking, rendering and bump-vs-displacement comparison.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+# one module per command group, each with register(app)
+_COMMAND_MODULES = ("_displace", "_demo", "_bake", "_unwrap", "_render", "_compare", "_batch")
+
+for _name in _COMMAND_MODULES:
+    try:
+        _module = importlib.import_module(f"{__package__}.{_name}")
+    except ModuleNotFoundError as exc:  # a command not written yet
+        if exc.name != f"{__package__}.{_name}":
+            raise
+        continue
+    _module.register(app)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point of the ``relief`` console script."""
+    try:
+        app(args=argv, standalone_mode=False)
+    except ReliefError as exc:
+        print(f"relief: error: {exc}", file=sys.stderr)
+        sys.exit(exc.exit_code)
+    except KeyboardInterrupt:
+        print("relief: interrupted; no partial output was left", file=sys.stderr)
+        sys.exit(130)
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)
+    except Exception as exc:  # click usage errors and the like
+        import click
+
+        if isinstance(exc, click.exceptions.ClickException):
+            exc.show()
+            sys.exit(exc.exit_code)
+        if isinstance(exc, click.exceptions.Abort):
+            sys.exit(130)
+        raise

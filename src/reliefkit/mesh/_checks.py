@@ -1,0 +1,100 @@
+"""Validity checks on meshes: finite coordinates, area, degenerate faces, manifoldness."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ._mesh import Mesh
+from ._normals import double_areas
+
+__all__ = ["MeshReport", "check_mesh", "is_watertight", "edge_counts"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class MeshReport:
+    """What :func:`check_mesh` found. Counts of faces and edges."""
+
+    n_vertices: int
+    n_faces: int
+    degenerate_faces: int
+    boundary_edges: int
+    nonmanifold_edges: int
+    watertight: bool
+    area: float
+
+
+def edge_counts(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Undirected edges with how often they are used and how often as (a<b).
+
+    Returns
+    -------
+    edges : ndarray of shape (e, 2)
+        Sorted vertex pairs.
+    count : ndarray of shape (e,)
+        Faces using the edge.
+    forward : ndarray of shape (e,)
+        How many of those faces traverse it from the lower to the higher index.
+    """
+    directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    lo = directed.min(axis=1)
+    hi = directed.max(axis=1)
+    key = lo * (int(faces.max(initial=0)) + 1) + hi
+    uniq, inverse, count = np.unique(key, return_inverse=True, return_counts=True)
+    forward = np.bincount(inverse, weights=(directed[:, 0] < directed[:, 1]), minlength=len(uniq))
+    n = int(faces.max(initial=0)) + 1
+    return np.stack([uniq // n, uniq % n], axis=1), count, forward.astype(np.int64)
+
+
+def is_watertight(faces: np.ndarray) -> bool:
+    """True when every edge is shared by exactly two faces with opposite orientation."""
+    _, count, forward = edge_counts(faces)
+    return bool(np.all(count == 2) and np.all(forward == 1))
+
+
+def check_mesh(mesh: Mesh, *, allow_degenerate: bool = False, area_tol: float = 1e-14) -> MeshReport:
+    """Validate a mesh and report its manifoldness.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    allow_degenerate : bool, optional
+        If False (default), zero-area faces are an error: they have no normal and
+        no tangent frame, so displacement and baking are undefined there.
+    area_tol : float, optional
+        Faces with area below ``area_tol * diagonal**2`` count as degenerate.
+
+    Raises
+    ------
+    InputError
+        NaN/inf coordinates, a mesh with zero total area, degenerate faces.
+    """
+    if not np.isfinite(mesh.vertices).all():
+        bad = int((~np.isfinite(mesh.vertices)).any(axis=1).sum())
+        raise InputError(f"mesh has {bad} vertices with NaN or infinite coordinates: fix or remove them")
+    if mesh.n_faces == 0:
+        raise InputError("mesh has no faces")
+    if mesh.uvs is not None and not np.isfinite(mesh.uvs).all():
+        raise InputError("mesh has NaN or infinite texture coordinates: fix the UV map")
+    diag = mesh.diagonal()
+    a2 = double_areas(mesh.vertices, mesh.faces)
+    if diag == 0 or a2.sum() <= 0:
+        raise InputError("mesh has zero area (all faces degenerate): nothing to displace, bake or render")
+    degenerate = int((a2 <= 2 * area_tol * diag * diag).sum())
+    if degenerate and not allow_degenerate:
+        raise InputError(
+            f"mesh has {degenerate} degenerate (zero-area) faces of {mesh.n_faces}: remove them "
+            "(e.g. MeshLab 'Remove Zero Area Faces', or trimesh `update_faces(nondegenerate_faces())`)"
+        )
+    _, count, forward = edge_counts(mesh.faces)
+    return MeshReport(
+        n_vertices=mesh.n_vertices,
+        n_faces=mesh.n_faces,
+        degenerate_faces=degenerate,
+        boundary_edges=int((count == 1).sum()),
+        nonmanifold_edges=int((count > 2).sum()),
+        watertight=bool(np.all(count == 2) and np.all(forward == 1)),
+        area=float(a2.sum() / 2),
+    )

@@ -1,0 +1,168 @@
+"""Reading and writing meshes (OBJ, PLY, GLB/glTF, OFF, STL) through trimesh.
+
+trimesh splits vertices wherever a position carries more than one UV (it must,
+for GPU-style buffers); :func:`load_mesh` welds them back by exact position so
+that :class:`~reliefkit.mesh.Mesh` holds both views. OBJ is written by our own
+writer so that positions stay welded in the file (``v`` and ``vt`` indexed
+separately), as Blender and MeshLab expect; the other formats go through trimesh.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from .._atomic import atomic_path
+from ..errors import InputError
+from ._mesh import Mesh
+from ._normals import vertex_normals
+
+__all__ = ["load_mesh", "save_mesh", "weld", "MESH_SUFFIXES"]
+
+MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
+
+
+def weld(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Merge rows with exactly equal coordinates.
+
+    Returns
+    -------
+    unique : ndarray of shape (n, 3)
+        Distinct positions, in order of first appearance.
+    inverse : ndarray of shape (len(points),)
+        ``unique[inverse] == points``.
+    """
+    _, first, inverse = np.unique(points, axis=0, return_index=True, return_inverse=True)
+    # keep first-appearance order so welding an already welded mesh is the identity
+    order = np.argsort(first, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return points[first[order]], rank[inverse.ravel()]
+
+
+def load_mesh(path: str | os.PathLike) -> Mesh:
+    """Read a triangle mesh, keeping face-corner UVs and file normals.
+
+    Parameters
+    ----------
+    path : path-like
+        ``.obj``, ``.ply``, ``.glb``, ``.gltf``, ``.off`` or ``.stl``. Quads are
+        split (0, 1, 2), (0, 2, 3). A multi-object file (glTF scene) is merged.
+
+    Returns
+    -------
+    Mesh
+
+    Raises
+    ------
+    InputError
+        Missing or unreadable file, no triangles, NaN/inf coordinates.
+    """
+    import trimesh
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"mesh file not found: {path} (check the path)")
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise InputError(f"unsupported mesh format {path.suffix!r} for {path}: use one of {', '.join(MESH_SUFFIXES)}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            loaded = trimesh.load(path, process=False, force=None)
+    except Exception as exc:  # trimesh raises many kinds on corrupt input
+        raise InputError(f"cannot read mesh {path}: {type(exc).__name__}: {exc} (is the file complete and a valid {path.suffix} file?)") from None
+    if isinstance(loaded, trimesh.Scene):
+        geoms = [g for g in loaded.dump() if isinstance(g, trimesh.Trimesh)]
+        if not geoms:
+            raise InputError(f"{path} contains no triangle mesh")
+        loaded = geoms[0] if len(geoms) == 1 else trimesh.util.concatenate(geoms)
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise InputError(f"{path} contains no triangles (is it a point cloud or empty?)")
+    split_v = np.asarray(loaded.vertices, dtype=np.float64)
+    split_f = np.asarray(loaded.faces, dtype=np.int64)
+    if not np.isfinite(split_v).all():
+        bad = int((~np.isfinite(split_v)).any(axis=1).sum())
+        raise InputError(f"{path} has {bad} vertices with NaN or infinite coordinates: fix or remove them")
+    verts, remap = weld(split_v)
+    faces = remap[split_f]
+    uvs = uv_faces = None
+    uv = getattr(loaded.visual, "uv", None)
+    if uv is not None and len(uv) == len(split_v):
+        uv = np.asarray(uv, dtype=np.float64)
+        if not np.isfinite(uv).all():
+            raise InputError(f"{path} has NaN or infinite texture coordinates: fix the UV map")
+        uvs, uv_remap = weld_uv(uv)
+        uv_faces = uv_remap[split_f]
+    corner_normals = None
+    if "vertex_normals" in loaded._cache or getattr(loaded, "_vertex_normals_from_file", False):
+        vn = np.asarray(loaded.vertex_normals)
+        if vn.shape == split_v.shape and np.isfinite(vn).all():
+            corner_normals = vn[split_f]
+    return Mesh(verts, faces, uvs, uv_faces, corner_normals)
+
+
+def weld_uv(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Merge exactly equal texture coordinates (see :func:`weld`)."""
+    return weld(uv)
+
+
+def _split_for_export(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
+    """One vertex per distinct (position, uv) pair, as GPU formats need."""
+    normals = vertex_normals(mesh.vertices, mesh.faces)
+    if mesh.uvs is None:
+        return mesh.vertices, mesh.faces, None, normals
+    pairs = np.stack([mesh.faces.ravel(), mesh.uv_faces.ravel()], axis=1)
+    uniq, inverse = np.unique(pairs, axis=0, return_inverse=True)
+    return mesh.vertices[uniq[:, 0]], inverse.reshape(-1, 3), mesh.uvs[uniq[:, 1]], normals[uniq[:, 0]]
+
+
+def _obj_bytes(mesh: Mesh) -> bytes:
+    normals = vertex_normals(mesh.vertices, mesh.faces)
+    buf = io.BytesIO()
+    buf.write(b"# written by reliefkit\n")
+    np.savetxt(buf, mesh.vertices, fmt="v %.9g %.9g %.9g")
+    if mesh.uvs is not None:
+        np.savetxt(buf, mesh.uvs, fmt="vt %.9g %.9g")
+    np.savetxt(buf, normals, fmt="vn %.6f %.6f %.6f")
+    f = mesh.faces + 1
+    if mesh.uvs is not None:
+        t = mesh.uv_faces + 1
+        rows = np.stack([f[:, 0], t[:, 0], f[:, 0], f[:, 1], t[:, 1], f[:, 1], f[:, 2], t[:, 2], f[:, 2]], axis=1)
+        np.savetxt(buf, rows, fmt="f %d/%d/%d %d/%d/%d %d/%d/%d")
+    else:
+        rows = np.stack([f[:, 0], f[:, 0], f[:, 1], f[:, 1], f[:, 2], f[:, 2]], axis=1)
+        np.savetxt(buf, rows, fmt="f %d//%d %d//%d %d//%d")
+    return buf.getvalue()
+
+
+def save_mesh(mesh: Mesh, path: str | os.PathLike) -> Path:
+    """Write ``mesh`` atomically with fresh smooth normals.
+
+    OBJ keeps positions welded (separate ``v``/``vt`` indices); PLY, GLB, OFF and
+    STL split vertices at UV seams where the format has per-vertex UVs only.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    import trimesh
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise InputError(f"unsupported output format {suffix!r} for {path}: use one of {', '.join(MESH_SUFFIXES)}")
+    with atomic_path(path) as tmp:
+        if suffix == ".obj":
+            tmp.write_bytes(_obj_bytes(mesh))
+        else:
+            v, f, uv, n = _split_for_export(mesh)
+            visual = trimesh.visual.TextureVisuals(uv=uv) if uv is not None else None
+            tm = trimesh.Trimesh(v, f, vertex_normals=n, visual=visual, process=False)
+            data = tm.export(file_type=suffix.lstrip("."))
+            tmp.write_bytes(data if isinstance(data, bytes) else data.encode())
+    return path

@@ -1,0 +1,134 @@
+"""The :class:`Mesh` type: welded geometry plus face-corner attributes.
+
+Conventions (CONVENTIONS.md):
+
+- ``vertices`` are *welded*: one row per distinct position, so that topology,
+  normals and displacement never see a UV seam as a boundary.
+- ``uvs`` / ``uv_faces`` are the *face-corner* view: corner ``j`` of face ``i``
+  has texture coordinate ``uvs[uv_faces[i, j]]``. A vertex on a UV seam has one
+  position but several UVs.
+- Triangles are counter-clockwise seen from outside.
+- UV origin is bottom-left with v up (OBJ, glTF, Blender).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["Mesh"]
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh:
+    """A triangle mesh with welded positions and face-corner UVs.
+
+    Parameters
+    ----------
+    vertices : ndarray of shape (n, 3), float64
+        Welded vertex positions, mesh units.
+    faces : ndarray of shape (m, 3), int64
+        Counter-clockwise triangles indexing ``vertices``.
+    uvs : ndarray of shape (k, 2), float64, optional
+        Texture coordinates (u right, v up, origin bottom-left).
+    uv_faces : ndarray of shape (m, 3), int64, optional
+        Per face corner, an index into ``uvs``. Required with ``uvs``.
+    corner_normals : ndarray of shape (m, 3, 3), float32, optional
+        Normals read from the file, per face corner (kept, never recomputed).
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    uvs: np.ndarray | None = None
+    uv_faces: np.ndarray | None = None
+    corner_normals: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        v = np.ascontiguousarray(self.vertices, dtype=np.float64)
+        f = np.ascontiguousarray(self.faces, dtype=np.int64)
+        if v.ndim != 2 or v.shape[1] != 3:
+            raise InputError(f"vertices must have shape (n, 3), got {v.shape}")
+        if f.ndim != 2 or f.shape[1] != 3:
+            raise InputError(f"faces must have shape (m, 3) (triangles), got {f.shape}")
+        if f.size and (f.min() < 0 or f.max() >= len(v)):
+            raise InputError(
+                f"faces index vertices 0..{len(v) - 1} but contain {f.min()}..{f.max()}"
+            )
+        object.__setattr__(self, "vertices", v)
+        object.__setattr__(self, "faces", f)
+        if (self.uvs is None) != (self.uv_faces is None):
+            raise InputError("uvs and uv_faces must be given together")
+        if self.uvs is not None:
+            uv = np.ascontiguousarray(self.uvs, dtype=np.float64)
+            uf = np.ascontiguousarray(self.uv_faces, dtype=np.int64)
+            if uv.ndim != 2 or uv.shape[1] != 2:
+                raise InputError(f"uvs must have shape (k, 2), got {uv.shape}")
+            if uf.shape != f.shape:
+                raise InputError(f"uv_faces must have the shape of faces {f.shape}, got {uf.shape}")
+            if uf.size and (uf.min() < 0 or uf.max() >= len(uv)):
+                raise InputError(f"uv_faces index uvs 0..{len(uv) - 1} but contain {uf.min()}..{uf.max()}")
+            object.__setattr__(self, "uvs", uv)
+            object.__setattr__(self, "uv_faces", uf)
+        if self.corner_normals is not None:
+            cn = np.ascontiguousarray(self.corner_normals, dtype=np.float32)
+            if cn.shape != (len(f), 3, 3):
+                raise InputError(f"corner_normals must have shape {(len(f), 3, 3)}, got {cn.shape}")
+            object.__setattr__(self, "corner_normals", cn)
+
+    # -- sizes ---------------------------------------------------------------
+    @property
+    def n_vertices(self) -> int:
+        return len(self.vertices)
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.faces)
+
+    @property
+    def has_uvs(self) -> bool:
+        return self.uvs is not None
+
+    # -- derived views -------------------------------------------------------
+    def corner_uvs(self) -> np.ndarray:
+        """Texture coordinates per face corner, shape (m, 3, 2).
+
+        Raises
+        ------
+        InputError
+            If the mesh has no UVs.
+        """
+        self.require_uvs()
+        return self.uvs[self.uv_faces]
+
+    def corners(self) -> np.ndarray:
+        """Positions per face corner, shape (m, 3, 3)."""
+        return self.vertices[self.faces]
+
+    def bounds(self) -> np.ndarray:
+        """Axis-aligned bounding box, shape (2, 3): min and max corner."""
+        return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+
+    def diagonal(self) -> float:
+        """Length of the bounding-box diagonal, mesh units (the unit of ``%`` lengths)."""
+        lo, hi = self.bounds()
+        return float(np.linalg.norm(hi - lo))
+
+    def require_uvs(self, what: str = "this operation") -> None:
+        """Raise a helpful :class:`InputError` when the mesh has no UVs."""
+        if self.uvs is None:
+            raise InputError(
+                f"the mesh has no UV coordinates, which {what} needs: unwrap it first "
+                "(`relief unwrap MESH -o OUT.obj`, xatlas) or use a solid texture (`--solid NAME`)"
+            )
+
+    def replace(self, **changes) -> "Mesh":
+        """Return a copy with some fields replaced (dataclasses.replace)."""
+        from dataclasses import replace
+
+        return replace(self, **changes)
+
+    def without_uvs(self) -> "Mesh":
+        return Mesh(self.vertices, self.faces)

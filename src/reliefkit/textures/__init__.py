@@ -1,0 +1,23 @@
+"""Texture core: images as float32 textures, file I/O, sampling, M_T, procedural textures.
+
+Knows nothing of any stage. UV origin bottom-left, v up; image row 0 at the top.
+"""
+
+from ._sampling import ADDRESS_MODES, FILTERS, address, sample, texel_centers, uv_to_texel
+from ._texture import TEXTURE_SUFFIXES, Texture, as_texture, load_texture, save_texture
+from ._transform import TextureTransform
+
+__all__ = [
+    "Texture",
+    "as_texture",
+    "load_texture",
+    "save_texture",
+    "TEXTURE_SUFFIXES",
+    "TextureTransform",
+    "sample",
+    "address",
+    "uv_to_texel",
+    "texel_centers",
+    "FILTERS",
+    "ADDRESS_MODES",
+]

@@ -1,0 +1,269 @@
+"""The :class:`Texture` type and image file I/O.
+
+Conventions (CONVENTIONS.md):
+
+- Pixel data is float32 of shape (H, W, C), C in {1, 2, 3, 4}; integer files are
+  scaled to [0, 1]; float files (EXR, .npy, float TIFF) keep their values.
+- Row 0 is the *top* of the image. Texel (r, c) has its centre at
+  ``u = (c + 0.5) / W``, ``v = 1 - (r + 0.5) / H`` (UV origin bottom-left, v up).
+- The source bit depth (8, 16 or 32 for float) is remembered, so writing back
+  loses nothing. Data maps are linear; nothing is ever sRGB-tagged.
+
+Writers: PNG through imagecodecs (Pillow cannot write 16-bit RGB), TIFF through
+tifffile, EXR through the OpenEXR bindings (a real EXR, not TIFF data with an
+.exr name), .npy through numpy.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._atomic import atomic_path
+from ..errors import InputError
+
+__all__ = ["Texture", "load_texture", "save_texture", "as_texture", "TEXTURE_SUFFIXES"]
+
+TEXTURE_SUFFIXES = (".png", ".tif", ".tiff", ".exr", ".npy", ".jpg", ".jpeg", ".bmp")
+
+
+@dataclass(frozen=True, eq=False)
+class Texture:
+    """An image used as a texture or data map.
+
+    Parameters
+    ----------
+    data : ndarray of shape (H, W, C), float32
+        Values, [0, 1] for images read from integer files. Row 0 is the top.
+    bit_depth : int
+        8 or 16 for integer sources, 32 for float sources.
+    """
+
+    data: np.ndarray
+    bit_depth: int = 32
+
+    def __post_init__(self) -> None:
+        d = np.asarray(self.data)
+        if d.ndim == 2:
+            d = d[:, :, None]
+        if d.ndim != 3 or d.shape[2] not in (1, 2, 3, 4):
+            raise InputError(f"texture data must have shape (H, W) or (H, W, C) with C in 1..4, got {d.shape}")
+        if d.shape[0] < 1 or d.shape[1] < 1:
+            raise InputError(f"texture is empty: shape {d.shape}")
+        d = np.ascontiguousarray(d, dtype=np.float32)
+        if not np.isfinite(d).all():
+            raise InputError("texture contains NaN or infinite values: fix the image")
+        if self.bit_depth not in (8, 16, 32):
+            raise InputError(f"bit_depth must be 8, 16 or 32, got {self.bit_depth}")
+        object.__setattr__(self, "data", d)
+
+    @property
+    def height(self) -> int:
+        return self.data.shape[0]
+
+    @property
+    def width(self) -> int:
+        return self.data.shape[1]
+
+    @property
+    def channels(self) -> int:
+        return self.data.shape[2]
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.data.shape
+
+    def channel(self, index: int = 0) -> "Texture":
+        """One channel as a single-channel texture (height maps from RGB images)."""
+        return Texture(self.data[:, :, index : index + 1], self.bit_depth)
+
+    def luminance(self) -> "Texture":
+        """Single-channel texture: the first channel of gray, Rec. 709 luma of RGB(A)."""
+        if self.channels <= 2:
+            return self.channel(0)
+        w = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
+        return Texture(self.data[:, :, :3] @ w, self.bit_depth)
+
+
+def as_texture(image: "Texture | np.ndarray") -> Texture:
+    """Accept a :class:`Texture` or an array; integer arrays are scaled to [0, 1]."""
+    if isinstance(image, Texture):
+        return image
+    a = np.asarray(image)
+    if a.dtype == np.uint8:
+        return Texture(a.astype(np.float32) / 255.0, 8)
+    if a.dtype == np.uint16:
+        return Texture(a.astype(np.float32) / 65535.0, 16)
+    if a.dtype == np.bool_:
+        return Texture(a.astype(np.float32), 8)
+    return Texture(a.astype(np.float32), 32)
+
+
+def _from_int(a: np.ndarray, path: Path) -> Texture:
+    if a.dtype == np.uint8:
+        return Texture(a.astype(np.float32) / 255.0, 8)
+    if a.dtype == np.uint16:
+        return Texture(a.astype(np.float32) / 65535.0, 16)
+    if a.dtype == np.bool_:
+        return Texture(a.astype(np.float32), 8)
+    if np.issubdtype(a.dtype, np.floating):
+        return Texture(a.astype(np.float32), 32)
+    raise InputError(f"{path}: unsupported pixel type {a.dtype}; use 8/16-bit integer or float images")
+
+
+def _read_exr(path: Path) -> np.ndarray:
+    import OpenEXR
+
+    with OpenEXR.File(str(path)) as f:
+        channels = f.channels()
+        names = list(channels)
+        order = [c for c in ("R", "G", "B", "A") if c in names]
+        if "RGBA" in names or "RGB" in names:
+            return np.asarray(channels["RGBA" if "RGBA" in names else "RGB"].pixels, dtype=np.float32)
+        if order:
+            return np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in order], axis=-1)
+        if "Y" in names:
+            return np.asarray(channels["Y"].pixels, dtype=np.float32)
+        return np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in names], axis=-1)
+
+
+def load_texture(path: str | os.PathLike) -> Texture:
+    """Read an image or data map as float32, remembering its bit depth.
+
+    Parameters
+    ----------
+    path : path-like
+        PNG (8/16-bit), TIFF, EXR (float), NPY, JPEG or BMP; gray or RGB(A).
+
+    Returns
+    -------
+    Texture
+
+    Raises
+    ------
+    InputError
+        Missing, unreadable or unsupported file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"image file not found: {path} (check the path)")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".png":
+            import imagecodecs
+
+            a = imagecodecs.png_decode(path.read_bytes())
+        elif suffix in (".tif", ".tiff"):
+            import tifffile
+
+            a = tifffile.imread(path)
+        elif suffix == ".exr":
+            a = _read_exr(path)
+        elif suffix == ".npy":
+            a = np.load(path, allow_pickle=False)
+        elif suffix in (".jpg", ".jpeg", ".bmp"):
+            from PIL import Image
+
+            with Image.open(path) as im:
+                a = np.asarray(im)
+        else:
+            raise InputError(f"unsupported image format {suffix!r} for {path}: use one of {', '.join(TEXTURE_SUFFIXES)}")
+    except InputError:
+        raise
+    except Exception as exc:
+        raise InputError(f"cannot read image {path}: {type(exc).__name__}: {exc} (is it a complete, valid {suffix} file?)") from None
+    return _from_int(np.asarray(a), path)
+
+
+def _quantise(data: np.ndarray, bits: int) -> np.ndarray:
+    scale = (1 << bits) - 1
+    dtype = np.uint8 if bits == 8 else np.uint16
+    return np.round(np.clip(data, 0.0, 1.0) * scale).astype(dtype)
+
+
+def _write_exr(data: np.ndarray, path: Path, metadata: dict | None) -> None:
+    import OpenEXR
+
+    c = data.shape[2]
+    names = {1: ["Y"], 2: ["Y", "A"], 3: ["R", "G", "B"], 4: ["R", "G", "B", "A"]}[c]
+    channels = {n: np.ascontiguousarray(data[:, :, i], dtype=np.float32) for i, n in enumerate(names)}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    for k, v in (metadata or {}).items():
+        header[str(k)] = str(v)
+    with OpenEXR.File(header, channels) as f:
+        f.write(str(path))
+
+
+def save_texture(
+    image: "Texture | np.ndarray",
+    path: str | os.PathLike,
+    *,
+    bit_depth: int | None = None,
+    metadata: dict | None = None,
+) -> Path:
+    """Write an image atomically, never sRGB-tagged.
+
+    Parameters
+    ----------
+    image : Texture or ndarray of shape (H, W[, C])
+        Float data in [0, 1] for integer formats (clipped), any float for EXR/NPY.
+    path : path-like
+        ``.png`` (8/16-bit), ``.tif``, ``.exr`` (float32), ``.npy``.
+    bit_depth : {8, 16, 32}, optional
+        Default: the texture's own bit depth for PNG/TIFF (16 when it was float),
+        32 for EXR/NPY. PNG cannot hold 32.
+    metadata : dict, optional
+        Text chunks (PNG tEXt) or EXR header attributes, e.g. a height range.
+
+    Returns
+    -------
+    Path
+    """
+    tex = as_texture(image)
+    path = Path(path)
+    suffix = path.suffix.lower()
+    data = tex.data
+    if suffix in (".png", ".tif", ".tiff"):
+        bits = bit_depth or (tex.bit_depth if tex.bit_depth in (8, 16) else 16)
+        if suffix == ".png" and bits not in (8, 16):
+            raise InputError(f"PNG holds 8 or 16 bits per channel, not {bits}: use .exr or .npy for float data")
+    with atomic_path(path) as tmp:
+        if suffix == ".png":
+            import imagecodecs
+
+            q = _quantise(data, bits)
+            q = q[:, :, 0] if q.shape[2] == 1 else q
+            png = imagecodecs.png_encode(q, level=6)
+            if metadata:
+                png = _png_add_text(png, metadata)
+            tmp.write_bytes(png)
+        elif suffix in (".tif", ".tiff"):
+            import tifffile
+
+            arr = data if bits == 32 else _quantise(data, bits)
+            tifffile.imwrite(tmp, arr[:, :, 0] if arr.shape[2] == 1 else arr,
+                             metadata={k: str(v) for k, v in (metadata or {}).items()} or None)
+        elif suffix == ".exr":
+            _write_exr(data, tmp, metadata)
+        elif suffix == ".npy":
+            with open(tmp, "wb") as fh:
+                np.save(fh, data)
+        else:
+            raise InputError(f"cannot write images as {suffix!r} ({path}): use .png, .tif, .exr or .npy")
+    return path
+
+
+def _png_add_text(png: bytes, metadata: dict) -> bytes:
+    """Insert tEXt chunks after IHDR (imagecodecs writes none)."""
+    import struct
+    import zlib
+
+    chunks = b""
+    for k, v in metadata.items():
+        body = str(k).encode("latin-1")[:79] + b"\0" + str(v).encode("latin-1", "replace")
+        chunks += struct.pack(">I", len(body)) + b"tEXt" + body + struct.pack(">I", zlib.crc32(b"tEXt" + body) & 0xFFFFFFFF)
+    ihdr_end = 8 + 4 + 4 + 13 + 4
+    return png[:ihdr_end] + chunks + png[ihdr_end:]

@@ -1,0 +1,42 @@
+"""Shared fixtures: real test data (see tests/data/README.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+DATA = Path(__file__).parent / "data"
+
+
+def pymeshlab_sample(name: str) -> Path:
+    """A mesh from pymeshlab's bundled samples (bunny.obj, bunny10k_textured.obj, ...)."""
+    import pymeshlab
+
+    return Path(pymeshlab.__file__).parent / "tests" / "sample_meshes" / name
+
+
+@pytest.fixture(scope="session")
+def spot_path() -> Path:
+    return DATA / "spot.obj"
+
+
+@pytest.fixture(scope="session")
+def spot(spot_path):
+    from reliefkit import load_mesh
+
+    return load_mesh(spot_path)
+
+
+@pytest.fixture(scope="session")
+def brick() -> np.ndarray:
+    """scikit-image's brick photograph, 512x512, float32 in [0, 1]."""
+    import skimage.data
+
+    return skimage.data.brick().astype(np.float32) / 255.0
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)
