@@ -25,6 +25,13 @@ app = typer.Typer(
 # one module per command group, each with register(app)
 _COMMAND_MODULES = ("_displace", "_demo", "_bake", "_unwrap", "_render", "_compare", "_batch")
 
+
+
+@app.callback()
+def _root() -> None:
+    """reliefkit: displacement mapping, baking, rendering and bump-vs-displacement comparison."""
+
+
 for _name in _COMMAND_MODULES:
     try:
         _module = importlib.import_module(f"{__package__}.{_name}")
@@ -47,12 +54,11 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(130)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
-    except Exception as exc:  # click usage errors and the like
-        import click
-
-        if isinstance(exc, click.exceptions.ClickException):
+    except Exception as exc:
+        # usage errors of the click that typer carries (typer vendors its own copy)
+        if callable(getattr(exc, "show", None)) and hasattr(exc, "exit_code"):
             exc.show()
             sys.exit(exc.exit_code)
-        if isinstance(exc, click.exceptions.Abort):
+        if type(exc).__name__ == "Abort":
             sys.exit(130)
         raise

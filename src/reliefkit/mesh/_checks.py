@@ -49,9 +49,20 @@ def edge_counts(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def is_watertight(faces: np.ndarray) -> bool:
-    """True when every edge is shared by exactly two faces with opposite orientation."""
-    _, count, forward = edge_counts(faces)
-    return bool(np.all(count == 2) and np.all(forward == 1))
+    """True when every edge is shared by exactly two faces with opposite orientation.
+
+    Equivalently: the directed edges are all distinct and their reverses are the
+    same set. Two sorts of int64 keys, no ``np.unique`` bookkeeping.
+    """
+    if len(faces) == 0:
+        return False
+    n = np.int64(faces.max() + 1)
+    a = faces.ravel()
+    b = np.roll(faces, -1, axis=1).ravel()
+    forward = np.sort(a * n + b)
+    if (forward[1:] == forward[:-1]).any():
+        return False
+    return bool(np.array_equal(forward, np.sort(b * n + a)))
 
 
 def check_mesh(mesh: Mesh, *, allow_degenerate: bool = False, area_tol: float = 1e-14) -> MeshReport:

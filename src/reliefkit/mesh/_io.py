@@ -31,17 +31,34 @@ def weld(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     Returns
     -------
-    unique : ndarray of shape (n, 3)
-        Distinct positions, in order of first appearance.
+    unique : ndarray of shape (n, d)
+        Distinct rows, in order of first appearance (so welding a welded mesh is
+        the identity).
     inverse : ndarray of shape (len(points),)
         ``unique[inverse] == points``.
+
+    Notes
+    -----
+    A lexicographic sort of the columns; ``np.unique(axis=0)`` does the same work
+    through a void dtype and is about ten times slower on millions of rows.
     """
-    _, first, inverse = np.unique(points, axis=0, return_index=True, return_inverse=True)
-    # keep first-appearance order so welding an already welded mesh is the identity
-    order = np.argsort(first, kind="stable")
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    return points[first[order]], rank[inverse.ravel()]
+    pts = np.ascontiguousarray(points)
+    if len(pts) == 0:
+        return pts.copy(), np.zeros(0, dtype=np.int64)
+    # +0.0 turns -0.0 into 0.0 so that equal coordinates compare equal bitwise too
+    cols = pts + 0.0
+    order = np.lexsort(cols.T[::-1])
+    sorted_pts = cols[order]
+    new_group = np.empty(len(pts), dtype=bool)
+    new_group[0] = True
+    new_group[1:] = np.any(sorted_pts[1:] != sorted_pts[:-1], axis=1)
+    group_sorted = np.cumsum(new_group) - 1
+    group = np.empty(len(pts), dtype=np.int64)
+    group[order] = group_sorted
+    first = order[new_group]  # lexsort is stable: each group starts at its first appearance
+    rank = np.empty(len(first), dtype=np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+    return points[np.sort(first)], rank[group]
 
 
 def load_mesh(path: str | os.PathLike) -> Mesh:
@@ -76,7 +93,7 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
     except Exception as exc:  # trimesh raises many kinds on corrupt input
         raise InputError(f"cannot read mesh {path}: {type(exc).__name__}: {exc} (is the file complete and a valid {path.suffix} file?)") from None
     if isinstance(loaded, trimesh.Scene):
-        geoms = [g for g in loaded.dump() if isinstance(g, trimesh.Trimesh)]
+        geoms = _scene_geometry(loaded)
         if not geoms:
             raise InputError(f"{path} contains no triangle mesh")
         loaded = geoms[0] if len(geoms) == 1 else trimesh.util.concatenate(geoms)
@@ -105,6 +122,25 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
     return Mesh(verts, faces, uvs, uv_faces, corner_normals)
 
 
+def _scene_geometry(scene) -> list:
+    """The scene's triangle meshes in world space, keeping the normals read from the file.
+
+    ``Scene.dump()`` copies each geometry without its cache, which is where trimesh
+    keeps file normals, so GLB/glTF normals would be lost.
+    """
+    import trimesh
+
+    geoms = []
+    for node in scene.graph.nodes_geometry:
+        transform, name = scene.graph[node]
+        geom = scene.geometry.get(name)
+        if isinstance(geom, trimesh.Trimesh):
+            geom = geom.copy(include_cache=True)
+            geom.apply_transform(transform)  # rotates cached normals too
+            geoms.append(geom)
+    return geoms
+
+
 def weld_uv(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Merge exactly equal texture coordinates (see :func:`weld`)."""
     return weld(uv)
@@ -115,27 +151,33 @@ def _split_for_export(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray | 
     normals = vertex_normals(mesh.vertices, mesh.faces)
     if mesh.uvs is None:
         return mesh.vertices, mesh.faces, None, normals
-    pairs = np.stack([mesh.faces.ravel(), mesh.uv_faces.ravel()], axis=1)
-    uniq, inverse = np.unique(pairs, axis=0, return_inverse=True)
-    return mesh.vertices[uniq[:, 0]], inverse.reshape(-1, 3), mesh.uvs[uniq[:, 1]], normals[uniq[:, 0]]
+    vertex, uv, faces = mesh.split_at_seams()
+    return mesh.vertices[vertex], faces, mesh.uvs[uv], normals[vertex]
+
+
+def _write_rows(buf: io.BytesIO, fmt: str, rows: np.ndarray, chunk: int = 65536) -> None:
+    """``np.savetxt`` without its per-row Python loop: one %-format per chunk of rows."""
+    for start in range(0, len(rows), chunk):
+        part = rows[start : start + chunk]
+        buf.write(((fmt + "\n") * len(part) % tuple(part.ravel().tolist())).encode("ascii"))
 
 
 def _obj_bytes(mesh: Mesh) -> bytes:
     normals = vertex_normals(mesh.vertices, mesh.faces)
     buf = io.BytesIO()
     buf.write(b"# written by reliefkit\n")
-    np.savetxt(buf, mesh.vertices, fmt="v %.9g %.9g %.9g")
+    _write_rows(buf, "v %.9g %.9g %.9g", mesh.vertices)
     if mesh.uvs is not None:
-        np.savetxt(buf, mesh.uvs, fmt="vt %.9g %.9g")
-    np.savetxt(buf, normals, fmt="vn %.6f %.6f %.6f")
+        _write_rows(buf, "vt %.9g %.9g", mesh.uvs)
+    _write_rows(buf, "vn %.6f %.6f %.6f", normals)
     f = mesh.faces + 1
     if mesh.uvs is not None:
         t = mesh.uv_faces + 1
         rows = np.stack([f[:, 0], t[:, 0], f[:, 0], f[:, 1], t[:, 1], f[:, 1], f[:, 2], t[:, 2], f[:, 2]], axis=1)
-        np.savetxt(buf, rows, fmt="f %d/%d/%d %d/%d/%d %d/%d/%d")
+        _write_rows(buf, "f %d/%d/%d %d/%d/%d %d/%d/%d", rows)
     else:
         rows = np.stack([f[:, 0], f[:, 0], f[:, 1], f[:, 1], f[:, 2], f[:, 2]], axis=1)
-        np.savetxt(buf, rows, fmt="f %d//%d %d//%d %d//%d")
+        _write_rows(buf, "f %d//%d %d//%d %d//%d", rows)
     return buf.getvalue()
 
 

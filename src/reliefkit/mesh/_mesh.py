@@ -124,6 +124,38 @@ class Mesh:
                 "(`relief unwrap MESH -o OUT.obj`, xatlas) or use a solid texture (`--solid NAME`)"
             )
 
+    def split_at_seams(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One vertex per distinct (position, UV) pair, as GPU formats and MikkTSpace want.
+
+        Returns
+        -------
+        vertex : ndarray of shape (p,)
+            Welded vertex of each split vertex.
+        uv : ndarray of shape (p,)
+            UV index of each split vertex.
+        faces : ndarray of shape (m, 3)
+            Faces over the split vertices.
+
+        Notes
+        -----
+        When every UV index belongs to one position (true of meshes read from files
+        and of everything reliefkit refines) the split vertices are the UV indices
+        themselves and no sort is needed.
+        """
+        self.require_uvs("splitting at UV seams")
+        owner = np.full(len(self.uvs), -1, dtype=np.int64)
+        owner[self.uv_faces.ravel()] = self.faces.ravel()
+        if np.array_equal(owner[self.uv_faces], self.faces):
+            used = np.flatnonzero(owner >= 0)
+            if len(used) == len(owner):
+                return owner, used, self.uv_faces
+            remap = np.full(len(owner), -1, dtype=np.int64)
+            remap[used] = np.arange(len(used))
+            return owner[used], used, remap[self.uv_faces]
+        key = self.faces.ravel() * np.int64(len(self.uvs)) + self.uv_faces.ravel()
+        uniq, inverse = np.unique(key, return_inverse=True)
+        return uniq // len(self.uvs), uniq % len(self.uvs), inverse.reshape(-1, 3)
+
     def replace(self, **changes) -> "Mesh":
         """Return a copy with some fields replaced (dataclasses.replace)."""
         from dataclasses import replace

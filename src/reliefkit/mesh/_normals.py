@@ -34,16 +34,19 @@ def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
         return np.where(length > 0, n / np.where(length > 0, length, 1), 0.0)
 
 
+def _angles_from_edges(e: tuple[np.ndarray, np.ndarray, np.ndarray], dbl_area: np.ndarray) -> np.ndarray:
+    # corner j lies between edge e_j (leaving it) and -e_{j-1} (arriving); its sine is
+    # twice the area over the two lengths, so atan2(2A, dot) needs no square roots and
+    # stays accurate for tiny and near-pi angles, unlike acos.
+    dots = [-np.einsum("ij,ij->i", e[j], e[j - 1]) for j in range(3)]
+    return np.stack([np.arctan2(dbl_area, d) for d in dots], axis=1)
+
+
 def corner_angles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Interior angle of each face corner in radians, shape (m, 3)."""
     p = vertices[faces]
-    angles = np.empty(faces.shape, dtype=np.float64)
-    for j in range(3):
-        a = p[:, (j + 1) % 3] - p[:, j]
-        b = p[:, (j + 2) % 3] - p[:, j]
-        # atan2(|a x b|, a . b) is accurate for tiny and near-pi angles, unlike acos.
-        angles[:, j] = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
-    return angles
+    e = (p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2])
+    return _angles_from_edges(e, np.linalg.norm(np.cross(e[0], -e[2]), axis=1))
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -60,14 +63,17 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     -------
     ndarray of shape (n, 3), float64
         Unit normals; a vertex used by no (non-degenerate) face gets (0, 0, 0).
+
+    Notes
+    -----
+    libigl's ``per_vertex_normals`` with ``PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE``
+    (its default weights by area, which differs from Blender by degrees).
     """
-    fn = face_normals(vertices, faces)
-    w = corner_angles(vertices, faces)
-    out = np.zeros((len(vertices), 3), dtype=np.float64)
-    for j in range(3):
-        # bincount per component is ~5x faster than np.add.at on millions of faces.
-        contrib = fn * w[:, j : j + 1]
-        for c in range(3):
-            out[:, c] += np.bincount(faces[:, j], weights=contrib[:, c], minlength=len(vertices))
-    length = np.linalg.norm(out, axis=1, keepdims=True)
-    return np.where(length > 0, out / np.where(length > 0, length, 1), 0.0)
+    import igl
+
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
+    if len(f) == 0:
+        return np.zeros_like(v)
+    n = igl.per_vertex_normals(v, f, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE)
+    return np.nan_to_num(np.asarray(n, dtype=np.float64), nan=0.0)

@@ -1,0 +1,26 @@
+"""Displacement mapping: subdivide a coarse UV-mapped mesh and really move its vertices.
+
+Public API: :func:`displace` (library), :func:`displace_files` (paths in, file out,
+used by the CLI and batch), :class:`DisplaceSettings`, :class:`DisplaceResult`,
+and the subdivision building blocks :func:`subdivide`.
+"""
+
+from ._displace import NORMAL_SOURCES, DisplaceResult, DisplaceSettings, corner_heights, displace
+from ._files import displace_files
+from ._subdivide import SCHEMES, Refined, refine_uniform
+from ._adaptive import refine_adaptive
+from ._api import subdivide
+
+__all__ = [
+    "displace",
+    "displace_files",
+    "DisplaceSettings",
+    "DisplaceResult",
+    "corner_heights",
+    "subdivide",
+    "refine_uniform",
+    "refine_adaptive",
+    "Refined",
+    "SCHEMES",
+    "NORMAL_SOURCES",
+]

@@ -1,0 +1,348 @@
+"""Displacement mapping: move the vertices of a refined mesh by a height or vector map.
+
+Scalar displacement (CONVENTIONS.md)::
+
+    P' = P + scale * (h(u, v) - midlevel) * n
+
+with ``h`` sampled bilinearly (wrap addressing) from a height map at the vertex's
+UV, or evaluated from a solid texture at the vertex position. By default ``n`` is
+LOW's smooth (angle-weighted) vertex normal interpolated linearly over each LOW
+face and normalised -- the very normal field the bump path shades with, so the two
+paths differ only by what bump mapping fakes. ``normals="subdivided"`` uses the
+refined mesh's own smooth normals instead.
+
+No cracks: a vertex on a UV seam has one position and two (or more) UVs. It is
+moved once, by the mean of the heights sampled on each side (one sample per
+distinct UV), so a watertight input stays watertight.
+
+Vector displacement reads an RGB(A) map: object space ``d = scale * (rgb - midlevel)``
+or tangent space ``d = scale * (x T + y B + z N)`` with LOW's MikkTSpace frame.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from .._progress import ProgressCallback, report
+from .._units import parse_length
+from ..errors import InputError
+from ..mesh import Mesh, check_mesh, is_watertight, vertex_normals
+from ..textures import Texture, TextureTransform, sample
+from ._adaptive import refine_adaptive
+from ._subdivide import SCHEMES, Refined, refine_uniform
+
+__all__ = ["DisplaceSettings", "DisplaceResult", "displace", "corner_heights", "NORMAL_SOURCES"]
+
+NORMAL_SOURCES = ("low", "subdivided")
+VECTOR_SPACES = ("tangent", "object")
+
+
+@dataclass(frozen=True, kw_only=True)
+class DisplaceSettings:
+    """Options of :func:`displace`.
+
+    Parameters
+    ----------
+    scale : float
+        Displacement per unit of height above ``midlevel``, mesh units.
+    midlevel : float
+        Height value that does not move the surface (0.5, as Blender).
+    scheme : {'loop', 'midpoint'}
+        Subdivision scheme. Loop smooths the surface; midpoint keeps LOW's facets.
+    level : int or None
+        Uniform subdivision level (faces x 4**level). Mutually exclusive with ``max_edge``.
+    max_edge : 'auto', float, str or None
+        Adaptive subdivision: split until every edge is shorter than this. ``'auto'``
+        is one texel of the height map in UV space; a number or ``'0.5%'`` is a 3D
+        length in mesh units or a percentage of the bounding-box diagonal.
+        With ``scheme='loop'``, ``smooth_levels`` uniform Loop levels come first.
+    smooth_levels : int
+        Uniform Loop levels before adaptive refinement (``scheme='loop'`` only).
+    normals : {'low', 'subdivided'}
+        Direction field, see the module notes.
+    filter, address_mode : str
+        Height sampling (see :func:`reliefkit.textures.sample`).
+    transform : TextureTransform or None
+        M_T between the mesh's (u, v) and the texture's (s, t).
+    channel : int
+        Channel of a multi-channel height map (default: luminance).
+    vector_space : {'tangent', 'object'}
+        Space of a vector displacement map.
+    frequency : float
+        Spatial frequency of a solid texture (cycles per mesh unit).
+    max_faces : int
+        Refuse to produce more faces than this (memory guard).
+    """
+
+    scale: float = 0.05
+    midlevel: float = 0.5
+    scheme: Literal["loop", "midpoint"] = "loop"
+    level: int | None = None
+    max_edge: float | str | None = None
+    smooth_levels: int = 1
+    normals: Literal["low", "subdivided"] = "low"
+    filter: str = "bilinear"
+    address_mode: str = "wrap"
+    transform: TextureTransform | None = None
+    channel: int | None = None
+    vector_space: Literal["tangent", "object"] = "tangent"
+    frequency: float = 4.0
+    solid_params: dict = field(default_factory=dict)
+    max_faces: int = 40_000_000
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.scale):
+            raise InputError(f"scale must be finite, got {self.scale}")
+        if not np.isfinite(self.midlevel):
+            raise InputError(f"midlevel must be finite, got {self.midlevel}")
+        if self.scheme not in SCHEMES:
+            raise InputError(f"unknown scheme {self.scheme!r}: use one of {', '.join(SCHEMES)}")
+        if self.normals not in NORMAL_SOURCES:
+            raise InputError(f"unknown normals {self.normals!r}: use one of {', '.join(NORMAL_SOURCES)}")
+        if self.vector_space not in VECTOR_SPACES:
+            raise InputError(f"unknown vector space {self.vector_space!r}: use one of {', '.join(VECTOR_SPACES)}")
+        if self.level is not None and self.max_edge is not None:
+            raise InputError("give either level (uniform) or max_edge (adaptive), not both")
+        if self.level is not None and not 0 <= int(self.level) <= 10:
+            raise InputError(f"level must be between 0 and 10, got {self.level}")
+        if not self.frequency > 0:
+            raise InputError(f"frequency must be > 0, got {self.frequency}")
+
+    def to_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        d["transform"] = None if self.transform is None else self.transform.to_dict()
+        return d
+
+
+@dataclass(frozen=True, kw_only=True)
+class DisplaceResult:
+    """What :func:`displace` made.
+
+    Attributes
+    ----------
+    mesh : Mesh
+        The displaced mesh (welded, with face-corner UVs where LOW had them).
+    base : Mesh
+        The refined mesh before displacement (same topology as ``mesh``).
+    directions : ndarray of shape (n, 3)
+        Unit displacement directions per vertex (scalar displacement).
+    offsets : ndarray of shape (n, 3)
+        Displacement vector per vertex, mesh units.
+    faces_in, faces_out : int
+    max_displacement : float
+        Largest offset length, mesh units.
+    watertight : bool
+        Whether the result is closed and consistently oriented.
+    seconds : dict
+        ``{"subdivide": s, "displace": s}``.
+    """
+
+    mesh: Mesh
+    base: Mesh
+    directions: np.ndarray
+    offsets: np.ndarray
+    faces_in: int
+    faces_out: int
+    max_displacement: float
+    watertight: bool
+    seconds: dict
+
+    def summary(self) -> dict:
+        return {
+            "faces_in": self.faces_in,
+            "faces_out": self.faces_out,
+            "vertices_out": self.mesh.n_vertices,
+            "max_displacement": self.max_displacement,
+            "watertight": self.watertight,
+            "seconds": self.seconds,
+        }
+
+
+def _unit(a: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(a, axis=1, keepdims=True)
+    return a / np.where(n > 0, n, 1.0)
+
+
+def vertex_uv_pairs(mesh: Mesh) -> np.ndarray:
+    """Distinct (welded vertex, uv index) pairs of a mesh, shape (p, 2)."""
+    vertex, uv, _ = mesh.split_at_seams()
+    return np.stack([vertex, uv], axis=1)
+
+
+def _vertex_mean(pairs: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """Mean of per-pair values per welded vertex; values of shape (p,) or (p, c)."""
+    count = np.maximum(np.bincount(pairs[:, 0], minlength=n), 1)
+    if values.ndim == 1:
+        return np.bincount(pairs[:, 0], weights=values, minlength=n) / count
+    return np.stack([np.bincount(pairs[:, 0], weights=values[:, c], minlength=n) for c in range(values.shape[1])],
+                    axis=1) / count[:, None]
+
+
+def corner_heights(
+    mesh: Mesh, height: Texture, *, settings: DisplaceSettings
+) -> np.ndarray:
+    """One agreed height per welded vertex, sampled at every distinct UV it carries.
+
+    Returns
+    -------
+    ndarray of shape (n,), float64
+        Mean over the vertex's distinct (vertex, uv) pairs of the sampled height.
+    """
+    pairs = vertex_uv_pairs(mesh)
+    h = _scalar_samples(height, mesh.uvs[pairs[:, 1]], settings)
+    return _vertex_mean(pairs, h, mesh.n_vertices)
+
+
+def _scalar_samples(height: Texture, uv: np.ndarray, settings: DisplaceSettings) -> np.ndarray:
+    tex = height
+    if tex.channels > 1:
+        tex = tex.channel(settings.channel) if settings.channel is not None else tex.luminance()
+    return sample(tex, uv, filter=settings.filter, address_mode=settings.address_mode,
+                  transform=settings.transform)[:, 0].astype(np.float64)
+
+
+def _resolve_max_edge(low: Mesh, height: Texture | None, settings: DisplaceSettings) -> tuple[str, float]:
+    """(metric, bound): 'texels' with the bound in texels, or 'length' in mesh units."""
+    if settings.max_edge == "auto":
+        if height is None:
+            # a solid texture has no texel; resolve its finest octave instead
+            return "length", low.diagonal() * 0.0025
+        return "texels", 1.0
+    return "length", parse_length(settings.max_edge, low.diagonal(), name="max_edge")
+
+
+def displace(
+    low: Mesh,
+    *,
+    height: Texture | None = None,
+    solid: str | None = None,
+    vector: Texture | None = None,
+    settings: DisplaceSettings = DisplaceSettings(),
+    progress: ProgressCallback | None = None,
+) -> DisplaceResult:
+    """Subdivide ``low`` and move its vertices by a height map, solid texture or vector map.
+
+    Parameters
+    ----------
+    low : Mesh
+        Coarse mesh. Needs UVs for ``height`` and ``vector`` maps.
+    height : Texture, optional
+        Height map (values in [0, 1] for integer images; ``midlevel`` does not move).
+    solid : str, optional
+        Name of a procedural solid texture (``reliefkit.textures.procedural_names()``),
+        evaluated at ``frequency * position``; needs no UVs and has no seams.
+    vector : Texture, optional
+        RGB(A) vector displacement map (``settings.vector_space``).
+    settings : DisplaceSettings
+    progress : callable, optional
+        ``progress(done, total, label)``.
+
+    Returns
+    -------
+    DisplaceResult
+
+    Raises
+    ------
+    InputError
+        No or several sources, a map without UVs on the mesh, bad settings, a
+        degenerate or NaN mesh, too many output faces.
+    """
+    sources = [s for s in (height, solid, vector) if s is not None]
+    if len(sources) != 1:
+        raise InputError("give exactly one of a height map (--height), a solid texture (--solid) or a vector map (--vector)")
+    check_mesh(low)
+    if height is not None or vector is not None:
+        low.require_uvs("a height or vector map")
+    if vector is not None and vector.channels < 3:
+        raise InputError(f"a vector displacement map needs 3 channels (RGB), got {vector.channels}")
+    report(progress, 0, 3, "subdivide")
+    t0 = time.perf_counter()
+    low_normals = vertex_normals(low.vertices, low.faces)
+    domain = [low.vertices, low_normals]
+    tangent_domain = None
+    if vector is not None and settings.vector_space == "tangent":
+        tangent_domain = _low_tangent_frames(low)
+    refined = _refine(low, np.hstack(domain), height if height is not None else vector, settings, tangent_domain)
+    mesh = refined.mesh
+    t1 = time.perf_counter()
+    report(progress, 1, 3, "displace")
+
+    if settings.normals == "low":
+        directions = _unit(refined.domain[:, 3:6])
+    else:
+        directions = vertex_normals(mesh.vertices, mesh.faces)
+
+    if height is not None:
+        h = corner_heights(mesh, height, settings=settings)
+        offsets = (settings.scale * (h - settings.midlevel))[:, None] * directions
+    elif solid is not None:
+        from ..textures import procedural
+
+        h = procedural(solid, mesh.vertices * settings.frequency, **settings.solid_params).astype(np.float64)
+        offsets = (settings.scale * (h - settings.midlevel))[:, None] * directions
+    else:
+        offsets = _vector_offsets(mesh, refined, vector, directions, settings)
+    displaced = mesh.replace(vertices=mesh.vertices + offsets)
+    t2 = time.perf_counter()
+    report(progress, 2, 3, "check")
+    if not np.isfinite(displaced.vertices).all():
+        raise InputError("displacement produced non-finite positions: check the scale and the map for NaNs")
+    watertight = is_watertight(displaced.faces)
+    report(progress, 3, 3, "done")
+    lengths = np.linalg.norm(offsets, axis=1)
+    return DisplaceResult(
+        mesh=displaced,
+        base=mesh,
+        directions=directions,
+        offsets=offsets,
+        faces_in=low.n_faces,
+        faces_out=displaced.n_faces,
+        max_displacement=float(lengths.max(initial=0.0)),
+        watertight=watertight,
+        seconds={"subdivide": t1 - t0, "displace": t2 - t1},
+    )
+
+
+def _refine(low: Mesh, domain: np.ndarray, texture: Texture | None, settings: DisplaceSettings,
+            tangent_domain) -> Refined:
+    if settings.max_edge is None:
+        level = 0 if settings.level is None else int(settings.level)
+        expected = low.n_faces * 4**level
+        if expected > settings.max_faces:
+            raise InputError(
+                f"level {level} would make {expected:,} faces, above the limit of {settings.max_faces:,}: "
+                "lower --level or use adaptive --max-edge"
+            )
+        refined = refine_uniform(low, domain, scheme=settings.scheme, level=level)
+    else:
+        base = low
+        dom = domain
+        if settings.scheme == "loop" and settings.smooth_levels > 0:
+            r0 = refine_uniform(low, domain, scheme="loop", level=settings.smooth_levels)
+            base, dom = r0.mesh, r0.domain
+        metric, bound = _resolve_max_edge(low, texture, settings)
+        shape = None if texture is None else (texture.height, texture.width)
+        refined = refine_adaptive(base, dom, metric=metric, bound=bound, texture_shape=shape,
+                                  max_faces=settings.max_faces)
+    return refined
+
+
+def _low_tangent_frames(low: Mesh):
+    from ..mesh import tangents  # MikkTSpace, per face corner
+
+    return tangents(low)
+
+
+def _vector_offsets(mesh: Mesh, refined: Refined, vector: Texture, directions: np.ndarray,
+                    settings: DisplaceSettings) -> np.ndarray:
+    pairs = vertex_uv_pairs(mesh)
+    rgb = sample(vector, mesh.uvs[pairs[:, 1]], filter=settings.filter, address_mode=settings.address_mode,
+                 transform=settings.transform)[:, :3].astype(np.float64)
+    d = settings.scale * (rgb - settings.midlevel)
+    if settings.vector_space == "tangent":
+        raise InputError("tangent-space vector displacement is not available yet: use --vector-space object")
+    return _vertex_mean(pairs, d, mesh.n_vertices)

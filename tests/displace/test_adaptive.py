@@ -1,0 +1,76 @@
+"""Adaptive subdivision: meets its bound, conforming, no slivers, far fewer faces than uniform."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from reliefkit.displace import DisplaceSettings, displace, refine_adaptive, subdivide
+from reliefkit.displace._adaptive import edge_lengths
+from reliefkit.displace._edges import unique_edges
+from reliefkit.errors import InputError
+from reliefkit.mesh import corner_angles, is_watertight
+from reliefkit.textures import Texture
+
+
+def _lengths(m, metric, shape=None):
+    edges, ce = unique_edges(m.faces, m.n_vertices)
+    return edge_lengths(m, edges, ce, metric=metric, texture_shape=shape)
+
+
+def test_refine_adaptive_meets_texel_bound(spot):
+    shape = (256, 256)
+    m = refine_adaptive(spot, np.zeros((spot.n_vertices, 0)), metric="texels", bound=1.0, texture_shape=shape).mesh
+    assert _lengths(m, "texels", shape).max() <= 1.0
+    assert is_watertight(m.faces)
+
+
+def test_refine_adaptive_meets_length_bound_and_is_conforming(spot):
+    bound = 0.01 * spot.diagonal()
+    m = subdivide(spot, scheme="midpoint", max_edge="1%")
+    assert _lengths(m, "length").max() <= bound
+    # conforming: no T-junctions means every edge has exactly two faces on a closed input
+    assert is_watertight(m.faces)
+    # the surface is unchanged by flat bisection: same area
+    from reliefkit.mesh import double_areas
+
+    assert double_areas(m.vertices, m.faces).sum() == pytest.approx(double_areas(spot.vertices, spot.faces).sum())
+
+
+def test_refine_adaptive_has_no_slivers(spot):
+    # longest-edge bisection keeps angles bounded below (Rivara): at most a factor ~2 worse
+    m = subdivide(spot, scheme="midpoint", max_edge="0.8%")
+    a0 = np.degrees(corner_angles(spot.vertices, spot.faces)).min()
+    a1 = np.degrees(corner_angles(m.vertices, m.faces)).min()
+    print(f"min angle: input {a0:.2f} deg, refined {a1:.2f} deg")
+    assert a1 >= a0 / 2.5
+
+
+def test_refine_adaptive_uses_fewer_faces_than_uniform(spot, brick):
+    # 4K-style argument at test size: resolving one texel of a 512 map everywhere uniformly
+    # needs the level of the longest edge; adaptive splits only where edges are long
+    r = displace(spot, height=Texture(brick), settings=DisplaceSettings(scheme="midpoint", max_edge="auto"))
+    lengths = _lengths(r.base, "texels", brick.shape)
+    assert lengths.max() <= 1.0
+    longest0 = _lengths(spot, "texels", brick.shape).max()
+    uniform_level = int(np.ceil(np.log2(longest0)))
+    assert r.faces_out < spot.n_faces * 4**uniform_level / 4
+    assert r.watertight
+
+
+def test_refine_adaptive_keeps_uv_consistency(spot):
+    m = refine_adaptive(spot, spot.vertices.copy(), metric="length", bound=0.05).mesh
+    # UV seams stay seams: still more UVs than positions, no UV index shared by two positions
+    owner = np.full(len(m.uvs), -1)
+    owner[m.uv_faces.ravel()] = m.faces.ravel()
+    np.testing.assert_array_equal(owner[m.uv_faces], m.faces)
+
+
+def test_refine_adaptive_rejects_bad_bound(spot):
+    with pytest.raises(InputError):
+        refine_adaptive(spot, np.zeros((spot.n_vertices, 0)), metric="length", bound=0.0)
+
+
+def test_refine_adaptive_refuses_blowup(spot):
+    with pytest.raises(InputError, match="exceed"):
+        refine_adaptive(spot, np.zeros((spot.n_vertices, 0)), metric="length", bound=1e-5, max_faces=100_000)
