@@ -169,3 +169,44 @@ def test_displace_vector_object_space(spot):
 def test_displace_settings_reject_bad_values(bad):
     with pytest.raises(InputError):
         DisplaceSettings(**bad)
+
+
+def test_displace_vector_tangent_space_pure_normal_equals_scalar(spot):
+    # (0.5, 0.5, 1) in tangent space is +N: the same as a scalar height of 1
+    rgb = np.zeros((4, 4, 3), np.float32) + np.array([0.5, 0.5, 1.0], np.float32)
+    vec = displace(spot, vector=Texture(rgb), settings=DisplaceSettings(scheme="midpoint", level=1, scale=0.2))
+    sca = displace(spot, height=Texture(np.ones((4, 4), np.float32)),
+                   settings=DisplaceSettings(scheme="midpoint", level=1, scale=0.2))
+    np.testing.assert_allclose(vec.mesh.vertices, sca.mesh.vertices, atol=1e-9)
+    assert vec.watertight
+
+
+def test_displace_vector_tangent_space_follows_mikktspace_tangent(spot):
+    from reliefkit.mesh import tangents
+
+    # (1, 0.5, 0.5): move along +T only; at level 0 each vertex moves along its (mean) corner tangent
+    rgb = np.zeros((4, 4, 3), np.float32) + np.array([1.0, 0.5, 0.5], np.float32)
+    r = displace(spot, vector=Texture(rgb), settings=DisplaceSettings(scheme="midpoint", level=0, scale=0.2))
+    moved = r.mesh.vertices - spot.vertices
+    t = tangents(spot)[:, :, :3].reshape(-1, 3)
+    tv = np.zeros((spot.n_vertices, 3))
+    np.add.at(tv, spot.faces.ravel(), t)
+    tv /= np.linalg.norm(tv, axis=1, keepdims=True)
+    cos = np.einsum("ij,ij->i", moved / np.linalg.norm(moved, axis=1, keepdims=True), tv)
+    assert np.median(cos) > 0.99
+
+
+def test_displace_solid_texture_needs_no_uvs(spot):
+    r = displace(spot.without_uvs(), solid="marble",
+                 settings=DisplaceSettings(scheme="loop", level=2, scale=0.02, frequency=3.0))
+    assert r.watertight and r.max_displacement > 0
+    assert r.max_displacement <= 0.02 * 0.5 + 1e-12
+
+
+def test_displace_solid_adaptive_auto(spot):
+    r = displace(spot, solid="fbm", settings=DisplaceSettings(scheme="midpoint", max_edge="auto", scale=0.01))
+    from reliefkit.displace._adaptive import edge_lengths
+    from reliefkit.displace._edges import unique_edges
+
+    e, ce = unique_edges(r.base.faces, r.base.n_vertices)
+    assert edge_lengths(r.base, e, ce, metric="length", texture_shape=None).max() <= 0.0025 * spot.diagonal()

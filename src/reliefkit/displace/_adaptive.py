@@ -50,6 +50,7 @@ def refine_adaptive(
     bound: float,
     texture_shape: tuple[int, int] | None = None,
     max_faces: int = 40_000_000,
+    uv_domain: np.ndarray | None = None,
 ) -> Refined:
     """Split until every edge is at most ``bound`` long (in ``metric``).
 
@@ -65,6 +66,8 @@ def refine_adaptive(
         Needed by the texel metric.
     max_faces : int
         Stop with an error before exceeding this many faces.
+    uv_domain : ndarray of shape (k, d), optional
+        Per-UV attributes interpolated linearly at new UVs.
 
     Returns
     -------
@@ -75,13 +78,14 @@ def refine_adaptive(
     v, f = mesh.vertices, mesh.faces
     uv, uf = mesh.uvs, mesh.uv_faces
     dom = np.asarray(domain, dtype=np.float64)
+    extra = None if uv_domain is None else np.asarray(uv_domain, dtype=np.float64)
     for _ in range(_MAX_PASSES):
         current = Mesh(v, f, uv, uf)
         edges, ce = unique_edges(f, len(v))
         length = edge_lengths(current, edges, ce, metric=metric, texture_shape=texture_shape)
         marked = length > bound
         if not marked.any():
-            return Refined(current, dom)
+            return Refined(current, dom, extra)
         # longest edge per face; ties broken by edge index so neighbours agree
         face_len = length[ce] + ce * 1e-12 * max(length.max(), 1.0) / max(len(edges), 1)
         longest = np.argmax(face_len, axis=1)
@@ -99,7 +103,10 @@ def refine_adaptive(
                 f"adaptive subdivision would exceed {max_faces:,} faces: raise --max-edge (now {bound:g} "
                 f"{'texels' if metric == 'texels' else 'mesh units'}) or use a smaller height map"
             )
-        v, f, uv, uf, dom = _split_marked(v, f, uv, uf, dom, edges, ce, marked, longest)
+        k = 0 if uv is None else len(uv)
+        v, f, uv, uf, dom, new_uv_ends = _split_marked(v, f, uv, uf, dom, edges, ce, marked, longest)
+        if extra is not None:
+            extra = np.concatenate([extra, 0.5 * (extra[new_uv_ends[:, 0]] + extra[new_uv_ends[:, 1]])])
     raise InputError(f"adaptive subdivision did not reach the edge bound in {_MAX_PASSES} passes")
 
 
@@ -137,13 +144,14 @@ def _split_marked(v, f, uv, uf, dom, edges, ce, marked, longest):
         uniq, inv = np.unique(mk, return_inverse=True)
         uv_new = np.full(key.shape, -1, dtype=np.int64)
         uv_new[is_marked] = len(uv) + inv
-        uv = np.concatenate([uv, 0.5 * (uv[uniq // len(uv)] + uv[uniq % len(uv)])])
+        uv_ends = np.stack([uniq // len(uv), uniq % len(uv)], axis=1)
+        uv = np.concatenate([uv, 0.5 * (uv[uv_ends[:, 0]] + uv[uv_ends[:, 1]])])
         u0, u1, u2 = uv_new[:, 0], uv_new[:, 1], uv_new[:, 2]
     has0 = m0 >= 0
     has1 = m1 >= 0
     has2 = m2 >= 0
 
-    def build(corner, mids, uvs_c, uv_mids):
+    def build(corner, mids):
         c0, c1, c2 = corner[:, 0], corner[:, 1], corner[:, 2]
         x0, x1, x2 = mids
         keep = ~has0
@@ -161,6 +169,7 @@ def _split_marked(v, f, uv, uf, dom, edges, ce, marked, longest):
         ]
         return np.concatenate(parts)
 
-    new_f = build(fr, (m0, m1, m2), None, None)
-    new_uf = build(ufr, (u0, u1, u2), None, None) if uf is not None else None
-    return v, new_f, uv, new_uf, dom
+    new_f = build(fr, (m0, m1, m2))
+    if uf is None:
+        return v, new_f, None, None, dom, None
+    return v, new_f, uv, build(ufr, (u0, u1, u2)), dom, uv_ends

@@ -267,6 +267,7 @@ def displace(
     if vector is not None and settings.vector_space == "tangent":
         tangent_domain = _low_tangent_frames(low)
     refined = _refine(low, np.hstack(domain), height if height is not None else vector, settings, tangent_domain)
+
     mesh = refined.mesh
     t1 = time.perf_counter()
     report(progress, 1, 3, "displace")
@@ -308,7 +309,7 @@ def displace(
 
 
 def _refine(low: Mesh, domain: np.ndarray, texture: Texture | None, settings: DisplaceSettings,
-            tangent_domain) -> Refined:
+            uv_domain: np.ndarray | None) -> Refined:
     if settings.max_edge is None:
         level = 0 if settings.level is None else int(settings.level)
         expected = low.n_faces * 4**level
@@ -317,24 +318,37 @@ def _refine(low: Mesh, domain: np.ndarray, texture: Texture | None, settings: Di
                 f"level {level} would make {expected:,} faces, above the limit of {settings.max_faces:,}: "
                 "lower --level or use adaptive --max-edge"
             )
-        refined = refine_uniform(low, domain, scheme=settings.scheme, level=level)
+        refined = refine_uniform(low, domain, scheme=settings.scheme, level=level, uv_domain=uv_domain)
     else:
         base = low
         dom = domain
+        uvd = uv_domain
         if settings.scheme == "loop" and settings.smooth_levels > 0:
-            r0 = refine_uniform(low, domain, scheme="loop", level=settings.smooth_levels)
-            base, dom = r0.mesh, r0.domain
+            r0 = refine_uniform(low, domain, scheme="loop", level=settings.smooth_levels, uv_domain=uv_domain)
+            base, dom, uvd = r0.mesh, r0.domain, r0.uv_domain
         metric, bound = _resolve_max_edge(low, texture, settings)
         shape = None if texture is None else (texture.height, texture.width)
         refined = refine_adaptive(base, dom, metric=metric, bound=bound, texture_shape=shape,
-                                  max_faces=settings.max_faces)
+                                  max_faces=settings.max_faces, uv_domain=uvd)
     return refined
 
 
-def _low_tangent_frames(low: Mesh):
+def _low_tangent_frames(low: Mesh) -> np.ndarray:
+    """LOW's MikkTSpace tangent (xyz) and sign per UV index, shape (k, 4).
+
+    MikkTSpace gives one frame per face corner; corners sharing a UV index share
+    position, normal and UV, so MikkTSpace gives them the same frame (we average
+    the few it splits by angle, then interpolate linearly like any UV attribute).
+    """
     from ..mesh import tangents  # MikkTSpace, per face corner
 
-    return tangents(low)
+    t = tangents(low).reshape(-1, 4).astype(np.float64)
+    idx = low.uv_faces.ravel()
+    k = len(low.uvs)
+    count = np.maximum(np.bincount(idx, minlength=k), 1)[:, None]
+    out = np.stack([np.bincount(idx, weights=t[:, c], minlength=k) for c in range(4)], axis=1) / count
+    out[:, 3] = np.where(out[:, 3] < 0, -1.0, 1.0)
+    return out
 
 
 def _vector_offsets(mesh: Mesh, refined: Refined, vector: Texture, directions: np.ndarray,
@@ -344,5 +358,13 @@ def _vector_offsets(mesh: Mesh, refined: Refined, vector: Texture, directions: n
                  transform=settings.transform)[:, :3].astype(np.float64)
     d = settings.scale * (rgb - settings.midlevel)
     if settings.vector_space == "tangent":
-        raise InputError("tangent-space vector displacement is not available yet: use --vector-space object")
+        # d = x T + y B + z N in LOW's frame at this UV, as a tangent-space normal map
+        # is decoded (CONVENTIONS.md): T interpolated and not renormalised, N the
+        # displacement direction, B = sign * cross(N, T) per point (MikkTSpace)
+        from ..mesh import bitangents
+
+        frame = refined.uv_domain[pairs[:, 1]]
+        n = directions[pairs[:, 0]]
+        b = bitangents(n, frame)
+        d = d[:, :1] * frame[:, :3] + d[:, 1:2] * b + d[:, 2:3] * n
     return _vertex_mean(pairs, d, mesh.n_vertices)

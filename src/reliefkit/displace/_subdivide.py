@@ -43,10 +43,14 @@ class Refined:
     domain : ndarray of shape (n, d)
         Per refined vertex, LOW's per-vertex attributes interpolated linearly
         (columns 0:3 position on LOW, 3:6 unnormalised smooth normal, then any extra).
+    uv_domain : ndarray of shape (k, d) or None
+        Per refined UV (face-corner attribute), LOW's per-UV attributes interpolated
+        linearly -- e.g. MikkTSpace tangents, which differ across seams.
     """
 
     mesh: Mesh
     domain: np.ndarray
+    uv_domain: np.ndarray | None = None
 
 
 def _four(f: np.ndarray, mid: np.ndarray) -> np.ndarray:
@@ -136,7 +140,8 @@ def _four_edges(f: np.ndarray, edges: np.ndarray, ce: np.ndarray, n: int) -> tup
     return faces4, edges4, ce4
 
 
-def refine_uniform(mesh: Mesh, domain: np.ndarray, *, scheme: str, level: int) -> Refined:
+def refine_uniform(mesh: Mesh, domain: np.ndarray, *, scheme: str, level: int,
+                   uv_domain: np.ndarray | None = None) -> Refined:
     """Subdivide every face ``level`` times with the given scheme.
 
     Parameters
@@ -148,6 +153,8 @@ def refine_uniform(mesh: Mesh, domain: np.ndarray, *, scheme: str, level: int) -
     scheme : {'loop', 'midpoint'}
     level : int
         Number of 1-to-4 splits; faces grow by 4**level.
+    uv_domain : ndarray of shape (k, d), optional
+        Per-UV attributes interpolated linearly (needs UVs).
 
     Notes
     -----
@@ -161,8 +168,12 @@ def refine_uniform(mesh: Mesh, domain: np.ndarray, *, scheme: str, level: int) -
     v, f = mesh.vertices, mesh.faces
     uv, uf = mesh.uvs, mesh.uv_faces
     dom = np.asarray(domain, dtype=np.float64)
+    if uv_domain is not None:
+        if uv is None or len(uv_domain) != len(uv):
+            raise InputError("uv_domain needs one row per UV of the mesh")
+        uv = np.hstack([uv, np.asarray(uv_domain, dtype=np.float64)])  # carried together, split at the end
     if level == 0:
-        return Refined(Mesh(v, f, uv, uf), dom)
+        return _finish(v, f, uv, uf, dom, uv_domain is not None)
     edges, ce = unique_edges(f, len(v))
     if uf is not None:
         uv_edges, uce = unique_edges(uf, len(uv))
@@ -178,4 +189,10 @@ def refine_uniform(mesh: Mesh, domain: np.ndarray, *, scheme: str, level: int) -
             k = len(uv)
             uv = np.concatenate([uv, 0.5 * (uv[uv_edges[:, 0]] + uv[uv_edges[:, 1]])])
             uf, uv_edges, uce = _four_edges(uf, uv_edges, uce, k)
+    return _finish(v, f, uv, uf, dom, uv_domain is not None)
+
+
+def _finish(v, f, uv, uf, dom, has_uv_domain: bool) -> Refined:
+    if has_uv_domain:
+        return Refined(Mesh(v, f, uv[:, :2], uf), dom, uv[:, 2:])
     return Refined(Mesh(v, f, uv, uf), dom)

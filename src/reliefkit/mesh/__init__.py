@@ -7,6 +7,12 @@ from ._io import MESH_SUFFIXES, load_mesh, save_mesh, weld
 from ._mesh import Mesh
 from ._normals import corner_angles, double_areas, face_normals, vertex_normals
 from ._checks import check_mesh, is_watertight, MeshReport
+from ._tangents import bitangents, tangent_to_world, tangents, world_to_tangent
+from ._unwrap import UVSummary, unwrap, uv_summary
+from ._simplify import lowpoly, simplify
+from ._primitives import (
+    Cylinder, ParametricSurface, Plane, Sphere, Torus, cylinder, plane, quarter_cylinder, sphere, torus,
+)
 
 __all__ = [
     "Mesh",
@@ -21,4 +27,23 @@ __all__ = [
     "check_mesh",
     "is_watertight",
     "MeshReport",
+    "tangents",
+    "bitangents",
+    "tangent_to_world",
+    "world_to_tangent",
+    "unwrap",
+    "uv_summary",
+    "UVSummary",
+    "simplify",
+    "lowpoly",
+    "ParametricSurface",
+    "Plane",
+    "Cylinder",
+    "Sphere",
+    "Torus",
+    "plane",
+    "cylinder",
+    "quarter_cylinder",
+    "sphere",
+    "torus",
 ]

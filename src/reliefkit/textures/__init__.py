@@ -6,6 +6,8 @@ Knows nothing of any stage. UV origin bottom-left, v up; image row 0 at the top.
 from ._sampling import ADDRESS_MODES, FILTERS, address, sample, texel_centers, uv_to_texel
 from ._texture import TEXTURE_SUFFIXES, Texture, as_texture, load_texture, save_texture
 from ._transform import TextureTransform
+from ._procedural import procedural, procedural_dims, procedural_image, procedural_names, register_texture
+from ._filtering import MipMap, SummedAreaTable, footprint_texels
 
 __all__ = [
     "Texture",
@@ -20,4 +22,12 @@ __all__ = [
     "texel_centers",
     "FILTERS",
     "ADDRESS_MODES",
+    "procedural",
+    "procedural_names",
+    "procedural_dims",
+    "procedural_image",
+    "register_texture",
+    "MipMap",
+    "SummedAreaTable",
+    "footprint_texels",
 ]

@@ -29,8 +29,8 @@ def address(index: np.ndarray, size: int, mode: str) -> np.ndarray:
     """Map integer texel indices outside [0, size) back inside.
 
     ``wrap`` repeats the image, ``clamp`` repeats the edge texel, ``mirror``
-    reflects (period 2 * size, edge texels not doubled... but repeated once, as
-    OpenGL's GL_MIRRORED_REPEAT).
+    reflects with period 2 * size, each edge texel appearing twice in a row
+    (index -1 -> 0, size -> size - 1), as OpenGL's GL_MIRRORED_REPEAT.
     """
     if mode == "wrap":
         return np.mod(index, size)
@@ -95,6 +95,12 @@ def sample(
     Returns
     -------
     ndarray of shape (..., C), float32
+
+    Raises
+    ------
+    InputError
+        Unknown filter or address mode, ``uv`` not of shape (..., 2), or
+        non-finite ``uv``.
     """
     tex = as_texture(texture)
     if filter not in FILTERS:
@@ -106,6 +112,9 @@ def sample(
         raise InputError(f"uv must have shape (..., 2), got {uv.shape}")
     lead = uv.shape[:-1]
     uv = uv.reshape(-1, 2)
+    if not np.isfinite(uv).all():
+        # NaN would become an arbitrary texel index (and a numpy cast warning), not an error
+        raise InputError("uv contains NaN or infinite values: drop missed rays or unmapped points before sampling")
     if transform is not None and not transform.is_identity():
         uv = transform.to_texture(uv)
     data = tex.data

@@ -123,10 +123,14 @@ def _read_exr(path: Path) -> np.ndarray:
         order = [c for c in ("R", "G", "B", "A") if c in names]
         if "RGBA" in names or "RGB" in names:
             return np.asarray(channels["RGBA" if "RGBA" in names else "RGB"].pixels, dtype=np.float32)
+        # gray(+alpha) first: a (Y, A) file also matches the R/G/B/A test below and would lose Y
+        if "Y" in names:
+            gray = [c for c in ("Y", "A") if c in names]
+            if len(gray) == 1:
+                return np.asarray(channels["Y"].pixels, dtype=np.float32)
+            return np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in gray], axis=-1)
         if order:
             return np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in order], axis=-1)
-        if "Y" in names:
-            return np.asarray(channels["Y"].pixels, dtype=np.float32)
         return np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in names], axis=-1)
 
 
@@ -244,7 +248,12 @@ def save_texture(
             import tifffile
 
             arr = data if bits == 32 else _quantise(data, bits)
-            tifffile.imwrite(tmp, arr[:, :, 0] if arr.shape[2] == 1 else arr,
+            # explicit photometric: tifffile's guess for float RGBA is deprecated (a warning, and
+            # a different layout in future versions)
+            channels = arr.shape[2]
+            tifffile.imwrite(tmp, arr[:, :, 0] if channels == 1 else arr,
+                             photometric="rgb" if channels >= 3 else "minisblack",
+                             planarconfig="contig" if channels > 1 else None,
                              metadata={k: str(v) for k, v in (metadata or {}).items()} or None)
         elif suffix == ".exr":
             _write_exr(data, tmp, metadata)

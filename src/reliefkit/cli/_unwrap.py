@@ -1,0 +1,79 @@
+"""``relief unwrap`` (xatlas UVs) and ``relief lowpoly`` (decimate + unwrap)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from ..errors import InputError
+from ..mesh import MESH_SUFFIXES, Mesh, load_mesh, lowpoly, save_mesh, unwrap, uv_summary
+from ..mesh._simplify import check_face_count
+from ..mesh._unwrap import check_unwrap_options
+from ._progress import console, progress_bar
+
+_OUT_HELP = "Output mesh; its suffix picks the format (OBJ keeps positions welded)."
+_RES_HELP = "Square texture size in texels the charts are packed for (default: xatlas's estimate)."
+_PAD_HELP = "Texels between charts at that resolution."
+
+
+def _check_output(out: Path) -> None:
+    """Fail before any work on an output that could not be written."""
+    if out.suffix.lower() not in MESH_SUFFIXES:
+        raise InputError(f"unsupported output format {out.suffix!r} for {out}: use one of {', '.join(MESH_SUFFIXES)}")
+    if not out.parent.is_dir():
+        raise InputError(f"output folder {out.parent} does not exist: create it first")
+    if out.is_dir():
+        raise InputError(f"output {out} is a folder: give a file name such as {out / 'low.obj'}")
+
+
+def _summary(name: str, before: Mesh, after: Mesh, out: Path, seconds: float) -> str:
+    uv = uv_summary(after)
+    faces = f"{before.n_faces:,}" if before.n_faces == after.n_faces else f"{before.n_faces:,} -> {after.n_faces:,}"
+    return (
+        f"{name}: {faces} faces, {after.n_vertices:,} vertices, {uv.charts} charts, "
+        f"{len(after.uvs):,} UVs, {100 * uv.uv_area:.1f}% of the texture used, {seconds:.2f} s -> {out}"
+    )
+
+
+def unwrap_command(
+    mesh: Annotated[Path, typer.Argument(help="Mesh to unwrap (OBJ, PLY, GLB, OFF, STL); its UVs are replaced.")],
+    out: Annotated[Path, typer.Option("-o", "--out", help=_OUT_HELP)],
+    resolution: Annotated[Optional[int], typer.Option("--resolution", help=_RES_HELP)] = None,
+    padding: Annotated[int, typer.Option("--padding", help=_PAD_HELP)] = 2,
+) -> None:
+    """New UVs with xatlas; positions and faces stay as they are (seams split only UVs)."""
+    start = time.perf_counter()
+    check_unwrap_options(resolution=resolution, padding=padding)
+    _check_output(out)
+    source = load_mesh(mesh)
+    with progress_bar("unwrap") as cb:
+        result = unwrap(source, resolution=resolution, padding=padding, progress=cb)
+        save_mesh(result, out)
+    console.print(_summary(mesh.name, source, result, out, time.perf_counter() - start), highlight=False)
+
+
+def lowpoly_command(
+    high: Annotated[Path, typer.Argument(help="Detailed mesh, e.g. a scan (OBJ, PLY, GLB, OFF, STL).")],
+    faces: Annotated[int, typer.Option("--faces", help="Target triangle count of the coarse mesh.")],
+    out: Annotated[Path, typer.Option("-o", "--out", help=_OUT_HELP)],
+    resolution: Annotated[Optional[int], typer.Option("--resolution", help=_RES_HELP)] = None,
+    padding: Annotated[int, typer.Option("--padding", help=_PAD_HELP)] = 2,
+) -> None:
+    """Decimate HIGH (fast-simplification) and unwrap the result (xatlas): a LOW for `relief bake`."""
+    start = time.perf_counter()
+    check_face_count(faces)
+    check_unwrap_options(resolution=resolution, padding=padding)
+    _check_output(out)
+    source = load_mesh(high)
+    with progress_bar("lowpoly") as cb:
+        result = lowpoly(source, faces=faces, resolution=resolution, padding=padding, progress=cb)
+        save_mesh(result, out)
+    console.print(_summary(high.name, source, result, out, time.perf_counter() - start), highlight=False)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("unwrap")(unwrap_command)
+    app.command("lowpoly")(lowpoly_command)

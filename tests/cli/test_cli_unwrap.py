@@ -1,0 +1,75 @@
+"""``relief unwrap`` and ``relief lowpoly`` through ``reliefkit.cli.main``: outputs, exit codes, no partial files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from reliefkit.cli import main
+from reliefkit.mesh import load_mesh, uv_summary
+
+
+def _exit_code(argv: list[str]) -> int:
+    try:
+        main(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    return 0
+
+
+def test_unwrap_command_writes_welded_obj(spot_path, spot, tmp_path, capsys):
+    out = tmp_path / "spot_uv.obj"
+    assert _exit_code(["unwrap", str(spot_path), "-o", str(out), "--resolution", "256"]) == 0
+    result = load_mesh(out)
+    # the OBJ keeps positions welded: same vertices and faces, new UVs
+    np.testing.assert_allclose(result.vertices, spot.vertices, atol=1e-6)
+    np.testing.assert_array_equal(result.faces, spot.faces)
+    summary = uv_summary(result)
+    assert summary.in_unit_square and summary.mirrored_faces == 0
+    assert "charts" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spot_uv.obj"]
+
+
+def test_lowpoly_command_decimates_and_unwraps(spot_path, tmp_path):
+    out = tmp_path / "low.obj"
+    assert _exit_code(["lowpoly", str(spot_path), "--faces", "800", "-o", str(out), "--resolution", "256"]) == 0
+    low = load_mesh(out)
+    assert abs(low.n_faces - 800) <= 8
+    assert low.has_uvs and uv_summary(low).in_unit_square
+
+
+def test_lowpoly_command_writes_glb(spot_path, tmp_path):
+    out = tmp_path / "low.glb"
+    assert _exit_code(["lowpoly", str(spot_path), "--faces", "500", "-o", str(out)]) == 0
+    assert load_mesh(out).has_uvs
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["unwrap", "{missing}", "-o", "{out}"], "not found"),
+        (["lowpoly", "{missing}", "--faces", "100", "-o", "{out}"], "not found"),
+        (["lowpoly", "{spot}", "--faces", "2", "-o", "{out}"], "faces must be"),
+        (["unwrap", "{spot}", "--resolution", "4", "-o", "{out}"], "resolution must be"),
+        (["unwrap", "{spot}", "-o", "{bad_suffix}"], "unsupported output format"),
+        (["unwrap", "{spot}", "-o", "{no_folder}"], "does not exist"),
+    ],
+)
+def test_unwrap_commands_bad_input_exit_2_without_output(spot_path, tmp_path, capsys, argv, message):
+    paths = {
+        "missing": tmp_path / "missing.obj",
+        "out": tmp_path / "out.obj",
+        "spot": spot_path,
+        "bad_suffix": tmp_path / "out.xyz",
+        "no_folder": tmp_path / "nowhere" / "out.obj",
+    }
+    assert _exit_code([a.format(**paths) for a in argv]) == 2
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("relief: error:") and message in lines[0]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_lowpoly_command_missing_faces_option_is_usage_error(spot_path, tmp_path):
+    assert _exit_code(["lowpoly", str(spot_path), "-o", str(tmp_path / "low.obj")]) == 2
+    assert list(tmp_path.iterdir()) == []
