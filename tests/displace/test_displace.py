@@ -210,3 +210,26 @@ def test_displace_solid_adaptive_auto(spot):
 
     e, ce = unique_edges(r.base.faces, r.base.n_vertices)
     assert edge_lengths(r.base, e, ce, metric="length", texture_shape=None).max() <= 0.0025 * spot.diagonal()
+
+
+def test_relief_normals_zero_height_are_low_smooth_normals(spot):
+    r = displace(spot, height=Texture(np.full((4, 4), 0.5, np.float32)),
+                 settings=DisplaceSettings(scheme="midpoint", level=2))
+    np.testing.assert_allclose(r.relief_normals(), r.directions, atol=1e-9)
+
+
+def test_relief_normals_keep_the_relief_tilt(spot, brick):
+    r = displace(spot, height=Texture(brick), settings=DisplaceSettings(scheme="midpoint", level=2, scale=0.05))
+    own = vertex_normals(r.mesh.vertices, r.mesh.faces)
+    base = vertex_normals(r.base.vertices, r.base.faces)
+    tilt_own = np.einsum("ij,ij->i", own, base)
+    tilt_new = np.einsum("ij,ij->i", r.relief_normals(), r.directions)
+    np.testing.assert_allclose(tilt_new, tilt_own, atol=1e-9)
+
+
+def test_transport_normals_rotates_a_onto_b(rng):
+    from reliefkit.displace import transport_normals
+
+    a = rng.normal(size=(50, 3)); a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b = rng.normal(size=(50, 3)); b /= np.linalg.norm(b, axis=1, keepdims=True)
+    np.testing.assert_allclose(transport_normals(a, a, b), b, atol=1e-12)

@@ -5,7 +5,7 @@ used by the CLI and batch), :class:`DisplaceSettings`, :class:`DisplaceResult`,
 and the subdivision building blocks :func:`subdivide`.
 """
 
-from ._displace import NORMAL_SOURCES, DisplaceResult, DisplaceSettings, corner_heights, displace
+from ._displace import NORMAL_SOURCES, DisplaceResult, DisplaceSettings, corner_heights, displace, transport_normals
 from ._files import displace_files
 from ._subdivide import SCHEMES, Refined, refine_uniform
 from ._adaptive import refine_adaptive
@@ -17,6 +17,7 @@ __all__ = [
     "DisplaceSettings",
     "DisplaceResult",
     "corner_heights",
+    "transport_normals",
     "subdivide",
     "refine_uniform",
     "refine_adaptive",

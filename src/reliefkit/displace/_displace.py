@@ -35,7 +35,7 @@ from ..textures import Texture, TextureTransform, sample
 from ._adaptive import refine_adaptive
 from ._subdivide import SCHEMES, Refined, refine_uniform
 
-__all__ = ["DisplaceSettings", "DisplaceResult", "displace", "corner_heights", "NORMAL_SOURCES"]
+__all__ = ["DisplaceSettings", "DisplaceResult", "displace", "corner_heights", "transport_normals", "NORMAL_SOURCES"]
 
 NORMAL_SOURCES = ("low", "subdivided")
 VECTOR_SPACES = ("tangent", "object")
@@ -151,6 +151,21 @@ class DisplaceResult:
     watertight: bool
     seconds: dict
 
+    def relief_normals(self) -> np.ndarray:
+        """Normals of the displaced surface over LOW's *smooth* base, shape (n, 3).
+
+        The displaced mesh's own normals include the facets of the refined base
+        (flat LOW triangles for midpoint, Loop's shape for loop), which the bump
+        path never sees: it shades LOW's interpolated smooth normals. Rotating each
+        displaced normal by the rotation that takes the base's own normal to the
+        displacement direction keeps exactly the relief's tilt and drops the facets,
+        so zero height gives LOW's smooth normal field and the two paths differ only
+        by what bump mapping fakes.
+        """
+        own = vertex_normals(self.mesh.vertices, self.mesh.faces)
+        base = vertex_normals(self.base.vertices, self.base.faces)
+        return transport_normals(own, base, self.directions)
+
     def summary(self) -> dict:
         return {
             "faces_in": self.faces_in,
@@ -160,6 +175,21 @@ class DisplaceResult:
             "watertight": self.watertight,
             "seconds": self.seconds,
         }
+
+
+def transport_normals(v: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Apply to ``v`` the smallest rotation taking unit ``a`` to unit ``b`` (row-wise).
+
+    R v = v + w x v + w x (w x v) / (1 + a.b) with w = a x b (Rodrigues); rows
+    with a = -b (undefined rotation) are left unchanged.
+    """
+    w = np.cross(a, b)
+    c = np.einsum("ij,ij->i", a, b)
+    ok = c > -1 + 1e-9
+    wv = np.cross(w, v)
+    out = v + wv + np.cross(w, wv) / np.where(ok, 1 + c, 1.0)[:, None]
+    out = np.where(ok[:, None], out, v)
+    return _unit(out)
 
 
 def _unit(a: np.ndarray) -> np.ndarray:
