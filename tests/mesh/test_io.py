@@ -6,13 +6,14 @@ Expected counts for spot.obj come from tests/data/README.md (Keenan Crane's "Spo
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from reliefkit import load_mesh, save_mesh
 from reliefkit.errors import InputError
 from reliefkit.mesh import Mesh, is_watertight, vertex_normals, weld
-from conftest import pymeshlab_sample
 
 
 def test_load_mesh_spot_counts(spot):
@@ -107,7 +108,11 @@ def test_load_mesh_keeps_obj_normals(tmp_path):
 
 
 def test_load_mesh_pymeshlab_sample_bunny():
-    mesh = load_mesh(pymeshlab_sample("bunny10k_textured.obj"))
+    import pymeshlab
+
+    # the same file as tests/conftest.py's pymeshlab_sample("bunny10k_textured.obj")
+    path = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes" / "bunny10k_textured.obj"
+    mesh = load_mesh(path)
     assert mesh.n_faces == 9999 and mesh.has_uvs
     assert mesh.uvs.min() >= 0 and mesh.uvs.max() <= 1
 

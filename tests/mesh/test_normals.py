@@ -61,8 +61,8 @@ def test_corner_angles_equal_igl_and_sum_to_pi(spot):
 
 
 def test_double_areas_equal_igl(spot):
-    np.testing.assert_allclose(double_areas(spot.vertices, spot.faces), igl.doublearea(spot.vertices, spot.faces).ravel(),
-                               rtol=1e-12)
+    expected = igl.doublearea(spot.vertices, spot.faces).ravel()
+    np.testing.assert_allclose(double_areas(spot.vertices, spot.faces), expected, rtol=1e-12)
 
 
 @pytest.mark.parametrize("angle_deg", [1e-6, 90.0, 179.9999])

@@ -313,7 +313,8 @@ def displace(
     elif solid is not None:
         from ..textures import procedural
 
-        h = procedural(solid, mesh.vertices * settings.frequency, **settings.solid_params).astype(np.float64)
+        params = {"frequency": settings.frequency, **settings.solid_params}
+        h = procedural(solid, mesh.vertices, **params).astype(np.float64)
         offsets = (settings.scale * (h - settings.midlevel))[:, None] * directions
     else:
         offsets = _vector_offsets(mesh, refined, vector, directions, settings)

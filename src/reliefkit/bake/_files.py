@@ -1,0 +1,223 @@
+"""``bake_files``: read HIGH and LOW, bake, write the maps and ``bake.json`` (CLI and batch).
+
+Outputs (CONVENTIONS.md, "Outputs"), never sRGB-tagged, all linear data:
+
+- ``normal.png``: 16-bit RGB, ``rgb = (n + 1) / 2`` (tangent or object space, green per ``y``).
+- ``height.exr``: float32 signed distance from LOW to HIGH, mesh units; or
+  ``height.png``: 16-bit, ``h = scale * (value - midlevel)`` with ``midlevel`` 0.5 and
+  ``scale`` recorded, so ``relief displace --scale SCALE`` on LOW reproduces HIGH.
+- ``bump.png``: 16-bit RGB, ``(b_u, b_v) = (rgb[:2] - 0.5) * 2 * bump_scale``
+  (mesh units per UV unit), blue 0.5.
+- ``ao.png``: 16-bit grey, unoccluded fraction. ``position.exr`` / ``curvature.exr``: float.
+- ``coverage.png``: 8-bit grey, fraction of each texel's samples whose ray hit HIGH.
+- ``bake.json``: every parameter, ranges, encodings, miss rate, timings.
+
+Nothing is written unless the whole bake succeeded: every file goes to a
+temporary name first and all are renamed together at the end.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .._atomic import atomic_path
+from .._progress import ProgressCallback
+from ..errors import InputError
+from ..mesh import load_mesh
+from ..textures import save_texture
+from ._bake import _Sampler, bake
+from ._settings import BakeResult, BakeSettings
+
+__all__ = ["bake_files", "write_maps"]
+
+
+def _encode(result: BakeResult) -> tuple[dict[str, tuple], dict]:
+    """(file name, data, bit depth, metadata, colour encoder) per output, and the encodings for bake.json."""
+    s = result.settings
+    out: dict[str, tuple] = {}
+    enc: dict[str, dict] = {}
+    for name, data in result.maps.items():
+        meta = {"reliefkit:map": name}
+        if name == "normal":
+            meta.update({"reliefkit:normal_space": s.normal_space, "reliefkit:y": s.y})
+            out[name] = ("normal.png", data, 16, meta, None)
+            enc[name] = {"file": "normal.png", "space": s.normal_space, "y": s.y, "decode": "n = 2 * rgb - 1"}
+        elif name == "height" and s.height_format == "png":
+            amp = max(-float(data.min()), float(data.max()), 1e-12)
+            scale = 2.0 * amp
+            meta.update({"reliefkit:scale": repr(scale), "reliefkit:midlevel": "0.5"})
+            out[name] = ("height.png", data, 16, meta, _height_colour(scale))
+            enc[name] = {"file": "height.png", "scale": scale, "midlevel": 0.5, "units": "mesh units",
+                         "decode": "h = scale * (value - midlevel)"}
+        elif name == "height":
+            meta.update({"reliefkit:units": "mesh units"})
+            out[name] = ("height.exr", data, 32, meta, None)
+            enc[name] = {"file": "height.exr", "scale": 1.0, "midlevel": 0.0, "units": "mesh units",
+                         "decode": "h = value"}
+        elif name == "bump":
+            bscale = max(-float(data.min()), float(data.max()), 1e-12)
+            meta.update({"reliefkit:bump_scale": repr(bscale)})
+            out[name] = ("bump.png", data, 16, meta, _bump_colour(bscale))
+            enc[name] = {"file": "bump.png", "bump_scale": bscale, "units": "mesh units per UV unit",
+                         "decode": "(b_u, b_v) = (rgb[:2] - 0.5) * 2 * bump_scale"}
+        elif name == "ao":
+            out[name] = ("ao.png", data, 16, meta, None)
+            enc[name] = {"file": "ao.png", "decode": "unoccluded fraction = value"}
+        else:  # position, curvature: float data
+            out[name] = (f"{name}.exr", data, 32, meta, None)
+            enc[name] = {"file": f"{name}.exr", "units": "mesh units" if name == "position" else "1 / mesh units"}
+    out["coverage"] = ("coverage.png", result.coverage[..., None], 8, {"reliefkit:map": "coverage"}, None)
+    enc["coverage"] = {"file": "coverage.png", "decode": "fraction of samples that hit HIGH = value"}
+    return out, enc
+
+
+def _quantise(data: np.ndarray, bits: int, encode=None, *, rows: int = 512) -> np.ndarray:
+    """Round ``encode(data)`` (floats in [0, 1]) to 8/16-bit integers, a band of rows at a time.
+
+    ``encode`` maps a band of ``data`` to its colour values (default: as is); a
+    band at a time, so no full-size float temporaries are made.
+    """
+    scale = np.float32((1 << bits) - 1)
+    out = None
+    for r0 in range(0, data.shape[0], rows):
+        band = data[r0 : r0 + rows]
+        band = np.clip(band if encode is None else encode(band), 0.0, 1.0)
+        band *= scale
+        if out is None:
+            out = np.empty((data.shape[0],) + band.shape[1:], dtype=np.uint8 if bits == 8 else np.uint16)
+        out[r0 : r0 + rows] = np.rint(band, out=band)
+    return out[..., 0] if out.shape[2] == 1 else out
+
+
+def _write_png(data: np.ndarray, path: Path, bits: int, metadata: dict, encode=None) -> None:
+    """8/16-bit PNG, never colour-tagged, with tEXt metadata (as :func:`reliefkit.textures.save_texture`).
+
+    Quantised here band by band because an 8192^2 RGB map is 800 MB as float32
+    and save_texture's whole-image quantisation would need three such copies.
+    """
+    import imagecodecs
+
+    from ..textures._texture import _png_add_text
+
+    png = imagecodecs.png_encode(_quantise(data, bits, encode), level=6)
+    path.write_bytes(_png_add_text(png, metadata) if metadata else png)
+
+
+def _bump_colour(bscale: float):
+    def encode(band: np.ndarray) -> np.ndarray:
+        rgb = np.full(band.shape[:2] + (3,), 0.5, np.float32)
+        rgb[..., :2] += band / np.float32(2.0 * bscale)
+        return rgb
+    return encode
+
+
+def _height_colour(scale: float):
+    def encode(band: np.ndarray) -> np.ndarray:
+        return 0.5 + band / np.float32(scale)
+    return encode
+
+
+def write_maps(result: BakeResult, outdir: str | os.PathLike, *, extra: dict | None = None) -> dict:
+    """Write a :class:`BakeResult` to ``outdir`` (all files or none) and return the bake.json content."""
+    outdir = Path(outdir)
+    files, encodings = _encode(result)
+    summary = {
+        "stage": "bake",
+        "settings": result.settings.to_dict(),
+        **(extra or {}),
+        "outputs": {name: str(outdir / f[0]) for name, f in files.items()} | {"json": str(outdir / "bake.json")},
+        "encodings": encodings,
+        "stats": result.stats,
+    }
+    with contextlib.ExitStack() as stack:
+        for fname, data, bits, meta, encode in files.values():
+            tmp = stack.enter_context(atomic_path(outdir / fname))
+            if fname.endswith(".png"):
+                _write_png(data, tmp, bits, meta, encode)
+            else:
+                save_texture(data, tmp, bit_depth=bits, metadata=meta)
+        tmp = stack.enter_context(atomic_path(outdir / "bake.json"))
+        tmp.write_text(json.dumps(summary, indent=2, default=float))
+    return summary
+
+
+def bake_files(
+    high_path: str | os.PathLike,
+    low_path: str | os.PathLike,
+    outdir: str | os.PathLike,
+    *,
+    cage: str | os.PathLike | None = None,
+    gltf: str | os.PathLike | None = None,
+    progress: ProgressCallback | None = None,
+    **options,
+) -> dict:
+    """Bake HIGH onto LOW from files and write the maps to ``outdir``.
+
+    Parameters
+    ----------
+    high_path, low_path : path-like
+        Meshes (OBJ, PLY, GLB, ...); LOW needs UVs.
+    outdir : path-like
+        Folder for ``normal.png``, ``height.exr`` ... and ``bake.json`` (created).
+    cage : path-like, optional
+        A cage mesh with LOW's topology (rays start on it).
+    gltf : path-like, optional
+        Also write LOW with the baked normal map and its tangents as ``.glb``
+        (needs ``normal`` in tangent space).
+    progress : callable, optional
+        ``progress(done, total, label)``.
+    **options
+        Fields of :class:`BakeSettings` (``maps``, ``size``, ``samples``,
+        ``front``, ``rear``, ``padding``, ``normal_space``, ``y``, ...).
+
+    Returns
+    -------
+    dict
+        The content of ``bake.json``: settings, outputs, encodings, stats.
+
+    Raises
+    ------
+    InputError
+        Unreadable meshes, bad options, LOW without UVs, HIGH out of reach;
+        nothing is written then.
+    """
+    t0 = time.perf_counter()
+    if isinstance(options.get("maps"), str):
+        options["maps"] = tuple(options["maps"].split(","))
+    settings = BakeSettings.from_dict(options)
+    if gltf is not None:
+        if "normal" not in settings.maps or settings.normal_space != "tangent":
+            raise InputError("--gltf needs a tangent-space normal map: add normal to --maps and keep "
+                             "--normal-space tangent")
+        if Path(gltf).suffix.lower() != ".glb":
+            raise InputError(f"--gltf writes a binary glTF: give a .glb path, got {gltf}")
+    high = load_mesh(high_path)
+    low = load_mesh(low_path)
+    cage_mesh = load_mesh(cage) if cage is not None else None
+    t_load = time.perf_counter() - t0
+    result = bake(high, low, settings=settings, cage=cage_mesh, progress=progress)
+    extra = {"inputs": {"high": str(high_path), "low": str(low_path), "cage": str(cage) if cage else None}}
+    t1 = time.perf_counter()
+    summary = write_maps(result, outdir, extra=extra)
+    result.stats["timings"]["load"] = t_load
+    result.stats["timings"]["write"] = time.perf_counter() - t1
+    if gltf is not None:
+        from ._gltf import export_gltf
+
+        normal = result.maps["normal"]
+        if settings.y == "directx":
+            normal = normal.copy()
+            normal[..., 1] = 1.0 - normal[..., 1]
+        frames = _Sampler(low, None, tangent=True).tangents
+        export_gltf(low, normal, frames, gltf)
+        summary["outputs"]["gltf"] = str(gltf)
+    # rewrite the sidecar with the final timings (atomic; the maps are already in place)
+    with atomic_path(Path(outdir) / "bake.json") as tmp:
+        tmp.write_text(json.dumps(summary, indent=2, default=float))
+    return summary

@@ -1,0 +1,58 @@
+"""``relief bake``: normal, height, bump (and AO, position, curvature) maps from HIGH onto LOW's UVs."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from ..bake import BakeWarning, bake_files
+from ._progress import console, progress_bar
+
+
+def bake_command(
+    high: Annotated[Path, typer.Option("--high", exists=True, dir_okay=False, help="Detailed mesh (e.g. the output of relief displace, or a scan).")],
+    low: Annotated[Path, typer.Option("--low", exists=True, dir_okay=False, help="Coarse mesh with UVs (relief unwrap makes them).")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="Output folder for the maps and bake.json.")],
+    maps: Annotated[str, typer.Option("--maps", help="Comma-separated: normal,height,bump,ao,position,curvature.")] = "normal,height,bump",
+    size: Annotated[int, typer.Option("--size", help="Map size in texels (square).")] = 2048,
+    samples: Annotated[int, typer.Option("--samples", help="Rays per texel (stratified jitter).")] = 1,
+    front: Annotated[str, typer.Option("--front", help="Ray start in front of LOW: mesh units or N% of the diagonal.")] = "1%",
+    rear: Annotated[str, typer.Option("--rear", help="How far behind LOW rays look: mesh units or N%.")] = "1%",
+    cage: Annotated[Optional[Path], typer.Option("--cage", exists=True, dir_okay=False, help="Cage mesh with LOW's topology (replaces --front).")] = None,
+    padding: Annotated[int, typer.Option("--padding", help="Edge padding around UV islands, texels.")] = 8,
+    normal_space: Annotated[str, typer.Option("--normal-space", help="tangent (MikkTSpace) or object.")] = "tangent",
+    y: Annotated[str, typer.Option("--y", help="Green channel: opengl (+Y up, glTF/Blender) or directx.")] = "opengl",
+    miss: Annotated[str, typer.Option("--miss", help="Rays that find nothing: closest (nearest point) or mark.")] = "closest",
+    height_format: Annotated[str, typer.Option("--height-format", help="exr (float, mesh units) or png (16-bit).")] = "exr",
+    ao_rays: Annotated[int, typer.Option("--ao-rays", help="Hemisphere rays per sample for ao.")] = 16,
+    ao_distance: Annotated[str, typer.Option("--ao-distance", help="Occluder range for ao: mesh units or N%.")] = "10%",
+    gltf: Annotated[Optional[Path], typer.Option("--gltf", help="Also write LOW with the normal map as a .glb.")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the jitter and AO rays.")] = 0,
+) -> None:
+    """Bake HIGH's detail into maps on LOW's UV layout (writes nothing on bad input)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", BakeWarning)
+        with progress_bar("bake") as cb:
+            summary = bake_files(
+                high, low, out, cage=cage, gltf=gltf, progress=cb, maps=maps, size=size, samples=samples,
+                front=front, rear=rear, padding=padding, normal_space=normal_space, y=y, miss=miss,
+                height_format=height_format, ao_rays=ao_rays, ao_distance=ao_distance, seed=seed,
+            )
+    for w in caught:
+        if issubclass(w.category, BakeWarning):
+            console.print(f"relief: warning: {w.message}", highlight=False)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    st = summary["stats"]
+    console.print(
+        f"baked {', '.join(summary['settings']['maps'])} at {st['size'][1]}x{st['size'][0]}: "
+        f"{st['rays']:,} rays, miss rate {100 * st['miss_rate']:.2f}%, {st['timings']['total']:.2f} s -> {out}",
+        highlight=False,
+    )
+
+
+def register(app: typer.Typer) -> None:
+    app.command("bake")(bake_command)

@@ -1,0 +1,121 @@
+"""``relief compare``: render the bump path and the displacement path, measure the difference, write a report."""
+
+from __future__ import annotations
+
+import contextlib
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from ..compare import compare_files
+from ..errors import InputError
+from ._progress import console, progress_bar
+
+
+def _pair(text: str | None, name: str) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    parts = text.split(",")
+    try:
+        a, b = (float(p) for p in parts)
+    except ValueError:
+        raise InputError(f"{name} must be AZIMUTH,ELEVATION in degrees, e.g. 30,45; got {text!r}") from None
+    return a, b
+
+
+def _triple(text: str | None, name: str) -> tuple[float, float, float] | None:
+    if text is None:
+        return None
+    try:
+        x, y, z = (float(p) for p in text.split(","))
+    except ValueError:
+        raise InputError(f"{name} must be three numbers x,y,z, e.g. 0,0,1; got {text!r}") from None
+    return x, y, z
+
+
+def compare_command(
+    out: Annotated[Path, typer.Option("-o", "--out", help="Report folder (report.html, metrics.json, PNGs).")],
+    low: Annotated[Optional[Path], typer.Argument(help="Coarse mesh with UVs (both paths are made from it).")] = None,
+    height: Annotated[Optional[Path], typer.Option("--height", help="Height map: bump path's map and LOW's displacement.")] = None,
+    scale: Annotated[float, typer.Option("--scale", help="Displacement per unit height, mesh units (the amplitude).")] = 0.02,
+    midlevel: Annotated[float, typer.Option("--midlevel", help="Height value that does not move.")] = 0.5,
+    bump_from: Annotated[Optional[Path], typer.Option("--bump-from", help="Coarse mesh of the bump path (instead of LOW).")] = None,
+    normal_map: Annotated[Optional[Path], typer.Option("--normal-map", help="Tangent-space normal map for the bump path.")] = None,
+    disp_from: Annotated[Optional[Path], typer.Option("--disp-from", help="Already-displaced mesh for the displacement path.")] = None,
+    scene: Annotated[Optional[Path], typer.Option("--scene", help="Scene template (TOML/JSON): camera, lights, ground, material.")] = None,
+    sweep: Annotated[Optional[list[str]], typer.Option("--sweep", help="NAME=START:STOP:COUNT (or NAME=a,b,c); NAME in amplitude, light_elevation, light_azimuth, view_angle, camera_azimuth. Repeat for a grid.")] = None,
+    width: Annotated[int, typer.Option("--width", help="Render width, pixels.")] = 192,
+    height_px: Annotated[int, typer.Option("--height-px", help="Render height, pixels.")] = 192,
+    fov: Annotated[float, typer.Option("--fov", help="Vertical field of view, degrees.")] = 35.0,
+    camera: Annotated[Optional[str], typer.Option("--camera", help="Camera AZIMUTH,ELEVATION in degrees about the up axis.")] = None,
+    light: Annotated[Optional[str], typer.Option("--light", help="Key light AZIMUTH,ELEVATION in degrees.")] = None,
+    light_intensity: Annotated[float, typer.Option("--light-intensity", help="Key light intensity.")] = 1.0,
+    ambient: Annotated[float, typer.Option("--ambient", help="Ambient term, fraction of the albedo.")] = 0.05,
+    up: Annotated[Optional[str], typer.Option("--up", help="World up axis x,y,z (angles and ground plane).")] = None,
+    ground: Annotated[bool, typer.Option("--ground/--no-ground", help="Ground plane that receives the cast shadows.")] = True,
+    specular: Annotated[float, typer.Option("--specular", help="Blinn-Phong weight of the object's material.")] = 0.0,
+    base_color: Annotated[Optional[str], typer.Option("--base-color", help="Linear albedo r,g,b of the object.")] = None,
+    key_light: Annotated[int, typer.Option("--key-light", help="Index of the light the shadow metrics use (with --scene).")] = 0,
+    angle_bins: Annotated[int, typer.Option("--angle-bins", help="Bins of the error-by-view-angle curve over 0..90 deg.")] = 9,
+    supersample: Annotated[int, typer.Option("--supersample", help="Samples per pixel side.")] = 1,
+    terminator_fix: Annotated[bool, typer.Option("--terminator-fix", help="Apply Chiang et al.'s shadow-terminator term to the bump path.")] = False,
+    grazing_angle: Annotated[float, typer.Option("--grazing-angle", help="View angle (deg from the coarse normal) counted as grazing.")] = 60.0,
+    scheme: Annotated[str, typer.Option("--scheme", help="Subdivision before displacement: midpoint or loop.")] = "midpoint",
+    disp_normals: Annotated[str, typer.Option("--disp-normals", help="Displacement path shading: relief (over LOW's smooth normals) or geometric.")] = "relief",
+    level: Annotated[Optional[int], typer.Option("--level", help="Uniform subdivision level (default: adaptive).")] = None,
+    max_edge: Annotated[Optional[str], typer.Option("--max-edge", help="Adaptive edge bound: 'auto' (one texel), a length or N%.")] = "auto",
+    envelope_metric: Annotated[str, typer.Option("--envelope-metric", help="Error of the validity envelope, group.key.")] = "image.flip_mean",
+    envelope_threshold: Annotated[float, typer.Option("--envelope-threshold", help="Largest acceptable envelope error.")] = 0.05,
+) -> None:
+    """Quantify what bump mapping gets wrong against true displacement, with an HTML report."""
+    if low is not None and bump_from is not None:
+        raise InputError("give the coarse mesh once: either LOW or --bump-from LOW")
+    low = low if low is not None else bump_from
+    if low is None:
+        raise InputError("no coarse mesh: give LOW (relief compare LOW --height MAP -o DIR) or --bump-from LOW")
+    options: dict = dict(midlevel=midlevel, width=width, height_px=height_px, fov=fov,
+                         light_intensity=light_intensity, ambient=ambient, ground=ground, specular=specular,
+                         supersample=supersample, terminator_fix=terminator_fix, grazing_angle=grazing_angle,
+                         scheme=scheme, disp_normals=disp_normals, level=level, max_edge=None if level is not None else max_edge,
+                         key_light=key_light, angle_bins=angle_bins)
+    if (bc := _triple(base_color, "--base-color")) is not None:
+        options["base_color"] = bc
+    if (c := _pair(camera, "--camera")) is not None:
+        options.update(camera_azimuth=c[0], camera_elevation=c[1])
+    if (l_ := _pair(light, "--light")) is not None:
+        options.update(light_azimuth=l_[0], light_elevation=l_[1])
+    if (u := _triple(up, "--up")) is not None:
+        options["up"] = u
+    if max_edge not in (None, "auto"):
+        try:
+            options["max_edge"] = float(max_edge)
+        except ValueError:
+            options["max_edge"] = max_edge  # "N%", resolved by displace
+    with contextlib.ExitStack() as stack:
+        bar = []
+
+        def cb(done: int, total: int, label: str = "") -> None:
+            # the bar starts with the first comparison, after the inputs were checked, so that a
+            # bad-input message stays the only line printed
+            if not bar:
+                bar.append(stack.enter_context(progress_bar("compare")))
+            bar[0](done, total, label)
+
+        doc = compare_files(low, out, height=height, normal_map=normal_map, high=disp_from, scale=scale,
+                            scene=scene, sweep=tuple(sweep or ()), envelope_metric=envelope_metric,
+                            envelope_threshold=envelope_threshold, progress=cb, **options)
+    last = doc["records"][-1]["metrics"]
+    console.print(
+        f"{len(doc['records'])} comparison(s); last: silhouette {last['silhouette']['pixels']} px, "
+        f"cast shadow 1-IoU {last['cast_shadow']['one_minus_iou']:.3g}, "
+        f"self-shadow rate {last['self_shadow']['rate']:.3g}, averted rate {last['averted']['rate']:.3g}, "
+        f"RMSE {last['image']['rmse']:.3g}, FLIP {last['image']['flip_mean']:.3g} "
+        f"-> {Path(out) / 'report.html'}",
+        highlight=False,
+    )
+
+
+def register(app: typer.Typer) -> None:
+    app.command("compare")(compare_command)

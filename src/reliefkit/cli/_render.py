@@ -1,0 +1,96 @@
+"""``relief render`` (a scene file or a mesh, quick form) and ``relief envmap`` (six cube faces)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from ..errors import InputError
+from ..render import envmap_files, render_files
+from ._progress import console, progress_bar
+
+_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
+         "-x": (-1.0, 0.0, 0.0), "-y": (0.0, -1.0, 0.0), "-z": (0.0, 0.0, -1.0)}
+
+
+def _numbers(text: str, n: int, option: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != n:
+        raise InputError(f"{option} takes {n} comma-separated numbers, got {text!r}")
+    return values
+
+
+def render_command(
+    scene: Annotated[Path, typer.Argument(help="Scene (.toml/.json) or a mesh for the quick form.")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="Image: .png (display, sRGB) or .exr (linear radiance).")],
+    aov: Annotated[Optional[Path], typer.Option("--aov", help="Folder for every per-pixel buffer (NPY + PNG/EXR views).")] = None,
+    supersample: Annotated[int, typer.Option("--supersample", help="N x N samples per pixel (ground truth for filters).")] = 1,
+    exposure: Annotated[float, typer.Option("--exposure", help="Radiance scale before display encoding.")] = 1.0,
+    width: Annotated[Optional[int], typer.Option("--width", help="Image width, pixels (overrides the scene).")] = None,
+    height_px: Annotated[Optional[int], typer.Option("--height-px", help="Image height, pixels (overrides the scene).")] = None,
+    normal_map: Annotated[Optional[Path], typer.Option("--normal-map", help="Quick form: tangent-space normal map.")] = None,
+    height: Annotated[Optional[Path], typer.Option("--height", help="Quick form: height map for bump shading.")] = None,
+    bump_map: Annotated[Optional[Path], typer.Option("--bump-map", help="Quick form: baked (b_u, b_v) derivative map.")] = None,
+    bump_scale: Annotated[float, typer.Option("--bump-scale", help="Quick form: height per map unit, mesh units.")] = 1.0,
+    texture: Annotated[Optional[Path], typer.Option("--texture", help="Quick form: base-colour image (8-bit = sRGB).")] = None,
+    light: Annotated[Optional[list[str]], typer.Option("--light", help="Quick form: directional light AZ,EL degrees (repeatable).")] = None,
+    view: Annotated[str, typer.Option("--view", help="Quick form: camera AZ,EL degrees about --up.")] = "30,20",
+    fov: Annotated[float, typer.Option("--fov", help="Quick form: vertical field of view, degrees.")] = 40.0,
+    up: Annotated[str, typer.Option("--up", help="Quick form: up axis of the mesh (x, y, z, -x, ...); OBJ files are usually y.")] = "z",
+    ground: Annotated[bool, typer.Option("--ground/--no-ground", help="Quick form: a floor that receives shadows.")] = False,
+) -> None:
+    """Ray-cast a scene (or a mesh with a normal or height map) to an image."""
+    quick = {}
+    if scene.suffix.lower() not in (".toml", ".json"):
+        if up not in _AXES:
+            raise InputError(f"--up must be one of {', '.join(_AXES)}, got {up!r}")
+        quick = dict(
+            normal_map=normal_map, height_map=height, bump_map=bump_map, bump_scale=bump_scale,
+            base_color=texture if texture is not None else (0.8, 0.8, 0.8),
+            lights=tuple(_numbers(x, 2, "--light") for x in (light or ["30,45"])),
+            azimuth=_numbers(view, 2, "--view")[0], elevation=_numbers(view, 2, "--view")[1],
+            fov=fov, up=_AXES[up], ground=ground,
+        )
+    elif normal_map or height or bump_map or light or texture:
+        raise InputError("--normal-map, --height, --bump-map, --texture and --light are for the quick form (a mesh); "
+                         "put maps and lights in the scene file")
+    with progress_bar("render") as cb:
+        summary = render_files(scene, out, aov_dir=aov, supersample=supersample, exposure=exposure, width=width,
+                               height=height_px, progress=cb, **quick)
+    info = summary["render"]
+    console.print(
+        f"{scene.name}: {info['width']}x{info['height']} px, {info['triangles']:,} triangles, "
+        f"{info['lights']} light(s), coverage {summary['coverage']:.1%}, {summary['seconds']:.2f} s -> {summary['output']}"
+        + (f" (+ buffers in {summary['aovs']})" if aov else ""),
+        highlight=False,
+    )
+
+
+def envmap_command(
+    scene: Annotated[Path, typer.Argument(help="Scene (.toml/.json).")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="Folder for the faces px, nx, py, ny, pz, nz.")],
+    position: Annotated[Optional[str], typer.Option("--position", help="X,Y,Z of the map's centre (default: the objects' centre).")] = None,
+    size: Annotated[int, typer.Option("--size", help="Face size, pixels.")] = 256,
+    hide: Annotated[Optional[list[str]], typer.Option("--hide", help="Object name to leave out (repeatable), e.g. the mirror.")] = None,
+    fmt: Annotated[str, typer.Option("--format", help="exr (linear) or png (display).")] = "exr",
+    supersample: Annotated[int, typer.Option("--supersample", help="N x N samples per pixel.")] = 1,
+) -> None:
+    """Render a cube environment map of a scene from one point (six 90-degree faces)."""
+    if fmt not in ("exr", "png"):
+        raise InputError(f"--format must be exr or png, got {fmt!r}")
+    pos = _numbers(position, 3, "--position") if position else None
+    with progress_bar("envmap") as cb:
+        summary = envmap_files(scene, out, position=pos, size=size, supersample=supersample, suffix="." + fmt,
+                               hide=tuple(hide or ()), progress=cb)
+    console.print(f"{scene.name}: cube map {size}x{size} x 6 from {tuple(round(p, 4) for p in summary['position'])}, "
+                  f"{summary['seconds']:.2f} s -> {summary['output']}", highlight=False)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("render")(render_command)
+    app.command("envmap")(envmap_command)

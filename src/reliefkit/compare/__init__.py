@@ -1,0 +1,63 @@
+"""Quantify what bump mapping gets wrong: the bump path against the displacement path.
+
+Public API: :func:`compare` (one comparison), :func:`compare_sweep` (a grid of
+them), :func:`compare_files` (paths in, ``report.html`` + ``metrics.json`` out),
+:func:`evaluate` (metrics from two existing renders), the metric registry
+(:func:`register_metric`, :func:`metric_names`) and the sweep helpers. Every
+metric is defined in docs/metrics.md.
+"""
+
+# metric modules register in this order; attribution comes last because it
+# reads the masks of the others
+from . import _geometry_metrics, _shading_metrics, _image_metrics  # noqa: F401  (registration)
+from ._compare import ComparisonResult, compare, compare_sweep, evaluate, json_safe, texel_length
+from ._context import MetricContext, luminance, srgb_encode
+from ._contours import contour_distance, perimeter
+from ._image_metrics import ATTRIBUTION_ORDER, attribution_labels
+from ._registry import evaluate_metrics, get_metric, metric_names, register_metric
+from ._report import METRICS_SCHEMA_VERSION, compare_files
+from ._scenes import CompareSettings, Surfaces, build_scenes
+from ._shading_metrics import apply_terminator_fix, terminator_factor
+from ._sweep import (
+    SWEEP_PARAMETERS,
+    Envelope,
+    SweepAxis,
+    height_wavelength,
+    parse_sweep,
+    sweep_points,
+    validity_envelope,
+)
+
+__all__ = [
+    "compare",
+    "compare_sweep",
+    "compare_files",
+    "evaluate",
+    "ComparisonResult",
+    "CompareSettings",
+    "Surfaces",
+    "build_scenes",
+    "MetricContext",
+    "register_metric",
+    "metric_names",
+    "get_metric",
+    "evaluate_metrics",
+    "SWEEP_PARAMETERS",
+    "SweepAxis",
+    "parse_sweep",
+    "sweep_points",
+    "Envelope",
+    "validity_envelope",
+    "height_wavelength",
+    "texel_length",
+    "terminator_factor",
+    "apply_terminator_fix",
+    "attribution_labels",
+    "ATTRIBUTION_ORDER",
+    "contour_distance",
+    "perimeter",
+    "srgb_encode",
+    "luminance",
+    "json_safe",
+    "METRICS_SCHEMA_VERSION",
+]

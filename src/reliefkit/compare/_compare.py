@@ -1,0 +1,405 @@
+"""Library entry points: :func:`evaluate` (two renders in), :func:`compare` and :func:`compare_sweep`.
+
+``compare`` renders the bump path and the displacement path of the same input
+with the same camera, lights and material (``reliefkit.compare._scenes``) and
+runs every registered metric (docs/metrics.md) on the pair.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .._progress import ProgressCallback, report
+from ..errors import InputError
+from ..mesh import Mesh, double_areas, load_mesh
+from ..textures import Texture, as_texture, load_texture
+from ._context import MetricContext
+from ._registry import evaluate_metrics
+from ._scenes import CompareSettings, Surfaces, build_scenes
+from ._shading_metrics import apply_terminator_fix
+from ._sweep import SweepAxis, sweep_points
+
+__all__ = ["ComparisonResult", "evaluate", "compare", "compare_sweep", "json_safe", "texel_length"]
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` with NaN and infinities as None and numpy scalars/arrays as Python types."""
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_safe(value.tolist())
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer, int)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class ComparisonResult:
+    """The metrics of one bump-vs-displacement comparison.
+
+    Attributes
+    ----------
+    metrics : dict
+        ``{metric name: {key: value}}`` (docs/metrics.md).
+    params : dict
+        Every parameter that produced it (settings, swept values, camera, lights, inputs).
+    context : MetricContext
+        The two renders and the error masks (for pictures; not serialised).
+    seconds : dict
+        Wall-clock time of the stages.
+    """
+
+    metrics: dict
+    params: dict = field(default_factory=dict)
+    context: MetricContext | None = field(default=None, repr=False)
+    seconds: dict = field(default_factory=dict)
+
+    @property
+    def bump(self):
+        """The bump path's RenderResult."""
+        return self.context.bump
+
+    @property
+    def disp(self):
+        """The displacement path's RenderResult."""
+        return self.context.disp
+
+    def to_dict(self) -> dict:
+        """JSON-serialisable record: ``params``, ``metrics``, ``seconds`` (NaN and inf as None)."""
+        return json_safe({"params": self.params, "metrics": self.metrics, "seconds": self.seconds})
+
+
+def evaluate(
+    bump,
+    disp,
+    *,
+    bump_image: np.ndarray | None = None,
+    height: "Texture | np.ndarray | None" = None,
+    scale: float = 1.0,
+    midlevel: float = 0.5,
+    texture_shape: tuple[int, int] | None = None,
+    light: int = 0,
+    grazing_angle: float = 60.0,
+    angle_bins: int = 9,
+    metrics: list[str] | None = None,
+) -> ComparisonResult:
+    """Run the metrics on two renders of the same scene.
+
+    Parameters
+    ----------
+    bump, disp : RenderResult
+        Bump path and displacement path (same camera and lights).
+    bump_image : ndarray of shape (H, W, 3), optional
+        Replaces ``bump.image`` (e.g. the terminator-fixed image).
+    height : Texture or ndarray, optional
+        Height map, for the parallax prediction; ``scale``, ``midlevel`` as in displacement.
+    texture_shape : tuple of int, optional
+        (rows, columns) of the texture the uv shift is counted in (default: the height map's).
+    light : int
+        Key light index.
+    grazing_angle, angle_bins :
+        See :class:`MetricContext`.
+    metrics : list of str, optional
+        Names of registered metrics (default: all).
+
+    Returns
+    -------
+    ComparisonResult
+
+    Raises
+    ------
+    InputError
+        Different image sizes or a bad light index.
+    """
+    h = None if height is None else as_texture(height)
+    if h is not None and h.channels > 1:
+        h = h.luminance()
+    ctx = MetricContext(bump=bump, disp=disp, bump_image=bump_image, height=None if h is None else h.data,
+                        scale=scale, midlevel=midlevel, texture_shape=texture_shape, light=light,
+                        grazing_angle=grazing_angle, angle_bins=angle_bins)
+    t0 = time.perf_counter()
+    values = evaluate_metrics(ctx, metrics)
+    return ComparisonResult(metrics=values, context=ctx, seconds={"metrics": time.perf_counter() - t0})
+
+
+def _texture(value, what: str) -> Texture | None:
+    if value is None:
+        return None
+    if isinstance(value, (str, os.PathLike)):
+        if not os.path.isfile(value):
+            raise InputError(f"{what} {os.fspath(value)!r} does not exist: check the path")
+        return load_texture(value)
+    return as_texture(value)
+
+
+def _mesh(value, what: str) -> Mesh:
+    if isinstance(value, Mesh):
+        return value
+    if isinstance(value, (str, os.PathLike)):
+        if not os.path.isfile(value):
+            raise InputError(f"{what} {os.fspath(value)!r} does not exist: check the path")
+        return load_mesh(value)
+    raise InputError(f"{what} must be a Mesh or a mesh file path, got {type(value).__name__}")
+
+
+def texel_length(mesh: Mesh, shape: tuple[int, int]) -> float:
+    """Mean length of one texel of an (rows, cols) texture on the surface of ``mesh``, mesh units."""
+    area3 = double_areas(mesh.vertices, mesh.faces).sum() / 2.0
+    uv = mesh.corner_uvs()
+    e1, e2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    area_uv = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum() / 2.0
+    if area_uv <= 0:
+        raise InputError("the mesh's UVs have zero area: unwrap it (`relief unwrap`)")
+    return float(math.sqrt(area3 / (area_uv * shape[0] * shape[1])))
+
+
+class _SurfaceSource:
+    """Makes the two surfaces for any amplitude, displacing LOW only once."""
+
+    def __init__(self, low, height, normal_map, high, settings: CompareSettings) -> None:
+        self.low = _mesh(low, "LOW mesh")
+        self.height = _texture(height, "height map")
+        if self.height is not None and self.height.channels > 1:
+            self.height = self.height.luminance()
+        self.normal_map = _texture(normal_map, "normal map")
+        self.high = None if high is None else _mesh(high, "displaced (HIGH) mesh")
+        if self.height is None and self.normal_map is None:
+            raise InputError("the bump path needs a height map (--height MAP) or a normal map (--normal-map MAP)")
+        if self.high is None and self.height is None:
+            raise InputError("the displacement path needs a height map (--height MAP) or a displaced mesh "
+                             "(--disp-from HIGH)")
+        self.low.require_uvs("the bump path's height or normal map")
+        self._displaced = None
+        self._base_normals = None
+        self.settings = settings
+
+    @property
+    def amplitude_fixed(self) -> bool:
+        """True when the amplitude cannot change the surfaces (normal map and HIGH mesh given)."""
+        return self.high is not None and self.normal_map is not None
+
+    def texture_shape(self) -> tuple[int, int]:
+        tex = self.height if self.height is not None else self.normal_map
+        return (tex.height, tex.width)
+
+    def surfaces(self, amplitude: float) -> Surfaces:
+        if self.high is not None:
+            disp = self.high
+        else:
+            if self._displaced is None:
+                from ..displace import DisplaceSettings, displace
+
+                s = self.settings
+                level, max_edge = (s.level, None) if s.level is not None else (None, s.max_edge)
+                # displace once at unit scale: the offsets are linear in the scale
+                self._displaced = displace(self.low, height=self.height, settings=DisplaceSettings(
+                    scale=1.0, midlevel=s.midlevel, scheme=s.scheme, level=level, max_edge=max_edge))
+            res = self._displaced
+            disp = res.mesh.replace(vertices=res.base.vertices + amplitude * res.offsets, corner_normals=None)
+            if self.settings.disp_normals == "relief":
+                from ..displace import transport_normals
+                from ..mesh import vertex_normals
+
+                if self._base_normals is None:
+                    self._base_normals = vertex_normals(res.base.vertices, res.base.faces)
+                own = vertex_normals(disp.vertices, disp.faces)
+                relief = transport_normals(own, self._base_normals, res.directions)
+                disp = disp.replace(corner_normals=relief[disp.faces])
+                return Surfaces(low=self.low, disp=disp, height=self.height, normal_map=self.normal_map,
+                                disp_normals="mesh")
+        return Surfaces(low=self.low, disp=disp, height=self.height, normal_map=self.normal_map)
+
+
+def _angles(direction, up) -> tuple[float, float]:
+    """(azimuth, elevation) in degrees of ``direction`` about ``up`` (reliefkit.render's convention)."""
+    u = np.asarray(up, float) / np.linalg.norm(up)
+    ref = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = ref - ref.dot(u) * u
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(u, e1)
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    return (math.degrees(math.atan2(d.dot(e2), d.dot(e1))), math.degrees(math.asin(np.clip(d.dot(u), -1, 1))))
+
+
+def _angles_from_template(s: CompareSettings, scene, point: dict) -> CompareSettings:
+    """With a scene template, the angles a sweep does not vary come from the template's camera and key light."""
+    changes = {}
+    if any(k in point for k in ("view_angle", "camera_azimuth")):
+        az, el = _angles(np.subtract(scene.camera.eye, scene.camera.target), s.up)
+        if "camera_azimuth" not in point:
+            changes["camera_azimuth"] = az
+        if "view_angle" not in point:
+            changes["camera_elevation"] = el
+    lights = scene.lights
+    if any(k in point for k in ("light_elevation", "light_azimuth")) and s.key_light < len(lights) and hasattr(
+            lights[s.key_light], "direction_to_light"):
+        az, el = _angles(lights[s.key_light].direction_to_light, s.up)
+        changes.update({k: v for k, v in (("light_azimuth", az), ("light_elevation", el)) if k not in point})
+    return dataclasses.replace(s, **changes)
+
+
+def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *, scene, metrics) -> ComparisonResult:
+    from ..render import render
+
+    s = settings.with_point(point)
+    t0 = time.perf_counter()
+    surfaces = source.surfaces(s.amplitude)
+    t1 = time.perf_counter()
+    camera_swept = any(k in point for k in ("view_angle", "camera_azimuth"))
+    light_swept = any(k in point for k in ("light_elevation", "light_azimuth"))
+    if scene is not None and (camera_swept or light_swept):
+        s = _angles_from_template(s, scene, point)
+    bump_scene, disp_scene = build_scenes(surfaces, s, scene=scene, keep_camera=not camera_swept,
+                                          keep_lights=not light_swept)
+    rb = render(bump_scene, supersample=s.supersample)
+    rd = render(disp_scene, supersample=s.supersample)
+    if not (rb.object_id >= 0).any() and not (rd.object_id >= 0).any():
+        raise InputError(f"the camera (eye {tuple(round(c, 3) for c in bump_scene.camera.eye)}, target "
+                         f"{tuple(round(c, 3) for c in bump_scene.camera.target)}) sees neither mesh: aim it at the "
+                         "object, widen its fov, or leave the camera out of the scene file to frame the mesh")
+    fixed = None
+    if s.terminator_fix:
+        without = []
+        for i in range(len(bump_scene.lights)):
+            lights = list(bump_scene.lights)
+            lights[i] = dataclasses.replace(lights[i], intensity=0.0)
+            without.append(render(bump_scene.replace(lights=tuple(lights)), supersample=s.supersample).image)
+        fixed = apply_terminator_fix(rb, without)
+    t2 = time.perf_counter()
+    result = evaluate(rb, rd, bump_image=fixed, height=surfaces.height, scale=s.amplitude, midlevel=s.midlevel,
+                      texture_shape=source.texture_shape(), light=s.key_light, grazing_angle=s.grazing_angle,
+                      angle_bins=s.angle_bins, metrics=metrics)
+    params = {
+        "settings": s.to_dict(),
+        "sweep": dict(point),
+        "camera": bump_scene.camera.to_dict(),
+        "lights": [light.to_dict() for light in bump_scene.lights],
+        "ground": None if bump_scene.ground is None else {"height": bump_scene.ground.height,
+                                                          "size": bump_scene.ground.size,
+                                                          "normal": list(bump_scene.ground.normal)},
+        "bump_path": {"shading": bump_scene.objects[0].material.shading, "faces": surfaces.low.n_faces},
+        "disp_path": {"shading": "geometric", "faces": surfaces.disp.n_faces,
+                      "source": "given mesh" if source.high is not None else "displaced LOW"},
+        "texture_shape": list(source.texture_shape()),
+    }
+    seconds = {"surfaces": t1 - t0, "render": t2 - t1, **result.seconds}
+    return dataclasses.replace(result, params=params, seconds=seconds)
+
+
+def _settings(settings: CompareSettings | None, options: dict) -> CompareSettings:
+    settings = CompareSettings() if settings is None else settings
+    if "scale" in options:
+        options = dict(options)
+        options["amplitude"] = options.pop("scale")
+    known = {f.name for f in dataclasses.fields(CompareSettings)}
+    unknown = set(options) - known
+    if unknown:
+        raise InputError(f"unknown compare options {sorted(unknown)}: use scale or {', '.join(sorted(known))}")
+    return dataclasses.replace(settings, **options)
+
+
+def compare_sweep(
+    low,
+    height=None,
+    *,
+    sweep: tuple[SweepAxis, ...] | list[SweepAxis] = (),
+    normal_map=None,
+    high=None,
+    scene=None,
+    settings: CompareSettings | None = None,
+    metrics: list[str] | None = None,
+    progress: ProgressCallback | None = None,
+    **options,
+) -> list[ComparisonResult]:
+    """:func:`compare` at every point of a sweep (one point without sweep axes).
+
+    Parameters
+    ----------
+    sweep : sequence of SweepAxis
+        Parameters to vary (:func:`reliefkit.compare.parse_sweep`); their grid is run.
+    Other parameters : see :func:`compare`.
+
+    Returns
+    -------
+    list of ComparisonResult
+        One per sweep point, in grid order (last axis fastest).
+    """
+    settings = _settings(settings, dict(options))
+    points = sweep_points(list(sweep))
+    if scene is not None and not hasattr(scene, "camera"):
+        from ..render import load_scene
+
+        scene = load_scene(scene)
+    source = _SurfaceSource(low, height, normal_map, high, settings)
+    if source.amplitude_fixed and any(a.name == "amplitude" for a in sweep):
+        raise InputError("an amplitude sweep needs a height map: with a normal map and a given HIGH mesh "
+                         "the amplitude changes nothing")
+    out = []
+    for i, point in enumerate(points):
+        report(progress, i, len(points), ", ".join(f"{k}={v:g}" for k, v in point.items()))
+        out.append(_run_point(source, settings, point, scene=scene, metrics=metrics))
+    report(progress, len(points), len(points), "done")
+    return out
+
+
+def compare(
+    low,
+    height=None,
+    *,
+    normal_map=None,
+    high=None,
+    scene=None,
+    settings: CompareSettings | None = None,
+    metrics: list[str] | None = None,
+    progress: ProgressCallback | None = None,
+    **options,
+) -> ComparisonResult:
+    """Render the bump path and the displacement path of one input and measure bump mapping's errors.
+
+    Parameters
+    ----------
+    low : Mesh or path
+        Coarse mesh with UVs.
+    height : Texture, ndarray or path, optional
+        Height map: the bump path's ``height_map`` and, unless ``high`` is
+        given, what LOW is displaced by (scale ``amplitude``, ``midlevel``).
+    normal_map : Texture, ndarray or path, optional
+        Tangent-space normal map: the bump path uses it instead of the height map.
+    high : Mesh or path, optional
+        Already-displaced mesh for the displacement path.
+    scene : Scene or path, optional
+        Scene template (camera, lights, ground, background, ambient, material).
+    settings : CompareSettings, optional
+    metrics : list of str, optional
+        Registered metric names (default: all).
+    progress : callable, optional
+        ``progress(done, total, label)``.
+    **options
+        Fields of :class:`CompareSettings` overriding ``settings`` (``scale``
+        is an alias of ``amplitude``).
+
+    Returns
+    -------
+    ComparisonResult
+
+    Raises
+    ------
+    InputError
+        Missing maps or files, a mesh without UVs, unknown options, a camera
+        that sees neither object.
+    """
+    return compare_sweep(low, height, normal_map=normal_map, high=high, scene=scene, settings=settings,
+                         metrics=metrics, progress=progress, **options)[0]

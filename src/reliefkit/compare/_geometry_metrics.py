@@ -1,0 +1,82 @@
+"""Errors 2 and 3 of bump mapping: the smooth silhouette and the smooth cast shadow.
+
+Definitions: docs/metrics.md, sections "silhouette" and "cast_shadow".
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._context import MetricContext
+from ._contours import contour_distance, perimeter
+from ._registry import register_metric
+
+__all__ = ["silhouette_metric", "cast_shadow_metric", "mask_overlap"]
+
+
+def _ratio(num: float, den: float, empty: float = 0.0) -> float:
+    return float(num) / float(den) if den else float(empty)
+
+
+def mask_overlap(b: np.ndarray, d: np.ndarray) -> dict:
+    """Pixel counts, symmetric difference and 1 - IoU of two masks, plus contour distances.
+
+    Parameters
+    ----------
+    b, d : ndarray of shape (H, W), bool
+        The bump path's and the displacement path's mask.
+
+    Returns
+    -------
+    dict
+        ``pixels`` (|B xor D|), ``one_minus_iou`` (|B xor D| / |B or D|, 0 when
+        both are empty), ``area_bump_px``, ``area_disp_px``, ``contour_mean_px``,
+        ``contour_hausdorff_px`` (see :func:`contour_distance`).
+    """
+    b = np.asarray(b, bool)
+    d = np.asarray(d, bool)
+    sym = int(np.count_nonzero(b ^ d))
+    union = int(np.count_nonzero(b | d))
+    mean, haus = contour_distance(b, d)
+    return {
+        "pixels": sym,
+        "one_minus_iou": _ratio(sym, union),
+        "area_bump_px": int(np.count_nonzero(b)),
+        "area_disp_px": int(np.count_nonzero(d)),
+        "contour_mean_px": mean,
+        "contour_hausdorff_px": haus,
+    }
+
+
+@register_metric("silhouette")
+def silhouette_metric(ctx: MetricContext) -> dict:
+    """Coverage masks of the object in B and D: symmetric difference, 1 - IoU, contour distances.
+
+    Also ``share`` = |B xor D| / image pixels.
+    """
+    out = mask_overlap(ctx.obj_b, ctx.obj_d)
+    out["share"] = out["pixels"] / float(ctx.obj_b.size)
+    return out
+
+
+@register_metric("cast_shadow")
+def cast_shadow_metric(ctx: MetricContext) -> dict:
+    """Key-light shadow masks on the ground, over ground pixels seen in both renders.
+
+    Adds ``perimeter_bump_px``, ``perimeter_disp_px``, ``border_roughness`` =
+    perimeter(S_D) / perimeter(S_B) (1 when both are empty) and
+    ``roughness_excess`` = border_roughness - 1 (0 when both borders are alike),
+    and ``available`` (False when no ground pixel is seen in both renders).
+    """
+    sb, sd = ctx.shadow_ground_b, ctx.shadow_ground_d
+    out = mask_overlap(sb, sd)
+    pb, pd = perimeter(sb), perimeter(sd)
+    rough = _ratio(pd, pb, empty=1.0 if pd == 0 else float("inf"))
+    out.update(
+        available=bool(ctx.ground_both.any()),
+        perimeter_bump_px=pb,
+        perimeter_disp_px=pd,
+        border_roughness=rough,
+        roughness_excess=rough - 1.0,
+    )
+    return out

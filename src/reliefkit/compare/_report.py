@@ -1,0 +1,265 @@
+"""``compare_files``: paths in; ``report.html``, ``metrics.json`` and PNGs out (CLI and batch).
+
+Layout of the output folder (CONVENTIONS.md, "Outputs"): ``report.html``
+(self-contained: every image is inlined as base64 and also written beside it),
+``metrics.json`` (docs/metrics.md, "metrics.json"), per sweep point ``pNN_bump.png``,
+``pNN_disp.png``, ``pNN_diff.png``, ``pNN_flip.png``, ``pNN_masks.png``, and the plots
+``sweep_<axis>.png``, ``angles.png``, ``attribution.png``, ``envelope.png``. Every file
+is written atomically, and only after all comparisons succeeded.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .._atomic import atomic_write_bytes, atomic_write_text
+from .._progress import ProgressCallback
+from ..errors import InputError
+from ._compare import compare_sweep, json_safe, texel_length
+from ._pictures import (MASK_COLOURS, angle_plot, attribution_plot, comparison_pictures, envelope_plot,
+                        sweep_plot)
+from ._sweep import SweepAxis, height_wavelength, parse_sweep, validity_envelope
+
+__all__ = ["compare_files", "METRICS_SCHEMA_VERSION", "write_report"]
+
+#: ``schema`` of metrics.json; bumped when a documented key changes meaning.
+METRICS_SCHEMA_VERSION = "reliefkit.compare/1"
+
+_PICTURES = (("bump", "bump path"), ("disp", "displacement path"), ("diff", "|B - D|"),
+             ("flip", "FLIP"), ("masks", "error masks"))
+
+
+def _path_or_none(p) -> str | None:
+    return None if p is None else os.fspath(p)
+
+
+def compare_files(
+    low: str | os.PathLike,
+    outdir: str | os.PathLike,
+    *,
+    height: str | os.PathLike | None = None,
+    normal_map: str | os.PathLike | None = None,
+    high: str | os.PathLike | None = None,
+    scale: float | None = None,
+    scene: str | os.PathLike | None = None,
+    sweep: tuple = (),
+    envelope_metric: str = "image.flip_mean",
+    envelope_threshold: float = 0.05,
+    metrics: list[str] | None = None,
+    progress: ProgressCallback | None = None,
+    **options,
+) -> dict:
+    """Compare the bump path and the displacement path of files and write the report.
+
+    Parameters
+    ----------
+    low : path
+        Coarse mesh with UVs (the bump path).
+    outdir : path
+        Output folder (created).
+    height, normal_map, high : path, optional
+        See :func:`reliefkit.compare.compare`.
+    scale : float, optional
+        Displacement scale (alias of ``amplitude``).
+    scene : path, optional
+        Scene template (TOML/JSON, ``reliefkit.render.load_scene``).
+    sweep : sequence of str or SweepAxis
+        E.g. ``("amplitude=0:0.05:11", "view_angle=0:80:5")``.
+    envelope_metric, envelope_threshold :
+        The error (``"group.key"``) and its bound for the validity envelope.
+    metrics : list of str, optional
+        Registered metric names (default: all).
+    progress : callable, optional
+    **options
+        Fields of :class:`reliefkit.compare.CompareSettings`.
+
+    Returns
+    -------
+    dict
+        The content of ``metrics.json``.
+
+    Raises
+    ------
+    InputError
+        Bad input (before anything is written).
+    """
+    t0 = time.perf_counter()
+    axes = tuple(a if isinstance(a, SweepAxis) else parse_sweep(a) for a in sweep)
+    if not np.isfinite(float(envelope_threshold)):
+        raise InputError(f"envelope_threshold must be finite, got {envelope_threshold}")
+    if "." not in envelope_metric:
+        raise InputError(f"envelope_metric is group.key, e.g. image.flip_mean, got {envelope_metric!r}")
+    for name, p in (("scene", scene),):
+        if p is not None and not os.path.isfile(p):
+            raise InputError(f"{name} file {os.fspath(p)!r} does not exist: check the path")
+    if scale is not None:
+        options["amplitude"] = scale
+    results = compare_sweep(low, height, sweep=axes, normal_map=normal_map, high=high, scene=scene,
+                            metrics=metrics, progress=progress, **options)
+    records = [r.to_dict() for r in results]
+    inputs = {"low": _path_or_none(low), "height": _path_or_none(height), "normal_map": _path_or_none(normal_map),
+              "high": _path_or_none(high), "scene": _path_or_none(scene)}
+    relief, envelope = None, None
+    ctx0 = results[0].context
+    if ctx0.height is not None:
+        from ..mesh import load_mesh
+
+        mesh = load_mesh(low)
+        tl = texel_length(mesh, ctx0.height.shape[:2])
+        wl = height_wavelength(ctx0.height, mesh_units_per_texel=tl)
+        p2p = float(ctx0.height.max() - ctx0.height.min())
+        relief = {"peak_to_peak": p2p, "wavelength": wl, "texel_length": tl}
+        env = validity_envelope(records, peak_to_peak=p2p, wavelength=wl, metric=envelope_metric,
+                                threshold=envelope_threshold)
+        envelope = None if env is None else env
+    files: dict[str, bytes] = {}
+    for i, r in enumerate(results):
+        for key, data in comparison_pictures(r.context).items():
+            files[f"p{i:02d}_{key}.png"] = data
+    if len(results) > 1:
+        for a in axes:
+            files[f"sweep_{a.name}.png"] = sweep_plot(records, a.name)
+    files["angles.png"] = angle_plot(records)
+    files["attribution.png"] = attribution_plot(records)
+    if envelope is not None:
+        files["envelope.png"] = envelope_plot(envelope)
+    out = Path(outdir)
+    doc = {
+        "schema": METRICS_SCHEMA_VERSION,
+        "inputs": inputs,
+        "sweep": [a.to_dict() for a in axes],
+        "envelope_settings": {"metric": envelope_metric, "threshold": float(envelope_threshold)},
+        "relief": relief,
+        "records": records,
+        "envelope": None if envelope is None else envelope.to_dict(),
+        "outputs": sorted(["report.html", "metrics.json", *files]),
+        "seconds": {"total": time.perf_counter() - t0},
+    }
+    doc = json_safe(doc)
+    for name, data in files.items():
+        atomic_write_bytes(out / name, data)
+    atomic_write_text(out / "metrics.json", json.dumps(doc, indent=1))
+    atomic_write_text(out / "report.html", write_report(doc, files))
+    return doc
+
+
+# -- HTML ---------------------------------------------------------------------------
+
+_CSS = """
+body{font-family:system-ui,sans-serif;margin:24px;color:#222;max-width:1400px}
+h1{font-size:22px} h2{font-size:18px;margin-top:28px;border-bottom:1px solid #ccc}
+.row{display:flex;flex-wrap:wrap;gap:10px} figure{margin:0;text-align:center;font-size:12px}
+figure img.px{width:220px;height:auto;image-rendering:pixelated;border:1px solid #ddd}
+img.plot{max-width:100%;border:1px solid #eee}
+table{border-collapse:collapse;font-size:12px} td,th{border:1px solid #ddd;padding:2px 6px;text-align:right}
+th{background:#f4f4f4} td.k{text-align:left;font-family:monospace}
+.swatch{display:inline-block;width:12px;height:12px;margin:0 4px 0 10px;vertical-align:middle}
+.note{background:#f7f7ee;padding:8px;border-left:4px solid #cc4}
+"""
+
+
+def _img(files: dict[str, bytes], name: str, cls: str, alt: str) -> str:
+    data = base64.b64encode(files[name]).decode("ascii")
+    return f'<img class="{cls}" alt="{html.escape(alt)}" title="{html.escape(name)}" src="data:image/png;base64,{data}">'
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "&ndash;"
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return html.escape(str(v))
+
+
+def _scalar_rows(records: list[dict]) -> list[tuple[str, list]]:
+    keys: list[str] = []
+    for group, values in records[0]["metrics"].items():
+        for k, v in values.items():
+            if isinstance(v, (int, float)) or v is None:
+                keys.append(f"{group}.{k}")
+            elif isinstance(v, dict):
+                keys.extend(f"{group}.{k}.{kk}" for kk, vv in v.items() if isinstance(vv, (int, float)))
+    rows = []
+    for key in keys:
+        parts = key.split(".")
+        vals = []
+        for r in records:
+            v = r["metrics"]
+            for p in parts:
+                v = v.get(p) if isinstance(v, dict) else None
+            vals.append(v)
+        rows.append((key, vals))
+    return rows
+
+
+def _point_label(r: dict) -> str:
+    return ", ".join(f"{k}={v:g}" for k, v in r["params"]["sweep"].items()) or "comparison"
+
+
+def write_report(doc: dict, files: dict[str, bytes]) -> str:
+    """The HTML text of the report for a metrics.json document and its PNGs (inlined)."""
+    records = doc["records"]
+    main = len(records) - 1
+    e = html.escape
+    parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>reliefkit compare</title>"
+             f"<style>{_CSS}</style></head><body>",
+             "<h1>Bump mapping vs displacement</h1>",
+             "<p>Inputs: " + ", ".join(f"{k} = <code>{e(str(v))}</code>" for k, v in doc["inputs"].items()
+                                       if v is not None) + ". Metric definitions: docs/metrics.md.</p>"]
+    s = records[main]["params"]["settings"]
+    parts.append(f"<p>Shown in full: <b>{e(_point_label(records[main]))}</b> "
+                 f"(amplitude {s['amplitude']:g}, light elevation {s['light_elevation']:g}&deg;, "
+                 f"view angle {s['view_angle']:g}&deg;, {s['width']}x{s['height_px']} px).</p>")
+    if (any(r["params"]["settings"]["amplitude"] == 0 for r in records) and len(records) > 1
+            and records[main]["params"]["settings"].get("disp_normals") == "geometric"):
+        parts.append("<p>Records at amplitude 0 are the baseline: the same geometry in both paths, but the "
+                     "displaced mesh's normals come from its finer facets (docs/metrics.md, "
+                     "\"The zero-amplitude baseline\").</p>")
+    averted = records[main]["metrics"].get("averted", {})
+    if "fix_removed_share" in averted:
+        share = averted["fix_removed_share"]
+        parts.append("<p class='note'>Shadow-terminator fix (Chiang, Li &amp; Burley 2019) applied to the bump "
+                     f"path: it removes <b>{_fmt(100 * share if share is not None else None)}%</b> of the energy "
+                     "wrongly received by light-averted bump normals (error 5): leaked energy "
+                     f"{_fmt(averted.get('leaked_energy_unfixed'))} &rarr; {_fmt(averted.get('leaked_energy'))}.</p>")
+    parts.append("<h2>Renders</h2><div class='row'>")
+    for key, title in _PICTURES:
+        parts.append(f"<figure>{_img(files, f'p{main:02d}_{key}.png', 'px', title)}<figcaption>{title}"
+                     "</figcaption></figure>")
+    parts.append("</div><p>Masks: " + "".join(
+        f"<span class='swatch' style='background:rgb({int(c[0]*255)},{int(c[1]*255)},{int(c[2]*255)})'></span>"
+        f"{n.replace('_', ' ')}" for n, c in MASK_COLOURS.items()) + "</p>")
+    parts.append("<h2>Metrics</h2><table><tr><th>metric</th>" +
+                 "".join(f"<th>{e(_point_label(r))}</th>" for r in records) + "</tr>")
+    for key, vals in _scalar_rows(records):
+        parts.append(f"<tr><td class='k'>{e(key)}</td>" + "".join(f"<td>{_fmt(v)}</td>" for v in vals) + "</tr>")
+    parts.append("</table><h2>Plots</h2>")
+    for name in sorted(files):
+        if name.startswith("sweep_") or name in ("angles.png", "attribution.png"):
+            parts.append(f"<p>{_img(files, name, 'plot', name)}</p>")
+    if doc.get("envelope") is not None:
+        env = doc["envelope"]
+        parts.append(f"<h2>Validity envelope</h2><p>Where bump mapping keeps {e(env['metric'])} at or below "
+                     f"{env['threshold']:g}, over relief height / wavelength and {e(env['angle_name'])}.</p>"
+                     f"<p>{_img(files, 'envelope.png', 'plot', 'validity envelope')}</p>")
+    if len(records) > 1:
+        parts.append("<h2>Every sweep point</h2>")
+        for i, r in enumerate(records):
+            parts.append(f"<details><summary>{e(_point_label(r))}</summary><div class='row'>")
+            for key, title in _PICTURES:
+                parts.append(f"<figure>{_img(files, f'p{i:02d}_{key}.png', 'px', title)}"
+                             f"<figcaption>{title}</figcaption></figure>")
+            parts.append("</div></details>")
+    parts.append("</body></html>")
+    return "\n".join(parts)

@@ -1,0 +1,280 @@
+"""The two scenes of a comparison: bump path and displacement path, identical but for the surface.
+
+Both scenes share the camera, the lights, the ground plane (its height and size
+fixed from *both* meshes, so it does not move when the relief grows), the
+background, the ambient term and the material; only the object differs:
+
+- bump path: the coarse mesh LOW with ``shading="bump"`` (height map, scale
+  ``amplitude``) or ``shading="normal_map"``;
+- displacement path: the displaced mesh (or a given HIGH mesh) with
+  ``shading="geometric"``.
+
+Angles follow ``reliefkit.render``: azimuth counter-clockwise about ``up``
+from +X, elevation above the plane orthogonal to ``up``; ``view_angle`` is the
+camera's zenith angle, ``90 - camera_elevation``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..mesh import Mesh
+
+__all__ = ["CompareSettings", "Surfaces", "build_scenes"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class CompareSettings:
+    """Every parameter of one comparison (recorded in ``metrics.json``).
+
+    Parameters
+    ----------
+    amplitude : float
+        Displacement scale, mesh units per unit of height above ``midlevel``
+        (the ``--scale``); the bump path uses it as ``bump_scale``.
+    midlevel : float
+        Height value of the undisplaced surface.
+    width, height_px : int
+        Render size, pixels.
+    fov : float
+        Vertical field of view, degrees.
+    camera_azimuth, camera_elevation : float
+        Direction from the object towards the camera, degrees.
+    margin : float
+        Framing margin (>= 1) around the displaced mesh's bounding sphere.
+    light_azimuth, light_elevation : float
+        Direction towards the key light (a directional light), degrees.
+    light_intensity : float
+    ambient : float
+        Ambient term, a fraction of the albedo.
+    up : tuple of 3 floats
+        World up: the axis of the angles and the ground plane's normal.
+    ground : bool
+        Add a ground plane under both meshes (0.5% of the diagonal below the lowest
+        point along ``up``) to receive the cast shadows.
+    base_color : tuple of 3 floats
+        Linear albedo of the object.
+    specular, shininess : float
+        Blinn-Phong term of the object's material.
+    supersample : int
+        Samples per pixel side of the renderer (1 = one ray per pixel).
+    terminator_fix : bool
+        Apply Chiang, Li & Burley's (2019) shadowing term to the bump path.
+    key_light : int
+        Light whose shadows and N.L the metrics use.
+    grazing_angle : float
+        View angle (degrees from the coarse normal) from which pixels count as grazing.
+    angle_bins : int
+        Bins of the angle-binned error curve over [0, 90] degrees.
+    scheme : {'midpoint', 'loop'}
+        Subdivision before displacement. 'midpoint' (default) keeps LOW's
+        facets, so that at zero amplitude both paths see the same surface.
+    level : int, optional
+        Uniform subdivision level; default: adaptive with ``max_edge``.
+    max_edge : 'auto', float, str or None
+        Adaptive subdivision edge bound ('auto' = one texel of the height map).
+    disp_normals : {'relief', 'geometric'}
+        Shading normals of the displacement path when reliefkit displaces LOW.
+        'relief' (default): the displaced surface's normals transported onto LOW's
+        smooth normal field (:meth:`reliefkit.displace.DisplaceResult.relief_normals`),
+        so the refined base's facets do not count as bump-mapping error and zero
+        amplitude gives zero error. 'geometric': the displaced mesh's own normals.
+        Silhouettes and shadows always come from the displaced geometry.
+    """
+
+    amplitude: float = 0.02
+    midlevel: float = 0.5
+    width: int = 192
+    height_px: int = 192
+    fov: float = 35.0
+    camera_azimuth: float = 30.0
+    camera_elevation: float = 25.0
+    margin: float = 1.1
+    light_azimuth: float = 120.0
+    light_elevation: float = 35.0
+    light_intensity: float = 1.0
+    ambient: float = 0.05
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    ground: bool = True
+    base_color: tuple[float, float, float] = (0.8, 0.8, 0.8)
+    specular: float = 0.0
+    shininess: float = 32.0
+    supersample: int = 1
+    terminator_fix: bool = False
+    key_light: int = 0
+    grazing_angle: float = 60.0
+    angle_bins: int = 9
+    scheme: str = "midpoint"
+    disp_normals: str = "relief"
+    level: int | None = None
+    max_edge: float | str | None = "auto"
+
+    def __post_init__(self) -> None:
+        for name in ("amplitude", "midlevel", "fov", "camera_azimuth", "camera_elevation", "light_azimuth",
+                     "light_elevation", "light_intensity", "ambient", "grazing_angle", "margin"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise InputError(f"{name} must be a finite number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        for name in ("width", "height_px"):
+            v = getattr(self, name)
+            if int(v) != v or not 7 <= int(v) <= 8192:
+                raise InputError(f"{name} must be a whole number of pixels in 7..8192, got {v!r}")
+            object.__setattr__(self, name, int(v))
+        if int(self.supersample) != self.supersample or not 1 <= self.supersample <= 16:
+            raise InputError(f"supersample must be a whole number in 1..16, got {self.supersample!r}")
+        if not -90.0 <= self.camera_elevation <= 90.0 or not -90.0 <= self.light_elevation <= 90.0:
+            raise InputError("camera_elevation and light_elevation must lie in [-90, 90] degrees")
+        up = np.asarray(self.up, dtype=np.float64).reshape(-1)
+        if up.shape != (3,) or not np.isfinite(up).all() or np.linalg.norm(up) == 0:
+            raise InputError(f"up must be three numbers, not all zero, e.g. 0,0,1; got {self.up!r}")
+        object.__setattr__(self, "up", tuple(float(x) for x in up / np.linalg.norm(up)))
+        object.__setattr__(self, "base_color", tuple(float(x) for x in self.base_color))
+        if self.disp_normals not in ("relief", "geometric"):
+            raise InputError(f"unknown disp_normals {self.disp_normals!r}: use relief or geometric")
+        if self.scheme not in ("midpoint", "loop"):
+            raise InputError(f"unknown subdivision scheme {self.scheme!r}: use midpoint or loop")
+
+    @property
+    def view_angle(self) -> float:
+        """Camera zenith angle, degrees (90 - camera_elevation)."""
+        return 90.0 - self.camera_elevation
+
+    def with_point(self, point: dict[str, float]) -> "CompareSettings":
+        """These settings with the swept values of one sweep point applied."""
+        changes = {}
+        for name, value in point.items():
+            if name == "view_angle":
+                changes["camera_elevation"] = 90.0 - float(value)
+            elif name in ("amplitude", "light_elevation", "light_azimuth", "camera_azimuth"):
+                changes[name] = float(value)
+            else:
+                raise InputError(f"cannot sweep {name!r}")
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["up"] = list(self.up)
+        d["base_color"] = list(self.base_color)
+        d["view_angle"] = self.view_angle
+        return d
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Surfaces:
+    """The two surfaces to compare.
+
+    Parameters
+    ----------
+    low : Mesh
+        The coarse mesh of the bump path.
+    disp : Mesh
+        The displaced (or high-resolution) mesh of the displacement path.
+    height : Texture, optional
+        Height map of the bump path (``shading="bump"``).
+    normal_map : Texture, optional
+        Tangent-space normal map of the bump path, used instead of ``height``.
+    """
+
+    low: Mesh
+    disp: Mesh
+    height: object = None
+    normal_map: object = None
+    disp_normals: str = "smooth"  # 'mesh': shade disp with its corner_normals (relief normals)
+
+
+def _material(template, settings: CompareSettings, **shading):
+    from ..render import Material
+
+    if template is None:
+        base = Material(base_color=settings.base_color, specular=settings.specular, shininess=settings.shininess)
+    else:
+        base = template
+    keep = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)
+            if f.init and f.name not in ("shading", "normal_map", "height_map", "bump_map", "bump_scale",
+                                         "bump_offset", "midlevel", "sources")}
+    return Material(**keep, **shading)
+
+
+def _bounds(*meshes: Mesh) -> np.ndarray:
+    b = np.array([m.bounds() for m in meshes])
+    return np.stack([b[:, 0].min(axis=0), b[:, 1].max(axis=0)])
+
+
+def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, keep_camera: bool = True,
+                 keep_lights: bool = True):
+    """The bump-path and displacement-path scenes.
+
+    Parameters
+    ----------
+    surfaces : Surfaces
+    settings : CompareSettings
+    scene : Scene, optional
+        A template (``load_scene``): its camera, lights, ground, background,
+        ambient and its first object's material are used; its objects are
+        replaced by the two surfaces.
+    keep_camera, keep_lights : bool
+        With a template, keep its camera / lights (False when a sweep varies them).
+
+    Returns
+    -------
+    (Scene, Scene)
+        Bump path, displacement path.
+    """
+    from ..render import DirectionalLight, GroundPlane, Scene, SceneObject, frame_object
+
+    up = np.asarray(settings.up)
+    bounds = _bounds(surfaces.low, surfaces.disp)
+    if scene is not None and keep_camera:
+        camera = scene.camera
+    else:
+        fov = scene.camera.fov if scene is not None else settings.fov
+        width = scene.camera.width if scene is not None else settings.width
+        height = scene.camera.height if scene is not None else settings.height_px
+        camera = frame_object(bounds, azimuth=settings.camera_azimuth, elevation=settings.camera_elevation,
+                              fov=fov, width=width, height=height, margin=settings.margin, up=tuple(up))
+    key = DirectionalLight.from_angles(settings.light_azimuth, settings.light_elevation, up=tuple(up),
+                                       intensity=settings.light_intensity)
+    if scene is not None and scene.lights:
+        lights = list(scene.lights)
+        if not keep_lights:
+            lights[settings.key_light] = key
+    else:
+        lights = [key]
+    if not 0 <= settings.key_light < len(lights):
+        raise InputError(f"key_light {settings.key_light} is out of range: the scene has {len(lights)} light(s)")
+    corners = np.array([[bounds[i][0], bounds[j][1], bounds[k][2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    ground = None
+    if scene is not None and scene.ground is not None:
+        g = scene.ground
+        normal = np.asarray(g.normal if g.normal is not None else camera.up, dtype=np.float64)
+        normal /= np.linalg.norm(normal)
+        ground = dataclasses.replace(
+            g, normal=tuple(normal),
+            height=g.height if g.height is not None else float(corners.dot(normal).min()),
+            size=g.size if g.size is not None else 20.0 * float(np.linalg.norm(bounds[1] - bounds[0])))
+    elif settings.ground and scene is None:
+        diagonal = float(np.linalg.norm(bounds[1] - bounds[0]))
+        # a hair below the lowest point, so a flat object never z-fights with the ground
+        ground = GroundPlane(height=float(corners.dot(up).min()) - 0.005 * diagonal, normal=tuple(up),
+                             size=20.0 * diagonal)
+    template = scene.objects[0].material if scene is not None else None
+    if surfaces.normal_map is not None:
+        bump_mat = _material(template, settings, shading="normal_map", normal_map=surfaces.normal_map)
+    else:
+        bump_mat = _material(template, settings, shading="bump", height_map=surfaces.height,
+                             bump_scale=settings.amplitude, midlevel=settings.midlevel)
+    disp_mat = _material(template, settings, shading="geometric")
+    common = dict(camera=camera, lights=tuple(lights), ground=ground,
+                  background=scene.background if scene is not None else (0.0, 0.0, 0.0),
+                  ambient=scene.ambient if scene is not None else settings.ambient)
+    bump = Scene(objects=(SceneObject(mesh=surfaces.low, material=bump_mat, name="bump"),), **common)
+    disp = Scene(objects=(SceneObject(mesh=surfaces.disp, material=disp_mat, name="displaced",
+                                      normals=surfaces.disp_normals),), **common)
+    return bump, disp
+

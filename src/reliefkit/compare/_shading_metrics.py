@@ -1,0 +1,149 @@
+"""Errors 4 and 5: missing self-shadows and light-averted bump normals; the terminator fix.
+
+Definitions: docs/metrics.md, sections "self_shadow", "averted" and
+"terminator fix".
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._context import MetricContext, luminance
+from ._registry import register_metric
+
+__all__ = [
+    "self_shadow_metric",
+    "averted_metric",
+    "terminator_factor",
+    "apply_terminator_fix",
+    "leaked_energy",
+]
+
+
+def _ratio(num: float, den: float) -> float:
+    return float(num) / float(den) if den else 0.0
+
+
+def _masked_rmse(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
+    if not mask.any():
+        return 0.0
+    return float(np.sqrt(np.mean((a[mask] - b[mask]) ** 2)))
+
+
+def leaked_energy(luma_b: np.ndarray, luma_d: np.ndarray, mask: np.ndarray, obj_d: np.ndarray) -> float:
+    """Light wrongly received on ``mask``: sum of max(0, Y_B - Y_D) over the mask / sum of Y_D on D's object.
+
+    Y is linear Rec. 709 luminance. 0 when D's object receives no light.
+    """
+    excess = np.maximum(luma_b - luma_d, 0.0)[mask].sum(dtype=np.float64)
+    return _ratio(excess, luma_d[obj_d].sum(dtype=np.float64))
+
+
+@register_metric("self_shadow")
+def self_shadow_metric(ctx: MetricContext) -> dict:
+    """Pixels D's geometry shadows (facing the key light) that B lights (N'.L > 0, unoccluded).
+
+    ``rate`` = pixels / B's lit object pixels; ``radiance_rmse`` (display
+    units) and ``luminance_excess`` (mean linear Y_B - Y_D) on those pixels;
+    ``energy_share`` = their excess luminance / D's total object luminance.
+    """
+    m = ctx.self_shadow_mask
+    n = int(np.count_nonzero(m))
+    return {
+        "pixels": n,
+        "rate": _ratio(n, np.count_nonzero(ctx.lit_b)),
+        "radiance_rmse": _masked_rmse(ctx.enc_b, ctx.enc_d, m),
+        "luminance_excess": float(np.mean(ctx.luma_b[m] - ctx.luma_d[m])) if n else 0.0,
+        "energy_share": leaked_energy(ctx.luma_b, ctx.luma_d, m, ctx.obj_d),
+    }
+
+
+@register_metric("averted")
+def averted_metric(ctx: MetricContext) -> dict:
+    """Bump normals facing the key light where the coarse or the true normal faces away.
+
+    ``pixels`` / ``rate``: the union mask, over B's object pixels with N'.L > 0;
+    ``coarse_pixels`` / ``coarse_rate``: N'.L > 0 >= N_g.L (the light-averted
+    side of the coarse mesh); ``true_pixels`` / ``true_rate``: N'.L > 0 >= N_D.L;
+    ``coarse_lit_pixels``: coarse-averted pixels whose shadow ray reaches the
+    light in B (where light really leaks; elsewhere B's own shadow hides it);
+    ``max_beyond_terminator_deg``: how far past the coarse terminator
+    (N_g.L = 0) coarse-averted pixels lie, degrees; ``leaked_energy``
+    (:func:`leaked_energy` on the union mask). With the terminator fix the
+    leaked energy is that of the fixed image, and ``leaked_energy_unfixed``
+    and ``fix_removed_share`` (the fraction of it the fix removes) are added.
+    """
+    m = ctx.averted_mask
+    coarse, true = ctx.averted_coarse_mask, ctx.averted_true_mask
+    facing_b = ctx.obj_b & (ctx.ndl_b > 0)
+    beyond = np.degrees(np.arccos(np.clip(ctx.ndl_coarse[coarse], -1.0, 1.0))) - 90.0
+    out = {
+        "pixels": int(np.count_nonzero(m)),
+        "rate": _ratio(np.count_nonzero(m), np.count_nonzero(facing_b)),
+        "coarse_pixels": int(np.count_nonzero(coarse)),
+        "coarse_rate": _ratio(np.count_nonzero(coarse), np.count_nonzero(facing_b)),
+        "coarse_lit_pixels": int(np.count_nonzero(coarse & ~ctx.shadow_b)),
+        "true_pixels": int(np.count_nonzero(true)),
+        "true_rate": _ratio(np.count_nonzero(true), np.count_nonzero(facing_b & ctx.obj_d)),
+        "max_beyond_terminator_deg": float(beyond.max()) if beyond.size else 0.0,
+        "leaked_energy": leaked_energy(ctx.luma_b, ctx.luma_d, m, ctx.obj_d),
+    }
+    if ctx.bump_image is not None:
+        unfixed = leaked_energy(luminance(ctx.bump.image), ctx.luma_d, m, ctx.obj_d)
+        out["leaked_energy_unfixed"] = unfixed
+        out["fix_removed_share"] = _ratio(unfixed - out["leaked_energy"], unfixed)
+    return out
+
+
+def terminator_factor(result, light: int) -> np.ndarray:
+    """Chiang, Li & Burley's (2019) bump shadowing term G for one light, (H, W) float32.
+
+    Parameters
+    ----------
+    result : RenderResult
+        The bump path's render (its geometric normal is the coarse smooth normal).
+    light : int
+        Light index.
+
+    Notes
+    -----
+    g = min(1, (N_g.L) / ((N_s.L)(N_g.N_s))), clipped to [0, 1], and
+    G = -g^3 + g^2 + g: 1 where the bump normal tilts no further than the
+    coarse normal, falling smoothly to 0 at the coarse terminator. Where
+    N_s.L <= 0 the light contributes nothing anyway and G = 1.
+    """
+    ndl_g = np.asarray(result.n_dot_l_geometric, np.float64)[..., light]
+    ndl_s = np.asarray(result.n_dot_l_shading, np.float64)[..., light]
+    ng = np.asarray(result.geometric_normal, np.float64)
+    ns = np.asarray(result.shading_normal, np.float64)
+    ngs = np.sum(ng * ns, axis=-1)
+    den = ndl_s * ngs
+    with np.errstate(invalid="ignore", divide="ignore"):
+        g = np.where(den > 0, ndl_g / np.where(den > 0, den, 1.0), 0.0)
+    g = np.clip(g, 0.0, 1.0)
+    G = -(g**3) + g**2 + g
+    return np.where(ndl_s > 0, G, 1.0).astype(np.float32)
+
+
+def apply_terminator_fix(result, images_without_light: list[np.ndarray]) -> np.ndarray:
+    """The bump image with each light's contribution scaled by :func:`terminator_factor`.
+
+    Parameters
+    ----------
+    result : RenderResult
+        The bump path's render with all lights.
+    images_without_light : list of ndarray of shape (H, W, 3)
+        For each light l, the same scene rendered without light l; the
+        difference is exactly light l's contribution, whatever the shading model.
+
+    Returns
+    -------
+    ndarray of shape (H, W, 3), float32
+        ``image - sum_l (1 - G_l) (image - image_without_l)``.
+    """
+    image = np.asarray(result.image, np.float32)[..., :3]
+    fixed = image.copy()
+    for light, without in enumerate(images_without_light):
+        contribution = image - np.asarray(without, np.float32)[..., :3]
+        fixed -= (1.0 - terminator_factor(result, light))[..., None] * contribution
+    return np.maximum(fixed, 0.0).astype(np.float32)

@@ -1,0 +1,243 @@
+"""Sweeps (``name=start:stop:count``) and the validity envelope of bump mapping.
+
+A sweep axis is a parameter and the values it takes; several axes make a grid
+(their Cartesian product, the last axis varying fastest). The envelope is the
+region of (height / wavelength, angle) where a chosen error stays at or below
+a threshold.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = [
+    "SWEEP_PARAMETERS",
+    "SweepAxis",
+    "parse_sweep",
+    "sweep_points",
+    "height_wavelength",
+    "Envelope",
+    "validity_envelope",
+    "metric_value",
+]
+
+#: Parameters a sweep may vary, with their meaning and unit.
+SWEEP_PARAMETERS = {
+    "amplitude": "displacement scale: mesh units per unit of height (the --scale)",
+    "light_elevation": "key light elevation above the ground plane, degrees",
+    "light_azimuth": "key light azimuth about +Z, degrees",
+    "view_angle": "camera zenith angle = 90 - camera elevation, degrees (0 = looking straight down)",
+    "camera_azimuth": "camera azimuth about +Z, degrees",
+}
+
+#: The angle axes an envelope can be drawn over.
+ENVELOPE_ANGLES = ("view_angle", "light_elevation", "light_azimuth", "camera_azimuth")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SweepAxis:
+    """One swept parameter.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`SWEEP_PARAMETERS`.
+    values : tuple of float
+        The values, in order; at least one.
+    """
+
+    name: str
+    values: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if self.name not in SWEEP_PARAMETERS:
+            raise InputError(f"cannot sweep {self.name!r}: use one of {', '.join(SWEEP_PARAMETERS)}")
+        values = tuple(float(v) for v in self.values)
+        if not values:
+            raise InputError(f"sweep {self.name} has no points: give start:stop:count with count >= 1")
+        if not all(math.isfinite(v) for v in values):
+            raise InputError(f"sweep {self.name} has non-finite values {values}: use finite numbers")
+        object.__setattr__(self, "values", values)
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "values": list(self.values)}
+
+
+def parse_sweep(text: str) -> SweepAxis:
+    """Parse ``name=start:stop:count`` (``count`` evenly spaced values, ends included) or ``name=a,b,c``.
+
+    Examples
+    --------
+    >>> parse_sweep("amplitude=0:0.05:11").values[:3]
+    (0.0, 0.005, 0.01)
+
+    Raises
+    ------
+    InputError
+        Missing ``=``, unknown name, unparseable numbers, or no points.
+    """
+    name, sep, spec = str(text).partition("=")
+    name, spec = name.strip(), spec.strip()
+    form = "use name=start:stop:count, e.g. amplitude=0:0.05:11, or name=a,b,c"
+    if not sep or not name:
+        raise InputError(f"sweep {text!r} is not name=values: {form}")
+    if name not in SWEEP_PARAMETERS:
+        raise InputError(f"cannot sweep {name!r}: use one of {', '.join(SWEEP_PARAMETERS)}")
+    if not spec:
+        raise InputError(f"sweep {name} has no points: {form}")
+    try:
+        if ":" in spec:
+            parts = spec.split(":")
+            if len(parts) != 3:
+                raise ValueError
+            start, stop, count = float(parts[0]), float(parts[1]), float(parts[2])
+            if count != int(count):
+                raise ValueError
+        else:
+            values = tuple(float(v) for v in spec.split(",") if v.strip())
+    except ValueError:
+        raise InputError(f"sweep {text!r} is not understood: {form}") from None
+    if ":" in spec:
+        if count < 1:
+            raise InputError(f"sweep {name}={spec} has no points: the count must be >= 1, got {int(count)}")
+        values = tuple(np.linspace(start, stop, int(count)).tolist())
+    return SweepAxis(name=name, values=values)
+
+
+def sweep_points(axes: tuple[SweepAxis, ...] | list[SweepAxis]) -> list[dict[str, float]]:
+    """All combinations of the axes' values, as ``{name: value}`` dicts (one empty dict for no axes).
+
+    Raises
+    ------
+    InputError
+        If an axis is given twice.
+    """
+    names = [a.name for a in axes]
+    if len(set(names)) != len(names):
+        raise InputError(f"each parameter may be swept once, got {names}: merge the values into one sweep")
+    return [dict(zip(names, combo)) for combo in itertools.product(*(a.values for a in axes))]
+
+
+def height_wavelength(height: np.ndarray, *, mesh_units_per_texel: float = 1.0) -> float:
+    """Dominant wavelength of a height map: 1 / power-weighted mean spatial frequency.
+
+    Parameters
+    ----------
+    height : ndarray of shape (H, W)
+    mesh_units_per_texel : float
+        Length of one texel on the surface (see :func:`texel_length`).
+
+    Returns
+    -------
+    float
+        Wavelength in mesh units (texels when ``mesh_units_per_texel`` is 1);
+        infinity for a constant map.
+    """
+    h = np.asarray(height, dtype=np.float64)
+    if h.ndim == 3:
+        h = h[..., 0]
+    power = np.abs(np.fft.fft2(h - h.mean())) ** 2
+    fy = np.fft.fftfreq(h.shape[0])[:, None]
+    fx = np.fft.fftfreq(h.shape[1])[None, :]
+    f = np.sqrt(fx**2 + fy**2)
+    total = power.sum()
+    if total <= 0:
+        return float("inf")
+    return float(mesh_units_per_texel / ((power * f).sum() / total))
+
+
+@dataclass(frozen=True, kw_only=True)
+class Envelope:
+    """The validity envelope: where bump mapping's error stays within a threshold.
+
+    Attributes
+    ----------
+    ratio : tuple of float
+        Height / wavelength per amplitude value (columns), peak-to-peak height.
+    angle_name : str
+        The angle axis (rows).
+    angles : tuple of float
+        Degrees.
+    metric : str
+        ``"group.key"`` of the error drawn.
+    threshold : float
+    values : tuple of tuple of float
+        ``values[i][j]`` = the metric at angle i and ratio j (None if missing).
+    valid : tuple of tuple of bool
+        ``values <= threshold``.
+    """
+
+    ratio: tuple[float, ...]
+    angle_name: str
+    angles: tuple[float, ...]
+    metric: str
+    threshold: float
+    values: tuple[tuple[float | None, ...], ...]
+    valid: tuple[tuple[bool, ...], ...]
+
+    def to_dict(self) -> dict:
+        return {"ratio": list(self.ratio), "angle_name": self.angle_name, "angles": list(self.angles),
+                "metric": self.metric, "threshold": self.threshold,
+                "values": [list(r) for r in self.values], "valid": [list(r) for r in self.valid]}
+
+
+def metric_value(record: dict, metric: str) -> float | None:
+    """Look up ``"group.key"`` in a record's ``metrics``; None when absent or not a number."""
+    group, _, key = metric.partition(".")
+    value = record.get("metrics", {}).get(group, {}).get(key)
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+
+
+def validity_envelope(
+    records: list[dict],
+    *,
+    peak_to_peak: float,
+    wavelength: float,
+    metric: str = "image.flip_mean",
+    threshold: float = 0.05,
+) -> Envelope | None:
+    """Build the envelope from sweep records over ``amplitude`` and one angle axis.
+
+    Parameters
+    ----------
+    records : list of dict
+        ``metrics.json`` records (``params["sweep"]`` holds the swept values).
+    peak_to_peak : float
+        max - min of the height map (map units); times the amplitude it is the
+        relief height in mesh units.
+    wavelength : float
+        Dominant wavelength of the relief, mesh units (:func:`height_wavelength`).
+    metric : str
+        ``"group.key"`` of the error, e.g. ``"image.flip_mean"`` or ``"silhouette.pixels"``.
+    threshold : float
+        Largest acceptable value of ``metric``.
+
+    Returns
+    -------
+    Envelope or None
+        None unless the records sweep ``amplitude`` and an angle.
+    """
+    if not records:
+        return None
+    swept = records[0]["params"].get("sweep", {})
+    angle_name = next((a for a in ENVELOPE_ANGLES if a in swept), None)
+    if "amplitude" not in swept or angle_name is None:
+        return None
+    amps = sorted({r["params"]["sweep"]["amplitude"] for r in records})
+    angles = sorted({r["params"]["sweep"][angle_name] for r in records})
+    grid: dict[tuple[float, float], float | None] = {}
+    for r in records:
+        s = r["params"]["sweep"]
+        grid[(s[angle_name], s["amplitude"])] = metric_value(r, metric)
+    values = tuple(tuple(grid.get((a, m)) for m in amps) for a in angles)
+    valid = tuple(tuple(v is not None and v <= threshold for v in row) for row in values)
+    ratio = tuple(m * peak_to_peak / wavelength if math.isfinite(wavelength) and wavelength > 0 else 0.0
+                  for m in amps)
+    return Envelope(ratio=ratio, angle_name=angle_name, angles=tuple(angles), metric=metric,
+                    threshold=float(threshold), values=values, valid=valid)

@@ -1,0 +1,206 @@
+"""The pinhole camera, primary rays and the helper that frames an object.
+
+Conventions
+-----------
+- Right-handed world; the camera looks from ``eye`` towards ``target``; ``up``
+  fixes the roll (default +Z, as in Blender's world).
+- ``fov`` is the *vertical* field of view in degrees; pixels are square.
+- Pixel (row i, column j) covers image-plane coordinates
+  ``x in [j, j + 1] / W`` and ``y in [i, i + 1] / H``, row 0 at the top; its
+  primary ray goes through the pixel centre (``+ 0.5``) unless sub-pixel
+  offsets are asked for (supersampling).
+- Azimuth and elevation (degrees) are measured about an ``up`` axis: elevation
+  above the plane orthogonal to ``up``, azimuth counter-clockwise (seen from
+  above) from the reference axis ``e1`` -- the world X axis made orthogonal to
+  ``up`` (the Y axis when ``up`` is X) -- towards ``e2 = up x e1``. With
+  ``up = +Z`` this is the usual (cos el cos az, cos el sin az, sin el).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["Camera", "frame_object", "direction_from_angles"]
+
+
+def _vec3(value, name: str) -> tuple[float, float, float]:
+    try:
+        a = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be three numbers (x, y, z), got {value!r}") from None
+    if a.shape != (3,) or not np.isfinite(a).all():
+        raise InputError(f"{name} must be three finite numbers (x, y, z), got {value!r}")
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+def _unit(value, name: str) -> np.ndarray:
+    a = np.asarray(_vec3(value, name))
+    n = np.linalg.norm(a)
+    if n == 0:
+        raise InputError(f"{name} must not be the zero vector")
+    return a / n
+
+
+def _basis(up) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Reference axes (e1, e2, up) of the azimuth/elevation convention."""
+    u = _unit(up, "up")
+    ref = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = ref - ref.dot(u) * u
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(u, e1), u
+
+
+def direction_from_angles(azimuth: float, elevation: float, *, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """Unit vector at ``azimuth``/``elevation`` degrees about ``up`` (see module notes)."""
+    e1, e2, u = _basis(up)
+    az, el = math.radians(float(azimuth)), math.radians(float(elevation))
+    return math.cos(el) * (math.cos(az) * e1 + math.sin(az) * e2) + math.sin(el) * u
+
+
+@dataclass(frozen=True, kw_only=True)
+class Camera:
+    """A pinhole camera.
+
+    Parameters
+    ----------
+    eye, target : tuple of 3 floats
+        Centre of projection and a point it looks at, mesh units.
+    up : tuple of 3 floats
+        Approximate up direction of the image (default +Z); must not be
+        parallel to the viewing direction.
+    fov : float
+        Vertical field of view, degrees, in (0, 180).
+    width, height : int
+        Image size in pixels.
+    """
+
+    eye: tuple[float, float, float]
+    target: tuple[float, float, float]
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    fov: float = 40.0
+    width: int = 512
+    height: int = 512
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "eye", _vec3(self.eye, "camera eye"))
+        object.__setattr__(self, "target", _vec3(self.target, "camera target"))
+        object.__setattr__(self, "up", _vec3(self.up, "camera up"))
+        if not 0.0 < float(self.fov) < 180.0:
+            raise InputError(f"camera fov is the vertical angle in degrees, in (0, 180); got {self.fov}")
+        object.__setattr__(self, "fov", float(self.fov))
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if int(v) != v or not 1 <= int(v) <= 32768:
+                raise InputError(f"camera {name} must be a whole number of pixels in 1..32768, got {v!r}")
+            object.__setattr__(self, name, int(v))
+        f = np.subtract(self.target, self.eye)
+        if np.linalg.norm(f) == 0:
+            raise InputError("camera eye and target coincide: move the target in front of the eye")
+        if np.linalg.norm(np.cross(f / np.linalg.norm(f), _unit(self.up, "camera up"))) < 1e-6:
+            raise InputError("camera up is parallel to the viewing direction: choose another up vector")
+
+    # -- frame -----------------------------------------------------------------
+    def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Orthonormal (forward, right, up') of the camera, world coordinates."""
+        f = np.subtract(self.target, self.eye)
+        f = f / np.linalg.norm(f)
+        r = np.cross(f, self.up)
+        r /= np.linalg.norm(r)
+        return f, r, np.cross(r, f)
+
+    @property
+    def tan_half_fov(self) -> float:
+        return math.tan(math.radians(self.fov) / 2.0)
+
+    @property
+    def pixel_size(self) -> float:
+        """Side of one pixel on the image plane at distance 1 from the eye."""
+        return 2.0 * self.tan_half_fov / self.height
+
+    def directions(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Unnormalised ray directions through continuous pixel coordinates.
+
+        Parameters
+        ----------
+        rows, cols : ndarray
+            Continuous pixel coordinates (row 0.5 is the centre of the top row).
+
+        Returns
+        -------
+        ndarray of shape rows.shape + (3,), float64
+            ``forward + x right + y up'`` with x, y on the image plane at distance 1.
+        """
+        f, r, u = self.frame()
+        s = self.pixel_size
+        x = (np.asarray(cols, dtype=np.float64) - self.width / 2.0) * s
+        y = (self.height / 2.0 - np.asarray(rows, dtype=np.float64)) * s
+        return f + x[..., None] * r + y[..., None] * u
+
+    def to_dict(self) -> dict:
+        return {"eye": list(self.eye), "target": list(self.target), "up": list(self.up),
+                "fov": self.fov, "width": self.width, "height": self.height}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Camera":
+        known = {"eye", "target", "up", "fov", "width", "height"}
+        unknown = set(d) - known
+        if unknown:
+            raise InputError(f"unknown camera keys {sorted(unknown)}: use {sorted(known)}")
+        return cls(**d)
+
+
+def frame_object(
+    mesh_or_bounds,
+    *,
+    azimuth: float = 30.0,
+    elevation: float = 20.0,
+    fov: float = 40.0,
+    width: int = 512,
+    height: int = 512,
+    margin: float = 1.1,
+    up=(0.0, 0.0, 1.0),
+) -> Camera:
+    """A camera that sees the whole object from a direction.
+
+    Parameters
+    ----------
+    mesh_or_bounds : Mesh or array_like of shape (2, 3)
+        The object (or its axis-aligned bounds, min and max corner).
+    azimuth, elevation : float
+        Direction from the object's centre towards the eye, degrees about ``up``
+        (see the module notes).
+    fov : float
+        Vertical field of view, degrees.
+    width, height : int
+        Image size, pixels.
+    margin : float
+        >= 1: the bounding sphere's radius times ``margin`` fits in the narrower
+        field of view.
+    up : tuple of 3 floats
+        The up axis of both the angles and the image.
+
+    Returns
+    -------
+    Camera
+    """
+    bounds = mesh_or_bounds.bounds() if hasattr(mesh_or_bounds, "bounds") else np.asarray(mesh_or_bounds, float)
+    if bounds.shape != (2, 3) or not np.isfinite(bounds).all():
+        raise InputError(f"frame_object needs a mesh or bounds of shape (2, 3), got shape {bounds.shape}")
+    if not margin >= 1.0:
+        raise InputError(f"margin must be >= 1 (1 = touching the image border), got {margin}")
+    centre = bounds.mean(axis=0)
+    radius = max(float(np.linalg.norm(bounds[1] - bounds[0])) / 2.0, 1e-9)
+    half_v = math.radians(fov) / 2.0
+    half_h = math.atan(math.tan(half_v) * width / height)
+    dist = radius * margin / math.sin(min(half_v, half_h))
+    d = direction_from_angles(azimuth, elevation, up=up)
+    cam_up = np.asarray(_unit(up, "up"))
+    if abs(d.dot(cam_up)) > 0.999:  # looking straight down or up: roll by the reference axis
+        cam_up = _basis(up)[1]
+    return Camera(eye=tuple(centre + dist * d), target=tuple(centre), up=tuple(cam_up), fov=fov,
+                  width=width, height=height)

@@ -1,0 +1,431 @@
+"""Materials: base colour, texture layers with blend modes, shading-normal sources.
+
+Texture fields accept a :class:`~reliefkit.textures.Texture` or a file path; a
+path is read when the material is made and remembered for ``to_dict``. Colour
+textures (base colour, layers) are decoded to linear RGB (``color_space``; 8-bit
+files are sRGB under ``auto``); data maps (normal, height, bump, masks) are
+linear, as CONVENTIONS.md requires.
+
+Texture filters for colour textures (``texture_filter``):
+``nearest`` and ``bilinear`` read one point per pixel sample; ``mipmap`` reads a
+trilinear mip-map with the pixel footprint from ray differentials; ``sat`` the
+average over the footprint's axis-aligned bounding box in UV from a summed-area
+table. Data maps are always read bilinearly (averaging normals or heights over a
+footprint would change the shading, not anti-alias it).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..textures import Texture, TextureTransform, load_texture, sample
+from ..textures import MipMap, SummedAreaTable, footprint_texels
+from ._color import COLOR_SPACES, decode_color_texture
+from ._lights import _colour
+
+__all__ = ["Material", "Layer", "SHADING_MODES", "TEXTURE_FILTERS", "BLEND_MODES"]
+
+SHADING_MODES = ("geometric", "normal_map", "bump")
+TEXTURE_FILTERS = ("nearest", "bilinear", "mipmap", "sat")
+LAYER_ADDRESS_MODES = ("wrap", "clamp", "mirror", "border")
+BLEND_MODES = ("mix", "multiply", "add", "subtract", "screen", "overlay", "darken", "lighten")
+
+
+def _load(value, what: str, base_dir=None) -> tuple[Texture | None, str | None]:
+    """(texture, source path) of a Texture, a path or None."""
+    if value is None or isinstance(value, Texture):
+        return value, None
+    if isinstance(value, (str, os.PathLike)):
+        path = Path(base_dir or ".") / value
+        try:
+            return load_texture(path), str(value)
+        except InputError as exc:
+            raise InputError(f"{what}: {exc}") from None
+    if isinstance(value, np.ndarray):
+        return Texture(value), None
+    raise InputError(f"{what} must be a Texture, an image path or None, got {type(value).__name__}")
+
+
+def _check_choice(value: str, choices: tuple[str, ...], name: str) -> None:
+    if value not in choices:
+        raise InputError(f"unknown {name} {value!r}: use one of {', '.join(choices)}")
+
+
+def _blend(mode: str, base: np.ndarray, top: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """Blend ``top`` over ``base`` (both (n, 3) linear RGB) with coverage ``alpha`` (n, 1)."""
+    if mode == "mix":
+        mixed = top
+    elif mode == "multiply":
+        mixed = base * top
+    elif mode == "add":
+        mixed = base + top
+    elif mode == "subtract":
+        mixed = np.maximum(base - top, 0.0)
+    elif mode == "screen":
+        mixed = 1.0 - (1.0 - base) * (1.0 - top)
+    elif mode == "overlay":
+        mixed = np.where(base < 0.5, 2 * base * top, 1.0 - 2 * (1.0 - base) * (1.0 - top))
+    elif mode == "darken":
+        mixed = np.minimum(base, top)
+    else:  # lighten
+        mixed = np.maximum(base, top)
+    return base + (mixed - base) * alpha
+
+
+class _Sampler:
+    """A texture with its lazily built mip-map and summed-area table."""
+
+    def __init__(self, texture: Texture, address_mode: str) -> None:
+        self.texture = texture
+        self.address_mode = "clamp" if address_mode == "border" else address_mode
+        self._mip: MipMap | None = None
+        self._sat: SummedAreaTable | None = None
+
+    def __call__(self, st: np.ndarray, dst_dx, dst_dy, filter: str) -> np.ndarray:
+        if filter in ("nearest", "bilinear") or dst_dx is None:
+            return sample(self.texture, st, filter="nearest" if filter == "nearest" else "bilinear",
+                          address_mode=self.address_mode)
+        if filter == "mipmap":
+            if self._mip is None:
+                self._mip = MipMap(self.texture, self.address_mode)
+            return self._mip.sample(st, footprint_texels(dst_dx, dst_dy, self.texture.shape[:2]))
+        if self._sat is None:
+            self._sat = SummedAreaTable(self.texture, self.address_mode)
+        half = 0.5 * (np.abs(dst_dx) + np.abs(dst_dy))
+        return self._sat.box(st, half)
+
+
+def _texture_coords(transform: TextureTransform | None, uv, duv_dx, duv_dy):
+    """(s, t) and their screen derivatives under M_T^-1."""
+    if transform is None or transform.is_identity():
+        return uv, duv_dx, duv_dy
+    jac = transform.jacobian()
+    st = transform.to_texture(uv)
+    if duv_dx is None:
+        return st, None, None
+    return st, duv_dx @ jac.T, duv_dy @ jac.T
+
+
+@dataclass(frozen=True, kw_only=True)
+class Layer:
+    """One texture layer blended over the base colour.
+
+    Parameters
+    ----------
+    texture : Texture, path or tuple of 3 floats
+        The layer's colour (RGB, gray, or with alpha as the last of 2 or 4 channels).
+    blend : str
+        One of :data:`BLEND_MODES`; ``mix`` is "normal" alpha compositing.
+    opacity : float
+        In [0, 1], multiplies the coverage.
+    mask : Texture or path, optional
+        Linear coverage map (first channel), e.g. a dirt mask.
+    transform : TextureTransform, optional
+        M_T of this layer (texture placed on the surface's (u, v)).
+    address_mode : {'wrap', 'clamp', 'mirror', 'border'}
+        ``border`` makes the layer transparent outside [0, 1]^2 (a decal).
+    color_space : {'auto', 'srgb', 'linear'}
+    sources : dict
+        File paths of the texture fields given as paths (filled in on creation;
+        ``to_dict`` writes them).
+    """
+
+    texture: object
+    blend: str = "mix"
+    opacity: float = 1.0
+    mask: object = None
+    transform: TextureTransform | None = None
+    address_mode: str = "wrap"
+    color_space: str = "auto"
+    sources: dict = field(default_factory=dict)
+    _samplers: dict = field(init=False, repr=False, compare=False, default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _check_choice(self.blend, BLEND_MODES, "layer blend mode")
+        _check_choice(self.address_mode, LAYER_ADDRESS_MODES, "layer address mode")
+        _check_choice(self.color_space, COLOR_SPACES, "layer color_space")
+        if not 0.0 <= float(self.opacity) <= 1.0:
+            raise InputError(f"layer opacity must be in [0, 1], got {self.opacity}")
+        sources = dict(self.sources)
+        if isinstance(self.texture, (tuple, list)):
+            object.__setattr__(self, "texture", _colour(self.texture, "layer colour"))
+        else:
+            tex, src = _load(self.texture, "layer texture")
+            if tex is None:
+                raise InputError("a layer needs a texture (image or path) or a constant colour")
+            if src:
+                sources["texture"] = src
+            object.__setattr__(self, "texture", decode_color_texture(tex, self.color_space))
+            self._samplers["texture"] = _Sampler(self.texture, self.address_mode)
+        mask, src = _load(self.mask, "layer mask")
+        if src:
+            sources["mask"] = src
+        object.__setattr__(self, "mask", mask)
+        if mask is not None:
+            self._samplers["mask"] = _Sampler(mask, self.address_mode)
+        object.__setattr__(self, "sources", sources)
+
+    @property
+    def uses_uvs(self) -> bool:
+        return isinstance(self.texture, Texture) or self.mask is not None
+
+    def apply(self, base: np.ndarray, uv, duv_dx, duv_dy, filter: str) -> np.ndarray:
+        """Blend this layer over ``base`` (n, 3) at surface coordinates ``uv`` (n, 2)."""
+        n = len(base)
+        st, dx, dy = _texture_coords(self.transform, uv, duv_dx, duv_dy)
+        alpha = np.full((n, 1), self.opacity, dtype=np.float32)
+        if isinstance(self.texture, Texture):
+            t = self._samplers["texture"](st, dx, dy, filter)
+            c = t.shape[1]
+            rgb = np.repeat(t[:, :1], 3, axis=1) if c <= 2 else t[:, :3]
+            if c in (2, 4):
+                alpha = alpha * t[:, -1:]
+        else:
+            rgb = np.broadcast_to(np.asarray(self.texture, dtype=np.float32), (n, 3))
+        if self.mask is not None:
+            alpha = alpha * self._samplers["mask"](st, dx, dy, filter)[:, :1]
+        if self.address_mode == "border":
+            inside = np.all((st >= 0.0) & (st <= 1.0), axis=1)
+            alpha = alpha * inside[:, None]
+        return _blend(self.blend, base, rgb, alpha).astype(np.float32)
+
+    def to_dict(self) -> dict:
+        d: dict = {"blend": self.blend, "opacity": self.opacity, "address_mode": self.address_mode,
+                   "color_space": self.color_space}
+        if isinstance(self.texture, Texture):
+            d["texture"] = _source(self.sources, "texture", "layer texture")
+        else:
+            d["texture"] = list(self.texture)
+        if self.mask is not None:
+            d["mask"] = _source(self.sources, "mask", "layer mask")
+        if self.transform is not None:
+            d["transform"] = self.transform.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict, *, base_dir=None) -> "Layer":
+        d = dict(d)
+        sources = {}
+        for key in ("texture", "mask"):
+            if isinstance(d.get(key), str):
+                sources[key] = d[key]
+                d[key], _ = _load(d[key], f"layer {key}", base_dir)
+        if "transform" in d:
+            d["transform"] = TextureTransform.from_dict(d["transform"])
+        try:
+            return cls(**d, sources=sources)
+        except TypeError as exc:
+            raise InputError(f"bad layer description: {exc}") from None
+
+
+def _source(sources: dict, key: str, what: str) -> str:
+    if key not in sources:
+        raise InputError(f"the {what} was given in memory, so the scene cannot be written: "
+                         "save it as an image and pass its path instead")
+    return sources[key]
+
+
+_MAP_FIELDS = ("base_color", "normal_map", "height_map", "bump_map")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Material:
+    """Surface appearance: Lambert + Blinn-Phong + mirror, and the shading-normal source.
+
+    Parameters
+    ----------
+    base_color : tuple of 3 floats, Texture or path
+        Linear RGB albedo, or a colour texture (decoded per ``color_space``).
+    diffuse, specular : float
+        Weights of the Lambert and Blinn-Phong terms, >= 0.
+    shininess : float
+        Blinn-Phong exponent, > 0.
+    mirror : float
+        In [0, 1]: share of the radiance taken from the mirror direction (one
+        ray-traced bounce, or ``environment`` when given).
+    shading : {'geometric', 'normal_map', 'bump'}
+        Where the shading normal comes from (see ``reliefkit.render._shading``).
+    normal_map : Texture or path, optional
+        Tangent-space normal map (MikkTSpace), rgb = (n + 1) / 2.
+    normal_map_y : {'opengl', 'directx'}
+        Green-channel convention of the normal map (DirectX flips it).
+    height_map : Texture or path, optional
+        Height for ``bump`` (first channel): derivatives by central differences
+        of one texel, times ``bump_scale`` (mesh units per unit of the map).
+    bump_map : Texture or path, optional
+        Baked derivative map for ``bump``: channels (b_u, b_v) in height units per
+        UV unit. Float maps (EXR, NPY) are decoded as ``bump_scale * value``,
+        integer maps (PNG) as ``bump_scale * 2 (value - 0.5)`` -- the encoding of
+        ``relief bake``'s ``bump.png``, whose ``bump_scale`` is in ``bake.json``.
+        Used instead of ``height_map`` when both are given.
+    bump_scale : float
+        Height (or derivative) scale, mesh units per map unit.
+    midlevel : float
+        Height map value of the undisplaced surface (CONVENTIONS.md); it shifts
+        heights, so it does not change bump normals, and is kept for consistency
+        with the displacement path.
+    layers : tuple of Layer
+        Blended over the base colour in order.
+    texture_filter : {'nearest', 'bilinear', 'mipmap', 'sat'}
+        Filter of the colour textures.
+    address_mode : {'wrap', 'clamp', 'mirror'}
+        Addressing of the material's own maps.
+    transform : TextureTransform, optional
+        M_T of the material's own maps.
+    color_space : {'auto', 'srgb', 'linear'}
+        Encoding of a base-colour texture.
+    environment : EquirectMap or CubeMap, optional
+        When given, the mirror term reads it along the reflection direction (the
+        seed's environment mapping) instead of tracing a ray.
+    terminator_fix : bool
+        Scale each light's contribution by Chiang, Li & Burley's (2019)
+        shadow-terminator term G = -g^3 + g^2 + g, g = min(1, (N_g.L) / ((N_s.L)
+        (N_g.N_s))) with the geometric (coarse) normal N_g and the shading normal
+        N_s, which darkens bump/normal-mapped light that the coarse surface could
+        not receive. Off by default (the plain bump path).
+    sources : dict
+        File paths of the texture fields given as paths (filled in on creation;
+        ``to_dict`` writes them).
+    """
+
+    base_color: object = (0.8, 0.8, 0.8)
+    diffuse: float = 1.0
+    specular: float = 0.0
+    shininess: float = 32.0
+    mirror: float = 0.0
+    shading: str = "geometric"
+    normal_map: object = None
+    normal_map_y: str = "opengl"
+    height_map: object = None
+    bump_map: object = None
+    bump_scale: float = 1.0
+    midlevel: float = 0.5
+    layers: tuple = ()
+    texture_filter: str = "mipmap"
+    address_mode: str = "wrap"
+    transform: TextureTransform | None = None
+    color_space: str = "auto"
+    environment: object = None
+    terminator_fix: bool = False
+    sources: dict = field(default_factory=dict)
+    _samplers: dict = field(init=False, repr=False, compare=False, default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _check_choice(self.shading, SHADING_MODES, "shading mode")
+        _check_choice(self.texture_filter, TEXTURE_FILTERS, "texture filter")
+        _check_choice(self.address_mode, ("wrap", "clamp", "mirror"), "address mode")
+        _check_choice(self.color_space, COLOR_SPACES, "color_space")
+        _check_choice(self.normal_map_y, ("opengl", "directx"), "normal_map_y")
+        for name in ("diffuse", "specular"):
+            if not float(getattr(self, name)) >= 0:
+                raise InputError(f"material {name} must be >= 0, got {getattr(self, name)}")
+        if not float(self.shininess) > 0:
+            raise InputError(f"material shininess must be > 0, got {self.shininess}")
+        if not 0.0 <= float(self.mirror) <= 1.0:
+            raise InputError(f"material mirror must be in [0, 1], got {self.mirror}")
+        if not np.isfinite(float(self.bump_scale)):
+            raise InputError(f"bump_scale must be finite, got {self.bump_scale}")
+        sources = dict(self.sources)
+        for name in _MAP_FIELDS:
+            value = getattr(self, name)
+            if name == "base_color" and isinstance(value, (tuple, list)):
+                object.__setattr__(self, name, _colour(value, "base_color"))
+                continue
+            tex, src = _load(value, f"material {name}")
+            if src:
+                sources[name] = src
+            if tex is not None and name == "base_color":
+                tex = decode_color_texture(tex, self.color_space)
+            object.__setattr__(self, name, tex)
+            if tex is not None:
+                self._samplers[name] = _Sampler(tex, self.address_mode)
+        object.__setattr__(self, "sources", sources)
+        layers = tuple(self.layers)
+        if not all(isinstance(layer, Layer) for layer in layers):
+            raise InputError("material layers must be Layer objects (or dicts in a scene file)")
+        object.__setattr__(self, "layers", layers)
+        if self.shading == "normal_map" and self.normal_map is None:
+            raise InputError("shading 'normal_map' needs a normal_map (a tangent-space image from `relief bake`)")
+        if self.shading == "bump" and self.height_map is None and self.bump_map is None:
+            raise InputError("shading 'bump' needs a height_map or a bump_map (derivatives from `relief bake`)")
+        if self.bump_map is not None and self.bump_map.channels < 2:
+            raise InputError(f"bump_map needs two channels (b_u, b_v), got {self.bump_map.channels}")
+
+    # -- what the renderer asks ------------------------------------------------
+    @property
+    def uv_needs(self) -> list[str]:
+        """Names of the inputs that read textures through the mesh's UVs."""
+        needs = [n for n in _MAP_FIELDS if isinstance(getattr(self, n), Texture)]
+        if self.shading == "geometric":
+            needs = [n for n in needs if n == "base_color"]
+        return needs + ["layers"] * any(layer.uses_uvs for layer in self.layers)
+
+    @property
+    def needs_footprints(self) -> bool:
+        return self.texture_filter in ("mipmap", "sat") and (
+            isinstance(self.base_color, Texture) or any(layer.uses_uvs for layer in self.layers))
+
+    def albedo(self, uv, duv_dx, duv_dy, n: int, filter: str | None = None) -> np.ndarray:
+        """Linear base colour after all layers, shape (n, 3) float32."""
+        filter = filter or self.texture_filter
+        if isinstance(self.base_color, Texture):
+            st, dx, dy = _texture_coords(self.transform, uv, duv_dx, duv_dy)
+            t = self._samplers["base_color"](st, dx, dy, filter)
+            out = np.repeat(t[:, :1], 3, axis=1) if t.shape[1] <= 2 else t[:, :3].copy()
+        else:
+            out = np.tile(np.asarray(self.base_color, dtype=np.float32), (n, 1))
+        for layer in self.layers:
+            out = layer.apply(out, uv, duv_dx, duv_dy, filter)
+        return out
+
+    def read_map(self, name: str, uv: np.ndarray) -> np.ndarray:
+        """Bilinear read of a data map at surface coordinates, shape (n, C) float32."""
+        st, _, _ = _texture_coords(self.transform, uv, None, None)
+        return self._samplers[name](st, None, None, "bilinear")
+
+    # -- serialisation ---------------------------------------------------------
+    def to_dict(self) -> dict:
+        d: dict = {}
+        for name in ("diffuse", "specular", "shininess", "mirror", "shading", "normal_map_y", "bump_scale",
+                     "midlevel", "texture_filter", "address_mode", "color_space", "terminator_fix"):
+            value = getattr(self, name)
+            if value is not None:
+                d[name] = value
+        for name in _MAP_FIELDS:
+            value = getattr(self, name)
+            if isinstance(value, Texture):
+                d[name] = _source(self.sources, name, f"material {name}")
+            elif value is not None:
+                d[name] = list(value)
+        if self.layers:
+            d["layers"] = [layer.to_dict() for layer in self.layers]
+        if self.transform is not None:
+            d["transform"] = self.transform.to_dict()
+        if self.environment is not None:
+            d["environment"] = self.environment.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict, *, base_dir=None) -> "Material":
+        from ._envmap import envmap_from_dict
+
+        d = dict(d)
+        sources = {}
+        for name in _MAP_FIELDS:
+            if isinstance(d.get(name), str):
+                sources[name] = d[name]
+                d[name], _ = _load(d[name], f"material {name}", base_dir)
+        d["layers"] = tuple(Layer.from_dict(x, base_dir=base_dir) for x in d.get("layers", ()))
+        if "transform" in d:
+            d["transform"] = TextureTransform.from_dict(d["transform"])
+        if "environment" in d:
+            d["environment"] = envmap_from_dict(d["environment"], base_dir=base_dir or ".")
+        try:
+            return cls(**d, sources=sources)
+        except TypeError as exc:
+            raise InputError(f"bad material description: {exc}") from None

@@ -1,0 +1,429 @@
+"""The ray-cast renderer: primary rays, shading, shadow rays, one mirror bounce.
+
+Every pixel's visible point is found with Open3D's ``RaycastingScene`` (Embree,
+multithreaded); everything per hit is vectorised numpy. The image is rendered
+in bands of rows so that memory stays bounded (about 2^18 rays per band).
+
+Local model (linear radiance), per light l with unit direction L, visibility
+V (shadow ray), intensity I and colour c:
+``(1 - mirror) [ambient A + sum_l V I c (diffuse A max(0, N.L) + specular max(0, N.H)^shininess [N.L > 0])]
++ mirror R`` with the albedo A, the shading normal N, H = normalize(L + view) and R
+the radiance along the mirror direction (one traced bounce, shaded without a
+further bounce, or the material's environment map). Surfaces are two-sided:
+normals are flipped towards the viewer where the ray hits a face's back.
+
+Shadow and reflection rays start at P + eps n_f (the face normal on the viewer's
+side), eps = 1e-4 of the scene's bounding diagonal (plus a relative term for
+float32 positions far from the origin), which avoids self-intersection acne
+without visibly detaching shadows.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._progress import ProgressCallback, report
+from ..errors import InputError
+from ._envmap import CubeMap, EquirectMap
+from ._lights import PointLight
+from ._scene import Scene
+from ._shading import PreparedMesh, prepare_mesh, shading_normals, surface_at, uv_footprints
+
+__all__ = ["RenderResult", "render", "GROUND_ID", "BACKGROUND_ID"]
+
+BACKGROUND_ID = -1
+GROUND_ID = -2
+_RAYS_PER_BAND = 1 << 18
+_INVALID = 4294967295
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class RenderResult:
+    """The image and the per-pixel buffers (AOVs) of one render; every array is (H, W, ...).
+
+    Attributes
+    ----------
+    image : (H, W, 3) float32
+        Linear radiance (the mean of the sub-pixel samples when supersampling).
+    coverage : (H, W) bool
+        The pixel centre's ray hit an object or the ground.
+    object_id : (H, W) int32
+        -1 background, -2 ground plane, otherwise the index into ``scene.objects``.
+    depth : (H, W) float32
+        Distance from the eye along the ray, mesh units; inf on a miss.
+    position : (H, W, 3) float32
+        Hit point (NaN on a miss).
+    uv : (H, W, 2) float32
+        Interpolated texture coordinates (NaN where there are none).
+    geometric_normal : (H, W, 3) float32
+        Unit interpolated smooth normal of the hit mesh, facing the viewer (the
+        coarse normal on the bump path); NaN on a miss.
+    shading_normal : (H, W, 3) float32
+        After normal or bump mapping; NaN on a miss.
+    view_dir : (H, W, 3) float32
+        Unit vectors from the hit (or along the reversed ray) towards the eye.
+    shadow : (H, W, L) bool
+        True where light l is blocked (False on a miss, or for lights without shadows).
+    n_dot_l_geometric, n_dot_l_shading : (H, W, L) float32
+        Unclamped cosines between each normal and the direction to light l (NaN on a miss).
+    info : dict
+        Settings, counts and timings (JSON-serialisable).
+    """
+
+    image: np.ndarray
+    coverage: np.ndarray
+    object_id: np.ndarray
+    depth: np.ndarray
+    position: np.ndarray
+    uv: np.ndarray
+    geometric_normal: np.ndarray
+    shading_normal: np.ndarray
+    view_dir: np.ndarray
+    shadow: np.ndarray
+    n_dot_l_geometric: np.ndarray
+    n_dot_l_shading: np.ndarray
+    info: dict = field(default_factory=dict)
+
+    BUFFERS = ("image", "coverage", "object_id", "depth", "position", "uv", "geometric_normal",
+               "shading_normal", "view_dir", "shadow", "n_dot_l_geometric", "n_dot_l_shading")
+
+    def to_dict(self) -> dict:
+        """The buffers by name (arrays, not copies) plus ``info``."""
+        d = {name: getattr(self, name) for name in self.BUFFERS}
+        d["info"] = self.info
+        return d
+
+    def save_aovs(self, folder) -> dict:
+        """Write every buffer to ``folder`` (NPY exact, EXR/PNG views); see ``reliefkit.render._output``."""
+        from ._output import save_aovs
+
+        return save_aovs(self, folder)
+
+
+class _World:
+    """The ray-casting scene and what each geometry id means."""
+
+    def __init__(self, scene: Scene) -> None:
+        import open3d as o3d
+
+        self.o3d = o3d
+        self.rc = o3d.t.geometry.RaycastingScene()
+        self.scene = scene
+        self.entries: list[tuple[int, PreparedMesh, object]] = []  # (object id, mesh, material)
+        gid_to_entry = []
+        for index, obj in enumerate(scene.objects):
+            pm = prepare_mesh(obj.mesh, need_tangents=obj.material.shading == "normal_map",
+                              mesh_normals=obj.normals == "mesh")
+            self._add(obj.mesh, pm, index, obj.material, gid_to_entry)
+        bounds = scene.bounds()
+        self.diagonal = float(np.linalg.norm(bounds[1] - bounds[0])) or 1.0
+        if scene.ground is not None:
+            gmesh = scene.ground.mesh(bounds)
+            self._add(gmesh, prepare_mesh(gmesh, flat=True), GROUND_ID, scene.ground.material, gid_to_entry)
+        self.gid_to_entry = np.asarray(gid_to_entry, dtype=np.int64)
+        reach = float(np.abs(np.concatenate([bounds.ravel(), scene.camera.eye])).max())
+        self.eps = 1e-4 * self.diagonal + 1e-6 * reach
+
+    def _add(self, mesh, pm, object_id, material, gid_to_entry) -> None:
+        o3d = self.o3d
+        gid = self.rc.add_triangles(o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, dtype=np.float32)),
+                                    o3d.core.Tensor(np.ascontiguousarray(mesh.faces, dtype=np.uint32)))
+        while len(gid_to_entry) <= gid:
+            gid_to_entry.append(-1)
+        gid_to_entry[gid] = len(self.entries)
+        self.entries.append((object_id, pm, material))
+
+    @staticmethod
+    def _rays(origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        rays = np.empty((len(directions), 6), dtype=np.float32)
+        rays[:, :3] = origins
+        rays[:, 3:] = directions
+        return rays
+
+    def cast(self, origins: np.ndarray, directions: np.ndarray) -> dict:
+        ans = self.rc.cast_rays(self.o3d.core.Tensor.from_numpy(self._rays(origins, directions)))
+        return {k: ans[k].numpy() for k in ("t_hit", "geometry_ids", "primitive_ids", "primitive_uvs",
+                                            "primitive_normals")}
+
+    def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar: float) -> np.ndarray:
+        rays = self.o3d.core.Tensor.from_numpy(self._rays(origins, directions))
+        return self.rc.test_occlusions(rays, tfar=tfar).numpy().view(bool)
+
+
+def _background(scene: Scene, directions: np.ndarray) -> np.ndarray:
+    bg = scene.background
+    if isinstance(bg, (EquirectMap, CubeMap)):
+        return bg.lookup(directions)
+    return np.broadcast_to(np.asarray(bg, dtype=np.float32), (len(directions), 3))
+
+
+@dataclass(kw_only=True, eq=False)
+class _Hits:
+    """Shaded hits of a batch of rays (rows of the batch where the ray hit), float32."""
+
+    index: np.ndarray         # (k,) rows of the batch
+    object_id: np.ndarray     # (k,)
+    t: np.ndarray             # (k,)
+    position: np.ndarray      # (k, 3)
+    uv: np.ndarray            # (k, 2), NaN without UVs
+    normal: np.ndarray        # (k, 3) smooth, viewer side
+    shading: np.ndarray       # (k, 3) viewer side
+    shadow: np.ndarray        # (k, L)
+    ndl_geo: np.ndarray       # (k, L)
+    ndl_shade: np.ndarray     # (k, L)
+    backface: np.ndarray      # (k,) bool
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("kc,kc->k", a, b)
+
+
+def _groups(entry: np.ndarray, n_entries: int):
+    """(entry, rows) per geometry present; a whole-batch slice when only one is (no copies)."""
+    counts = np.bincount(entry, minlength=n_entries)
+    present = np.nonzero(counts)[0]
+    if len(present) == 1:
+        return [(int(present[0]), slice(None))]
+    return [(int(e), np.nonzero(entry == e)[0]) for e in present]
+
+
+def _shade(world: _World, origins, unit, *, bounce: bool, ddx=None, ddy=None,
+           filter_override=None) -> tuple[np.ndarray, _Hits]:
+    """Radiance (n, 3) float32 of a batch of rays with unit directions, and their hits' attributes."""
+    scene = world.scene
+    f32 = np.float32
+    n = len(unit)
+    cast = world.cast(origins, unit)
+    t_hit = cast["t_hit"]
+    hit = np.isfinite(t_hit)
+    rows = np.nonzero(hit)[0]
+    k = len(rows)
+    n_lights = len(scene.lights)
+    radiance = np.empty((n, 3), dtype=f32)
+    if k < n:
+        radiance[~hit] = _background(scene, unit[~hit])
+    h = _Hits(index=rows, object_id=np.empty(k, np.int32), t=t_hit[rows], position=np.empty((k, 3), f32),
+              uv=np.full((k, 2), np.nan, f32), normal=np.empty((k, 3), f32), shading=np.empty((k, 3), f32),
+              shadow=np.zeros((k, n_lights), bool), ndl_geo=np.empty((k, n_lights), f32),
+              ndl_shade=np.empty((k, n_lights), f32), backface=np.zeros(k, bool))
+    if k == 0:
+        return radiance, h
+    d = unit[rows]
+    entry = world.gid_to_entry[cast["geometry_ids"][rows]]
+    prim = cast["primitive_ids"][rows].astype(np.int64)
+    bary = cast["primitive_uvs"][rows]
+    face_n = cast["primitive_normals"][rows]
+    albedo = np.empty((k, 3), dtype=f32)
+    params = np.empty((k, 5), dtype=f32)  # diffuse, specular, shininess, mirror, terminator fix
+    mirror_env = np.full(k, -1, dtype=np.int64)
+    env_maps = []
+    for e, sel in _groups(entry, len(world.entries)):
+        object_id, pm, material = world.entries[e]
+        s = surface_at(pm, prim[sel], bary[sel], face_n[sel])
+        ns = shading_normals(pm, s, material)
+        back = _dot(d[sel], s.face_normal) > 0
+        flip = np.where(back, f32(-1.0), f32(1.0))[:, None]
+        h.object_id[sel] = object_id
+        h.position[sel] = s.position
+        h.normal[sel] = s.normal * flip
+        h.shading[sel] = ns * flip
+        face_n[sel] = s.face_normal * flip
+        h.backface[sel] = back
+        duv_dx = duv_dy = None
+        if s.uv is not None:
+            h.uv[sel] = s.uv
+            if ddx is not None and material.needs_footprints and filter_override is None:
+                rs = rows[sel]
+                duv_dx, duv_dy = uv_footprints(pm, s, origins[rs], ddx[rs], ddy[rs], unit[rs])
+        albedo[sel] = material.albedo(s.uv, duv_dx, duv_dy, len(s.faces), filter_override)
+        params[sel] = (material.diffuse, material.specular, material.shininess, material.mirror,
+                       float(material.terminator_fix))
+        if material.mirror > 0 and material.environment is not None:
+            env_maps.append(material.environment)
+            mirror_env[sel] = len(env_maps) - 1
+    offset_origin = h.position + f32(world.eps) * face_n
+    local = albedo * f32(scene.ambient)
+    any_specular = bool((params[:, 1] > 0).any())
+    fix = np.nonzero(params[:, 4] > 0)[0]
+    ng_dot_ns = _dot(h.normal[fix], h.shading[fix]) if len(fix) else None
+    for li, light in enumerate(scene.lights):
+        L, _, scale = light.towards(h.position)
+        L = L.astype(f32, copy=False)
+        h.ndl_geo[:, li] = _dot(h.normal, L)
+        ndl = _dot(h.shading, L)
+        h.ndl_shade[:, li] = ndl
+        lit = ndl > 0
+        if light.cast_shadows:
+            test = np.nonzero(lit)[0]
+            if len(test):
+                origin = offset_origin[test]
+                if isinstance(light, PointLight):  # the full offset as direction: tfar = 1 ends at the light
+                    h.shadow[test, li] = world.occluded(origin, np.asarray(light.position, f32) - origin, 1.0)
+                else:
+                    h.shadow[test, li] = world.occluded(origin, L[test], math.inf)
+        vis = lit & ~h.shadow[:, li]
+        term = params[:, 0:1] * albedo * np.maximum(ndl, f32(0.0))[:, None]
+        if any_specular:
+            half = L - d
+            half /= np.maximum(np.sqrt(_dot(half, half)), f32(1e-12))[:, None]
+            ndh = np.maximum(_dot(h.shading, half), f32(0.0))
+            term += (params[:, 1] * ndh ** params[:, 2])[:, None]
+        weight = np.where(vis, np.asarray(scale, f32), f32(0.0))
+        if len(fix):  # Chiang, Li & Burley 2019, with g clamped to [0, 1]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                g = h.ndl_geo[fix, li] / (ndl[fix] * ng_dot_ns)
+            g = np.clip(np.nan_to_num(g, nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
+            weight[fix] *= -g ** 3 + g ** 2 + g
+        local += weight[:, None] * np.asarray(light.color, f32) * term
+    mirror = params[:, 3]
+    if bounce and (mirror > 0).any():
+        m = np.nonzero(mirror > 0)[0]
+        dm = d[m]
+        ns = h.shading[m]
+        r = dm - 2.0 * _dot(dm, ns)[:, None] * ns
+        r /= np.sqrt(_dot(r, r))[:, None]
+        reflected = np.empty((len(m), 3), dtype=f32)
+        env = mirror_env[m]
+        for ei, em in enumerate(env_maps):
+            sel = env == ei
+            reflected[sel] = em.lookup(r[sel])
+        traced = env < 0
+        if traced.any():
+            reflected[traced], _ = _shade(world, offset_origin[m[traced]], r[traced], bounce=False,
+                                          filter_override="bilinear")
+        local[m] = local[m] * (1.0 - mirror[m, None]) + reflected * mirror[m, None]
+    radiance[rows] = local
+    return radiance, h
+
+
+def _check_view(world: _World, scene: Scene) -> None:
+    """Raise when the eye is inside an object (26 rays from the eye all meet back faces of it)."""
+    g = np.array([(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if (x, y, z) != (0, 0, 0)],
+                 dtype=np.float64)
+    g /= np.linalg.norm(g, axis=1, keepdims=True)
+    eye = np.broadcast_to(np.asarray(scene.camera.eye), g.shape)
+    cast = world.cast(eye, g)
+    hit = np.isfinite(cast["t_hit"])
+    if hit.sum() < 0.9 * len(g):
+        return
+    entry = world.gid_to_entry[cast["geometry_ids"][hit].astype(np.int64)]
+    back = np.einsum("kc,kc->k", g[hit], cast["primitive_normals"][hit]) > 0
+    for e in np.unique(entry):
+        object_id = world.entries[e][0]
+        if object_id >= 0 and np.sum(back & (entry == e)) >= 0.9 * len(g):
+            name = scene.objects[object_id].name
+            raise InputError(f"the camera eye {tuple(round(c, 4) for c in scene.camera.eye)} is inside object "
+                             f"{name!r}: move it outside (e.g. with frame_object) or flip the mesh's faces")
+
+
+def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | None = None,
+           require_hit: bool = True) -> RenderResult:
+    """Render a scene by ray casting.
+
+    Parameters
+    ----------
+    scene : Scene
+    supersample : int
+        N >= 1: the image is the mean of N x N regularly spaced samples per
+        pixel (the ground truth for texture filters); texture footprints shrink
+        to the sub-pixel. The other buffers come from the pixel centres.
+    progress : callable, optional
+        ``progress(done_rows, total_rows, label)``.
+    require_hit : bool
+        Raise when no ray hits anything (a camera that sees nothing).
+
+    Returns
+    -------
+    RenderResult
+
+    Raises
+    ------
+    InputError
+        The eye is inside an object, or the camera sees nothing.
+    """
+    if not isinstance(scene, Scene):
+        raise InputError(f"render needs a Scene, got {type(scene).__name__}")
+    if int(supersample) != supersample or not 1 <= int(supersample) <= 64:
+        raise InputError(f"supersample must be a whole number in 1..64 (samples per pixel side), got {supersample}")
+    ss = int(supersample)
+    t0 = time.perf_counter()
+    world = _World(scene)
+    _check_view(world, scene)
+    t_build = time.perf_counter() - t0
+    cam = scene.camera
+    H, W, L = cam.height, cam.width, len(scene.lights)
+    f32 = np.float32
+    out = {
+        "image": np.zeros((H, W, 3), f32), "object_id": np.full((H, W), BACKGROUND_ID, np.int32),
+        "depth": np.full((H, W), np.inf, f32), "position": np.full((H, W, 3), np.nan, f32),
+        "uv": np.full((H, W, 2), np.nan, f32), "geometric_normal": np.full((H, W, 3), np.nan, f32),
+        "shading_normal": np.full((H, W, 3), np.nan, f32), "view_dir": np.zeros((H, W, 3), f32),
+        "shadow": np.zeros((H, W, L), bool), "n_dot_l_geometric": np.full((H, W, L), np.nan, f32),
+        "n_dot_l_shading": np.full((H, W, L), np.nan, f32),
+    }
+    _, right, up = cam.frame()
+    step = cam.pixel_size
+    band = max(1, _RAYS_PER_BAND // (W * ss * ss))
+    eye = np.asarray(cam.eye)
+    footprints = any(m.needs_footprints for _, _, m in world.entries)
+    flat = {name: a.reshape(H * W, *a.shape[2:]) for name, a in out.items()}
+    n_back = n_hits = 0
+
+    def rays(rows, cols):
+        """Unit directions and, when textures need them, their differentials per sub-pixel step."""
+        dd = cam.directions(rows, cols).reshape(-1, 3)
+        norm = np.sqrt(np.einsum("kc,kc->k", dd, dd))[:, None]
+        unit = dd / norm
+        if not footprints:
+            return unit.astype(f32), None, None
+        # d(unit)/dx = (I - u u^T) (step right) / |d|; rows grow downwards (-up)
+        ddx = (step * right - unit * (unit @ right)[:, None] * step) / (norm * ss)
+        ddy = (-step * up + unit * (unit @ up)[:, None] * step) / (norm * ss)
+        return unit.astype(f32), ddx, ddy
+
+    for r0 in range(0, H, band):
+        r1 = min(H, r0 + band)
+        rows, cols = np.meshgrid(np.arange(r0, r1) + 0.5, np.arange(W) + 0.5, indexing="ij")
+        unit, ddx, ddy = rays(rows, cols)
+        origins = np.broadcast_to(eye.astype(f32), unit.shape)
+        radiance, hits = _shade(world, origins, unit, bounce=True, ddx=ddx, ddy=ddy)
+        if ss > 1:
+            offsets = (np.arange(ss) + 0.5) / ss - 0.5
+            acc = np.zeros((len(unit), 3), np.float64)
+            for oy in offsets:
+                for ox in offsets:  # ss^2 passes over the whole band, each vectorised
+                    sub, sdx, sdy = rays(rows + oy, cols + ox)
+                    acc += _shade(world, origins, sub, bounce=True, ddx=sdx, ddy=sdy)[0]
+            radiance = (acc / (ss * ss)).astype(f32)
+        band_px = slice(r0 * W, r1 * W)
+        flat["image"][band_px] = radiance
+        flat["view_dir"][band_px] = -unit
+        idx = hits.index + r0 * W
+        flat["object_id"][idx] = hits.object_id
+        flat["depth"][idx] = hits.t
+        flat["position"][idx] = hits.position
+        flat["uv"][idx] = hits.uv
+        flat["geometric_normal"][idx] = hits.normal
+        flat["shading_normal"][idx] = hits.shading
+        vd = eye.astype(f32) - hits.position
+        flat["view_dir"][idx] = vd / np.sqrt(np.einsum("kc,kc->k", vd, vd))[:, None]
+        flat["shadow"][idx] = hits.shadow
+        flat["n_dot_l_geometric"][idx] = hits.ndl_geo
+        flat["n_dot_l_shading"][idx] = hits.ndl_shade
+        obj = hits.object_id >= 0
+        n_hits += int(obj.sum())
+        n_back += int((hits.backface & obj).sum())
+        report(progress, r1, H, "rows")
+    coverage = out["object_id"] != BACKGROUND_ID
+    if require_hit and not coverage.any():
+        raise InputError(f"the camera sees nothing (eye {cam.eye}, target {cam.target}, fov {cam.fov}): "
+                         "aim it at the objects, e.g. with frame_object(mesh)")
+    info = {"width": W, "height": H, "supersample": ss, "lights": L, "objects": len(scene.objects),
+            "triangles": int(sum(o.mesh.n_faces for o in scene.objects)), "object_pixels": n_hits,
+            "backface_pixels": n_back, "shadow_offset": world.eps,
+            "seconds_build": round(t_build, 4), "seconds": round(time.perf_counter() - t0, 4)}
+    return RenderResult(coverage=coverage, info=info, **out)

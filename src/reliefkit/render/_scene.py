@@ -1,0 +1,333 @@
+"""Scenes: objects with materials, a camera, lights, a ground plane, a background.
+
+A scene is plain data (frozen dataclasses) and round-trips through a small
+TOML or JSON file (:func:`load_scene`, :meth:`Scene.to_dict`,
+:meth:`Scene.from_dict`); paths in a file are relative to the file. Example::
+
+    ambient = 0.05
+    background = [0.1, 0.1, 0.12]          # or {type = "equirect", path = "sky.exr"}
+    up = [0, 0, 1]                          # world up of [camera.frame], light angles and the ground
+
+    [camera]                                # or [camera.frame] with azimuth, elevation, ...
+    eye = [3, -3, 2]
+    target = [0, 0, 0]
+    fov = 40
+    width = 512
+    height = 512
+
+    [[lights]]
+    type = "directional"                    # or "point" with position = [...]
+    azimuth = 30
+    elevation = 45
+
+    [[objects]]
+    mesh = "spot.obj"
+    name = "spot"
+    [objects.material]
+    shading = "normal_map"
+    normal_map = "bake/normal.png"
+
+    [ground]                                # optional; height/size default to "under the objects"
+    [ground.material]
+    base_color = [0.7, 0.7, 0.7]
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..mesh import Mesh, load_mesh
+from ._camera import Camera, _unit, frame_object
+from ._envmap import CubeMap, EquirectMap, envmap_from_dict
+from ._lights import DirectionalLight, PointLight, _colour, light_from_dict
+from ._material import Material
+
+__all__ = ["SceneObject", "GroundPlane", "Scene", "load_scene"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class SceneObject:
+    """A mesh with a material.
+
+    Parameters
+    ----------
+    mesh : Mesh or path
+        The geometry (a path is loaded with :func:`reliefkit.load_mesh`).
+    material : Material
+    name : str
+    source : str, optional
+        The mesh file (set when ``mesh`` is a path; used by ``to_dict``).
+    normals : {'smooth', 'mesh'}
+        ``'smooth'`` (default): angle-weighted vertex normals of the welded mesh,
+        the normals every stage bakes and shades with. ``'mesh'``: the mesh's own
+        per-corner normals (``Mesh.corner_normals``, e.g. from the file, or
+        :meth:`reliefkit.displace.DisplaceResult.relief_normals`).
+    """
+
+    mesh: object
+    material: Material = field(default_factory=Material)
+    name: str = "object"
+    source: str | None = None
+    normals: str = "smooth"
+
+    def __post_init__(self) -> None:
+        if isinstance(self.mesh, (str, os.PathLike)):
+            object.__setattr__(self, "source", self.source or str(self.mesh))
+            object.__setattr__(self, "mesh", load_mesh(self.mesh))
+        if not isinstance(self.mesh, Mesh):
+            raise InputError(f"object {self.name!r}: mesh must be a reliefkit Mesh or a mesh file path, "
+                             f"got {type(self.mesh).__name__}")
+        if self.mesh.n_faces == 0:
+            raise InputError(f"object {self.name!r}: the mesh has no faces")
+        if self.normals not in ("smooth", "mesh"):
+            raise InputError(f"object {self.name!r}: normals must be 'smooth' or 'mesh', got {self.normals!r}")
+        if self.normals == "mesh" and self.mesh.corner_normals is None:
+            raise InputError(f"object {self.name!r}: normals = 'mesh' but the mesh carries no normals: "
+                             "use normals = 'smooth' or give the mesh corner normals")
+        if not isinstance(self.material, Material):
+            raise InputError(f"object {self.name!r}: material must be a Material, got {type(self.material).__name__}")
+        needs = self.material.uv_needs
+        if needs and not self.mesh.has_uvs:
+            raise InputError(
+                f"object {self.name!r}: the material's {', '.join(needs)} need UV coordinates but the mesh has none: "
+                "unwrap it (`relief unwrap MESH -o OUT.obj`) or drop the textures (shading = 'geometric')")
+
+    def to_dict(self) -> dict:
+        if self.source is None:
+            raise InputError(f"object {self.name!r} holds an in-memory mesh: save it (save_mesh) and pass its path "
+                             "to write the scene")
+        d = {"mesh": self.source, "name": self.name, "material": self.material.to_dict()}
+        if self.normals != "smooth":
+            d["normals"] = self.normals
+        return d
+
+
+@dataclass(frozen=True, kw_only=True)
+class GroundPlane:
+    """A square floor that receives shadows (two-sided).
+
+    Parameters
+    ----------
+    height : float, optional
+        Offset of the plane along ``normal`` (mesh units); default: the lowest
+        point of the objects along ``normal``.
+    size : float, optional
+        Side of the square, mesh units; default: 20 times the objects' bounding
+        diagonal (wide enough for the shadows of lights above 5 degrees).
+    normal : tuple of 3 floats
+        Its up direction (default +Z, Blender's world up; ``(0, 1, 0)`` for Y-up
+        files such as most OBJs).
+    material : Material
+        Its UVs run over [0, 1]^2 across the square.
+    """
+
+    height: float | None = None
+    size: float | None = None
+    normal: tuple = (0.0, 0.0, 1.0)
+    material: Material = field(default_factory=lambda: Material(base_color=(0.8, 0.8, 0.8)))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "normal", tuple(_unit(self.normal, "ground normal")))
+        if self.size is not None and not float(self.size) > 0:
+            raise InputError(f"ground size must be a positive length, got {self.size}")
+        if self.material.shading == "normal_map":
+            raise InputError("the ground plane has no tangents for a normal map: use 'geometric' or 'bump'")
+
+    def mesh(self, objects_bounds: np.ndarray) -> Mesh:
+        """The plane as a two-triangle mesh with UVs, under ``objects_bounds``."""
+        n = np.asarray(self.normal)
+        corners = np.array([[objects_bounds[i][0], objects_bounds[j][1], objects_bounds[k][2]]
+                            for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+        h = float(corners.dot(n).min()) if self.height is None else float(self.height)
+        size = float(self.size) if self.size is not None else 20.0 * max(
+            float(np.linalg.norm(objects_bounds[1] - objects_bounds[0])), 1e-6)
+        centre = objects_bounds.mean(axis=0)
+        centre = centre - centre.dot(n) * n + h * n
+        a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+        a /= np.linalg.norm(a)
+        b = np.cross(n, a)
+        half = size / 2
+        v = np.array([centre + half * (sa * a + sb * b) for sa, sb in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+        uv = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+        f = np.array([[0, 1, 2], [0, 2, 3]])
+        if np.cross(v[1] - v[0], v[2] - v[0]).dot(n) < 0:
+            f = f[:, ::-1]
+        return Mesh(v, f, uv, f.copy())
+
+    def to_dict(self) -> dict:
+        d: dict = {"material": self.material.to_dict(), "normal": list(self.normal)}
+        for k in ("height", "size"):
+            if getattr(self, k) is not None:
+                d[k] = getattr(self, k)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict, *, base_dir=None) -> "GroundPlane":
+        d = dict(d)
+        if "material" in d:
+            d["material"] = Material.from_dict(d["material"], base_dir=base_dir)
+        try:
+            return cls(**d)
+        except TypeError as exc:
+            raise InputError(f"bad ground description: {exc}") from None
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scene:
+    """Everything :func:`reliefkit.render.render` needs.
+
+    Parameters
+    ----------
+    objects : tuple of SceneObject
+    camera : Camera
+    lights : tuple of DirectionalLight or PointLight
+    ground : GroundPlane, optional
+    background : tuple of 3 floats, EquirectMap or CubeMap
+        Linear radiance of rays that hit nothing (an environment map is looked
+        up along the ray's direction).
+    ambient : float
+        Constant ambient term, a fraction of each surface's albedo, >= 0.
+    """
+
+    objects: tuple
+    camera: Camera
+    lights: tuple = ()
+    ground: GroundPlane | None = None
+    background: object = (0.0, 0.0, 0.0)
+    ambient: float = 0.0
+
+    def __post_init__(self) -> None:
+        objects = (self.objects,) if isinstance(self.objects, SceneObject) else tuple(self.objects)
+        if not objects:
+            raise InputError("the scene has no objects: add at least one mesh")
+        if not all(isinstance(o, SceneObject) for o in objects):
+            raise InputError("scene objects must be SceneObject instances")
+        object.__setattr__(self, "objects", objects)
+        lights = tuple(self.lights)
+        if not all(isinstance(light, (DirectionalLight, PointLight)) for light in lights):
+            raise InputError("scene lights must be DirectionalLight or PointLight instances")
+        object.__setattr__(self, "lights", lights)
+        if not isinstance(self.camera, Camera):
+            raise InputError(f"scene camera must be a Camera, got {type(self.camera).__name__}")
+        if not isinstance(self.background, (EquirectMap, CubeMap)):
+            object.__setattr__(self, "background", _colour(self.background, "background"))
+        if not float(self.ambient) >= 0:
+            raise InputError(f"ambient must be >= 0, got {self.ambient}")
+
+    def bounds(self) -> np.ndarray:
+        """Bounds (2, 3) of all objects (not the ground)."""
+        b = np.array([o.mesh.bounds() for o in self.objects])
+        return np.stack([b[:, 0].min(axis=0), b[:, 1].max(axis=0)])
+
+    def replace(self, **changes) -> "Scene":
+        from dataclasses import replace
+
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        d: dict = {
+            "camera": self.camera.to_dict(),
+            "lights": [light.to_dict() for light in self.lights],
+            "objects": [o.to_dict() for o in self.objects],
+            "ambient": self.ambient,
+        }
+        d["background"] = (self.background.to_dict() if isinstance(self.background, (EquirectMap, CubeMap))
+                           else list(self.background))
+        if self.ground is not None:
+            d["ground"] = self.ground.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict, *, base_dir: str | os.PathLike = ".") -> "Scene":
+        """A scene from its dict; paths are relative to ``base_dir``."""
+        known = {"camera", "lights", "objects", "ground", "background", "ambient", "up"}
+        unknown = set(d) - known
+        if unknown:
+            raise InputError(f"unknown scene keys {sorted(unknown)}: use {sorted(known)}")
+        if not d.get("objects"):
+            raise InputError("the scene has no [[objects]]: add at least one mesh")
+        base = Path(base_dir)
+        objects = []
+        for i, o in enumerate(d["objects"]):
+            o = dict(o)
+            if "mesh" not in o:
+                raise InputError(f"scene object {i} has no 'mesh' path")
+            src = o.pop("mesh")
+            path = base / src
+            if not path.is_file():
+                raise InputError(f"scene object {i}: mesh file not found: {path} (paths are relative to the scene file)")
+            material = Material.from_dict(o.pop("material", {}), base_dir=base)
+            name = o.pop("name", Path(src).stem)
+            normals = o.pop("normals", "smooth")
+            if o:
+                raise InputError(f"unknown keys {sorted(o)} in scene object {i}: use mesh, name, material, normals")
+            objects.append(SceneObject(mesh=load_mesh(path), material=material, name=name, source=str(src),
+                                       normals=normals))
+        up = tuple(_unit(d.get("up", (0.0, 0.0, 1.0)), "scene up"))
+        cam = dict(d.get("camera", {"frame": {}}))
+        if "frame" in cam:
+            frame = {"up": up, **cam.pop("frame")}
+            bounds = np.array([o.mesh.bounds() for o in objects])
+            bounds = np.stack([bounds[:, 0].min(axis=0), bounds[:, 1].max(axis=0)])
+            try:
+                camera = frame_object(bounds, **frame, **cam)
+            except TypeError as exc:
+                raise InputError(f"bad [camera.frame]: {exc} (keys: azimuth, elevation, fov, width, height, margin, up)") from None
+        else:
+            camera = Camera.from_dict(cam)
+        lights = tuple(light_from_dict(x, up=up) for x in d.get("lights", ()))
+        ground = None
+        if d.get("ground") is not None:
+            ground = GroundPlane.from_dict({"normal": up, **d["ground"]}, base_dir=base)
+        bg = d.get("background", (0.0, 0.0, 0.0))
+        background = envmap_from_dict(bg, base_dir=base) if isinstance(bg, dict) else bg
+        return cls(objects=tuple(objects), camera=camera, lights=lights, ground=ground,
+                   background=background, ambient=float(d.get("ambient", 0.0)))
+
+
+def load_scene(path: str | os.PathLike) -> Scene:
+    """Read a scene from a ``.toml`` or ``.json`` file (paths inside are relative to it)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"scene file not found: {path}")
+    text = path.read_text(encoding="utf-8")
+    try:
+        if path.suffix.lower() == ".json":
+            d = json.loads(text)
+        elif path.suffix.lower() == ".toml":
+            import tomllib
+
+            d = tomllib.loads(text)
+        else:
+            raise InputError(f"scene files are .toml or .json, got {path.name}")
+    except (ValueError, UnicodeDecodeError) as exc:  # tomllib.TOMLDecodeError and JSONDecodeError are ValueErrors
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(f"cannot parse scene {path}: {exc}") from None
+    return Scene.from_dict(d, base_dir=path.parent)
+
+
+def save_scene(scene: Scene, path: str | os.PathLike) -> Path:
+    """Write ``scene`` as TOML or JSON (atomically); mesh and texture paths are written as given."""
+    from .._atomic import atomic_write_text
+
+    path = Path(path)
+    d = scene.to_dict()
+    if path.suffix.lower() == ".json":
+        return atomic_write_text(path, json.dumps(d, indent=2))
+    import tomli_w
+
+    def drop_none(x):
+        if isinstance(x, dict):
+            return {k: drop_none(v) for k, v in x.items() if v is not None}
+        if isinstance(x, list):
+            return [drop_none(v) for v in x]
+        return x
+
+    return atomic_write_text(path, tomli_w.dumps(drop_none(d)))

@@ -1,0 +1,219 @@
+"""Surface attributes at ray hits and the three shading-normal modes.
+
+Open3D's ``cast_rays`` gives, per ray, the triangle (``primitive_ids``) and the
+barycentrics (u, v) with P = v0 (1 - u - v) + v1 u + v2 v (CONVENTIONS.md);
+its ``primitive_normals`` are face normals. Smooth normals, UVs and tangents are
+interpolated here with the same weights.
+
+Shading normals:
+
+- ``geometric``: the interpolated angle-weighted vertex normal n.
+- ``normal_map``: n' = normalize(x T + y B + z N) with the interpolated,
+  unnormalised MikkTSpace tangent T, normal N and B = sign * cross(N, T), the
+  map's rgb = (n_t + 1) / 2 (OpenGL green; DirectX flips it).
+- ``bump`` (Blinn 1978): with P_u, P_v the face's position derivatives with
+  respect to (u, v), the perturbed normal of P + h n is, to first order,
+  N' = P_u x P_v + b_v (P_u x n) + b_u (n x P_v). We take the direction of the
+  smooth normal for P_u x P_v, i.e. N' = |P_u x P_v| n + s (b_v (P_u x n) +
+  b_u (n x P_v)), s = sign((P_u x P_v) . n) so that mirrored UVs still bump
+  outwards. A zero derivative gives n exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..mesh import Mesh, face_normals, vertex_normals
+from ..mesh import tangents as mikk_tangents
+
+__all__ = ["PreparedMesh", "prepare_mesh", "surface_at", "shading_normals", "uv_footprints"]
+
+
+def _normalize(a: np.ndarray) -> np.ndarray:
+    n = np.sqrt(np.einsum("...i,...i->...", a, a))[..., None]
+    return a / np.where(n > 0, n, 1.0)
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class PreparedMesh:
+    """Per-mesh arrays the renderer reads at hits (built once per render).
+
+    Hit attributes are interpolated in float32, the precision Embree
+    intersects in; the shadow-ray offset is far above float32 rounding.
+    """
+
+    vertices: np.ndarray         # (n, 3) float64, for P_u / P_v
+    vertices32: np.ndarray       # (n, 3) float32
+    faces: np.ndarray            # (m, 3) int64
+    vertex_normals: np.ndarray   # (n, 3) float32, unit
+    corner_normals: np.ndarray | None  # (m, 3, 3) float32, unit; used instead of vertex_normals when set
+    corner_uvs: np.ndarray | None  # (m, 3, 2) float32
+    tangents: np.ndarray | None    # (m, 3, 4) float32, MikkTSpace xyz + sign
+
+
+def prepare_mesh(mesh: Mesh, *, need_tangents: bool = False, flat: bool = False,
+                 mesh_normals: bool = False) -> PreparedMesh:
+    """Normals (and tangents for normal mapping) of one mesh; ``flat`` for the ground (one face normal).
+
+    ``mesh_normals`` uses ``mesh.corner_normals`` (normalised) instead of the
+    angle-weighted vertex normals, for shading and for the tangent frames.
+    """
+    if flat:
+        vn = np.repeat(face_normals(mesh.vertices, mesh.faces[:1]), mesh.n_vertices, axis=0)
+    else:
+        vn = vertex_normals(mesh.vertices, mesh.faces)
+    cn = _normalize(mesh.corner_normals.astype(np.float32)) if mesh_normals else None
+    tangents = (np.asarray(mikk_tangents(mesh, cn), dtype=np.float32) if need_tangents else None)
+    return PreparedMesh(vertices=mesh.vertices, vertices32=mesh.vertices.astype(np.float32), faces=mesh.faces,
+                        vertex_normals=vn.astype(np.float32), corner_normals=cn,
+                        corner_uvs=mesh.corner_uvs().astype(np.float32) if mesh.has_uvs else None,
+                        tangents=tangents)
+
+
+def _interp(corner_values: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Barycentric interpolation: corner_values (k, 3, C), w (k, 3) -> (k, C)."""
+    return (corner_values[:, 0] * w[:, 0:1] + corner_values[:, 1] * w[:, 1:2]
+            + corner_values[:, 2] * w[:, 2:3])
+
+
+def _interp_vertices(values: np.ndarray, tri: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Barycentric interpolation of per-vertex values (n, C) at triangles tri (k, 3)."""
+    return values[tri[:, 0]] * w[:, 0:1] + values[tri[:, 1]] * w[:, 1:2] + values[tri[:, 2]] * w[:, 2:3]
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Surface:
+    """Attributes of k hits on one mesh (all arrays have k rows, float32)."""
+
+    faces: np.ndarray      # (k,) primitive ids
+    weights: np.ndarray    # (k, 3) barycentric weights of the corners
+    position: np.ndarray   # (k, 3)
+    normal: np.ndarray     # (k, 3) unit interpolated smooth normal
+    normal_raw: np.ndarray  # (k, 3) interpolated, unnormalised
+    face_normal: np.ndarray  # (k, 3) unit
+    uv: np.ndarray | None  # (k, 2)
+
+
+def surface_at(pm: PreparedMesh, prim: np.ndarray, bary: np.ndarray, face_normal: np.ndarray) -> Surface:
+    """Interpolate position, smooth normal and UV at hits ``prim`` with Open3D barycentrics ``bary`` (k, 2)."""
+    b = np.asarray(bary, dtype=np.float32)
+    w = np.empty((len(b), 3), dtype=np.float32)
+    w[:, 1:] = b
+    w[:, 0] = 1.0 - b[:, 0] - b[:, 1]
+    tri = pm.faces[prim]
+    pos = _interp_vertices(pm.vertices32, tri, w)
+    if pm.corner_normals is not None:
+        n_raw = _interp(pm.corner_normals[prim], w)
+    else:
+        n_raw = _interp_vertices(pm.vertex_normals, tri, w)
+    uv = _interp(pm.corner_uvs[prim], w) if pm.corner_uvs is not None else None
+    return Surface(faces=prim, weights=w, position=pos, normal=_normalize(n_raw), normal_raw=n_raw,
+                   face_normal=face_normal, uv=uv)
+
+
+def position_derivatives(pm: PreparedMesh, prim: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(P_u, P_v, valid) of the hit faces: [P_u P_v] = [e1 e2] [duv1 duv2]^-1."""
+    p = pm.vertices[pm.faces[prim]]
+    t = pm.corner_uvs[prim]
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    valid = np.abs(det) > 1e-20
+    inv = np.where(valid, 1.0 / np.where(valid, det, 1.0), 0.0)[:, None]
+    pu = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * inv
+    pv = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * inv
+    return pu, pv, valid
+
+
+def uv_footprints(pm: PreparedMesh, s: Surface, origins: np.ndarray, ddir_dx: np.ndarray,
+                  ddir_dy: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Screen-space UV derivatives (duv/dx, duv/dy), each (k, 2), from ray differentials.
+
+    The neighbouring rays (direction + ddir) are intersected with the hit
+    face's plane; the position differences are mapped to UV by the face's
+    affine UV map, [duv1 duv2] ([e1 e2]^T [e1 e2])^-1 [e1 e2]^T. Rays almost
+    parallel to the plane get a footprint of the whole texture.
+    """
+    p = pm.vertices[pm.faces[s.faces]]
+    t = pm.corner_uvs[s.faces]
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    d = np.stack([t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]], axis=2)            # (k, 2, 2): columns duv1, duv2
+    g11, g12, g22 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
+    det = g11 * g22 - g12 * g12
+    det = np.where(np.abs(det) > 1e-30, det, np.inf)
+    n = s.face_normal
+    plane = np.einsum("kc,kc->k", s.position - origins, n)
+    out = []
+    for dd in (ddir_dx, ddir_dy):
+        nd = directions + dd
+        denom = np.einsum("kc,kc->k", nd, n)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tt = plane / denom
+        dp = origins + tt[:, None] * nd - s.position
+        a1, a2 = (dp * e1).sum(1), (dp * e2).sum(1)
+        c1 = (g22 * a1 - g12 * a2) / det
+        c2 = (g11 * a2 - g12 * a1) / det
+        duv = d[:, :, 0] * c1[:, None] + d[:, :, 1] * c2[:, None]
+        bad = ~np.isfinite(duv).all(axis=1) | (tt <= 0) | (np.abs(duv) > 1.0).any(axis=1)
+        duv[bad] = 1.0
+        out.append(duv)
+    return out[0], out[1]
+
+
+def _height_derivatives(material, st_uv: np.ndarray) -> np.ndarray:
+    """(b_u, b_v) per hit from the material's bump or height map, (k, 2), mesh units per UV unit."""
+    if material.bump_map is not None:
+        raw = material.read_map("bump_map", st_uv)[:, :2].astype(np.float64)
+        if material.bump_map.bit_depth != 32:  # relief bake's bump.png: rgb = b / (2 scale) + 0.5
+            raw = 2.0 * (raw - 0.5)
+        return material.bump_scale * raw
+    tex = material.height_map
+    from ..textures import sample
+
+    st = st_uv if material.transform is None else material.transform.to_texture(st_uv)
+    ds, dt = 1.0 / tex.width, 1.0 / tex.height
+    offsets = np.array([[ds, 0.0], [-ds, 0.0], [0.0, dt], [0.0, -dt]])
+    reads = sample(tex, (st[None, :, :] + offsets[:, None, :]).reshape(-1, 2), filter="bilinear",
+                   address_mode=material.address_mode)[:, 0].reshape(4, -1).astype(np.float64)
+    grad_st = np.stack([(reads[0] - reads[1]) / (2 * ds), (reads[2] - reads[3]) / (2 * dt)], axis=1)
+    if material.transform is not None:
+        grad_st = grad_st @ material.transform.jacobian()  # d h/d(u,v) = d h/d(s,t) . d(s,t)/d(u,v)
+    return material.bump_scale * grad_st
+
+
+def shading_normals(pm: PreparedMesh, s: Surface, material) -> np.ndarray:
+    """Unit shading normals (k, 3) float32 for the material's shading mode."""
+    if material.shading == "geometric":
+        return s.normal
+    return _mapped_normals(pm, s, material).astype(np.float32)
+
+
+def _mapped_normals(pm: PreparedMesh, s: Surface, material) -> np.ndarray:
+    if material.shading == "normal_map":
+        rgb = material.read_map("normal_map", s.uv)[:, :3].astype(np.float64)
+        nt = 2.0 * rgb - 1.0
+        if material.normal_map_y == "directx":
+            nt[:, 1] = -nt[:, 1]
+        tan = _interp(pm.tangents[s.faces], s.weights)
+        t_raw, sign = tan[:, :3], np.where(tan[:, 3] < 0, -1.0, 1.0)
+        return decode_tangent_space(nt, t_raw, s.normal_raw, sign)
+    # bump
+    b = _height_derivatives(material, s.uv)
+    pu, pv, valid = position_derivatives(pm, s.faces)
+    n = s.normal
+    cross = np.cross(pu, pv)
+    area = np.linalg.norm(cross, axis=1, keepdims=True)
+    orient = np.where(np.einsum("kc,kc->k", cross, n) < 0, -1.0, 1.0)[:, None]
+    perturb = b[:, 1:2] * np.cross(pu, n) + b[:, 0:1] * np.cross(n, pv)
+    bumped = area * n + orient * perturb
+    return np.where(valid[:, None], _normalize(bumped), n)
+
+
+def decode_tangent_space(nt: np.ndarray, t_raw: np.ndarray, n_raw: np.ndarray, sign: np.ndarray) -> np.ndarray:
+    """n = normalize(x T + y B + z N), B = sign cross(N, T): the mesh core's shared MikkTSpace decoder."""
+    from ..mesh import bitangents, tangent_to_world
+
+    b = bitangents(n_raw, np.concatenate([t_raw, sign[:, None]], axis=1))
+    return np.asarray(tangent_to_world(nt, t_raw, b, n_raw), dtype=np.float64)

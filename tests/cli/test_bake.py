@@ -1,0 +1,64 @@
+"""``relief bake`` through reliefkit.cli.main: files, exit codes, one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from reliefkit import Mesh, save_mesh
+from reliefkit.cli import main
+
+
+@pytest.fixture(scope="module")
+def plane_pair(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli_bake")
+    t = np.linspace(0, 1, 9)
+    x, y = np.meshgrid(t, t)
+    i = np.arange(8 * 9).reshape(8, 9)[:, :8].ravel()
+    f = np.concatenate([np.stack([i, i + 1, i + 10], 1), np.stack([i, i + 10, i + 9], 1)])
+    flat = np.stack([x.ravel(), y.ravel(), np.zeros(81)], 1)
+    bumpy = flat + [0, 0, 0] + np.stack([np.zeros(81), np.zeros(81), 0.02 * np.sin(6 * x.ravel())], 1)
+    save_mesh(Mesh(flat, f, flat[:, :2].copy(), f.copy()), d / "low.obj")
+    save_mesh(Mesh(bumpy, f), d / "high.obj")
+    save_mesh(Mesh(flat, f), d / "nouv.obj")
+    return d
+
+
+def test_bake_cli_writes_outputs(plane_pair, tmp_path, capsys):
+    out = tmp_path / "maps"
+    main(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
+          "--maps", "normal,height,bump", "--size", "32", "--front", "0.05", "--rear", "0.05",
+          "--padding", "2", "--gltf", str(tmp_path / "low.glb"), "-o", str(out)])
+    sidecar = json.loads((out / "bake.json").read_text())
+    assert sidecar["settings"]["maps"] == ["normal", "height", "bump"]
+    assert sidecar["settings"]["padding"] == 2
+    assert (tmp_path / "low.glb").is_file()
+    assert "miss rate 0.00%" in " ".join(capsys.readouterr().err.split())
+
+
+def test_bake_cli_low_without_uvs_exits_2_with_hint(plane_pair, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "nouv.obj"),
+              "--size", "32", "-o", str(tmp_path / "maps")])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "relief unwrap" in err and "Traceback" not in err
+    assert not (tmp_path / "maps").exists()
+
+
+def test_bake_cli_absurd_size_exits_2(plane_pair, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
+              "--size", "999999", "-o", str(tmp_path / "maps")])
+    assert exit_info.value.code == 2
+    assert "size must be between" in capsys.readouterr().err
+
+
+def test_bake_cli_missing_high_exits_2(plane_pair, tmp_path):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["bake", "--high", str(tmp_path / "none.obj"), "--low", str(plane_pair / "low.obj"),
+              "-o", str(tmp_path / "maps")])
+    assert exit_info.value.code == 2
+    assert not (tmp_path / "maps").exists()

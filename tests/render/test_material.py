@@ -1,0 +1,157 @@
+"""Materials: texture anti-aliasing, layers and blend modes, colour spaces, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from reliefkit.errors import InputError
+from reliefkit.mesh import Mesh, plane
+from reliefkit.render import Camera, DirectionalLight, Layer, Material, Scene, SceneObject, render
+from reliefkit.textures import Texture, TextureTransform
+
+
+def _render(mesh, material, camera, supersample=1):
+    scene = Scene(objects=(SceneObject(mesh=mesh, material=material),), camera=camera,
+                  lights=(DirectionalLight(direction_to_light=(0, 0, 1), cast_shadows=False),))
+    return render(scene, supersample=supersample)
+
+
+@pytest.fixture(scope="module")
+def checker_plane():
+    return plane(width=8, height=8).tessellate(4, 4)
+
+
+@pytest.fixture(scope="module")
+def checker():
+    # 64 x 64 texels of 8 x 8 checks, tiled 8 times across the plane by M_T: 64 checks per side
+    n = 64
+    c = ((np.arange(n)[:, None] // 8 + np.arange(n)[None, :] // 8) % 2).astype(np.float32)
+    return Texture(np.repeat(c[:, :, None], 3, axis=2))
+
+
+@pytest.fixture(scope="module")
+def grazing_camera():
+    return Camera(eye=(0, -4.5, 0.8), target=(0, 1, 0), fov=50, width=96, height=96)
+
+
+def _checker_material(checker, texture_filter):
+    return Material(base_color=checker, texture_filter=texture_filter, color_space="linear",
+                    transform=TextureTransform.scale(1 / 8, 1 / 8))
+
+
+def test_render_texture_filters_beat_point_sampling(checker_plane, checker, grazing_camera):
+    # reference: 8 x 8 = 64 bilinear samples per pixel; the filters must each come closer than one sample
+    ref = _render(checker_plane, _checker_material(checker, "bilinear"), grazing_camera, supersample=8)
+    cov = ref.coverage
+    errors = {}
+    for name in ("nearest", "bilinear", "mipmap", "sat"):
+        image = _render(checker_plane, _checker_material(checker, name), grazing_camera).image
+        errors[name] = float(np.sqrt(np.mean((image[cov] - ref.image[cov]) ** 2)))
+    print("RMSE against the 64x supersampled reference:", {k: round(v, 4) for k, v in errors.items()})
+    assert errors["mipmap"] < 0.7 * errors["nearest"]
+    assert errors["sat"] < 0.7 * errors["nearest"]
+    assert errors["mipmap"] < errors["bilinear"] and errors["sat"] < errors["bilinear"]
+
+
+def test_render_mipmap_near_field_equals_bilinear(checker_plane, checker):
+    # magnification (footprint < 1 texel) reads level 0 only, bilinearly
+    cam = Camera(eye=(0, 0, 0.3), target=(0.01, 0.01, 0), up=(0, 1, 0), fov=30, width=32, height=32)
+    a = _render(checker_plane, _checker_material(checker, "mipmap"), cam).image
+    b = _render(checker_plane, _checker_material(checker, "bilinear"), cam).image
+    np.testing.assert_allclose(a, b, atol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def square():
+    return plane(width=2, height=2).tessellate(2, 2)
+
+
+@pytest.fixture(scope="module")
+def top():
+    return Camera(eye=(0, 0, 4), target=(0, 0, 0), up=(0, 1, 0), fov=25, width=32, height=32)
+
+
+def _albedo(square, top, **material):
+    result = _render(square, Material(color_space="linear", **material), top)
+    return result.image[result.coverage]
+
+
+@pytest.mark.parametrize("blend, expected", [
+    ("mix", [0.5, 0.3, 0.1]), ("multiply", [0.25, 0.09, 0.01]), ("add", [1.0, 0.6, 0.2]),
+    ("subtract", [0.0, 0.0, 0.0]), ("screen", [0.75, 0.51, 0.19]), ("darken", [0.5, 0.3, 0.1]),
+    ("lighten", [0.5, 0.3, 0.1]),
+])
+def test_layer_blend_modes_full_opacity(square, top, blend, expected):
+    # base = layer = (0.5, 0.3, 0.1): the standard compositing formulas (e.g. screen 1 - (1 - a)(1 - b))
+    got = _albedo(square, top, base_color=(0.5, 0.3, 0.1), layers=(Layer(texture=(0.5, 0.3, 0.1), blend=blend),))
+    np.testing.assert_allclose(got, np.broadcast_to(expected, got.shape), atol=1e-6)
+
+
+def test_layer_opacity_and_mask_scale_coverage(square, top):
+    mask = Texture(np.full((4, 4), 0.5, np.float32))
+    got = _albedo(square, top, base_color=(1.0, 1.0, 1.0),
+                  layers=(Layer(texture=(0.0, 0.0, 0.0), opacity=0.5, mask=mask),))
+    np.testing.assert_allclose(got, 0.75, atol=1e-6)
+
+
+def test_layer_decal_border_leaves_outside_untouched(square, top):
+    # a red decal placed on the quarter u, v in [0, 0.5] by M_T (u = s / 2, v = t / 2)
+    decal = Texture(np.tile(np.array([1.0, 0.0, 0.0, 1.0], np.float32), (4, 4, 1)))
+    result = _render(square, Material(base_color=(1, 1, 1), color_space="linear", layers=(
+        Layer(texture=decal, address_mode="border", transform=TextureTransform.scale(0.5, 0.5), color_space="linear"),)),
+        top)
+    uv = result.uv[result.coverage]
+    img = result.image[result.coverage]
+    inside = (uv < 0.49).all(axis=1)
+    outside = (uv > 0.51).any(axis=1)
+    np.testing.assert_allclose(img[inside], np.broadcast_to([1, 0, 0], img[inside].shape), atol=1e-6)
+    np.testing.assert_allclose(img[outside], 1.0, atol=1e-6)
+
+
+def test_material_srgb_texture_is_decoded(square, top):
+    # 8-bit colour textures are sRGB under 'auto': 0.5 encoded is 0.2140 linear (IEC 61966-2-1)
+    tex = Texture(np.full((4, 4, 3), 0.5, np.float32), bit_depth=8)
+    result = _render(square, Material(base_color=tex), top)
+    np.testing.assert_allclose(result.image[result.coverage], 0.21404, atol=1e-4)
+
+
+def test_material_missing_texture_raises(tmp_path):
+    with pytest.raises(InputError, match=r"base_color.*not found"):
+        Material(base_color=tmp_path / "missing.png")
+    with pytest.raises(InputError, match="normal_map.*not found"):
+        Material(shading="normal_map", normal_map=str(tmp_path / "nope.png"))
+
+
+def test_material_normal_map_on_mesh_without_uvs_raises(square):
+    nmap = Texture(np.full((4, 4, 3), 0.5, np.float32))
+    with pytest.raises(InputError, match="need UV coordinates"):
+        SceneObject(mesh=Mesh(square.vertices, square.faces), material=Material(shading="normal_map", normal_map=nmap))
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"shading": "normal_map"}, "needs a normal_map"),
+    ({"shading": "bump"}, "height_map or a bump_map"),
+    ({"shading": "phong"}, "unknown shading"),
+    ({"texture_filter": "anisotropic"}, "unknown texture filter"),
+    ({"mirror": 1.5}, "mirror"),
+    ({"bump_map": np.zeros((4, 4, 1), np.float32)}, "two channels"),
+])
+def test_material_bad_options_raise(kw, message):
+    with pytest.raises(InputError, match=message):
+        Material(**kw)
+
+
+def test_layer_bad_blend_raises():
+    with pytest.raises(InputError, match="blend"):
+        Layer(texture=(1, 1, 1), blend="burn")
+
+
+@pytest.mark.parametrize("texture_filter", ["mipmap", "sat"])
+def test_layer_textures_use_the_pixel_footprint(checker_plane, checker, grazing_camera, texture_filter):
+    # the checker as a 'mix' layer over a black base filters exactly like the checker as base colour
+    as_base = _render(checker_plane, _checker_material(checker, texture_filter), grazing_camera).image
+    layer = Layer(texture=checker, transform=TextureTransform.scale(1 / 8, 1 / 8), color_space="linear")
+    as_layer = _render(checker_plane, Material(base_color=(0, 0, 0), layers=(layer,), texture_filter=texture_filter),
+                       grazing_camera).image
+    np.testing.assert_allclose(as_layer, as_base, atol=1e-6)

@@ -1,0 +1,135 @@
+"""Scene files: TOML/JSON loading, round trips, bad descriptions."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from reliefkit.errors import InputError
+from reliefkit.mesh import save_mesh, sphere
+from reliefkit.render import GroundPlane, Scene, load_scene, render, save_scene
+from reliefkit.textures import save_texture
+
+
+@pytest.fixture(scope="module")
+def assets(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("scene")
+    save_mesh(sphere(radius=1.0).tessellate(32, 16), folder / "ball.obj")
+    rng = np.random.default_rng(3)
+    save_texture(rng.random((32, 32)).astype(np.float32), folder / "height.png", bit_depth=16)
+    save_texture(np.tile(np.array([0.5, 0.5, 1.0], np.float32), (8, 8, 1)), folder / "flat_normal.png", bit_depth=16)
+    return folder
+
+
+SCENE_TOML = """
+ambient = 0.1
+background = [0.2, 0.2, 0.25]
+
+[camera.frame]
+azimuth = 20
+elevation = 30
+width = 48
+height = 40
+
+[[lights]]
+type = "directional"
+azimuth = 30
+elevation = 45
+
+[[lights]]
+type = "point"
+position = [2.0, -3.0, 3.0]
+intensity = 10.0
+cast_shadows = false
+
+[[objects]]
+mesh = "ball.obj"
+name = "ball"
+[objects.material]
+shading = "bump"
+height_map = "height.png"
+bump_scale = 0.02
+specular = 0.3
+shininess = 20
+
+[ground]
+[ground.material]
+base_color = [0.6, 0.6, 0.6]
+"""
+
+
+def test_load_scene_toml_builds_everything(assets):
+    (assets / "scene.toml").write_text(SCENE_TOML)
+    scene = load_scene(assets / "scene.toml")
+    assert scene.camera.width == 48 and scene.camera.height == 40
+    assert len(scene.lights) == 2 and scene.objects[0].name == "ball"
+    assert scene.objects[0].material.shading == "bump"
+    assert isinstance(scene.ground, GroundPlane)
+    result = render(scene)
+    assert result.shadow.shape == (40, 48, 2) and result.coverage.any()
+    assert (result.object_id == -2).any()
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".json"])
+def test_save_scene_round_trip_renders_identically(assets, suffix):
+    (assets / "scene.toml").write_text(SCENE_TOML)
+    scene = load_scene(assets / "scene.toml")
+    save_scene(scene, assets / f"copy{suffix}")
+    again = load_scene(assets / f"copy{suffix}")
+    assert again.to_dict() == scene.to_dict()
+    np.testing.assert_array_equal(render(again).image, render(scene).image)
+
+
+def test_scene_to_dict_is_json_serialisable(assets):
+    (assets / "scene.toml").write_text(SCENE_TOML)
+    json.dumps(load_scene(assets / "scene.toml").to_dict())
+
+
+@pytest.mark.parametrize("patch, message", [
+    ({"objects": []}, "no"),
+    ({"objects": [{"mesh": "missing.obj"}]}, "mesh file not found"),
+    ({"objects": [{"mesh": "ball.obj", "material": {"normal_map": "nothing.png", "shading": "normal_map"}}]},
+     "not found"),
+    ({"objects": [{"mesh": "ball.obj", "colour": 1}]}, "unknown keys"),
+    ({"lights": [{"type": "area"}]}, "unknown light type"),
+    ({"lights": [{"type": "point", "power": 3}]}, "bad point light"),
+    ({"camera": {"eye": [0, 0, 5], "target": [0, 0, 0], "zoom": 2}}, "unknown camera keys"),
+    ({"fog": 1}, "unknown scene keys"),
+    ({"background": {"type": "sphere", "path": "x.exr"}}, "unknown environment map type"),
+])
+def test_scene_from_dict_bad_input_raises(assets, patch, message):
+    d = {"objects": [{"mesh": "ball.obj"}], "camera": {"frame": {}}}
+    d.update(patch)
+    with pytest.raises(InputError, match=message):
+        Scene.from_dict(d, base_dir=assets)
+
+
+def test_load_scene_bad_files_raise(tmp_path):
+    with pytest.raises(InputError, match="not found"):
+        load_scene(tmp_path / "none.toml")
+    (tmp_path / "broken.toml").write_text("[camera\n")
+    with pytest.raises(InputError, match="cannot parse"):
+        load_scene(tmp_path / "broken.toml")
+    (tmp_path / "scene.yaml").write_text("a: 1")
+    with pytest.raises(InputError, match=".toml or .json"):
+        load_scene(tmp_path / "scene.yaml")
+
+
+def test_scene_in_memory_mesh_cannot_be_written(uv_sphere, tmp_path):
+    from reliefkit.render import Camera, SceneObject
+
+    scene = Scene(objects=(SceneObject(mesh=uv_sphere),), camera=Camera(eye=(0, -4, 0), target=(0, 0, 0)))
+    with pytest.raises(InputError, match="save it"):
+        save_scene(scene, tmp_path / "s.toml")
+
+
+def test_scene_up_key_orients_frame_lights_and_ground(assets):
+    d = {"up": [0, 1, 0], "objects": [{"mesh": "ball.obj"}], "camera": {"frame": {"elevation": 30}},
+         "lights": [{"azimuth": 0, "elevation": 90}], "ground": {}}
+    scene = Scene.from_dict(d, base_dir=assets)
+    np.testing.assert_allclose(scene.lights[0].direction_to_light, [0, 1, 0], atol=1e-12)
+    assert scene.ground.normal == (0.0, 1.0, 0.0)
+    eye = np.subtract(scene.camera.eye, scene.camera.target)
+    assert np.degrees(np.arcsin(eye[1] / np.linalg.norm(eye))) == pytest.approx(30.0)
