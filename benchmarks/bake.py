@@ -48,6 +48,7 @@ def main() -> None:
     parser.add_argument("--blender-timeout", type=float, default=900.0)
     args = parser.parse_args()
 
+    import open3d  # noqa: F401  (imported up front: its ~1 s import is start-up, not bake time)
     import skimage.data
 
     from reliefkit import load_mesh

@@ -237,3 +237,17 @@ def test_bake_tiles_do_not_change_the_result(spot):
     for name in settings["maps"]:
         assert np.array_equal(whole.maps[name], tiled.maps[name])
     assert np.array_equal(whole.coverage, tiled.coverage)
+
+
+def test_bake_warns_about_uvs_outside_the_square_with_their_area(spot, flat_low, field_high):
+    # spot's atlas pokes 10 faces, 0.44% of its UV area, over the edge
+    with pytest.warns(BakeWarning, match=r"10 of 5856 LOW faces \(0\.44% of the UV area\) reach outside"):
+        small = bake(spot, spot, settings=BakeSettings(maps=("height",), size=32, padding=0))
+    assert small.stats["uv_outside"]["faces"] == 10
+    assert small.stats["uv_outside"]["area_fraction"] == pytest.approx(0.0044, abs=5e-4)
+    assert len(small.stats["warnings"]) == 1
+    shifted = flat_low.replace(uvs=flat_low.uvs + [0.25, 0.0])
+    with pytest.warns(BakeWarning, match=r"\(\d+\.\d+% of the UV area\) reach outside the \[0, 1\] UV square"):
+        loud = bake(field_high, shifted, settings=BakeSettings(maps=("height",), size=32, front=0.05, rear=0.05))
+    assert loud.stats["uv_outside"]["area_fraction"] > 0.2
+    assert loud.uv_coverage.mean() == 25 / 32  # columns u >= 0.25, one conservative column included

@@ -105,8 +105,11 @@ def test_displace_cli_refuses_to_overwrite_input(tmp_path, spot_path, brick_png,
 
 
 def test_demo_writes_displaced_mesh(tmp_path, capsys):
-    code, _, err = run(["demo", "-o", str(tmp_path / "demo"), "--level", "2"], capsys)
+    code, _, err = run(["demo", "-o", str(tmp_path / "demo"), "--level", "2", "--size", "128", "--image", "96"], capsys)
     assert code == 0
     m = load_mesh(tmp_path / "demo" / "spot_displaced.ply")
     assert m.n_faces == 5856 * 16 and is_watertight(m.faces)
     assert "demo outputs" in err
+    for name in ("bake/normal.png", "bake/height.exr", "bake/bump.png", "bake/bake.json", "spot_normal_mapped.glb",
+                 "render_displaced.png", "render_normal_map.png", "compare/report.html", "compare/metrics.json"):
+        assert (tmp_path / "demo" / name).is_file(), name

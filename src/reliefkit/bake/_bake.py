@@ -52,12 +52,9 @@ def _tangent_api():
     try:
         from ..mesh import bitangents, tangents, world_to_tangent
     except ImportError:
-        try:
-            from ..mesh._tangents import bitangents, tangents, world_to_tangent
-        except ImportError:
-            raise ProcessingError(
-                "tangent-space normal maps need reliefkit.mesh.tangents (MikkTSpace), which this install lacks: "
-                "bake with --normal-space object") from None
+        raise ProcessingError(
+            "tangent-space normal maps need reliefkit.mesh.tangents (MikkTSpace), which this install lacks: "
+            "bake with --normal-space object") from None
     return tangents, bitangents, world_to_tangent
 
 
@@ -124,18 +121,19 @@ def _check_inputs(high: Mesh, low: Mesh, cage: Mesh | None) -> None:
                          "make it by moving LOW's vertices only")
 
 
-def _uv_warnings(low: Mesh) -> list[str]:
+def _uv_outside(low: Mesh) -> tuple[dict, list[str]]:
+    """Faces of LOW reaching outside the unit UV square: stats, and a warning if there are any."""
     uv = low.corner_uvs()
-    outside = (uv < 0.0) | (uv > 1.0)
-    bad = outside.any(axis=(1, 2))
+    bad = ((uv < 0.0) | (uv > 1.0)).any(axis=(1, 2))
+    e1, e2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    fraction = float(area[bad].sum() / max(area.sum(), 1e-300))
+    stats = {"faces": int(bad.sum()), "area_fraction": fraction}
     msgs = []
     if bad.any():
-        e1, e2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
-        area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
-        msgs.append(f"{int(bad.sum())} of {low.n_faces} LOW faces ({100 * area[bad].sum() / max(area.sum(), 1e-300):.2f}% "
-                    "of the UV area) reach outside the [0, 1] UV square; texels outside it are not baked: "
-                    "re-pack the UVs (`relief unwrap`)")
-    return msgs
+        msgs.append(f"{int(bad.sum())} of {low.n_faces} LOW faces ({100 * fraction:.2f}% of the UV area) reach "
+                    "outside the [0, 1] UV square; texels outside it are not baked: re-pack the UVs (`relief unwrap`)")
+    return stats, msgs
 
 
 def _offsets(rng: np.random.Generator, cell: int, k: int, shape: tuple[int, int]) -> np.ndarray:
@@ -145,8 +143,9 @@ def _offsets(rng: np.random.Generator, cell: int, k: int, shape: tuple[int, int]
     return np.stack([(j + u[..., 0]) / k - 0.5, (i + u[..., 1]) / k - 0.5], axis=-1)
 
 
-def _shoot(low: _Sampler, high: HighSurface, face, bary, *, front: float, rear: float, miss: str):
-    """Rays for fragments; returns (valid, hit, height, hit point, HIGH face, HIGH bary, N raw)."""
+def _shoot(low: _Sampler, high: HighSurface, face, bary, *, front: float, rear: float, miss: str,
+           need_point: bool = True):
+    """Rays for fragments; returns (valid, hit, height, hit point or None, HIGH face, HIGH bary, N raw)."""
     values = low.interpolate(face, bary, low.stacked)
     p, n_raw = values[:, :3], values[:, 3:6]
     n = _unit(n_raw)
@@ -158,16 +157,18 @@ def _shoot(low: _Sampler, high: HighSurface, face, bary, *, front: float, rear: 
         direction = np.where(flat[:, None], -n, d / np.where(flat, 1.0, length)[:, None])
         origin, reach = c, length
     else:
-        origin, direction, reach = p + front * n, -n, np.full(len(p), front)
+        origin, direction, reach = p + front * n, -n, front
     hits = high.first_hits(origin, direction, reach + rear)
-    height = np.where(hits.hit, reach - hits.t, 0.0)
-    point = origin + np.where(hits.hit, hits.t, 0.0)[:, None] * direction
-    hface, hbary = hits.face.copy(), hits.bary.copy()
-    valid = hits.hit.copy()
+    hface, hbary, valid = hits.face, hits.bary, hits.hit
+    height = np.where(valid, reach - np.where(valid, hits.t, 0.0), 0.0)
+    point = origin + np.where(valid, hits.t, 0.0)[:, None] * direction if need_point else None
     missed = ~hits.hit
     if miss == "closest" and missed.any():
+        hface, hbary, valid = hface.copy(), hbary.copy(), valid.copy()
         q, qf, qb = high.closest(p[missed])
-        point[missed], hface[missed], hbary[missed] = q, qf, qb
+        if point is not None:
+            point[missed] = q
+        hface[missed], hbary[missed] = qf, qb
         height[missed] = np.einsum("ij,ij->i", q - p[missed], n[missed])
         valid[missed] = True
     return valid, hits.hit, height, point, hface, hbary, n_raw
@@ -180,7 +181,8 @@ def _probe(low: Mesh, high: HighSurface, *, front: float, rear: float, cage: Mes
     if len(frags.index) == 0:
         return 0.0, 0.0
     sampler = _Sampler(low, cage, tangent=False)
-    _, hit, *_ = _shoot(sampler, high, frags.face, frags.bary, front=front, rear=rear, miss="mark")
+    _, hit, *_ = _shoot(sampler, high, frags.face, frags.bary, front=front, rear=rear, miss="mark",
+                        need_point=False)
     miss_rate = 1.0 - float(hit.mean())
     if miss_rate <= 0.5:
         return miss_rate, 0.0
@@ -285,7 +287,7 @@ def bake(high: Mesh, low: Mesh, *, settings: BakeSettings, cage: Mesh | None = N
     ao_distance = parse_length(s.ao_distance, diag, name="ao_distance")
     if cage is None and front + rear <= 0:
         raise InputError("front + rear is 0, so the rays have no length: give e.g. --front 1% --rear 1%")
-    messages = _uv_warnings(low)
+    uv_outside, messages = _uv_outside(low)
 
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -347,29 +349,34 @@ def bake(high: Mesh, low: Mesh, *, settings: BakeSettings, cage: Mesh | None = N
                 continue
             t0 = time.perf_counter()
             valid, hit, height, point, hface, hbary, n_raw = _shoot(
-                sampler, surface, frags.face, frags.bary, front=front, rear=rear, miss=s.miss)
+                sampler, surface, frags.face, frags.bary, front=front, rear=rear, miss=s.miss,
+                need_point=bool(want & {"position", "ao"}))
             timings["rays"] += time.perf_counter() - t0
             t0 = time.perf_counter()
             n_hit[idx[hit]] += 1
-            vi, sel = idx[valid], valid
+            if valid.all():  # the common case: no masking copies
+                vi, face, bary = idx, frags.face, frags.bary
+            else:
+                vi, face, bary = idx[valid], frags.face[valid], frags.bary[valid]
+                height, hface, hbary, n_raw = height[valid], hface[valid], hbary[valid], n_raw[valid]
+                point = point[valid] if point is not None else None
             n_valid[vi] += 1
-            acc["height"][vi] += height[sel]
-            n_high = surface.smooth_normals(hface[sel], hbary[sel]) if want & {"normal", "ao"} else None
+            acc["height"][vi] += height
+            n_high = surface.smooth_normals(hface, hbary) if want & {"normal", "ao"} else None
             if "normal" in want:
                 if tangent:
-                    fs, bs = frags.face[sel], frags.bary[sel]
-                    tan = sampler.corner(fs, bs, sampler.tangents)
-                    acc["normal"][vi] += encode_tangent(n_high, tan, n_raw[sel])
+                    tan = sampler.corner(face, bary, sampler.tangents)
+                    acc["normal"][vi] += encode_tangent(n_high, tan, n_raw)
                 else:
                     acc["normal"][vi] += n_high
             if "position" in want:
-                acc["position"][vi] += point[sel]
+                acc["position"][vi] += point
             if "curvature" in want:
-                acc["curvature"][vi] += surface.curvature(hface[sel], hbary[sel])
+                acc["curvature"][vi] += surface.curvature(hface, hbary)
             timings["shade"] += time.perf_counter() - t0
             if "ao" in want:
                 t0 = time.perf_counter()
-                acc["ao"][vi] += surface.unoccluded(point[sel], n_high, n_rays=s.ao_rays, distance=ao_distance, rng=rng)
+                acc["ao"][vi] += surface.unoccluded(point, n_high, n_rays=s.ao_rays, distance=ao_distance, rng=rng)
                 timings["ao"] += time.perf_counter() - t0
         report(progress, r1, h, "baking")
 
@@ -411,6 +418,7 @@ def bake(high: Mesh, low: Mesh, *, settings: BakeSettings, cage: Mesh | None = N
         "miss_rate": miss_rate,
         "misses": covered_samples - hit_samples,
         "uv_overlap_texels": overlap,
+        "uv_outside": uv_outside,
         "ranges": ranges,
         "warnings": messages,
         "timings": timings,

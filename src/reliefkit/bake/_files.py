@@ -152,7 +152,7 @@ def bake_files(
     low_path: str | os.PathLike,
     outdir: str | os.PathLike,
     *,
-    cage: str | os.PathLike | None = None,
+    cage_path: str | os.PathLike | None = None,
     gltf: str | os.PathLike | None = None,
     progress: ProgressCallback | None = None,
     **options,
@@ -165,7 +165,7 @@ def bake_files(
         Meshes (OBJ, PLY, GLB, ...); LOW needs UVs.
     outdir : path-like
         Folder for ``normal.png``, ``height.exr`` ... and ``bake.json`` (created).
-    cage : path-like, optional
+    cage_path : path-like, optional
         A cage mesh with LOW's topology (rays start on it).
     gltf : path-like, optional
         Also write LOW with the baked normal map and its tangents as ``.glb``
@@ -199,10 +199,10 @@ def bake_files(
             raise InputError(f"--gltf writes a binary glTF: give a .glb path, got {gltf}")
     high = load_mesh(high_path)
     low = load_mesh(low_path)
-    cage_mesh = load_mesh(cage) if cage is not None else None
+    cage_mesh = load_mesh(cage_path) if cage_path is not None else None
     t_load = time.perf_counter() - t0
     result = bake(high, low, settings=settings, cage=cage_mesh, progress=progress)
-    extra = {"inputs": {"high": str(high_path), "low": str(low_path), "cage": str(cage) if cage else None}}
+    extra = {"inputs": {"high": str(high_path), "low": str(low_path), "cage": str(cage_path) if cage_path else None}}
     t1 = time.perf_counter()
     summary = write_maps(result, outdir, extra=extra)
     result.stats["timings"]["load"] = t_load

@@ -36,7 +36,7 @@ class Hits:
         Distance from the ray origin to the hit, mesh units (inf on a miss).
     face : ndarray of shape (k,), int64
         HIGH face hit (-1 on a miss).
-    bary : ndarray of shape (k, 3), float64
+    bary : ndarray of shape (k, 3), float32
         Barycentrics of the hit in that face (zeros on a miss).
     """
 
@@ -101,14 +101,20 @@ class HighSurface:
             Length of each ray's window, mesh units.
         """
         out = self.scene.cast_rays(self._rays(origins, directions))
-        t = out["t_hit"].numpy().astype(np.float64)
+        t = out["t_hit"].numpy()
         prim = out["primitive_ids"].numpy()
         hit = (prim != _INVALID) & (t <= t_max)
-        uv = out["primitive_uvs"].numpy().astype(np.float64)
-        bary = np.stack([1.0 - uv[:, 0] - uv[:, 1], uv[:, 0], uv[:, 1]], axis=1)
-        bary[~hit] = 0.0
-        face = np.where(hit, prim.astype(np.int64), -1)
-        return Hits(hit=hit, t=np.where(hit, t, np.inf), face=face, bary=bary)
+        uv = out["primitive_uvs"].numpy()
+        # float32 as Embree computed them; (k, 3) in corner order
+        bary = np.empty((len(t), 3), dtype=np.float32)
+        bary[:, 1:] = uv
+        bary[:, 0] = 1.0 - uv[:, 0] - uv[:, 1]
+        face = prim.astype(np.int64)
+        miss = ~hit
+        if miss.any():
+            bary[miss] = 0.0
+            face[miss] = -1
+        return Hits(hit=hit, t=np.where(hit, t.astype(np.float64), np.inf), face=face, bary=bary)
 
     def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Closest point on HIGH to each of ``points`` (k, 3).

@@ -45,7 +45,7 @@ class Fragments:
         Flat index ``(row - row0) * W + col`` of the texel inside the band.
     face : ndarray of shape (k,), int64
         LOW face that covers it.
-    bary : ndarray of shape (k, 3), float64
+    bary : ndarray of shape (k, 3), float32
         Barycentrics of the sample in that face (corner order of ``faces``); for
         conservative edge texels, of the nearest point of the face.
     inside : ndarray of shape (k,), bool
@@ -167,11 +167,12 @@ def rasterize(
     coef = np.concatenate([a, np.stack([e2[:, 1], -e2[:, 0], -e1[:, 1], e1[:, 0]], 1) * inv_det[:, None],
                            altitude], axis=1)
 
+    coef32 = coef.astype(np.float32)
     margin = reach + (0.5 if offsets is not None else 0.0)
     f_span, row_span, x0, x1 = _row_spans(tri, ok, (r0, r1), w, margin)
     counts = x1 - x0 + 1
     n_band = (r1 - r0) * w
-    flat_offsets = offsets.reshape(-1, 2) if offsets is not None else None
+    flat_offsets = offsets.reshape(-1, 2).astype(np.float32) if offsets is not None else None
 
     keep_index, keep_face, keep_bary, keep_dist, strict_index = [], [], [], [], []
     csum = np.cumsum(counts)
@@ -185,9 +186,11 @@ def rasterize(
         col = np.repeat(x0[start:stop], cnt) + (np.arange(int(cnt.sum()), dtype=np.int64)
                                                  - np.repeat(np.cumsum(cnt) - cnt, cnt))
         index = (row - r0) * w + col
-        cf = coef[f]
-        dx = col - cf[:, 0]
-        dy = row - cf[:, 1]
+        # float32 per candidate (2x less memory traffic); coordinates relative to corner a
+        # keep ~1e-3 texel even at 16384 texels, far below what a texel can show
+        cf = coef32[f]
+        dx = col.astype(np.float32) - cf[:, 0]
+        dy = row.astype(np.float32) - cf[:, 1]
         if flat_offsets is not None:
             off = flat_offsets[index]
             dx += off[:, 0]

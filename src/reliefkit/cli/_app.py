@@ -45,7 +45,10 @@ for _name in _COMMAND_MODULES:
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``relief`` console script."""
     try:
-        app(args=argv, standalone_mode=False)
+        # without standalone mode typer returns (not raises) the code of typer.Exit / Ctrl-C
+        rc = app(args=argv, standalone_mode=False)
+        if isinstance(rc, int) and rc:
+            sys.exit(rc)
     except ReliefError as exc:
         print(f"relief: error: {exc}", file=sys.stderr)
         sys.exit(exc.exit_code)

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
 
 from ..bake import BakeWarning, bake_files
+from ._warnings import advice_warnings
 from ._progress import console, progress_bar
 
 
@@ -33,19 +33,13 @@ def bake_command(
     seed: Annotated[int, typer.Option("--seed", help="Seed of the jitter and AO rays.")] = 0,
 ) -> None:
     """Bake HIGH's detail into maps on LOW's UV layout (writes nothing on bad input)."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", BakeWarning)
+    with advice_warnings(BakeWarning):
         with progress_bar("bake") as cb:
             summary = bake_files(
-                high, low, out, cage=cage, gltf=gltf, progress=cb, maps=maps, size=size, samples=samples,
+                high, low, out, cage_path=cage, gltf=gltf, progress=cb, maps=maps, size=size, samples=samples,
                 front=front, rear=rear, padding=padding, normal_space=normal_space, y=y, miss=miss,
                 height_format=height_format, ao_rays=ao_rays, ao_distance=ao_distance, seed=seed,
             )
-    for w in caught:
-        if issubclass(w.category, BakeWarning):
-            console.print(f"relief: warning: {w.message}", highlight=False)
-        else:
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     st = summary["stats"]
     console.print(
         f"baked {', '.join(summary['settings']['maps'])} at {st['size'][1]}x{st['size'][0]}: "

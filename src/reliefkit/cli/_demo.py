@@ -1,4 +1,9 @@
-"""``relief demo``: a real job end to end on data the package ships or generates."""
+"""``relief demo``: every stage end to end on data the package ships or generates.
+
+Spot the cow (shipped, CC0) is displaced by scikit-image's brick photograph, the
+displaced mesh is baked back onto Spot as normal/height/bump maps, both paths are
+rendered under the same light, and ``relief compare`` measures the difference.
+"""
 
 from __future__ import annotations
 
@@ -12,11 +17,18 @@ from ._progress import console, progress_bar
 DATA = Path(__file__).resolve().parent.parent / "data"
 
 
+def _say(text: str) -> None:
+    console.print(text, highlight=False)
+
+
 def demo_command(
     out: Annotated[Path, typer.Option("-o", "--out", help="Folder for the demo's outputs.")] = Path("relief-demo"),
     level: Annotated[int, typer.Option("--level", help="Subdivision level of the displaced mesh.")] = 4,
+    size: Annotated[int, typer.Option("--size", help="Baked map size in texels.")] = 1024,
+    image: Annotated[int, typer.Option("--image", help="Rendered image size in pixels.")] = 512,
+    quick: Annotated[bool, typer.Option("--quick", help="Displace only (skip bake, render and compare).")] = False,
 ) -> None:
-    """Displace Spot the cow by a brick photograph (and, where available, bake, render and compare)."""
+    """Displace Spot by a brick photograph, bake it back, render both paths and compare them."""
     import skimage.data
 
     from ..displace import displace_files
@@ -25,16 +37,43 @@ def demo_command(
     out.mkdir(parents=True, exist_ok=True)
     low = DATA / "spot.obj"
     height = save_texture(skimage.data.brick(), out / "brick.png")
+    scale = 0.06
     with progress_bar("displace") as cb:
-        s = displace_files(low, out / "spot_displaced.ply", height=height, scale=0.02, midlevel=0.5,
-                           scheme="midpoint", level=level, progress=cb)
-    console.print(
-        f"displace: spot.obj ({s['faces_in']:,} faces) + brick.png -> {s['outputs'][0]} "
-        f"({s['faces_out']:,} faces, max displacement {s['max_displacement']:.4f}, "
-        f"watertight {'yes' if s['watertight'] else 'no'}, {s['seconds']['total']:.2f} s)",
-        highlight=False,
-    )
-    console.print(f"demo outputs are in {out.resolve()}", highlight=False)
+        s = displace_files(low, out / "spot_displaced.ply", height=height, scale=scale, midlevel=0.5,
+                           scheme="loop", level=level, progress=cb)
+    _say(f"displace: spot.obj ({s['faces_in']:,} faces) + brick.png -> {s['outputs'][0]} "
+         f"({s['faces_out']:,} faces, max displacement {s['max_displacement']:.4f}, "
+         f"watertight {'yes' if s['watertight'] else 'no'}, {s['seconds']['total']:.2f} s)")
+    if not quick:
+        _bake_render_compare(out, low, height, scale, size, image)
+    _say(f"demo outputs are in {out.resolve()}")
+
+
+def _bake_render_compare(out: Path, low: Path, height: Path, scale: float, size: int, image: int) -> None:
+    from ..bake import BakeWarning, bake_files
+    from ._warnings import advice_warnings
+    from ..compare import compare_files
+    from ..render import render_files
+
+    displaced = out / "spot_displaced.ply"
+    with advice_warnings(BakeWarning), progress_bar("bake") as cb:
+        b = bake_files(displaced, low, out / "bake", maps=("normal", "height", "bump"), size=size,
+                       front="1%", rear="1%", padding=8, gltf=out / "spot_normal_mapped.glb", progress=cb)
+    _say(f"bake: {displaced.name} onto spot.obj at {size}x{size} -> {out / 'bake'} "
+         f"(normal, height, bump; miss rate {b['stats']['miss_rate']:.2%}) and {out / 'spot_normal_mapped.glb'}")
+    view = dict(lights=((60.0, 35.0),), azimuth=35.0, elevation=15.0, width=image, height=image, up=(0.0, 1.0, 0.0),
+                ground=True)
+    with progress_bar("render") as cb:
+        render_files(displaced, out / "render_displaced.png", progress=cb, **view)
+        render_files(low, out / "render_normal_map.png", normal_map=out / "bake" / "normal.png", progress=cb,
+                     **view)
+    _say(f"render: {out / 'render_displaced.png'} (true displacement) and {out / 'render_normal_map.png'} "
+         "(coarse Spot with the baked normal map), same camera and light")
+    with progress_bar("compare") as cb:
+        c = compare_files(low, out / "compare", height=height, scale=scale, up=(0.0, 1.0, 0.0),
+                          width=image // 2, height_px=image // 2, sweep=("amplitude=0:0.08:3",), progress=cb)
+    _say(f"compare: bump vs displacement report -> {out / 'compare' / 'report.html'} "
+         f"({len(c.get('records', []))} sweep points, metrics.json beside it)")
 
 
 def register(app: typer.Typer) -> None:

@@ -1,0 +1,30 @@
+"""Batches of stage jobs, locally or on a Dask cluster, losing nothing.
+
+A job file (TOML) lists displace / bake / render / compare jobs with the options
+of their ``*_files`` functions (`load_jobfile`); `run_batch` runs them on a local
+process pool or a Dask cluster, skipping jobs whose outputs are complete and
+current according to the manifest in the output folder.
+"""
+
+from ._jobfile import BatchPlan, Job, JobFileError, load_jobfile, plan_jobs
+from ._manifest import Manifest, file_digest, job_key
+from ._registry import JobType, get_job_type, job_types, register_job
+from ._run import BatchResult, JobResult, run_batch
+
+__all__ = [
+    "load_jobfile",
+    "plan_jobs",
+    "run_batch",
+    "register_job",
+    "get_job_type",
+    "job_types",
+    "JobType",
+    "Job",
+    "BatchPlan",
+    "BatchResult",
+    "JobResult",
+    "JobFileError",
+    "Manifest",
+    "job_key",
+    "file_digest",
+]

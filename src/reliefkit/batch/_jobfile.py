@@ -1,0 +1,350 @@
+"""Job files: TOML with defaults at the top, one table per job, globs expanding to many.
+
+A job file looks like this (every key but ``type`` is an option of that stage's
+``*_files`` function, spelled as its parameter)::
+
+    output = "out"            # batch output folder, relative to this file
+
+    [defaults]                # for every job whose type takes the option
+    padding = 4
+
+    [defaults.bake]           # for bake jobs only
+    size = 256
+    maps = ["normal", "height"]
+
+    [[jobs]]
+    type = "bake"
+    name = "{stem}"           # default "{type}-{stem}"
+    high = "assets/*_high.obj"   # a glob: one job per matching file
+    low = "{dir}/{stem}_low.obj" # fields of the match: {stem} {filename} {dir}
+
+Input paths are relative to the job file's folder, output paths to the output
+folder (default ``{name}`` for a folder output, ``{name}/<file>`` for a file).
+Every problem is collected, so one pass names all of them before anything runs.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError
+from ._registry import JobType, check_value, describe_type, get_job_type, job_types
+
+__all__ = ["Job", "BatchPlan", "JobFileError", "load_jobfile", "plan_jobs"]
+
+_TOP_KEYS = ("output", "defaults", "jobs")
+_JOB_KEYS = ("type", "name")
+_GLOB_CHARS = frozenset("*?[")
+_DEFAULT_NAME = "{type}-{stem}"
+
+
+class JobFileError(InputError):
+    """A job file with problems; ``problems`` holds one line per problem."""
+
+    def __init__(self, source: str, problems: list[str]) -> None:
+        self.problems = list(problems)
+        lines = "\n".join(f"  {p}" for p in self.problems)
+        super().__init__(f"{source}: {len(self.problems)} problem(s), nothing was run; fix them and re-run:\n{lines}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Job:
+    """One call of a stage function, with every path resolved.
+
+    Parameters
+    ----------
+    name : str
+        Unique within the batch; names the job in the manifest and reports.
+    type : str
+        The job type (``"bake"``, ``"displace"``, ...).
+    args : dict
+        Keyword arguments of the stage function; paths are absolute strings.
+    inputs : dict of str to str
+        Input parameters and the files they name (hashed into the job key).
+    outputs : dict of str to str
+        Output parameters and the file or folder each names.
+    """
+
+    name: str
+    type: str
+    args: dict[str, Any]
+    inputs: dict[str, str]
+    outputs: dict[str, str]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable form (tuples become lists)."""
+        return {
+            "name": self.name,
+            "type": self.type,
+            "args": {k: list(v) if isinstance(v, tuple) else v for k, v in self.args.items()},
+            "inputs": dict(self.inputs),
+            "outputs": dict(self.outputs),
+        }
+
+
+@dataclass(frozen=True, kw_only=True)
+class BatchPlan:
+    """The expanded jobs of a job file and the folder their results go to."""
+
+    output: Path
+    jobs: tuple[Job, ...]
+    source: str = "<jobs>"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"source": self.source, "output": str(self.output), "jobs": [j.to_dict() for j in self.jobs]}
+
+
+def load_jobfile(path: str | os.PathLike, *, output: str | os.PathLike | None = None) -> BatchPlan:
+    """Read and expand a TOML job file.
+
+    Parameters
+    ----------
+    path : path-like
+        The job file. Relative input paths are relative to its folder.
+    output : path-like, optional
+        Batch output folder, overriding the file's ``output`` key (default
+        ``<file stem>-out`` beside the file).
+
+    Returns
+    -------
+    BatchPlan
+
+    Raises
+    ------
+    JobFileError
+        Unreadable TOML, unknown keys, wrong types, missing inputs, globs that
+        match nothing, duplicate names or outputs: every problem, one line each.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"job file not found: {path} (check the path)")
+    try:
+        spec = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise JobFileError(str(path), [f"not valid TOML: {exc}"]) from None
+    base = path.resolve().parent
+    if output is None:
+        out = spec.get("output", f"{path.stem}-out")
+        output = base / out if isinstance(out, str) else base / f"{path.stem}-out"
+    return plan_jobs(spec, base=base, output=Path(output).resolve(), source=str(path))
+
+
+def plan_jobs(spec: Mapping[str, Any], *, base: str | os.PathLike, output: str | os.PathLike, source: str = "<jobs>") -> BatchPlan:
+    """Expand a parsed job file (a dict as TOML gives it) into jobs.
+
+    Parameters
+    ----------
+    spec : mapping
+        Keys ``defaults`` (table), ``jobs`` (list of tables), ``output`` (ignored
+        here: ``output`` is the folder).
+    base : path-like
+        Folder relative input paths start from.
+    output : path-like
+        Batch output folder; relative output paths start from it.
+    source : str
+        Name of the job file in messages.
+
+    Returns
+    -------
+    BatchPlan
+    """
+    base, output = Path(base), Path(output)
+    problems: list[str] = []
+    for key in spec:
+        if key not in _TOP_KEYS:
+            problems.append(f"top level: unknown key {key!r} (a job file has {', '.join(_TOP_KEYS)}; job options go in [defaults] or [[jobs]])")
+    if "output" in spec and not isinstance(spec["output"], str):
+        problems.append(f"top level: key 'output': expected a path (string), got {_show(spec['output'])}")
+    defaults, typed_defaults = _split_defaults(spec.get("defaults", {}), problems)
+    entries = spec.get("jobs", [])
+    if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
+        problems.append("top level: key 'jobs' must be an array of tables ([[jobs]] sections)")
+        entries = []
+    if not entries and not problems:
+        problems.append("top level: no jobs; add [[jobs]] sections with a 'type' and its inputs")
+
+    used_defaults: set[str] = set()
+    jobs: list[Job] = []
+    for index, entry in enumerate(entries, start=1):
+        jobs.extend(_expand(entry, index, defaults, typed_defaults, used_defaults, base, output, problems))
+    for key in sorted(set(defaults) - used_defaults):
+        problems.append(f"defaults: unknown key {key!r}: no job type in this file takes it")
+
+    seen_names: dict[str, int] = {}
+    seen_outputs: dict[str, str] = {}
+    for job in jobs:
+        seen_names[job.name] = seen_names.get(job.name, 0) + 1
+        if seen_names[job.name] == 2:
+            problems.append(f"job {job.name!r}: key 'name': two jobs have this name; set 'name' (e.g. \"{{stem}}-{job.type}\") so each is unique")
+        for value in job.outputs.values():
+            if value in seen_outputs and seen_outputs[value] != job.name:
+                problems.append(f"job {job.name!r}: its output {value} is also job {seen_outputs[value]!r}'s; give one of them another output")
+            seen_outputs[value] = job.name
+    if problems:
+        # a bad [defaults.TYPE] key is found once per job of that type: say it once
+        raise JobFileError(source, list(dict.fromkeys(problems)))
+    return BatchPlan(output=output, jobs=tuple(jobs), source=source)
+
+
+def _split_defaults(defaults: Any, problems: list[str]) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    if not isinstance(defaults, dict):
+        problems.append("top level: key 'defaults' must be a table ([defaults])")
+        return {}, {}
+    known = set(job_types())
+    common = {k: v for k, v in defaults.items() if not (k in known and isinstance(v, dict))}
+    typed = {k: v for k, v in defaults.items() if k in known and isinstance(v, dict)}
+    return common, typed
+
+
+def _expand(
+    entry: dict[str, Any],
+    index: int,
+    defaults: dict[str, Any],
+    typed_defaults: dict[str, dict[str, Any]],
+    used_defaults: set[str],
+    base: Path,
+    output: Path,
+    problems: list[str],
+) -> list[Job]:
+    label = f"job {index}" + (f" ({entry['name']!r})" if isinstance(entry.get("name"), str) else "")
+    kind = entry.get("type")
+    if not isinstance(kind, str):
+        problems.append(f"{label}: key 'type' is missing or not a string: use one of {', '.join(job_types())}")
+        return []
+    try:
+        job_type = get_job_type(kind)
+    except InputError as exc:
+        problems.append(f"{label}: key 'type': {exc}")
+        return []
+    if not isinstance(entry.get("name", ""), str):
+        problems.append(f"{label}: key 'name': expected a string, got {_show(entry['name'])}")
+        return []
+    before = len(problems)
+
+    # options and where each came from, so a message can name the key's source
+    takes = ", ".join([*job_type.options, *job_type.aliases])
+    alias = job_type.aliases
+    values: dict[str, tuple[Any, str]] = {}
+    for key, value in defaults.items():
+        if alias.get(key, key) in job_type.options:
+            values[alias.get(key, key)] = (value, f"defaults key {key!r}")
+            used_defaults.add(key)
+    for key, value in typed_defaults.get(kind, {}).items():
+        if alias.get(key, key) not in job_type.options:
+            problems.append(f"defaults.{kind}: unknown key {key!r} ({kind} takes {takes})")
+        values[alias.get(key, key)] = (value, f"defaults.{kind} key {key!r}")
+    given: dict[str, str] = {}
+    for key, value in entry.items():
+        if key in _JOB_KEYS:
+            continue
+        param = alias.get(key, key)
+        if param not in job_type.options:
+            problems.append(f"{label}: unknown key {key!r} ({kind} takes {takes})")
+            continue
+        if param in given:
+            problems.append(f"{label}: keys {given[param]!r} and {key!r} are the same option; keep one")
+        given[param] = key
+        values[param] = (value, f"key {key!r}")
+    shown = {p: a for a, p in alias.items()}  # name a required parameter as the CLI does
+    needs = ", ".join(sorted(shown.get(p, p) for p in job_type.required))
+    for key in sorted(job_type.required - set(values)):
+        problems.append(f"{label}: missing key {shown.get(key, key)!r} ({kind} needs {needs})")
+
+    checked: dict[str, Any] = {}
+    for key, (value, where) in values.items():
+        if key not in job_type.options:
+            continue
+        ok, converted = check_value(value, job_type.options[key])
+        if not ok:
+            problems.append(f"{label}: {where}: expected {describe_type(job_type.options[key])}, got {_show(value)}")
+        checked[key] = converted
+    if len(problems) == before:
+        try:
+            job_type.check(checked)
+        except InputError as exc:
+            problems.append(f"{label}: {exc}")
+    if len(problems) > before:
+        return []
+    return _instantiate(job_type, label, entry.get("name"), checked, base, output, problems)
+
+
+def _instantiate(
+    job_type: JobType,
+    label: str,
+    name_template: str | None,
+    values: dict[str, Any],
+    base: Path,
+    output: Path,
+    problems: list[str],
+) -> list[Job]:
+    globbed = [k for k in job_type.inputs if isinstance(values.get(k), str) and _GLOB_CHARS & set(values[k])]
+    if len(globbed) > 1:
+        problems.append(f"{label}: keys {globbed} are all globs; glob one input and name the others with {{stem}}, {{dir}} or {{filename}}")
+        return []
+    if globbed:
+        key = globbed[0]
+        matches = sorted(p for p in glob.glob(str(base / values[key]), recursive=True) if os.path.isfile(p))
+        if not matches:
+            problems.append(f"{label}: key {key!r}: the glob {values[key]!r} matches no file under {base}; check the pattern")
+            return []
+    else:
+        first = next((k for k in job_type.inputs if isinstance(values.get(k), str)), None)
+        matches = [str(base / values[first])] if first else [""]
+
+    jobs = []
+    for match in matches:
+        fields = {"stem": Path(match).stem, "filename": Path(match).name, "dir": str(Path(match).parent), "type": job_type.name}
+        try:
+            name = (name_template or _DEFAULT_NAME).format(**fields)
+        except (KeyError, IndexError, ValueError) as exc:
+            problems.append(f"{label}: key 'name': bad template {name_template!r} ({exc}); use {{stem}}, {{filename}}, {{dir}} or {{type}}")
+            return jobs
+        if not name:
+            problems.append(f"{label}: key 'name' is empty; give the job a name")
+            return jobs
+        fields["name"] = name
+        args = dict(values)
+        inputs: dict[str, str] = {}
+        outputs: dict[str, str] = {}
+        for key in job_type.inputs:
+            if not isinstance(args.get(key), str):
+                continue
+            path = match if key in globbed else _fill(args[key], fields, label, key, problems)
+            if path is None:
+                return jobs
+            path = str((base / path).resolve())
+            if not os.path.isfile(path):
+                problems.append(f"{label}: key {key!r}: file not found: {path} (check the path)")
+                continue
+            args[key] = inputs[key] = path
+        for key, default in job_type.outputs.items():
+            template = args.get(key, default)
+            if template is None:  # an optional output the job does not ask for
+                continue
+            if not isinstance(template, str):
+                problems.append(f"{label}: key {key!r}: expected a path (string), got {_show(template)}")
+                continue
+            path = _fill(template, fields, label, key, problems)
+            if path is None:
+                return jobs
+            args[key] = outputs[key] = str((output / path).resolve())
+        jobs.append(Job(name=name, type=job_type.name, args=args, inputs=inputs, outputs=outputs))
+    return jobs
+
+
+def _fill(template: str, fields: dict[str, str], label: str, key: str, problems: list[str]) -> str | None:
+    try:
+        return template.format(**fields)
+    except (KeyError, IndexError, ValueError) as exc:
+        problems.append(f"{label}: key {key!r}: bad template {template!r} ({exc}); use {{stem}}, {{filename}}, {{dir}} or {{name}}")
+        return None
+
+
+def _show(value: Any) -> str:
+    return f"{value!r} ({type(value).__name__})"

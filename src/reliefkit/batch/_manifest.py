@@ -1,0 +1,188 @@
+"""The manifest: what each finished job read, and the exact files it wrote.
+
+``manifest.json`` in the batch output folder holds, per job name, the job's key
+(a SHA-256 over its type, stage function, options and the *content* hashes of
+its input files) and every output file with its size and SHA-256. A job is
+current when its key is unchanged and every recorded output still exists with
+that size and hash, so a changed input, a missing file or a truncated or edited
+output all rerun the job. The manifest is rewritten atomically after each job,
+so a killed batch leaves the last complete version.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .._atomic import atomic_write_text
+from ._jobfile import Job
+from ._registry import get_job_type
+
+__all__ = ["Manifest", "job_key", "file_digest", "TEMP_MARK"]
+
+MANIFEST_NAME = "manifest.json"
+_VERSION = 1
+# atomic_path names its temporary files ".<stem>.<random>.tmp<suffix>"
+TEMP_MARK = ".tmp"
+_CHUNK = 1 << 20
+
+
+def file_digest(path: str | os.PathLike) -> str:
+    """SHA-256 of a file's content, hex."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(_CHUNK), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def job_key(job: Job, *, digests: dict[str, str] | None = None) -> str:
+    """The key of a job: SHA-256 over reliefkit's version, type, function, options and input contents.
+
+    Input *paths* are left out (their contents are in), so moving an asset does
+    not rerun it; output paths are in, so writing elsewhere does.
+    """
+    job_type = get_job_type(job.type)
+    digests = digests if digests is not None else {}
+    from .. import __version__
+
+    content = {
+        "reliefkit": __version__,
+        "type": job.type,
+        "function": job_type.function_name,
+        "options": {k: v for k, v in job.to_dict()["args"].items() if k not in job.inputs},
+        "inputs": {k: digests.get(p) or file_digest(p) for k, p in sorted(job.inputs.items())},
+    }
+    return hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()
+
+
+@dataclass(frozen=True, kw_only=True)
+class OutputRecord:
+    """One output file: its path relative to the output folder, size in bytes and SHA-256."""
+
+    path: str
+    size: int
+    sha256: str
+
+
+class Manifest:
+    """The manifest of one batch output folder (read on open, written per job).
+
+    Only the batch's own process writes it; workers never touch it.
+    """
+
+    def __init__(self, folder: str | os.PathLike) -> None:
+        self.folder = Path(folder)
+        self.path = self.folder / MANIFEST_NAME
+        self.entries: dict[str, dict[str, Any]] = {}
+        self.was_unreadable = False
+        if self.path.is_file():
+            try:
+                data = json.loads(self.path.read_text(encoding="utf-8"))
+                if data.get("version") == _VERSION and isinstance(data.get("jobs"), dict):
+                    self.entries = data["jobs"]
+                else:
+                    self.was_unreadable = True
+            except (OSError, ValueError, AttributeError):
+                # written atomically, so this is a hand edit; every job reruns
+                self.was_unreadable = True
+
+    def is_current(self, name: str, key: str) -> bool:
+        """Whether job ``name`` finished with ``key`` and its outputs are intact."""
+        entry = self.entries.get(name)
+        if not entry or entry.get("key") != key or not entry.get("outputs"):
+            return False
+        for record in entry["outputs"]:
+            path = self.folder / record["path"]
+            try:
+                if path.stat().st_size != record["size"]:
+                    return False
+            except OSError:
+                return False
+            if file_digest(path) != record["sha256"]:
+                return False
+        return True
+
+    def outputs_of(self, name: str) -> list[str]:
+        """Absolute paths of the outputs recorded for job ``name``."""
+        entry = self.entries.get(name, {})
+        return [str(self.folder / r["path"]) for r in entry.get("outputs", [])]
+
+    def record(self, name: str, key: str, files: list[str], *, seconds: float) -> list[OutputRecord]:
+        """Hash ``files`` and store them as job ``name``'s outputs; write the manifest."""
+        records = [
+            OutputRecord(path=os.path.relpath(f, self.folder), size=os.path.getsize(f), sha256=file_digest(f))
+            for f in sorted(set(files))
+        ]
+        self.entries[name] = {
+            "key": key,
+            "seconds": round(seconds, 3),
+            "outputs": [{"path": r.path, "size": r.size, "sha256": r.sha256} for r in records],
+        }
+        self.save()
+        return records
+
+    def forget(self, name: str) -> None:
+        """Drop job ``name`` (it is about to be redone); write the manifest."""
+        if self.entries.pop(name, None) is not None:
+            self.save()
+
+    def save(self) -> None:
+        self.folder.mkdir(parents=True, exist_ok=True)
+        text = json.dumps({"version": _VERSION, "jobs": self.entries}, indent=1, sort_keys=True)
+        atomic_write_text(self.path, text + "\n")
+
+
+def collect_outputs(job: Job, summary: Any) -> list[str]:
+    """The files job ``job`` wrote: its file outputs, the files in its folder
+    outputs (less temporaries of interrupted writes) and any existing path the
+    stage's summary lists under ``outputs``."""
+    job_type = get_job_type(job.type)
+    files: set[str] = set()
+    for param, path in job.outputs.items():
+        if job_type.is_folder_output(param):
+            if os.path.isdir(path):
+                for root, _, names in os.walk(path):
+                    files.update(os.path.join(root, n) for n in names if not _is_temp(n))
+        elif os.path.isfile(path):
+            files.add(path)
+    listed = summary.get("outputs") if isinstance(summary, dict) else None
+    for item in _flatten(listed):
+        if isinstance(item, str) and os.path.isfile(item):
+            files.add(os.path.abspath(item))
+    return sorted(files)
+
+
+def remove_temporaries(job: Job) -> list[str]:
+    """Delete what interrupted atomic writes of this job left (``.name.*.tmp*``)."""
+    job_type = get_job_type(job.type)
+    removed = []
+    for param, path in job.outputs.items():
+        folder = Path(path) if job_type.is_folder_output(param) else Path(path).parent
+        if not folder.is_dir():
+            continue
+        stem = None if job_type.is_folder_output(param) else Path(path).stem
+        for child in folder.iterdir():
+            if child.is_file() and _is_temp(child.name) and (stem is None or child.name.startswith(f".{stem}.")):
+                child.unlink(missing_ok=True)
+                removed.append(str(child))
+    return removed
+
+
+def _is_temp(name: str) -> bool:
+    return name.startswith(".") and TEMP_MARK in name
+
+
+def _flatten(value: Any):
+    if isinstance(value, dict):
+        for v in value.values():
+            yield from _flatten(v)
+    elif isinstance(value, (list, tuple)):
+        for v in value:
+            yield from _flatten(v)
+    else:
+        yield value

@@ -1,0 +1,392 @@
+"""Job types: a name, the stage function it runs, and what its options may be.
+
+A job type maps one name of the job file (``type = "bake"``) to one ``*_files``
+function of a stage. The options a job may set are that function's parameters;
+their types come from its annotations (``inspect.signature`` and
+``typing.get_type_hints``), so a job file is checked against the same signature
+the CLI calls, before anything runs.
+
+The stages register lazily, by import path: ``reliefkit.batch`` does not import
+Open3D (or a stage still being written) until a job of that type is planned.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import inspect
+import os
+import types
+import typing
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from ..errors import InputError
+
+__all__ = ["JobType", "register_job", "get_job_type", "job_types", "check_value", "describe_type"]
+
+# options a job file can never set: the library's own progress callback
+_NOT_OPTIONS = frozenset({"progress"})
+
+
+@dataclass(frozen=True, kw_only=True)
+class JobType:
+    """What a job of one type runs and which options it accepts.
+
+    Parameters
+    ----------
+    name : str
+        The ``type`` of the job in a job file.
+    func : callable
+        The stage function, called as ``func(**args)`` in a worker process. It
+        must be importable by its module and name there (a module-level
+        function), since it travels to other processes by reference.
+    outputs : dict of str to str or None
+        Output parameters and their default, a template relative to the batch
+        output folder (``{name}`` is the job's name), e.g. ``{"outdir": "{name}"}``.
+        A parameter whose default has no suffix is a folder: every file the job
+        writes in it is an output. ``None``: an optional output file, passed
+        only when the job sets it.
+    inputs : tuple of str
+        Parameters that name input files; their content is hashed into the
+        job's key, so a changed input reruns the job.
+    options : dict of str to type
+        Every parameter a job may set (inputs and outputs included) and its
+        annotation (``Any`` where it has none).
+    required : frozenset of str
+        Parameters without a default (the outputs get theirs from ``outputs``).
+    aliases : dict of str to str
+        Other names a job file may use for a parameter (the CLI's, e.g.
+        ``high`` for ``high_path``).
+    settings : type or None
+        The stage's settings dataclass; `check` builds it from a job's options
+        so that its own checks (ranges, known names) run before the batch does.
+    """
+
+    name: str
+    func: Callable[..., Mapping[str, Any]]
+    outputs: dict[str, str | None]
+    inputs: tuple[str, ...]
+    options: dict[str, Any] = field(repr=False)
+    required: frozenset[str]
+    aliases: dict[str, str] = field(default_factory=dict)
+    settings: type | None = None
+
+    def __post_init__(self) -> None:
+        unknown = (set(self.outputs) | set(self.inputs)) - set(self.options)
+        if unknown:
+            raise InputError(
+                f"job type {self.name!r}: {sorted(unknown)} are not parameters of "
+                f"{_qualname(self.func)}; name inputs and outputs by its parameter names"
+            )
+        bad_alias = {a: p for a, p in self.aliases.items() if p not in self.options or a in self.options}
+        if bad_alias:
+            raise InputError(f"job type {self.name!r}: aliases {bad_alias} must map new names to parameters")
+        if not self.outputs:
+            raise InputError(f"job type {self.name!r} declares no output parameter: pass outputs={{'out': '{{name}}/file.ext'}}")
+
+    @property
+    def function_name(self) -> str:
+        """``module:qualname`` of the stage function (part of every job's key)."""
+        return _qualname(self.func)
+
+    def check(self, options: Mapping[str, Any]) -> None:
+        """Build `settings` from the options that are its fields; raises `InputError` as it does."""
+        if self.settings is None:
+            return
+        names = {f.name for f in dataclasses.fields(self.settings) if f.init}
+        try:
+            self.settings(**{k: v for k, v in options.items() if k in names})
+        except (ValueError, TypeError) as exc:  # InputError is a ValueError
+            raise InputError(str(exc)) from None
+
+    def is_folder_output(self, param: str) -> bool:
+        """Whether output parameter ``param`` is a folder (its default has no suffix)."""
+        default = self.outputs[param]
+        return default is not None and not Path(default).suffix
+
+
+class _Registry:
+    """Job types by name; the built-in stages resolve on first use."""
+
+    def __init__(self) -> None:
+        self._types: dict[str, JobType] = {}
+        self._lazy: dict[str, tuple[str, str, dict[str, Any]]] = {}
+
+    def add(self, job_type: JobType) -> None:
+        self._types[job_type.name] = job_type
+        self._lazy.pop(job_type.name, None)
+
+    def add_lazy(self, name: str, module: str, func: str, **spec: Any) -> None:
+        """Register ``module.func`` on first use; a str ``options`` names a settings class there."""
+        self._lazy[name] = (module, func, spec)
+
+    def names(self) -> list[str]:
+        return sorted(set(self._types) | set(self._lazy))
+
+    def get(self, name: str) -> JobType:
+        if name in self._types:
+            return self._types[name]
+        if name not in self._lazy:
+            raise InputError(f"unknown job type {name!r}: use one of {', '.join(self.names())}")
+        module, func, spec = self._lazy[name]
+        try:
+            stage = importlib.import_module(module)
+            function = getattr(stage, func)
+            spec = dict(spec)
+            for key in ("options", "settings"):
+                if isinstance(spec.get(key), str):
+                    spec[key] = getattr(stage, spec[key])
+        except (ImportError, AttributeError) as exc:
+            raise InputError(
+                f"job type {name!r} is not available: {module}.{func} cannot be imported ({exc}); "
+                "install or update reliefkit with that stage"
+            ) from None
+        # the stages evolve: a built-in's declared names that its function no longer has are dropped
+        register_job(name, function, strict=False, **spec)
+        return self._types[name]
+
+
+_REGISTRY = _Registry()
+
+
+def register_job(
+    name: str,
+    func: Callable[..., Mapping[str, Any]],
+    *,
+    outputs: Mapping[str, str | None],
+    inputs: tuple[str, ...] | None = None,
+    options: Mapping[str, Any] | type | None = None,
+    aliases: Mapping[str, str] | None = None,
+    settings: type | None = None,
+    strict: bool = True,
+) -> JobType:
+    """Register (or replace) the job type ``name`` running ``func``.
+
+    Parameters
+    ----------
+    name : str
+        The job type as written in job files.
+    func : callable
+        A module-level function ``func(*paths, **options) -> dict``.
+    outputs : mapping of str to str or None
+        Output parameters and their default template, relative to the batch
+        output folder; ``{name}`` is the job's name. No suffix means a folder;
+        ``None`` an optional output file.
+    inputs : tuple of str, optional
+        Parameters naming input files. Default: every parameter annotated with
+        a path type (``os.PathLike``, ``Path``) that is not an output.
+    options : mapping of str to type, a dataclass or a function, optional
+        An explicit schema, parameter name to annotation. Default: the
+        parameters of ``func`` (less ``progress``) and their type hints. A
+        dataclass (e.g. ``BakeSettings``) or function (``quick_scene``) adds its
+        fields or defaulted parameters, for a ``func`` that passes
+        ``**options`` on to it.
+    aliases : mapping of str to str, optional
+        Other names for parameters in job files, e.g. ``{"high": "high_path"}``.
+    settings : dataclass, optional
+        Settings class checked at plan time (default: ``options`` if that is
+        a dataclass), see `JobType.check`.
+    strict : bool
+        Whether naming an input, alias or optional output that is not a
+        parameter is an error (True) or ignored (False, for the built-ins).
+
+    Returns
+    -------
+    JobType
+    """
+    params = inspect.signature(func).parameters
+    if settings is None and isinstance(options, type) and dataclasses.is_dataclass(options):
+        settings = options
+    if options is None or callable(options):
+        source = options
+        options = {
+            p.name: _hints(func).get(p.name, Any)
+            for p in params.values()
+            if p.name not in _NOT_OPTIONS and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+        }
+        if dataclasses.is_dataclass(source):
+            hints = _hints(source)
+            for f in dataclasses.fields(source):
+                if f.init and f.name not in options:
+                    options[f.name] = hints.get(f.name, Any)
+        elif source is not None:  # a function the stage passes **options on to
+            hints = _hints(source)
+            for p in inspect.signature(source).parameters.values():
+                if p.default is not p.empty and p.name not in options:
+                    options[p.name] = hints.get(p.name, Any)
+    options = dict(options)
+    outputs = dict(outputs)
+    aliases = dict(aliases or {})
+    if not strict:
+        inputs = None if inputs is None else tuple(p for p in inputs if p in options)
+        aliases = {a: p for a, p in aliases.items() if p in options and a not in options}
+        outputs = {p: d for p, d in outputs.items() if p in options or d is not None}
+    if inputs is None:
+        inputs = tuple(p for p, t in options.items() if p not in outputs and _is_path_type(t))
+    required = frozenset(
+        p.name
+        for p in params.values()
+        if p.default is p.empty and p.name in options and p.name not in outputs
+    )
+    job_type = JobType(
+        name=name, func=func, outputs=outputs, inputs=tuple(inputs), options=options, required=required,
+        aliases=aliases, settings=settings,
+    )
+    _REGISTRY.add(job_type)
+    return job_type
+
+
+def get_job_type(name: str) -> JobType:
+    """The job type ``name``; raises `InputError` naming the known ones if unknown."""
+    return _REGISTRY.get(name)
+
+
+def job_types() -> list[str]:
+    """Names of every job type (built-in stages included, imported or not)."""
+    return _REGISTRY.names()
+
+
+def _hints(obj: Any) -> dict[str, Any]:
+    try:
+        return typing.get_type_hints(obj)
+    except Exception:  # annotations naming what only type checkers import
+        return {}
+
+
+def _qualname(func: Callable) -> str:
+    return f"{func.__module__}:{func.__qualname__}"
+
+
+def _is_path_type(tp: Any) -> bool:
+    if tp is Path or tp is os.PathLike or (isinstance(tp, type) and issubclass(tp, os.PathLike)):
+        return True
+    if typing.get_origin(tp) is os.PathLike:
+        return True
+    if _is_union(tp):
+        return any(_is_path_type(a) for a in typing.get_args(tp))
+    return False
+
+
+def _is_union(tp: Any) -> bool:
+    return typing.get_origin(tp) in (typing.Union, types.UnionType)
+
+
+def check_value(value: Any, tp: Any) -> tuple[bool, Any]:
+    """Check a TOML value against an annotation and convert it for the call.
+
+    Parameters
+    ----------
+    value : object
+        What the job file holds (str, int, float, bool, list, dict).
+    tp : annotation
+        The parameter's type hint: ``int``, ``float``, ``bool``, ``str``,
+        path types, ``None``, ``Literal[...]``, unions, ``tuple[X, ...]``,
+        ``list[X]``, ``Sequence[X]``; anything else accepts any value.
+
+    Returns
+    -------
+    ok : bool
+    converted : object
+        The value as the function expects it (a list becomes a tuple for a
+        tuple parameter, an int becomes a float for a float one).
+    """
+    if tp is Any or tp is inspect.Parameter.empty:
+        return True, value
+    if tp is None or tp is type(None):
+        return value is None, value
+    if _is_union(tp):
+        for arg in typing.get_args(tp):
+            ok, converted = check_value(value, arg)
+            if ok:
+                return True, converted
+        return False, value
+    origin = typing.get_origin(tp)
+    if origin is Literal:
+        # compare types too: True == 1 but a flag is not a count
+        return any(value == a and type(value) is type(a) for a in typing.get_args(tp)), value
+    if tp is bool:
+        return isinstance(value, bool), value
+    if tp is int:
+        return isinstance(value, int) and not isinstance(value, bool), value
+    if tp is float:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        return ok, float(value) if ok else value
+    if tp is str:
+        return isinstance(value, str), value
+    if _is_path_type(tp):
+        return isinstance(value, (str, os.PathLike)), value
+    if origin in (tuple, list) or (origin is not None and _is_sequence_origin(origin)):
+        if not isinstance(value, (list, tuple)):
+            return False, value
+        args = typing.get_args(tp)
+        if origin is tuple and args and (len(args) != 2 or args[1] is not Ellipsis):
+            if len(args) != len(value):
+                return False, value
+            item_types = args
+        else:
+            item_types = (args[0] if args else Any,) * len(value)
+        converted = []
+        for item, item_tp in zip(value, item_types):
+            ok, conv = check_value(item, item_tp)
+            if not ok:
+                return False, value
+            converted.append(conv)
+        return True, list(converted) if origin is list else tuple(converted)
+    if tp in (tuple, list):  # unparametrised: any items
+        return isinstance(value, (list, tuple)), tp(value) if isinstance(value, (list, tuple)) else value
+    if origin in (dict, Mapping) or tp in (dict, Mapping):
+        return isinstance(value, dict), value
+    if isinstance(tp, type):
+        return isinstance(value, tp), value
+    return True, value
+
+
+def _is_sequence_origin(origin: Any) -> bool:
+    import collections.abc as cabc
+
+    return origin in (cabc.Sequence, cabc.Iterable, cabc.Collection)
+
+
+def describe_type(tp: Any) -> str:
+    """A short human name of an annotation for error messages."""
+    if tp is Any:
+        return "any value"
+    if tp is type(None) or tp is None:
+        return "none"
+    if _is_union(tp):
+        return " or ".join(describe_type(a) for a in typing.get_args(tp) if a is not type(None))
+    if typing.get_origin(tp) is Literal:
+        return "one of " + ", ".join(repr(a) for a in typing.get_args(tp))
+    if _is_path_type(tp):
+        return "a path (string)"
+    names = {bool: "true or false", int: "an integer", float: "a number", str: "a string"}
+    if tp in names:
+        return names[tp]
+    origin = typing.get_origin(tp)
+    if origin is not None:
+        args = [a for a in typing.get_args(tp) if a is not Ellipsis]
+        inner = describe_type(args[0]) if args else "values"
+        return f"a list of {inner}"
+    return getattr(tp, "__name__", str(tp))
+
+
+# the stages, registered by import path so that planning a displace batch does not need bake
+_REGISTRY.add_lazy(
+    "displace", "reliefkit.displace", "displace_files",
+    outputs={"out": "{name}/displaced.obj"}, aliases={"address": "address_mode", "preview": "preview_faces"},
+    settings="DisplaceSettings",
+)
+_REGISTRY.add_lazy(
+    "bake", "reliefkit.bake", "bake_files",
+    outputs={"outdir": "{name}", "gltf": None}, options="BakeSettings",
+    aliases={"high": "high_path", "low": "low_path", "cage": "cage_path"},
+)
+_REGISTRY.add_lazy(
+    "render", "reliefkit.render", "render_files",
+    outputs={"out": "{name}/render.png", "aov_dir": None}, options="quick_scene",
+    inputs=("scene_or_mesh", "normal_map", "height_map", "bump_map"), aliases={"scene": "scene_or_mesh", "mesh": "scene_or_mesh"},
+)
+_REGISTRY.add_lazy("compare", "reliefkit.compare", "compare_files", outputs={"outdir": "{name}"}, options="CompareSettings")

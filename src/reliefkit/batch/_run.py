@@ -1,0 +1,248 @@
+"""Running a batch: skip what is current, run the rest, record each job as it ends.
+
+Only this process writes the manifest and ``batch.json`` (both atomically, after
+every job), so a batch killed at any moment leaves a valid manifest naming the
+jobs that completed, and each stage's outputs are whole files or absent.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from typing import Any, Literal
+
+from .._atomic import atomic_write_text
+from .._progress import ProgressCallback, report
+from ..errors import InputError
+from ._executors import DaskExecutor, LocalPool
+from ._jobfile import BatchPlan, Job
+from ._manifest import TEMP_MARK, Manifest, collect_outputs, file_digest, job_key, remove_temporaries
+from ._registry import get_job_type
+
+__all__ = ["JobResult", "BatchResult", "run_batch"]
+
+# "pending" appears only in the batch.json of a batch still running (or killed)
+Status = Literal["done", "skipped", "failed", "interrupted", "pending"]
+BATCH_JSON = "batch.json"
+
+
+@dataclass(frozen=True, kw_only=True)
+class JobResult:
+    """How one job of a batch ended.
+
+    ``seconds`` is the stage call's wall time in its worker (0 when skipped);
+    ``outputs`` are absolute paths; ``error`` is the one-line reason of a failure.
+    """
+
+    name: str
+    type: str
+    status: Status
+    seconds: float = 0.0
+    outputs: tuple[str, ...] = ()
+    error: str | None = None
+    attempts: int = 0
+    worker: str | None = None
+    warnings: tuple[str, ...] = ()
+    summary: dict[str, Any] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "type": self.type,
+            "status": self.status,
+            "seconds": round(self.seconds, 3),
+            "outputs": list(self.outputs),
+            "error": self.error,
+            "attempts": self.attempts,
+            "worker": self.worker,
+            "warnings": list(self.warnings),
+            "summary": self.summary,
+        }
+
+
+@dataclass(frozen=True, kw_only=True)
+class BatchResult:
+    """Every job's result, in plan order, and the batch's wall time in seconds."""
+
+    output: str
+    executor: str
+    seconds: float
+    results: tuple[JobResult, ...]
+    started: str = ""
+    notes: tuple[str, ...] = field(default=())
+
+    def count(self, status: Status) -> int:
+        return sum(r.status == status for r in self.results)
+
+    @property
+    def failed(self) -> tuple[JobResult, ...]:
+        return tuple(r for r in self.results if r.status in ("failed", "interrupted"))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The content of ``batch.json``."""
+        return {
+            "output": self.output,
+            "executor": self.executor,
+            "started": self.started,
+            "seconds": round(self.seconds, 3),
+            "counts": {s: self.count(s) for s in ("done", "skipped", "failed", "interrupted", "pending")},
+            "notes": list(self.notes),
+            "jobs": [r.to_dict() for r in self.results],
+        }
+
+
+def run_batch(
+    plan: BatchPlan,
+    *,
+    processes: int | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    force: bool = False,
+    retries: int = 2,
+    progress: ProgressCallback | None = None,
+    on_result: Callable[[JobResult], None] | None = None,
+) -> BatchResult:
+    """Run every job of ``plan`` that is not already complete and current.
+
+    Parameters
+    ----------
+    plan : BatchPlan
+        From `load_jobfile` or `plan_jobs`.
+    processes : int, optional
+        Size of the local process pool (default: every core). Used unless
+        ``workers`` or ``scheduler`` is given.
+    workers : int, optional
+        Start a local Dask cluster of this many single-threaded worker processes.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://HOST:PORT``) to submit to.
+    force : bool
+        Rerun every job, current or not.
+    retries : int
+        How many more times a job is tried after its worker died or it raised
+        something other than a `ReliefError` (which is final: bad input fails
+        the same way twice).
+    progress : callable, optional
+        ``progress(finished, total, label)`` after each job (skipped ones included).
+    on_result : callable, optional
+        Called with each `JobResult` as its job ends (for a log line per job).
+
+    Returns
+    -------
+    BatchResult
+        Also written to ``batch.json`` in the output folder.
+
+    Raises
+    ------
+    InputError
+        Both ``workers`` and ``scheduler``, or a negative count.
+    KeyboardInterrupt
+        Re-raised after queued jobs were cancelled, running ones interrupted and
+        ``batch.json`` written with their status ``interrupted``.
+    """
+    if workers is not None and scheduler is not None:
+        raise InputError("give either workers (a local Dask cluster) or scheduler (a running one), not both")
+    for name, value in (("processes", processes), ("workers", workers), ("retries", retries)):
+        if value is not None and value < (0 if name == "retries" else 1):
+            raise InputError(f"{name} must be at least {0 if name == 'retries' else 1}, got {value}")
+    started = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    clock = time.perf_counter()
+    output = plan.output
+    output.mkdir(parents=True, exist_ok=True)
+    for stem in ("manifest", "batch"):  # left by a batch killed while writing them
+        for leftover in output.glob(f".{stem}.*{TEMP_MARK}.json"):
+            leftover.unlink(missing_ok=True)
+    manifest = Manifest(output)
+    notes = ["manifest.json was unreadable; every job was rerun"] if manifest.was_unreadable else []
+
+    results: dict[str, JobResult] = {}
+    keys: dict[str, str] = {}
+    digests: dict[str, str] = {}
+    total = len(plan.jobs)
+
+    def finish(result: JobResult) -> None:
+        results[result.name] = result
+        report(progress, len(results), total, result.name)
+        if on_result is not None:
+            on_result(result)
+
+    def snapshot(executor: str, unfinished: Status = "pending") -> BatchResult:
+        ordered = tuple(
+            results.get(j.name)
+            or JobResult(name=j.name, type=j.type, status=unfinished, error=None if unfinished == "pending" else "interrupted before it finished")
+            for j in plan.jobs
+        )
+        return BatchResult(
+            output=str(output), executor=executor, seconds=time.perf_counter() - clock, results=ordered,
+            started=started, notes=tuple(notes),
+        )
+
+    to_run: list[Job] = []
+    for job in plan.jobs:
+        try:
+            for path in job.inputs.values():
+                if path not in digests:
+                    digests[path] = file_digest(path)
+        except OSError as exc:  # gone or unreadable since the plan was made
+            finish(JobResult(name=job.name, type=job.type, status="failed", error=f"cannot read input: {exc}"))
+            continue
+        keys[job.name] = job_key(job, digests=digests)
+        if not force and manifest.is_current(job.name, keys[job.name]):
+            finish(JobResult(name=job.name, type=job.type, status="skipped", outputs=tuple(manifest.outputs_of(job.name))))
+        else:
+            to_run.append(job)
+    executor: LocalPool | DaskExecutor | None = None
+    description = "none (every job was current)"
+    try:
+        if to_run:
+            # connect first: an unreachable scheduler must leave the manifest as it was
+            if scheduler is not None or workers is not None:
+                executor = DaskExecutor(scheduler=scheduler, workers=workers, retries=retries)
+            else:
+                executor = LocalPool(processes=processes, retries=retries)
+            description = executor.description
+            for job in to_run:
+                remove_temporaries(job)
+                manifest.entries.pop(job.name, None)
+            # an entry means "these outputs are whole and current": not while being redone
+            manifest.save()
+            tasks = [(job, get_job_type(job.type).func, job.args) for job in to_run]
+            for job, outcome in executor.run(tasks):
+                finish(_record(job, outcome, keys[job.name], manifest))
+                atomic_write_text(output / BATCH_JSON, _dumps(snapshot(description).to_dict()))
+    except KeyboardInterrupt:
+        if executor is not None:
+            executor.interrupt()
+        atomic_write_text(output / BATCH_JSON, _dumps(snapshot(description, "interrupted").to_dict()))
+        raise
+    finally:
+        if executor is not None:
+            executor.close()
+    batch = snapshot(description)
+    atomic_write_text(output / BATCH_JSON, _dumps(batch.to_dict()))
+    return batch
+
+
+def _record(job: Job, outcome: dict[str, Any], key: str, manifest: Manifest) -> JobResult:
+    worker = f"{outcome.get('host', '?')}:{outcome.get('pid', '?')}"
+    common = dict(
+        name=job.name, type=job.type, seconds=float(outcome.get("seconds", 0.0)), attempts=int(outcome.get("attempts", 1)),
+        worker=worker, warnings=tuple(outcome.get("warnings", ())),
+    )
+    if outcome.get("status") != "done":
+        status = "interrupted" if outcome.get("status") == "interrupted" else "failed"
+        return JobResult(status=status, error=str(outcome.get("error", "unknown error")), **common)
+    summary = outcome.get("summary")
+    files = collect_outputs(job, summary)
+    if not files:
+        where = ", ".join(job.outputs.values())
+        return JobResult(status="failed", error=f"the stage returned but wrote no output file in {where}", summary=summary, **common)
+    manifest.record(job.name, key, files, seconds=common["seconds"])
+    return JobResult(status="done", outputs=tuple(files), summary=summary if isinstance(summary, dict) else None, **common)
+
+
+def _dumps(data: dict[str, Any]) -> str:
+    import json
+
+    return json.dumps(data, indent=1) + "\n"

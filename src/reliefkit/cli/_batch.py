@@ -1,0 +1,119 @@
+"""``relief batch``: run a TOML job file locally or on a Dask cluster."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import signal
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.table import Table
+
+from ..batch import BatchPlan, JobResult, load_jobfile, run_batch
+from ..errors import ProcessingError
+from ._progress import console, progress_bar
+
+class BatchInterrupted(ProcessingError):
+    """Ctrl-C or SIGTERM stopped the batch (exit 130, as a shell reports SIGINT)."""
+
+    exit_code = 130
+
+
+_STYLES = {"done": "green", "skipped": "dim", "failed": "bold red", "interrupted": "yellow", "pending": "dim"}
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """Let ``kill`` (SIGTERM) stop a batch as cleanly as Ctrl-C does."""
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _print_plan(plan: BatchPlan) -> None:
+    table = Table(title=f"{len(plan.jobs)} job(s) -> {plan.output}", show_lines=False)
+    for column in ("job", "type", "inputs", "outputs", "options"):
+        table.add_column(column, overflow="fold")
+    for job in plan.jobs:
+        options = {k: v for k, v in job.args.items() if k not in job.inputs and k not in job.outputs}
+        table.add_row(
+            job.name,
+            job.type,
+            "\n".join(f"{k}={v}" for k, v in job.inputs.items()),
+            "\n".join(f"{k}={v}" for k, v in job.outputs.items()),
+            json.dumps(options, default=str),
+        )
+    console.print(table)
+
+
+def batch_command(
+    jobfile: Annotated[Path, typer.Argument(help="TOML job file: a 'defaults' table and a 'jobs' array of tables (see reliefkit.batch).", exists=True, dir_okay=False)],
+    output: Annotated[Optional[Path], typer.Option("-o", "--output", help="Output folder (default: the file's 'output' key, else <stem>-out beside it).")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the expanded jobs and exit.")] = False,
+    processes: Annotated[Optional[int], typer.Option("--processes", "-j", help="Local pool size (default: every core).")] = None,
+    workers: Annotated[Optional[int], typer.Option("--workers", help="Start a local Dask cluster of N worker processes.")] = None,
+    scheduler: Annotated[Optional[str], typer.Option("--scheduler", help="Submit to a running Dask scheduler, tcp://HOST:PORT.")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Redo every job, even complete and current ones.")] = False,
+    retries: Annotated[int, typer.Option("--retries", help="Retries of a job whose worker died or crashed.")] = 2,
+) -> None:
+    """Run many displace / bake / render / compare jobs; re-runs skip what is done.
+
+    Each job's keys are the options of its stage (as in the library's *_files
+    functions); a glob in an input expands to one job per file. The output folder
+    gets manifest.json (what is complete) and batch.json (every job's status,
+    outputs, timings and error).
+    """
+    plan = load_jobfile(jobfile, output=output)
+    if dry_run:
+        _print_plan(plan)
+        return
+
+    def line(result: JobResult) -> None:
+        detail = f"{result.seconds:.2f} s" if result.status == "done" else (result.error or "")
+        if result.warnings:
+            detail += f" ({len(result.warnings)} warning(s), see batch.json)"
+        style = _STYLES[result.status]
+        console.print(f"[{style}]{result.status:>11}[/] {result.name}  {detail}", highlight=False)
+
+    try:
+        with _terminate_as_interrupt(), progress_bar(f"batch ({len(plan.jobs)} jobs)") as bar:
+            batch = run_batch(
+                plan, processes=processes, workers=workers, scheduler=scheduler, force=force, retries=retries,
+                progress=bar, on_result=line,
+            )
+    except KeyboardInterrupt:
+        # typer turns a bare KeyboardInterrupt into a return value the entry point drops
+        raise BatchInterrupted(
+            f"batch interrupted: finished jobs are recorded in {plan.output / 'manifest.json'}, "
+            "no partial output was kept; re-run the same command to continue"
+        ) from None
+    table = Table()
+    for column in ("status", "jobs", "job seconds"):
+        table.add_column(column, justify="right")
+    for status in ("done", "skipped", "failed", "interrupted"):
+        rows = [r for r in batch.results if r.status == status]
+        if rows or status != "interrupted":
+            table.add_row(status, str(len(rows)), f"{sum(r.seconds for r in rows):.1f}")
+    console.print(table)
+    console.print(f"{batch.executor}: {batch.seconds:.1f} s wall; report {plan.output / 'batch.json'}", highlight=False)
+    for note in batch.notes:
+        console.print(f"note: {note}", highlight=False)
+    if batch.failed:
+        for result in batch.failed:
+            print(f"relief: job {result.name} ({result.type}) {result.status}: {result.error}", file=sys.stderr)
+        names = ", ".join(r.name for r in batch.failed)
+        raise ProcessingError(f"{len(batch.failed)} of {len(batch.results)} job(s) did not finish ({names}); fix them and re-run: finished jobs are skipped")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("batch")(batch_command)

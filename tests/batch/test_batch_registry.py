@@ -1,0 +1,76 @@
+"""Job types from stage signatures, and TOML values checked against annotations."""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Literal
+
+import pytest
+
+from reliefkit.batch import get_job_type, job_types, register_job
+from reliefkit.batch._registry import check_value
+from reliefkit.errors import InputError
+
+
+@pytest.mark.parametrize(
+    ("value", "tp", "ok", "converted"),
+    [
+        (3, int, True, 3),
+        (True, int, False, True),  # TOML true is not a count
+        (3, float, True, 3.0),
+        (2.5, int, False, 2.5),
+        ("x", str, True, "x"),
+        ("a.obj", str | os.PathLike, True, "a.obj"),
+        (1, str | os.PathLike | None, False, 1),
+        ("2%", float | str, True, "2%"),
+        ("loop", Literal["loop", "midpoint"], True, "loop"),
+        ("cubic", Literal["loop", "midpoint"], False, "cubic"),
+        (1, Literal[True, 1], True, 1),
+        (["a", "b"], tuple[str, ...], True, ("a", "b")),
+        ([1, "b"], tuple[str, ...], False, [1, "b"]),
+        ([64, 32], int | tuple[int, int], True, (64, 32)),
+        ([64, 32, 1], tuple[int, int], False, [64, 32, 1]),
+        ([1, 2], list[int], True, [1, 2]),
+        ([0.1, 0.2], tuple, True, (0.1, 0.2)),
+        ({"a": 1}, dict, True, {"a": 1}),
+        ("anything", Any, True, "anything"),
+    ],
+)
+def test_check_value_against_annotation(value, tp, ok, converted):
+    assert check_value(value, tp) == (ok, converted)
+
+
+def test_job_types_lists_the_stages():
+    assert {"displace", "bake", "render", "compare"} <= set(job_types())
+
+
+def test_get_job_type_displace_from_its_signature():
+    job_type = get_job_type("displace")
+    assert job_type.function_name == "reliefkit.displace._files:displace_files"
+    assert job_type.required == {"low"}
+    assert "progress" not in job_type.options
+    assert {"low", "height"} <= set(job_type.inputs) and "out" not in job_type.inputs
+    assert job_type.options["scale"] is float
+
+
+def test_get_job_type_bake_takes_bake_settings_fields():
+    job_type = get_job_type("bake")
+    # bake_files passes **options to BakeSettings: its fields are the options
+    from reliefkit.bake import BakeSettings
+
+    assert set(BakeSettings.__dataclass_fields__) <= set(job_type.options)
+    assert job_type.aliases["high"] == "high_path"
+    assert job_type.is_folder_output("outdir")
+
+
+def test_get_job_type_unknown_lists_known():
+    with pytest.raises(InputError, match="unknown job type 'bkae': use one of .*bake"):
+        get_job_type("bkae")
+
+
+def test_register_job_rejects_unknown_output_parameter():
+    def stage(src: str, out: str, *, k: int = 1) -> dict:
+        return {}
+
+    with pytest.raises(InputError, match=r"\['dest'\] are not parameters"):
+        register_job("bad-test-type", stage, outputs={"dest": "{name}/x.txt"})

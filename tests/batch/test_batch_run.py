@@ -1,0 +1,178 @@
+"""run_batch on the local process pool with the toy job type: skip, rerun, fail, crash, interrupt."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+
+import pytest
+
+from reliefkit.batch import Manifest, load_jobfile, plan_jobs, run_batch
+
+JOBS = """
+[defaults.toy]
+repeat = 2
+[[jobs]]
+type = "toy"
+name = "{stem}"
+src = "assets/*.txt"
+"""
+
+
+@pytest.fixture
+def plan(tmp_path, toy_type, toy_assets):
+    (tmp_path / "jobs.toml").write_text(JOBS)
+    return load_jobfile(tmp_path / "jobs.toml")
+
+
+def _statuses(batch):
+    return {r.name: r.status for r in batch.results}
+
+
+def test_run_batch_runs_every_job_and_records_it(plan):
+    seen = []
+    batch = run_batch(plan, processes=2, on_result=seen.append)
+    assert _statuses(batch) == {"a": "done", "b": "done", "c": "done"}
+    assert sorted(r.name for r in seen) == ["a", "b", "c"]
+    assert (plan.output / "b" / "out.txt").read_text() == "asset b\nasset b\nscale=1.0 tags=\n"
+    manifest = Manifest(plan.output)
+    assert sorted(manifest.entries) == ["a", "b", "c"]
+    record = manifest.entries["a"]["outputs"][0]
+    assert record["path"] == os.path.join("a", "out.txt")
+    assert record["size"] == (plan.output / "a" / "out.txt").stat().st_size
+    report = json.loads((plan.output / "batch.json").read_text())
+    assert report["counts"] == {"done": 3, "skipped": 0, "failed": 0, "interrupted": 0, "pending": 0}
+    assert [j["status"] for j in report["jobs"]] == ["done"] * 3
+    assert report["jobs"][0]["outputs"] == [str(plan.output / "a" / "out.txt")]
+
+
+def test_run_batch_rerun_skips_current_jobs(plan):
+    run_batch(plan, processes=2)
+    before = {n: (plan.output / n / "out.txt").stat().st_mtime_ns for n in "abc"}
+    batch = run_batch(plan, processes=2)
+    assert _statuses(batch) == {"a": "skipped", "b": "skipped", "c": "skipped"}
+    assert before == {n: (plan.output / n / "out.txt").stat().st_mtime_ns for n in "abc"}
+    assert _statuses(run_batch(plan, processes=2, force=True)) == {"a": "done", "b": "done", "c": "done"}
+
+
+@pytest.mark.parametrize("damage", ["truncate", "same_size_edit", "delete"])
+def test_run_batch_damaged_output_reruns_only_that_job(plan, damage):
+    run_batch(plan, processes=2)
+    target = plan.output / "b" / "out.txt"
+    good = target.read_bytes()
+    if damage == "truncate":
+        target.write_bytes(good[:5])
+    elif damage == "same_size_edit":  # the size check passes, the hash does not
+        target.write_bytes(good.replace(b"asset", b"ASSET"))
+    else:
+        target.unlink()
+    batch = run_batch(plan, processes=2)
+    assert _statuses(batch) == {"a": "skipped", "b": "done", "c": "skipped"}
+    assert target.read_bytes() == good
+
+
+def test_run_batch_changed_input_or_option_reruns(plan, tmp_path, toy_assets):
+    run_batch(plan, processes=2)
+    (toy_assets / "c.txt").write_text("asset c, edited\n")
+    assert _statuses(run_batch(plan, processes=2)) == {"a": "skipped", "b": "skipped", "c": "done"}
+    (tmp_path / "jobs.toml").write_text(JOBS.replace("repeat = 2", "repeat = 3"))
+    replanned = load_jobfile(tmp_path / "jobs.toml")
+    assert _statuses(run_batch(replanned, processes=2)) == {"a": "done", "b": "done", "c": "done"}
+
+
+def test_run_batch_failure_does_not_stop_the_others(tmp_path, toy_type, toy_assets):
+    (tmp_path / "jobs.toml").write_text(JOBS + '[[jobs]]\ntype = "toy"\nname = "bad"\nsrc = "assets/a.txt"\nfail = true\n')
+    plan = load_jobfile(tmp_path / "jobs.toml")
+    batch = run_batch(plan, processes=2)
+    assert _statuses(batch) == {"a": "done", "b": "done", "c": "done", "bad": "failed"}
+    (failed,) = batch.failed
+    assert failed.error == f"InputError: toy job asked to fail on {toy_assets / 'a.txt'}"
+    assert failed.attempts == 1  # bad input is final: never retried
+    assert "bad" not in Manifest(plan.output).entries
+    report = json.loads((plan.output / "batch.json").read_text())
+    assert report["jobs"][3]["error"] == failed.error
+    # the re-run tries only the failed job again
+    assert _statuses(run_batch(plan, processes=2))["bad"] == "failed"
+    assert {r.status for r in run_batch(plan, processes=2).results if r.name != "bad"} == {"skipped"}
+
+
+def test_run_batch_dead_worker_process_is_retried(tmp_path, toy_type, toy_assets):
+    marker = tmp_path / "crashed.marker"
+    (tmp_path / "jobs.toml").write_text(JOBS + f'[[jobs]]\ntype = "toy"\nname = "crashy"\nsrc = "assets/a.txt"\ncrash_once = "{marker}"\n')
+    plan = load_jobfile(tmp_path / "jobs.toml")
+    batch = run_batch(plan, processes=2, retries=2)
+    assert marker.exists()  # its worker process really died once
+    assert _statuses(batch) == {"a": "done", "b": "done", "c": "done", "crashy": "done"}
+    assert {r.name: r.attempts for r in batch.results}["crashy"] == 2
+    assert (plan.output / "crashy" / "out.txt").is_file()
+
+
+def test_run_batch_retries_are_bounded(tmp_path, toy_type, toy_assets):
+    marker = tmp_path / "crashed.marker"
+    (tmp_path / "jobs.toml").write_text(f'[[jobs]]\ntype = "toy"\nname = "crashy"\nsrc = "assets/a.txt"\ncrash_once = "{marker}"\n')
+    batch = run_batch(load_jobfile(tmp_path / "jobs.toml"), processes=1, retries=0)
+    (failed,) = batch.failed
+    assert failed.error == "its worker process died (killed, or out of memory) (1 attempts)"
+
+
+def test_run_batch_removes_leftovers_of_killed_writes(plan):
+    leftover = plan.output / "a" / ".out.x1y2z3.tmp.txt"  # what atomic_path leaves after SIGKILL
+    leftover.parent.mkdir(parents=True)
+    leftover.write_text("half")
+    run_batch(plan, processes=2)
+    assert not leftover.exists()
+    assert sorted(os.listdir(plan.output / "a")) == ["out.txt"]
+
+
+def test_run_batch_interrupt_keeps_finished_jobs(plan):
+    def stop_after_first(result):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(plan, processes=1, on_result=stop_after_first)
+    manifest = Manifest(plan.output)  # still valid JSON
+    assert len(manifest.entries) == 1
+    report = json.loads((plan.output / "batch.json").read_text())
+    assert report["counts"]["done"] == 1 and report["counts"]["interrupted"] == 2
+    leftovers = [f for _, _, files in os.walk(plan.output) for f in files if ".tmp" in f]
+    assert leftovers == []
+    batch = run_batch(plan, processes=2)
+    assert sorted(r.status for r in batch.results) == ["done", "done", "skipped"]
+
+
+def test_run_batch_stage_warnings_go_to_the_report(tmp_path, toy_type, toy_assets):
+    (tmp_path / "jobs.toml").write_text('[[jobs]]\ntype = "toy"\nname = "w"\nsrc = "assets/a.txt"\nwarn = "UVs overlap"\n')
+    plan = load_jobfile(tmp_path / "jobs.toml")
+    (result,) = run_batch(plan, processes=1).results
+    assert result.status == "done" and result.warnings == ("UserWarning: UVs overlap",)
+    assert json.loads((plan.output / "batch.json").read_text())["jobs"][0]["warnings"] == ["UserWarning: UVs overlap"]
+
+
+def test_run_batch_render_and_compare_jobs_plan_and_render_runs(tmp_path, real_assets):
+    """The other two stages map onto job types as well; a small real render runs."""
+    spot, brick = str(real_assets["spot"]), str(real_assets["brick"])
+    spec = {"jobs": [
+        {"type": "render", "mesh": spot, "height_map": brick, "width": 48, "height": 48},
+        {"type": "compare", "low": spot, "height": brick, "scale": 0.02, "width": 32, "height_px": 32},
+    ]}
+    plan = plan_jobs(spec, base=tmp_path, output=tmp_path / "out")
+    render, compare = plan.jobs
+    assert set(render.inputs) == {"scene_or_mesh", "height_map"}
+    assert render.outputs == {"out": str(tmp_path / "out" / "render-spot" / "render.png")}
+    assert set(compare.inputs) == {"low", "height"} and compare.args["height_px"] == 32
+    batch = run_batch(dataclasses.replace(plan, jobs=(render,)), processes=1)
+    (result,) = batch.results
+    assert result.status == "done", result.error
+    from reliefkit.textures import load_texture
+
+    assert load_texture(render.outputs["out"]).data.shape[:2] == (48, 48)
+
+
+def test_run_batch_unreadable_manifest_reruns_everything(plan):
+    run_batch(plan, processes=2)
+    (plan.output / "manifest.json").write_text("{ not json")  # a hand edit gone wrong
+    batch = run_batch(plan, processes=2)
+    assert _statuses(batch) == {"a": "done", "b": "done", "c": "done"}
+    assert batch.notes == ("manifest.json was unreadable; every job was rerun",)
+    assert sorted(Manifest(plan.output).entries) == ["a", "b", "c"]

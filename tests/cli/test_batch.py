@@ -1,0 +1,164 @@
+"""``relief batch`` end to end: plan, bad job files, failures, kill and resume, corrupted outputs.
+
+The resume tests run ``python -m reliefkit.cli batch`` as a real subprocess and
+SIGKILL it mid-batch, as a crashed machine or an impatient user would.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from reliefkit.cli import main
+
+SPOT = Path(__file__).parents[1] / "data" / "spot.obj"
+SCALES = (0.005, 0.01, 0.015, 0.02, 0.025, 0.03)
+
+
+@pytest.fixture
+def jobfile(tmp_path) -> Path:
+    """Six real displace jobs of spot by skimage's brick (64 px), one per scale."""
+    import skimage.data
+
+    from reliefkit.textures import save_texture
+
+    save_texture(skimage.data.brick()[::8, ::8].astype(np.float32) / 255.0, tmp_path / "brick.png")
+    jobs = "".join(
+        f'[[jobs]]\ntype = "displace"\nname = "spot-{i}"\nlow = "{SPOT}"\nscale = {s}\n' for i, s in enumerate(SCALES)
+    )
+    path = tmp_path / "jobs.toml"
+    path.write_text(f'output = "out"\n[defaults]\nheight = "brick.png"\nlevel = 1\n{jobs}')
+    return path
+
+
+def _relief(*args: str, **kw) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "reliefkit.cli", "batch", *args],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True, **kw,
+    )
+
+
+def _statuses(out: Path) -> dict[str, str]:
+    return {j["name"]: j["status"] for j in json.loads((out / "batch.json").read_text())["jobs"]}
+
+
+def _temporaries(folder: Path) -> list[str]:
+    return [f for _, _, files in os.walk(folder) for f in files if ".tmp" in f]
+
+
+def _kill_after(proc: subprocess.Popen, manifest: Path, finished: int, sig: int) -> str:
+    """Send ``sig`` once the manifest lists ``finished`` jobs (or the batch ends); return stderr."""
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            if len(json.loads(manifest.read_text())["jobs"]) >= finished:
+                break
+        except (OSError, ValueError, KeyError):
+            pass
+        time.sleep(0.02)
+    os.kill(proc.pid, sig)
+    _, err = proc.communicate(timeout=60)
+    return err
+
+
+def _group_gone(pgid: int, *, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def test_batch_dry_run_prints_plan_and_writes_nothing(jobfile, capsys):
+    main(["batch", str(jobfile), "--dry-run"])
+    printed = capsys.readouterr()
+    text = printed.out + printed.err
+    for i in range(len(SCALES)):
+        assert f"spot-{i}" in text
+    assert "6 job(s)" in text
+    assert not (jobfile.parent / "out").exists()
+
+
+def test_batch_bad_jobfile_names_each_job_and_key_before_running(jobfile, capsys):
+    text = jobfile.read_text()
+    text = text.replace("scale = 0.01\n", "scale = \"big\"\n").replace("scale = 0.02\n", "scael = 0.02\n")
+    text += '[[jobs]]\ntype = "displace"\nname = "nothing"\nlow = "meshes/*.obj"\n'
+    jobfile.write_text(text)
+    with pytest.raises(SystemExit) as info:
+        main(["batch", str(jobfile)])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "3 problem(s), nothing was run" in err
+    assert "job 2 ('spot-1'): key 'scale': expected a number, got 'big' (str)" in err
+    assert "job 4 ('spot-3'): unknown key 'scael'" in err
+    assert "job 7 ('nothing'): key 'low': the glob 'meshes/*.obj' matches no file" in err
+    assert not (jobfile.parent / "out").exists()
+
+
+def test_batch_failing_job_does_not_stop_others_and_exits_1(jobfile, capsys):
+    broken = jobfile.parent / "broken.obj"
+    broken.write_text("v 0 0 0\nf 1 2 3\n")  # a face naming vertices that do not exist
+    jobfile.write_text(jobfile.read_text().split("[[jobs]]")[0] + f'[[jobs]]\ntype = "displace"\nname = "ok"\nlow = "{SPOT}"\n'
+                       f'[[jobs]]\ntype = "displace"\nname = "broken"\nlow = "{broken}"\n')
+    with pytest.raises(SystemExit) as info:
+        main(["batch", str(jobfile), "-j", "2"])
+    assert info.value.code == 1
+    err = capsys.readouterr().err
+    lines = [l for l in err.splitlines() if l.startswith("relief: job")]
+    assert "relief: error: 1 of 2 job(s) did not finish (broken)" in err
+    assert len(lines) == 1 and lines[0].startswith("relief: job broken (displace) failed: ")
+    assert _statuses(jobfile.parent / "out") == {"ok": "done", "broken": "failed"}
+
+
+@pytest.mark.slow
+def test_batch_killed_then_rerun_runs_only_unfinished_jobs(jobfile):
+    out = jobfile.parent / "out"
+    proc = _relief(str(jobfile), "-j", "1")
+    _kill_after(proc, out / "manifest.json", 2, signal.SIGKILL)
+    # the pool process notices its batch process is gone and exits by itself
+    assert _group_gone(proc.pid, timeout=15)
+    finished = set(json.loads((out / "manifest.json").read_text())["jobs"])
+    assert 2 <= len(finished) < len(SCALES), "the batch was not interrupted mid-run"
+
+    rerun = _relief(str(jobfile), "-j", "2")
+    stdout, stderr = rerun.communicate(timeout=120)
+    assert rerun.returncode == 0, stderr
+    statuses = _statuses(out)
+    assert {n for n, s in statuses.items() if s == "skipped"} == finished
+    assert {n for n, s in statuses.items() if s == "done"} == {f"spot-{i}" for i in range(len(SCALES))} - finished
+    assert _temporaries(out) == []
+
+    # corrupt one output by hand: only that job runs again
+    victim = out / "spot-0" / "displaced.obj"
+    good = victim.read_bytes()
+    victim.write_bytes(good[: len(good) // 2])
+    again = _relief(str(jobfile))
+    again.communicate(timeout=120)
+    assert again.returncode == 0
+    assert [n for n, s in _statuses(out).items() if s != "skipped"] == ["spot-0"]
+    assert victim.read_bytes() == good
+
+
+@pytest.mark.slow
+def test_batch_sigterm_stops_cleanly(jobfile):
+    out = jobfile.parent / "out"
+    proc = _relief(str(jobfile), "-j", "1")
+    err = _kill_after(proc, out / "manifest.json", 1, signal.SIGTERM)
+    assert proc.returncode == 130, err
+    assert "relief: error: batch interrupted" in err
+    manifest = json.loads((out / "manifest.json").read_text())  # valid
+    statuses = _statuses(out)
+    assert set(manifest["jobs"]) == {n for n, s in statuses.items() if s == "done"}
+    assert "interrupted" in statuses.values()
+    assert _temporaries(out) == []
