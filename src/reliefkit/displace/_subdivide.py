@@ -56,12 +56,12 @@ class Refined:
 def _four(f: np.ndarray, mid: np.ndarray) -> np.ndarray:
     """Children (v0, m01, m20), (v1, m12, m01), (v2, m20, m12), (m01, m12, m20), CCW kept."""
     m01, m12, m20 = mid[:, 0], mid[:, 1], mid[:, 2]
-    out = np.empty((4 * len(f), 3), dtype=np.int64)
-    out[0::4] = np.stack([f[:, 0], m01, m20], axis=1)
-    out[1::4] = np.stack([f[:, 1], m12, m01], axis=1)
-    out[2::4] = np.stack([f[:, 2], m20, m12], axis=1)
-    out[3::4] = np.stack([m01, m12, m20], axis=1)
-    return out
+    out = np.empty((len(f), 4, 3), dtype=np.int64)
+    out[:, 0, 0], out[:, 0, 1], out[:, 0, 2] = f[:, 0], m01, m20
+    out[:, 1, 0], out[:, 1, 1], out[:, 1, 2] = f[:, 1], m12, m01
+    out[:, 2, 0], out[:, 2, 1], out[:, 2, 2] = f[:, 2], m20, m12
+    out[:, 3] = mid
+    return out.reshape(-1, 3)
 
 
 def loop_positions(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, corner_edge: np.ndarray) -> np.ndarray:
@@ -124,20 +124,22 @@ def _four_edges(f: np.ndarray, edges: np.ndarray, ce: np.ndarray, n: int) -> tup
     start_is_lo = edges[ce, 0] == f
     near_start = 2 * ce + (~start_is_lo)
     near_end = 2 * ce + start_is_lo
-    interior = 2 * e + 3 * np.arange(m)[:, None] + np.arange(3)[None, :]
-    i01, i12, i20 = interior[:, 0], interior[:, 1], interior[:, 2]
-    ce4 = np.empty((4 * m, 3), dtype=np.int64)
-    ce4[0::4] = np.stack([near_start[:, 0], i20, near_end[:, 2]], axis=1)
-    ce4[1::4] = np.stack([near_start[:, 1], i01, near_end[:, 0]], axis=1)
-    ce4[2::4] = np.stack([near_start[:, 2], i12, near_end[:, 1]], axis=1)
-    ce4[3::4] = interior
-    mids = n + np.arange(e)
+    interior = (2 * e + 3 * np.arange(m))[:, None] + np.arange(3)[None, :]
+    ce4 = np.empty((m, 4, 3), dtype=np.int64)
+    ce4[:, 0, 0], ce4[:, 0, 1], ce4[:, 0, 2] = near_start[:, 0], interior[:, 2], near_end[:, 2]
+    ce4[:, 1, 0], ce4[:, 1, 1], ce4[:, 1, 2] = near_start[:, 1], interior[:, 0], near_end[:, 0]
+    ce4[:, 2, 0], ce4[:, 2, 1], ce4[:, 2, 2] = near_start[:, 2], interior[:, 1], near_end[:, 1]
+    ce4[:, 3] = interior
     edges4 = np.empty((2 * e + 3 * m, 2), dtype=np.int64)
-    edges4[0 : 2 * e : 2] = np.stack([edges[:, 0], mids], axis=1)
-    edges4[1 : 2 * e : 2] = np.stack([edges[:, 1], mids], axis=1)
-    inner = np.stack([mid[:, 0], mid[:, 1], mid[:, 1], mid[:, 2], mid[:, 2], mid[:, 0]], axis=1).reshape(-1, 2)
-    edges4[2 * e :] = np.sort(inner, axis=1)
-    return faces4, edges4, ce4
+    edges4[0 : 2 * e : 2, 0] = edges[:, 0]
+    edges4[1 : 2 * e : 2, 0] = edges[:, 1]
+    edges4[0 : 2 * e, 1] = np.repeat(n + np.arange(e), 2)
+    a = mid
+    b = np.roll(mid, -1, axis=1)  # interior edges (m01, m12), (m12, m20), (m20, m01)
+    inner = edges4[2 * e :].reshape(m, 3, 2)
+    np.minimum(a, b, out=inner[:, :, 0])
+    np.maximum(a, b, out=inner[:, :, 1])
+    return faces4, edges4, ce4.reshape(-1, 3)
 
 
 def refine_uniform(mesh: Mesh, domain: np.ndarray, *, scheme: str, level: int,
