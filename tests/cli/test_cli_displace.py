@@ -113,3 +113,30 @@ def test_demo_writes_displaced_mesh(tmp_path, capsys):
     for name in ("bake/normal.png", "bake/height.exr", "bake/bump.png", "bake/bake.json", "spot_normal_mapped.glb",
                  "render_displaced.png", "render_normal_map.png", "compare/report.html", "compare/metrics.json"):
         assert (tmp_path / "demo" / name).is_file(), name
+
+
+def test_displace_cli_preview_is_decimated(tmp_path, spot_path, brick_png, capsys):
+    out = tmp_path / "d.ply"
+    code, _, _ = run(["displace", str(spot_path), "--height", str(brick_png), "--level", "2", "--preview", "2000",
+                      "-o", str(out)], capsys)
+    assert code == 0
+    preview = load_mesh(tmp_path / "d.preview.ply")
+    assert 1000 < preview.n_faces <= 2500 < load_mesh(out).n_faces
+
+
+def test_displace_cli_solid_texture_without_uvs(tmp_path, capsys):
+    import trimesh
+
+    src = tmp_path / "ball.obj"
+    trimesh.creation.icosphere(2).export(src)
+    out = tmp_path / "ball_d.obj"
+    code, _, err = run(["displace", str(src), "--solid", "marble", "--frequency", "2", "--level", "1",
+                        "--scale", "0.05", "-o", str(out)], capsys)
+    assert code == 0 and "watertight yes" in " ".join(err.split())
+    assert load_mesh(out).n_faces == 320 * 4
+
+
+def test_displace_cli_unknown_solid_lists_names(tmp_path, spot_path, capsys):
+    out = tmp_path / "o.obj"
+    code, _, err = run(["displace", str(spot_path), "--solid", "lava", "-o", str(out)], capsys)
+    _assert_clean_failure(code, err, out, "marble")
