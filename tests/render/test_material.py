@@ -131,7 +131,7 @@ def test_material_normal_map_on_mesh_without_uvs_raises(square):
 
 @pytest.mark.parametrize("kw, message", [
     ({"shading": "normal_map"}, "needs a normal_map"),
-    ({"shading": "bump"}, "height_map or a bump_map"),
+    ({"shading": "bump"}, "height_map, a bump_map"),
     ({"shading": "phong"}, "unknown shading"),
     ({"texture_filter": "anisotropic"}, "unknown texture filter"),
     ({"mirror": 1.5}, "mirror"),
@@ -155,3 +155,37 @@ def test_layer_textures_use_the_pixel_footprint(checker_plane, checker, grazing_
     as_layer = _render(checker_plane, Material(base_color=(0, 0, 0), layers=(layer,), texture_filter=texture_filter),
                        grazing_camera).image
     np.testing.assert_allclose(as_layer, as_base, atol=1e-6)
+
+
+def test_bump_layer_equals_height_map_bump(brick):
+    """A bump layer with the same height and scale perturbs normals exactly as the material's height map."""
+    from reliefkit.mesh import plane
+    from reliefkit.render import Camera, DirectionalLight, Layer, Material, Scene, SceneObject, render
+    from reliefkit.textures import Texture
+
+    mesh = plane().tessellate(4, 4)
+    cam = Camera(eye=(0.5, -0.4, 1.2), target=(0.5, 0.5, 0), up=(0, 0, 1), fov=50, width=48, height=48)
+    light = DirectionalLight.from_angles(30.0, 40.0)
+    h = Texture(brick[:64, :64])
+    def shade(material):
+        return render(Scene(objects=(SceneObject(mesh=mesh, material=material),), camera=cam, lights=(light,)))
+    ref = shade(Material(shading="bump", height_map=h, bump_scale=0.01))
+    lay = shade(Material(shading="bump", layers=(Layer(texture=h, kind="bump", bump_scale=0.01),)))
+    np.testing.assert_allclose(lay.shading_normal, ref.shading_normal, atol=1e-5)
+    # two half layers add up to one
+    two = shade(Material(shading="bump", layers=(Layer(texture=h, kind="bump", bump_scale=0.005),
+                                                 Layer(texture=h, kind="bump", bump_scale=0.005))))
+    np.testing.assert_allclose(two.shading_normal, ref.shading_normal, atol=1e-5)
+    # a zero mask removes the layer's bumps
+    none = shade(Material(shading="bump", layers=(Layer(texture=h, kind="bump", bump_scale=0.01,
+                                                        mask=Texture(np.zeros((4, 4), np.float32))),)))
+    flat = shade(Material(shading="geometric"))
+    np.testing.assert_allclose(none.shading_normal, flat.shading_normal, atol=1e-6)
+
+
+def test_bump_layer_needs_a_texture():
+    from reliefkit.errors import InputError
+    from reliefkit.render import Layer
+
+    with pytest.raises(InputError, match="height map"):
+        Layer(texture=(0.5, 0.5, 0.5), kind="bump")

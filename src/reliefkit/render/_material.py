@@ -33,6 +33,7 @@ __all__ = ["Material", "Layer", "SHADING_MODES", "TEXTURE_FILTERS", "BLEND_MODES
 SHADING_MODES = ("geometric", "normal_map", "bump")
 TEXTURE_FILTERS = ("nearest", "bilinear", "mipmap", "sat")
 LAYER_ADDRESS_MODES = ("wrap", "clamp", "mirror", "border")
+LAYER_KINDS = ("color", "bump")
 BLEND_MODES = ("mix", "multiply", "add", "subtract", "screen", "overlay", "darken", "lighten")
 
 
@@ -113,12 +114,20 @@ def _texture_coords(transform: TextureTransform | None, uv, duv_dx, duv_dy):
 
 @dataclass(frozen=True, kw_only=True)
 class Layer:
-    """One texture layer blended over the base colour.
+    """One texture layer: blended over the base colour, or (``kind='bump'``) added to the bumps.
 
     Parameters
     ----------
     texture : Texture, path or tuple of 3 floats
-        The layer's colour (RGB, gray, or with alpha as the last of 2 or 4 channels).
+        The layer's colour (RGB, gray, or with alpha as the last of 2 or 4 channels);
+        for a bump layer, its height map (first channel).
+    kind : {'color', 'bump'}
+        ``bump`` layers are the seed's "bumps" among multi-texturing layers: each
+        adds the derivatives of ``bump_scale * opacity * mask * (h - midlevel)`` to
+        the Blinn perturbation of a ``shading='bump'`` material, in layer order
+        (derivatives add, so the order does not change the result).
+    bump_scale : float
+        Height scale of a bump layer, mesh units per map unit.
     blend : str
         One of :data:`BLEND_MODES`; ``mix`` is "normal" alpha compositing.
     opacity : float
@@ -136,6 +145,8 @@ class Layer:
     """
 
     texture: object
+    kind: str = "color"
+    bump_scale: float = 1.0
     blend: str = "mix"
     opacity: float = 1.0
     mask: object = None
@@ -146,6 +157,11 @@ class Layer:
     _samplers: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
+        _check_choice(self.kind, LAYER_KINDS, "layer kind")
+        if self.kind == "bump" and isinstance(self.texture, (tuple, list)):
+            raise InputError("a bump layer needs a height map texture, not a constant colour")
+        if not np.isfinite(float(self.bump_scale)):
+            raise InputError(f"layer bump_scale must be finite, got {self.bump_scale}")
         _check_choice(self.blend, BLEND_MODES, "layer blend mode")
         _check_choice(self.address_mode, LAYER_ADDRESS_MODES, "layer address mode")
         _check_choice(self.color_space, COLOR_SPACES, "layer color_space")
@@ -160,7 +176,8 @@ class Layer:
                 raise InputError("a layer needs a texture (image or path) or a constant colour")
             if src:
                 sources["texture"] = src
-            object.__setattr__(self, "texture", decode_color_texture(tex, self.color_space))
+            # a bump layer's height is data: linear, never sRGB-decoded (CONVENTIONS.md)
+            object.__setattr__(self, "texture", tex if self.kind == "bump" else decode_color_texture(tex, self.color_space))
             self._samplers["texture"] = _Sampler(self.texture, self.address_mode)
         mask, src = _load(self.mask, "layer mask")
         if src:
@@ -174,8 +191,28 @@ class Layer:
     def uses_uvs(self) -> bool:
         return isinstance(self.texture, Texture) or self.mask is not None
 
+    def height_derivatives(self, uv: np.ndarray, midlevel: float) -> np.ndarray:
+        """(b_u, b_v) of a bump layer at ``uv`` (n, 2): central differences of its masked height, (n, 2)."""
+        st = uv if self.transform is None else self.transform.to_texture(uv)
+        tex = self.texture
+        ds, dt = 1.0 / tex.width, 1.0 / tex.height
+        offsets = np.array([[ds, 0.0], [-ds, 0.0], [0.0, dt], [0.0, -dt]])
+        pts = (st[None, :, :] + offsets[:, None, :]).reshape(-1, 2)
+        h = self._samplers["texture"](pts, None, None, "bilinear")[:, 0].astype(np.float64) - midlevel
+        if self.mask is not None:
+            h = h * self._samplers["mask"](pts, None, None, "bilinear")[:, 0]
+        if self.address_mode == "border":
+            h = h * np.all((pts >= 0.0) & (pts <= 1.0), axis=1)
+        h = h.reshape(4, -1)
+        grad = np.stack([(h[0] - h[1]) / (2 * ds), (h[2] - h[3]) / (2 * dt)], axis=1)
+        if self.transform is not None:
+            grad = grad @ self.transform.jacobian()
+        return self.bump_scale * self.opacity * grad
+
     def apply(self, base: np.ndarray, uv, duv_dx, duv_dy, filter: str) -> np.ndarray:
-        """Blend this layer over ``base`` (n, 3) at surface coordinates ``uv`` (n, 2)."""
+        """Blend this layer over ``base`` (n, 3) at surface coordinates ``uv`` (n, 2); bump layers pass."""
+        if self.kind == "bump":
+            return base
         n = len(base)
         st, dx, dy = _texture_coords(self.transform, uv, duv_dx, duv_dy)
         alpha = np.full((n, 1), self.opacity, dtype=np.float32)
@@ -197,6 +234,9 @@ class Layer:
     def to_dict(self) -> dict:
         d: dict = {"blend": self.blend, "opacity": self.opacity, "address_mode": self.address_mode,
                    "color_space": self.color_space}
+        if self.kind != "color":
+            d["kind"] = self.kind
+            d["bump_scale"] = self.bump_scale
         if isinstance(self.texture, Texture):
             d["texture"] = _source(self.sources, "texture", "layer texture")
         else:
@@ -351,8 +391,10 @@ class Material:
         object.__setattr__(self, "layers", layers)
         if self.shading == "normal_map" and self.normal_map is None:
             raise InputError("shading 'normal_map' needs a normal_map (a tangent-space image from `relief bake`)")
-        if self.shading == "bump" and self.height_map is None and self.bump_map is None:
-            raise InputError("shading 'bump' needs a height_map or a bump_map (derivatives from `relief bake`)")
+        if (self.shading == "bump" and self.height_map is None and self.bump_map is None
+                and not any(layer.kind == "bump" for layer in self.layers)):
+            raise InputError("shading 'bump' needs a height_map, a bump_map (derivatives from `relief bake`) "
+                             "or a bump layer")
         if self.bump_map is not None and self.bump_map.channels < 2:
             raise InputError(f"bump_map needs two channels (b_u, b_v), got {self.bump_map.channels}")
 

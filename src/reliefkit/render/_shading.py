@@ -163,7 +163,18 @@ def uv_footprints(pm: PreparedMesh, s: Surface, origins: np.ndarray, ddir_dx: np
 
 
 def _height_derivatives(material, st_uv: np.ndarray) -> np.ndarray:
+    """(b_u, b_v) per hit from the material's bump or height map and its bump layers, (k, 2)."""
+    b = _map_derivatives(material, st_uv)
+    for layer in material.layers:
+        if layer.kind == "bump":
+            b = b + layer.height_derivatives(st_uv, material.midlevel)
+    return b
+
+
+def _map_derivatives(material, st_uv: np.ndarray) -> np.ndarray:
     """(b_u, b_v) per hit from the material's bump or height map, (k, 2), mesh units per UV unit."""
+    if material.bump_map is None and material.height_map is None:
+        return np.zeros((len(st_uv), 2))
     if material.bump_map is not None:
         raw = material.read_map("bump_map", st_uv)[:, :2].astype(np.float64)
         if material.bump_map.bit_depth != 32:  # relief bake's bump.png: rgb = b / (2 scale) + 0.5
