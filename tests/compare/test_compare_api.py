@@ -183,3 +183,37 @@ def test_compare_zero_amplitude_on_curved_mesh_gives_zero_with_relief_normals(sp
     assert res.metrics["silhouette"]["pixels"] == 0
     geo = compare(spot, brick_height, scale=0.0, up=(0.0, 1.0, 0.0), disp_normals="geometric", **SMALL)
     assert geo.metrics["image"]["rmse"] > 10 * max(res.metrics["image"]["rmse"], 1e-6)
+
+
+def test_compare_baked_normal_map_path_beats_a_flat_map(spot, brick_height):
+    """The whole pipeline: displace spot, bake its normal map onto spot, compare that bump path with the
+    displaced mesh. The baked map must explain most of the shading error a flat (no relief) map leaves."""
+    import warnings
+
+    from reliefkit.bake import BakeSettings, bake
+    from reliefkit.displace import DisplaceSettings, displace
+
+    from reliefkit.textures import Texture
+
+    high = displace(spot, height=Texture(brick_height), settings=DisplaceSettings(scheme="midpoint", level=3, scale=0.06)).mesh
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # spot's UVs poke 0.4% outside [0, 1]: BakeWarning, expected
+        baked = bake(high, spot, settings=BakeSettings(maps=("normal",), size=256, front="1%", rear="1%", padding=4))
+    normal = baked.maps["normal"]  # colour-encoded, rgb = (n + 1) / 2
+    flat = np.zeros_like(normal) + np.array([0.5, 0.5, 1.0], np.float32)
+    opts = dict(up=(0.0, 1.0, 0.0), width=96, height_px=96, scale=0.06)
+    with_map = compare(spot, normal_map=normal, high=high, **opts)
+    without = compare(spot, normal_map=flat, high=high, **opts)
+    # per-pixel shading-normal angle between the paths where both see the object: the baked map
+    # must recover most of the relief's normals (image RMSE is dominated by silhouettes and shadows)
+    def median_angle(res):
+        both = (res.bump.object_id >= 0) & (res.disp.object_id >= 0)
+        cos = np.clip((res.bump.shading_normal[both] * res.disp.shading_normal[both]).sum(-1), -1, 1)
+        return float(np.degrees(np.median(np.arccos(cos))))
+
+    a_map, a_flat = median_angle(with_map), median_angle(without)
+    print(f"median normal angle with the baked normal map {a_map:.2f} deg, with a flat map {a_flat:.2f} deg")
+    assert a_map < 0.5 * a_flat
+    assert with_map.metrics["image"]["rmse"] < without.metrics["image"]["rmse"]
+    # geometry errors do not depend on the shading: silhouettes are LOW's in both
+    assert with_map.metrics["silhouette"]["pixels"] == without.metrics["silhouette"]["pixels"]
