@@ -15,6 +15,18 @@ from .textures import Texture, TextureTransform, load_texture, sample, save_text
 
 __version__ = "0.1.0"
 
+_STAGES = ("displace", "bake", "render", "compare", "batch")
+
+
+def __getattr__(name: str):
+    # the stages load on first use (Open3D, matplotlib, dask are heavy), so that
+    # ``import reliefkit; reliefkit.compare(...)`` works without importing them all
+    if name in _STAGES:
+        import importlib
+
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module 'reliefkit' has no attribute {name!r}")
+
 __all__ = [
     "ReliefError",
     "InputError",

@@ -217,3 +217,11 @@ def test_compare_baked_normal_map_path_beats_a_flat_map(spot, brick_height):
     assert with_map.metrics["image"]["rmse"] < without.metrics["image"]["rmse"]
     # geometry errors do not depend on the shading: silhouettes are LOW's in both
     assert with_map.metrics["silhouette"]["pixels"] == without.metrics["silhouette"]["pixels"]
+
+
+def test_reliefkit_compare_is_callable(brick_height):
+    import reliefkit
+
+    res = reliefkit.compare(grid_plane(8), brick_height, scale=0.0, **SMALL)
+    assert isinstance(res, reliefkit.compare.ComparisonResult)
+    assert res.to_dict()["metrics"]["silhouette"]["pixels"] == 0

@@ -61,3 +61,17 @@ __all__ = [
     "json_safe",
     "METRICS_SCHEMA_VERSION",
 ]
+
+
+class _CallableModule(__import__("types").ModuleType):
+    """Lets ``reliefkit.compare(...)`` be called as the issue's library API spells it.
+
+    ``reliefkit.compare(low, height, ...)`` is :func:`reliefkit.compare.compare`;
+    the subpackage keeps all its other names.
+    """
+
+    def __call__(self, *args, **kwargs) -> ComparisonResult:
+        return compare(*args, **kwargs)
+
+
+__import__("sys").modules[__name__].__class__ = _CallableModule
