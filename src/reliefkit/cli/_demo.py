@@ -70,8 +70,10 @@ def _bake_render_compare(out: Path, low: Path, height: Path, scale: float, size:
     _say(f"render: {out / 'render_displaced.png'} (true displacement) and {out / 'render_normal_map.png'} "
          "(coarse Spot with the baked normal map), same camera and light")
     with progress_bar("compare") as cb:
+        # camera and key light from the same side, so that the relief is lit
         c = compare_files(low, out / "compare", height=height, scale=scale, up=(0.0, 1.0, 0.0),
-                          width=image // 2, height_px=image // 2, sweep=("amplitude=0:0.08:3",), progress=cb)
+                          width=image // 2, height_px=image // 2, sweep=("amplitude=0:0.08:3",), camera_azimuth=35.0,
+                          camera_elevation=15.0, light_azimuth=70.0, light_elevation=35.0, progress=cb)
     _say(f"compare: bump vs displacement report -> {out / 'compare' / 'report.html'} "
          f"({len(c.get('records', []))} sweep points, metrics.json beside it)")
 
