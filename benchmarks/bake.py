@@ -5,7 +5,9 @@ Prints, in one run on one machine:
 - our bake (normal + height, tangent space, 1 sample, padding 8) in seconds, with its phases;
 - the floor: the bare Open3D ``cast_rays`` of the same rays (same count, same
   origins and directions) on a fresh Embree scene of HIGH, once cold (the first
-  query builds the BVH, which our bake also pays) and once warm;
+  query builds the BVH, which our bake also pays) and once warm, and our time
+  over each;
+- with ``--repeat N`` (default 3) the best of N runs of both, since the machine is shared;
 - peak resident memory of this process;
 - optionally Blender 3.4 Cycles' bake of the same pair at the same settings
   (``--blender``; capped by ``--blender-timeout`` seconds).
@@ -16,7 +18,7 @@ scale 0.01 mesh units, midlevel 0.5), midpoint subdivision level 4
 
 Usage::
 
-    python benchmarks/bake.py [--size 2048] [--level 4] [--blender] [--blender-timeout 900]
+    python benchmarks/bake.py [--size 2048] [--level 4] [--repeat 3] [--blender] [--blender-timeout 900]
 """
 
 from __future__ import annotations
@@ -38,24 +40,37 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def _bare_rays(high, low, settings, front: float) -> tuple[np.ndarray, object]:
+    """The very rays our bake casts (texel centres, LOW's interpolated normals), and a fresh scene of HIGH."""
+    from reliefkit.bake._bake import _Low, _rays
+    from reliefkit.bake._high import HighSurface
+    from reliefkit.bake._raster import rasterize, texel_triangles
+
+    surface = HighSurface(high)
+    shape = settings.shape
+    frags = rasterize(texel_triangles(low.corner_uvs(), shape), shape, (0, shape[0]))
+    table = _Low(low, None, center=surface.center, tangent=False)
+    rays, _, _, _ = _rays(table, table.interpolate(frags.face, frags.bary), front)
+    return rays, surface
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=2048)
     parser.add_argument("--level", type=int, default=4)
     parser.add_argument("--front", type=float, default=0.02)
     parser.add_argument("--rear", type=float, default=0.02)
+    parser.add_argument("--repeat", type=int, default=3, help="best of N for our bake and for the floor "
+                        "(the machine is shared: the minimum is the least disturbed run)")
     parser.add_argument("--blender", action="store_true", help="also time Blender's Cycles bake")
     parser.add_argument("--blender-timeout", type=float, default=900.0)
     args = parser.parse_args()
 
-    import open3d  # noqa: F401  (imported up front: its ~1 s import is start-up, not bake time)
+    import open3d as o3d  # imported up front: its ~1 s import is start-up, not bake time
     import skimage.data
 
     from reliefkit import load_mesh
     from reliefkit.bake import BakeSettings, bake
-    from reliefkit.bake._bake import _Sampler
-    from reliefkit.bake._high import HighSurface
-    from reliefkit.bake._raster import rasterize, texel_triangles
     from reliefkit.displace import DisplaceSettings, displace
     from reliefkit.textures import Texture
 
@@ -67,48 +82,48 @@ def main() -> None:
     rss_before = _peak_rss_mb()
     settings = BakeSettings(maps=("normal", "height"), size=args.size, samples=1, front=args.front, rear=args.rear,
                             padding=8)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # spot's UVs reach slightly outside [0, 1]
-        t0 = time.perf_counter()
-        result = bake(high, low, settings=settings)
-        t_bake = time.perf_counter() - t0
+    runs = []
+    for _ in range(max(1, args.repeat)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # spot's UVs reach slightly outside [0, 1]
+            t0 = time.perf_counter()
+            result = bake(high, low, settings=settings)
+            runs.append((time.perf_counter() - t0, result.stats))
+        del result
+    t_bake, stats = min(runs, key=lambda r: r[0])
     rss_bake = _peak_rss_mb()
 
-    # the floor: the very same rays as _bake._shoot makes, cast bare on a fresh scene of HIGH
-    import open3d as o3d
-
-    surface = HighSurface(high)
-    shape = settings.shape
-    frags = rasterize(texel_triangles(low.corner_uvs(), shape), shape, (0, shape[0]))
-    sampler = _Sampler(low, None, tangent=False)
-    p = sampler.interpolate(frags.face, frags.bary, low.vertices)
-    n = sampler.interpolate(frags.face, frags.bary, sampler.normals)
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    rays = np.empty((len(p), 6), np.float32)
-    rays[:, :3] = p + args.front * n - surface.center
-    rays[:, 3:] = -n
-    tensor = o3d.core.Tensor.from_numpy(rays)
-    t0 = time.perf_counter()
-    surface.scene.cast_rays(tensor)  # the first query builds Embree's BVH
-    t_rays_cold = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    surface.scene.cast_rays(tensor)
-    t_rays = time.perf_counter() - t0
+    # the floor: the very same rays as the bake casts, bare, on a fresh Embree scene of HIGH each time
+    cold, warm = [], []
+    for _ in range(max(1, args.repeat)):
+        rays, surface = _bare_rays(high, low, settings, args.front)
+        tensor = o3d.core.Tensor.from_numpy(rays)
+        t0 = time.perf_counter()
+        surface.scene.cast_rays(tensor)  # the first query builds Embree's BVH
+        cold.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        surface.scene.cast_rays(tensor)
+        warm.append(time.perf_counter() - t0)
+        del surface, tensor
+    t_rays_cold, t_rays = min(cold), min(warm)
 
     report = {
         "high_faces": high.n_faces,
         "low_faces": low.n_faces,
         "size": args.size,
-        "rays": result.stats["rays"],
+        "rays": stats["rays"],
         "bare_rays_cast": len(rays),
+        "repeat": args.repeat,
         "displace_seconds": round(t_displace, 3),
         "bake_seconds": round(t_bake, 3),
+        "bake_seconds_all_runs": [round(t, 3) for t, _ in runs],
         "bare_cast_rays_seconds_with_bvh_build": round(t_rays_cold, 3),
         "bare_cast_rays_seconds": round(t_rays, 3),
         "bake_over_bare_rays": round(t_bake / t_rays, 2),
         "bake_over_bare_rays_with_bvh_build": round(t_bake / t_rays_cold, 2),
-        "bake_phases": {k: round(v, 3) for k, v in result.stats["timings"].items()},
-        "miss_rate": result.stats["miss_rate"],
+        "target_bake_over_bare_rays": 1.5,
+        "bake_phases": {k: round(v, 3) for k, v in stats["timings"].items()},
+        "miss_rate": stats["miss_rate"],
         "peak_rss_mb_before_bake": round(rss_before, 1),
         "peak_rss_mb_after_bake": round(rss_bake, 1),
     }
@@ -121,6 +136,7 @@ def main() -> None:
             report["blender_bake_seconds"] = round(info["bake_seconds"], 3)
             report["blender_wall_seconds"] = round(info["wall_seconds"], 3)
             report["blender_over_ours"] = round(info["bake_seconds"] / t_bake, 2)
+            report["target_blender_over_ours"] = 3.0
         except Exception as exc:  # timeout or no Blender: report, do not fail the benchmark
             report["blender"] = f"not measured: {type(exc).__name__}: {exc}"
     print(json.dumps(report, indent=2))

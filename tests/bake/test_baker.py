@@ -251,3 +251,42 @@ def test_bake_warns_about_uvs_outside_the_square_with_their_area(spot, flat_low,
         loud = bake(field_high, shifted, settings=BakeSettings(maps=("height",), size=32, front=0.05, rear=0.05))
     assert loud.stats["uv_outside"]["area_fraction"] > 0.2
     assert loud.uv_coverage.mean() == 25 / 32  # columns u >= 0.25, one conservative column included
+
+
+def test_encode_tangent_equals_world_to_tangent(rng):
+    # the closed form is reliefkit.mesh.world_to_tangent with B = s cross(N, T) substituted
+    from reliefkit.bake._bake import encode_tangent
+    from reliefkit.mesh import bitangents, world_to_tangent
+
+    k = 1000
+    n = rng.normal(size=(k, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    t = np.concatenate([rng.normal(size=(k, 3)), rng.choice([-1.0, 1.0], (k, 1))], axis=1).astype(np.float32)
+    normal = rng.normal(size=(k, 3)).astype(np.float32)
+    t[:5, :3] = normal[:5] * 2.0  # singular frames: T parallel to N
+    expected = world_to_tangent(n.astype(np.float32), t[:, :3], bitangents(normal, t), normal)
+    got = encode_tangent(n, t, normal)
+    assert got.dtype == np.float32
+    assert np.allclose(got, expected, atol=2e-5)
+    assert np.array_equal(got[:5], np.tile([0.0, 0.0, 1.0], (5, 1)))
+
+
+def test_pad_blocks_fill_from_a_nearest_valid_texel(rng):
+    # blocks of 16 texels with padding 5: each filled texel takes the value of a valid texel at
+    # exactly the Euclidean distance of the nearest one (scipy's whole-image transform; ties may differ)
+    from scipy.ndimage import binary_dilation, distance_transform_edt
+
+    from reliefkit.bake._maps import pad
+
+    valid = binary_dilation(rng.random((70, 90)) < 0.004, iterations=4)
+    h, w = valid.shape
+    ident = np.stack(np.mgrid[0:h, 0:w], axis=-1).astype(np.float32)
+    image = np.where(valid[..., None], ident, -1.0).astype(np.float32)
+    pad([image], valid, 5, block=16)
+    dist = distance_transform_edt(~valid)
+    filled = ~valid & (dist <= 5)
+    assert np.all(image[~valid & (dist > 5)] == -1.0)
+    src = image[filled].astype(int)
+    assert valid[src[:, 0], src[:, 1]].all()
+    rr, cc = np.nonzero(filled)
+    assert np.allclose(np.hypot(src[:, 0] - rr, src[:, 1] - cc), dist[filled])

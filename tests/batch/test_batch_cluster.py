@@ -1,8 +1,8 @@
 """Real jobs on a real Dask scheduler with two workers on 127.0.0.1, against the local pool.
 
-The scheduler and workers are separate processes started here (``python -m
-distributed.cli.dask_scheduler`` / ``dask_worker --no-nanny``), so killing a
-worker is what a crashed machine does: the scheduler reschedules its job on the
+The scheduler and workers are separate processes started by the ``cluster``
+fixture (conftest.py: ``python -m distributed.cli.dask_scheduler`` /
+``dask_worker --no-nanny``), so killing a worker is what a crashed machine does: the scheduler reschedules its job on the
 other worker. The jobs: displace spot (brick) and pymeshlab's textured bunny
 (gravel), and bake a displaced spot and bunny back onto them (64 px maps).
 """
@@ -13,8 +13,6 @@ import dataclasses
 import json
 import os
 import signal
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -82,45 +80,6 @@ def local_result(real_jobfile, tmp_path_factory):
     batch = run_batch(plan, processes=2)
     assert [r.status for r in batch.results] == ["done"] * 4, [r.error for r in batch.results]
     return plan, batch
-
-
-@pytest.fixture(scope="module")
-def cluster(tmp_path_factory):
-    """A scheduler and two single-threaded workers, each its own process."""
-    folder = tmp_path_factory.mktemp("dask")
-    sched_file = folder / "scheduler.json"
-    common = ["--no-dashboard", "--dashboard-address", ":0"]
-    logs = [open(folder / f"{n}.log", "w") for n in ("scheduler", "worker0", "worker1")]
-    procs = [subprocess.Popen(
-        [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
-         "--scheduler-file", str(sched_file), *common],
-        stdout=subprocess.DEVNULL, stderr=logs[0],
-    )]
-    try:
-        deadline = time.monotonic() + 30
-        while not sched_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        # the workers import this module by name for client.run(_executing)
-        here = str(Path(__file__).parent)
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [here, os.environ.get("PYTHONPATH")]))}
-        for i in range(2):
-            procs.append(subprocess.Popen(
-                [sys.executable, "-m", "distributed.cli.dask_worker", "--scheduler-file", str(sched_file),
-                 "--nthreads", "1", "--no-nanny", "--name", f"w{i}", "--host", "127.0.0.1", *common],
-                stdout=subprocess.DEVNULL, stderr=logs[1 + i], env=env,
-            ))
-        address = json.loads(sched_file.read_text())["address"]
-        client = distributed.Client(address, timeout="30s", set_as_default=False)
-        client.wait_for_workers(2, timeout=60)
-        yield address, client, procs
-        client.close()
-    finally:
-        for proc in procs:  # nothing of theirs needs a graceful end
-            if proc.poll() is None:
-                proc.kill()
-            proc.wait()
-        for log in logs:
-            log.close()
 
 
 def _normalised(path: Path, root: Path) -> bytes:

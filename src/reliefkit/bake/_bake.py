@@ -13,6 +13,12 @@ positive outwards (along n without a cage).
 Tangent space (CONVENTIONS.md): a renderer decodes n' = normalize(x T + y B + z N)
 with B = s cross(N, T) from the interpolated, unnormalised T and N; the baker stores
 its exact inverse, (x, y, z) = normalize([T B N]^-1 n_high), as Blender does.
+
+Work is done per band of rows (``settings.tile`` texels) and, inside a band, in
+cache-sized chunks of fragments: interpolate LOW (float32), cast the chunk's rays,
+shade and accumulate. Nothing depends on where bands or chunks begin (random
+numbers are hashed per texel, :mod:`._sampling`), so any split of the rows --
+bands here, tiles in separate processes (:mod:`._tiles`) -- gives the same sums.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,45 +34,46 @@ from .._progress import ProgressCallback, report
 from .._units import parse_length
 from ..errors import InputError, ProcessingError
 from ..mesh import Mesh, check_mesh, vertex_normals
+from ._accumulate import Accumulation, finish
 from ._high import HighSurface
-from ._maps import height_gradient, pad, uv_charts
-from ._raster import rasterize, texel_triangles
+from ._maps import uv_charts
+from ._raster import BandRaster, Triangles, rasterize, texel_triangles
+from ._sampling import jitter_offsets
 from ._settings import BakeResult, BakeSettings
 
-__all__ = ["bake", "BakeWarning"]
+__all__ = ["bake", "BakeWarning", "encode_tangent"]
 
 # A probe bake at this resolution runs first, so that HIGH out of reach fails in a second.
 _PROBE_SIZE = 96
+# Fragments shaded at once: big enough for Embree's threads, small enough for the caches.
+_CHUNK = 1 << 17
+_MISS = np.uint32(4294967295)
+# |det(T, B, N)| <= this * |T| |B| |N|: a singular frame (reliefkit.mesh.world_to_tangent's rule)
+_SINGULAR = 1e-6
 
 
 class BakeWarning(UserWarning):
     """Something about the input that makes the bake questionable (UVs out of range, overlapping)."""
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    length = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v / np.where(length > 0, length, 1.0)
-
-
-def _tangent_api():
-    """reliefkit.mesh's MikkTSpace functions (tangents, bitangents, world_to_tangent)."""
+def _corner_tangents(low: Mesh, normals: np.ndarray) -> np.ndarray:
+    """MikkTSpace (tangent xyz, sign) per face corner of LOW, shape (m, 3, 4)."""
     try:
-        from ..mesh import bitangents, tangents, world_to_tangent
+        from ..mesh import tangents
     except ImportError:
         raise ProcessingError(
             "tangent-space normal maps need reliefkit.mesh.tangents (MikkTSpace), which this install lacks: "
             "bake with --normal-space object") from None
-    return tangents, bitangents, world_to_tangent
-
-
-def _corner_tangents(low: Mesh, normals: np.ndarray) -> np.ndarray:
-    """MikkTSpace (tangent xyz, sign) per face corner of LOW, shape (m, 3, 4)."""
-    tangents, _, _ = _tangent_api()
     return np.asarray(tangents(low, normals=normals), dtype=np.float32)
 
 
 def encode_tangent(n_world: np.ndarray, tangent: np.ndarray, normal: np.ndarray) -> np.ndarray:
     """Unit tangent-space coordinates of world normals: the inverse of the MikkTSpace decode.
+
+    Solves ``x T + y B + z N = n`` with ``B = s cross(N, T)`` in closed form
+    (:func:`reliefkit.mesh.world_to_tangent` with the bitangent substituted):
+    ``(x, y, z) ~ ((n.T)|N|^2 - (n.N)(N.T), s n.(N x T), (n.N)|T|^2 - (n.T)(N.T))``,
+    normalised; a singular frame (``|N x T| <= 1e-6 |N| |T|``) gives (0, 0, 1).
 
     Parameters
     ----------
@@ -75,33 +83,103 @@ def encode_tangent(n_world: np.ndarray, tangent: np.ndarray, normal: np.ndarray)
         Interpolated (unnormalised) MikkTSpace tangent and sign.
     normal : ndarray of shape (k, 3)
         Interpolated, unnormalised LOW normal.
+
+    Returns
+    -------
+    ndarray of shape (k, 3), float32
     """
-    _, bitangents, world_to_tangent = _tangent_api()
-    # float32 throughout: unit vectors lose nothing an 16-bit map could show, and it is 2x faster
-    n_world, tangent, normal = (np.asarray(a, dtype=np.float32) for a in (n_world, tangent, normal))
-    b = bitangents(normal, tangent)
-    return world_to_tangent(n_world, tangent[:, :3], b, normal)
+    n = np.ascontiguousarray(np.asarray(n_world, np.float32).T)
+    t = np.ascontiguousarray(np.asarray(tangent, np.float32).T)
+    m = np.ascontiguousarray(np.asarray(normal, np.float32).T)
+    nt = n[0] * t[0] + n[1] * t[1] + n[2] * t[2]
+    nn = n[0] * m[0] + n[1] * m[1] + n[2] * m[2]
+    mt = m[0] * t[0] + m[1] * t[1] + m[2] * t[2]
+    mm = m[0] * m[0] + m[1] * m[1] + m[2] * m[2]
+    tt = t[0] * t[0] + t[1] * t[1] + t[2] * t[2]
+    cx, cy, cz = m[1] * t[2] - m[2] * t[1], m[2] * t[0] - m[0] * t[2], m[0] * t[1] - m[1] * t[0]
+    out = np.empty((3, n.shape[1]), np.float32)
+    out[0] = nt * mm - nn * mt
+    out[1] = n[0] * cx + n[1] * cy + n[2] * cz
+    out[1] *= np.where(t[3] < 0, np.float32(-1.0), np.float32(1.0))
+    out[2] = nn * tt - nt * mt
+    length = np.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2])
+    singular = (cx * cx + cy * cy + cz * cz) <= np.float32(_SINGULAR**2) * tt * mm
+    singular |= length == 0
+    out /= np.where(singular, np.float32(1.0), length)
+    out[:, singular] = np.array([[0.0], [0.0], [1.0]], np.float32)
+    return out.T
 
 
-class _Sampler:
-    """LOW's per-corner data, ready for interpolation at fragments."""
+class _Low:
+    """LOW's per-corner data in one float32 table for barycentric interpolation.
 
-    def __init__(self, low: Mesh, cage: Mesh | None, tangent: bool) -> None:
-        self.faces = low.faces
-        self.vertices = low.vertices
-        self.normals = vertex_normals(low.vertices, low.faces)
-        self.cage = cage.vertices if cage is not None else None
-        self.tangents = _corner_tangents(low, self.normals) if tangent else None
-        # position | normal | cage per vertex, so one gather per corner serves all
-        self.stacked = np.concatenate([self.vertices, self.normals] + ([self.cage] if cage is not None else []), axis=1)
+    Columns: position relative to HIGH's centre (3), smooth normal (3), then
+    MikkTSpace tangent and sign (4, tangent space only), then the cage's
+    position (3, with a cage).
+    """
 
-    def interpolate(self, face: np.ndarray, bary: np.ndarray, values: np.ndarray) -> np.ndarray:
-        f = self.faces[face]
-        return (values[f[:, 0]] * bary[:, :1] + values[f[:, 1]] * bary[:, 1:2] + values[f[:, 2]] * bary[:, 2:3])
+    def __init__(self, low: Mesh, cage: Mesh | None, *, center: np.ndarray, tangent: bool) -> None:
+        normals = vertex_normals(low.vertices, low.faces)
+        per_vertex = [low.vertices - center, normals]
+        if cage is not None:
+            per_vertex.append(cage.vertices - center)
+        table = np.concatenate(per_vertex, axis=1)[low.faces]
+        if tangent:
+            table = np.concatenate([table[..., :6], _corner_tangents(low, normals), table[..., 6:]], axis=2)
+        self.table = np.ascontiguousarray(table, dtype=np.float32)
+        self.tangent = slice(6, 10) if tangent else None
+        self.cage = slice(self.table.shape[2] - 3, self.table.shape[2]) if cage is not None else None
 
-    def corner(self, face: np.ndarray, bary: np.ndarray, per_corner: np.ndarray) -> np.ndarray:
-        c = per_corner[face]
-        return c[:, 0] * bary[:, :1] + c[:, 1] * bary[:, 1:2] + c[:, 2] * bary[:, 2:3]
+    def interpolate(self, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
+        """All columns at (face, barycentrics), shape (k, C), float32."""
+        return np.einsum("kj,kjc->kc", bary, np.take(self.table, face, axis=0))
+
+
+def _add_rows(acc: np.ndarray, idx: np.ndarray, values: np.ndarray) -> None:
+    """``acc[idx] += values`` for unique ``idx``; np.take for rows is ~2x faster than fancy indexing."""
+    if acc.ndim == 1:
+        acc[idx] += values
+        return
+    rows = np.take(acc, idx, axis=0)
+    rows += values
+    acc[idx] = rows
+
+
+def _rays(low: _Low, values: np.ndarray, front: float):
+    """Rays (k, 6) float32 relative to HIGH's centre, each one's front part, and LOW's point and unit normal."""
+    p, n_raw = values[:, 0:3], values[:, 3:6]
+    length = np.sqrt(np.einsum("ij,ij->i", n_raw, n_raw))[:, None]
+    n = n_raw / np.where(length > 0, length, 1.0)
+    rays = np.empty((len(p), 6), np.float32)
+    if low.cage is not None:
+        c = values[:, low.cage]
+        d = p - c
+        dist = np.sqrt(np.einsum("ij,ij->i", d, d))
+        flat = dist <= 1e-12
+        rays[:, 3:] = np.where(flat[:, None], -n, d / np.where(flat, 1.0, dist)[:, None])
+        rays[:, :3] = c
+        return rays, dist, p, n
+    rays[:, :3] = p + np.float32(front) * n
+    rays[:, 3:] = -n
+    return rays, np.float32(front), p, n
+
+
+@dataclass(frozen=True, kw_only=True)
+class _Prepared:
+    """Everything a band of rows needs: HIGH's scene, LOW's tables, resolved lengths."""
+
+    settings: BakeSettings
+    surface: HighSurface
+    low: _Low
+    triangles: Triangles
+    face_chart: np.ndarray
+    front: float
+    rear: float
+    ao_distance: float
+    tangent: bool
+    cells: tuple[int, ...]
+    k: int
+    info: dict
 
 
 def _check_inputs(high: Mesh, low: Mesh, cage: Mesh | None) -> None:
@@ -136,109 +214,156 @@ def _uv_outside(low: Mesh) -> tuple[dict, list[str]]:
     return stats, msgs
 
 
-def _offsets(rng: np.random.Generator, cell: int, k: int, shape: tuple[int, int]) -> np.ndarray:
-    """Jittered sub-texel offsets inside stratum ``cell`` of a k x k grid, texels in [-0.5, 0.5)."""
-    i, j = divmod(cell, k)
-    u = rng.random(shape + (2,))
-    return np.stack([(j + u[..., 0]) / k - 0.5, (i + u[..., 1]) / k - 0.5], axis=-1)
-
-
-def _shoot(low: _Sampler, high: HighSurface, face, bary, *, front: float, rear: float, miss: str,
-           need_point: bool = True):
-    """Rays for fragments; returns (valid, hit, height, hit point or None, HIGH face, HIGH bary, N raw)."""
-    values = low.interpolate(face, bary, low.stacked)
-    p, n_raw = values[:, :3], values[:, 3:6]
-    n = _unit(n_raw)
-    if low.cage is not None:
-        c = values[:, 6:9]
-        d = p - c
-        length = np.linalg.norm(d, axis=1)
-        flat = length <= 1e-12
-        direction = np.where(flat[:, None], -n, d / np.where(flat, 1.0, length)[:, None])
-        origin, reach = c, length
-    else:
-        origin, direction, reach = p + front * n, -n, front
-    hits = high.first_hits(origin, direction, reach + rear)
-    hface, hbary, valid = hits.face, hits.bary, hits.hit
-    height = np.where(valid, reach - np.where(valid, hits.t, 0.0), 0.0)
-    point = origin + np.where(valid, hits.t, 0.0)[:, None] * direction if need_point else None
-    missed = ~hits.hit
-    if miss == "closest" and missed.any():
-        hface, hbary, valid = hface.copy(), hbary.copy(), valid.copy()
-        q, qf, qb = high.closest(p[missed])
-        if point is not None:
-            point[missed] = q
-        hface[missed], hbary[missed] = qf, qb
-        height[missed] = np.einsum("ij,ij->i", q - p[missed], n[missed])
-        valid[missed] = True
-    return valid, hits.hit, height, point, hface, hbary, n_raw
-
-
-def _probe(low: Mesh, high: HighSurface, *, front: float, rear: float, cage: Mesh | None) -> tuple[float, float]:
+def _probe(low: Mesh, table: _Low, high: HighSurface, *, front: float, rear: float) -> tuple[float, float]:
     """Miss rate of a coarse bake, and a window that would reach HIGH (p99 of the distance)."""
     shape = (_PROBE_SIZE, _PROBE_SIZE)
     frags = rasterize(texel_triangles(low.corner_uvs(), shape), shape, (0, _PROBE_SIZE))
     if len(frags.index) == 0:
         return 0.0, 0.0
-    sampler = _Sampler(low, cage, tangent=False)
-    _, hit, *_ = _shoot(sampler, high, frags.face, frags.bary, front=front, rear=rear, miss="mark",
-                        need_point=False)
+    values = table.interpolate(frags.face, frags.bary)
+    rays, reach, p, _ = _rays(table, values, front)
+    t, prim, _ = high.cast(rays)  # the first query also builds Embree's BVH
+    hit = (prim != _MISS) & (t <= reach + rear)
     miss_rate = 1.0 - float(hit.mean())
     if miss_rate <= 0.5:
         return miss_rate, 0.0
-    p = sampler.interpolate(frags.face, frags.bary, low.vertices)
-    q, _, _ = high.closest(p)
-    return miss_rate, float(np.percentile(np.linalg.norm(q - p, axis=1), 99))
+    points = p.astype(np.float64) + high.center
+    q, _, _ = high.closest(points)
+    return miss_rate, float(np.percentile(np.linalg.norm(q - points, axis=1), 99))
 
 
-def _finish_maps(acc: dict, n_valid: np.ndarray, chart: np.ndarray, *, settings: BakeSettings,
-                 tangent: bool) -> dict[str, np.ndarray]:
-    """Sample sums to maps (H, W, C): means, unit normals colour-encoded, bump from height.
-
-    ``acc`` is consumed (its arrays are reused in place where possible).
-    """
+def _prepare(high: Mesh, low: Mesh, settings: BakeSettings, cage: Mesh | None) -> _Prepared:
+    """Check the inputs, build HIGH's scene and LOW's tables, run the probe (raises before any real work)."""
+    _check_inputs(high, low, cage)
     s = settings
-    h, w = s.shape
-    n_tex = h * w
+    diag = low.diagonal()
+    front = parse_length(s.front, diag, name="front")
+    rear = parse_length(s.rear, diag, name="rear")
+    ao_distance = parse_length(s.ao_distance, diag, name="ao_distance")
+    if cage is None and front + rear <= 0:
+        raise InputError("front + rear is 0, so the rays have no length: give e.g. --front 1% --rear 1%")
+    uv_outside, messages = _uv_outside(low)
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    surface = HighSurface(high)
+    timings["scene"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    tangent = "normal" in s.maps and s.normal_space == "tangent"
+    table = _Low(low, cage, center=surface.center, tangent=tangent)
+    timings["frames"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    miss_probe, need = _probe(low, table, surface, front=front, rear=rear)
+    timings["probe"] = time.perf_counter() - t0
+    if miss_probe > 0.5:
+        suggestion = max(need * 1.25, 1e-6 * diag)
+        raise InputError(
+            f"{100 * miss_probe:.1f}% of LOW's rays miss HIGH inside the window (front {front:.4g}, rear {rear:.4g} "
+            f"mesh units): HIGH lies up to {need:.4g} from LOW (99th percentile), so try "
+            f"--front {suggestion:.3g} --rear {suggestion:.3g} (are both meshes in the same place and units?)")
+    k = math.ceil(math.sqrt(s.samples))
+    cells = tuple(int(c) for c in np.random.default_rng(s.seed).permutation(k * k)[: s.samples]) \
+        if s.samples > 1 else (0,)
+    info = {"front": front, "rear": rear, "ao_distance": ao_distance, "uv_outside": uv_outside,
+            "warnings": messages, "timings": timings,
+            "high": {"vertices": high.n_vertices, "faces": high.n_faces},
+            "low": {"vertices": low.n_vertices, "faces": low.n_faces}}
+    return _Prepared(settings=s, surface=surface, low=table,
+                     triangles=Triangles(texel_triangles(low.corner_uvs(), s.shape)),
+                     face_chart=uv_charts(low.uv_faces, len(low.uvs)), front=front, rear=rear,
+                     ao_distance=ao_distance, tangent=tangent, cells=cells, k=k, info=info)
+
+
+def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray, bary: np.ndarray,
+           keys: np.ndarray, timings: dict) -> None:
+    """Interpolate, cast, shade and accumulate one chunk of fragments (``idx`` into ``acc``'s rows)."""
+    s = ctx.settings
     want = set(s.maps)
-    valid = n_valid > 0
-    # uint8 counts, divisions in place: at 8192^2 every float32 copy is 268 MB per channel
-    count = np.maximum(n_valid, 1)
-    maps: dict[str, np.ndarray] = {}
-    height = acc.pop("height")
-    height /= count
-    height = height.reshape(h, w)
-    if "height" in want:
-        maps["height"] = height[..., None]
-    if "bump" in want:
-        maps["bump"] = height_gradient(height, chart.reshape(h, w))
+    surface = ctx.surface
+    t0 = time.perf_counter()
+    values = ctx.low.interpolate(face, bary)
+    rays, reach, p, n = _rays(ctx.low, values, ctx.front)
+    t1 = time.perf_counter()
+    t, hface, huv = surface.cast(rays)
+    t2 = time.perf_counter()
+    hit = (hface != _MISS) & (t <= reach + ctx.rear)
+    t_hit = np.where(hit, t, np.float32(0.0))
+    height = np.where(hit, reach - t_hit, np.float32(0.0)).astype(np.float32)
+    point = rays[:, :3] + t_hit[:, None] * rays[:, 3:] if want & {"position", "ao"} else None
+    valid = hit
+    missed = np.flatnonzero(~hit)
+    if s.miss == "closest" and len(missed):
+        q, qf, qb = surface.closest(p[missed].astype(np.float64) + surface.center)
+        q = (q - surface.center).astype(np.float32)
+        height[missed] = np.einsum("ij,ij->i", q - p[missed], n[missed])
+        hface, huv = hface.copy(), huv.copy()
+        hface[missed], huv[missed] = qf, qb[:, 1:]
+        if point is not None:
+            point[missed] = q
+        valid = np.ones(len(hit), bool)
+    acc.n_hit[idx[hit]] += 1
+    if not valid.all():
+        sel = np.flatnonzero(valid)
+        idx, keys, height, hface, huv, values = idx[sel], keys[sel], height[sel], hface[sel], huv[sel], values[sel]
+        point = point[sel] if point is not None else None
+    acc.n_valid[idx] += 1
+    acc.sums["height"][idx] += height
+    n_high = surface.hit_normals(hface, huv) if want & {"normal", "ao"} else None
     if "normal" in want:
-        nrm = acc.pop("normal")
-        for s0 in range(0, n_tex, 1 << 22):  # in place, in slices: an 8192^2 map is 800 MB
-            chunk = nrm[s0 : s0 + (1 << 22)]
-            length = np.linalg.norm(chunk, axis=1, keepdims=True)
-            chunk /= np.where(length > 0, length, 1.0)
-        background = np.array([0.0, 0.0, 1.0] if tangent else [0.0, 0.0, 0.0], np.float32)
-        nrm[~valid] = background
-        if s.y == "directx":
-            nrm[:, 1] *= -1.0
-        nrm += 1.0
-        nrm *= 0.5
-        maps["normal"] = nrm.reshape(h, w, 3)
-    if "ao" in want:
-        ao = acc.pop("ao")
-        ao /= count
-        ao[~valid] = 1.0
-        maps["ao"] = ao.reshape(h, w, 1)
+        if ctx.tangent:
+            _add_rows(acc.sums["normal"], idx, encode_tangent(n_high, values[:, ctx.low.tangent], values[:, 3:6]))
+        else:
+            _add_rows(acc.sums["normal"], idx, n_high)
     if "position" in want:
-        position = acc.pop("position")
-        position /= count[:, None]
-        maps["position"] = position.reshape(h, w, 3)
+        _add_rows(acc.sums["position"], idx, (point + surface.center).astype(np.float32))
     if "curvature" in want:
-        curvature = acc.pop("curvature")
-        curvature /= count
-        maps["curvature"] = curvature.reshape(h, w, 1)
-    return {name: maps[name] for name in s.maps}
+        hbary = np.stack([1.0 - huv[:, 0] - huv[:, 1], huv[:, 0], huv[:, 1]], axis=1)
+        acc.sums["curvature"][idx] += surface.curvature(hface.astype(np.int64), hbary)
+    t3 = time.perf_counter()
+    timings["shade"] += (t1 - t0) + (t3 - t2)
+    timings["rays"] += t2 - t1
+    if "ao" in want:
+        acc.sums["ao"][idx] += surface.unoccluded(point, n_high, n_rays=s.ao_rays, distance=ctx.ao_distance,
+                                                  seed=s.seed, keys=keys)
+        timings["ao"] += time.perf_counter() - t3
+
+
+def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback | None) -> Accumulation:
+    """Sums and counts of texel rows ``[r0, r1)`` (the same values however the rows are split).
+
+    One thread: Open3D holds the GIL while it builds the BVH and casts rays
+    (on every core), so a second Python thread running numpy beside it was
+    measured to gain nothing on two cores.
+    """
+    s = ctx.settings
+    h, w = s.shape
+    r0, r1 = rows
+    acc = Accumulation.zeros(s, rows)
+    timings = dict(ctx.info["timings"])
+    for key in ("raster", "rays", "shade", "ao"):
+        timings[key] = 0.0
+    band = max(1, min(h, s.tile // w))
+    for b0 in range(r0, r1, band):
+        b1 = min(r1, b0 + band)
+        t0 = time.perf_counter()
+        raster = BandRaster(ctx.triangles, (h, w), (b0, b1), jitter=s.samples > 1)
+        timings["raster"] += time.perf_counter() - t0
+        for si, cell in enumerate(ctx.cells):
+            t0 = time.perf_counter()
+            offsets = (jitter_offsets(s.seed, (b0, b1), w, sample=si, samples=s.samples, cell=cell, k=ctx.k)
+                       if s.samples > 1 else None)
+            frags = raster.fragments(offsets, count_overlap=si == 0)
+            acc.overlap += frags.overlap
+            idx = frags.index + (b0 - r0) * w
+            acc.n_cov[idx] += 1
+            acc.chart[idx] = ctx.face_chart[frags.face]
+            keys = (frags.index + b0 * w) * s.samples + si  # the sample's global identity
+            timings["raster"] += time.perf_counter() - t0
+            for c0 in range(0, len(idx), _CHUNK):
+                c = slice(c0, c0 + _CHUNK)
+                _shade(ctx, acc, idx[c], frags.face[c], frags.bary[c], keys[c], timings)
+        report(progress, b1 - r0, r1 - r0, "baking")
+    acc.info = ctx.info | {"timings": timings}
+    return acc
 
 
 def bake(high: Mesh, low: Mesh, *, settings: BakeSettings, cage: Mesh | None = None,
@@ -278,157 +403,10 @@ def bake(high: Mesh, low: Mesh, *, settings: BakeSettings, cage: Mesh | None = N
     + bump) plus one tile of ``settings.tile`` texels of working arrays.
     """
     t_start = time.perf_counter()
-    _check_inputs(high, low, cage)
-    s = settings
-    h, w = s.shape
-    diag = low.diagonal()
-    front = parse_length(s.front, diag, name="front")
-    rear = parse_length(s.rear, diag, name="rear")
-    ao_distance = parse_length(s.ao_distance, diag, name="ao_distance")
-    if cage is None and front + rear <= 0:
-        raise InputError("front + rear is 0, so the rays have no length: give e.g. --front 1% --rear 1%")
-    uv_outside, messages = _uv_outside(low)
-
-    timings: dict[str, float] = {}
-    t0 = time.perf_counter()
-    surface = HighSurface(high)
-    timings["scene"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    # the first query also builds Embree's BVH, so this includes it
-    miss_probe, need = _probe(low, surface, front=front, rear=rear, cage=cage)
-    timings["probe"] = time.perf_counter() - t0
-    if miss_probe > 0.5:
-        suggestion = max(need * 1.25, 1e-6 * diag)
-        raise InputError(
-            f"{100 * miss_probe:.1f}% of LOW's rays miss HIGH inside the window (front {front:.4g}, rear {rear:.4g} "
-            f"mesh units): HIGH lies up to {need:.4g} from LOW (99th percentile), so try "
-            f"--front {suggestion:.3g} --rear {suggestion:.3g} (are both meshes in the same place and units?)")
-
-    tangent = "normal" in s.maps and s.normal_space == "tangent"
-    t0 = time.perf_counter()
-    sampler = _Sampler(low, cage, tangent=tangent)
-    timings["frames"] = time.perf_counter() - t0
-    tri = texel_triangles(low.corner_uvs(), (h, w))
-    face_chart = uv_charts(low.uv_faces, len(low.uvs))
-
-    want = set(s.maps)
-    n_tex = h * w
-    acc = {"height": np.zeros(n_tex, np.float32)}
-    if "normal" in want:
-        acc["normal"] = np.zeros((n_tex, 3), np.float32)
-    if "ao" in want:
-        acc["ao"] = np.zeros(n_tex, np.float32)
-    if "position" in want:
-        acc["position"] = np.zeros((n_tex, 3), np.float32)
-    if "curvature" in want:
-        acc["curvature"] = np.zeros(n_tex, np.float32)
-    n_valid = np.zeros(n_tex, np.uint8)
-    n_hit = np.zeros(n_tex, np.uint8)
-    n_cov = np.zeros(n_tex, np.uint8)
-    chart = np.full(n_tex, -1, np.int32)
-    overlap = 0
-
-    k = math.ceil(math.sqrt(s.samples))
-    cells = np.random.default_rng(s.seed).permutation(k * k)[: s.samples] if s.samples > 1 else [0]
-    band = max(1, min(h, s.tile // w))
-    for t_key in ("raster", "rays", "shade", "ao"):
-        timings[t_key] = 0.0
-    for r0 in range(0, h, band):
-        r1 = min(h, r0 + band)
-        for si, cell in enumerate(cells):
-            rng = np.random.default_rng([s.seed, r0, si])
-            t0 = time.perf_counter()
-            offsets = _offsets(rng, int(cell), k, (r1 - r0, w)) if s.samples > 1 else None
-            frags = rasterize(tri, (h, w), (r0, r1), offsets=offsets)
-            overlap += frags.overlap if si == 0 else 0
-            idx = frags.index + r0 * w
-            n_cov[idx] += 1
-            chart[idx] = face_chart[frags.face]
-            timings["raster"] += time.perf_counter() - t0
-            if len(idx) == 0:
-                continue
-            t0 = time.perf_counter()
-            valid, hit, height, point, hface, hbary, n_raw = _shoot(
-                sampler, surface, frags.face, frags.bary, front=front, rear=rear, miss=s.miss,
-                need_point=bool(want & {"position", "ao"}))
-            timings["rays"] += time.perf_counter() - t0
-            t0 = time.perf_counter()
-            n_hit[idx[hit]] += 1
-            if valid.all():  # the common case: no masking copies
-                vi, face, bary = idx, frags.face, frags.bary
-            else:
-                vi, face, bary = idx[valid], frags.face[valid], frags.bary[valid]
-                height, hface, hbary, n_raw = height[valid], hface[valid], hbary[valid], n_raw[valid]
-                point = point[valid] if point is not None else None
-            n_valid[vi] += 1
-            acc["height"][vi] += height
-            n_high = surface.smooth_normals(hface, hbary) if want & {"normal", "ao"} else None
-            if "normal" in want:
-                if tangent:
-                    tan = sampler.corner(face, bary, sampler.tangents)
-                    acc["normal"][vi] += encode_tangent(n_high, tan, n_raw)
-                else:
-                    acc["normal"][vi] += n_high
-            if "position" in want:
-                acc["position"][vi] += point
-            if "curvature" in want:
-                acc["curvature"][vi] += surface.curvature(hface, hbary)
-            timings["shade"] += time.perf_counter() - t0
-            if "ao" in want:
-                t0 = time.perf_counter()
-                acc["ao"][vi] += surface.unoccluded(point, n_high, n_rays=s.ao_rays, distance=ao_distance, rng=rng)
-                timings["ao"] += time.perf_counter() - t0
-        report(progress, r1, h, "baking")
-
-    t0 = time.perf_counter()
-    covered_samples = int(n_cov.sum(dtype=np.int64))
-    hit_samples = int(n_hit.sum(dtype=np.int64))
-    miss_rate = 1.0 - hit_samples / covered_samples if covered_samples else 1.0
-    if covered_samples == 0:
-        raise InputError("LOW's UVs cover no texel of the map: check that the UVs lie in [0, 1] (`relief unwrap`)")
-    if miss_rate > 0.5:
-        raise ProcessingError(f"{100 * miss_rate:.1f}% of the rays missed HIGH: widen the window "
-                              f"(e.g. --front {2 * front:.3g} --rear {2 * rear:.3g})")
-    valid = n_valid > 0
-    chart[~valid] = -1
-    maps = _finish_maps(acc, n_valid, chart, settings=s, tangent=tangent)
-    where = valid.reshape(h, w, 1)
-    ranges = {name: [float(np.min(m, where=where, initial=np.inf)), float(np.max(m, where=where, initial=-np.inf))]
-              for name, m in maps.items() if valid.any()}
-    timings["maps"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    pad(list(maps.values()), valid.reshape(h, w), s.padding)
-    timings["padding"] = time.perf_counter() - t0
-
-    if overlap:
-        messages.append(f"LOW's UVs overlap on {overlap} texels ({100 * overlap / n_tex:.3f}% of the UV square): "
-                        "overlapping texels hold one face's bake only; re-pack the UVs (`relief unwrap`)")
-    for msg in messages:
+    ctx = _prepare(high, low, settings, cage)
+    acc = _bake_rows(ctx, (0, settings.shape[0]), progress)
+    result = finish(acc, settings=settings, tangent=ctx.tangent)
+    for msg in result.stats["warnings"]:
         warnings.warn(msg, BakeWarning, stacklevel=2)
-    timings["total"] = time.perf_counter() - t_start
-    stats = {
-        "size": [h, w],
-        "front": front,
-        "rear": rear,
-        "ao_distance": ao_distance if "ao" in want else None,
-        "samples": s.samples,
-        "rays": covered_samples,
-        "covered_texels": int((n_cov > 0).sum()),
-        "covered_fraction": float((n_cov > 0).mean()),
-        "miss_rate": miss_rate,
-        "misses": covered_samples - hit_samples,
-        "uv_overlap_texels": overlap,
-        "uv_outside": uv_outside,
-        "ranges": ranges,
-        "warnings": messages,
-        "timings": timings,
-        "high": {"vertices": high.n_vertices, "faces": high.n_faces},
-        "low": {"vertices": low.n_vertices, "faces": low.n_faces},
-    }
-    return BakeResult(
-        maps=maps,
-        uv_coverage=np.divide(n_cov, s.samples, dtype=np.float32).reshape(h, w),
-        coverage=np.divide(n_hit, s.samples, dtype=np.float32).reshape(h, w),
-        stats=stats,
-        settings=s,
-    )
+    result.stats["timings"]["total"] = time.perf_counter() - t_start
+    return result

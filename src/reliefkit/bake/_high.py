@@ -1,4 +1,4 @@
-"""Queries on HIGH: first hits inside a ray window, closest points, smooth normals, occlusion.
+"""Queries on HIGH: first hits, closest points, smooth normals at hits, curvature, occlusion.
 
 Open3D's :class:`~open3d.t.geometry.RaycastingScene` (Embree) does the geometry in
 float32; HIGH is translated to its bounding-box centre first so float32 keeps
@@ -13,38 +13,11 @@ Blender's baker uses for smooth-shaded meshes -- not the face normal that
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..mesh import Mesh, vertex_normals
 
-__all__ = ["HighSurface", "Hits", "frisvad_basis"]
-
-_INVALID = np.uint32(4294967295)
-
-
-@dataclass(frozen=True, kw_only=True)
-class Hits:
-    """Result of :meth:`HighSurface.first_hits` for k rays.
-
-    Attributes
-    ----------
-    hit : ndarray of shape (k,), bool
-        A surface was found inside the window.
-    t : ndarray of shape (k,), float64
-        Distance from the ray origin to the hit, mesh units (inf on a miss).
-    face : ndarray of shape (k,), int64
-        HIGH face hit (-1 on a miss).
-    bary : ndarray of shape (k, 3), float32
-        Barycentrics of the hit in that face (zeros on a miss).
-    """
-
-    hit: np.ndarray
-    t: np.ndarray
-    face: np.ndarray
-    bary: np.ndarray
-
+__all__ = ["HighSurface", "frisvad_basis"]
 
 def frisvad_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors completing unit normals ``n`` (k, 3) to orthonormal frames.
@@ -75,46 +48,47 @@ class HighSurface:
         lo, hi = mesh.bounds()
         self.center = (lo + hi) / 2.0
         self.normals = vertex_normals(mesh.vertices, mesh.faces).astype(np.float32)
+        # int32 corners: half the gather traffic of int64 when looking up hit faces
+        self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int32)
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(
             o3d.core.Tensor.from_numpy(np.ascontiguousarray(mesh.vertices - self.center, dtype=np.float32)),
-            o3d.core.Tensor.from_numpy(np.ascontiguousarray(mesh.faces, dtype=np.uint32)),
+            o3d.core.Tensor.from_numpy(self.faces.view(np.uint32)),
         )
         self._curvature: np.ndarray | None = None
+        self._corner_normals: np.ndarray | None = None
+        self._diagonal = float(np.linalg.norm(hi - lo))
 
-    def _rays(self, origins: np.ndarray, directions: np.ndarray):
+    def cast(self, rays: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Bare first hits of rays ``(k, 6)`` float32 (origin relative to :attr:`center`, unit direction).
+
+        Returns
+        -------
+        t : ndarray of shape (k,), float32
+            Distance to the first hit (inf on a miss).
+        face : ndarray of shape (k,), uint32
+            HIGH face hit (4294967295 on a miss).
+        uv : ndarray of shape (k, 2), float32
+            Open3D's barycentrics (u, v) of the hit.
+        """
         import open3d as o3d
 
-        rays = np.empty((len(origins), 6), dtype=np.float32)
-        rays[:, :3] = origins - self.center
-        rays[:, 3:] = directions
-        return o3d.core.Tensor.from_numpy(rays)
+        out = self.scene.cast_rays(o3d.core.Tensor.from_numpy(rays))
+        return out["t_hit"].numpy(), out["primitive_ids"].numpy(), out["primitive_uvs"].numpy()
 
-    def first_hits(self, origins: np.ndarray, directions: np.ndarray, t_max: np.ndarray | float) -> Hits:
-        """First surface along each ray within ``[0, t_max]``.
-
-        Parameters
-        ----------
-        origins, directions : ndarray of shape (k, 3)
-            Ray origins (mesh units) and *unit* directions.
-        t_max : float or ndarray of shape (k,)
-            Length of each ray's window, mesh units.
-        """
-        out = self.scene.cast_rays(self._rays(origins, directions))
-        t = out["t_hit"].numpy()
-        prim = out["primitive_ids"].numpy()
-        hit = (prim != _INVALID) & (t <= t_max)
-        uv = out["primitive_uvs"].numpy()
-        # float32 as Embree computed them; (k, 3) in corner order
-        bary = np.empty((len(t), 3), dtype=np.float32)
+    def hit_normals(self, face: np.ndarray, uv: np.ndarray) -> np.ndarray:
+        """Unit smooth normals at hits given as Open3D's (face, (u, v)), shape (k, 3), float32."""
+        if self._corner_normals is None:
+            # one contiguous 36-byte row per hit instead of a face lookup and three vertex lookups
+            # (np.take: several times faster than fancy indexing for rows)
+            self._corner_normals = np.take(self.normals, self.faces, axis=0)
+        bary = np.empty((len(face), 3), np.float32)
         bary[:, 1:] = uv
         bary[:, 0] = 1.0 - uv[:, 0] - uv[:, 1]
-        face = prim.astype(np.int64)
-        miss = ~hit
-        if miss.any():
-            bary[miss] = 0.0
-            face[miss] = -1
-        return Hits(hit=hit, t=np.where(hit, t.astype(np.float64), np.inf), face=face, bary=bary)
+        n = np.einsum("kj,kjc->kc", bary, np.take(self._corner_normals, face, axis=0))
+        length = np.sqrt(np.einsum("ij,ij->i", n, n))[:, None]
+        n /= np.where(length > 0, length, 1.0)
+        return n
 
     def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Closest point on HIGH to each of ``points`` (k, 3).
@@ -140,12 +114,6 @@ class HighSurface:
         return (values[f[:, 0]] * bary[:, :1] + values[f[:, 1]] * bary[:, 1:2]
                 + values[f[:, 2]] * bary[:, 2:3])
 
-    def smooth_normals(self, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
-        """Unit interpolated vertex normals at (face, bary), shape (k, 3)."""
-        n = self.interpolate(self.normals, face, bary.astype(np.float32))
-        length = np.linalg.norm(n, axis=1, keepdims=True)
-        return n / np.where(length > 0, length, 1.0)
-
     def curvature(self, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
         """Mean curvature of HIGH at (face, bary), 1 / mesh units, positive where convex.
 
@@ -166,41 +134,66 @@ class HighSurface:
         return self.interpolate(self._curvature, face, bary)[:, 0]
 
     def unoccluded(self, points: np.ndarray, normals: np.ndarray, *, n_rays: int, distance: float,
-                   rng: np.random.Generator, batch: int = 2_000_000) -> np.ndarray:
+                   seed: int, keys: np.ndarray, batch: int = 1 << 20) -> np.ndarray:
         """Ambient occlusion: fraction of cosine-weighted hemisphere rays that escape.
 
         Parameters
         ----------
         points, normals : ndarray of shape (k, 3)
-            Points on HIGH and HIGH's unit normals there.
+            Points on HIGH (mesh units, relative to :attr:`center`) and HIGH's unit
+            normals there.
         n_rays : int
             Rays per point.
         distance : float
             Occluders further than this (mesh units) do not count.
-        rng : numpy.random.Generator
-            Source of the directions.
+        seed : int
+            The bake's seed.
+        keys : ndarray of shape (k,), int
+            One key per point (the texel sample it belongs to), so that each
+            point's rays are the same however the points are batched.
 
         Returns
         -------
         ndarray of shape (k,), float32
             1 = nothing in the way, 0 = fully occluded.
+
+        Notes
+        -----
+        The n rays of a point are a Hammersley set on the unit square, mapped to
+        the cosine-weighted hemisphere (the AO integral's cosine becomes the
+        density) and shifted by a random offset per point (Cranley-Patterson
+        rotation): stratified, so less noisy than independent directions, and
+        still unbiased.
         """
         import open3d as o3d
 
+        from ._sampling import AO, uniform
+
         k = len(points)
         out = np.zeros(k, dtype=np.float32)
-        eps = 1e-5 * float(np.linalg.norm(self.mesh.bounds()[1] - self.mesh.bounds()[0]))
+        eps = 1e-5 * self._diagonal
+        j = np.arange(n_rays)
+        base_u = (j + 0.5) / n_rays
+        # radical inverse in base 2 of j: the Hammersley set's second coordinate
+        base_v = np.zeros(n_rays)
+        bits, scale = j.copy(), 0.5
+        while bits.any():
+            base_v += (bits & 1) * scale
+            bits >>= 1
+            scale *= 0.5
+        keys = np.asarray(keys).astype(np.uint64) * np.uint64(2)
         per = max(1, batch // n_rays)
         for s in range(0, k, per):
-            p, n = points[s : s + per], normals[s : s + per]
+            p, n, key = points[s : s + per], normals[s : s + per].astype(np.float64), keys[s : s + per]
             t1, t2 = frisvad_basis(n)
-            r1 = rng.random((len(p), n_rays))
-            phi = 2.0 * np.pi * rng.random((len(p), n_rays))
-            # cosine-weighted: the AO integral's cos term becomes the density
+            r1 = (base_u + uniform(seed, AO, key)[:, None]) % 1.0
+            phi = 2.0 * np.pi * ((base_v + uniform(seed, AO, key + np.uint64(1))[:, None]) % 1.0)
             a, b, c = np.sqrt(r1) * np.cos(phi), np.sqrt(r1) * np.sin(phi), np.sqrt(1.0 - r1)
             d = a[..., None] * t1[:, None] + b[..., None] * t2[:, None] + c[..., None] * n[:, None]
-            o = np.broadcast_to((p + eps * n)[:, None], d.shape)
-            rays = self._rays(o.reshape(-1, 3), d.reshape(-1, 3))
-            blocked = self.scene.test_occlusions(rays, tnear=0.0, tfar=float(distance)).numpy()
+            rays = np.empty(d.shape[:2] + (6,), np.float32)
+            rays[..., :3] = (p + eps * n)[:, None]
+            rays[..., 3:] = d
+            blocked = self.scene.test_occlusions(o3d.core.Tensor.from_numpy(rays.reshape(-1, 6)), tnear=0.0,
+                                                 tfar=float(distance)).numpy()
             out[s : s + per] = 1.0 - blocked.reshape(len(p), n_rays).mean(axis=1)
         return out

@@ -66,7 +66,9 @@ class BakeSettings:
         Texels baked at once, rounded down to whole rows (bounds the working
         memory: about 0.5 KB per texel of a tile).
     seed : int
-        Seed of the jitter and AO directions (bakes are reproducible).
+        Seed of the jitter and AO directions. Every random number is hashed from
+        the seed and the texel sample it serves, so a bake is reproducible and the
+        same however its rows are split (bands, or tiles baked apart and stitched).
     """
 
     maps: tuple[str, ...] = ("normal", "height", "bump")

@@ -3,13 +3,16 @@
 A job file (TOML) lists displace / bake / render / compare jobs with the options
 of their ``*_files`` functions (`load_jobfile`); `run_batch` runs them on a local
 process pool or a Dask cluster, skipping jobs whose outputs are complete and
-current according to the manifest in the output folder.
+current according to the manifest in the output folder. A bake job with
+``tiles = N`` runs as N tile tasks, on as many workers, and one stitch task
+(`Tiling`, see ``reliefkit.batch._tiles``).
 """
 
 from ._jobfile import BatchPlan, Job, JobFileError, load_jobfile, plan_jobs
 from ._manifest import Manifest, file_digest, job_key
 from ._registry import JobType, get_job_type, job_types, register_job
 from ._run import BatchResult, JobResult, run_batch
+from ._tiles import Tiling
 
 __all__ = [
     "load_jobfile",
@@ -19,6 +22,7 @@ __all__ = [
     "get_job_type",
     "job_types",
     "JobType",
+    "Tiling",
     "Job",
     "BatchPlan",
     "BatchResult",

@@ -1,15 +1,20 @@
 """Where jobs run: a local process pool, or a Dask cluster (local or remote).
 
-Both take ``(job, func, args)`` tasks and yield ``(job, outcome)`` as jobs
-finish, in completion order; an outcome is what `execute_job` returns, or a
-failed one made here when a job ran out of retries.
+Both take `Task` objects and yield ``(task, outcome)`` as tasks finish, in
+completion order; an outcome is what `execute_job` returns, or a failed one
+made here when a task ran out of retries. A task is one stage call: a whole
+job, or one tile or the stitch of a tiled job. A task runs only after the
+tasks it names in ``after`` succeeded; if one of them failed, it does not run
+and fails naming it.
 
 Local pool: `concurrent.futures.ProcessPoolExecutor` in the ``spawn`` context
 (Open3D's thread pools and ``fork`` do not mix). A worker process that dies
 breaks the pool: the pool is rebuilt and the jobs it held are resubmitted,
 each at most ``retries`` more times.
 
-Dask: ``client.submit(..., retries=retries, pure=False)``. A worker that dies
+Dask: ``client.submit(..., retries=retries, pure=False)``, a stitch task
+with its tiles' futures among the arguments, so the scheduler runs it once they
+are done, wherever it likes, and any worker may run any tile. A worker that dies
 mid-job has its job rescheduled on another worker by the scheduler (up to
 ``distributed.scheduler.allowed-failures`` times, then `KilledWorker`: set to
 ``retries`` on a cluster started here, the scheduler's own setting, default 3,
@@ -28,19 +33,54 @@ from collections import Counter, deque
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import InputError
 from ._jobfile import Job
-from ._worker import execute_job, init_pool_worker, run_in_pool
+from ._worker import execute_after, execute_job, init_pool_worker, run_in_pool
 
 __all__ = ["LocalPool", "DaskExecutor", "Task"]
 
-Task = tuple[Job, Callable[..., Any], dict[str, Any]]
+
+@dataclass(frozen=True, kw_only=True)
+class Task:
+    """One stage call of a batch.
+
+    Parameters
+    ----------
+    id : str
+        Unique in the batch: the job's name for a whole job,
+        ``<name>@tile<i>`` / ``<name>@stitch`` for the parts of a tiled one.
+    job : Job
+        The job it belongs to.
+    func : callable
+        The stage function (module-level, so it travels by reference).
+    args : dict
+        Its keyword arguments.
+    after : tuple of str
+        Ids of the tasks that must succeed before this one runs.
+    part : str or None
+        ``"tile"`` or ``"stitch"`` for the parts of a tiled job; None for a whole job.
+    rows : tuple of int or None
+        A tile's texel rows ``[r0, r1)``.
+    """
+
+    id: str
+    job: Job
+    func: Callable[..., Any] = field(repr=False)
+    args: dict[str, Any] = field(repr=False)
+    after: tuple[str, ...] = ()
+    part: str | None = None
+    rows: tuple[int, int] | None = None
 
 
 def _failed(error: str, attempts: int) -> dict[str, Any]:
     return {"status": "failed", "error": error, "seconds": 0.0, "attempts": attempts}
+
+
+def _blocked(failed: list[str]) -> dict[str, Any]:
+    return {**_failed(f"not run: {', '.join(failed)} failed", 0), "blocked": True}
 
 
 class LocalPool:
@@ -63,21 +103,35 @@ class LocalPool:
             initargs=(os.getpid(),),
         )
 
-    def run(self, tasks: list[Task]) -> Iterator[tuple[Job, dict[str, Any]]]:
-        queue = deque(tasks)
+    def run(self, tasks: list[Task]) -> Iterator[tuple[Task, dict[str, Any]]]:
+        waiting = [t for t in tasks if t.after]
+        queue = deque(t for t in tasks if not t.after)
         running: dict[Any, Task] = {}
         attempts: Counter[str] = Counter()
-        while queue or running:
+        ids = {t.id for t in tasks}
+        # task id -> final status; a dependency that is not a task of this run never ends
+        ended: dict[str, str] = {d: "missing" for t in waiting for d in t.after if d not in ids}
+        while queue or running or waiting:
+            for task in list(waiting):
+                failed = [d for d in task.after if ended.get(d, "done") != "done"]
+                if failed:
+                    waiting.remove(task)
+                    ended[task.id] = "failed"
+                    yield task, _blocked(failed)
+                elif all(d in ended for d in task.after):
+                    waiting.remove(task)
+                    queue.append(task)
+            if not queue and not running:
+                continue  # what still waits was unblocked or failed just above
             if queue and self._pool is None:
                 self._pool = self._new_pool()
             while queue:
                 task = queue.popleft()
-                running[self._pool.submit(run_in_pool, task[1], task[2])] = task
+                running[self._pool.submit(run_in_pool, task.func, task.args)] = task
             done, _ = wait(running, return_when=FIRST_COMPLETED)
             broken = False
             for future in done:
                 task = running.pop(future)
-                job = task[0]
                 try:
                     outcome = future.result()
                 except BrokenProcessPool:
@@ -86,14 +140,16 @@ class LocalPool:
                 except Exception as exc:  # noqa: BLE001 - a crash inside the stage; retried
                     error = f"{type(exc).__name__}: {exc}"
                 else:
-                    outcome["attempts"] = attempts[job.name] + 1
-                    yield job, outcome
+                    outcome["attempts"] = attempts[task.id] + 1
+                    ended[task.id] = outcome.get("status", "failed")
+                    yield task, outcome
                     continue
-                attempts[job.name] += 1
-                if attempts[job.name] <= self.retries:
+                attempts[task.id] += 1
+                if attempts[task.id] <= self.retries:
                     queue.append(task)
                 else:
-                    yield job, _failed(f"{error} ({attempts[job.name]} attempts)", attempts[job.name])
+                    ended[task.id] = "failed"
+                    yield task, _failed(f"{error} ({attempts[task.id]} attempts)", attempts[task.id])
             if broken and self._pool is not None:
                 # every job the broken pool held fails with it; they are requeued above
                 self._pool.shutdown(wait=True, cancel_futures=True)
@@ -149,28 +205,47 @@ class DaskExecutor:
             self.description = f"local Dask cluster of {n} worker(s)"
         self._futures: list[Any] = []
 
-    def run(self, tasks: list[Task]) -> Iterator[tuple[Job, dict[str, Any]]]:
+    def run(self, tasks: list[Task]) -> Iterator[tuple[Task, dict[str, Any]]]:
         from distributed import as_completed
 
-        by_key = {}
-        for job, func, args in tasks:
-            future = self._client.submit(
-                execute_job, func, args, key=f"relief-{job.name}-{uuid.uuid4().hex[:8]}", pure=False, retries=self.retries
-            )
-            by_key[future.key] = job
+        by_key: dict[str, Task] = {}
+        by_id: dict[str, Any] = {}
+        for task in tasks:  # a task's dependencies come before it (tiles, then their stitch)
+            key = f"relief-{task.id}-{uuid.uuid4().hex[:8]}"
+            if task.after:
+                deps = [by_id[d] for d in task.after]
+                future = self._client.submit(
+                    execute_after, task.func, task.args, list(task.after), *deps, key=key, pure=False, retries=self.retries
+                )
+            else:
+                future = self._client.submit(execute_job, task.func, task.args, key=key, pure=False, retries=self.retries)
+            by_key[future.key] = task
+            by_id[task.id] = future
             self._futures.append(future)
+        failed_ids: set[str] = set()
+        dependents = Counter(d for task in tasks for d in task.after)
         for future in as_completed(self._futures, loop=self._client.loop):
-            job = by_key[future.key]
+            task = by_key[future.key]
             try:
                 outcome = future.result()
             except Exception as exc:  # noqa: BLE001 - KilledWorker or a crash, after the retries
-                name = type(exc).__name__
-                reason = "its worker died every time it ran it" if name == "KilledWorker" else f"{name}: {exc}"
-                outcome = _failed(reason, self.retries + 1)
+                lost = [d for d in task.after if d in failed_ids or by_id[d].status == "error"]
+                if lost:  # a dependency erred: this task never ran
+                    outcome = _blocked(lost)
+                else:
+                    name = type(exc).__name__
+                    reason = "its worker died every time it ran it" if name == "KilledWorker" else f"{name}: {exc}"
+                    outcome = _failed(reason, self.retries + 1)
+                failed_ids.add(task.id)
             else:
                 outcome.setdefault("attempts", 1)
-            future.release()
-            yield job, outcome
+            # the cluster keeps a result while a future holds it: let go of each once no task needs it
+            for key in [task.id, *task.after]:
+                if key != task.id:
+                    dependents[key] -= 1
+                if dependents[key] == 0 and by_id[key].done():
+                    by_id[key].release()
+            yield task, outcome
         self._futures = []
 
     def interrupt(self) -> None:

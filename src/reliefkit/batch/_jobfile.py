@@ -18,6 +18,11 @@ A job file looks like this (every key but ``type`` is an option of that stage's
     high = "assets/*_high.obj"   # a glob: one job per matching file
     low = "{dir}/{stem}_low.obj" # fields of the match: {stem} {filename} {dir}
 
+A job of a type that can be tiled (``bake``) may also set ``tiles = 4`` (or
+``tile_rows = 1024``, or ``tile_rows = [[0, 1000], [1000, 2048]]``): it then runs
+as that many tile tasks, each baking a band of texel rows, and a stitch task
+(see ``reliefkit.batch._tiles``); the outputs are the same.
+
 Input paths are relative to the job file's folder, output paths to the output
 folder (default ``{name}`` for a folder output, ``{name}/<file>`` for a file).
 Every problem is collected, so one pass names all of them before anything runs.
@@ -35,6 +40,7 @@ from typing import Any
 
 from ..errors import InputError
 from ._registry import JobType, check_value, describe_type, get_job_type, job_types
+from ._tiles import TILE_OPTIONS, plan_tiles
 
 __all__ = ["Job", "BatchPlan", "JobFileError", "load_jobfile", "plan_jobs"]
 
@@ -69,6 +75,10 @@ class Job:
         Input parameters and the files they name (hashed into the job key).
     outputs : dict of str to str
         Output parameters and the file or folder each names.
+    tiles : tuple of (int, int)
+        For a job split into tiles (``tiles`` / ``tile_rows`` in the job file):
+        the half-open texel row range of each tile task, in order; empty for a
+        job run as one task. Not among ``args`` (nor in the job's key).
     """
 
     name: str
@@ -76,16 +86,20 @@ class Job:
     args: dict[str, Any]
     inputs: dict[str, str]
     outputs: dict[str, str]
+    tiles: tuple[tuple[int, int], ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable form (tuples become lists)."""
-        return {
+        data = {
             "name": self.name,
             "type": self.type,
             "args": {k: list(v) if isinstance(v, tuple) else v for k, v in self.args.items()},
             "inputs": dict(self.inputs),
             "outputs": dict(self.outputs),
         }
+        if self.tiles:
+            data["tiles"] = [list(t) for t in self.tiles]
+        return data
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -269,9 +283,17 @@ def _expand(
             job_type.check(checked)
         except InputError as exc:
             problems.append(f"{label}: {exc}")
+    tiles: tuple[tuple[int, int], ...] = ()
+    if job_type.tiling is not None and len(problems) == before:
+        try:
+            tiles = plan_tiles(job_type.tiling, checked)
+        except InputError as exc:
+            problems.append(f"{label}: {exc}")
     if len(problems) > before:
         return []
-    return _instantiate(job_type, label, entry.get("name"), checked, base, output, problems)
+    for key in TILE_OPTIONS:  # the batch's options, not the stage's
+        checked.pop(key, None)
+    return _instantiate(job_type, label, entry.get("name"), checked, base, output, problems, tiles)
 
 
 def _instantiate(
@@ -282,6 +304,7 @@ def _instantiate(
     base: Path,
     output: Path,
     problems: list[str],
+    tiles: tuple[tuple[int, int], ...] = (),
 ) -> list[Job]:
     globbed = [k for k in job_type.inputs if isinstance(values.get(k), str) and _GLOB_CHARS & set(values[k])]
     if len(globbed) > 1:
@@ -334,7 +357,7 @@ def _instantiate(
             if path is None:
                 return jobs
             args[key] = outputs[key] = str((output / path).resolve())
-        jobs.append(Job(name=name, type=job_type.name, args=args, inputs=inputs, outputs=outputs))
+        jobs.append(Job(name=name, type=job_type.name, args=args, inputs=inputs, outputs=outputs, tiles=tiles))
     return jobs
 
 

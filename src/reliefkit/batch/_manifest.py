@@ -7,6 +7,10 @@ current when its key is unchanged and every recorded output still exists with
 that size and hash, so a changed input, a missing file or a truncated or edited
 output all rerun the job. The manifest is rewritten atomically after each job,
 so a killed batch leaves the last complete version.
+
+A tiled job that has not been stitched yet has an entry with its key and its
+finished ``tiles`` (rows, path, size, SHA-256) but no ``outputs``: it is not
+current, and a re-run reuses exactly the tiles that still verify.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from typing import Any
 from .._atomic import atomic_write_text
 from ._jobfile import Job
 from ._registry import get_job_type
+from ._tiles import TILE_DIR
 
 __all__ = ["Manifest", "job_key", "file_digest", "TEMP_MARK"]
 
@@ -96,16 +101,42 @@ class Manifest:
         entry = self.entries.get(name)
         if not entry or entry.get("key") != key or not entry.get("outputs"):
             return False
-        for record in entry["outputs"]:
-            path = self.folder / record["path"]
-            try:
-                if path.stat().st_size != record["size"]:
-                    return False
-            except OSError:
+        return all(self._intact(record) for record in entry["outputs"])
+
+    def verified_tiles(self, name: str, key: str) -> dict[tuple[int, int], str]:
+        """Tiles of unfinished tiled job ``name`` recorded with ``key`` and still intact: rows to absolute path."""
+        entry = self.entries.get(name)
+        if not entry or entry.get("key") != key:
+            return {}
+        tiles = {}
+        for record in entry.get("tiles", []):
+            if self._intact(record):
+                tiles[tuple(record["rows"])] = str(self.folder / record["path"])
+        return tiles
+
+    def keep_tiles(self, name: str, key: str, kept: set[tuple[int, int]]) -> None:
+        """Job ``name`` is being (re)done in tiles: keep the records of the ``kept`` rows only, and no
+        outputs, so it is not current until its stitch is recorded (call `save` after)."""
+        records = [r for r in self.entries.get(name, {}).get("tiles", []) if tuple(r["rows"]) in kept]
+        self.entries[name] = {"key": key, "tiles": records}
+
+    def record_tile(self, name: str, key: str, rows: tuple[int, int], path: str) -> None:
+        """Hash tile file ``path`` (rows ``[r0, r1)``) into job ``name``'s entry; write the manifest."""
+        entry = self.entries.setdefault(name, {"key": key, "tiles": []})
+        tiles = [r for r in entry.setdefault("tiles", []) if tuple(r["rows"]) != tuple(rows)]
+        tiles.append({"rows": list(rows), "path": os.path.relpath(path, self.folder), "size": os.path.getsize(path),
+                      "sha256": file_digest(path)})
+        entry["tiles"] = sorted(tiles, key=lambda r: r["rows"])
+        self.save()
+
+    def _intact(self, record: dict[str, Any]) -> bool:
+        path = self.folder / record["path"]
+        try:
+            if path.stat().st_size != record["size"]:
                 return False
-            if file_digest(path) != record["sha256"]:
-                return False
-        return True
+        except OSError:
+            return False
+        return file_digest(path) == record["sha256"]
 
     def outputs_of(self, name: str) -> list[str]:
         """Absolute paths of the outputs recorded for job ``name``."""
@@ -146,7 +177,8 @@ def collect_outputs(job: Job, summary: Any) -> list[str]:
     for param, path in job.outputs.items():
         if job_type.is_folder_output(param):
             if os.path.isdir(path):
-                for root, _, names in os.walk(path):
+                for root, dirs, names in os.walk(path):
+                    dirs[:] = [d for d in dirs if d != TILE_DIR]  # a tiled job's work files, not outputs
                     files.update(os.path.join(root, n) for n in names if not _is_temp(n))
         elif os.path.isfile(path):
             files.add(path)

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from ..errors import InputError
+from ._tiles import TILE_OPTIONS, Tiling
 
 __all__ = ["JobType", "register_job", "get_job_type", "job_types", "check_value", "describe_type"]
 
@@ -63,6 +64,10 @@ class JobType:
     settings : type or None
         The stage's settings dataclass; `check` builds it from a job's options
         so that its own checks (ranges, known names) run before the batch does.
+    tiling : Tiling or None
+        How a job of this type splits into tile tasks and a stitch task
+        (``tiles`` / ``tile_rows`` options, see `reliefkit.batch._tiles`);
+        None: it cannot be split.
     """
 
     name: str
@@ -73,6 +78,7 @@ class JobType:
     required: frozenset[str]
     aliases: dict[str, str] = field(default_factory=dict)
     settings: type | None = None
+    tiling: Tiling | None = None
 
     def __post_init__(self) -> None:
         unknown = (set(self.outputs) | set(self.inputs)) - set(self.options)
@@ -86,6 +92,19 @@ class JobType:
             raise InputError(f"job type {self.name!r}: aliases {bad_alias} must map new names to parameters")
         if not self.outputs:
             raise InputError(f"job type {self.name!r} declares no output parameter: pass outputs={{'out': '{{name}}/file.ext'}}")
+        if self.tiling is not None and self.tile_folder_param is None:
+            raise InputError(f"job type {self.name!r} is tiled but has no folder output for its tiles: "
+                             "give it one, e.g. outputs={'outdir': '{name}'}")
+
+    @property
+    def tile_folder_param(self) -> str | None:
+        """The folder output whose hidden ``.tiles`` folder holds a tiled job's tiles (the first one)."""
+        return next((p for p in self.outputs if self.is_folder_output(p)), None)
+
+    @property
+    def path_params(self) -> set[str]:
+        """Input and output parameters (passed to tile and stitch functions only if they name them)."""
+        return set(self.inputs) | set(self.outputs)
 
     @property
     def function_name(self) -> str:
@@ -139,6 +158,8 @@ class _Registry:
             for key in ("options", "settings"):
                 if isinstance(spec.get(key), str):
                     spec[key] = getattr(stage, spec[key])
+            if "tiling" in spec:
+                spec["tiling"] = _lazy_tiling(stage, spec)
         except (ImportError, AttributeError) as exc:
             raise InputError(
                 f"job type {name!r} is not available: {module}.{func} cannot be imported ({exc}); "
@@ -152,6 +173,20 @@ class _Registry:
 _REGISTRY = _Registry()
 
 
+def _lazy_tiling(stage: types.ModuleType, spec: dict[str, Any]) -> Tiling | None:
+    """The `Tiling` of a built-in from the names of its functions; None where the stage lacks them."""
+    names = spec["tiling"]
+    if not all(hasattr(stage, n) for n in names.values()):
+        return None  # an older stage: its jobs cannot be split, `tiles` is an unknown key
+    size_default = 1024
+    settings = spec.get("settings") or spec.get("options")
+    if dataclasses.is_dataclass(settings):
+        by_name = {f.name: f for f in dataclasses.fields(settings)}
+        if "size" in by_name and by_name["size"].default is not dataclasses.MISSING:
+            size_default = by_name["size"].default
+    return Tiling(**{k: getattr(stage, n) for k, n in names.items()}, size_default=size_default)
+
+
 def register_job(
     name: str,
     func: Callable[..., Mapping[str, Any]],
@@ -161,6 +196,7 @@ def register_job(
     options: Mapping[str, Any] | type | None = None,
     aliases: Mapping[str, str] | None = None,
     settings: type | None = None,
+    tiling: Tiling | None = None,
     strict: bool = True,
 ) -> JobType:
     """Register (or replace) the job type ``name`` running ``func``.
@@ -189,6 +225,9 @@ def register_job(
     settings : dataclass, optional
         Settings class checked at plan time (default: ``options`` if that is
         a dataclass), see `JobType.check`.
+    tiling : Tiling, optional
+        Lets jobs of this type be split into tile tasks and a stitch task;
+        adds the options ``tiles`` and ``tile_rows``.
     strict : bool
         Whether naming an input, alias or optional output that is not a
         parameter is an error (True) or ignored (False, for the built-ins).
@@ -218,6 +257,12 @@ def register_job(
                 if p.default is not p.empty and p.name not in options:
                     options[p.name] = hints.get(p.name, Any)
     options = dict(options)
+    if tiling is not None:
+        clash = sorted(set(TILE_OPTIONS) & set(options))
+        if clash:
+            raise InputError(f"job type {name!r}: {clash} are parameters of {_qualname(func)} and tiling options; "
+                             "rename the parameters or register it without tiling")
+        options.update(TILE_OPTIONS)
     outputs = dict(outputs)
     aliases = dict(aliases or {})
     if not strict:
@@ -233,7 +278,7 @@ def register_job(
     )
     job_type = JobType(
         name=name, func=func, outputs=outputs, inputs=tuple(inputs), options=options, required=required,
-        aliases=aliases, settings=settings,
+        aliases=aliases, settings=settings, tiling=tiling,
     )
     _REGISTRY.add(job_type)
     return job_type
@@ -383,6 +428,7 @@ _REGISTRY.add_lazy(
     "bake", "reliefkit.bake", "bake_files",
     outputs={"outdir": "{name}", "gltf": None}, options="BakeSettings",
     aliases={"high": "high_path", "low": "low_path", "cage": "cage_path"},
+    tiling={"split": "tile_rows", "tile": "bake_tile_files", "stitch": "stitch_tiles"},
 )
 _REGISTRY.add_lazy(
     "render", "reliefkit.render", "render_files",

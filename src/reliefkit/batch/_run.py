@@ -1,8 +1,9 @@
 """Running a batch: skip what is current, run the rest, record each job as it ends.
 
 Only this process writes the manifest and ``batch.json`` (both atomically, after
-every job), so a batch killed at any moment leaves a valid manifest naming the
-jobs that completed, and each stage's outputs are whole files or absent.
+every job, and after every tile of a tiled job), so a batch killed at any moment
+leaves a valid manifest naming the jobs (and tiles) that completed, and each
+stage's outputs are whole files or absent.
 """
 
 from __future__ import annotations
@@ -16,10 +17,12 @@ from typing import Any, Literal
 from .._atomic import atomic_write_text
 from .._progress import ProgressCallback, report
 from ..errors import InputError
-from ._executors import DaskExecutor, LocalPool
+from ._executors import DaskExecutor, LocalPool, Task
 from ._jobfile import BatchPlan, Job
 from ._manifest import TEMP_MARK, Manifest, collect_outputs, file_digest, job_key, remove_temporaries
 from ._registry import get_job_type
+from ._tiled import TiledJobs
+from ._tiles import clear_tiles, tile_folder
 
 __all__ = ["JobResult", "BatchResult", "run_batch"]
 
@@ -34,6 +37,10 @@ class JobResult:
 
     ``seconds`` is the stage call's wall time in its worker (0 when skipped);
     ``outputs`` are absolute paths; ``error`` is the one-line reason of a failure.
+    A tiled job's ``seconds`` add up its tiles' and its stitch's (``stitch_seconds``);
+    ``tiles`` holds one dict per tile: ``rows`` [r0, r1), ``status`` (``skipped``
+    when a previous run's tile was reused), ``seconds``, ``worker``, ``attempts``,
+    ``error``; ``worker`` and ``attempts`` are the stitch's.
     """
 
     name: str
@@ -46,9 +53,11 @@ class JobResult:
     worker: str | None = None
     warnings: tuple[str, ...] = ()
     summary: dict[str, Any] | None = None
+    tiles: tuple[dict[str, Any], ...] = ()
+    stitch_seconds: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        data = {
             "name": self.name,
             "type": self.type,
             "status": self.status,
@@ -60,6 +69,10 @@ class JobResult:
             "warnings": list(self.warnings),
             "summary": self.summary,
         }
+        if self.tiles:
+            data["tiles"] = [dict(t) for t in self.tiles]
+            data["stitch_seconds"] = None if self.stitch_seconds is None else round(self.stitch_seconds, 3)
+        return data
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -189,6 +202,7 @@ def run_batch(
             continue
         keys[job.name] = job_key(job, digests=digests)
         if not force and manifest.is_current(job.name, keys[job.name]):
+            _clear_stale_tiles(job)
             finish(JobResult(name=job.name, type=job.type, status="skipped", outputs=tuple(manifest.outputs_of(job.name))))
         else:
             to_run.append(job)
@@ -202,14 +216,28 @@ def run_batch(
             else:
                 executor = LocalPool(processes=processes, retries=retries)
             description = executor.description
+            tiled = TiledJobs(manifest)
+            tasks: list[Task] = []
             for job in to_run:
                 remove_temporaries(job)
-                manifest.entries.pop(job.name, None)
-            # an entry means "these outputs are whole and current": not while being redone
+                if job.tiles:  # keeps the tiles that verify; drops the outputs
+                    tasks.extend(tiled.tasks(job, keys[job.name], force=force))
+                else:
+                    manifest.entries.pop(job.name, None)
+                    _clear_stale_tiles(job)  # of an earlier, tiled and unfinished, run of it
+                    tasks.append(Task(id=job.name, job=job, func=get_job_type(job.type).func, args=job.args))
+            # an entry with outputs means "these are whole and current": not while being redone
             manifest.save()
-            tasks = [(job, get_job_type(job.type).func, job.args) for job in to_run]
-            for job, outcome in executor.run(tasks):
-                finish(_record(job, outcome, keys[job.name], manifest))
+            for task, outcome in executor.run(tasks):
+                job = task.job
+                if task.part is not None:
+                    outcome = tiled.report(task, outcome)
+                    if outcome is None:  # more tiles to come; this one is in the manifest
+                        continue
+                result = _record(job, outcome, keys[job.name], manifest)
+                if job.tiles and result.status == "done":
+                    tiled.finished(job)
+                finish(result)
                 atomic_write_text(output / BATCH_JSON, _dumps(snapshot(description).to_dict()))
     except KeyboardInterrupt:
         if executor is not None:
@@ -224,12 +252,24 @@ def run_batch(
     return batch
 
 
+def _clear_stale_tiles(job: Job) -> None:
+    """Delete the tile folder of a job run whole, or current (left by a batch killed between
+    recording the stitch and deleting the tiles)."""
+    job_type = get_job_type(job.type)
+    if job_type.tiling is not None:
+        clear_tiles(tile_folder(job.outputs, job_type.tile_folder_param))
+
+
 def _record(job: Job, outcome: dict[str, Any], key: str, manifest: Manifest) -> JobResult:
-    worker = f"{outcome.get('host', '?')}:{outcome.get('pid', '?')}"
+    worker = f"{outcome.get('host', '?')}:{outcome['pid']}" if "pid" in outcome else None
+    stitch = outcome.get("stitch_seconds")
     common = dict(
         name=job.name, type=job.type, seconds=float(outcome.get("seconds", 0.0)), attempts=int(outcome.get("attempts", 1)),
-        worker=worker, warnings=tuple(outcome.get("warnings", ())),
+        worker=worker, warnings=tuple(outcome.get("warnings", ())), tiles=tuple(outcome.get("tiles", ())),
+        stitch_seconds=None if stitch is None else float(stitch),
     )
+    # a worker killed mid-write (then retried elsewhere) left its temporary file: nothing writes there now
+    remove_temporaries(job)
     if outcome.get("status") != "done":
         status = "interrupted" if outcome.get("status") == "interrupted" else "failed"
         return JobResult(status=status, error=str(outcome.get("error", "unknown error")), **common)

@@ -19,7 +19,7 @@ from typing import Any
 
 from ..errors import ReliefError
 
-__all__ = ["execute_job", "run_in_pool", "init_pool_worker"]
+__all__ = ["execute_job", "execute_after", "run_in_pool", "init_pool_worker"]
 
 _PARENT_POLL_S = 0.5
 
@@ -54,6 +54,22 @@ def execute_job(func: Callable[..., Mapping[str, Any]], args: dict[str, Any]) ->
     outcome["warnings"] = list(dict.fromkeys(f"{w.category.__name__}: {w.message}" for w in caught))
     outcome["seconds"] = time.perf_counter() - start
     return outcome
+
+
+def execute_after(
+    func: Callable[..., Mapping[str, Any]], args: dict[str, Any], names: list[str], *outcomes: dict[str, Any]
+) -> dict[str, Any]:
+    """`execute_job`, once the tasks ``names`` (whose ``outcomes`` Dask passes in) succeeded.
+
+    A Dask task that depends on others gets their results as arguments; a
+    dependency that *failed* (its own bad-input answer) still returned, so this
+    checks, and does not run ``func`` after a failed tile.
+    """
+    failed = [n for n, o in zip(names, outcomes) if o.get("status") != "done"]
+    if failed:
+        return {"status": "failed", "error": f"not run: {', '.join(failed)} failed", "seconds": 0.0, "blocked": True,
+                "pid": os.getpid(), "host": os.uname().nodename}
+    return execute_job(func, args)
 
 
 def init_pool_worker(parent_pid: int) -> None:

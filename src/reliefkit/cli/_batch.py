@@ -14,6 +14,7 @@ import typer
 from rich.table import Table
 
 from ..batch import BatchPlan, JobResult, load_jobfile, run_batch
+from ..batch._tiles import tile_count_label
 from ..errors import ProcessingError
 from ._progress import console, progress_bar
 
@@ -41,19 +42,30 @@ def _terminate_as_interrupt() -> Iterator[None]:
 
 
 def _print_plan(plan: BatchPlan) -> None:
-    table = Table(title=f"{len(plan.jobs)} job(s) -> {plan.output}", show_lines=False)
-    for column in ("job", "type", "inputs", "outputs", "options"):
+    tiled = [job for job in plan.jobs if job.tiles]
+    tasks = len(plan.jobs) + sum(len(job.tiles) for job in tiled)
+    title = f"{len(plan.jobs)} job(s) -> {plan.output}"
+    if tiled:
+        title += f" ({tasks} tasks: {len(tiled)} job(s) in tiles, each stitched after its tiles)"
+    table = Table(title=title, show_lines=False)
+    columns = ("job", "type", "inputs", "outputs", "options") + (("tiles",) if tiled else ())
+    for column in columns:
         table.add_column(column, overflow="fold")
     for job in plan.jobs:
         options = {k: v for k, v in job.args.items() if k not in job.inputs and k not in job.outputs}
-        table.add_row(
+        row = [
             job.name,
             job.type,
             "\n".join(f"{k}={v}" for k, v in job.inputs.items()),
             "\n".join(f"{k}={v}" for k, v in job.outputs.items()),
             json.dumps(options, default=str),
-        )
+        ]
+        if tiled:
+            row.append(str(len(job.tiles)) if job.tiles else "")
+        table.add_row(*row)
     console.print(table)
+    for job in tiled:  # below the table, where a narrow terminal does not fold the bands
+        console.print(f"{job.name}: {tile_count_label(job.tiles)}, then one stitch", highlight=False)
 
 
 def batch_command(
@@ -80,6 +92,10 @@ def batch_command(
 
     def line(result: JobResult) -> None:
         detail = f"{result.seconds:.2f} s" if result.status == "done" else (result.error or "")
+        if result.tiles:
+            ran = [t for t in result.tiles if t["status"] == "done"]
+            workers = len({t["worker"] for t in ran})
+            detail += f" ({len(ran)} of {len(result.tiles)} tiles baked on {workers} worker(s), then stitched)"
         if result.warnings:
             detail += f" ({len(result.warnings)} warning(s), see batch.json)"
         style = _STYLES[result.status]

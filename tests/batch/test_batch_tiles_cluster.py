@@ -1,0 +1,188 @@
+"""Tiled jobs on a real Dask scheduler with two workers on 127.0.0.1 (the ``cluster`` fixture, conftest.py).
+
+The tiles of one job are separate Dask tasks, so they spread over both workers;
+the stitch task gets their futures and runs after them. The real bake: spot
+displaced by skimage's brick (Loop level 1) baked back onto spot, 64 x 64
+normal + height + bump, in 4 tiles, against the same job untiled.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import threading
+import time
+import warnings
+from pathlib import Path
+
+import pytest
+
+from reliefkit.batch import load_jobfile, run_batch
+from reliefkit.batch._tiles import TILE_DIR
+
+pytest.importorskip("distributed")
+
+pytestmark = pytest.mark.slow
+
+TOY = """
+[[jobs]]
+type = "toy-rows"
+name = "{{stem}}"
+src = "assets/a.txt"
+size = 12
+sleep = {sleep}
+{extra}
+"""
+
+
+def _toy_plan(tmp_path, extra: str, *, sleep: float, output: str):
+    (tmp_path / "jobs.toml").write_text(TOY.format(extra=extra, sleep=sleep))
+    return load_jobfile(tmp_path / "jobs.toml", output=tmp_path / output)
+
+
+def _tile_workers(plan) -> list[str]:
+    (job,) = json.loads((plan.output / "batch.json").read_text())["jobs"]
+    return [t["worker"] for t in job["tiles"]]
+
+
+def test_run_batch_dask_tiles_run_on_both_workers(cluster, tmp_path, toy_rows_type, toy_assets):
+    address, client, _ = cluster
+    pids = set(client.run(os.getpid).values())
+    untiled = _toy_plan(tmp_path, "", sleep=0.0, output="untiled")
+    (first,) = run_batch(untiled, scheduler=address).results
+    assert first.status == "done", first.error
+    # long enough tiles that neither worker finishes its first before the other starts
+    plan = _toy_plan(tmp_path, "tiles = 4", sleep=0.4, output="tiled")
+    (result,) = run_batch(plan, scheduler=address).results
+    assert result.status == "done", result.error
+    workers = _tile_workers(plan)
+    assert len(workers) == 4 and {int(w.rsplit(":", 1)[1]) for w in workers} == pids  # both workers baked tiles
+    assert int(result.worker.rsplit(":", 1)[1]) in pids  # the stitch ran on the cluster too
+    assert (plan.output / "a" / "rows.txt").read_bytes() == (untiled.output / "a" / "rows.txt").read_bytes()
+    assert not (plan.output / "a" / TILE_DIR).exists()
+
+
+def test_run_batch_dask_failed_tile_blocks_stitch_and_rerun_redoes_it(cluster, tmp_path, toy_rows_type, toy_assets):
+    address, _, _ = cluster
+    block = tmp_path / "block"
+    block.write_text("")
+    plan = _toy_plan(tmp_path, f'tiles = 3\nblock = "{block}"', sleep=0.0, output="tiled")
+    (result,) = run_batch(plan, scheduler=address).results
+    assert result.status == "failed"
+    assert result.error == f"tile rows 0-4: InputError: toy tile of rows 0-4 is blocked by {block}"
+    assert result.worker is None and not (plan.output / "a" / "rows.txt").exists()  # the stitch never ran
+    block.unlink()
+    (result,) = run_batch(plan, scheduler=address).results
+    assert result.status == "done", result.error
+    assert [t["status"] for t in result.tiles] == ["done", "skipped", "skipped"]
+
+
+@pytest.fixture(scope="module")
+def bake_jobfile(real_assets, tmp_path_factory) -> Path:
+    from reliefkit.displace import displace_files
+
+    folder = tmp_path_factory.mktemp("tiled-bake")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # spot's few out-of-square UVs; irrelevant here
+        displace_files(real_assets["spot"], folder / "spot_high.obj", height=real_assets["brick"], scale=0.02, level=1)
+    path = folder / "jobs.toml"
+    path.write_text(f"""
+[defaults.bake]
+size = 64
+padding = 2
+maps = ["normal", "height", "bump"]
+[[jobs]]
+type = "bake"
+name = "whole"
+high = "spot_high.obj"
+low = "{real_assets['spot']}"
+[[jobs]]
+type = "bake"
+name = "tiled"
+high = "spot_high.obj"
+low = "{real_assets['spot']}"
+tiles = 4
+""")
+    return path
+
+
+def _normalised(path: Path, root: Path) -> bytes:
+    """File bytes; for bake.json, less its timings and with the job's folder renamed."""
+    if path.suffix != ".json":
+        return path.read_bytes()
+
+    def strip(value):
+        if isinstance(value, dict):
+            return {k: strip(v) for k, v in value.items() if k not in ("timings", "seconds")}
+        if isinstance(value, list):
+            return [strip(v) for v in value]
+        return value.replace(str(root), "<out>") if isinstance(value, str) else value
+
+    return json.dumps(strip(json.loads(path.read_text())), sort_keys=True).encode()
+
+
+def test_run_batch_dask_tiled_bake_matches_untiled(cluster, bake_jobfile, tmp_path):
+    import reliefkit.bake
+
+    if not hasattr(reliefkit.bake, "bake_tile_files"):
+        pytest.skip("reliefkit.bake has no bake_tile_files yet: tiled bakes are not available")
+    address, client, _ = cluster
+    pids = set(client.run(os.getpid).values())
+    plan = load_jobfile(bake_jobfile, output=tmp_path / "out")
+    whole_job, tiled_job = plan.jobs
+    assert not whole_job.tiles and tiled_job.tiles == tuple(reliefkit.bake.tile_rows(64, 4))
+    # one after the other, so the tiled job has the cluster to itself
+    for job in (whole_job, tiled_job):
+        (result,) = run_batch(dataclasses.replace(plan, jobs=(job,)), scheduler=address).results
+        assert result.status == "done", result.error
+    whole, tiled = (plan.output / name for name in ("whole", "tiled"))
+    files = sorted(p.name for p in whole.iterdir())
+    assert files == ["bake.json", "bump.png", "coverage.png", "height.exr", "normal.png"]
+    assert sorted(p.name for p in tiled.iterdir()) == files  # and no .tiles folder left
+    for name in files:
+        assert _normalised(tiled / name, tiled) == _normalised(whole / name, whole), name
+    # both workers baked tiles (the scheduler gives each idle worker one of the four at once)
+    workers = _tile_workers_of(plan, "tiled")
+    assert len(workers) == 4 and {int(w.rsplit(":", 1)[1]) for w in workers} == pids
+
+
+def _tile_workers_of(plan, name: str) -> list[str]:
+    jobs = {j["name"]: j for j in json.loads((plan.output / "batch.json").read_text())["jobs"]}
+    return [t["worker"] for t in jobs[name]["tiles"]]
+
+
+def _executing(dask_worker) -> list[str]:
+    """Keys the worker is running right now (not merely holding in its queue)."""
+    return [ts.key for ts in dask_worker.state.executing]
+
+
+def test_run_batch_dask_worker_killed_mid_tile_loses_nothing(cluster, tmp_path, toy_rows_type, toy_assets):
+    # last in this module: it leaves the cluster one worker short
+    address, client, _ = cluster
+    pids = client.run(os.getpid)
+    untiled = _toy_plan(tmp_path, "", sleep=0.0, output="untiled")
+    run_batch(untiled, processes=1)
+    plan = _toy_plan(tmp_path, "tiles = 2", sleep=1.0, output="tiled")
+    outcome = {}
+    runner = threading.Thread(target=lambda: outcome.update(batch=run_batch(plan, scheduler=address)))
+    runner.start()
+    killed_pid, lost_keys = None, []
+    deadline = time.monotonic() + 60
+    while killed_pid is None and time.monotonic() < deadline and runner.is_alive():
+        for addr, keys in client.run(_executing).items():
+            if any("@tile" in k for k in keys):
+                killed_pid, lost_keys = pids[addr], keys
+                os.kill(killed_pid, signal.SIGKILL)
+                break
+        time.sleep(0.01)
+    runner.join(timeout=120)
+    assert lost_keys, "no worker was running a tile: nothing was killed mid-tile"
+    (result,) = outcome["batch"].results
+    assert result.status == "done", result.error
+    lost_tile = int(lost_keys[0].split("@tile")[1].split("-")[0])
+    assert not result.tiles[lost_tile]["worker"].endswith(f":{killed_pid}")  # redone by the surviving worker
+    assert (plan.output / "a" / "rows.txt").read_bytes() == (untiled.output / "a" / "rows.txt").read_bytes()
+    leftovers = [f for _, _, files in os.walk(plan.output) for f in files if ".tmp" in f]
+    assert leftovers == [] and not (plan.output / "a" / TILE_DIR).exists()
