@@ -37,6 +37,8 @@ def child(level: int, scheme: str) -> dict:
     low = rk.load_mesh(ROOT / "tests" / "data" / "spot.obj")
     height = as_texture(skimage.data.brick())
     settings = DisplaceSettings(scheme=scheme, level=level, scale=0.02)
+    # import libigl (vertex_normals) before timing: a one-off ~0.5 s that is not the work
+    rk.vertex_normals(low.vertices[:3], low.faces[:1] * 0 + np.arange(3))
     rss0 = _rss_mb()
     t0 = time.perf_counter()
     normals = rk.vertex_normals(low.vertices, low.faces)
