@@ -89,7 +89,9 @@ def test_compare_files_bad_input_writes_nothing(tmp_path, inputs):
     assert not out.exists()
 
 
-@pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="Debian's chromium is not installed")
+# CI installs chromium (.ci/run), so there a missing browser is a failure, not a skip
+@pytest.mark.skipif(not os.path.exists(CHROMIUM) and not os.environ.get("CI"),
+                    reason="Debian's chromium is not installed (apt-get install chromium)")
 def test_report_opens_in_headless_chromium(report, tmp_path):
     out, _ = report
     shot = tmp_path / "shot.png"
