@@ -189,3 +189,46 @@ def test_bump_layer_needs_a_texture():
 
     with pytest.raises(InputError, match="height map"):
         Layer(texture=(0.5, 0.5, 0.5), kind="bump")
+
+
+def _flat_scene(material):
+    from reliefkit.mesh import plane
+
+    mesh = plane().tessellate(4, 4)
+    cam = Camera(eye=(0.5, -0.4, 1.2), target=(0.5, 0.5, 0), up=(0, 0, 1), fov=50, width=40, height=40)
+    return Scene(objects=(SceneObject(mesh=mesh, material=material),), camera=cam,
+                 lights=(DirectionalLight.from_angles(30.0, 40.0),))
+
+
+def test_rgb_height_map_is_read_as_luminance(rng):
+    """render, displace and compare must see the same surface in an RGB height map: its luminance."""
+    rgb = rng.random((32, 32, 3)).astype(np.float32)
+    gray = Texture(rgb).luminance()
+    a = render(_flat_scene(Material(shading="bump", height_map=Texture(rgb), bump_scale=0.02)))
+    b = render(_flat_scene(Material(shading="bump", height_map=gray, bump_scale=0.02)))
+    np.testing.assert_allclose(a.shading_normal, b.shading_normal, atol=1e-6)
+
+
+def test_bump_map_under_texture_transform_matches_height_map(rng):
+    """A derivative map is d h/d(s, t); under M_T it is chain-ruled like the height map's differences."""
+    # a linear ramp h = 0.3 s + 0.7 t has exact derivatives everywhere (no texel error)
+    st = np.stack(np.meshgrid((np.arange(32) + 0.5) / 32, 1 - (np.arange(32) + 0.5) / 32), -1)
+    h = (0.3 * st[..., 0] + 0.7 * st[..., 1]).astype(np.float32)
+    bump = np.zeros((32, 32, 2), np.float32) + np.array([0.3, 0.7], np.float32)
+    mt = TextureTransform.scale(2.0, 2.0)  # (s, t) = (u, v) / 2 stays inside the ramp
+    a = render(_flat_scene(Material(shading="bump", height_map=Texture(h), bump_scale=0.05, transform=mt,
+                                    address_mode="clamp")))
+    b = render(_flat_scene(Material(shading="bump", bump_map=Texture(bump), bump_scale=0.05, transform=mt)))
+    inside = a.object_id >= 0
+    np.testing.assert_allclose(a.shading_normal[inside], b.shading_normal[inside], atol=2e-3)
+
+
+def test_normal_map_convention_read_from_bake_tag(tmp_path):
+    """relief bake tags normal.png with reliefkit:y; the CLI picks the convention from it."""
+    from reliefkit.textures import normal_map_convention, png_text, save_texture
+
+    p = save_texture(np.full((4, 4, 3), 0.5, np.float32), tmp_path / "n.png", metadata={"reliefkit:y": "directx"})
+    assert png_text(p)["reliefkit:y"] == "directx"
+    assert normal_map_convention(p) == "directx"
+    assert normal_map_convention(save_texture(np.zeros((4, 4, 3)), tmp_path / "plain.png")) == "opengl"
+    assert normal_map_convention(None) == "opengl"

@@ -11,6 +11,7 @@ import typer
 
 from ..compare import compare_files
 from ..errors import InputError
+from ..textures import normal_map_convention
 from ._progress import console, progress_bar
 
 
@@ -43,6 +44,7 @@ def compare_command(
     midlevel: Annotated[float, typer.Option("--midlevel", help="Height value that does not move.")] = 0.5,
     bump_from: Annotated[Optional[Path], typer.Option("--bump-from", help="Coarse mesh of the bump path (instead of LOW).")] = None,
     normal_map: Annotated[Optional[Path], typer.Option("--normal-map", help="Tangent-space normal map for the bump path.")] = None,
+    normal_map_y: Annotated[Optional[str], typer.Option("--normal-map-y", help="Green channel of --normal-map: opengl or directx (default: its reliefkit:y tag from `relief bake`, else opengl).")] = None,
     disp_from: Annotated[Optional[Path], typer.Option("--disp-from", help="Already-displaced mesh for the displacement path.")] = None,
     scene: Annotated[Optional[Path], typer.Option("--scene", help="Scene template (TOML/JSON): camera, lights, ground, material.")] = None,
     sweep: Annotated[Optional[list[str]], typer.Option("--sweep", help="NAME=START:STOP:COUNT (or NAME=a,b,c); NAME in amplitude, light_elevation, light_azimuth, view_angle, camera_azimuth. Repeat for a grid.")] = None,
@@ -78,7 +80,8 @@ def compare_command(
     options: dict = dict(midlevel=midlevel, width=width, height_px=height_px, fov=fov,
                          light_intensity=light_intensity, ambient=ambient, ground=ground, specular=specular,
                          supersample=supersample, terminator_fix=terminator_fix, grazing_angle=grazing_angle,
-                         scheme=scheme, disp_normals=disp_normals, level=level, max_edge=None if level is not None else max_edge,
+                         scheme=scheme, disp_normals=disp_normals,
+                         normal_map_y=normal_map_y or normal_map_convention(normal_map), level=level, max_edge=None if level is not None else max_edge,
                          key_light=key_light, angle_bins=angle_bins)
     if (bc := _triple(base_color, "--base-color")) is not None:
         options["base_color"] = bc

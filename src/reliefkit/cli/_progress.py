@@ -13,20 +13,32 @@ console = Console(stderr=True)
 
 @contextlib.contextmanager
 def progress_bar(description: str) -> Iterator:
-    """Yield a callback ``(done, total, label)`` that drives one rich bar."""
-    with Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        TextColumn("{task.percentage:>3.0f}%"),
-        TextColumn("{task.fields[label]}"),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=console,
-        transient=False,
-    ) as bar:
-        task = bar.add_task(description, total=1, label="")
+    """Yield a callback ``(done, total, label)`` that drives one rich bar.
 
-        def callback(done: int, total: int, label: str = "") -> None:
-            bar.update(task, completed=done, total=max(total, 1), label=label)
+    The bar appears at the first call, so input checks that fail before any work
+    leave just their one error line on stderr.
+    """
+    state: dict = {}
 
+    def callback(done: int, total: int, label: str = "") -> None:
+        if "bar" not in state:
+            bar = Progress(
+                TextColumn("[bold]{task.description}"),
+                BarColumn(),
+                TextColumn("{task.percentage:>3.0f}%"),
+                TextColumn("{task.fields[label]}"),
+                TimeElapsedColumn(),
+                TimeRemainingColumn(),
+                console=console,
+                transient=False,
+            )
+            bar.start()
+            state["bar"] = bar
+            state["task"] = bar.add_task(description, total=1, label="")
+        state["bar"].update(state["task"], completed=done, total=max(total, 1), label=label)
+
+    try:
         yield callback
+    finally:
+        if "bar" in state:
+            state["bar"].stop()

@@ -9,6 +9,7 @@ import typer
 
 from ..errors import InputError
 from ..render import envmap_files, render_files
+from ..textures import normal_map_convention
 from ._progress import console, progress_bar
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
@@ -37,6 +38,7 @@ def render_command(
     height: Annotated[Optional[Path], typer.Option("--height", help="Quick form: height map for bump shading.")] = None,
     bump_map: Annotated[Optional[Path], typer.Option("--bump-map", help="Quick form: baked (b_u, b_v) derivative map.")] = None,
     bump_scale: Annotated[float, typer.Option("--bump-scale", help="Quick form: height per map unit, mesh units.")] = 1.0,
+    normal_map_y: Annotated[Optional[str], typer.Option("--normal-map-y", help="Quick form: green channel of the normal map, opengl or directx (default: the map's reliefkit:y tag from `relief bake`, else opengl).")] = None,
     texture: Annotated[Optional[Path], typer.Option("--texture", help="Quick form: base-colour image (8-bit = sRGB).")] = None,
     light: Annotated[Optional[list[str]], typer.Option("--light", help="Quick form: directional light AZ,EL degrees (repeatable).")] = None,
     view: Annotated[str, typer.Option("--view", help="Quick form: camera AZ,EL degrees about --up.")] = "30,20",
@@ -51,6 +53,7 @@ def render_command(
             raise InputError(f"--up must be one of {', '.join(_AXES)}, got {up!r}")
         quick = dict(
             normal_map=normal_map, height_map=height, bump_map=bump_map, bump_scale=bump_scale,
+            normal_map_y=normal_map_y or normal_map_convention(normal_map),
             base_color=texture if texture is not None else (0.8, 0.8, 0.8),
             lights=tuple(_numbers(x, 2, "--light") for x in (light or ["30,45"])),
             azimuth=_numbers(view, 2, "--view")[0], elevation=_numbers(view, 2, "--view")[1],

@@ -12,6 +12,7 @@ from ..errors import InputError
 from ..mesh import MESH_SUFFIXES, Mesh, load_mesh, lowpoly, save_mesh, unwrap, uv_summary
 from ..mesh._simplify import check_face_count
 from ..mesh._unwrap import check_unwrap_options
+from .._outputs import check_output_file
 from ._progress import console, progress_bar
 
 _OUT_HELP = "Output mesh; its suffix picks the format (OBJ keeps positions welded)."
@@ -19,8 +20,9 @@ _RES_HELP = "Square texture size in texels the charts are packed for (default: x
 _PAD_HELP = "Texels between charts at that resolution."
 
 
-def _check_output(out: Path) -> None:
-    """Fail before any work on an output that could not be written."""
+def _check_output(out: Path, source: Path) -> None:
+    """Fail before any work on an output that could not be written, or that is the input."""
+    check_output_file(out, source)
     if out.suffix.lower() not in MESH_SUFFIXES:
         raise InputError(f"unsupported output format {out.suffix!r} for {out}: use one of {', '.join(MESH_SUFFIXES)}")
     if not out.parent.is_dir():
@@ -47,7 +49,7 @@ def unwrap_command(
     """New UVs with xatlas; positions and faces stay as they are (seams split only UVs)."""
     start = time.perf_counter()
     check_unwrap_options(resolution=resolution, padding=padding)
-    _check_output(out)
+    _check_output(out, mesh)
     source = load_mesh(mesh)
     with progress_bar("unwrap") as cb:
         result = unwrap(source, resolution=resolution, padding=padding, progress=cb)
@@ -66,7 +68,7 @@ def lowpoly_command(
     start = time.perf_counter()
     check_face_count(faces)
     check_unwrap_options(resolution=resolution, padding=padding)
-    _check_output(out)
+    _check_output(out, high)
     source = load_mesh(high)
     with progress_bar("lowpoly") as cb:
         result = lowpoly(source, faces=faces, resolution=resolution, padding=padding, progress=cb)

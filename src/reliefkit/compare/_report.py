@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._outputs import check_output_folder
 from .._atomic import atomic_write_bytes, atomic_write_text
 from .._progress import ProgressCallback
 from ..errors import InputError
@@ -91,6 +92,7 @@ def compare_files(
         Bad input (before anything is written).
     """
     t0 = time.perf_counter()
+    check_output_folder(outdir, low, height, normal_map, high, scene)
     axes = tuple(a if isinstance(a, SweepAxis) else parse_sweep(a) for a in sweep)
     if not np.isfinite(float(envelope_threshold)):
         raise InputError(f"envelope_threshold must be finite, got {envelope_threshold}")

@@ -78,6 +78,8 @@ class CompareSettings:
         Uniform subdivision level; default: adaptive with ``max_edge``.
     max_edge : 'auto', float, str or None
         Adaptive subdivision edge bound ('auto' = one texel of the height map).
+    normal_map_y : {'opengl', 'directx'}
+        Green-channel convention of a given normal map (``relief bake --y``).
     disp_normals : {'relief', 'geometric'}
         Shading normals of the displacement path when reliefkit displaces LOW.
         'relief' (default): the displaced surface's normals transported onto LOW's
@@ -111,6 +113,7 @@ class CompareSettings:
     angle_bins: int = 9
     scheme: str = "midpoint"
     disp_normals: str = "relief"
+    normal_map_y: str = "opengl"
     level: int | None = None
     max_edge: float | str | None = "auto"
 
@@ -135,6 +138,8 @@ class CompareSettings:
             raise InputError(f"up must be three numbers, not all zero, e.g. 0,0,1; got {self.up!r}")
         object.__setattr__(self, "up", tuple(float(x) for x in up / np.linalg.norm(up)))
         object.__setattr__(self, "base_color", tuple(float(x) for x in self.base_color))
+        if self.normal_map_y not in ("opengl", "directx"):
+            raise InputError(f"unknown normal_map_y {self.normal_map_y!r}: use opengl or directx")
         if self.disp_normals not in ("relief", "geometric"):
             raise InputError(f"unknown disp_normals {self.disp_normals!r}: use relief or geometric")
         if self.scheme not in ("midpoint", "loop"):
@@ -196,7 +201,7 @@ def _material(template, settings: CompareSettings, **shading):
     else:
         base = template
     keep = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)
-            if f.init and f.name not in ("shading", "normal_map", "height_map", "bump_map", "bump_scale",
+            if f.init and f.name not in ("shading", "normal_map", "normal_map_y", "height_map", "bump_map", "bump_scale",
                                          "bump_offset", "midlevel", "sources")}
     return Material(**keep, **shading)
 
@@ -265,7 +270,8 @@ def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, k
                              size=20.0 * diagonal)
     template = scene.objects[0].material if scene is not None else None
     if surfaces.normal_map is not None:
-        bump_mat = _material(template, settings, shading="normal_map", normal_map=surfaces.normal_map)
+        bump_mat = _material(template, settings, shading="normal_map", normal_map=surfaces.normal_map,
+                             normal_map_y=settings.normal_map_y)
     else:
         bump_mat = _material(template, settings, shading="bump", height_map=surfaces.height,
                              bump_scale=settings.amplitude, midlevel=settings.midlevel)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._outputs import check_output_file
 from .._progress import ProgressCallback, report
 from ..errors import InputError
 from ..mesh import MESH_SUFFIXES, Mesh, load_mesh, save_mesh
@@ -72,8 +73,7 @@ def displace_files(
     low_path, out_path = Path(low), Path(out)
     if out_path.suffix.lower() not in MESH_SUFFIXES:
         raise InputError(f"output {out_path} must end in one of {', '.join(MESH_SUFFIXES)}")
-    if out_path.exists() and low_path.exists() and out_path.resolve() == low_path.resolve():
-        raise InputError(f"output {out_path} is the input mesh: choose another -o, inputs are never overwritten")
+    check_output_file(out_path, low_path, height, vector)
     if level is None and max_edge is None:
         max_edge = "auto" if (height is not None or vector is not None) else None
         if max_edge is None:

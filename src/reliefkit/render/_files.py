@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .._progress import ProgressCallback
+from .._outputs import check_output_file, check_output_folder
 from ..errors import InputError
 from ..mesh import MESH_SUFFIXES, Mesh, load_mesh
 from ..textures import Texture
@@ -31,6 +32,7 @@ def quick_scene(
     height_map=None,
     bump_map=None,
     bump_scale: float = 1.0,
+    normal_map_y: str = "opengl",
     base_color=(0.8, 0.8, 0.8),
     lights=((30.0, 45.0),),
     azimuth: float = 30.0,
@@ -56,7 +58,7 @@ def quick_scene(
     shading = "normal_map" if normal_map is not None else (
         "bump" if height_map is not None or bump_map is not None else "geometric")
     material = Material(base_color=base_color, shading=shading, normal_map=normal_map, height_map=height_map,
-                        bump_map=bump_map, bump_scale=bump_scale)
+                        bump_map=bump_map, bump_scale=bump_scale, normal_map_y=normal_map_y)
     camera = frame_object(mesh, azimuth=azimuth, elevation=elevation, fov=fov, width=width, height=height, up=up)
     lights = tuple(DirectionalLight.from_angles(az, el, up=up) for az, el in lights)
     return Scene(objects=(SceneObject(mesh=mesh, material=material, name="object", source=source),),
@@ -67,6 +69,26 @@ def quick_scene(
 def _check_out(out: Path) -> None:
     if out.suffix.lower() not in IMAGE_SUFFIXES:
         raise InputError(f"output {out} must end in one of {', '.join(IMAGE_SUFFIXES)}")
+
+
+def _scene_inputs(scene: Scene, base: Path | None) -> list[Path]:
+    """Every file the scene was read from (meshes, maps, layers), as given and relative to ``base``."""
+    names = []
+    for obj in scene.objects:
+        names.append(obj.source)
+        names.extend(obj.material.sources.values())
+        for layer in obj.material.layers:
+            names.extend(layer.sources.values())
+    if scene.ground is not None:
+        names.extend(scene.ground.material.sources.values())
+    paths = []
+    for name in names:
+        if name is None:
+            continue
+        paths.append(Path(name))
+        if base is not None:
+            paths.append(base / name)
+    return paths
 
 
 def render_files(
@@ -126,6 +148,11 @@ def render_files(
             width = height = None
         else:
             raise InputError(f"{path} is neither a scene (.toml, .json) nor a mesh ({', '.join(MESH_SUFFIXES)})")
+    base = None if isinstance(scene_or_mesh, Scene) else Path(scene_or_mesh).parent
+    inputs = _scene_inputs(scene, base) + ([] if isinstance(scene_or_mesh, Scene) else [Path(scene_or_mesh)])
+    check_output_file(out, *inputs)
+    if aov_dir is not None:
+        check_output_folder(aov_dir, *inputs)
     if width is not None or height is not None:
         cam = scene.camera
         scene = scene.replace(camera=replace(cam, width=width or cam.width, height=height or cam.height))

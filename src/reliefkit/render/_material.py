@@ -177,7 +177,10 @@ class Layer:
             if src:
                 sources["texture"] = src
             # a bump layer's height is data: linear, never sRGB-decoded (CONVENTIONS.md)
-            object.__setattr__(self, "texture", tex if self.kind == "bump" else decode_color_texture(tex, self.color_space))
+            if self.kind == "bump":
+                object.__setattr__(self, "texture", tex.luminance() if tex.channels > 2 else tex)
+            else:
+                object.__setattr__(self, "texture", decode_color_texture(tex, self.color_space))
             self._samplers["texture"] = _Sampler(self.texture, self.address_mode)
         mask, src = _load(self.mask, "layer mask")
         if src:
@@ -381,6 +384,9 @@ class Material:
                 sources[name] = src
             if tex is not None and name == "base_color":
                 tex = decode_color_texture(tex, self.color_space)
+            if tex is not None and name == "height_map" and tex.channels > 2:
+                # an RGB height map means its luminance, as reliefkit.displace and compare read it
+                tex = tex.luminance()
             object.__setattr__(self, name, tex)
             if tex is not None:
                 self._samplers[name] = _Sampler(tex, self.address_mode)

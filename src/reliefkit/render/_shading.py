@@ -179,6 +179,9 @@ def _map_derivatives(material, st_uv: np.ndarray) -> np.ndarray:
         raw = material.read_map("bump_map", st_uv)[:, :2].astype(np.float64)
         if material.bump_map.bit_depth != 32:  # relief bake's bump.png: rgb = b / (2 scale) + 0.5
             raw = 2.0 * (raw - 0.5)
+        if material.transform is not None:
+            # the map stores d h/d(s, t); the surface needs d h/d(u, v), as for the height map below
+            raw = raw @ material.transform.jacobian()
         return material.bump_scale * raw
     tex = material.height_map
     from ..textures import sample

@@ -4,7 +4,9 @@ Knows nothing of any stage. UV origin bottom-left, v up; image row 0 at the top.
 """
 
 from ._sampling import ADDRESS_MODES, FILTERS, address, sample, texel_centers, uv_to_texel
-from ._texture import TEXTURE_SUFFIXES, Texture, as_texture, load_texture, save_texture
+from ._texture import (
+    TEXTURE_SUFFIXES, Texture, as_texture, load_texture, normal_map_convention, png_text, save_texture,
+)
 from ._transform import TextureTransform
 from ._procedural import procedural, procedural_dims, procedural_image, procedural_names, register_texture
 from ._filtering import MipMap, SummedAreaTable, footprint_texels
@@ -14,6 +16,8 @@ __all__ = [
     "as_texture",
     "load_texture",
     "save_texture",
+    "png_text",
+    "normal_map_convention",
     "TEXTURE_SUFFIXES",
     "TextureTransform",
     "sample",

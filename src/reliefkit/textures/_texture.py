@@ -25,7 +25,7 @@ import numpy as np
 from .._atomic import atomic_path
 from ..errors import InputError
 
-__all__ = ["Texture", "load_texture", "save_texture", "as_texture", "TEXTURE_SUFFIXES"]
+__all__ = ["Texture", "load_texture", "save_texture", "as_texture", "png_text", "normal_map_convention", "TEXTURE_SUFFIXES"]
 
 TEXTURE_SUFFIXES = (".png", ".tif", ".tiff", ".exr", ".npy", ".jpg", ".jpeg", ".bmp")
 
@@ -276,3 +276,25 @@ def _png_add_text(png: bytes, metadata: dict) -> bytes:
         chunks += struct.pack(">I", len(body)) + b"tEXt" + body + struct.pack(">I", zlib.crc32(b"tEXt" + body) & 0xFFFFFFFF)
     ihdr_end = 8 + 4 + 4 + 13 + 4
     return png[:ihdr_end] + chunks + png[ihdr_end:]
+
+
+def png_text(path: str | os.PathLike) -> dict[str, str]:
+    """The tEXt/iTXt chunks of a PNG file (``{}`` for other formats or unreadable files)."""
+    path = Path(path)
+    if path.suffix.lower() != ".png" or not path.is_file():
+        return {}
+    try:
+        from PIL import Image
+
+        with Image.open(path) as im:
+            return {str(k): str(v) for k, v in getattr(im, "text", {}).items()}
+    except Exception:
+        return {}
+
+
+def normal_map_convention(path: str | os.PathLike | None) -> str:
+    """Green-channel convention of a normal map file: its ``reliefkit:y`` tag (``relief bake``), else ``'opengl'``."""
+    if path is None:
+        return "opengl"
+    y = png_text(path).get("reliefkit:y", "opengl")
+    return y if y in ("opengl", "directx") else "opengl"

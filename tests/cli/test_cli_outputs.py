@@ -1,0 +1,75 @@
+"""Every command refuses outputs that are inputs or the wrong kind of path, with one line and nothing written.
+
+These are the failures a review found (inputs overwritten by unwrap/lowpoly/render, tracebacks
+for outputs that are existing files, progress bars printed before the error line).
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from reliefkit.cli import main
+from reliefkit.textures import save_texture
+
+
+def run(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+        raise SystemExit(0)
+    out = capsys.readouterr()
+    return exc.value.code, out.err
+
+
+def _one_error_line(err: str, pattern: str) -> None:
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1, err   # no progress bar before the error either
+    assert lines[0].startswith("relief: error:") and pattern in lines[0], err
+
+
+@pytest.fixture
+def spot_copy(tmp_path, spot_path):
+    return Path(shutil.copy(spot_path, tmp_path / "spot.obj"))
+
+
+@pytest.mark.parametrize("command", [["unwrap"], ["lowpoly", "--faces", "2000"]])
+def test_mesh_commands_never_overwrite_their_input(command, spot_copy, capsys):
+    before = spot_copy.read_bytes()
+    code, err = run([command[0], str(spot_copy), *command[1:], "-o", str(spot_copy)], capsys)
+    assert code == 2
+    _one_error_line(err, "never overwritten")
+    assert spot_copy.read_bytes() == before
+
+
+def test_render_never_overwrites_its_normal_map(tmp_path, spot_copy, capsys):
+    nm = save_texture(np.full((8, 8, 3), [0.5, 0.5, 1.0], np.float32), tmp_path / "nm.png")
+    before = nm.read_bytes()
+    code, err = run(["render", str(spot_copy), "--normal-map", str(nm), "--up", "y", "-o", str(nm)], capsys)
+    assert code == 2
+    _one_error_line(err, "never overwritten")
+    assert nm.read_bytes() == before
+
+
+def test_render_aov_folder_that_is_a_file_fails_before_writing(tmp_path, spot_copy, capsys):
+    out = tmp_path / "img.png"
+    code, err = run(["render", str(spot_copy), "--aov", str(spot_copy), "-o", str(out)], capsys)
+    assert code == 2
+    _one_error_line(err, "existing file")
+    assert not out.exists()
+
+
+def test_compare_output_folder_that_is_a_file(tmp_path, spot_copy, brick, capsys):
+    h = save_texture(brick, tmp_path / "b.png")
+    code, err = run(["compare", str(spot_copy), "--height", str(h), "-o", str(spot_copy)], capsys)
+    assert code == 2
+    _one_error_line(err, "existing file")
+
+
+def test_displace_bad_input_prints_no_progress_bar(tmp_path, spot_copy, capsys):
+    code, err = run(["displace", str(spot_copy), "--height", str(tmp_path / "missing.png"), "-o",
+                     str(tmp_path / "o.ply")], capsys)
+    assert code == 2
+    _one_error_line(err, "not found")
