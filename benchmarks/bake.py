@@ -7,6 +7,8 @@ Prints, in one run on one machine:
   origins and directions) on a fresh Embree scene of HIGH, once cold (the first
   query builds the BVH, which our bake also pays) and once warm, and our time
   over each;
+- the same warm cast in the bake's chunks of rays (``_CHUNK`` per call), the
+  figure to hold the bake's "rays" phase against;
 - with ``--repeat N`` (default 3) the best of N runs of both, since the machine is shared;
 - peak resident memory of this process;
 - optionally Blender 3.4 Cycles' bake of the same pair at the same settings
@@ -94,7 +96,9 @@ def main() -> None:
     rss_bake = _peak_rss_mb()
 
     # the floor: the very same rays as the bake casts, bare, on a fresh Embree scene of HIGH each time
-    cold, warm = [], []
+    from reliefkit.bake._bake import _CHUNK
+
+    cold, warm, warm_chunked = [], [], []
     for _ in range(max(1, args.repeat)):
         rays, surface = _bare_rays(high, low, settings, args.front)
         tensor = o3d.core.Tensor.from_numpy(rays)
@@ -104,6 +108,12 @@ def main() -> None:
         t0 = time.perf_counter()
         surface.scene.cast_rays(tensor)
         warm.append(time.perf_counter() - t0)
+        # in the bake's chunks too, to compare with the bake's "rays" phase call for call (on this
+        # shared 2-core machine the two differed by less than the run-to-run noise)
+        t0 = time.perf_counter()
+        for c0 in range(0, len(rays), _CHUNK):
+            surface.scene.cast_rays(o3d.core.Tensor.from_numpy(np.ascontiguousarray(rays[c0 : c0 + _CHUNK])))
+        warm_chunked.append(time.perf_counter() - t0)
         del surface, tensor
     t_rays_cold, t_rays = min(cold), min(warm)
 
@@ -121,6 +131,8 @@ def main() -> None:
         "bare_cast_rays_seconds": round(t_rays, 3),
         "bake_over_bare_rays": round(t_bake / t_rays, 2),
         "bake_over_bare_rays_with_bvh_build": round(t_bake / t_rays_cold, 2),
+        "bare_cast_rays_seconds_in_bake_chunks": round(min(warm_chunked), 3),
+        "bvh_build_seconds_estimate": round(t_rays_cold - t_rays, 3),
         "target_bake_over_bare_rays": 1.5,
         "bake_phases": {k: round(v, 3) for k, v in stats["timings"].items()},
         "miss_rate": stats["miss_rate"],

@@ -14,7 +14,8 @@ Tangent space (CONVENTIONS.md): a renderer decodes n' = normalize(x T + y B + z 
 with B = s cross(N, T) from the interpolated, unnormalised T and N; the baker stores
 its exact inverse, (x, y, z) = normalize([T B N]^-1 n_high), as Blender does.
 
-Work is done per band of rows (``settings.tile`` texels) and, inside a band, in
+Work is done per band of rows (at most ``settings.tile`` texels, and at most
+:data:`_BAND` so that the rasteriser's per-band arrays stay in cache) and, inside a band, in
 cache-sized chunks of fragments: interpolate LOW (float32), cast the chunk's rays,
 shade and accumulate. Nothing depends on where bands or chunks begin (random
 numbers are hashed per texel, :mod:`._sampling`), so any split of the rows --
@@ -45,8 +46,13 @@ __all__ = ["bake", "BakeWarning", "encode_tangent"]
 
 # A probe bake at this resolution runs first, so that HIGH out of reach fails in a second.
 _PROBE_SIZE = 96
-# Fragments shaded at once: big enough for Embree's threads, small enough for the caches.
-_CHUNK = 1 << 17
+# Fragments shaded at once: big enough for Embree's threads (casting 32K rays a call was measured
+# as fast as 128K), small enough that shading's float32 temporaries (128 KB each) stay in L2:
+# 1.4x faster shading than 128K chunks at 2048^2
+_CHUNK = 1 << 15
+# Texels rasterised per band at most: the band's dense scatter arrays (~12 B a texel) stay in L2/L3;
+# 64-row bands at 2048^2 were measured 1.25x faster to rasterise than 512-row ones.
+_BAND = 1 << 17
 _MISS = np.uint32(4294967295)
 # |det(T, B, N)| <= this * |T| |B| |N|: a singular frame (reliefkit.mesh.world_to_tangent's rule)
 _SINGULAR = 1e-6
@@ -135,8 +141,16 @@ class _Low:
         return np.einsum("kj,kjc->kc", bary, np.take(self.table, face, axis=0))
 
 
-def _add_rows(acc: np.ndarray, idx: np.ndarray, values: np.ndarray) -> None:
-    """``acc[idx] += values`` for unique ``idx``; np.take for rows is ~2x faster than fancy indexing."""
+def _add_rows(acc: np.ndarray, idx: np.ndarray, values: np.ndarray, *, first: bool = False) -> None:
+    """``acc[idx] += values`` for unique ``idx``; np.take for rows is ~2x faster than fancy indexing.
+
+    ``first``: the rows are still zero (the band's first sample), so a plain store
+    does -- the same values but for the sign of zeros, which every map's use
+    (sums of later samples, normalising, the colour encoding) erases.
+    """
+    if first:
+        acc[idx] = values
+        return
     if acc.ndim == 1:
         acc[idx] += values
         return
@@ -274,8 +288,11 @@ def _prepare(high: Mesh, low: Mesh, settings: BakeSettings, cage: Mesh | None) -
 
 
 def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray, bary: np.ndarray,
-           keys: np.ndarray, timings: dict) -> None:
-    """Interpolate, cast, shade and accumulate one chunk of fragments (``idx`` into ``acc``'s rows)."""
+           keys: np.ndarray, timings: dict, *, first: bool = False) -> None:
+    """Interpolate, cast, shade and accumulate one chunk of fragments (``idx`` into ``acc``'s rows).
+
+    ``first``: these rows of ``acc`` have had no sample yet (all zero).
+    """
     s = ctx.settings
     want = set(s.maps)
     surface = ctx.surface
@@ -307,12 +324,15 @@ def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray,
         point = point[sel] if point is not None else None
     acc.n_valid[idx] += 1
     acc.sums["height"][idx] += height
-    n_high = surface.hit_normals(hface, huv) if want & {"normal", "ao"} else None
+    # the tangent encoding normalises its result and is linear in n_high: unit length is not needed there
+    unit = "ao" in want or ("normal" in want and not ctx.tangent)
+    n_high = surface.hit_normals(hface, huv, unit=unit) if want & {"normal", "ao"} else None
     if "normal" in want:
         if ctx.tangent:
-            _add_rows(acc.sums["normal"], idx, encode_tangent(n_high, values[:, ctx.low.tangent], values[:, 3:6]))
+            _add_rows(acc.sums["normal"], idx, encode_tangent(n_high, values[:, ctx.low.tangent], values[:, 3:6]),
+                      first=first)
         else:
-            _add_rows(acc.sums["normal"], idx, n_high)
+            _add_rows(acc.sums["normal"], idx, n_high, first=first)
     if "position" in want:
         _add_rows(acc.sums["position"], idx, (point + surface.center).astype(np.float32))
     if "curvature" in want:
@@ -341,7 +361,7 @@ def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback
     timings = dict(ctx.info["timings"])
     for key in ("raster", "rays", "shade", "ao"):
         timings[key] = 0.0
-    band = max(1, min(h, s.tile // w))
+    band = max(1, min(h, s.tile // w, _BAND // w))
     for b0 in range(r0, r1, band):
         b1 = min(r1, b0 + band)
         t0 = time.perf_counter()
@@ -360,7 +380,7 @@ def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback
             timings["raster"] += time.perf_counter() - t0
             for c0 in range(0, len(idx), _CHUNK):
                 c = slice(c0, c0 + _CHUNK)
-                _shade(ctx, acc, idx[c], frags.face[c], frags.bary[c], keys[c], timings)
+                _shade(ctx, acc, idx[c], frags.face[c], frags.bary[c], keys[c], timings, first=si == 0)
         report(progress, b1 - r0, r1 - r0, "baking")
     acc.info = ctx.info | {"timings": timings}
     return acc

@@ -56,7 +56,6 @@ class HighSurface:
             o3d.core.Tensor.from_numpy(self.faces.view(np.uint32)),
         )
         self._curvature: np.ndarray | None = None
-        self._corner_normals: np.ndarray | None = None
         self._diagonal = float(np.linalg.norm(hi - lo))
 
     def cast(self, rays: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -76,16 +75,23 @@ class HighSurface:
         out = self.scene.cast_rays(o3d.core.Tensor.from_numpy(rays))
         return out["t_hit"].numpy(), out["primitive_ids"].numpy(), out["primitive_uvs"].numpy()
 
-    def hit_normals(self, face: np.ndarray, uv: np.ndarray) -> np.ndarray:
-        """Unit smooth normals at hits given as Open3D's (face, (u, v)), shape (k, 3), float32."""
-        if self._corner_normals is None:
-            # one contiguous 36-byte row per hit instead of a face lookup and three vertex lookups
-            # (np.take: several times faster than fancy indexing for rows)
-            self._corner_normals = np.take(self.normals, self.faces, axis=0)
+    def hit_normals(self, face: np.ndarray, uv: np.ndarray, *, unit: bool = True) -> np.ndarray:
+        """Smooth normals at hits given as Open3D's (face, (u, v)), shape (k, 3), float32.
+
+        Unit length, or with ``unit=False`` the bare interpolation of the unit vertex
+        normals (for a consumer that normalises anyway).
+        """
+        # by the hit face's three vertex ids: hits arrive in texel order, so neighbouring rays share
+        # vertices and these gathers stay in cache -- measured faster than a per-corner table (which
+        # also cost a 54 MB gather per bake for 1.5M faces)
+        corners = np.take(self.faces, face, axis=0)
+        n = np.take(self.normals, corners.ravel(), axis=0).reshape(len(face), 3, 3)
         bary = np.empty((len(face), 3), np.float32)
         bary[:, 1:] = uv
         bary[:, 0] = 1.0 - uv[:, 0] - uv[:, 1]
-        n = np.einsum("kj,kjc->kc", bary, np.take(self._corner_normals, face, axis=0))
+        n = np.einsum("kj,kjc->kc", bary, n)
+        if not unit:
+            return n
         length = np.sqrt(np.einsum("ij,ij->i", n, n))[:, None]
         n /= np.where(length > 0, length, 1.0)
         return n
