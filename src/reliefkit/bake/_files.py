@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from .._atomic import atomic_path
+from .._outputs import check_output_file, check_output_folder
 from .._progress import ProgressCallback
 from ..errors import InputError
 from ..mesh import load_mesh, vertex_normals
@@ -192,6 +193,9 @@ def bake_files(
     t0 = time.perf_counter()
     settings = settings_from_options(options)
     check_gltf(settings, gltf)
+    check_output_folder(outdir, high_path, low_path, cage_path)
+    if gltf is not None:
+        check_output_file(gltf, high_path, low_path, cage_path)
     high = load_mesh(high_path)
     low = load_mesh(low_path)
     cage_mesh = load_mesh(cage_path) if cage_path is not None else None
@@ -223,10 +227,8 @@ def check_gltf(settings: BakeSettings, gltf) -> None:
 def write_outputs(result: BakeResult, low, outdir, *, gltf, extra: dict, t_load: float) -> dict:
     """Write the maps, the optional .glb and bake.json; return bake.json's content."""
     t1 = time.perf_counter()
-    summary = write_maps(result, outdir, extra=extra)
-    result.stats["timings"]["load"] = t_load
-    result.stats["timings"]["write"] = time.perf_counter() - t1
     if gltf is not None:
+        # the .glb first: if it fails, no maps are left behind without it
         from ._gltf import export_gltf
 
         normal = result.maps["normal"]
@@ -235,6 +237,10 @@ def write_outputs(result: BakeResult, low, outdir, *, gltf, extra: dict, t_load:
             normal[..., 1] = 1.0 - normal[..., 1]
         frames = _corner_tangents(low, vertex_normals(low.vertices, low.faces))
         export_gltf(low, normal, frames, gltf)
+    summary = write_maps(result, outdir, extra=extra)
+    result.stats["timings"]["load"] = t_load
+    result.stats["timings"]["write"] = time.perf_counter() - t1
+    if gltf is not None:
         summary["outputs"]["gltf"] = str(gltf)
     # rewrite the sidecar with the final timings (atomic; the maps are already in place)
     with atomic_path(Path(outdir) / "bake.json") as tmp:
