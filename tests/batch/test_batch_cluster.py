@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
+from _batch_outputs import normalised_bytes  # tests/batch is on sys.path (conftest.py)
 
 from reliefkit.batch import load_jobfile, run_batch
 
@@ -82,28 +83,13 @@ def local_result(real_jobfile, tmp_path_factory):
     return plan, batch
 
 
-def _normalised(path: Path, root: Path) -> bytes:
-    """File bytes; for a JSON sidecar, less its timings and with the output folder renamed."""
-    if path.suffix != ".json":
-        return path.read_bytes()
-
-    def strip(value):
-        if isinstance(value, dict):
-            return {k: strip(v) for k, v in value.items() if k not in ("timings", "seconds")}
-        if isinstance(value, list):
-            return [strip(v) for v in value]
-        return value.replace(str(root), "<out>") if isinstance(value, str) else value
-
-    return json.dumps(strip(json.loads(path.read_text())), sort_keys=True).encode()
-
-
 def _outputs(plan) -> dict[str, bytes]:
     files = {}
     for job in plan.jobs:
         folder = Path(next(iter(job.outputs.values())))
         folder = folder if folder.is_dir() else folder.parent
         for file in sorted(folder.iterdir()):
-            files[str(file.relative_to(plan.output))] = _normalised(file, plan.output)
+            files[str(file.relative_to(plan.output))] = normalised_bytes(file, plan.output)
     return files
 
 

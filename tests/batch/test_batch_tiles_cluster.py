@@ -18,6 +18,7 @@ import warnings
 from pathlib import Path
 
 import pytest
+from _batch_outputs import normalised_bytes  # tests/batch is on sys.path (conftest.py)
 
 from reliefkit.batch import load_jobfile, run_batch
 from reliefkit.batch._tiles import TILE_DIR
@@ -108,21 +109,6 @@ tiles = 4
     return path
 
 
-def _normalised(path: Path, root: Path) -> bytes:
-    """File bytes; for bake.json, less its timings and with the job's folder renamed."""
-    if path.suffix != ".json":
-        return path.read_bytes()
-
-    def strip(value):
-        if isinstance(value, dict):
-            return {k: strip(v) for k, v in value.items() if k not in ("timings", "seconds")}
-        if isinstance(value, list):
-            return [strip(v) for v in value]
-        return value.replace(str(root), "<out>") if isinstance(value, str) else value
-
-    return json.dumps(strip(json.loads(path.read_text())), sort_keys=True).encode()
-
-
 def test_run_batch_dask_tiled_bake_matches_untiled(cluster, bake_jobfile, tmp_path):
     import reliefkit.bake
 
@@ -142,7 +128,7 @@ def test_run_batch_dask_tiled_bake_matches_untiled(cluster, bake_jobfile, tmp_pa
     assert files == ["bake.json", "bump.png", "coverage.png", "height.exr", "normal.png"]
     assert sorted(p.name for p in tiled.iterdir()) == files  # and no .tiles folder left
     for name in files:
-        assert _normalised(tiled / name, tiled) == _normalised(whole / name, whole), name
+        assert normalised_bytes(tiled / name, tiled) == normalised_bytes(whole / name, whole), name
     # both workers baked tiles (the scheduler gives each idle worker one of the four at once)
     workers = _tile_workers_of(plan, "tiled")
     assert len(workers) == 4 and {int(w.rsplit(":", 1)[1]) for w in workers} == pids
