@@ -10,11 +10,21 @@ import pytest
 DATA = Path(__file__).parent / "data"
 
 
-def pymeshlab_sample(name: str) -> Path:
-    """A mesh from pymeshlab's bundled samples (bunny.obj, bunny10k_textured.obj, ...)."""
+@pytest.fixture(scope="session")
+def sample_mesh_path():
+    """``sample_mesh_path(name)``: a mesh from pymeshlab's bundled samples (bunny.obj, bunny10k_textured.obj, ...).
+
+    A fixture rather than a function because tests in folders with their own
+    conftest.py cannot import this one.
+    """
     import pymeshlab
 
-    return Path(pymeshlab.__file__).parent / "tests" / "sample_meshes" / name
+    folder = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes"
+
+    def path(name: str) -> Path:
+        return folder / name
+
+    return path
 
 
 @pytest.fixture(scope="session")

@@ -23,21 +23,14 @@ from reliefkit.textures import load_texture
 BLENDER = Path(__file__).parents[1] / "data" / "blender"
 
 
-def pymeshlab_sample(name: str) -> Path:
-    """tests/conftest.py's helper (not importable here: tests/bake has its own conftest)."""
-    import pymeshlab
-
-    return Path(pymeshlab.__file__).parent / "tests" / "sample_meshes" / name
-
-
 def _unit(a):
     return a / np.linalg.norm(a, axis=-1, keepdims=True)
 
 
-def test_bake_tangent_normals_agree_with_blender_cycles():
+def test_bake_tangent_normals_agree_with_blender_cycles(sample_mesh_path):
     info = json.loads((BLENDER / "bake_bunny_blender.json").read_text())
     reference = load_texture(BLENDER / "bake_bunny_blender_normal.png").data
-    high = load_mesh(pymeshlab_sample("bunny.obj"))
+    high = load_mesh(sample_mesh_path("bunny.obj"))
     low = load_mesh(BLENDER / "bake_bunny_low.obj")
     result = bake(high, low, settings=BakeSettings(maps=("normal",), size=info["size"], front=info["front"],
                                                     rear=info["rear"], padding=0))

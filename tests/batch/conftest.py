@@ -50,9 +50,8 @@ def write_jobfile(path: Path, text: str) -> Path:
 
 
 @pytest.fixture(scope="session")
-def real_assets(tmp_path_factory) -> dict[str, Path]:
+def real_assets(tmp_path_factory, sample_mesh_path) -> dict[str, Path]:
     """Small real inputs: spot, pymeshlab's textured bunny, skimage textures at 64 px."""
-    import pymeshlab
     import skimage.data
 
     from reliefkit.textures import save_texture
@@ -65,8 +64,7 @@ def real_assets(tmp_path_factory) -> dict[str, Path]:
         save_texture(image, textures[name])
     return {
         "spot": Path(__file__).parents[1] / "data" / "spot.obj",
-        # as tests/conftest.py's pymeshlab_sample (a conftest cannot import another)
-        "bunny": Path(pymeshlab.__file__).parent / "tests" / "sample_meshes" / "bunny10k_textured.obj",
+        "bunny": sample_mesh_path("bunny10k_textured.obj"),
         **textures,
         "folder": folder,
     }

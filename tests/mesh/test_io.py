@@ -107,12 +107,8 @@ def test_load_mesh_keeps_obj_normals(tmp_path):
     np.testing.assert_allclose(mesh.corner_normals[0], [[0, 0, 1], [0, 0.6, 0.8], [0, 0, 1]], atol=1e-6)
 
 
-def test_load_mesh_pymeshlab_sample_bunny():
-    import pymeshlab
-
-    # the same file as tests/conftest.py's pymeshlab_sample("bunny10k_textured.obj")
-    path = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes" / "bunny10k_textured.obj"
-    mesh = load_mesh(path)
+def test_load_mesh_pymeshlab_sample_bunny(sample_mesh_path):
+    mesh = load_mesh(sample_mesh_path("bunny10k_textured.obj"))
     assert mesh.n_faces == 9999 and mesh.has_uvs
     assert mesh.uvs.min() >= 0 and mesh.uvs.max() <= 1
 

@@ -171,10 +171,5 @@ def test_lowpoly_bunny_is_unwrapped(pymeshlab_bunny10k):
 
 
 @pytest.fixture(scope="module")
-def pymeshlab_bunny10k():
-    from pathlib import Path
-
-    import pymeshlab
-
-    # the path tests/conftest.py's pymeshlab_sample gives, without importing conftest
-    return load_mesh(Path(pymeshlab.__file__).parent / "tests" / "sample_meshes" / "bunny10k_textured.obj")
+def pymeshlab_bunny10k(sample_mesh_path):
+    return load_mesh(sample_mesh_path("bunny10k_textured.obj"))
