@@ -56,7 +56,7 @@ class Refined:
 def _four(f: np.ndarray, mid: np.ndarray) -> np.ndarray:
     """Children (v0, m01, m20), (v1, m12, m01), (v2, m20, m12), (m01, m12, m20), CCW kept."""
     m01, m12, m20 = mid[:, 0], mid[:, 1], mid[:, 2]
-    out = np.empty((len(f), 4, 3), dtype=np.int64)
+    out = np.empty((len(f), 4, 3), dtype=f.dtype)
     out[:, 0, 0], out[:, 0, 1], out[:, 0, 2] = f[:, 0], m01, m20
     out[:, 1, 0], out[:, 1, 1], out[:, 1, 2] = f[:, 1], m12, m01
     out[:, 2, 0], out[:, 2, 1], out[:, 2, 2] = f[:, 2], m20, m12
@@ -124,16 +124,17 @@ def _four_edges(f: np.ndarray, edges: np.ndarray, ce: np.ndarray, n: int) -> tup
     start_is_lo = edges[ce, 0] == f
     near_start = 2 * ce + (~start_is_lo)
     near_end = 2 * ce + start_is_lo
-    interior = (2 * e + 3 * np.arange(m))[:, None] + np.arange(3)[None, :]
-    ce4 = np.empty((m, 4, 3), dtype=np.int64)
+    idx = ce.dtype
+    interior = (2 * e + 3 * np.arange(m, dtype=idx))[:, None] + np.arange(3, dtype=idx)[None, :]
+    ce4 = np.empty((m, 4, 3), dtype=idx)
     ce4[:, 0, 0], ce4[:, 0, 1], ce4[:, 0, 2] = near_start[:, 0], interior[:, 2], near_end[:, 2]
     ce4[:, 1, 0], ce4[:, 1, 1], ce4[:, 1, 2] = near_start[:, 1], interior[:, 0], near_end[:, 0]
     ce4[:, 2, 0], ce4[:, 2, 1], ce4[:, 2, 2] = near_start[:, 2], interior[:, 1], near_end[:, 1]
     ce4[:, 3] = interior
-    edges4 = np.empty((2 * e + 3 * m, 2), dtype=np.int64)
+    edges4 = np.empty((2 * e + 3 * m, 2), dtype=edges.dtype)
     edges4[0 : 2 * e : 2, 0] = edges[:, 0]
     edges4[1 : 2 * e : 2, 0] = edges[:, 1]
-    edges4[0 : 2 * e, 1] = np.repeat(n + np.arange(e), 2)
+    edges4[0 : 2 * e, 1] = np.repeat(n + np.arange(e, dtype=edges.dtype), 2)
     a = mid
     b = np.roll(mid, -1, axis=1)  # interior edges (m01, m12), (m12, m20), (m20, m01)
     inner = edges4[2 * e :].reshape(m, 3, 2)
@@ -176,9 +177,14 @@ def refine_uniform(mesh: Mesh, domain: np.ndarray, *, scheme: str, level: int,
         uv = np.hstack([uv, np.asarray(uv_domain, dtype=np.float64)])  # carried together, split at the end
     if level == 0:
         return _finish(v, f, uv, uf, dom, uv_domain is not None)
-    edges, ce = unique_edges(f, len(v))
+    # int32 indices where the final sizes allow: the levels are memory-bound gathers
+    # and scatters, so halving the index width is nearly halving the time
+    idx = np.int32 if len(f) * 4**level * 3 < 2**31 - 1 else np.int64
+    edges, ce = (a.astype(idx) for a in unique_edges(f, len(v)))
+    f = f.astype(idx)
     if uf is not None:
-        uv_edges, uce = unique_edges(uf, len(uv))
+        uv_edges, uce = (a.astype(idx) for a in unique_edges(uf, len(uv)))
+        uf = uf.astype(idx)
     for _ in range(level):
         n = len(v)
         if scheme == "loop":
