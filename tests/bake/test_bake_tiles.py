@@ -151,3 +151,18 @@ def test_bake_tile_files_rejects_bad_rows_before_writing(pair, tmp_path):
         with pytest.raises(InputError, match="rows must"):
             bake_tile_files(high, low, tmp_path / "t.npz", rows=rows, size=32)
     assert not any(tmp_path.iterdir())
+
+
+def test_stitch_tiles_hit_nearest_equals_whole_bake(pair, tmp_path):
+    # the hit mode is a setting like any other: recorded in the tiles, stitched byte for byte
+    options = dict(maps="height,normal", size=48, samples=1, padding=2, hit="nearest")
+    high, low = pair
+    whole = _quiet(bake_files, high, low, tmp_path / "whole", **(OPTIONS | options))
+    assert whole["settings"]["hit"] == "nearest"
+    paths = _tiles(pair, tmp_path / "tiles", tile_rows(48, 2), **options)
+    _quiet(stitch_tiles, paths, low, tmp_path / "stitched")
+    assert (tmp_path / "stitched" / "normal.png").read_bytes() == (tmp_path / "whole" / "normal.png").read_bytes()
+    assert np.array_equal(load_texture(tmp_path / "stitched" / "height.exr").data,
+                          load_texture(tmp_path / "whole" / "height.exr").data)
+    with pytest.raises(InputError, match="hit"):
+        _quiet(stitch_tiles, paths, low, tmp_path / "other", hit="first")

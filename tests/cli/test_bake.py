@@ -62,3 +62,20 @@ def test_bake_cli_missing_high_exits_2(plane_pair, tmp_path):
               "-o", str(tmp_path / "maps")])
     assert exit_info.value.code == 2
     assert not (tmp_path / "maps").exists()
+
+
+def test_bake_cli_hit_nearest_is_recorded(plane_pair, tmp_path):
+    out = tmp_path / "maps"
+    main(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
+          "--maps", "height", "--size", "16", "--front", "0.05", "--rear", "0.05", "--hit", "nearest",
+          "-o", str(out)])
+    assert json.loads((out / "bake.json").read_text())["settings"]["hit"] == "nearest"
+
+
+def test_bake_cli_unknown_hit_exits_2(plane_pair, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
+              "--size", "16", "--hit", "last", "-o", str(tmp_path / "maps")])
+    assert exit_info.value.code == 2
+    assert "hit must be one of first, nearest" in capsys.readouterr().err
+    assert not (tmp_path / "maps").exists()

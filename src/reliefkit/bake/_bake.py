@@ -7,8 +7,11 @@ the tangent frame, normalised as n for the ray) and the MikkTSpace tangent T wit
 its sign s. The ray starts at P + front n and runs along -n for front + rear (or,
 with a cage, from the cage's point towards P and rear beyond it); the first HIGH
 surface inside that window is the hit, as in Blender's "selected to active" bake
-from its cage. The height is the signed distance from P to the hit along the ray,
-positive outwards (along n without a cage).
+from its cage. With ``settings.hit = "nearest"`` the hit is instead, of all HIGH
+surfaces inside the window, the one nearest P (smallest |height|): in concave
+regions the pushed-out origin can lie inside HIGH, and the first hit (at t ~ 0)
+would read the full front distance. The height is the signed distance from P to
+the hit along the ray, positive outwards (along n without a cage).
 
 Tangent space (CONVENTIONS.md): a renderer decodes n' = normalize(x T + y B + z N)
 with B = s cross(N, T) from the interpolated, unnormalised T and N; the baker stores
@@ -300,7 +303,10 @@ def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray,
     values = ctx.low.interpolate(face, bary)
     rays, reach, p, n = _rays(ctx.low, values, ctx.front)
     t1 = time.perf_counter()
-    t, hface, huv = surface.cast(rays)
+    if s.hit == "nearest":
+        t, hface, huv = surface.cast_nearest(rays, reach, reach + ctx.rear)
+    else:
+        t, hface, huv = surface.cast(rays)
     t2 = time.perf_counter()
     hit = (hface != _MISS) & (t <= reach + ctx.rear)
     t_hit = np.where(hit, t, np.float32(0.0))

@@ -75,6 +75,52 @@ class HighSurface:
         out = self.scene.cast_rays(o3d.core.Tensor.from_numpy(rays))
         return out["t_hit"].numpy(), out["primitive_ids"].numpy(), out["primitive_uvs"].numpy()
 
+    def cast_nearest(self, rays: np.ndarray, target: np.ndarray | float,
+                     limit: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Of all hits with ``t <= limit``, the one whose ``t`` is closest to ``target`` (per ray).
+
+        Same arguments and results as :meth:`cast` (``target`` and ``limit`` are
+        scalars or one value per ray). Every intersection along the rays comes from
+        Open3D's ``list_intersections`` and the choice is vectorised (one sort).
+        Where the nearest hit is the first one in the window (ties go to the
+        first, and so do hits within 1e-5 of HIGH's diagonal of it), the result
+        is :meth:`cast`'s, bit for bit (``list_intersections`` can differ from
+        ``cast_rays`` in the last bits of ``t``), so this equals the first hit
+        wherever the two agree. ``list_intersections`` has no far limit: the
+        cost grows with the number of HIGH layers each whole ray crosses. A ray whose listed hits all lie
+        beyond ``limit`` keeps :meth:`cast`'s first hit (the caller's window test
+        rejects it, as for a first-hit bake).
+        """
+        import open3d as o3d
+
+        t, face, uv = self.cast(rays)
+        k = len(rays)
+        out = self.scene.list_intersections(o3d.core.Tensor.from_numpy(rays))
+        ids = out["ray_ids"].numpy().astype(np.intp)
+        t_all = out["t_hit"].numpy()
+        target = np.broadcast_to(np.asarray(target, np.float32), (k,))
+        limit = np.broadcast_to(np.asarray(limit, np.float32), (k,))
+        inside = np.flatnonzero(t_all <= limit[ids])
+        if len(inside) == 0:
+            return t, face, uv
+        ids, t_in = ids[inside], t_all[inside]
+        score = np.abs(target[ids] - t_in)
+        order = np.lexsort((t_in, score, ids))  # by ray, then nearest the target, then first
+        ids_sorted = ids[order]
+        starts = np.flatnonzero(np.r_[True, ids_sorted[1:] != ids_sorted[:-1]])
+        t_first = np.minimum.reduceat(t_in[order], starts)
+        pick = order[starts]
+        # the nearest hit is not the first: take it from the list. Within 1e-5 of the diagonal of the first
+        # it counts as the first (a hit on an edge or vertex is listed once per face, t a few ulps apart)
+        later = t_in[pick] > t_first + np.float32(1e-5 * self._diagonal)
+        rid, best = ids_sorted[starts][later], inside[pick[later]]
+        if len(rid):
+            t, face, uv = t.copy(), face.copy(), uv.copy()
+            t[rid] = t_all[best]
+            face[rid] = out["primitive_ids"].numpy()[best]
+            uv[rid] = out["primitive_uvs"].numpy()[best]
+        return t, face, uv
+
     def hit_normals(self, face: np.ndarray, uv: np.ndarray, *, unit: bool = True) -> np.ndarray:
         """Smooth normals at hits given as Open3D's (face, (u, v)), shape (k, 3), float32.
 

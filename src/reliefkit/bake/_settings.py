@@ -26,6 +26,7 @@ _NORMAL_SPACES = ("tangent", "object")
 _Y_CONVENTIONS = ("opengl", "directx")
 _MISS_MODES = ("closest", "mark")
 _HEIGHT_FORMATS = ("exr", "png")
+_HIT_MODES = ("first", "nearest")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -55,6 +56,12 @@ class BakeSettings:
     miss : {'closest', 'mark'}
         What a ray that finds no HIGH in its window gets: the closest point on
         HIGH, or nothing (the texel is left uncovered and filled by padding).
+    hit : {'first', 'nearest'}
+        Which HIGH surface inside the window a ray takes: the first one from the
+        ray's origin (Blender's "selected to active"), or the one nearest LOW's
+        point P (smallest |height|), which avoids spikes where the pushed-out
+        origin already lies inside HIGH (concave regions); ``"nearest"`` lists
+        every intersection along the ray, so it costs more.
     ao_rays : int
         Hemisphere rays per sample for the ``ao`` map.
     ao_distance : float or str
@@ -80,6 +87,7 @@ class BakeSettings:
     normal_space: str = "tangent"
     y: str = "opengl"
     miss: str = "closest"
+    hit: str = "first"
     ao_rays: int = 16
     ao_distance: Length = "10%"
     height_format: str = "exr"
@@ -113,6 +121,7 @@ class BakeSettings:
         if not 1024 <= int(self.tile) <= 1 << 26:
             raise InputError(f"tile must be 1024..{1 << 26} texels, got {self.tile!r}")
         for name, allowed in (("normal_space", _NORMAL_SPACES), ("y", _Y_CONVENTIONS), ("miss", _MISS_MODES),
+                              ("hit", _HIT_MODES),
                               ("height_format", _HEIGHT_FORMATS)):
             if getattr(self, name) not in allowed:
                 raise InputError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")

@@ -26,6 +26,7 @@ def bake_command(
     normal_space: Annotated[str, typer.Option("--normal-space", help="tangent (MikkTSpace) or object.")] = "tangent",
     y: Annotated[str, typer.Option("--y", help="Green channel: opengl (+Y up, glTF/Blender) or directx.")] = "opengl",
     miss: Annotated[str, typer.Option("--miss", help="Rays that find nothing: closest (nearest point) or mark.")] = "closest",
+    hit: Annotated[str, typer.Option("--hit", help="Which HIGH hit a ray takes: first (from the ray start, as Blender) or nearest (to LOW, avoids spikes in concave regions).")] = "first",
     height_format: Annotated[str, typer.Option("--height-format", help="exr (float, mesh units) or png (16-bit).")] = "exr",
     ao_rays: Annotated[int, typer.Option("--ao-rays", help="Hemisphere rays per sample for ao.")] = 16,
     ao_distance: Annotated[str, typer.Option("--ao-distance", help="Occluder range for ao: mesh units or N%.")] = "10%",
@@ -37,7 +38,7 @@ def bake_command(
         with progress_bar("bake") as cb:
             summary = bake_files(
                 high, low, out, cage_path=cage, gltf=gltf, progress=cb, maps=maps, size=size, samples=samples,
-                front=front, rear=rear, padding=padding, normal_space=normal_space, y=y, miss=miss,
+                front=front, rear=rear, padding=padding, normal_space=normal_space, y=y, miss=miss, hit=hit,
                 height_format=height_format, ao_rays=ao_rays, ao_distance=ao_distance, seed=seed,
             )
     st = summary["stats"]
