@@ -11,21 +11,12 @@ import pytest
 from skimage.transform import resize
 
 from reliefkit import save_mesh
-from reliefkit.cli import main
 from reliefkit.textures import save_texture
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "compare"))
 from _compare_shapes import grid_plane  # noqa: E402
 
 SMALL = ["--width", "48", "--height-px", "48", "--level", "1"]
-
-
-def _exit_code(argv: list[str]) -> int:
-    try:
-        main(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    return 0
 
 
 @pytest.fixture(scope="module")
@@ -36,12 +27,12 @@ def inputs(tmp_path_factory, brick):
     return d / "plane.obj", d / "brick.png"
 
 
-def test_compare_command_writes_report(inputs, tmp_path, capsys):
+def test_compare_command_writes_report(inputs, tmp_path, capsys, relief_exit):
     low, height = inputs
     out = tmp_path / "rep"
     argv = ["compare", str(low), "--height", str(height), "--scale", "0.08", "--sweep", "amplitude=0:0.08:2",
             "--light", "30,40", "--camera", "10,50", "-o", str(out), *SMALL]
-    assert _exit_code(argv) == 0
+    assert relief_exit(argv) == 0
     doc = json.loads((out / "metrics.json").read_text())
     assert len(doc["records"]) == 2
     s = doc["records"][1]["params"]["settings"]
@@ -50,7 +41,7 @@ def test_compare_command_writes_report(inputs, tmp_path, capsys):
     assert "report.html" in capsys.readouterr().err
 
 
-def test_compare_command_bump_from_and_disp_from(inputs, tmp_path):
+def test_compare_command_bump_from_and_disp_from(inputs, tmp_path, relief_exit):
     from reliefkit.displace import DisplaceSettings, displace
     from reliefkit.textures import load_texture
 
@@ -61,7 +52,7 @@ def test_compare_command_bump_from_and_disp_from(inputs, tmp_path):
     out = tmp_path / "rep2"
     argv = ["compare", "--bump-from", str(low), "--height", str(height), "--disp-from", str(tmp_path / "high.obj"),
             "--scale", "0.08", "-o", str(out), *SMALL]
-    assert _exit_code(argv) == 0
+    assert relief_exit(argv) == 0
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["records"][0]["params"]["disp_path"]["source"] == "given mesh"
     assert doc["inputs"]["high"].endswith("high.obj")
@@ -74,21 +65,21 @@ def test_compare_command_bump_from_and_disp_from(inputs, tmp_path):
     (["--height", "{height}", "--sweep", "tilt=0:1:3"], "cannot sweep 'tilt'"),
     (["--height", "{height}", "--light", "45"], "AZIMUTH,ELEVATION"),
 ])
-def test_compare_command_bad_input_exits_2_with_one_line(inputs, tmp_path, capsys, extra, message):
+def test_compare_command_bad_input_exits_2_with_one_line(inputs, tmp_path, capsys, extra, message, relief_exit):
     low, height = inputs
     out = tmp_path / "bad"
     argv = ["compare", str(low), "-o", str(out), *[e.format(height=height) for e in extra], *SMALL]
-    assert _exit_code(argv) == 2
+    assert relief_exit(argv) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
     assert not out.exists()
 
 
-def test_compare_command_without_mesh_exits_2(capsys):
-    assert _exit_code(["compare", "--height", "x.png", "-o", "never"]) == 2
+def test_compare_command_without_mesh_exits_2(capsys, relief_exit):
+    assert relief_exit(["compare", "--height", "x.png", "-o", "never"]) == 2
     assert "no coarse mesh" in capsys.readouterr().err
 
 
-def test_compare_command_without_out_is_a_usage_error(inputs):
+def test_compare_command_without_out_is_a_usage_error(inputs, relief_exit):
     low, height = inputs
-    assert _exit_code(["compare", str(low), "--height", str(height)]) == 2
+    assert relief_exit(["compare", str(low), "--height", str(height)]) == 2

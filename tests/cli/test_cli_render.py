@@ -25,12 +25,6 @@ def assets(tmp_path_factory):
     return folder
 
 
-def _run(argv):
-    with pytest.raises(SystemExit) as exc:
-        main(argv)
-    return exc.value.code
-
-
 def test_cli_render_scene_with_aovs(assets, tmp_path, capsys):
     main(["render", str(assets / "scene.toml"), "-o", str(tmp_path / "out.png"), "--aov", str(tmp_path / "aov"),
           "--supersample", "2"])
@@ -50,8 +44,8 @@ def test_cli_render_quick_form(assets, tmp_path, maps):
     assert img.shape == (24, 24, 3) and img.bit_depth == 32
 
 
-def test_cli_render_missing_map_exits_2(assets, tmp_path, capsys):
-    code = _run(["render", str(assets / "ball.obj"), "--normal-map", str(assets / "none.png"), "-o",
+def test_cli_render_missing_map_exits_2(assets, tmp_path, capsys, relief_exit):
+    code = relief_exit(["render", str(assets / "ball.obj"), "--normal-map", str(assets / "none.png"), "-o",
                  str(tmp_path / "x.png")])
     assert code == 2
     err = capsys.readouterr().err
@@ -63,13 +57,13 @@ def test_cli_render_missing_map_exits_2(assets, tmp_path, capsys):
     (["--light", "30"], "--light takes 2"),
     (["--up", "w"], "--up must be"),
 ])
-def test_cli_render_bad_options_exit_2(assets, tmp_path, capsys, argv, message):
-    assert _run(["render", str(assets / "ball.obj"), *argv, "-o", str(tmp_path / "x.png")]) == 2
+def test_cli_render_bad_options_exit_2(assets, tmp_path, capsys, argv, message, relief_exit):
+    assert relief_exit(["render", str(assets / "ball.obj"), *argv, "-o", str(tmp_path / "x.png")]) == 2
     assert message in capsys.readouterr().err
 
 
-def test_cli_render_scene_rejects_quick_options(assets, tmp_path):
-    assert _run(["render", str(assets / "scene.toml"), "--normal-map", str(assets / "n.png"),
+def test_cli_render_scene_rejects_quick_options(assets, tmp_path, relief_exit):
+    assert relief_exit(["render", str(assets / "scene.toml"), "--normal-map", str(assets / "n.png"),
                  "-o", str(tmp_path / "x.png")]) == 2
 
 

@@ -5,21 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reliefkit.cli import main
 from reliefkit.mesh import load_mesh, uv_summary
 
 
-def _exit_code(argv: list[str]) -> int:
-    try:
-        main(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    return 0
-
-
-def test_unwrap_command_writes_welded_obj(spot_path, spot, tmp_path, capsys):
+def test_unwrap_command_writes_welded_obj(spot_path, spot, tmp_path, capsys, relief_exit):
     out = tmp_path / "spot_uv.obj"
-    assert _exit_code(["unwrap", str(spot_path), "-o", str(out), "--resolution", "256"]) == 0
+    assert relief_exit(["unwrap", str(spot_path), "-o", str(out), "--resolution", "256"]) == 0
     result = load_mesh(out)
     # the OBJ keeps positions welded: same vertices and faces, new UVs
     np.testing.assert_allclose(result.vertices, spot.vertices, atol=1e-6)
@@ -30,17 +21,17 @@ def test_unwrap_command_writes_welded_obj(spot_path, spot, tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["spot_uv.obj"]
 
 
-def test_lowpoly_command_decimates_and_unwraps(spot_path, tmp_path):
+def test_lowpoly_command_decimates_and_unwraps(spot_path, tmp_path, relief_exit):
     out = tmp_path / "low.obj"
-    assert _exit_code(["lowpoly", str(spot_path), "--faces", "800", "-o", str(out), "--resolution", "256"]) == 0
+    assert relief_exit(["lowpoly", str(spot_path), "--faces", "800", "-o", str(out), "--resolution", "256"]) == 0
     low = load_mesh(out)
     assert abs(low.n_faces - 800) <= 8
     assert low.has_uvs and uv_summary(low).in_unit_square
 
 
-def test_lowpoly_command_writes_glb(spot_path, tmp_path):
+def test_lowpoly_command_writes_glb(spot_path, tmp_path, relief_exit):
     out = tmp_path / "low.glb"
-    assert _exit_code(["lowpoly", str(spot_path), "--faces", "500", "-o", str(out)]) == 0
+    assert relief_exit(["lowpoly", str(spot_path), "--faces", "500", "-o", str(out)]) == 0
     assert load_mesh(out).has_uvs
 
 
@@ -55,7 +46,7 @@ def test_lowpoly_command_writes_glb(spot_path, tmp_path):
         (["unwrap", "{spot}", "-o", "{no_folder}"], "does not exist"),
     ],
 )
-def test_unwrap_commands_bad_input_exit_2_without_output(spot_path, tmp_path, capsys, argv, message):
+def test_unwrap_commands_bad_input_exit_2_without_output(spot_path, tmp_path, capsys, argv, message, relief_exit):
     paths = {
         "missing": tmp_path / "missing.obj",
         "out": tmp_path / "out.obj",
@@ -63,13 +54,13 @@ def test_unwrap_commands_bad_input_exit_2_without_output(spot_path, tmp_path, ca
         "bad_suffix": tmp_path / "out.xyz",
         "no_folder": tmp_path / "nowhere" / "out.obj",
     }
-    assert _exit_code([a.format(**paths) for a in argv]) == 2
+    assert relief_exit([a.format(**paths) for a in argv]) == 2
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith("relief: error:") and message in lines[0]
     assert list(tmp_path.iterdir()) == []
 
 
-def test_lowpoly_command_missing_faces_option_is_usage_error(spot_path, tmp_path):
-    assert _exit_code(["lowpoly", str(spot_path), "-o", str(tmp_path / "low.obj")]) == 2
+def test_lowpoly_command_missing_faces_option_is_usage_error(spot_path, tmp_path, relief_exit):
+    assert relief_exit(["lowpoly", str(spot_path), "-o", str(tmp_path / "low.obj")]) == 2
     assert list(tmp_path.iterdir()) == []

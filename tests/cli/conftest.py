@@ -1,0 +1,33 @@
+"""Running ``relief`` in-process, as the tests of every command do."""
+
+from __future__ import annotations
+
+import pytest
+
+from reliefkit.cli import main
+
+
+def _exit_code(argv: list[str]) -> int:
+    """``main(argv)``'s exit code: 0 when it returns, else the code it exits with."""
+    try:
+        main(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    return 0
+
+
+@pytest.fixture
+def relief_exit():
+    """``relief_exit(argv) -> int``: run ``relief ARGV`` and return its exit code."""
+    return _exit_code
+
+
+@pytest.fixture
+def relief(capsys):
+    """``relief(argv) -> (exit code, stderr)``: run ``relief ARGV`` and take what it printed to stderr."""
+
+    def run(argv: list[str]) -> tuple[int, str]:
+        code = _exit_code(argv)
+        return code, capsys.readouterr().err
+
+    return run
