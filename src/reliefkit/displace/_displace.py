@@ -291,13 +291,12 @@ def displace(
         raise InputError(f"a vector displacement map needs 3 channels (RGB), got {vector.channels}")
     report(progress, 0, 3, "subdivide")
     t0 = time.perf_counter()
-    low_normals = vertex_normals(low.vertices, low.faces)
-    domain = [low.vertices, low_normals]
-    tangent_domain = None
+    # LOW's position and smooth normal ride along linearly (the direction field)
+    domain = np.hstack([low.vertices, vertex_normals(low.vertices, low.faces)])
+    uv_frames = None
     if vector is not None and settings.vector_space == "tangent":
-        tangent_domain = _low_tangent_frames(low)
-    refined = _refine(low, np.hstack(domain), height if height is not None else vector, settings, tangent_domain)
-
+        uv_frames = _low_tangent_frames(low)
+    refined = _refine(low, domain, height if height is not None else vector, settings, uv_frames)
     mesh = refined.mesh
     t1 = time.perf_counter()
     report(progress, 1, 3, "displace")

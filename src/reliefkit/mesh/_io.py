@@ -112,7 +112,7 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         uv = np.asarray(uv, dtype=np.float64)
         if not np.isfinite(uv).all():
             raise InputError(f"{path} has NaN or infinite texture coordinates: fix the UV map")
-        uvs, uv_remap = weld_uv(uv)
+        uvs, uv_remap = weld(uv)
         uv_faces = uv_remap[split_f]
     corner_normals = None
     if "vertex_normals" in loaded._cache or getattr(loaded, "_vertex_normals_from_file", False):
@@ -139,11 +139,6 @@ def _scene_geometry(scene) -> list:
             geom.apply_transform(transform)  # rotates cached normals too
             geoms.append(geom)
     return geoms
-
-
-def weld_uv(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Merge exactly equal texture coordinates (see :func:`weld`)."""
-    return weld(uv)
 
 
 def _split_for_export(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
