@@ -183,7 +183,6 @@ class _SurfaceSource:
                              "(--disp-from HIGH)")
         self.low.require_uvs("the bump path's height or normal map")
         self._displaced = None
-        self._base_normals = None
         self.settings = settings
 
     @property
@@ -210,13 +209,7 @@ class _SurfaceSource:
             res = self._displaced
             disp = res.mesh.replace(vertices=res.base.vertices + amplitude * res.offsets, corner_normals=None)
             if self.settings.disp_normals == "relief":
-                from ..displace import transport_normals
-                from ..mesh import vertex_normals
-
-                if self._base_normals is None:
-                    self._base_normals = vertex_normals(res.base.vertices, res.base.faces)
-                own = vertex_normals(disp.vertices, disp.faces)
-                relief = transport_normals(own, self._base_normals, res.directions)
+                relief = res.relief_normals(disp.vertices)
                 disp = disp.replace(corner_normals=relief[disp.faces])
                 return Surfaces(low=self.low, disp=disp, height=self.height, normal_map=self.normal_map,
                                 disp_normals="mesh")

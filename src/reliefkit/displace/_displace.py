@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
@@ -151,7 +152,12 @@ class DisplaceResult:
     watertight: bool
     seconds: dict
 
-    def relief_normals(self) -> np.ndarray:
+    @cached_property
+    def base_normals(self) -> np.ndarray:
+        """The refined base's own smooth normals, shape (n, 3) (computed once)."""
+        return vertex_normals(self.base.vertices, self.base.faces)
+
+    def relief_normals(self, vertices: np.ndarray | None = None) -> np.ndarray:
         """Normals of the displaced surface over LOW's *smooth* base, shape (n, 3).
 
         The displaced mesh's own normals include the facets of the refined base
@@ -161,10 +167,16 @@ class DisplaceResult:
         displacement direction keeps exactly the relief's tilt and drops the facets,
         so zero height gives LOW's smooth normal field and the two paths differ only
         by what bump mapping fakes.
+
+        Parameters
+        ----------
+        vertices : ndarray of shape (n, 3), optional
+            Displaced positions over the same base, e.g. ``base.vertices + a * offsets``
+            for another amplitude ``a``; default: this result's mesh.
         """
-        own = vertex_normals(self.mesh.vertices, self.mesh.faces)
-        base = vertex_normals(self.base.vertices, self.base.faces)
-        return transport_normals(own, base, self.directions)
+        v = self.mesh.vertices if vertices is None else vertices
+        own = vertex_normals(v, self.mesh.faces)
+        return transport_normals(own, self.base_normals, self.directions)
 
     def summary(self) -> dict:
         return {
