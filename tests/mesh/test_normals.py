@@ -52,6 +52,8 @@ def test_face_normals_unit_and_degenerate_zero():
     vn = vertex_normals(v, f)
     assert np.isfinite(vn).all()
     np.testing.assert_array_equal(vn[3], [0, 0, 0])  # only on the degenerate face
+    # the degenerate face does not spoil its corners on the good face (libigl alone gives them NaN)
+    np.testing.assert_allclose(vn[:3], [[0, 0, 1]] * 3, atol=1e-12)
 
 
 def test_corner_angles_equal_igl_and_sum_to_pi(spot):

@@ -62,7 +62,8 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray of shape (n, 3), float64
-        Unit normals; a vertex used by no (non-degenerate) face gets (0, 0, 0).
+        Unit normals; a vertex used by no non-degenerate face gets (0, 0, 0)
+        (zero-area faces are ignored).
 
     Notes
     -----
@@ -73,6 +74,10 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int64)
+    # a zero-area face has no normal: libigl gives it NaN angles, which would wipe out the normal of
+    # every vertex it touches, so such faces are left out (they would add nothing anyway)
+    p = v[f]
+    f = f[np.einsum("ij,ij->i", *(2 * [np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])])) > 0]
     if len(f) == 0:
         return np.zeros_like(v)
     n = igl.per_vertex_normals(v, f, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE)
