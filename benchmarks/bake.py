@@ -44,15 +44,15 @@ def _peak_rss_mb() -> float:
 
 def _bare_rays(high, low, settings, front: float) -> tuple[np.ndarray, object]:
     """The very rays our bake casts (texel centres, LOW's interpolated normals), and a fresh scene of HIGH."""
-    from reliefkit.bake._bake import _Low, _rays
+    from reliefkit.bake._bake import _Low
     from reliefkit.bake._high import HighSurface
     from reliefkit.bake._raster import rasterize, texel_triangles
 
-    surface = HighSurface(high)
+    surface = HighSurface(high, normals=False)  # the floor needs no normals
     shape = settings.shape
     frags = rasterize(texel_triangles(low.corner_uvs(), shape), shape, (0, shape[0]))
     table = _Low(low, None, center=surface.center, tangent=False)
-    rays, _, _, _ = _rays(table, table.interpolate(frags.face, frags.bary), front)
+    _, rays, _ = table.rays(frags.face, frags.bary, front)
     return rays, surface
 
 

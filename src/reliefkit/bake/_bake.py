@@ -17,12 +17,17 @@ Tangent space (CONVENTIONS.md): a renderer decodes n' = normalize(x T + y B + z 
 with B = s cross(N, T) from the interpolated, unnormalised T and N; the baker stores
 its exact inverse, (x, y, z) = normalize([T B N]^-1 n_high), as Blender does.
 
-Work is done per band of rows (at most ``settings.tile`` texels, and at most
-:data:`_BAND` so that the rasteriser's per-band arrays stay in cache) and, inside a band, in
-cache-sized chunks of fragments: interpolate LOW (float32), cast the chunk's rays,
-shade and accumulate. Nothing depends on where bands or chunks begin (random
-numbers are hashed per texel, :mod:`._sampling`), so any split of the rows --
-bands here, tiles in separate processes (:mod:`._tiles`) -- gives the same sums.
+Work is done per band of rows (at most ``settings.tile`` texels) and, inside a
+band, in cache-sized chunks of fragments: interpolate LOW (float32), cast the
+chunk's rays, shade and accumulate. Nothing depends on where bands or chunks begin
+(random numbers are hashed per texel, :mod:`._sampling`), so any split of the rows
+-- bands here, tiles in separate processes (:mod:`._tiles`) -- gives the same sums.
+
+Speed: Open3D builds HIGH's BVH on one core while holding the GIL, then casts on
+all cores. The per-item loops are compiled kernels without the GIL
+(:mod:`._kernels`), so HIGH's vertex normals and the first band's rasterisation
+run on the idle core during the build (:class:`_Prefetch`), and everything else
+is a few kernel calls per chunk around ``cast_rays``.
 """
 
 from __future__ import annotations
@@ -30,7 +35,8 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import dataclass
+import threading
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -41,7 +47,8 @@ from ..mesh import Mesh, check_mesh, vertex_normals
 from ._accumulate import Accumulation, finish
 from ._high import HighSurface
 from ._maps import uv_charts
-from ._raster import BandRaster, Triangles, rasterize, texel_triangles
+from . import _kernels
+from ._raster import _INSIDE_EPS, _OVERLAP_EPS, _REACH, Fragments, Triangles, rasterize, texel_triangles
 from ._sampling import jitter_offsets
 from ._settings import BakeResult, BakeSettings
 
@@ -53,9 +60,6 @@ _PROBE_SIZE = 96
 # as fast as 128K), small enough that shading's float32 temporaries (128 KB each) stay in L2:
 # 1.4x faster shading than 128K chunks at 2048^2
 _CHUNK = 1 << 15
-# Texels rasterised per band at most: the band's dense scatter arrays (~12 B a texel) stay in L2/L3;
-# 64-row bands at 2048^2 were measured 1.25x faster to rasterise than 512-row ones.
-_BAND = 1 << 17
 _MISS = np.uint32(4294967295)
 # |det(T, B, N)| <= this * |T| |B| |N|: a singular frame (reliefkit.mesh.world_to_tangent's rule)
 _SINGULAR = 1e-6
@@ -97,26 +101,7 @@ def encode_tangent(n_world: np.ndarray, tangent: np.ndarray, normal: np.ndarray)
     -------
     ndarray of shape (k, 3), float32
     """
-    n = np.ascontiguousarray(np.asarray(n_world, np.float32).T)
-    t = np.ascontiguousarray(np.asarray(tangent, np.float32).T)
-    m = np.ascontiguousarray(np.asarray(normal, np.float32).T)
-    nt = n[0] * t[0] + n[1] * t[1] + n[2] * t[2]
-    nn = n[0] * m[0] + n[1] * m[1] + n[2] * m[2]
-    mt = m[0] * t[0] + m[1] * t[1] + m[2] * t[2]
-    mm = m[0] * m[0] + m[1] * m[1] + m[2] * m[2]
-    tt = t[0] * t[0] + t[1] * t[1] + t[2] * t[2]
-    cx, cy, cz = m[1] * t[2] - m[2] * t[1], m[2] * t[0] - m[0] * t[2], m[0] * t[1] - m[1] * t[0]
-    out = np.empty((3, n.shape[1]), np.float32)
-    out[0] = nt * mm - nn * mt
-    out[1] = n[0] * cx + n[1] * cy + n[2] * cz
-    out[1] *= np.where(t[3] < 0, np.float32(-1.0), np.float32(1.0))
-    out[2] = nn * tt - nt * mt
-    length = np.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2])
-    singular = (cx * cx + cy * cy + cz * cz) <= np.float32(_SINGULAR**2) * tt * mm
-    singular |= length == 0
-    out /= np.where(singular, np.float32(1.0), length)
-    out[:, singular] = np.array([[0.0], [0.0], [1.0]], np.float32)
-    return out.T
+    return _kernels.encode_tangents(n_world, tangent, normal, _SINGULAR)
 
 
 class _Low:
@@ -139,46 +124,35 @@ class _Low:
         self.tangent = slice(6, 10) if tangent else None
         self.cage = slice(self.table.shape[2] - 3, self.table.shape[2]) if cage is not None else None
 
-    def interpolate(self, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
-        """All columns at (face, barycentrics), shape (k, C), float32."""
-        return np.einsum("kj,kjc->kc", bary, np.take(self.table, face, axis=0))
+    def rays(self, face: np.ndarray, bary: np.ndarray, front: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """All columns at (face, barycentrics), and the rays from there.
+
+        Returns
+        -------
+        values : ndarray of shape (k, C), float32
+            The table's columns interpolated.
+        rays : ndarray of shape (k, 6), float32
+            Origin (relative to HIGH's centre) and unit direction: from P + front n
+            along -n, or with a cage from the cage's point towards P (along -n
+            where the two coincide).
+        reach : ndarray of shape (k,), float32
+            The distance from the origin to P (``front``, or the cage's distance).
+        """
+        return _kernels.low_rays(self.table, face, bary, front, -1 if self.cage is None else self.cage.start)
 
 
-def _add_rows(acc: np.ndarray, idx: np.ndarray, values: np.ndarray, *, first: bool = False) -> None:
-    """``acc[idx] += values`` for unique ``idx``; np.take for rows is ~2x faster than fancy indexing.
+def _point_normal(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """LOW's point and unit normal from interpolated table rows (for the few rays that need them)."""
+    p, n_raw = values[:, 0:3], values[:, 3:6]
+    length = np.sqrt(np.einsum("ij,ij->i", n_raw, n_raw))[:, None]
+    return p, n_raw / np.where(length > 0, length, 1.0)
 
-    ``first``: the rows are still zero (the band's first sample), so a plain store
-    does -- the same values but for the sign of zeros, which every map's use
-    (sums of later samples, normalising, the colour encoding) erases.
-    """
-    if first:
-        acc[idx] = values
-        return
-    if acc.ndim == 1:
-        acc[idx] += values
-        return
+
+def _add_rows(acc: np.ndarray, idx: np.ndarray, values: np.ndarray) -> None:
+    """``acc[idx] += values`` for unique ``idx``; np.take for rows is ~2x faster than fancy indexing."""
     rows = np.take(acc, idx, axis=0)
     rows += values
     acc[idx] = rows
-
-
-def _rays(low: _Low, values: np.ndarray, front: float):
-    """Rays (k, 6) float32 relative to HIGH's centre, each one's front part, and LOW's point and unit normal."""
-    p, n_raw = values[:, 0:3], values[:, 3:6]
-    length = np.sqrt(np.einsum("ij,ij->i", n_raw, n_raw))[:, None]
-    n = n_raw / np.where(length > 0, length, 1.0)
-    rays = np.empty((len(p), 6), np.float32)
-    if low.cage is not None:
-        c = values[:, low.cage]
-        d = p - c
-        dist = np.sqrt(np.einsum("ij,ij->i", d, d))
-        flat = dist <= 1e-12
-        rays[:, 3:] = np.where(flat[:, None], -n, d / np.where(flat, 1.0, dist)[:, None])
-        rays[:, :3] = c
-        return rays, dist, p, n
-    rays[:, :3] = p + np.float32(front) * n
-    rays[:, 3:] = -n
-    return rays, np.float32(front), p, n
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -197,6 +171,8 @@ class _Prepared:
     cells: tuple[int, ...]
     k: int
     info: dict
+    # fragments already rasterised, by ((row0, row1), sample); taken (popped) by _bake_rows
+    prefetched: dict = field(default_factory=dict)
 
 
 def _check_inputs(high: Mesh, low: Mesh, cage: Mesh | None) -> None:
@@ -237,20 +213,63 @@ def _probe(low: Mesh, table: _Low, high: HighSurface, *, front: float, rear: flo
     frags = rasterize(texel_triangles(low.corner_uvs(), shape), shape, (0, _PROBE_SIZE))
     if len(frags.index) == 0:
         return 0.0, 0.0
-    values = table.interpolate(frags.face, frags.bary)
-    rays, reach, p, _ = _rays(table, values, front)
+    values, rays, reach = table.rays(frags.face, frags.bary, front)
     t, prim, _ = high.cast(rays)  # the first query also builds Embree's BVH
     hit = (prim != _MISS) & (t <= reach + rear)
     miss_rate = 1.0 - float(hit.mean())
     if miss_rate <= 0.5:
         return miss_rate, 0.0
-    points = p.astype(np.float64) + high.center
+    points = values[:, :3].astype(np.float64) + high.center
     q, _, _ = high.closest(points)
     return miss_rate, float(np.percentile(np.linalg.norm(q - points, axis=1), 99))
 
 
-def _prepare(high: Mesh, low: Mesh, settings: BakeSettings, cage: Mesh | None) -> _Prepared:
-    """Check the inputs, build HIGH's scene and LOW's tables, run the probe (raises before any real work)."""
+class _Prefetch(threading.Thread):
+    """HIGH's vertex normals and the first band's fragments, computed while Open3D builds the BVH.
+
+    Open3D builds Embree's BVH on one core and holds the GIL meanwhile; the
+    kernel here holds no GIL, so it runs on the other core. :meth:`start_and_wait`
+    returns once the kernel runs (before that it still needs the GIL).
+    """
+
+    def __init__(self, surface: HighSurface, triangles: Triangles, shape: tuple[int, int], rows: tuple[int, int],
+                 offsets: np.ndarray | None) -> None:
+        super().__init__(name="reliefkit-bake-prefetch", daemon=True)
+        self.args = (surface.mesh.vertices, surface.faces, triangles, shape, rows, offsets)
+        self.normals = np.empty((surface.mesh.n_vertices, 3), np.float32)
+        self.started = np.zeros(1, np.uint8)
+        self.fragments: Fragments | None = None
+        self.error: BaseException | None = None
+
+    def run(self) -> None:
+        vertices, faces, triangles, shape, rows, offsets = self.args
+        try:
+            index, face, bary, inside, overlap = _kernels.prefetch(
+                self.started, vertices, faces, self.normals, *triangles.arrays, rows, shape[1], offsets,
+                _REACH, _INSIDE_EPS, _OVERLAP_EPS, True)
+            self.fragments = Fragments(index=index, face=face, bary=bary, inside=inside, overlap=int(overlap))
+        except BaseException as exc:  # re-raised in the caller's thread by result()
+            self.error = exc
+
+    def start_and_wait(self) -> None:
+        self.start()
+        while not self.started[0] and self.is_alive():
+            time.sleep(1e-4)  # gives the thread the GIL it needs to enter the kernel
+
+    def result(self) -> tuple[np.ndarray, Fragments]:
+        self.join()
+        if self.error is not None:
+            raise self.error
+        return self.normals, self.fragments
+
+
+def _prepare(high: Mesh, low: Mesh, settings: BakeSettings, cage: Mesh | None,
+             rows: tuple[int, int] | None = None) -> _Prepared:
+    """Check the inputs, build HIGH's scene and LOW's tables, run the probe (raises before any real work).
+
+    ``rows``: the rows :func:`_bake_rows` will bake (default all); their first band
+    is rasterised during the BVH build.
+    """
     _check_inputs(high, low, cage)
     s = settings
     diag = low.diagonal()
@@ -260,34 +279,55 @@ def _prepare(high: Mesh, low: Mesh, settings: BakeSettings, cage: Mesh | None) -
     if cage is None and front + rear <= 0:
         raise InputError("front + rear is 0, so the rays have no length: give e.g. --front 1% --rear 1%")
     uv_outside, messages = _uv_outside(low)
+    h, w = s.shape
+    r0, r1 = (0, h) if rows is None else rows
+    k = math.ceil(math.sqrt(s.samples))
+    cells = tuple(int(c) for c in np.random.default_rng(s.seed).permutation(k * k)[: s.samples]) \
+        if s.samples > 1 else (0,)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    surface = HighSurface(high)
+    surface = HighSurface(high, normals=False)
+    triangles = Triangles(texel_triangles(low.corner_uvs(), s.shape))
+    first_band = (r0, min(r1, r0 + _band_rows(s)))
+    offsets = (jitter_offsets(s.seed, first_band, w, sample=0, samples=s.samples, cell=cells[0], k=k)
+               if s.samples > 1 else None)
+    prefetch = _Prefetch(surface, triangles, s.shape, first_band, offsets)
+    prefetch.start_and_wait()
     timings["scene"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    tangent = "normal" in s.maps and s.normal_space == "tangent"
-    table = _Low(low, cage, center=surface.center, tangent=tangent)
-    timings["frames"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    miss_probe, need = _probe(low, table, surface, front=front, rear=rear)
-    timings["probe"] = time.perf_counter() - t0
+    try:
+        t0 = time.perf_counter()
+        tangent = "normal" in s.maps and s.normal_space == "tangent"
+        table = _Low(low, cage, center=surface.center, tangent=tangent)
+        timings["frames"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        miss_probe, need = _probe(low, table, surface, front=front, rear=rear)
+        timings["probe"] = time.perf_counter() - t0
+    finally:
+        t0 = time.perf_counter()
+        normals, fragments = prefetch.result()
+        # what the build did not hide (0 when HIGH's normals and the first band took less than the build)
+        timings["prefetch_wait"] = time.perf_counter() - t0
+    surface.set_normals(normals)
     if miss_probe > 0.5:
         suggestion = max(need * 1.25, 1e-6 * diag)
         raise InputError(
             f"{100 * miss_probe:.1f}% of LOW's rays miss HIGH inside the window (front {front:.4g}, rear {rear:.4g} "
             f"mesh units): HIGH lies up to {need:.4g} from LOW (99th percentile), so try "
             f"--front {suggestion:.3g} --rear {suggestion:.3g} (are both meshes in the same place and units?)")
-    k = math.ceil(math.sqrt(s.samples))
-    cells = tuple(int(c) for c in np.random.default_rng(s.seed).permutation(k * k)[: s.samples]) \
-        if s.samples > 1 else (0,)
     info = {"front": front, "rear": rear, "ao_distance": ao_distance, "uv_outside": uv_outside,
             "warnings": messages, "timings": timings,
             "high": {"vertices": high.n_vertices, "faces": high.n_faces},
             "low": {"vertices": low.n_vertices, "faces": low.n_faces}}
-    return _Prepared(settings=s, surface=surface, low=table,
-                     triangles=Triangles(texel_triangles(low.corner_uvs(), s.shape)),
+    return _Prepared(settings=s, surface=surface, low=table, triangles=triangles,
                      face_chart=uv_charts(low.uv_faces, len(low.uvs)), front=front, rear=rear,
-                     ao_distance=ao_distance, tangent=tangent, cells=cells, k=k, info=info)
+                     ao_distance=ao_distance, tangent=tangent, cells=cells, k=k, info=info,
+                     prefetched={(first_band, 0): fragments})
+
+
+def _band_rows(settings: BakeSettings) -> int:
+    """Rows rasterised at once: ``settings.tile`` texels, whole rows."""
+    h, w = settings.shape
+    return max(1, min(h, settings.tile // w))
 
 
 def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray, bary: np.ndarray,
@@ -300,8 +340,7 @@ def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray,
     want = set(s.maps)
     surface = ctx.surface
     t0 = time.perf_counter()
-    values = ctx.low.interpolate(face, bary)
-    rays, reach, p, n = _rays(ctx.low, values, ctx.front)
+    values, rays, reach = ctx.low.rays(face, bary, ctx.front)
     t1 = time.perf_counter()
     if s.hit == "nearest":
         t, hface, huv = surface.cast_nearest(rays, reach, reach + ctx.rear)
@@ -310,14 +349,15 @@ def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray,
     t2 = time.perf_counter()
     hit = (hface != _MISS) & (t <= reach + ctx.rear)
     t_hit = np.where(hit, t, np.float32(0.0))
-    height = np.where(hit, reach - t_hit, np.float32(0.0)).astype(np.float32)
+    height = np.where(hit, reach - t_hit, np.float32(0.0))
     point = rays[:, :3] + t_hit[:, None] * rays[:, 3:] if want & {"position", "ao"} else None
     valid = hit
     missed = np.flatnonzero(~hit)
     if s.miss == "closest" and len(missed):
-        q, qf, qb = surface.closest(p[missed].astype(np.float64) + surface.center)
+        p, n = _point_normal(values[missed])
+        q, qf, qb = surface.closest(p.astype(np.float64) + surface.center)
         q = (q - surface.center).astype(np.float32)
-        height[missed] = np.einsum("ij,ij->i", q - p[missed], n[missed])
+        height[missed] = np.einsum("ij,ij->i", q - p, n)
         hface, huv = hface.copy(), huv.copy()
         hface[missed], huv[missed] = qf, qb[:, 1:]
         if point is not None:
@@ -330,15 +370,9 @@ def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray,
         point = point[sel] if point is not None else None
     acc.n_valid[idx] += 1
     acc.sums["height"][idx] += height
-    # the tangent encoding normalises its result and is linear in n_high: unit length is not needed there
-    unit = "ao" in want or ("normal" in want and not ctx.tangent)
-    n_high = surface.hit_normals(hface, huv, unit=unit) if want & {"normal", "ao"} else None
     if "normal" in want:
-        if ctx.tangent:
-            _add_rows(acc.sums["normal"], idx, encode_tangent(n_high, values[:, ctx.low.tangent], values[:, 3:6]),
-                      first=first)
-        else:
-            _add_rows(acc.sums["normal"], idx, n_high, first=first)
+        _kernels.shade_normals(acc.sums["normal"], idx, surface.faces, surface.normals, hface, huv, values,
+                               ctx.low.tangent.start if ctx.tangent else -1, _SINGULAR, first)
     if "position" in want:
         _add_rows(acc.sums["position"], idx, (point + surface.center).astype(np.float32))
     if "curvature" in want:
@@ -348,6 +382,7 @@ def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray,
     timings["shade"] += (t1 - t0) + (t3 - t2)
     timings["rays"] += t2 - t1
     if "ao" in want:
+        n_high = surface.hit_normals(hface, huv, unit=True)
         acc.sums["ao"][idx] += surface.unoccluded(point, n_high, n_rays=s.ao_rays, distance=ctx.ao_distance,
                                                   seed=s.seed, keys=keys)
         timings["ao"] += time.perf_counter() - t3
@@ -356,9 +391,9 @@ def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray,
 def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback | None) -> Accumulation:
     """Sums and counts of texel rows ``[r0, r1)`` (the same values however the rows are split).
 
-    One thread: Open3D holds the GIL while it builds the BVH and casts rays
-    (on every core), so a second Python thread running numpy beside it was
-    measured to gain nothing on two cores.
+    Bands of :func:`_band_rows` rows are rasterised per sample (the first one,
+    if :func:`_prepare` was told these rows, during the BVH build), then
+    interpolated, cast and shaded in chunks of :data:`_CHUNK` fragments.
     """
     s = ctx.settings
     h, w = s.shape
@@ -367,17 +402,16 @@ def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback
     timings = dict(ctx.info["timings"])
     for key in ("raster", "rays", "shade", "ao"):
         timings[key] = 0.0
-    band = max(1, min(h, s.tile // w, _BAND // w))
+    band = _band_rows(s)
     for b0 in range(r0, r1, band):
         b1 = min(r1, b0 + band)
-        t0 = time.perf_counter()
-        raster = BandRaster(ctx.triangles, (h, w), (b0, b1), jitter=s.samples > 1)
-        timings["raster"] += time.perf_counter() - t0
         for si, cell in enumerate(ctx.cells):
             t0 = time.perf_counter()
-            offsets = (jitter_offsets(s.seed, (b0, b1), w, sample=si, samples=s.samples, cell=cell, k=ctx.k)
-                       if s.samples > 1 else None)
-            frags = raster.fragments(offsets, count_overlap=si == 0)
+            frags = ctx.prefetched.pop(((b0, b1), si), None)
+            if frags is None:
+                offsets = (jitter_offsets(s.seed, (b0, b1), w, sample=si, samples=s.samples, cell=cell, k=ctx.k)
+                           if s.samples > 1 else None)
+                frags = rasterize(ctx.triangles, (h, w), (b0, b1), offsets=offsets, count_overlap=si == 0)
             acc.overlap += frags.overlap
             idx = frags.index + (b0 - r0) * w
             acc.n_cov[idx] += 1
@@ -387,6 +421,7 @@ def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback
             for c0 in range(0, len(idx), _CHUNK):
                 c = slice(c0, c0 + _CHUNK)
                 _shade(ctx, acc, idx[c], frags.face[c], frags.bary[c], keys[c], timings, first=si == 0)
+            del frags
         report(progress, b1 - r0, r1 - r0, "baking")
     acc.info = ctx.info | {"timings": timings}
     return acc

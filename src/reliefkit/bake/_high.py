@@ -6,7 +6,9 @@ float32; HIGH is translated to its bounding-box centre first so float32 keeps
 ``primitive_uvs`` (u, v) give P = v0 (1 - u - v) + v1 u + v2 v.
 
 HIGH's normal at a hit is its *smooth* normal (angle-weighted vertex normals of the
-welded mesh, interpolated with the hit's barycentrics, then normalised), as
+welded mesh -- libigl's weighting, computed by :func:`._kernels.vertex_normals` so
+that it can run beside the BVH build -- interpolated with the hit's barycentrics,
+then normalised), as
 Blender's baker uses for smooth-shaded meshes -- not the face normal that
 ``cast_rays`` returns.
 """
@@ -15,7 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mesh import Mesh, vertex_normals
+from ..mesh import Mesh
+from . import _kernels
 
 __all__ = ["HighSurface", "frisvad_basis"]
 
@@ -41,15 +44,15 @@ class HighSurface:
         The detailed mesh; its UVs are not used.
     """
 
-    def __init__(self, mesh: Mesh) -> None:
+    def __init__(self, mesh: Mesh, *, normals: bool = True) -> None:
         import open3d as o3d
 
         self.mesh = mesh
         lo, hi = mesh.bounds()
         self.center = (lo + hi) / 2.0
-        self.normals = vertex_normals(mesh.vertices, mesh.faces).astype(np.float32)
         # int32 corners: half the gather traffic of int64 when looking up hit faces
         self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int32)
+        self._normals: np.ndarray | None = _kernels.vertex_normals(mesh.vertices, self.faces) if normals else None
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(
             o3d.core.Tensor.from_numpy(np.ascontiguousarray(mesh.vertices - self.center, dtype=np.float32)),
@@ -57,6 +60,17 @@ class HighSurface:
         )
         self._curvature: np.ndarray | None = None
         self._diagonal = float(np.linalg.norm(hi - lo))
+
+    @property
+    def normals(self) -> np.ndarray:
+        """HIGH's unit vertex normals (n, 3) float32: angle-weighted, as ``reliefkit.mesh.vertex_normals``."""
+        if self._normals is None:
+            raise RuntimeError("HighSurface made with normals=False: set_normals() first")
+        return self._normals
+
+    def set_normals(self, normals: np.ndarray) -> None:
+        """Give the vertex normals computed elsewhere (the bake computes them during the BVH build)."""
+        self._normals = normals
 
     def cast(self, rays: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Bare first hits of rays ``(k, 6)`` float32 (origin relative to :attr:`center`, unit direction).
@@ -127,20 +141,7 @@ class HighSurface:
         Unit length, or with ``unit=False`` the bare interpolation of the unit vertex
         normals (for a consumer that normalises anyway).
         """
-        # by the hit face's three vertex ids: hits arrive in texel order, so neighbouring rays share
-        # vertices and these gathers stay in cache -- measured faster than a per-corner table (which
-        # also cost a 54 MB gather per bake for 1.5M faces)
-        corners = np.take(self.faces, face, axis=0)
-        n = np.take(self.normals, corners.ravel(), axis=0).reshape(len(face), 3, 3)
-        bary = np.empty((len(face), 3), np.float32)
-        bary[:, 1:] = uv
-        bary[:, 0] = 1.0 - uv[:, 0] - uv[:, 1]
-        n = np.einsum("kj,kjc->kc", bary, n)
-        if not unit:
-            return n
-        length = np.sqrt(np.einsum("ij,ij->i", n, n))[:, None]
-        n /= np.where(length > 0, length, 1.0)
-        return n
+        return _kernels.hit_normals(self.faces, self.normals, face, uv, unit)
 
     def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Closest point on HIGH to each of ``points`` (k, 3).

@@ -70,8 +70,8 @@ class BakeSettings:
         Float EXR in mesh units, or a 16-bit PNG normalised as
         ``h = scale * (value - 0.5)`` with ``scale`` recorded.
     tile : int
-        Texels baked at once, rounded down to whole rows (bounds the working
-        memory: about 0.5 KB per texel of a tile).
+        Texels rasterised at once, rounded down to whole rows (bounds the
+        working memory: about 60 bytes per texel of a tile, besides the maps).
     seed : int
         Seed of the jitter and AO directions. Every random number is hashed from
         the seed and the texel sample it serves, so a bake is reproducible and the
@@ -91,7 +91,7 @@ class BakeSettings:
     ao_rays: int = 16
     ao_distance: Length = "10%"
     height_format: str = "exr"
-    tile: int = 1 << 20
+    tile: int = 1 << 22
     seed: int = 0
 
     def __post_init__(self) -> None:

@@ -147,7 +147,7 @@ def bake_tile_files(
     low = load_mesh(low_path)
     cage = load_mesh(cage_path) if cage_path is not None else None
     t_load = time.perf_counter() - t0
-    ctx = _prepare(high, low, settings, cage)
+    ctx = _prepare(high, low, settings, cage, rows=(r0, r1))
     acc = _bake_rows(ctx, (r0, r1), progress)
     acc.info["timings"]["load"] = t_load
     acc.info["timings"]["total"] = time.perf_counter() - t0

@@ -1,0 +1,377 @@
+"""The bake's per-texel and per-hit loops, compiled (numba) and free of the GIL.
+
+Why compiled: Open3D builds HIGH's Embree BVH on *one* core and holds the GIL for
+the whole build (~0.6 s for 1.5M triangles, measured), and casts on every core.
+Everything a bake adds to the rays -- HIGH's vertex normals, rasterising LOW in UV
+space, interpolating LOW per sample, shading each hit -- is independent per item
+but too fine-grained for numpy to run without Python in between. As ``nogil``
+kernels the first three run on the idle core *during* the build (see
+``_bake._Prefetch``), and shading costs a third of its numpy form.
+
+Conventions are those of the modules that call these kernels:
+:mod:`._raster` (texel coordinates, the conservative edge rule, overlap),
+:mod:`._high` (Open3D's barycentrics ``(u, v)``: P = v0 (1 - u - v) + v1 u + v2 v),
+:func:`._bake.encode_tangent` (the MikkTSpace inverse). Each kernel is compiled
+once per machine (``cache=True``: the first call in a process loads it, ~0.1-0.3 s
+for the first kernel, a few ms for the next ones) and called with one set of
+argument types only, so that there is one compiled version to load.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = ["vertex_normals", "raster_rows", "low_rays", "hit_normals", "encode_tangents", "shade_normals",
+           "prefetch"]
+
+_NO_FACE = np.int32(np.iinfo(np.int32).max)
+
+_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+
+@_jit
+def _vertex_normals(vertices, faces, out):
+    # libigl's PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE (CONVENTIONS.md): the unit face normal weighted
+    # by the corner's angle, summed per vertex, normalised; float64 throughout, so it equals libigl's
+    # to ~1e-15 (tests/bake/test_bake_kernels.py)
+    acc = np.zeros((vertices.shape[0], 3))
+    for f in range(faces.shape[0]):
+        i = faces[f, 0]
+        j = faces[f, 1]
+        k = faces[f, 2]
+        ax, ay, az = vertices[i, 0], vertices[i, 1], vertices[i, 2]
+        bx, by, bz = vertices[j, 0], vertices[j, 1], vertices[j, 2]
+        cx, cy, cz = vertices[k, 0], vertices[k, 1], vertices[k, 2]
+        abx, aby, abz = bx - ax, by - ay, bz - az
+        acx, acy, acz = cx - ax, cy - ay, cz - az
+        bcx, bcy, bcz = cx - bx, cy - by, cz - bz
+        nx = aby * acz - abz * acy
+        ny = abz * acx - abx * acz
+        nz = abx * acy - aby * acx
+        length = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if length == 0.0:
+            continue  # a degenerate face has no normal and adds nothing
+        nx /= length
+        ny /= length
+        nz /= length
+        lab = math.sqrt(abx * abx + aby * aby + abz * abz)
+        lac = math.sqrt(acx * acx + acy * acy + acz * acz)
+        lbc = math.sqrt(bcx * bcx + bcy * bcy + bcz * bcz)
+        wa = math.acos(min(1.0, max(-1.0, (abx * acx + aby * acy + abz * acz) / (lab * lac))))
+        wb = math.acos(min(1.0, max(-1.0, -(abx * bcx + aby * bcy + abz * bcz) / (lab * lbc))))
+        wc = math.acos(min(1.0, max(-1.0, (acx * bcx + acy * bcy + acz * bcz) / (lac * lbc))))
+        acc[i, 0] += wa * nx
+        acc[i, 1] += wa * ny
+        acc[i, 2] += wa * nz
+        acc[j, 0] += wb * nx
+        acc[j, 1] += wb * ny
+        acc[j, 2] += wb * nz
+        acc[k, 0] += wc * nx
+        acc[k, 1] += wc * ny
+        acc[k, 2] += wc * nz
+    for v in range(acc.shape[0]):
+        length = math.sqrt(acc[v, 0] ** 2 + acc[v, 1] ** 2 + acc[v, 2] ** 2)
+        if length > 0.0:
+            out[v, 0] = acc[v, 0] / length
+            out[v, 1] = acc[v, 1] / length
+            out[v, 2] = acc[v, 2] / length
+        else:
+            out[v, 0] = 0.0
+            out[v, 1] = 0.0
+            out[v, 2] = 0.0
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Angle-weighted unit vertex normals (libigl's ANGLE weighting), shape (n, 3), float32.
+
+    Parameters
+    ----------
+    vertices : ndarray of shape (n, 3)
+        Positions, converted to float64.
+    faces : ndarray of shape (m, 3)
+        Vertex indices, converted to int32.
+
+    Returns
+    -------
+    ndarray of shape (n, 3), float32
+        Zero for a vertex of degenerate faces only (or of none).
+    """
+    out = np.empty((len(vertices), 3), np.float32)
+    _vertex_normals(np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int32), out)
+    return out
+
+
+@_jit
+def _segment(px, py, ax, ay, bx, by):
+    # distance from p to the segment ab and the parameter in [0, 1] of the nearest point
+    ex, ey = bx - ax, by - ay
+    wx, wy = px - ax, py - ay
+    denom = ex * ex + ey * ey
+    t = (wx * ex + wy * ey) / denom if denom > 0.0 else 0.0
+    t = min(1.0, max(0.0, t))
+    dx, dy = wx - t * ex, wy - t * ey
+    return math.sqrt(dx * dx + dy * dy), t
+
+
+@_jit
+def _raster_rows(tri, inverse, altitude, ok, r0, r1, w, offsets, jitter, reach, inside_eps, overlap_eps,
+                 count_overlap):
+    n = (r1 - r0) * w
+    owner = np.full(n, _NO_FACE, np.int32)
+    kind = np.zeros(n, np.uint8)  # 0 nothing, 1 within reach of a face, 2 inside a face
+    best = np.empty(n, np.float64)
+    bary = np.empty((n, 3), np.float32)
+    strict = np.zeros(n, np.uint8)
+    margin = reach + (0.5 if jitter else 0.0)
+    for f in range(tri.shape[0]):
+        if not ok[f]:
+            continue
+        ax, ay = tri[f, 0, 0], tri[f, 0, 1]
+        bx, by = tri[f, 1, 0], tri[f, 1, 1]
+        cx, cy = tri[f, 2, 0], tri[f, 2, 1]
+        row0 = max(int(math.ceil(min(ay, by, cy) - margin)), r0)
+        row1 = min(int(math.floor(max(ay, by, cy) + margin)), r1 - 1)
+        col0 = max(int(math.ceil(min(ax, bx, cx) - margin)), 0)
+        col1 = min(int(math.floor(max(ax, bx, cx) + margin)), w - 1)
+        i00, i01, i10, i11 = inverse[f, 0], inverse[f, 1], inverse[f, 2], inverse[f, 3]
+        h0, h1, h2 = altitude[f, 0], altitude[f, 1], altitude[f, 2]
+        for r in range(row0, row1 + 1):
+            base = (r - r0) * w
+            for c in range(col0, col1 + 1):
+                i = base + c
+                px = float(c)
+                py = float(r)
+                if jitter:
+                    px += offsets[r - r0, c, 0]
+                    py += offsets[r - r0, c, 1]
+                dx, dy = px - ax, py - ay
+                l1 = i00 * dx + i01 * dy
+                l2 = i10 * dx + i11 * dy
+                l0 = 1.0 - l1 - l2
+                # a lower bound of the distance to the face (exact off an edge's interior), <= 0 inside
+                lower = max(-l0 * h0, -l1 * h1, -l2 * h2)
+                if lower <= inside_eps:
+                    if count_overlap and lower < -overlap_eps and strict[i] < 255:
+                        strict[i] += 1
+                    if kind[i] != 2:  # faces run in ascending order: the first inside is the lowest
+                        kind[i] = 2
+                        owner[i] = f
+                        bary[i, 0], bary[i, 1], bary[i, 2] = l0, l1, l2
+                elif kind[i] != 2 and lower <= reach:
+                    d_ab, t_ab = _segment(px, py, ax, ay, bx, by)
+                    d_bc, t_bc = _segment(px, py, bx, by, cx, cy)
+                    d_ca, t_ca = _segment(px, py, cx, cy, ax, ay)
+                    dist = min(d_ab, d_bc, d_ca)
+                    # strictly nearer: a tie keeps the lower face, seen first
+                    if dist <= reach and (kind[i] == 0 or dist < best[i]):
+                        kind[i] = 1
+                        owner[i] = f
+                        best[i] = dist
+                        if d_ab == dist:
+                            bary[i, 0], bary[i, 1], bary[i, 2] = 1.0 - t_ab, t_ab, 0.0
+                        elif d_bc == dist:
+                            bary[i, 0], bary[i, 1], bary[i, 2] = 0.0, 1.0 - t_bc, t_bc
+                        else:
+                            bary[i, 0], bary[i, 1], bary[i, 2] = t_ca, 0.0, 1.0 - t_ca
+    k = 0
+    overlap = 0
+    for i in range(n):
+        if kind[i] != 0:
+            k += 1
+        if strict[i] > 1:
+            overlap += 1
+    index = np.empty(k, np.int64)
+    face = np.empty(k, np.int64)
+    out_bary = np.empty((k, 3), np.float32)
+    inside = np.empty(k, np.bool_)
+    j = 0
+    for i in range(n):
+        if kind[i] != 0:
+            index[j] = i
+            face[j] = owner[i]
+            out_bary[j, 0], out_bary[j, 1], out_bary[j, 2] = bary[i, 0], bary[i, 1], bary[i, 2]
+            inside[j] = kind[i] == 2
+            j += 1
+    return index, face, out_bary, inside, overlap
+
+
+def raster_rows(tri, inverse, altitude, ok, rows, w, offsets, reach, inside_eps, overlap_eps, count_overlap):
+    """Covering face and barycentrics of each texel sample of rows ``[r0, r1)`` (see :mod:`._raster`).
+
+    Returns ``(index, face, bary, inside, overlap)`` as :class:`._raster.Fragments` holds them.
+    ``offsets`` is (rows, W, 2) float32 or None (texel centres).
+    """
+    jitter = offsets is not None
+    off = np.ascontiguousarray(offsets, np.float32) if jitter else np.zeros((1, 1, 2), np.float32)
+    return _raster_rows(tri, inverse, altitude, ok, int(rows[0]), int(rows[1]), int(w), off, jitter,
+                        float(reach), float(inside_eps), float(overlap_eps), bool(count_overlap))
+
+
+@_jit
+def _low_rays(table, face, bary, front, cage):
+    k = face.shape[0]
+    c = table.shape[2]
+    values = np.empty((k, c), np.float32)
+    rays = np.empty((k, 6), np.float32)
+    reach = np.empty(k, np.float32)
+    for i in range(k):
+        f = face[i]
+        b0, b1, b2 = bary[i, 0], bary[i, 1], bary[i, 2]
+        for j in range(c):
+            values[i, j] = b0 * table[f, 0, j] + b1 * table[f, 1, j] + b2 * table[f, 2, j]
+        px, py, pz = values[i, 0], values[i, 1], values[i, 2]
+        nx, ny, nz = values[i, 3], values[i, 4], values[i, 5]
+        length = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if length > 0:
+            nx, ny, nz = nx / length, ny / length, nz / length
+        if cage < 0:
+            rays[i, 0], rays[i, 1], rays[i, 2] = px + front * nx, py + front * ny, pz + front * nz
+            rays[i, 3], rays[i, 4], rays[i, 5] = -nx, -ny, -nz
+            reach[i] = front
+        else:
+            qx, qy, qz = values[i, cage], values[i, cage + 1], values[i, cage + 2]
+            dx, dy, dz = px - qx, py - qy, pz - qz
+            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+            rays[i, 0], rays[i, 1], rays[i, 2] = qx, qy, qz
+            if dist <= 1e-12:  # the cage touches LOW here: along -n
+                rays[i, 3], rays[i, 4], rays[i, 5] = -nx, -ny, -nz
+            else:
+                rays[i, 3], rays[i, 4], rays[i, 5] = dx / dist, dy / dist, dz / dist
+            reach[i] = dist
+    return values, rays, reach
+
+
+def low_rays(table: np.ndarray, face: np.ndarray, bary: np.ndarray, front: float,
+             cage: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """LOW interpolated at fragments, and the ray of each (see ``_bake._Low`` and ``_bake._rays``).
+
+    Returns ``values`` (k, C), ``rays`` (k, 6) and each ray's front part ``reach`` (k,),
+    all float32; ``cage`` is the first column of the cage's position, or -1.
+    """
+    return _low_rays(table, np.ascontiguousarray(face, np.int64), np.ascontiguousarray(bary, np.float32),
+                     np.float32(front), int(cage))
+
+
+@_jit
+def _hit_normal(faces, normals, f, u, v):
+    # the bare barycentric blend of HIGH's unit vertex normals at Open3D's (u, v)
+    w0 = 1.0 - u - v
+    i, j, k = faces[f, 0], faces[f, 1], faces[f, 2]
+    return (w0 * normals[i, 0] + u * normals[j, 0] + v * normals[k, 0],
+            w0 * normals[i, 1] + u * normals[j, 1] + v * normals[k, 1],
+            w0 * normals[i, 2] + u * normals[j, 2] + v * normals[k, 2])
+
+
+@_jit
+def _encode(nx, ny, nz, tx, ty, tz, ts, mx, my, mz, singular):
+    # (x, y, z) ~ ((n.T)|N|^2 - (n.N)(N.T), s n.(N x T), (n.N)|T|^2 - (n.T)(N.T)), normalised;
+    # (0, 0, 1) for a singular frame (|N x T| <= singular |N||T|)
+    nt = nx * tx + ny * ty + nz * tz
+    nn = nx * mx + ny * my + nz * mz
+    mt = mx * tx + my * ty + mz * tz
+    mm = mx * mx + my * my + mz * mz
+    tt = tx * tx + ty * ty + tz * tz
+    cx, cy, cz = my * tz - mz * ty, mz * tx - mx * tz, mx * ty - my * tx
+    x = nt * mm - nn * mt
+    y = nx * cx + ny * cy + nz * cz
+    if ts < 0:
+        y = -y
+    z = nn * tt - nt * mt
+    length = math.sqrt(x * x + y * y + z * z)
+    if (cx * cx + cy * cy + cz * cz) <= singular * singular * tt * mm or length == 0:
+        return np.float32(0.0), np.float32(0.0), np.float32(1.0)
+    return x / length, y / length, z / length
+
+
+@_jit
+def _hit_normals(faces, normals, face, uv, unit):
+    k = face.shape[0]
+    out = np.empty((k, 3), np.float32)
+    for i in range(k):
+        x, y, z = _hit_normal(faces, normals, face[i], uv[i, 0], uv[i, 1])
+        if unit:
+            length = math.sqrt(x * x + y * y + z * z)
+            if length > 0:
+                x, y, z = x / length, y / length, z / length
+        out[i, 0], out[i, 1], out[i, 2] = x, y, z
+    return out
+
+
+def hit_normals(faces: np.ndarray, normals: np.ndarray, face: np.ndarray, uv: np.ndarray,
+                unit: bool) -> np.ndarray:
+    """HIGH's smooth normals at hits (see ``_high.HighSurface.hit_normals``), shape (k, 3), float32."""
+    return _hit_normals(faces, normals, np.ascontiguousarray(face, np.int64), np.ascontiguousarray(uv, np.float32),
+                        bool(unit))
+
+
+@_jit
+def _encode_tangents(n, t, m, singular):
+    k = n.shape[0]
+    out = np.empty((k, 3), np.float32)
+    for i in range(k):
+        out[i, 0], out[i, 1], out[i, 2] = _encode(n[i, 0], n[i, 1], n[i, 2], t[i, 0], t[i, 1], t[i, 2], t[i, 3],
+                                                  m[i, 0], m[i, 1], m[i, 2], singular)
+    return out
+
+
+def encode_tangents(n: np.ndarray, t: np.ndarray, m: np.ndarray, singular: float) -> np.ndarray:
+    """Per row, :func:`._bake.encode_tangent` of world normal ``n``, tangent+sign ``t``, normal ``m``."""
+    return _encode_tangents(np.ascontiguousarray(n, np.float32), np.ascontiguousarray(t, np.float32),
+                            np.ascontiguousarray(m, np.float32), np.float32(singular))
+
+
+@_jit
+def _shade_normals(acc, idx, faces, normals, face, uv, values, tangent_col, singular, first):
+    # one hit per row: HIGH's normal at the hit, in LOW's tangent frame (tangent_col >= 0: the column
+    # of LOW's interpolated tangent and sign, LOW's normal in columns 3..5) or in object space (unit)
+    for i in range(face.shape[0]):
+        x, y, z = _hit_normal(faces, normals, face[i], uv[i, 0], uv[i, 1])
+        if tangent_col >= 0:
+            c = tangent_col
+            x, y, z = _encode(x, y, z, values[i, c], values[i, c + 1], values[i, c + 2], values[i, c + 3],
+                              values[i, 3], values[i, 4], values[i, 5], singular)
+        else:
+            length = math.sqrt(x * x + y * y + z * z)
+            if length > 0:
+                x, y, z = x / length, y / length, z / length
+        r = idx[i]
+        if first:
+            acc[r, 0], acc[r, 1], acc[r, 2] = x, y, z
+        else:
+            acc[r, 0] += x
+            acc[r, 1] += y
+            acc[r, 2] += z
+
+
+def shade_normals(acc: np.ndarray, idx: np.ndarray, faces: np.ndarray, normals: np.ndarray, face: np.ndarray,
+                  uv: np.ndarray, values: np.ndarray, tangent_col: int, singular: float, first: bool) -> None:
+    """Add (or with ``first`` store) each hit's encoded normal into rows ``idx`` of ``acc`` (n, 3) float32."""
+    _shade_normals(acc, np.ascontiguousarray(idx, np.int64), faces, normals, np.ascontiguousarray(face, np.int64),
+                   np.ascontiguousarray(uv, np.float32), np.ascontiguousarray(values, np.float32), int(tangent_col),
+                   np.float32(singular), bool(first))
+
+
+@_jit
+def _prefetch(started, vertices, faces, normals, tri, inverse, altitude, ok, r0, r1, w, offsets, jitter, reach,
+              inside_eps, overlap_eps, count_overlap):
+    started[0] = 1
+    _vertex_normals(vertices, faces, normals)
+    return _raster_rows(tri, inverse, altitude, ok, r0, r1, w, offsets, jitter, reach, inside_eps, overlap_eps,
+                        count_overlap)
+
+
+def prefetch(started, vertices, faces, normals, tri, inverse, altitude, ok, rows, w, offsets, reach, inside_eps,
+             overlap_eps, count_overlap):
+    """HIGH's vertex normals into ``normals`` and :func:`raster_rows`, in one call that holds no GIL.
+
+    ``started[0]`` (a uint8 array) turns 1 once the kernel runs, i.e. once the
+    caller may let Open3D take the GIL.
+    """
+    jitter = offsets is not None
+    off = np.ascontiguousarray(offsets, np.float32) if jitter else np.zeros((1, 1, 2), np.float32)
+    return _prefetch(started, np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int32),
+                     normals, tri, inverse, altitude, ok, int(rows[0]), int(rows[1]), int(w), off, jitter,
+                     float(reach), float(inside_eps), float(overlap_eps), bool(count_overlap))

@@ -1,0 +1,117 @@
+"""Tests of the compiled bake kernels against plain numpy / libigl formulations of the same quantities."""
+
+from __future__ import annotations
+
+import threading
+
+import igl
+import numpy as np
+import pytest
+
+from reliefkit.bake import _kernels
+from reliefkit.bake._bake import _Low, _Prefetch, encode_tangent
+from reliefkit.bake._high import HighSurface
+from reliefkit.bake._raster import Triangles, rasterize, texel_triangles
+from reliefkit.mesh import Mesh, vertex_normals
+
+
+def test_vertex_normals_equal_libigl_angle_weighting(spot):
+    faces = spot.faces.copy()
+    faces[:3] = faces[:3, [0, 0, 1]]  # three degenerate faces (a repeated corner) add nothing
+    expected = igl.per_vertex_normals(spot.vertices, faces[3:].astype(np.int64),
+                                      igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE)
+    got = _kernels.vertex_normals(spot.vertices, faces)
+    assert got.dtype == np.float32 and got.shape == spot.vertices.shape
+    assert np.abs(got - expected).max() < 1e-6
+    # the core's libigl-based normals, which leave zero-area faces out too
+    assert np.abs(got - vertex_normals(spot.vertices, faces)).max() < 1e-6
+
+
+def test_vertex_normals_of_an_unused_vertex_are_zero():
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]], float)
+    got = _kernels.vertex_normals(v, np.array([[0, 1, 2]]))
+    assert np.array_equal(got, [[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 0, 0]])
+
+
+def _numpy_rays(table, face, bary, front, cage):
+    values = np.einsum("kj,kjc->kc", bary.astype(np.float64), table[face].astype(np.float64))
+    p, n = values[:, :3], values[:, 3:6]
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    if cage is None:
+        return values, np.concatenate([p + front * n, -n], axis=1), np.full(len(face), front)
+    c = values[:, cage : cage + 3]
+    d = p - c
+    dist = np.linalg.norm(d, axis=1)
+    flat = dist <= 1e-12
+    direction = np.where(flat[:, None], -n, d / np.where(flat, 1.0, dist)[:, None])
+    return values, np.concatenate([c, direction], axis=1), dist
+
+
+@pytest.mark.parametrize("with_cage", [False, True])
+def test_low_rays_equal_numpy_interpolation(spot, rng, with_cage):
+    cage = None
+    if with_cage:
+        moved = spot.vertices + 0.02 * vertex_normals(spot.vertices, spot.faces)
+        moved[spot.faces[0]] = spot.vertices[spot.faces[0]]  # the cage touches LOW on face 0: rays along -n
+        cage = Mesh(vertices=moved, faces=spot.faces)
+    low = _Low(spot, cage, center=np.zeros(3), tangent=True)
+    k = 4000
+    face = rng.integers(0, spot.n_faces, k)
+    face[:10] = 0
+    bary = rng.dirichlet([1, 1, 1], k).astype(np.float32)
+    values, rays, reach = low.rays(face, bary, 0.03)
+    want_values, want_rays, want_reach = _numpy_rays(low.table, face, bary, 0.03,
+                                                     None if cage is None else low.cage.start)
+    assert values.dtype == rays.dtype == reach.dtype == np.float32
+    assert np.allclose(values, want_values, atol=1e-6)
+    assert np.allclose(rays, want_rays, atol=1e-5)
+    assert np.allclose(reach, want_reach, atol=1e-6)
+
+
+def test_shade_normals_equal_hit_normals_then_encoding(spot, rng):
+    surface = HighSurface(spot)
+    k = 3000
+    face = rng.integers(0, spot.n_faces, k).astype(np.uint32)
+    uv = rng.dirichlet([1, 1, 1], k)[:, 1:].astype(np.float32)
+    values = rng.normal(size=(k, 10)).astype(np.float32)
+    values[:, 9] = rng.choice([-1.0, 1.0], k)
+    idx = rng.permutation(2 * k)[:k]
+    n_high = surface.hit_normals(face, uv, unit=False)
+    for tangent_col, expected in ((6, encode_tangent(n_high, values[:, 6:10], values[:, 3:6])),
+                                  (-1, n_high / np.linalg.norm(n_high, axis=1, keepdims=True))):
+        acc = np.full((2 * k, 3), 7.0, np.float32)
+        _kernels.shade_normals(acc, idx, surface.faces, surface.normals, face, uv, values, tangent_col, 1e-6, True)
+        assert np.allclose(acc[idx], expected, atol=1e-5)  # float32 throughout, frames far from orthogonal
+        untouched = np.setdiff1d(np.arange(2 * k), idx)
+        assert (acc[untouched] == 7.0).all()
+        _kernels.shade_normals(acc, idx, surface.faces, surface.normals, face, uv, values, tangent_col, 1e-6, False)
+        assert np.allclose(acc[idx], 2.0 * expected, atol=2e-5)  # the second sample adds
+
+
+@pytest.mark.parametrize("jitter", [False, True])
+def test_prefetch_equals_rasterize_and_vertex_normals(spot, jitter):
+    surface = HighSurface(spot, normals=False)
+    shape = (64, 80)
+    triangles = Triangles(texel_triangles(spot.corner_uvs(), shape))
+    offsets = np.random.default_rng(1).uniform(-0.5, 0.5, (30, 80, 2)).astype(np.float32) if jitter else None
+    prefetch = _Prefetch(surface, triangles, shape, (10, 40), offsets)
+    prefetch.start_and_wait()
+    assert prefetch.started[0] == 1
+    normals, frags = prefetch.result()
+    assert np.array_equal(normals, _kernels.vertex_normals(spot.vertices, spot.faces))
+    want = rasterize(triangles, shape, (10, 40), offsets=offsets)
+    for name in ("index", "face", "bary", "inside"):
+        assert np.array_equal(getattr(frags, name), getattr(want, name)), name
+    assert frags.overlap == want.overlap
+
+
+def test_prefetch_reraises_in_the_callers_thread(spot):
+    surface = HighSurface(spot, normals=False)
+    triangles = Triangles(texel_triangles(spot.corner_uvs(), (16, 16)))
+    bad = _Prefetch(surface, triangles, (16, 16), (0, 16), np.zeros((3, 3), np.float32))  # offsets of wrong rank
+    bad.start_and_wait()
+    assert threading.active_count() >= 1
+    with pytest.raises(Exception):
+        bad.result()
+    with pytest.raises(RuntimeError, match="set_normals"):
+        _ = surface.normals
