@@ -9,7 +9,8 @@ Prints, in one run on one machine:
   over each;
 - the same warm cast in the bake's chunks of rays (``_CHUNK`` per call), the
   figure to hold the bake's "rays" phase against;
-- with ``--repeat N`` (default 3) the best of N runs of both, since the machine is shared;
+- with ``--repeat N`` (default 3) the best of N runs of both, since the machine is shared,
+  and the first bake of the process on its own (it also loads the compiled kernels, once per process);
 - peak resident memory of this process;
 - optionally Blender 3.4 Cycles' bake of the same pair at the same settings
   (``--blender``; capped by ``--blender-timeout`` seconds).
@@ -127,6 +128,9 @@ def main() -> None:
         "displace_seconds": round(t_displace, 3),
         "bake_seconds": round(t_bake, 3),
         "bake_seconds_all_runs": [round(t, 3) for t, _ in runs],
+        # the first run also loads the compiled kernels (numba's cache; once per process)
+        "first_bake_seconds_in_process": round(runs[0][0], 3),
+        "first_bake_over_bare_rays_with_bvh_build": None,
         "bare_cast_rays_seconds_with_bvh_build": round(t_rays_cold, 3),
         "bare_cast_rays_seconds": round(t_rays, 3),
         "bake_over_bare_rays": round(t_bake / t_rays, 2),
@@ -139,6 +143,7 @@ def main() -> None:
         "peak_rss_mb_before_bake": round(rss_before, 1),
         "peak_rss_mb_after_bake": round(rss_bake, 1),
     }
+    report["first_bake_over_bare_rays_with_bvh_build"] = round(runs[0][0] / t_rays_cold, 2)
     if args.blender:
         sys.path.insert(0, str(ROOT / "tests" / "data" / "blender"))
         from bake_make_fixture import run_blender

@@ -347,29 +347,27 @@ def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray,
     else:
         t, hface, huv = surface.cast(rays)
     t2 = time.perf_counter()
-    hit = (hface != _MISS) & (t <= reach + ctx.rear)
-    t_hit = np.where(hit, t, np.float32(0.0))
-    height = np.where(hit, reach - t_hit, np.float32(0.0))
-    point = rays[:, :3] + t_hit[:, None] * rays[:, 3:] if want & {"position", "ao"} else None
-    valid = hit
-    missed = np.flatnonzero(~hit)
-    if s.miss == "closest" and len(missed):
+    hit, misses = _kernels.accumulate_hits(idx, t, hface, reach, ctx.rear, acc.sums["height"], acc.n_hit,
+                                           acc.n_valid)
+    point = None
+    if want & {"position", "ao"}:
+        point = rays[:, :3] + np.where(hit, t, np.float32(0.0))[:, None] * rays[:, 3:]
+    if misses and s.miss == "closest":
+        # the closest point of HIGH stands in for the missing hit
+        missed = np.flatnonzero(~hit)
         p, n = _point_normal(values[missed])
         q, qf, qb = surface.closest(p.astype(np.float64) + surface.center)
         q = (q - surface.center).astype(np.float32)
-        height[missed] = np.einsum("ij,ij->i", q - p, n)
+        acc.sums["height"][idx[missed]] += np.einsum("ij,ij->i", q - p, n)
+        acc.n_valid[idx[missed]] += 1
         hface, huv = hface.copy(), huv.copy()
         hface[missed], huv[missed] = qf, qb[:, 1:]
         if point is not None:
             point[missed] = q
-        valid = np.ones(len(hit), bool)
-    acc.n_hit[idx[hit]] += 1
-    if not valid.all():
-        sel = np.flatnonzero(valid)
-        idx, keys, height, hface, huv, values = idx[sel], keys[sel], height[sel], hface[sel], huv[sel], values[sel]
+    elif misses:
+        sel = np.flatnonzero(hit)
+        idx, keys, hface, huv, values = idx[sel], keys[sel], hface[sel], huv[sel], values[sel]
         point = point[sel] if point is not None else None
-    acc.n_valid[idx] += 1
-    acc.sums["height"][idx] += height
     if "normal" in want:
         _kernels.shade_normals(acc.sums["normal"], idx, surface.faces, surface.normals, hface, huv, values,
                                ctx.low.tangent.start if ctx.tangent else -1, _SINGULAR, first)

@@ -25,9 +25,10 @@ import numba
 import numpy as np
 
 __all__ = ["vertex_normals", "raster_rows", "low_rays", "hit_normals", "encode_tangents", "shade_normals",
-           "prefetch"]
+           "accumulate_hits", "prefetch"]
 
 _NO_FACE = np.int32(np.iinfo(np.int32).max)
+_MISS = np.uint32(4294967295)  # Open3D's primitive id of a miss
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -352,6 +353,34 @@ def shade_normals(acc: np.ndarray, idx: np.ndarray, faces: np.ndarray, normals: 
     _shade_normals(acc, np.ascontiguousarray(idx, np.int64), faces, normals, np.ascontiguousarray(face, np.int64),
                    np.ascontiguousarray(uv, np.float32), np.ascontiguousarray(values, np.float32), int(tangent_col),
                    np.float32(singular), bool(first))
+
+
+@_jit
+def _accumulate_hits(idx, t, face, reach, rear, height_sum, n_hit, n_valid, hit):
+    misses = 0
+    for i in range(face.shape[0]):
+        ok = face[i] != _MISS and t[i] <= reach[i] + rear
+        hit[i] = ok
+        if ok:
+            r = idx[i]
+            n_hit[r] += 1
+            n_valid[r] += 1
+            height_sum[r] += reach[i] - t[i]
+        else:
+            misses += 1
+    return misses
+
+
+def accumulate_hits(idx: np.ndarray, t: np.ndarray, face: np.ndarray, reach: np.ndarray, rear: float,
+                    height_sum: np.ndarray, n_hit: np.ndarray, n_valid: np.ndarray) -> tuple[np.ndarray, int]:
+    """Count the rays that hit inside the window and add their heights (``reach - t``) at rows ``idx``.
+
+    Returns the hit mask (k,) and the number of misses; a miss changes no sum.
+    """
+    hit = np.empty(len(face), np.bool_)
+    misses = _accumulate_hits(np.ascontiguousarray(idx, np.int64), t, face, reach, np.float32(rear), height_sum,
+                              n_hit, n_valid, hit)
+    return hit, int(misses)
 
 
 @_jit
