@@ -12,12 +12,14 @@ from __future__ import annotations
 import io
 import json
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from ..errors import InputError, ProcessingError
-from ._maps import height_gradient, pad
+from ._maps import fill_from, height_gradient, pad_sources
 from ._settings import BakeResult, BakeSettings
 
 __all__ = ["Accumulation", "finish", "SUM_CHANNELS", "COUNTS"]
@@ -73,16 +75,239 @@ class Accumulation:
         return buf.getvalue()
 
 
+# --- compiled kernels (numba) -------------------------------------------------------------------
+# Turning sums into maps is a few passes over ~16 bytes per texel; as numpy, masked copies, the
+# +1 / *0.5 encoding and the masked min/max of the ranges were ~0.07 s at 2048^2. These kernels
+# walk the runs of valid texels (row-major, so a run is contiguous in every map) and do the
+# encoding and the range of a run while it is in cache, the background fill of each gap once.
+# Loops run over slices from index 0: numba's loop vectoriser skips loops with offset indices.
+_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+_ONES = np.uint64(0x0101010101010101)  # eight bytes of True
+_LANES = 64  # independent running minima / maxima: numba does not vectorise a float min reduction
+
+
+@_jit
+def _run_end(valid, words, i, state):
+    # First index > i whose ``valid`` differs from ``state``, or len(valid); eight texels at a time
+    # through ``words`` (valid[:8 * len(words)] as uint64).
+    n = valid.shape[0]
+    m = words.shape[0] * 8
+    pat = _ONES if state else np.uint64(0)
+    j = i + 1
+    while j < n and (j & 7) and valid[j] == state:
+        j += 1
+    if j < m and (j & 7) == 0:
+        while j < m and words[j >> 3] == pat:
+            j += 8
+    while j < n and valid[j] == state:
+        j += 1
+    return j
+
+
+@_jit
+def _valid_runs(valid, words, chart):
+    # [s0, e0, s1, e1, ...]: the maximal runs [s, e) of valid texels, in order; chart = -1 on the
+    # texels between them when chart has one entry per texel (else it is left alone)
+    n = valid.shape[0]
+    clear = chart.shape[0] == n
+    out = np.empty(4096, np.int64)
+    k = 0
+    i = 0
+    while i < n:
+        if not valid[i]:
+            e = _run_end(valid, words, i, False)
+            if clear:
+                chart[i:e] = -1
+            i = e
+            continue
+        e = _run_end(valid, words, i, True)
+        if k + 2 > out.shape[0]:
+            grown = np.empty(2 * out.shape[0], np.int64)
+            grown[:k] = out[:k]
+            out = grown
+        out[k] = i
+        out[k + 1] = e
+        k += 2
+        i = e
+    return out[:k]
+
+
+@_jit
+def _fill_periodic(seg, pat):
+    # seg[:] = pat repeated (len(pat) a multiple of the channels; slice copies vectorise)
+    n = seg.shape[0]
+    p = pat.shape[0]
+    j = 0
+    while j + p <= n:
+        seg[j:j + p] = pat
+        j += p
+    seg[j:] = pat[:n - j]
+
+
+@_jit
+def _encode_and_reduce(seg, encode, reduce, lo, hi, nan):
+    # Optionally x -> (x + 1) * 0.5 in place (float32, as numpy's ``+= 1.0; *= 0.5``), and with
+    # ``reduce`` fold seg into the per-lane minima / maxima / NaN flags (element-wise updates, so
+    # they vectorise), a chunk at a time while it is in cache.
+    one = np.float32(1.0)
+    half = np.float32(0.5)
+    nl = lo.shape[0]
+    n = seg.shape[0]
+    m = n - n % nl
+    if not reduce:
+        if encode:
+            for j in range(n):
+                seg[j] = (seg[j] + one) * half
+        return
+    for j in range(0, m, nl):
+        chunk = seg[j:j + nl]
+        if encode:
+            for k in range(nl):
+                chunk[k] = (chunk[k] + one) * half
+        for k in range(nl):
+            x = chunk[k]
+            a = lo[k]
+            lo[k] = x if x < a else a
+            b = hi[k]
+            hi[k] = x if x > b else b
+            nan[k] |= x != x
+    for j in range(m, n):
+        x = seg[j]
+        if encode:
+            x = (x + one) * half
+            seg[j] = x
+        a = lo[0]
+        lo[0] = x if x < a else a
+        b = hi[0]
+        hi[0] = x if x > b else b
+        nan[0] |= x != x
+
+
+@_jit
+def _finish_map(flat, nch, runs, n_valid, normalise, divide, flip, encode, fill, background, reduce, dst, src):
+    """One map from its sums, in place, its [min, max] over the valid texels, then padding copies.
+
+    ``flat`` is the map, (texels * nch,) float32; ``runs`` from :func:`_valid_runs`. On each
+    valid texel in this order: ``normalise`` (3 channels: v / |v|, |v| = 0 left as is),
+    ``divide`` (v / n_valid: the mean), ``flip`` (negate channel 1), ``encode`` ((v + 1) / 2);
+    with ``fill`` every invalid texel becomes ``background`` (its nch values, repeated). With
+    ``reduce``, returns (lo, hi, any_nan) over the valid texels' values (lo > hi when there
+    is none). Last, texel ``src[i]`` is copied onto texel ``dst[i]`` (padding, see
+    :func:`._maps.pad_sources`). One kernel for all of it: each compiled kernel costs a few
+    ms to load in a new process.
+    """
+    lo = np.full(_LANES, np.inf, np.float32)
+    hi = np.full(_LANES, -np.inf, np.float32)
+    nan = np.zeros(_LANES, np.bool_)
+    one = np.float32(1.0)
+    work = normalise or divide or flip or encode or fill or reduce
+    prev = 0
+    for q in range(0, runs.shape[0] if work else 0, 2):
+        s = runs[q]
+        e = runs[q + 1]
+        if fill:
+            _fill_periodic(flat[prev * nch:s * nch], background)
+        prev = e
+        seg = flat[s * nch:e * nch]
+        if normalise:
+            # float32 throughout, as numpy's einsum then divide: sqrt((x^2 + y^2) + z^2)
+            for i in range(e - s):
+                x = seg[3 * i]
+                y = seg[3 * i + 1]
+                z = seg[3 * i + 2]
+                length = np.sqrt(x * x + y * y + z * z)
+                length = length if length > 0 else one
+                seg[3 * i] = x / length
+                seg[3 * i + 1] = y / length
+                seg[3 * i + 2] = z / length
+        if divide:
+            counts = n_valid[s:e]
+            for i in range(e - s):
+                c = np.float32(counts[i])
+                for ch in range(nch):
+                    seg[i * nch + ch] = seg[i * nch + ch] / c
+        if flip:
+            for i in range(e - s):
+                seg[3 * i + 1] = -seg[3 * i + 1]
+        _encode_and_reduce(seg, encode, reduce, lo, hi, nan)
+    if fill:
+        _fill_periodic(flat[prev * nch:], background)
+    for i in range(dst.shape[0]):
+        a = dst[i] * nch
+        b = src[i] * nch
+        for ch in range(nch):
+            flat[a + ch] = flat[b + ch]
+    a = lo[0]
+    b = hi[0]
+    bad = False
+    for k in range(_LANES):
+        a = min(a, lo[k])
+        b = max(b, hi[k])
+        bad |= nan[k]
+    return a, b, bad
+
+
+def _flat_words(valid: np.ndarray) -> np.ndarray:
+    """valid[:8 * (n // 8)] as uint64 words of 8 texels (a view when aligned, else a copy)."""
+    m = valid.shape[0] // 8 * 8
+    if valid.ctypes.data % 8 == 0:
+        return valid[:m].view(np.uint64)
+    return np.frombuffer(valid[:m].tobytes(), np.uint64)
+
+
+_NO_COUNTS = np.zeros(0, np.uint8)
+_NO_CHART = np.zeros(0, np.int32)
+_NO_TEXELS = np.zeros(0, np.int64)
+
+
+def _valid_runs_of(valid: np.ndarray, chart: np.ndarray = _NO_CHART) -> np.ndarray:
+    """The runs of valid texels of a flat mask, [s0, e0, s1, e1, ...] (int64).
+
+    ``chart`` (int32, C-contiguous, one per texel) is set to -1 outside the runs on the way.
+    """
+    valid = np.ascontiguousarray(valid, dtype=np.bool_).reshape(-1)
+    return _valid_runs(valid, _flat_words(valid), chart)
+
+
+def _kernel_ready(a: np.ndarray) -> bool:
+    """Whether the kernels take ``a`` as it is (float32, C-contiguous): one compiled version."""
+    return a.dtype == np.float32 and a.flags.c_contiguous
+
+
+def _build(flat: np.ndarray, nch: int, runs: np.ndarray, n_valid: np.ndarray = _NO_COUNTS, *,
+           normalise: bool = False, divide: bool = False, flip: bool = False, encode: bool = False,
+           background: tuple | None = None) -> list[float] | None:
+    """Run :func:`_finish_map` on ``flat`` (float32, C-contiguous) and return its [min, max].
+
+    None when no texel is valid; [nan, nan] when a valid texel is NaN (as numpy's min / max).
+    """
+    pattern = np.tile(np.asarray(background if background is not None else (0.0,) * nch, np.float32), _LANES)
+    lo, hi, bad = _finish_map(flat.reshape(-1), int(nch), runs, n_valid, normalise, divide, flip, encode,
+                              background is not None, pattern, True, _NO_TEXELS, _NO_TEXELS)
+    if bad:
+        return [float("nan"), float("nan")]
+    if not len(runs):
+        return None
+    return [float(lo), float(hi)]
+
+
 def _ranges(maps: dict, valid: np.ndarray, *, step: int = 1 << 22) -> dict:
     """[min, max] of each map over the valid texels (every channel together).
 
-    Valid rows are gathered in slices of ``step`` texels and reduced plainly:
-    ~1.7x faster than a masked reduction (``where=``), with bounded extra memory.
+    float32 C-contiguous maps (the bake's) are reduced by :func:`_finish_map` over the runs of
+    valid texels; others are gathered in slices of ``step`` texels and reduced by numpy
+    (bounded extra memory). NaN on a valid texel gives [nan, nan], as numpy's min / max.
     """
     if not valid.any():
         return {}
+    runs = None
     out = {}
     for name, m in maps.items():
+        if _kernel_ready(m):
+            if runs is None:
+                runs = _valid_runs_of(valid)
+            out[name] = _build(m, m.size // len(valid), runs)
+            continue
         flat = m.reshape(len(valid), -1)
         lo, hi = np.inf, -np.inf
         for s0 in range(0, len(valid), step):
@@ -92,6 +317,25 @@ def _ranges(maps: dict, valid: np.ndarray, *, step: int = 1 << 22) -> dict:
                 lo, hi = min(lo, float(v.min())), max(hi, float(v.max()))
         out[name] = [lo, hi]
     return out
+
+
+#: Maps of at least this many texels look for the padding sources on another thread (below, the
+#: thread costs more than it saves).
+_PAD_ASIDE_TEXELS = 1 << 18
+
+
+def _pad_maps(maps: dict, dst: np.ndarray, src: np.ndarray) -> None:
+    """Padding: texel ``src[i]`` onto texel ``dst[i]`` in every map (see :func:`._maps.pad_sources`)."""
+    if not len(dst):
+        return
+    for m in maps.values():
+        if _kernel_ready(m):
+            nch = m.size // (m.shape[0] * m.shape[1])
+            # the map kernel in its copy-only form: no second compiled kernel to load
+            _finish_map(m.reshape(-1), nch, _NO_TEXELS, _NO_COUNTS, False, False, False, False, False,
+                        np.zeros(nch, np.float32), False, dst, src)
+        else:
+            fill_from([m], dst, src)
 
 
 def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeResult:
@@ -119,12 +363,27 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
     timings = dict(info.get("timings", {}))
     t0 = time.perf_counter()
     valid = acc.n_valid > 0
-    np.copyto(acc.chart, np.int32(-1), where=~valid)  # 3x faster than boolean-mask assignment
-    maps = _maps(acc, valid, settings=s, tangent=tangent)
-    ranges = _ranges(maps, valid)
-    timings["maps"] = timings.get("maps", 0.0) + time.perf_counter() - t0
-    t0 = time.perf_counter()
-    pad(list(maps.values()), valid.reshape(h, w), s.padding)
+    # The texels padding fills and their sources depend on the coverage only: on a big map they
+    # are found on another core (the kernel holds no GIL) while this thread builds the maps.
+    # timings["padding"] is then what is left of it: the wait, if any, and the copies.
+    pool = sources = None
+    if s.padding > 0 and h * w >= _PAD_ASIDE_TEXELS:
+        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="reliefkit-pad")
+        sources = pool.submit(pad_sources, valid.reshape(h, w), s.padding)
+    try:
+        kernel_chart = acc.chart.dtype == np.int32 and acc.chart.flags.c_contiguous
+        runs = _valid_runs_of(valid, acc.chart if kernel_chart else _NO_CHART)  # chart -1 where invalid
+        if not kernel_chart:
+            np.copyto(acc.chart, np.int32(-1), where=~valid)
+        maps, ranges = _maps_and_ranges(acc, runs, settings=s, tangent=tangent)
+        timings["maps"] = timings.get("maps", 0.0) + time.perf_counter() - t0
+        t0 = time.perf_counter()
+        if s.padding > 0:
+            dst, src = sources.result() if sources is not None else pad_sources(valid.reshape(h, w), s.padding)
+            _pad_maps(maps, dst, src)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True)
     timings["padding"] = timings.get("padding", 0.0) + time.perf_counter() - t0
 
     covered_texels = int(np.count_nonzero(acc.n_cov))
@@ -163,47 +422,82 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
 
 def _maps(acc: Accumulation, valid: np.ndarray, *, settings: BakeSettings, tangent: bool) -> dict[str, np.ndarray]:
     """Sample sums to maps (H, W, C): means, unit normals colour-encoded, bump from height (in place)."""
+    return _maps_and_ranges(acc, _valid_runs_of(valid), settings=settings, tangent=tangent)[0]
+
+
+def _sum_array(sums: dict, name: str) -> np.ndarray:
+    # the kernels' one argument type: float32 C-contiguous (Accumulation.zeros' own arrays are)
+    a = sums.pop(name)
+    return a if _kernel_ready(a) else np.ascontiguousarray(a, dtype=np.float32)
+
+
+def _maps_and_ranges(acc: Accumulation, runs: np.ndarray, *, settings: BakeSettings,
+                     tangent: bool) -> tuple[dict[str, np.ndarray], dict[str, list]]:
+    """Sample sums to maps (H, W, C) in place, and each map's [min, max] over the valid texels.
+
+    Parameters
+    ----------
+    acc : Accumulation
+        The whole map's sums (consumed: the maps are its arrays).
+    runs : ndarray of int64
+        The runs of valid texels (``acc.n_valid > 0``), from :func:`_valid_runs_of`.
+    settings : BakeSettings
+    tangent : bool
+        Tangent-space normals (background (0, 0, 1)) rather than object space ((0, 0, 0)).
+
+    Returns
+    -------
+    maps : dict of str to ndarray of shape (H, W, C), float32
+        Means of the valid samples; normals unit (several samples), in [-1, 1] then encoded
+        (v + 1) / 2, green flipped for ``y="directx"``, the background on invalid texels; ao 1
+        on invalid texels; bump from height (:func:`._maps.height_gradient`).
+    ranges : dict of str to [float, float]
+        Per map, [min, max] over valid texels and all channels, before padding; empty when no
+        texel is valid.
+    """
     s = settings
     h, w = s.shape
-    n_tex = h * w
     want = set(s.maps)
-    count = np.maximum(acc.n_valid, 1)
-    # with one sample a sum is its value and every normal already unit: x / 1 is x, so skip the passes
+    # with one sample a sum is its value and every normal already unit: x / 1 is x, skip those steps
     single = s.samples == 1
     sums = acc.sums
+    n_valid = acc.n_valid if acc.n_valid.dtype == np.uint8 and acc.n_valid.flags.c_contiguous \
+        else np.ascontiguousarray(acc.n_valid, dtype=np.uint8)
     maps: dict[str, np.ndarray] = {}
-    height = sums.pop("height")
-    if not single:
-        height /= count
+    ranges: dict[str, list | None] = {}
+    height = _sum_array(sums, "height")
+    if "height" in want or not single:
+        ranges["height"] = _build(height, 1, runs, n_valid, divide=not single)
     height = height.reshape(h, w)
     if "height" in want:
         maps["height"] = height[..., None]
     if "bump" in want:
         maps["bump"] = height_gradient(height, acc.chart.reshape(h, w))
+        ranges["bump"] = _build(maps["bump"], 2, runs)
     if "normal" in want:
-        nrm = sums.pop("normal")
-        for s0 in range(0, n_tex if not single else 0, 1 << 22):  # in place, in slices: 8192^2 is 800 MB
-            chunk = nrm[s0 : s0 + (1 << 22)]
-            length = np.sqrt(np.einsum("ij,ij->i", chunk, chunk))[:, None]
-            chunk /= np.where(length > 0, length, 1.0)
+        nrm = _sum_array(sums, "normal")
+        # the background as numpy encodes it: (b * (-1 on green for DirectX) + 1) * 0.5 in float32
         background = np.array([0.0, 0.0, 1.0] if tangent else [0.0, 0.0, 0.0], np.float32)
-        np.copyto(nrm, background, where=~valid[:, None])  # 3x faster than boolean-mask assignment
         if s.y == "directx":
-            nrm[:, 1] *= -1.0
-        nrm += 1.0
-        nrm *= 0.5
+            background[1] *= -1.0
+        background += 1.0
+        background *= 0.5
+        ranges["normal"] = _build(nrm, 3, runs, normalise=not single, flip=s.y == "directx", encode=True,
+                                  background=tuple(background))
         maps["normal"] = nrm.reshape(h, w, 3)
     if "ao" in want:
-        ao = sums.pop("ao")
-        ao /= count
-        np.copyto(ao, np.float32(1.0), where=~valid)
+        ao = _sum_array(sums, "ao")
+        ranges["ao"] = _build(ao, 1, runs, n_valid, divide=not single, background=(1.0,))
         maps["ao"] = ao.reshape(h, w, 1)
     if "position" in want:
-        position = sums.pop("position")
-        position /= count[:, None]
+        position = _sum_array(sums, "position")
+        ranges["position"] = _build(position, 3, runs, n_valid, divide=not single)
         maps["position"] = position.reshape(h, w, 3)
     if "curvature" in want:
-        curvature = sums.pop("curvature")
-        curvature /= count
+        curvature = _sum_array(sums, "curvature")
+        ranges["curvature"] = _build(curvature, 1, runs, n_valid, divide=not single)
         maps["curvature"] = curvature.reshape(h, w, 1)
-    return {name: maps[name] for name in s.maps}
+    ordered = {name: maps[name] for name in s.maps}
+    if not len(runs):
+        return ordered, {}
+    return ordered, {name: ranges[name] for name in s.maps}
