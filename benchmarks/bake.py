@@ -73,7 +73,11 @@ def main() -> None:
     import skimage.data
 
     from reliefkit import load_mesh
-    from reliefkit.bake import BakeSettings, bake
+
+    t0 = time.perf_counter()
+    from reliefkit.bake import BakeSettings, bake  # start-up too (numba and its registries): printed
+
+    t_import = time.perf_counter() - t0
     from reliefkit.displace import DisplaceSettings, displace
     from reliefkit.textures import Texture
 
@@ -125,10 +129,11 @@ def main() -> None:
         "rays": stats["rays"],
         "bare_rays_cast": len(rays),
         "repeat": args.repeat,
+        "import_reliefkit_bake_seconds": round(t_import, 3),
         "displace_seconds": round(t_displace, 3),
         "bake_seconds": round(t_bake, 3),
         "bake_seconds_all_runs": [round(t, 3) for t, _ in runs],
-        # the first run also loads the compiled kernels (numba's cache; once per process)
+        # the first run also loads the compiled kernels from numba's cache (once per process)
         "first_bake_seconds_in_process": round(runs[0][0], 3),
         "first_bake_over_bare_rays_with_bvh_build": None,
         "bare_cast_rays_seconds_with_bvh_build": round(t_rays_cold, 3),

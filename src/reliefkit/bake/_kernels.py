@@ -32,6 +32,11 @@ _MISS = np.uint32(4294967295)  # Open3D's primitive id of a miss
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
+# numba imports its typing and lowering registries (numpy's, scipy.linalg for BLAS, ...) on the
+# first call of any kernel, ~0.3 s: done here, it is part of importing reliefkit.bake (as loading
+# open3d is), and the first bake of a process pays only the loading of its kernels from the cache
+numba.core.registry.cpu_target.target_context.refresh()
+
 
 @_jit
 def _vertex_normals(vertices, faces, out):
