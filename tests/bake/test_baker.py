@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -290,3 +292,15 @@ def test_pad_blocks_fill_from_a_nearest_valid_texel(rng):
     assert valid[src[:, 0], src[:, 1]].all()
     rr, cc = np.nonzero(filled)
     assert np.allclose(np.hypot(src[:, 0] - rr, src[:, 1] - cc), dist[filled])
+
+
+def test_bake_progress_moves_within_a_band_and_ends_at_the_total(spot):
+    calls = []
+    settings = BakeSettings(maps=("normal", "height"), size=256, samples=2, front=0.01, rear=0.01)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BakeWarning)  # spot's UVs reach slightly outside [0, 1]
+        bake(spot, spot, settings=settings, progress=lambda done, total, label: calls.append((done, total, label)))
+    done = [c[0] for c in calls]
+    assert len(calls) > 2  # one band (256^2 < settings.tile) but several chunks and samples
+    assert done == sorted(done)
+    assert calls[-1][:2] == (256 * 2, 256 * 2) and {c[2] for c in calls} == {"baking"}

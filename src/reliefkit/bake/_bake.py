@@ -401,6 +401,7 @@ def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback
     for key in ("raster", "rays", "shade", "ao"):
         timings[key] = 0.0
     band = _band_rows(s)
+    n_samples = len(ctx.cells)
     for b0 in range(r0, r1, band):
         b1 = min(r1, b0 + band)
         for si, cell in enumerate(ctx.cells):
@@ -419,8 +420,12 @@ def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback
             for c0 in range(0, len(idx), _CHUNK):
                 c = slice(c0, c0 + _CHUNK)
                 _shade(ctx, acc, idx[c], frags.face[c], frags.bary[c], keys[c], timings, first=si == 0)
+                # in rows x samples, so that a bake of one band still moves the bar
+                done = ((b0 - r0) * n_samples + si * (b1 - b0)
+                        + (b1 - b0) * min(len(idx), c0 + _CHUNK) / max(len(idx), 1))
+                report(progress, done, (r1 - r0) * n_samples, "baking")
             del frags
-        report(progress, b1 - r0, r1 - r0, "baking")
+        report(progress, (b1 - r0) * n_samples, (r1 - r0) * n_samples, "baking")
     acc.info = ctx.info | {"timings": timings}
     return acc
 
