@@ -331,9 +331,10 @@ def _band_rows(settings: BakeSettings) -> int:
 
 
 def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray, bary: np.ndarray,
-           keys: np.ndarray, timings: dict, *, first: bool = False) -> None:
+           keys: np.ndarray | None, timings: dict, *, first: bool = False) -> None:
     """Interpolate, cast, shade and accumulate one chunk of fragments (``idx`` into ``acc``'s rows).
 
+    ``keys``: each sample's global identity (for AO's random numbers; None without AO).
     ``first``: these rows of ``acc`` have had no sample yet (all zero).
     """
     s = ctx.settings
@@ -366,7 +367,8 @@ def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray,
             point[missed] = q
     elif misses:
         sel = np.flatnonzero(hit)
-        idx, keys, hface, huv, values = idx[sel], keys[sel], hface[sel], huv[sel], values[sel]
+        idx, hface, huv, values = idx[sel], hface[sel], huv[sel], values[sel]
+        keys = keys[sel] if keys is not None else None
         point = point[sel] if point is not None else None
     if "normal" in want:
         _kernels.shade_normals(acc.sums["normal"], idx, surface.faces, surface.normals, hface, huv, values,
@@ -415,11 +417,13 @@ def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback
             idx = frags.index + (b0 - r0) * w
             acc.n_cov[idx] += 1
             acc.chart[idx] = ctx.face_chart[frags.face]
-            keys = (frags.index + b0 * w) * s.samples + si  # the sample's global identity
+            # the sample's global identity: AO's random numbers are hashed from it
+            keys = (frags.index + b0 * w) * s.samples + si if "ao" in s.maps else None
             timings["raster"] += time.perf_counter() - t0
             for c0 in range(0, len(idx), _CHUNK):
                 c = slice(c0, c0 + _CHUNK)
-                _shade(ctx, acc, idx[c], frags.face[c], frags.bary[c], keys[c], timings, first=si == 0)
+                _shade(ctx, acc, idx[c], frags.face[c], frags.bary[c], None if keys is None else keys[c], timings,
+                       first=si == 0)
                 # in rows x samples, so that a bake of one band still moves the bar
                 done = ((b0 - r0) * n_samples + si * (b1 - b0)
                         + (b1 - b0) * min(len(idx), c0 + _CHUNK) / max(len(idx), 1))
