@@ -56,10 +56,9 @@ __all__ = ["bake", "BakeWarning", "encode_tangent"]
 
 # A probe bake at this resolution runs first, so that HIGH out of reach fails in a second.
 _PROBE_SIZE = 96
-# Fragments shaded at once: big enough for Embree's threads (casting 32K rays a call was measured
-# as fast as 128K), small enough that shading's float32 temporaries (128 KB each) stay in L2:
-# 1.4x faster shading than 128K chunks at 2048^2
-_CHUNK = 1 << 15
+# Fragments cast and shaded at once: with the shading in kernels (no big temporaries), 128K was
+# measured 3% faster in all than 32K at 2048^2 (fewer calls); a chunk's arrays take ~13 MB
+_CHUNK = 1 << 17
 _MISS = np.uint32(4294967295)
 # |det(T, B, N)| <= this * |T| |B| |N|: a singular frame (reliefkit.mesh.world_to_tangent's rule)
 _SINGULAR = 1e-6
