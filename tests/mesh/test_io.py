@@ -167,3 +167,20 @@ def test_weld_first_appearance_order():
     np.testing.assert_array_equal(unique[inverse], pts)
     u2, i2 = weld(unique)
     np.testing.assert_array_equal(i2, np.arange(3))
+
+
+def test_weld_equals_a_lexicographic_unique_and_survives_hash_collisions(rng, monkeypatch):
+    import reliefkit.mesh._io as mesh_io
+
+    pts = rng.integers(0, 20, (5000, 3)).astype(float)
+    pts[::3] *= -1.0  # -0.0 and 0.0 are one coordinate
+    unique, inverse = weld(pts)
+    ref, first = np.unique(pts + 0.0, axis=0, return_index=True)
+    assert len(unique) == len(ref)
+    np.testing.assert_array_equal(unique + 0.0, (pts + 0.0)[np.sort(first)])  # order of first appearance
+    np.testing.assert_array_equal(unique[inverse] + 0.0, pts + 0.0)
+    # every row hashing alike: the lexicographic fallback must give the same answer
+    monkeypatch.setattr(mesh_io, "_row_hash", lambda cols: np.zeros(len(cols), np.uint64))
+    u2, i2 = weld(pts)
+    np.testing.assert_array_equal(u2, unique)
+    np.testing.assert_array_equal(i2, inverse)
