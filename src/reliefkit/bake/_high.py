@@ -20,19 +20,7 @@ import numpy as np
 from ..mesh import Mesh
 from . import _kernels
 
-__all__ = ["HighSurface", "frisvad_basis"]
-
-def frisvad_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors completing unit normals ``n`` (k, 3) to orthonormal frames.
-
-    Duff et al. 2017, "Building an Orthonormal Basis, Revisited" (branch-free Frisvad).
-    """
-    sign = np.where(n[:, 2] >= 0, 1.0, -1.0)
-    a = -1.0 / (sign + n[:, 2])
-    b = n[:, 0] * n[:, 1] * a
-    t = np.stack([1.0 + sign * n[:, 0] ** 2 * a, sign * b, -sign * n[:, 0]], axis=1)
-    s = np.stack([b, sign + n[:, 1] ** 2 * a, -n[:, 1]], axis=1)
-    return t, s
+__all__ = ["HighSurface"]
 
 
 class HighSurface:
@@ -237,16 +225,10 @@ class HighSurface:
         keys = np.asarray(keys).astype(np.uint64) * np.uint64(2)
         per = max(1, batch // n_rays)
         for s in range(0, k, per):
-            p, n, key = points[s : s + per], normals[s : s + per].astype(np.float64), keys[s : s + per]
-            t1, t2 = frisvad_basis(n)
-            r1 = (base_u + uniform(seed, AO, key)[:, None]) % 1.0
-            phi = 2.0 * np.pi * ((base_v + uniform(seed, AO, key + np.uint64(1))[:, None]) % 1.0)
-            a, b, c = np.sqrt(r1) * np.cos(phi), np.sqrt(r1) * np.sin(phi), np.sqrt(1.0 - r1)
-            d = a[..., None] * t1[:, None] + b[..., None] * t2[:, None] + c[..., None] * n[:, None]
-            rays = np.empty(d.shape[:2] + (6,), np.float32)
-            rays[..., :3] = (p + eps * n)[:, None]
-            rays[..., 3:] = d
-            blocked = self.scene.test_occlusions(o3d.core.Tensor.from_numpy(rays.reshape(-1, 6)), tnear=0.0,
+            key = keys[s : s + per]
+            rays = _kernels.ao_rays(points[s : s + per], normals[s : s + per], uniform(seed, AO, key),
+                                    uniform(seed, AO, key + np.uint64(1)), base_u, base_v, eps)
+            blocked = self.scene.test_occlusions(o3d.core.Tensor.from_numpy(rays), tnear=0.0,
                                                  tfar=float(distance)).numpy()
-            out[s : s + per] = 1.0 - blocked.reshape(len(p), n_rays).mean(axis=1)
+            out[s : s + per] = 1.0 - blocked.reshape(len(key), n_rays).mean(axis=1)
         return out

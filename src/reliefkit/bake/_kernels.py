@@ -25,7 +25,7 @@ import numba
 import numpy as np
 
 __all__ = ["vertex_normals", "raster_rows", "low_rays", "hit_normals", "encode_tangents", "shade_normals",
-           "accumulate_hits", "prefetch"]
+           "accumulate_hits", "ao_rays", "prefetch"]
 
 _NO_FACE = np.int32(np.iinfo(np.int32).max)
 _MISS = np.uint32(4294967295)  # Open3D's primitive id of a miss
@@ -358,6 +358,47 @@ def shade_normals(acc: np.ndarray, idx: np.ndarray, faces: np.ndarray, normals: 
     _shade_normals(acc, np.ascontiguousarray(idx, np.int64), faces, normals, np.ascontiguousarray(face, np.int64),
                    np.ascontiguousarray(uv, np.float32), np.ascontiguousarray(values, np.float32), int(tangent_col),
                    np.float32(singular), bool(first))
+
+
+@_jit
+def _ao_rays(points, normals, u1, u2, base_u, base_v, eps):
+    k = points.shape[0]
+    n = base_u.shape[0]
+    rays = np.empty((k * n, 6), np.float32)
+    for i in range(k):
+        nx, ny, nz = np.float64(normals[i, 0]), np.float64(normals[i, 1]), np.float64(normals[i, 2])
+        # two unit vectors completing n to an orthonormal frame: Duff et al. 2017, "Building an
+        # Orthonormal Basis, Revisited" (branch-free Frisvad)
+        sign = 1.0 if nz >= 0 else -1.0
+        a = -1.0 / (sign + nz)
+        b = nx * ny * a
+        t1x, t1y, t1z = 1.0 + sign * nx * nx * a, sign * b, -sign * nx
+        t2x, t2y, t2z = b, sign + ny * ny * a, -ny
+        ox, oy, oz = points[i, 0] + eps * nx, points[i, 1] + eps * ny, points[i, 2] + eps * nz
+        for j in range(n):
+            r1 = (base_u[j] + u1[i]) % 1.0
+            phi = 2.0 * np.pi * ((base_v[j] + u2[i]) % 1.0)
+            s1 = math.sqrt(r1)
+            da, db, dc = s1 * math.cos(phi), s1 * math.sin(phi), math.sqrt(1.0 - r1)
+            row = i * n + j
+            rays[row, 0], rays[row, 1], rays[row, 2] = ox, oy, oz
+            rays[row, 3] = da * t1x + db * t2x + dc * nx
+            rays[row, 4] = da * t1y + db * t2y + dc * ny
+            rays[row, 5] = da * t1z + db * t2z + dc * nz
+    return rays
+
+
+def ao_rays(points: np.ndarray, normals: np.ndarray, u1: np.ndarray, u2: np.ndarray, base_u: np.ndarray,
+            base_v: np.ndarray, eps: float) -> np.ndarray:
+    """Cosine-weighted hemisphere rays of each point, (k * n, 6) float32 (see ``_high.HighSurface.unoccluded``).
+
+    Ray j of point i maps the Hammersley point (base_u[j], base_v[j]), rotated by
+    (u1[i], u2[i]) modulo 1, to the hemisphere around unit normal i (float64
+    inside); it starts ``eps`` above the point.
+    """
+    return _ao_rays(np.ascontiguousarray(points, np.float32), np.ascontiguousarray(normals, np.float32),
+                    np.ascontiguousarray(u1, np.float64), np.ascontiguousarray(u2, np.float64),
+                    np.ascontiguousarray(base_u, np.float64), np.ascontiguousarray(base_v, np.float64), float(eps))
 
 
 @_jit
