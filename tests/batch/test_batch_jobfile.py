@@ -138,6 +138,33 @@ out = "o.txt"
 """)
 
 
+def test_load_jobfile_output_over_an_input_is_a_problem_before_running(tmp_path, toy_type, toy_assets):
+    with pytest.raises(JobFileError) as info:
+        _plan(tmp_path, """
+[[jobs]]
+type = "toy"
+name = "x"
+src = "assets/a.txt"
+out = "assets/a.txt"
+[[jobs]]
+type = "toy"
+name = "y"
+src = "assets/c.txt"
+out = "assets/b.txt"
+[[jobs]]
+type = "toy"
+name = "z"
+src = "assets/b.txt"
+out = "z.txt"
+""", output=tmp_path)
+    problems = info.value.problems
+    assert len(problems) == 2
+    assert "job 'x': key 'out'" in problems[0] and "is its own input" in problems[0]
+    assert "job 'y': key 'out'" in problems[1] and "is job 'z''s input" in problems[1]
+    assert "two job files" in problems[1]
+    assert (toy_assets / "a.txt").read_text() == "asset a\n"  # nothing ran
+
+
 def test_plan_jobs_displace_options_from_its_signature(tmp_path, real_assets):
     spec = {
         "defaults": {"scale": 0.02, "level": 1},

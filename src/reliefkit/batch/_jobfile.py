@@ -200,6 +200,20 @@ def plan_jobs(spec: Mapping[str, Any], *, base: str | os.PathLike, output: str |
             if value in seen_outputs and seen_outputs[value] != job.name:
                 problems.append(f"job {job.name!r}: its output {value} is also job {seen_outputs[value]!r}'s; give one of them another output")
             seen_outputs[value] = job.name
+    # outputs never overwrite inputs (CONVENTIONS.md): say so before anything runs, not when the job fails
+    readers: dict[str, str] = {}
+    for job in jobs:
+        for value in job.inputs.values():
+            readers.setdefault(value, job.name)
+    for job in jobs:
+        for key, value in job.outputs.items():
+            if value in readers and readers[value] == job.name:
+                problems.append(f"job {job.name!r}: key {key!r}: the output {value} is its own input, and inputs "
+                                "are never overwritten; write the output elsewhere")
+            elif value in readers:
+                problems.append(f"job {job.name!r}: key {key!r}: the output {value} is job {readers[value]!r}'s "
+                                "input, but the jobs of a batch run in any order, so one cannot feed another; put "
+                                "them in two job files and run them one after the other")
     if problems:
         # a bad [defaults.TYPE] key is found once per job of that type: say it once
         raise JobFileError(source, list(dict.fromkeys(problems)))
