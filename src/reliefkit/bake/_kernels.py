@@ -90,6 +90,25 @@ def _vertex_normals(vertices, faces, out):
             out[v, 2] = 0.0
 
 
+def _check_index(index: np.ndarray, n: int, what: str) -> np.ndarray:
+    """``index`` as int64, after checking it lies in [0, n): the kernels do not bounds-check (speed)."""
+    index = np.ascontiguousarray(index, np.int64)
+    if len(index) and (index.min() < 0 or index.max() >= n):
+        raise IndexError(f"{what} index out of range [0, {n}): {index.min()}..{index.max()}")
+    return index
+
+
+def _offsets(offsets: np.ndarray | None, rows, w: int) -> tuple[np.ndarray, bool]:
+    """The raster kernels' offsets argument: checked (rows, W, 2) float32, or a dummy without jitter."""
+    if offsets is None:
+        return np.zeros((1, 1, 2), np.float32), False
+    off = np.ascontiguousarray(offsets, np.float32)
+    if off.shape != (int(rows[1]) - int(rows[0]), int(w), 2):
+        raise ValueError(f"offsets must have shape (rows, W, 2) = ({int(rows[1]) - int(rows[0])}, {int(w)}, 2), "
+                         f"got {off.shape}")
+    return off, True
+
+
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Angle-weighted unit vertex normals (libigl's ANGLE weighting), shape (n, 3), float32.
 
@@ -106,7 +125,9 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
         Zero for a vertex of degenerate faces only (or of none).
     """
     out = np.empty((len(vertices), 3), np.float32)
-    _vertex_normals(np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int32), out)
+    faces = np.ascontiguousarray(faces, np.int32)
+    _check_index(faces.ravel(), len(vertices), "vertex")
+    _vertex_normals(np.ascontiguousarray(vertices, np.float64), faces, out)
     return out
 
 
@@ -210,8 +231,7 @@ def raster_rows(tri, inverse, altitude, ok, rows, w, offsets, reach, inside_eps,
     Returns ``(index, face, bary, inside, overlap)`` as :class:`._raster.Fragments` holds them.
     ``offsets`` is (rows, W, 2) float32 or None (texel centres).
     """
-    jitter = offsets is not None
-    off = np.ascontiguousarray(offsets, np.float32) if jitter else np.zeros((1, 1, 2), np.float32)
+    off, jitter = _offsets(offsets, rows, w)
     return _raster_rows(tri, inverse, altitude, ok, int(rows[0]), int(rows[1]), int(w), off, jitter,
                         float(reach), float(inside_eps), float(overlap_eps), bool(count_overlap))
 
@@ -257,7 +277,7 @@ def low_rays(table: np.ndarray, face: np.ndarray, bary: np.ndarray, front: float
     Returns ``values`` (k, C), ``rays`` (k, 6) and each ray's front part ``reach`` (k,),
     all float32; ``cage`` is the first column of the cage's position, or -1.
     """
-    return _low_rays(table, np.ascontiguousarray(face, np.int64), np.ascontiguousarray(bary, np.float32),
+    return _low_rays(table, _check_index(face, len(table), "LOW face"), np.ascontiguousarray(bary, np.float32),
                      np.float32(front), int(cage))
 
 
@@ -309,7 +329,7 @@ def _hit_normals(faces, normals, face, uv, unit):
 def hit_normals(faces: np.ndarray, normals: np.ndarray, face: np.ndarray, uv: np.ndarray,
                 unit: bool) -> np.ndarray:
     """HIGH's smooth normals at hits (see ``_high.HighSurface.hit_normals``), shape (k, 3), float32."""
-    return _hit_normals(faces, normals, np.ascontiguousarray(face, np.int64), np.ascontiguousarray(uv, np.float32),
+    return _hit_normals(faces, normals, _check_index(face, len(faces), "HIGH face"), np.ascontiguousarray(uv, np.float32),
                         bool(unit))
 
 
@@ -355,7 +375,7 @@ def _shade_normals(acc, idx, faces, normals, face, uv, values, tangent_col, sing
 def shade_normals(acc: np.ndarray, idx: np.ndarray, faces: np.ndarray, normals: np.ndarray, face: np.ndarray,
                   uv: np.ndarray, values: np.ndarray, tangent_col: int, singular: float, first: bool) -> None:
     """Add (or with ``first`` store) each hit's encoded normal into rows ``idx`` of ``acc`` (n, 3) float32."""
-    _shade_normals(acc, np.ascontiguousarray(idx, np.int64), faces, normals, np.ascontiguousarray(face, np.int64),
+    _shade_normals(acc, _check_index(idx, len(acc), "texel"), faces, normals, _check_index(face, len(faces), "HIGH face"),
                    np.ascontiguousarray(uv, np.float32), np.ascontiguousarray(values, np.float32), int(tangent_col),
                    np.float32(singular), bool(first))
 
@@ -424,7 +444,7 @@ def accumulate_hits(idx: np.ndarray, t: np.ndarray, face: np.ndarray, reach: np.
     Returns the hit mask (k,) and the number of misses; a miss changes no sum.
     """
     hit = np.empty(len(face), np.bool_)
-    misses = _accumulate_hits(np.ascontiguousarray(idx, np.int64), t, face, reach, np.float32(rear), height_sum,
+    misses = _accumulate_hits(_check_index(idx, len(n_hit), "texel"), t, face, reach, np.float32(rear), height_sum,
                               n_hit, n_valid, hit)
     return hit, int(misses)
 
@@ -445,8 +465,9 @@ def prefetch(started, vertices, faces, normals, tri, inverse, altitude, ok, rows
     ``started[0]`` (a uint8 array) turns 1 once the kernel runs, i.e. once the
     caller may let Open3D take the GIL.
     """
-    jitter = offsets is not None
-    off = np.ascontiguousarray(offsets, np.float32) if jitter else np.zeros((1, 1, 2), np.float32)
-    return _prefetch(started, np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int32),
+    off, jitter = _offsets(offsets, rows, w)
+    faces = np.ascontiguousarray(faces, np.int32)
+    _check_index(faces.ravel(), len(vertices), "vertex")
+    return _prefetch(started, np.ascontiguousarray(vertices, np.float64), faces,
                      normals, tri, inverse, altitude, ok, int(rows[0]), int(rows[1]), int(w), off, jitter,
                      float(reach), float(inside_eps), float(overlap_eps), bool(count_overlap))
