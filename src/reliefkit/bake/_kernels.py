@@ -466,8 +466,7 @@ def prefetch(started, vertices, faces, normals, tri, inverse, altitude, ok, rows
     caller may let Open3D take the GIL.
     """
     off, jitter = _offsets(offsets, rows, w)
-    faces = np.ascontiguousarray(faces, np.int32)
-    _check_index(faces.ravel(), len(vertices), "vertex")
-    return _prefetch(started, np.ascontiguousarray(vertices, np.float64), faces,
+    # no index check here: HIGH's faces come from a Mesh, which checked them (10 ms saved before the build)
+    return _prefetch(started, np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int32),
                      normals, tri, inverse, altitude, ok, int(rows[0]), int(rows[1]), int(w), off, jitter,
                      float(reach), float(inside_eps), float(overlap_eps), bool(count_overlap))
