@@ -129,3 +129,27 @@ def test_kernels_refuse_indices_out_of_range(spot):
     low = _Low(spot, None, center=np.zeros(3), tangent=False)
     with pytest.raises(IndexError, match="LOW face index out of range"):
         low.rays(np.array([spot.n_faces]), np.full((1, 3), 1 / 3, np.float32), 0.01)
+
+
+def test_ao_rays_are_the_rotated_hammersley_set_on_the_cosine_hemisphere(rng):
+    k, n = 200, 16
+    normals = rng.normal(size=(k, 3))
+    normals[:3] = [[0, 0, 1], [0, 0, -1], [1, 0, 0]]  # both poles of the Frisvad basis
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    points = rng.normal(size=(k, 3)).astype(np.float32)
+    u1, u2 = rng.random(k), rng.random(k)
+    base_u = (np.arange(n) + 0.5) / n
+    base_v = np.array([int(f"{j:04b}"[::-1], 2) / 16 for j in range(n)])  # base-2 radical inverse
+    rays = _kernels.ao_rays(points, normals, u1, u2, base_u, base_v, 1e-4).reshape(k, n, 6)
+    d = rays[..., 3:].astype(np.float64)
+    assert np.allclose(np.linalg.norm(d, axis=2), 1.0, atol=1e-6)
+    cos = np.einsum("knc,kc->kn", d, normals)
+    r1 = (base_u + u1[:, None]) % 1.0
+    assert np.allclose(cos, np.sqrt(1.0 - r1), atol=1e-6)  # cosine-weighted: cos(theta) = sqrt(1 - r1)
+    # the azimuth: the tangent-plane part turns by 2 pi (base_v + u2) around the normal
+    phi = 2 * np.pi * ((base_v + u2[:, None]) % 1.0)
+    flat = d - cos[..., None] * normals[:, None]
+    turn = np.einsum("knc,knc->kn", flat[:, 1:], flat[:, :1])  # against ray 0 of each point
+    expected = np.sqrt(r1[:, 1:] * r1[:, :1]) * np.cos(phi[:, 1:] - phi[:, :1])
+    assert np.allclose(turn, expected, atol=1e-5)
+    assert np.allclose(rays[..., :3], points[:, None] + 1e-4 * normals[:, None], atol=1e-6)
