@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from reliefkit.bake._accumulate import _ranges
+from reliefkit.bake._accumulate import _build, _valid_runs_of
 from reliefkit.bake._high import HighSurface
 from reliefkit.mesh import vertex_normals
 
@@ -28,13 +28,13 @@ def test_hit_normals_equal_barycentric_blend_of_vertex_normals(spot):
     assert np.allclose(np.linalg.norm(unit, axis=1), 1.0, atol=1e-6)
 
 
-def test_ranges_equal_masked_min_max_across_slices():
+def test_ranges_equal_masked_min_max():
     rng = np.random.default_rng(3)
     maps = {"normal": rng.normal(size=(30, 40, 3)).astype(np.float32),
             "height": rng.normal(size=(30, 40, 1)).astype(np.float32)}
     valid = rng.random(1200) < 0.3
-    got = _ranges(maps, valid, step=97)  # slices that cut through rows of texels
+    runs = _valid_runs_of(valid)
     for name, m in maps.items():
         v = m.reshape(1200, -1)[valid]
-        assert got[name] == [float(v.min()), float(v.max())]
-    assert _ranges(maps, np.zeros(1200, bool)) == {}
+        assert _build(m, m.shape[2], runs) == [float(v.min()), float(v.max())]
+    assert _build(maps["height"], 1, _valid_runs_of(np.zeros(1200, bool))) is None

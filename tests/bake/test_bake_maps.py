@@ -19,8 +19,8 @@ from reliefkit.bake import BakeSettings
 from reliefkit.bake._accumulate import (
     SUM_CHANNELS,
     Accumulation,
+    _build,
     _maps_and_ranges,
-    _ranges,
     _valid_runs_of,
     finish,
 )
@@ -308,12 +308,9 @@ def test_ranges_propagate_nan_of_valid_texels_only(rng):
     i_valid, i_invalid = np.flatnonzero(valid)[3], np.flatnonzero(~valid)[2]
     maps["a"].reshape(120, 3)[i_invalid, 1] = np.nan  # outside the coverage: ignored
     maps["b"].reshape(120)[i_valid] = np.nan  # inside: numpy's min / max are nan
-    got = _ranges(maps, valid)
-    assert got["a"] == _numpy_ranges({"a": maps["a"]}, valid)["a"]
-    assert np.isnan(got["b"]).all()
-    # float64 maps take numpy's path, with the same answer
-    as64 = {"a": maps["a"].astype(np.float64)}
-    assert _ranges(as64, valid)["a"] == got["a"]
+    runs = _valid_runs_of(valid)
+    assert _build(maps["a"], 3, runs) == _numpy_ranges({"a": maps["a"]}, valid)["a"]
+    assert np.isnan(_build(maps["b"], 1, runs)).all()
 
 
 def _finish_info() -> dict:

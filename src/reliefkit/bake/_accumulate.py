@@ -19,7 +19,7 @@ import numba
 import numpy as np
 
 from ..errors import InputError, ProcessingError
-from ._maps import fill_from, height_gradient, pad_sources
+from ._maps import _row_run_end, _row_words, fill_from, height_gradient, pad_sources
 from ._settings import BakeResult, BakeSettings
 
 __all__ = ["Accumulation", "finish", "SUM_CHANNELS", "COUNTS"]
@@ -82,32 +82,14 @@ class Accumulation:
 # encoding and the range of a run while it is in cache, the background fill of each gap once.
 # Loops run over slices from index 0: numba's loop vectoriser skips loops with offset indices.
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
-_ONES = np.uint64(0x0101010101010101)  # eight bytes of True
 _LANES = 64  # independent running minima / maxima: numba does not vectorise a float min reduction
-
-
-@_jit
-def _run_end(valid, words, i, state):
-    # First index > i whose ``valid`` differs from ``state``, or len(valid); eight texels at a time
-    # through ``words`` (valid[:8 * len(words)] as uint64).
-    n = valid.shape[0]
-    m = words.shape[0] * 8
-    pat = _ONES if state else np.uint64(0)
-    j = i + 1
-    while j < n and (j & 7) and valid[j] == state:
-        j += 1
-    if j < m and (j & 7) == 0:
-        while j < m and words[j >> 3] == pat:
-            j += 8
-    while j < n and valid[j] == state:
-        j += 1
-    return j
 
 
 @_jit
 def _valid_runs(valid, words, chart):
     # [s0, e0, s1, e1, ...]: the maximal runs [s, e) of valid texels, in order; chart = -1 on the
     # texels between them when chart has one entry per texel (else it is left alone)
+    # the runs' ends come eight texels at a time from ``words`` (the mask as one row, _maps._row_words)
     n = valid.shape[0]
     clear = chart.shape[0] == n
     out = np.empty(4096, np.int64)
@@ -115,12 +97,12 @@ def _valid_runs(valid, words, chart):
     i = 0
     while i < n:
         if not valid[i]:
-            e = _run_end(valid, words, i, False)
+            e = _row_run_end(words, i, n, False)
             if clear:
                 chart[i:e] = -1
             i = e
             continue
-        e = _run_end(valid, words, i, True)
+        e = _row_run_end(words, i, n, True)
         if k + 2 > out.shape[0]:
             grown = np.empty(2 * out.shape[0], np.int64)
             grown[:k] = out[:k]
@@ -145,20 +127,15 @@ def _fill_periodic(seg, pat):
 
 
 @_jit
-def _encode_and_reduce(seg, encode, reduce, lo, hi, nan):
-    # Optionally x -> (x + 1) * 0.5 in place (float32, as numpy's ``+= 1.0; *= 0.5``), and with
-    # ``reduce`` fold seg into the per-lane minima / maxima / NaN flags (element-wise updates, so
-    # they vectorise), a chunk at a time while it is in cache.
+def _encode_and_reduce(seg, encode, lo, hi, nan):
+    # Optionally x -> (x + 1) * 0.5 in place (float32, as numpy's ``+= 1.0; *= 0.5``), and fold
+    # seg into the per-lane minima / maxima / NaN flags (element-wise updates, so they
+    # vectorise), a chunk at a time while it is in cache.
     one = np.float32(1.0)
     half = np.float32(0.5)
     nl = lo.shape[0]
     n = seg.shape[0]
     m = n - n % nl
-    if not reduce:
-        if encode:
-            for j in range(n):
-                seg[j] = (seg[j] + one) * half
-        return
     for j in range(0, m, nl):
         chunk = seg[j:j + nl]
         if encode:
@@ -184,25 +161,21 @@ def _encode_and_reduce(seg, encode, reduce, lo, hi, nan):
 
 
 @_jit
-def _finish_map(flat, nch, runs, n_valid, normalise, divide, flip, encode, fill, background, reduce, dst, src):
-    """One map from its sums, in place, its [min, max] over the valid texels, then padding copies.
+def _finish_map(flat, nch, runs, n_valid, normalise, divide, flip, encode, fill, background):
+    """One map from its sums, in place, and its [min, max] over the valid texels.
 
     ``flat`` is the map, (texels * nch,) float32; ``runs`` from :func:`_valid_runs`. On each
     valid texel in this order: ``normalise`` (3 channels: v / |v|, |v| = 0 left as is),
     ``divide`` (v / n_valid: the mean), ``flip`` (negate channel 1), ``encode`` ((v + 1) / 2);
-    with ``fill`` every invalid texel becomes ``background`` (its nch values, repeated). With
-    ``reduce``, returns (lo, hi, any_nan) over the valid texels' values (lo > hi when there
-    is none). Last, texel ``src[i]`` is copied onto texel ``dst[i]`` (padding, see
-    :func:`._maps.pad_sources`). One kernel for all of it: each compiled kernel costs a few
-    ms to load in a new process.
+    with ``fill`` every invalid texel becomes ``background`` (its nch values, repeated).
+    Returns (lo, hi, any_nan) over the valid texels' values (lo > hi when there is none).
     """
     lo = np.full(_LANES, np.inf, np.float32)
     hi = np.full(_LANES, -np.inf, np.float32)
     nan = np.zeros(_LANES, np.bool_)
     one = np.float32(1.0)
-    work = normalise or divide or flip or encode or fill or reduce
     prev = 0
-    for q in range(0, runs.shape[0] if work else 0, 2):
+    for q in range(0, runs.shape[0], 2):
         s = runs[q]
         e = runs[q + 1]
         if fill:
@@ -229,14 +202,9 @@ def _finish_map(flat, nch, runs, n_valid, normalise, divide, flip, encode, fill,
         if flip:
             for i in range(e - s):
                 seg[3 * i + 1] = -seg[3 * i + 1]
-        _encode_and_reduce(seg, encode, reduce, lo, hi, nan)
+        _encode_and_reduce(seg, encode, lo, hi, nan)
     if fill:
         _fill_periodic(flat[prev * nch:], background)
-    for i in range(dst.shape[0]):
-        a = dst[i] * nch
-        b = src[i] * nch
-        for ch in range(nch):
-            flat[a + ch] = flat[b + ch]
     a = lo[0]
     b = hi[0]
     bad = False
@@ -247,17 +215,8 @@ def _finish_map(flat, nch, runs, n_valid, normalise, divide, flip, encode, fill,
     return a, b, bad
 
 
-def _flat_words(valid: np.ndarray) -> np.ndarray:
-    """valid[:8 * (n // 8)] as uint64 words of 8 texels (a view when aligned, else a copy)."""
-    m = valid.shape[0] // 8 * 8
-    if valid.ctypes.data % 8 == 0:
-        return valid[:m].view(np.uint64)
-    return np.frombuffer(valid[:m].tobytes(), np.uint64)
-
-
 _NO_COUNTS = np.zeros(0, np.uint8)
 _NO_CHART = np.zeros(0, np.int32)
-_NO_TEXELS = np.zeros(0, np.int64)
 
 
 def _valid_runs_of(valid: np.ndarray, chart: np.ndarray = _NO_CHART) -> np.ndarray:
@@ -266,7 +225,7 @@ def _valid_runs_of(valid: np.ndarray, chart: np.ndarray = _NO_CHART) -> np.ndarr
     ``chart`` (int32, C-contiguous, one per texel) is set to -1 outside the runs on the way.
     """
     valid = np.ascontiguousarray(valid, dtype=np.bool_).reshape(-1)
-    return _valid_runs(valid, _flat_words(valid), chart)
+    return _valid_runs(valid, _row_words(valid.reshape(1, -1))[0], chart)
 
 
 def _kernel_ready(a: np.ndarray) -> bool:
@@ -283,7 +242,7 @@ def _build(flat: np.ndarray, nch: int, runs: np.ndarray, n_valid: np.ndarray = _
     """
     pattern = np.tile(np.asarray(background if background is not None else (0.0,) * nch, np.float32), _LANES)
     lo, hi, bad = _finish_map(flat.reshape(-1), int(nch), runs, n_valid, normalise, divide, flip, encode,
-                              background is not None, pattern, True, _NO_TEXELS, _NO_TEXELS)
+                              background is not None, pattern)
     if bad:
         return [float("nan"), float("nan")]
     if not len(runs):
@@ -291,51 +250,9 @@ def _build(flat: np.ndarray, nch: int, runs: np.ndarray, n_valid: np.ndarray = _
     return [float(lo), float(hi)]
 
 
-def _ranges(maps: dict, valid: np.ndarray, *, step: int = 1 << 22) -> dict:
-    """[min, max] of each map over the valid texels (every channel together).
-
-    float32 C-contiguous maps (the bake's) are reduced by :func:`_finish_map` over the runs of
-    valid texels; others are gathered in slices of ``step`` texels and reduced by numpy
-    (bounded extra memory). NaN on a valid texel gives [nan, nan], as numpy's min / max.
-    """
-    if not valid.any():
-        return {}
-    runs = None
-    out = {}
-    for name, m in maps.items():
-        if _kernel_ready(m):
-            if runs is None:
-                runs = _valid_runs_of(valid)
-            out[name] = _build(m, m.size // len(valid), runs)
-            continue
-        flat = m.reshape(len(valid), -1)
-        lo, hi = np.inf, -np.inf
-        for s0 in range(0, len(valid), step):
-            idx = np.flatnonzero(valid[s0 : s0 + step])
-            if len(idx):
-                v = np.take(flat[s0 : s0 + step], idx, axis=0)
-                lo, hi = min(lo, float(v.min())), max(hi, float(v.max()))
-        out[name] = [lo, hi]
-    return out
-
-
 #: Maps of at least this many texels look for the padding sources on another thread (below, the
 #: thread costs more than it saves).
 _PAD_ASIDE_TEXELS = 1 << 18
-
-
-def _pad_maps(maps: dict, dst: np.ndarray, src: np.ndarray) -> None:
-    """Padding: texel ``src[i]`` onto texel ``dst[i]`` in every map (see :func:`._maps.pad_sources`)."""
-    if not len(dst):
-        return
-    for m in maps.values():
-        if _kernel_ready(m):
-            nch = m.size // (m.shape[0] * m.shape[1])
-            # the map kernel in its copy-only form: no second compiled kernel to load
-            _finish_map(m.reshape(-1), nch, _NO_TEXELS, _NO_COUNTS, False, False, False, False, False,
-                        np.zeros(nch, np.float32), False, dst, src)
-        else:
-            fill_from([m], dst, src)
 
 
 def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeResult:
@@ -380,7 +297,7 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
         t0 = time.perf_counter()
         if s.padding > 0:
             dst, src = sources.result() if sources is not None else pad_sources(valid.reshape(h, w), s.padding)
-            _pad_maps(maps, dst, src)
+            fill_from(list(maps.values()), dst, src)
     finally:
         if pool is not None:
             pool.shutdown(wait=True)
@@ -418,11 +335,6 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
         stats=stats,
         settings=s,
     )
-
-
-def _maps(acc: Accumulation, valid: np.ndarray, *, settings: BakeSettings, tangent: bool) -> dict[str, np.ndarray]:
-    """Sample sums to maps (H, W, C): means, unit normals colour-encoded, bump from height (in place)."""
-    return _maps_and_ranges(acc, _valid_runs_of(valid), settings=settings, tangent=tangent)[0]
 
 
 def _sum_array(sums: dict, name: str) -> np.ndarray:

@@ -59,7 +59,6 @@ _PROBE_SIZE = 96
 # Fragments cast and shaded at once: with the shading in kernels (no big temporaries), 128K was
 # measured 3% faster in all than 32K at 2048^2 (fewer calls); a chunk's arrays take ~13 MB
 _CHUNK = 1 << 17
-_MISS = np.uint32(4294967295)
 # |det(T, B, N)| <= this * |T| |B| |N|: a singular frame (reliefkit.mesh.world_to_tangent's rule)
 _SINGULAR = 1e-6
 
@@ -214,7 +213,7 @@ def _probe(low: Mesh, table: _Low, high: HighSurface, *, front: float, rear: flo
         return 0.0, 0.0
     values, rays, reach = table.rays(frags.face, frags.bary, front)
     t, prim, _ = high.cast(rays)  # the first query also builds Embree's BVH
-    hit = (prim != _MISS) & (t <= reach + rear)
+    hit = (prim != _kernels.MISS) & (t <= reach + rear)
     miss_rate = 1.0 - float(hit.mean())
     if miss_rate <= 0.5:
         return miss_rate, 0.0

@@ -28,7 +28,7 @@ __all__ = ["vertex_normals", "raster_rows", "low_rays", "hit_normals", "encode_t
            "accumulate_hits", "ao_rays", "prefetch"]
 
 _NO_FACE = np.int32(np.iinfo(np.int32).max)
-_MISS = np.uint32(4294967295)  # Open3D's primitive id of a miss
+MISS = np.uint32(4294967295)  # Open3D's primitive id of a miss
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -425,7 +425,7 @@ def ao_rays(points: np.ndarray, normals: np.ndarray, u1: np.ndarray, u2: np.ndar
 def _accumulate_hits(idx, t, face, reach, rear, height_sum, n_hit, n_valid, hit):
     misses = 0
     for i in range(face.shape[0]):
-        ok = face[i] != _MISS and t[i] <= reach[i] + rear
+        ok = face[i] != MISS and t[i] <= reach[i] + rear
         hit[i] = ok
         if ok:
             r = idx[i]
