@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import warnings
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -151,6 +153,20 @@ def test_bake_tile_files_rejects_bad_rows_before_writing(pair, tmp_path):
         with pytest.raises(InputError, match="rows must"):
             bake_tile_files(high, low, tmp_path / "t.npz", rows=rows, size=32)
     assert not any(tmp_path.iterdir())
+
+
+def test_tile_and_stitch_never_write_over_an_input(pair, tmp_path):
+    high, low = pair
+    before = (Path(high).read_bytes(), Path(low).read_bytes())
+    with pytest.raises(InputError, match="is an input"):
+        bake_tile_files(high, low, high, rows=(0, 16), size=32)
+    with pytest.raises(InputError, match="is an input"):
+        bake_tile_files(high, low, low, rows=(0, 16), size=32)
+    assert (Path(high).read_bytes(), Path(low).read_bytes()) == before
+    paths = _tiles(pair, tmp_path / "tiles", tile_rows(32, 2), size=32)
+    with pytest.raises(InputError, match="existing file"):  # a tile given as the output folder
+        stitch_tiles(paths, low, paths[0])
+    assert paths[0].is_file()
 
 
 def test_stitch_tiles_hit_nearest_equals_whole_bake(pair, tmp_path):

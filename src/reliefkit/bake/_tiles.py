@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .._atomic import atomic_write_bytes
+from .._outputs import check_output_file, check_output_folder
 from .._progress import ProgressCallback, report
 from ..errors import InputError
 from ..mesh import Mesh, load_mesh
@@ -143,6 +144,7 @@ def bake_tile_files(
     t0 = time.perf_counter()
     settings = settings_from_options(options)
     r0, r1 = _check_rows(rows, settings.shape[0])
+    check_output_file(tile_path, high_path, low_path, cage_path)  # as bake_files checks its outputs
     high = load_mesh(high_path)
     low = load_mesh(low_path)
     cage = load_mesh(cage_path) if cage_path is not None else None
@@ -276,6 +278,9 @@ def stitch_tiles(
                              f"({', '.join(f'{k}={settings.to_dict()[k]!r}' for k in diff)}): "
                              "stitch with the tiles' options or bake the tiles again")
     check_gltf(settings, gltf)
+    check_output_folder(outdir, low_path, *paths)
+    if gltf is not None:
+        check_output_file(gltf, low_path, *paths)
     h, w = settings.shape
     order = _check_cover(metas, paths, h)
     low = load_mesh(low_path)
