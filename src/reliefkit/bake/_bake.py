@@ -43,7 +43,7 @@ import numpy as np
 from .._progress import ProgressCallback, report
 from .._units import parse_length
 from ..errors import InputError, ProcessingError
-from ..mesh import Mesh, check_mesh, vertex_normals
+from ..mesh import Mesh, check_mesh, tangents, vertex_normals
 from ._accumulate import Accumulation, finish
 from ._high import HighSurface
 from ._maps import uv_charts
@@ -68,13 +68,7 @@ class BakeWarning(UserWarning):
 
 
 def _corner_tangents(low: Mesh, normals: np.ndarray) -> np.ndarray:
-    """MikkTSpace (tangent xyz, sign) per face corner of LOW, shape (m, 3, 4)."""
-    try:
-        from ..mesh import tangents
-    except ImportError:
-        raise ProcessingError(
-            "tangent-space normal maps need reliefkit.mesh.tangents (MikkTSpace), which this install lacks: "
-            "bake with --normal-space object") from None
+    """MikkTSpace (tangent xyz, sign) per face corner of LOW, shape (m, 3, 4), float32."""
     return np.asarray(tangents(low, normals=normals), dtype=np.float32)
 
 
@@ -461,7 +455,7 @@ def bake(high: Mesh, low: Mesh, *, settings: BakeSettings, cage: Mesh | None = N
         LOW without UVs, a cage of another topology, lengths that are not
         lengths, HIGH out of reach of the rays (the message suggests a window).
     ProcessingError
-        Tangent frames unavailable, or more than half of the rays missed.
+        More than half of the rays missed.
 
     Notes
     -----
