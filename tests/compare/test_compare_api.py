@@ -136,6 +136,28 @@ def test_compare_scene_template_camera_and_lights_are_used(tmp_path, brick_heigh
     assert len(res.params["lights"]) == 1
 
 
+def test_compare_scene_template_terminator_fix_is_not_inherited(tmp_path, brick_height):
+    # the fix is the comparison's setting: a template material asking for it changes neither path,
+    # and --terminator-fix on such a template fixes the bump path once, not twice
+    scene = ("ambient = 0.1\n[camera]\neye = [0, -3, 3]\ntarget = [0, 0, 0]\nfov = 40\nwidth = 48\nheight = 40\n"
+             "[[lights]]\ntype = 'directional'\nazimuth = 90\nelevation = 10\n[[objects]]\nmesh = 'unused.obj'\n")
+    (tmp_path / "plain.toml").write_text(scene)
+    (tmp_path / "asks.toml").write_text(scene + "[objects.material]\nterminator_fix = true\n")
+    save_mesh(grid_plane(4), tmp_path / "unused.obj")
+
+    def run(name, **kw):
+        return compare(grid_plane(4), brick_height, scene=tmp_path / name, scale=0.1, level=1, max_edge=None,
+                       metrics=["averted"], **kw)
+
+    plain, asks = run("plain.toml"), run("asks.toml")
+    assert np.array_equal(asks.bump.image, plain.bump.image)
+    assert "fix_removed_share" not in asks.metrics["averted"]
+    fixed, asks_fixed = run("plain.toml", terminator_fix=True), run("asks.toml", terminator_fix=True)
+    assert not np.array_equal(fixed.context.image_b, plain.context.image_b)
+    assert np.array_equal(asks_fixed.context.image_b, fixed.context.image_b)
+    assert np.array_equal(asks_fixed.bump.image, plain.bump.image)
+
+
 def test_compare_flat_normal_map_against_same_plane_gives_zero(tmp_path):
     # a flat tangent-space normal map (rgb = (0.5, 0.5, 1), OpenGL) leaves the coarse normal unchanged,
     # and HIGH = LOW: bump path and displacement path are the same picture

@@ -17,7 +17,7 @@ from ._image_metrics import ATTRIBUTION_ORDER, attribution_labels
 from ._registry import evaluate_metrics, get_metric, metric_names, register_metric
 from ._report import METRICS_SCHEMA_VERSION, compare_files
 from ._scenes import CompareSettings, Surfaces, build_scenes
-from ._shading_metrics import apply_terminator_fix, terminator_factor
+from ._shading_metrics import terminator_factor
 from ._sweep import (
     SWEEP_PARAMETERS,
     Envelope,
@@ -51,7 +51,6 @@ __all__ = [
     "height_wavelength",
     "texel_length",
     "terminator_factor",
-    "apply_terminator_fix",
     "attribution_labels",
     "ATTRIBUTION_ORDER",
     "contour_distance",

@@ -23,8 +23,7 @@ from ..textures import Texture, as_texture, load_texture
 from ._context import MetricContext
 from ._registry import evaluate_metrics
 from ._scenes import CompareSettings, Surfaces, build_scenes
-from ._shading_metrics import apply_terminator_fix
-from ._sweep import SweepAxis, sweep_points
+from ._sweep import SweepAxis, point_label, sweep_points
 
 __all__ = ["ComparisonResult", "evaluate", "compare", "compare_sweep", "json_safe", "texel_length"]
 
@@ -124,15 +123,18 @@ def evaluate(
     InputError
         Different image sizes or a bad light index.
     """
-    h = None if height is None else as_texture(height)
-    if h is not None and h.channels > 1:
-        h = h.luminance()
+    h = _one_channel(None if height is None else as_texture(height))
     ctx = MetricContext(bump=bump, disp=disp, bump_image=bump_image, height=None if h is None else h.data,
                         scale=scale, midlevel=midlevel, texture_shape=texture_shape, light=light,
                         grazing_angle=grazing_angle, angle_bins=angle_bins)
     t0 = time.perf_counter()
     values = evaluate_metrics(ctx, metrics)
     return ComparisonResult(metrics=values, context=ctx, seconds={"metrics": time.perf_counter() - t0})
+
+
+def _one_channel(height: Texture | None) -> Texture | None:
+    """A height map as one channel: the luminance of an RGB map, as displacement and bump shading read it."""
+    return height.luminance() if height is not None and height.channels > 1 else height
 
 
 def _texture(value, what: str) -> Texture | None:
@@ -171,9 +173,7 @@ class _SurfaceSource:
 
     def __init__(self, low, height, normal_map, high, settings: CompareSettings) -> None:
         self.low = _mesh(low, "LOW mesh")
-        self.height = _texture(height, "height map")
-        if self.height is not None and self.height.channels > 1:
-            self.height = self.height.luminance()
+        self.height = _one_channel(_texture(height, "height map"))
         self.normal_map = _texture(normal_map, "normal map")
         self.high = None if high is None else _mesh(high, "displaced (HIGH) mesh")
         if self.height is None and self.normal_map is None:
@@ -227,18 +227,21 @@ def _angles(direction, up) -> tuple[float, float]:
     return (math.degrees(math.atan2(d.dot(e2), d.dot(e1))), math.degrees(math.asin(np.clip(d.dot(u), -1, 1))))
 
 
-def _angles_from_template(s: CompareSettings, scene, point: dict) -> CompareSettings:
-    """With a scene template, the angles a sweep does not vary come from the template's camera and key light."""
+def _angles_from_template(s: CompareSettings, scene, point: dict, *, camera_swept: bool,
+                          light_swept: bool) -> CompareSettings:
+    """With a scene template, the angles a sweep does not vary come from the template's camera and key light.
+
+    ``camera_swept`` / ``light_swept``: the point varies a camera / key-light angle.
+    """
     changes = {}
-    if any(k in point for k in ("view_angle", "camera_azimuth")):
+    if camera_swept:
         az, el = _angles(np.subtract(scene.camera.eye, scene.camera.target), s.up)
         if "camera_azimuth" not in point:
             changes["camera_azimuth"] = az
         if "view_angle" not in point:
             changes["camera_elevation"] = el
     lights = scene.lights
-    if any(k in point for k in ("light_elevation", "light_azimuth")) and s.key_light < len(lights) and hasattr(
-            lights[s.key_light], "direction_to_light"):
+    if light_swept and s.key_light < len(lights) and hasattr(lights[s.key_light], "direction_to_light"):
         az, el = _angles(lights[s.key_light].direction_to_light, s.up)
         changes.update({k: v for k, v in (("light_azimuth", az), ("light_elevation", el)) if k not in point})
     return dataclasses.replace(s, **changes)
@@ -254,9 +257,9 @@ def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *
     camera_swept = any(k in point for k in ("view_angle", "camera_azimuth"))
     light_swept = any(k in point for k in ("light_elevation", "light_azimuth"))
     if scene is not None and (camera_swept or light_swept):
-        s = _angles_from_template(s, scene, point)
-    bump_scene, disp_scene = build_scenes(surfaces, s, scene=scene, keep_camera=not camera_swept,
-                                          keep_lights=not light_swept)
+        s = _angles_from_template(s, scene, point, camera_swept=camera_swept, light_swept=light_swept)
+    framing = dict(scene=scene, keep_camera=not camera_swept, keep_lights=not light_swept)
+    bump_scene, disp_scene = build_scenes(surfaces, s, **framing)
     rb = render(bump_scene, supersample=s.supersample)
     rd = render(disp_scene, supersample=s.supersample)
     if not (rb.object_id >= 0).any() and not (rd.object_id >= 0).any():
@@ -265,12 +268,10 @@ def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *
                          "object, widen its fov, or leave the camera out of the scene file to frame the mesh")
     fixed = None
     if s.terminator_fix:
-        without = []
-        for i in range(len(bump_scene.lights)):
-            lights = list(bump_scene.lights)
-            lights[i] = dataclasses.replace(lights[i], intensity=0.0)
-            without.append(render(bump_scene.replace(lights=tuple(lights)), supersample=s.supersample).image)
-        fixed = apply_terminator_fix(rb, without)
+        # the renderer's own fix (G per light and per sample) in one more render; rb stays the plain
+        # bump path that the fix is measured against
+        fixed_scene, _ = build_scenes(surfaces, s, terminator_fix=True, **framing)
+        fixed = render(fixed_scene, supersample=s.supersample).image
     t2 = time.perf_counter()
     result = evaluate(rb, rd, bump_image=fixed, height=surfaces.height, scale=s.amplitude, midlevel=s.midlevel,
                       texture_shape=source.texture_shape(), light=s.key_light, grazing_angle=s.grazing_angle,
@@ -342,7 +343,7 @@ def compare_sweep(
                          "the amplitude changes nothing")
     out = []
     for i, point in enumerate(points):
-        report(progress, i, len(points), ", ".join(f"{k}={v:g}" for k, v in point.items()))
+        report(progress, i, len(points), point_label(point))
         out.append(_run_point(source, settings, point, scene=scene, metrics=metrics))
     report(progress, len(points), len(points), "done")
     return out

@@ -64,7 +64,8 @@ class CompareSettings:
     supersample : int
         Samples per pixel side of the renderer (1 = one ray per pixel).
     terminator_fix : bool
-        Apply Chiang, Li & Burley's (2019) shadowing term to the bump path.
+        Also render the bump path with Chiang, Li & Burley's (2019) shadowing
+        term (``Material.terminator_fix``); the metrics then use that image.
     key_light : int
         Light whose shadows and N.L the metrics use.
     grazing_angle : float
@@ -200,9 +201,10 @@ def _material(template, settings: CompareSettings, **shading):
         base = Material(base_color=settings.base_color, specular=settings.specular, shininess=settings.shininess)
     else:
         base = template
+    # the surface's shading and the terminator fix are the comparison's, never the template's
     keep = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)
             if f.init and f.name not in ("shading", "normal_map", "normal_map_y", "height_map", "bump_map", "bump_scale",
-                                         "bump_offset", "midlevel", "sources")}
+                                         "midlevel", "terminator_fix", "sources")}
     return Material(**keep, **shading)
 
 
@@ -212,7 +214,7 @@ def _bounds(*meshes: Mesh) -> np.ndarray:
 
 
 def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, keep_camera: bool = True,
-                 keep_lights: bool = True):
+                 keep_lights: bool = True, terminator_fix: bool = False):
     """The bump-path and displacement-path scenes.
 
     Parameters
@@ -225,6 +227,10 @@ def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, k
         replaced by the two surfaces.
     keep_camera, keep_lights : bool
         With a template, keep its camera / lights (False when a sweep varies them).
+    terminator_fix : bool
+        Give the bump path's material the renderer's shadow-terminator term
+        (``Material.terminator_fix``). Whatever the template says, the
+        displacement path never has it and the bump path has it only when asked.
 
     Returns
     -------
@@ -271,10 +277,11 @@ def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, k
     template = scene.objects[0].material if scene is not None else None
     if surfaces.normal_map is not None:
         bump_mat = _material(template, settings, shading="normal_map", normal_map=surfaces.normal_map,
-                             normal_map_y=settings.normal_map_y)
+                             normal_map_y=settings.normal_map_y, terminator_fix=terminator_fix)
     else:
         bump_mat = _material(template, settings, shading="bump", height_map=surfaces.height,
-                             bump_scale=settings.amplitude, midlevel=settings.midlevel)
+                             bump_scale=settings.amplitude, midlevel=settings.midlevel,
+                             terminator_fix=terminator_fix)
     disp_mat = _material(template, settings, shading="geometric")
     common = dict(camera=camera, lights=tuple(lights), ground=ground,
                   background=scene.background if scene is not None else (0.0, 0.0, 0.0),

@@ -9,19 +9,15 @@ from __future__ import annotations
 import numpy as np
 
 from ._context import MetricContext, luminance
+from ._geometry_metrics import _ratio
 from ._registry import register_metric
 
 __all__ = [
     "self_shadow_metric",
     "averted_metric",
     "terminator_factor",
-    "apply_terminator_fix",
     "leaked_energy",
 ]
-
-
-def _ratio(num: float, den: float) -> float:
-    return float(num) / float(den) if den else 0.0
 
 
 def _masked_rmse(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
@@ -98,6 +94,10 @@ def averted_metric(ctx: MetricContext) -> dict:
 def terminator_factor(result, light: int) -> np.ndarray:
     """Chiang, Li & Burley's (2019) bump shadowing term G for one light, (H, W) float32.
 
+    Per pixel, the term that ``Material(terminator_fix=True)`` applies per
+    light and per sample (what the ``terminator_fix`` setting renders with),
+    to inspect where the fix acts.
+
     Parameters
     ----------
     result : RenderResult
@@ -123,27 +123,3 @@ def terminator_factor(result, light: int) -> np.ndarray:
     g = np.clip(g, 0.0, 1.0)
     G = -(g**3) + g**2 + g
     return np.where(ndl_s > 0, G, 1.0).astype(np.float32)
-
-
-def apply_terminator_fix(result, images_without_light: list[np.ndarray]) -> np.ndarray:
-    """The bump image with each light's contribution scaled by :func:`terminator_factor`.
-
-    Parameters
-    ----------
-    result : RenderResult
-        The bump path's render with all lights.
-    images_without_light : list of ndarray of shape (H, W, 3)
-        For each light l, the same scene rendered without light l; the
-        difference is exactly light l's contribution, whatever the shading model.
-
-    Returns
-    -------
-    ndarray of shape (H, W, 3), float32
-        ``image - sum_l (1 - G_l) (image - image_without_l)``.
-    """
-    image = np.asarray(result.image, np.float32)[..., :3]
-    fixed = image.copy()
-    for light, without in enumerate(images_without_light):
-        contribution = image - np.asarray(without, np.float32)[..., :3]
-        fixed -= (1.0 - terminator_factor(result, light))[..., None] * contribution
-    return np.maximum(fixed, 0.0).astype(np.float32)

@@ -21,6 +21,7 @@ __all__ = [
     "SweepAxis",
     "parse_sweep",
     "sweep_points",
+    "point_label",
     "height_wavelength",
     "Envelope",
     "validity_envelope",
@@ -122,6 +123,11 @@ def sweep_points(axes: tuple[SweepAxis, ...] | list[SweepAxis]) -> list[dict[str
     if len(set(names)) != len(names):
         raise InputError(f"each parameter may be swept once, got {names}: merge the values into one sweep")
     return [dict(zip(names, combo)) for combo in itertools.product(*(a.values for a in axes))]
+
+
+def point_label(point: dict[str, float]) -> str:
+    """``name=value, ...`` of a sweep point's swept values ('' for a point without sweep axes)."""
+    return ", ".join(f"{k}={v:g}" for k, v in point.items())
 
 
 def height_wavelength(height: np.ndarray, *, mesh_units_per_texel: float = 1.0) -> float:
