@@ -22,16 +22,12 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+# the image metrics' display encoding is the renderer's (exported here as srgb_encode)
+from ..render import linear_to_srgb as srgb_encode
 
 __all__ = ["MetricContext", "srgb_encode", "luminance"]
 
 _LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
-
-
-def srgb_encode(linear: np.ndarray) -> np.ndarray:
-    """sRGB transfer curve (IEC 61966-2-1) of ``linear`` clipped to [0, 1], float32."""
-    x = np.clip(np.asarray(linear, dtype=np.float32), 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055).astype(np.float32)
 
 
 def luminance(image: np.ndarray) -> np.ndarray:
@@ -268,6 +264,13 @@ class MetricContext:
         with np.errstate(invalid="ignore"):
             return self.obj_both & (self.view_angle >= self.grazing_angle)
 
+    @cached_property
+    def attribution_labels(self) -> np.ndarray:
+        """:func:`reliefkit.compare.attribution_labels`, once for the attribution metric and the masks picture."""
+        from ._image_metrics import attribution_labels  # not at the top: _image_metrics imports this module
+
+        return attribution_labels(self)
+
     # -- texel density for the parallax prediction --------------------------------------
     @cached_property
     def texels_per_unit(self) -> np.ndarray:
@@ -296,7 +299,7 @@ class MetricContext:
             ok = (oid[a, b] >= 0) & (oid[a, b] == oid[a2, b2]) & (dp > 0) & (np.abs(step).max(axis=-1) < 0.1)
             ratio = np.where(ok, duv / np.where(dp > 0, dp, 1.0), 0.0)
             for sl in ((a, b), (a2, b2)):
-                total[sl] += np.where(ok, ratio, 0.0)
+                total[sl] += ratio
                 count[sl] += ok
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(count > 0, total / count, np.nan).astype(np.float32)

@@ -11,7 +11,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from skimage.measure import find_contours
 
-__all__ = ["mask_contours", "contour_points", "contour_distance", "perimeter"]
+__all__ = ["mask_contours", "contour_points", "contour_length", "curve_distance", "contour_distance", "perimeter"]
 
 # contour vertices are at most ~0.7 px apart; resampling to this spacing keeps
 # point-to-point distances within spacing/2 of the point-to-curve distance
@@ -27,10 +27,10 @@ def mask_contours(mask: np.ndarray) -> list[np.ndarray]:
     return [c - 1.0 for c in find_contours(padded, 0.5)]
 
 
-def contour_points(mask: np.ndarray, *, spacing: float = _SPACING) -> np.ndarray:
-    """Points along all contours of ``mask``, at most ``spacing`` px apart, shape (k, 2)."""
+def contour_points(contours: list[np.ndarray], *, spacing: float = _SPACING) -> np.ndarray:
+    """Points along all ``contours`` (:func:`mask_contours`), at most ``spacing`` px apart, shape (k, 2)."""
     out = []
-    for c in mask_contours(mask):
+    for c in contours:
         seg = np.diff(c, axis=0)
         length = np.linalg.norm(seg, axis=1)
         steps = np.maximum(np.ceil(length / spacing).astype(np.int64), 1)
@@ -41,23 +41,28 @@ def contour_points(mask: np.ndarray, *, spacing: float = _SPACING) -> np.ndarray
     return np.concatenate(out) if out else np.empty((0, 2))
 
 
+def contour_length(contours: list[np.ndarray]) -> float:
+    """Total length of ``contours`` (:func:`mask_contours`), pixels (0 for none)."""
+    return float(sum(np.linalg.norm(np.diff(c, axis=0), axis=1).sum() for c in contours))
+
+
 def perimeter(mask: np.ndarray) -> float:
     """Total length of the contours of ``mask``, pixels (0 for an empty mask)."""
-    return float(sum(np.linalg.norm(np.diff(c, axis=0), axis=1).sum() for c in mask_contours(mask)))
+    return contour_length(mask_contours(mask))
 
 
-def contour_distance(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
-    """Symmetric mean and Hausdorff distance between the contours of two masks, pixels.
+def curve_distance(ca: list[np.ndarray], cb: list[np.ndarray]) -> tuple[float, float]:
+    """Symmetric mean and Hausdorff distance between two sets of contours (:func:`mask_contours`), pixels.
 
     Returns
     -------
     mean, hausdorff : float
-        ``mean`` = average of the two directed mean distances (each contour
-        point of A to the nearest of B, and back); ``hausdorff`` = the largest
-        of all those distances. Both 0 when both masks are empty, NaN when
-        exactly one is.
+        ``mean`` = average of the two directed mean distances (each point of
+        A's contours to the nearest of B's, and back); ``hausdorff`` = the
+        largest of all those distances. Both 0 when both sets are empty, NaN
+        when exactly one is.
     """
-    pa, pb = contour_points(a), contour_points(b)
+    pa, pb = contour_points(ca), contour_points(cb)
     if len(pa) == 0 and len(pb) == 0:
         return 0.0, 0.0
     if len(pa) == 0 or len(pb) == 0:
@@ -65,3 +70,12 @@ def contour_distance(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     dab, _ = cKDTree(pb).query(pa)
     dba, _ = cKDTree(pa).query(pb)
     return float(0.5 * (dab.mean() + dba.mean())), float(max(dab.max(), dba.max()))
+
+
+def contour_distance(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Symmetric mean and Hausdorff distance between the contours of two masks, pixels.
+
+    :func:`curve_distance` of their :func:`mask_contours`: both 0 when both
+    masks are empty, NaN when exactly one is.
+    """
+    return curve_distance(mask_contours(a), mask_contours(b))

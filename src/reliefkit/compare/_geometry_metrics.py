@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._context import MetricContext
-from ._contours import contour_distance, perimeter
+from ._contours import contour_length, curve_distance, mask_contours
 from ._registry import register_metric
 
 __all__ = ["silhouette_metric", "cast_shadow_metric", "mask_overlap"]
@@ -18,13 +18,16 @@ def _ratio(num: float, den: float, empty: float = 0.0) -> float:
     return float(num) / float(den) if den else float(empty)
 
 
-def mask_overlap(b: np.ndarray, d: np.ndarray) -> dict:
+def mask_overlap(b: np.ndarray, d: np.ndarray, *, contours: tuple[list, list] | None = None) -> dict:
     """Pixel counts, symmetric difference and 1 - IoU of two masks, plus contour distances.
 
     Parameters
     ----------
     b, d : ndarray of shape (H, W), bool
         The bump path's and the displacement path's mask.
+    contours : (list, list), optional
+        :func:`mask_contours` of ``b`` and ``d``, when the caller needs them
+        too (default: found here).
 
     Returns
     -------
@@ -37,7 +40,8 @@ def mask_overlap(b: np.ndarray, d: np.ndarray) -> dict:
     d = np.asarray(d, bool)
     sym = int(np.count_nonzero(b ^ d))
     union = int(np.count_nonzero(b | d))
-    mean, haus = contour_distance(b, d)
+    cb, cd = contours if contours is not None else (mask_contours(b), mask_contours(d))
+    mean, haus = curve_distance(cb, cd)
     return {
         "pixels": sym,
         "one_minus_iou": _ratio(sym, union),
@@ -69,8 +73,9 @@ def cast_shadow_metric(ctx: MetricContext) -> dict:
     and ``available`` (False when no ground pixel is seen in both renders).
     """
     sb, sd = ctx.shadow_ground_b, ctx.shadow_ground_d
-    out = mask_overlap(sb, sd)
-    pb, pd = perimeter(sb), perimeter(sd)
+    cb, cd = mask_contours(sb), mask_contours(sd)  # for the distances and the perimeters
+    out = mask_overlap(sb, sd, contours=(cb, cd))
+    pb, pd = contour_length(cb), contour_length(cd)
     rough = _ratio(pd, pb, empty=1.0 if pd == 0 else float("inf"))
     out.update(
         available=bool(ctx.ground_both.any()),

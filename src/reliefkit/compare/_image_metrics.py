@@ -136,7 +136,10 @@ def grazing_metric(ctx: MetricContext) -> dict:
 
 
 def attribution_labels(ctx: MetricContext) -> np.ndarray:
-    """Per pixel, the index in :data:`ATTRIBUTION_ORDER` of the mask that explains it; -1 outside the region."""
+    """Per pixel, the index in :data:`ATTRIBUTION_ORDER` of the mask that explains it; -1 outside the region.
+
+    The metrics and pictures read it once computed, as ``ctx.attribution_labels``.
+    """
     labels = np.full(ctx.shape, -1, dtype=np.int8)
     todo = ctx.region | ctx.silhouette_mask
     masks = (ctx.silhouette_mask, ctx.cast_shadow_mask, ctx.self_shadow_mask, ctx.averted_mask,
@@ -157,7 +160,7 @@ def attribution_metric(ctx: MetricContext) -> dict:
     name: ``pixels``, ``mse_share`` and ``flip_share`` in percent (summing to
     100; all 0 when the total error is 0).
     """
-    labels = attribution_labels(ctx)
+    labels = ctx.attribution_labels
     fmap, _ = ctx.flip
     inside = labels >= 0
     total_sq = float(ctx.sq_error[inside].sum(dtype=np.float64))

@@ -11,8 +11,8 @@ import math
 import numpy as np
 
 from ._context import MetricContext
-from ._image_metrics import ATTRIBUTION_ORDER, attribution_labels
-from ._sweep import Envelope, metric_value
+from ._image_metrics import ATTRIBUTION_ORDER
+from ._sweep import Envelope, metric_value, point_label
 
 __all__ = ["png_bytes", "comparison_pictures", "sweep_plot", "angle_plot", "attribution_plot", "envelope_plot",
            "MASK_COLOURS", "SWEEP_PLOT_KEYS"]
@@ -60,7 +60,7 @@ def comparison_pictures(ctx: MetricContext) -> dict[str, bytes]:
     (FLIP map, magma, 0..1) and ``masks`` (D's image in grey with each error mask in its colour)."""
     diff = np.abs(ctx.enc_b - ctx.enc_d).mean(axis=-1)
     fmap, _ = ctx.flip
-    labels = attribution_labels(ctx)
+    labels = ctx.attribution_labels
     grey = np.repeat(ctx.enc_d.mean(axis=-1, keepdims=True), 3, axis=-1) * 0.6
     overlay = grey.copy()
     for k, name in enumerate(ATTRIBUTION_ORDER):
@@ -108,7 +108,7 @@ def sweep_plot(records: list[dict], axis: str) -> bytes:
         for gi, (others, rs) in enumerate(list(groups.items())[:8]):
             rs = sorted(rs, key=lambda r: r["params"]["sweep"][axis])
             x = [r["params"]["sweep"][axis] for r in rs]
-            tag = ", ".join(f"{k}={v:g}" for k, v in others)
+            tag = point_label(dict(others))
             for ki, key in enumerate(keys):
                 y = [metric_value(r, key) for r in rs]
                 y = [np.nan if v is None else v for v in y]
@@ -132,7 +132,7 @@ def angle_plot(records: list[dict]) -> bytes:
         if edges.size < 2:
             continue
         centres = 0.5 * (edges[1:] + edges[:-1])
-        tag = ", ".join(f"{k}={v:g}" for k, v in r["params"]["sweep"].items()) or "this comparison"
+        tag = point_label(r["params"]["sweep"]) or "this comparison"
         rm = [np.nan if v is None else v for v in g.get("rmse_by_angle", [])]
         axes[0].plot(centres, rm, marker="o", ms=3, color=f"C{i}", label=tag)
         for key, style in (("uv_shift_by_angle", "-"), ("parallax_by_angle", "--")):

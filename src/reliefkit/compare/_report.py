@@ -23,10 +23,10 @@ from .._outputs import check_output_folder
 from .._atomic import atomic_write_bytes, atomic_write_text
 from .._progress import ProgressCallback
 from ..errors import InputError
-from ._compare import compare_sweep, json_safe, texel_length
+from ._compare import _mesh, compare_sweep, json_safe, texel_length
 from ._pictures import (MASK_COLOURS, angle_plot, attribution_plot, comparison_pictures, envelope_plot,
                         sweep_plot)
-from ._sweep import SweepAxis, height_wavelength, parse_sweep, validity_envelope
+from ._sweep import SweepAxis, height_wavelength, parse_sweep, point_label, validity_envelope
 
 __all__ = ["compare_files", "METRICS_SCHEMA_VERSION", "write_report"]
 
@@ -98,12 +98,10 @@ def compare_files(
         raise InputError(f"envelope_threshold must be finite, got {envelope_threshold}")
     if "." not in envelope_metric:
         raise InputError(f"envelope_metric is group.key, e.g. image.flip_mean, got {envelope_metric!r}")
-    for name, p in (("scene", scene),):
-        if p is not None and not os.path.isfile(p):
-            raise InputError(f"{name} file {os.fspath(p)!r} does not exist: check the path")
     if scale is not None:
         options["amplitude"] = scale
-    results = compare_sweep(low, height, sweep=axes, normal_map=normal_map, high=high, scene=scene,
+    mesh = _mesh(low, "LOW mesh")  # loaded once: the comparisons and the texel length read it
+    results = compare_sweep(mesh, height, sweep=axes, normal_map=normal_map, high=high, scene=scene,
                             metrics=metrics, progress=progress, **options)
     records = [r.to_dict() for r in results]
     inputs = {"low": _path_or_none(low), "height": _path_or_none(height), "normal_map": _path_or_none(normal_map),
@@ -111,16 +109,12 @@ def compare_files(
     relief, envelope = None, None
     ctx0 = results[0].context
     if ctx0.height is not None:
-        from ..mesh import load_mesh
-
-        mesh = load_mesh(low)
         tl = texel_length(mesh, ctx0.height.shape[:2])
         wl = height_wavelength(ctx0.height, mesh_units_per_texel=tl)
         p2p = float(ctx0.height.max() - ctx0.height.min())
         relief = {"peak_to_peak": p2p, "wavelength": wl, "texel_length": tl}
-        env = validity_envelope(records, peak_to_peak=p2p, wavelength=wl, metric=envelope_metric,
-                                threshold=envelope_threshold)
-        envelope = None if env is None else env
+        envelope = validity_envelope(records, peak_to_peak=p2p, wavelength=wl, metric=envelope_metric,
+                                     threshold=envelope_threshold)
     files: dict[str, bytes] = {}
     for i, r in enumerate(results):
         for key, data in comparison_pictures(r.context).items():
@@ -206,7 +200,7 @@ def _scalar_rows(records: list[dict]) -> list[tuple[str, list]]:
 
 
 def _point_label(r: dict) -> str:
-    return ", ".join(f"{k}={v:g}" for k, v in r["params"]["sweep"].items()) or "comparison"
+    return point_label(r["params"]["sweep"]) or "comparison"
 
 
 def write_report(doc: dict, files: dict[str, bytes]) -> str:
