@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 import pytest
-from _compare_shapes import grid_plane, uv_sphere
+from _compare_shapes import grid_plane
 
 from reliefkit.compare import compare, evaluate, terminator_factor
+from reliefkit.mesh import sphere
 from reliefkit.render import Camera, DirectionalLight, Material, Scene, SceneObject, render
 
 H_BUMP, SIGMA = 0.5, 0.12      # Gaussian bump: height and width, mesh units
@@ -75,7 +76,7 @@ def bumpy_sphere():
     rows, cols = 64, 128
     r, c = np.mgrid[0:rows, 0:cols]
     height = (0.5 + 0.5 * np.sin(2 * np.pi * 12 * (c + 0.5) / cols) * np.sin(2 * np.pi * 6 * (r + 0.5) / rows))
-    return uv_sphere(48, 24), height.astype(np.float32)
+    return sphere(radius=1.0).tessellate(48, 24), height.astype(np.float32)
 
 
 def test_averted_metric_bumpy_sphere_only_near_terminator(bumpy_sphere):
