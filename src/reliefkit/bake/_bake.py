@@ -43,7 +43,8 @@ import numpy as np
 from .._progress import ProgressCallback, report
 from .._units import parse_length
 from ..errors import InputError, ProcessingError
-from ..mesh import Mesh, check_mesh, tangents, vertex_normals
+from ..mesh import Mesh, check_mesh, signed_uv_areas, tangents, vertex_normals
+from ..mesh._tangents import SINGULAR_FRAME
 from ._accumulate import Accumulation, finish
 from ._high import HighSurface
 from ._maps import uv_charts
@@ -59,8 +60,6 @@ _PROBE_SIZE = 96
 # Fragments cast and shaded at once: with the shading in kernels (no big temporaries), 128K was
 # measured 3% faster in all than 32K at 2048^2 (fewer calls); a chunk's arrays take ~13 MB
 _CHUNK = 1 << 17
-# |det(T, B, N)| <= this * |T| |B| |N|: a singular frame (reliefkit.mesh.world_to_tangent's rule)
-_SINGULAR = 1e-6
 
 
 class BakeWarning(UserWarning):
@@ -93,7 +92,7 @@ def encode_tangent(n_world: np.ndarray, tangent: np.ndarray, normal: np.ndarray)
     -------
     ndarray of shape (k, 3), float32
     """
-    return _kernels.encode_tangents(n_world, tangent, normal, _SINGULAR)
+    return _kernels.encode_tangents(n_world, tangent, normal, SINGULAR_FRAME)
 
 
 class _Low:
@@ -188,8 +187,7 @@ def _uv_outside(low: Mesh) -> tuple[dict, list[str]]:
     """Faces of LOW reaching outside the unit UV square: stats, and a warning if there are any."""
     uv = low.corner_uvs()
     bad = ((uv < 0.0) | (uv > 1.0)).any(axis=(1, 2))
-    e1, e2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
-    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    area = np.abs(signed_uv_areas(uv))
     fraction = float(area[bad].sum() / max(area.sum(), 1e-300))
     stats = {"faces": int(bad.sum()), "area_fraction": fraction}
     msgs = []
@@ -364,7 +362,7 @@ def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray,
         point = point[sel] if point is not None else None
     if "normal" in want:
         _kernels.shade_normals(acc.sums["normal"], idx, surface.faces, surface.normals, hface, huv, values,
-                               ctx.low.tangent.start if ctx.tangent else -1, _SINGULAR, first)
+                               ctx.low.tangent.start if ctx.tangent else -1, SINGULAR_FRAME, first)
     if "position" in want:
         _add_rows(acc.sums["position"], idx, (point + surface.center).astype(np.float32))
     if "curvature" in want:

@@ -8,7 +8,7 @@ from ._mesh import Mesh
 from ._normals import corner_angles, double_areas, face_normals, vertex_normals
 from ._checks import check_mesh, is_watertight, MeshReport
 from ._tangents import bitangents, tangent_to_world, tangents, world_to_tangent
-from ._unwrap import UVSummary, unwrap, uv_summary
+from ._unwrap import UVSummary, signed_uv_areas, unwrap, uv_summary
 from ._simplify import lowpoly, simplify
 from ._primitives import (
     Cylinder, ParametricSurface, Plane, Sphere, Torus, cylinder, plane, quarter_cylinder, sphere, torus,
@@ -34,6 +34,7 @@ __all__ = [
     "unwrap",
     "uv_summary",
     "UVSummary",
+    "signed_uv_areas",
     "simplify",
     "lowpoly",
     "ParametricSurface",

@@ -166,3 +166,9 @@ class Mesh:
 
     def without_uvs(self) -> "Mesh":
         return Mesh(self.vertices, self.faces)
+
+
+def require_mesh(value: object) -> None:
+    """Raise a helpful :class:`InputError` unless ``value`` is a :class:`Mesh` (e.g. a path or a trimesh)."""
+    if not isinstance(value, Mesh):
+        raise InputError(f"mesh must be a reliefkit Mesh, got {type(value).__name__}: load it with load_mesh")

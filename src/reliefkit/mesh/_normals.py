@@ -23,15 +23,33 @@ def double_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.linalg.norm(_cross_edges(vertices, faces), axis=1)
 
 
+def unit_rows(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vectors along the last axis scaled to unit length, and their lengths.
+
+    Parameters
+    ----------
+    v : ndarray of shape (..., d)
+
+    Returns
+    -------
+    unit : ndarray of shape (..., d)
+        ``v / |v|``; a vector of zero length is divided by 1 (stays as it is, no NaN).
+    length : ndarray of shape (..., 1)
+        ``|v|``, in the units of ``v``.
+    """
+    length = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(length > 0, length, 1), length
+
+
 def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Unit face normals (right-hand rule on the CCW corners), shape (m, 3).
 
     Degenerate faces get a zero normal rather than NaN.
     """
-    n = _cross_edges(vertices, faces)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(length > 0, n / np.where(length > 0, length, 1), 0.0)
+        unit, length = unit_rows(_cross_edges(vertices, faces))
+    # zero also where the length underflows to 0 or is NaN (unit_rows leaves those rows as they are)
+    return np.where(length > 0, unit, 0.0)
 
 
 def _angles_from_edges(e: tuple[np.ndarray, np.ndarray, np.ndarray], dbl_area: np.ndarray) -> np.ndarray:
@@ -76,8 +94,7 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     f = np.ascontiguousarray(faces, dtype=np.int64)
     # a zero-area face has no normal: libigl gives it NaN angles, which would wipe out the normal of
     # every vertex it touches, so such faces are left out (they would add nothing anyway)
-    p = v[f]
-    f = f[np.einsum("ij,ij->i", *(2 * [np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])])) > 0]
+    f = f[double_areas(v, f) > 0]
     if len(f) == 0:
         return np.zeros_like(v)
     n = igl.per_vertex_normals(v, f, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE)

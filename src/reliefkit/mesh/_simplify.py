@@ -10,8 +10,8 @@ import numpy as np
 
 from .._progress import ProgressCallback, report
 from ..errors import InputError, ProcessingError
-from ._mesh import Mesh
-from ._unwrap import unwrap
+from ._mesh import Mesh, require_mesh
+from ._unwrap import _is_int, check_unwrap_options, unwrap
 
 __all__ = ["simplify", "lowpoly"]
 
@@ -20,7 +20,7 @@ _MIN_FACES = 4  # a tetrahedron: the smallest closed mesh
 
 def check_face_count(faces: int) -> None:
     """Raise :class:`InputError` unless ``faces`` is a usable target count (callers validate first)."""
-    if not isinstance(faces, (int, np.integer)) or isinstance(faces, bool) or faces < _MIN_FACES:
+    if not _is_int(faces) or faces < _MIN_FACES:
         raise InputError(f"faces must be an integer of at least {_MIN_FACES}, got {faces!r}")
 
 
@@ -56,8 +56,7 @@ def simplify(mesh: Mesh, *, faces: int, aggressiveness: float = 7.0, progress: P
     """
     import fast_simplification
 
-    if not isinstance(mesh, Mesh):
-        raise InputError(f"mesh must be a reliefkit Mesh, got {type(mesh).__name__}: load it with load_mesh")
+    require_mesh(mesh)
     check_face_count(faces)
     if not isinstance(aggressiveness, (int, float)) or not 0 <= aggressiveness <= 20:
         raise InputError(f"aggressiveness must be in 0..20 (fast-simplification's agg), got {aggressiveness!r}")
@@ -101,7 +100,14 @@ def lowpoly(
     -------
     Mesh
         About ``faces`` triangles with xatlas UVs: a LOW for ``relief bake``.
+
+    Raises
+    ------
+    InputError
+        If ``resolution`` or ``padding`` is not a sensible integer (before
+        decimating), or as :func:`simplify` and :func:`unwrap`.
     """
+    check_unwrap_options(resolution=resolution, padding=padding)
 
     def step(offset: int) -> ProgressCallback | None:
         if progress is None:

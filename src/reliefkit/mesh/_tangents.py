@@ -27,14 +27,15 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError, ProcessingError
-from ._mesh import Mesh
-from ._normals import vertex_normals
+from ._mesh import Mesh, require_mesh
+from ._normals import unit_rows, vertex_normals
 
 __all__ = ["tangents", "bitangents", "tangent_to_world", "world_to_tangent"]
 
 # |det(T, B, N)| / (|T| |B| |N|) below which a frame is treated as singular: at
 # float32 precision (~1e-7) an inverse of a frame this flat is mostly rounding
-_SINGULAR = 1e-6
+# (public so that the baker's compiled encoder applies the same rule)
+SINGULAR_FRAME = 1e-6
 
 
 def _corner_normals(mesh: Mesh, normals: np.ndarray | None) -> np.ndarray:
@@ -108,8 +109,7 @@ def tangents(mesh: Mesh, normals: np.ndarray | None = None) -> np.ndarray:
     """
     import open3d as o3d
 
-    if not isinstance(mesh, Mesh):
-        raise InputError(f"mesh must be a reliefkit Mesh, got {type(mesh).__name__}: load it with load_mesh")
+    require_mesh(mesh)
     mesh.require_uvs("MikkTSpace tangents")
     corner_normals = _corner_normals(mesh, normals)
     m = mesh.n_faces
@@ -166,11 +166,6 @@ def _frame_arrays(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
     return tuple(a.astype(dtype, copy=False) for a in arrays)
 
 
-def _normalize(v: np.ndarray) -> np.ndarray:
-    length = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v / np.where(length > 0, length, 1)
-
-
 def tangent_to_world(n_ts: np.ndarray, T: np.ndarray, B: np.ndarray, N: np.ndarray) -> np.ndarray:
     """Decode a tangent-space normal: ``normalize(x T + y B + z N)``.
 
@@ -191,7 +186,7 @@ def tangent_to_world(n_ts: np.ndarray, T: np.ndarray, B: np.ndarray, N: np.ndarr
     """
     n_ts, T, B, N = _frame_arrays(n_ts, T, B, N)
     world = n_ts[..., 0:1] * T + n_ts[..., 1:2] * B + n_ts[..., 2:3] * N
-    return _normalize(world)
+    return unit_rows(world)[0]
 
 
 def world_to_tangent(n: np.ndarray, T: np.ndarray, B: np.ndarray, N: np.ndarray) -> np.ndarray:
@@ -230,7 +225,7 @@ def world_to_tangent(n: np.ndarray, T: np.ndarray, B: np.ndarray, N: np.ndarray)
         ),
         axis=-1,
     ) * np.sign(det)
-    singular = np.abs(det) <= _SINGULAR * scale
+    singular = np.abs(det) <= SINGULAR_FRAME * scale
     flat = np.zeros(3, dtype=solved.dtype)
     flat[2] = 1
-    return np.where(singular, flat, _normalize(solved))
+    return np.where(singular, flat, unit_rows(solved)[0])

@@ -15,9 +15,9 @@ import numpy as np
 
 from .._progress import ProgressCallback, report
 from ..errors import InputError, ProcessingError
-from ._mesh import Mesh
+from ._mesh import Mesh, require_mesh
 
-__all__ = ["unwrap", "uv_summary", "UVSummary"]
+__all__ = ["unwrap", "uv_summary", "UVSummary", "signed_uv_areas"]
 
 # how much to shrink xatlas's texel density each time the charts do not fit one
 # square atlas of the requested resolution, and how often to try
@@ -101,8 +101,7 @@ def unwrap(
     atlas, the density is lowered by 5 % and the charts are packed again.
     Faces with zero area get all three UVs at one point.
     """
-    if not isinstance(mesh, Mesh):
-        raise InputError(f"mesh must be a reliefkit Mesh, got {type(mesh).__name__}: load it with load_mesh")
+    require_mesh(mesh)
     check_unwrap_options(resolution=resolution, padding=padding)
     if mesh.n_faces == 0:
         raise InputError("the mesh has no faces to unwrap")
@@ -137,10 +136,21 @@ def unwrap(
     return Mesh(mesh.vertices, mesh.faces, uvs, uv_faces, mesh.corner_normals)
 
 
-def _signed_uv_areas(uvs: np.ndarray, uv_faces: np.ndarray) -> np.ndarray:
-    """Signed area of each face in UV space, positive counter-clockwise."""
-    p = uvs[uv_faces]
-    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+def signed_uv_areas(corner_uvs: np.ndarray) -> np.ndarray:
+    """Signed area of each face in UV space, positive counter-clockwise (not mirrored).
+
+    Parameters
+    ----------
+    corner_uvs : ndarray of shape (m, 3, 2)
+        UVs per face corner, as :meth:`Mesh.corner_uvs` gives them.
+
+    Returns
+    -------
+    ndarray of shape (m,), float64
+        In units of the UV square (1 is the whole texture); ``np.abs`` of it
+        is the area a face covers.
+    """
+    e1, e2 = corner_uvs[:, 1] - corner_uvs[:, 0], corner_uvs[:, 2] - corner_uvs[:, 0]
     return 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
 
 
@@ -196,7 +206,7 @@ def uv_summary(mesh: Mesh) -> UVSummary:
     graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(k, k))
     _, labels = connected_components(graph, directed=False)
     charts = len(np.unique(labels[uf[:, 0]]))
-    areas = _signed_uv_areas(mesh.uvs, uf)
+    areas = signed_uv_areas(mesh.corner_uvs())
     used = mesh.uvs[np.unique(uf)]
     return UVSummary(
         charts=int(charts),
