@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .._atomic import atomic_path
-from ..mesh import Mesh, vertex_normals
+from ..mesh import Mesh, vertex_normals, weld
 
 __all__ = ["export_gltf"]
 
@@ -69,7 +69,7 @@ def export_gltf(low: Mesh, normal_map: np.ndarray, corner_tangents: np.ndarray, 
         low.uv_faces.reshape(-1, 1).astype(np.float64),
         corner_tangents.reshape(-1, 4).astype(np.float32).astype(np.float64),
     ], axis=1)
-    uniq, inverse = np.unique(corners, axis=0, return_inverse=True)
+    uniq, inverse = weld(corners)
     vi, ti = uniq[:, 0].astype(np.int64), uniq[:, 1].astype(np.int64)
     image = Image.fromarray(np.round(np.clip(normal_map, 0, 1) * 255).astype(np.uint8), mode="RGB")
     material = trimesh.visual.material.PBRMaterial(
