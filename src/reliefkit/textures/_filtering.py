@@ -27,16 +27,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from ._sampling import ADDRESS_MODES, sample
+from ._sampling import _check_address, sample
 from ._texture import Texture, as_texture
 
 __all__ = ["MipMap", "SummedAreaTable", "footprint_texels"]
-
-
-def _check_address(address_mode: str) -> str:
-    if address_mode not in ADDRESS_MODES:
-        raise InputError(f"unknown address mode {address_mode!r}: use one of {', '.join(ADDRESS_MODES)}")
-    return address_mode
 
 
 def _check_uv(uv: np.ndarray) -> np.ndarray:

@@ -290,8 +290,8 @@ def _perlin_block(p: np.ndarray, seed: np.uint64) -> np.ndarray:
     fade = [f0 * f0 * f0 * (f0 * (f0 * 6.0 - 15.0) + 10.0) for f0, _ in frac]  # C2 quintic
     weights = [(1.0 - w, w) for w in fade]
     # per-axis hash terms of the cell's low and high corner; the corner hash is their sum
-    terms = [(fl.astype(np.int64).view(np.uint64) * _PRIMES[k],) for k, fl in enumerate(floor)]
-    terms = [(t[0], t[0] + _PRIMES[k]) for k, t in enumerate(terms)]
+    low = [fl.astype(np.int64).view(np.uint64) * _PRIMES[k] for k, fl in enumerate(floor)]
+    terms = [(t, t + _PRIMES[k]) for k, t in enumerate(low)]
     seed_term = _seed_term(seed)
     out = np.zeros(len(p))
     for corner in range(1 << d):
@@ -482,10 +482,11 @@ def _tex_bumps(p: np.ndarray, *, frequency: float = 4.0, radius: float = 0.2, ji
     jitter = _fraction("jitter", jitter)
     # cells whose bump may lie within 5 sigma of a point of this cell (what is left out is < 4e-6)
     reach = max(1, int(np.ceil(5.0 * sigma - 0.5 + jitter / 2.0)))
+    seed64 = _seed(seed)
     total = np.zeros(len(q))
     for start in range(0, len(q), _CHUNK):
         block = total[start : start + _CHUNK]
-        for dist2 in _feature_distances(q[start : start + _CHUNK], _seed(seed), jitter, reach):
+        for dist2 in _feature_distances(q[start : start + _CHUNK], seed64, jitter, reach):
             block += np.exp(dist2 * (-0.5 / (sigma * sigma)))
     return total
 

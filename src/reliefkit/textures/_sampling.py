@@ -25,6 +25,12 @@ Filter = Literal["nearest", "bilinear", "bicubic"]
 Address = Literal["wrap", "clamp", "mirror"]
 
 
+def _check_address(mode: str) -> None:
+    """Raise :class:`InputError` unless ``mode`` is one of :data:`ADDRESS_MODES`."""
+    if mode not in ADDRESS_MODES:
+        raise InputError(f"unknown address mode {mode!r}: use one of {', '.join(ADDRESS_MODES)}")
+
+
 def address(index: np.ndarray, size: int, mode: str) -> np.ndarray:
     """Map integer texel indices outside [0, size) back inside.
 
@@ -32,14 +38,13 @@ def address(index: np.ndarray, size: int, mode: str) -> np.ndarray:
     reflects with period 2 * size, each edge texel appearing twice in a row
     (index -1 -> 0, size -> size - 1), as OpenGL's GL_MIRRORED_REPEAT.
     """
+    _check_address(mode)
     if mode == "wrap":
         return np.mod(index, size)
     if mode == "clamp":
         return np.clip(index, 0, size - 1)
-    if mode == "mirror":
-        m = np.mod(index, 2 * size)
-        return np.where(m < size, m, 2 * size - 1 - m)
-    raise InputError(f"unknown address mode {mode!r}: use one of {', '.join(ADDRESS_MODES)}")
+    m = np.mod(index, 2 * size)  # mirror, the one mode left
+    return np.where(m < size, m, 2 * size - 1 - m)
 
 
 def uv_to_texel(uv: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
@@ -105,8 +110,7 @@ def sample(
     tex = as_texture(texture)
     if filter not in FILTERS:
         raise InputError(f"unknown filter {filter!r}: use one of {', '.join(FILTERS)}")
-    if address_mode not in ADDRESS_MODES:
-        raise InputError(f"unknown address mode {address_mode!r}: use one of {', '.join(ADDRESS_MODES)}")
+    _check_address(address_mode)
     uv = np.asarray(uv, dtype=np.float64)
     if uv.shape[-1] != 2:
         raise InputError(f"uv must have shape (..., 2), got {uv.shape}")
