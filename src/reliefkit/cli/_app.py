@@ -26,20 +26,13 @@ app = typer.Typer(
 _COMMAND_MODULES = ("_displace", "_demo", "_bake", "_unwrap", "_render", "_compare", "_batch")
 
 
-
 @app.callback()
 def _root() -> None:
     """reliefkit: displacement mapping, baking, rendering and bump-vs-displacement comparison."""
 
 
 for _name in _COMMAND_MODULES:
-    try:
-        _module = importlib.import_module(f"{__package__}.{_name}")
-    except ModuleNotFoundError as exc:  # a command not written yet
-        if exc.name != f"{__package__}.{_name}":
-            raise
-        continue
-    _module.register(app)
+    importlib.import_module(f"{__package__}.{_name}").register(app)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -12,28 +10,12 @@ import typer
 from ..compare import compare_files
 from ..errors import InputError
 from ..textures import normal_map_convention
+from ._options import parse_numbers
 from ._progress import console, progress_bar
 
 
-def _pair(text: str | None, name: str) -> tuple[float, float] | None:
-    if text is None:
-        return None
-    parts = text.split(",")
-    try:
-        a, b = (float(p) for p in parts)
-    except ValueError:
-        raise InputError(f"{name} must be AZIMUTH,ELEVATION in degrees, e.g. 30,45; got {text!r}") from None
-    return a, b
-
-
-def _triple(text: str | None, name: str) -> tuple[float, float, float] | None:
-    if text is None:
-        return None
-    try:
-        x, y, z = (float(p) for p in text.split(","))
-    except ValueError:
-        raise InputError(f"{name} must be three numbers x,y,z, e.g. 0,0,1; got {text!r}") from None
-    return x, y, z
+_AZ_EL = "AZIMUTH,ELEVATION in degrees, e.g. 30,45"
+_XYZ = "three numbers x,y,z, e.g. 0,0,1"
 
 
 def compare_command(
@@ -83,29 +65,20 @@ def compare_command(
                          scheme=scheme, disp_normals=disp_normals,
                          normal_map_y=normal_map_y or normal_map_convention(normal_map), level=level, max_edge=None if level is not None else max_edge,
                          key_light=key_light, angle_bins=angle_bins)
-    if (bc := _triple(base_color, "--base-color")) is not None:
-        options["base_color"] = bc
-    if (c := _pair(camera, "--camera")) is not None:
-        options.update(camera_azimuth=c[0], camera_elevation=c[1])
-    if (l_ := _pair(light, "--light")) is not None:
-        options.update(light_azimuth=l_[0], light_elevation=l_[1])
-    if (u := _triple(up, "--up")) is not None:
-        options["up"] = u
+    if base_color is not None:
+        options["base_color"] = parse_numbers(base_color, 3, "--base-color", hint=_XYZ)
+    if camera is not None:
+        options["camera_azimuth"], options["camera_elevation"] = parse_numbers(camera, 2, "--camera", hint=_AZ_EL)
+    if light is not None:
+        options["light_azimuth"], options["light_elevation"] = parse_numbers(light, 2, "--light", hint=_AZ_EL)
+    if up is not None:
+        options["up"] = parse_numbers(up, 3, "--up", hint=_XYZ)
     if max_edge not in (None, "auto"):
         try:
             options["max_edge"] = float(max_edge)
         except ValueError:
             options["max_edge"] = max_edge  # "N%", resolved by displace
-    with contextlib.ExitStack() as stack:
-        bar = []
-
-        def cb(done: int, total: int, label: str = "") -> None:
-            # the bar starts with the first comparison, after the inputs were checked, so that a
-            # bad-input message stays the only line printed
-            if not bar:
-                bar.append(stack.enter_context(progress_bar("compare")))
-            bar[0](done, total, label)
-
+    with progress_bar("compare") as cb:
         doc = compare_files(low, out, height=height, normal_map=normal_map, high=disp_from, scale=scale,
                             scene=scene, sweep=tuple(sweep or ()), envelope_metric=envelope_metric,
                             envelope_threshold=envelope_threshold, progress=cb, **options)

@@ -11,12 +11,6 @@ from ..displace import displace_files
 from ._progress import console, progress_bar
 
 
-def _max_edge(value: str | None):
-    if value is None or value == "auto":
-        return value
-    return value  # a number or N%, resolved by the library
-
-
 def displace_command(
     low: Annotated[Path, typer.Argument(help="Coarse mesh (OBJ, PLY, GLB, OFF, STL).")],
     out: Annotated[Path, typer.Option("-o", "--out", help="Output mesh; its suffix picks the format.")],
@@ -38,7 +32,7 @@ def displace_command(
     with progress_bar("displace") as cb:
         summary = displace_files(
             low, out, height=height, solid=solid, vector=vector, scale=scale, midlevel=midlevel, scheme=scheme,
-            level=level, max_edge=_max_edge(max_edge), normals=normals, frequency=frequency, address_mode=address,
+            level=level, max_edge=max_edge, normals=normals, frequency=frequency, address_mode=address,
             vector_space=vector_space, preview_faces=preview, progress=cb,
         )
     s = summary["seconds"]

@@ -10,20 +10,11 @@ import typer
 from ..errors import InputError
 from ..render import envmap_files, render_files
 from ..textures import normal_map_convention
+from ._options import parse_numbers
 from ._progress import console, progress_bar
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
          "-x": (-1.0, 0.0, 0.0), "-y": (0.0, -1.0, 0.0), "-z": (0.0, 0.0, -1.0)}
-
-
-def _numbers(text: str, n: int, option: str) -> tuple[float, ...]:
-    try:
-        values = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        values = ()
-    if len(values) != n:
-        raise InputError(f"{option} takes {n} comma-separated numbers, got {text!r}")
-    return values
 
 
 def render_command(
@@ -51,13 +42,13 @@ def render_command(
     if scene.suffix.lower() not in (".toml", ".json"):
         if up not in _AXES:
             raise InputError(f"--up must be one of {', '.join(_AXES)}, got {up!r}")
+        lights = tuple(parse_numbers(x, 2, "--light") for x in (light or ["30,45"]))
+        azimuth, elevation = parse_numbers(view, 2, "--view")
         quick = dict(
             normal_map=normal_map, height_map=height, bump_map=bump_map, bump_scale=bump_scale,
             normal_map_y=normal_map_y or normal_map_convention(normal_map),
             base_color=texture if texture is not None else (0.8, 0.8, 0.8),
-            lights=tuple(_numbers(x, 2, "--light") for x in (light or ["30,45"])),
-            azimuth=_numbers(view, 2, "--view")[0], elevation=_numbers(view, 2, "--view")[1],
-            fov=fov, up=_AXES[up], ground=ground,
+            lights=lights, azimuth=azimuth, elevation=elevation, fov=fov, up=_AXES[up], ground=ground,
         )
     elif normal_map or height or bump_map or light or texture:
         raise InputError("--normal-map, --height, --bump-map, --texture and --light are for the quick form (a mesh); "
@@ -86,7 +77,7 @@ def envmap_command(
     """Render a cube environment map of a scene from one point (six 90-degree faces)."""
     if fmt not in ("exr", "png"):
         raise InputError(f"--format must be exr or png, got {fmt!r}")
-    pos = _numbers(position, 3, "--position") if position else None
+    pos = parse_numbers(position, 3, "--position") if position else None
     with progress_bar("envmap") as cb:
         summary = envmap_files(scene, out, position=pos, size=size, supersample=supersample, suffix="." + fmt,
                                hide=tuple(hide or ()), progress=cb)

@@ -27,8 +27,6 @@ def _check_output(out: Path, source: Path) -> None:
         raise InputError(f"unsupported output format {out.suffix!r} for {out}: use one of {', '.join(MESH_SUFFIXES)}")
     if not out.parent.is_dir():
         raise InputError(f"output folder {out.parent} does not exist: create it first")
-    if out.is_dir():
-        raise InputError(f"output {out} is a folder: give a file name such as {out / 'low.obj'}")
 
 
 def _summary(name: str, before: Mesh, after: Mesh, out: Path, seconds: float) -> str:
