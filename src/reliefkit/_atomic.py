@@ -7,12 +7,16 @@ complete new file, or nothing -- never a truncated one.
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text"]
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "TEMP_MARK", "is_temporary", "temporaries_of"]
+
+# atomic_path names its temporary files ".<stem>.<random>.tmp<suffix>"
+TEMP_MARK = ".tmp"
 
 
 def _umask() -> int:
@@ -48,7 +52,7 @@ def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterat
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     suffix = path.suffix if suffix is None else suffix
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp" + suffix, dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=TEMP_MARK + suffix, dir=path.parent)
     os.close(fd)
     # mkstemp makes 0600 files; give the output the permissions a plain open() would
     os.chmod(tmp, 0o666 & ~_umask())
@@ -77,3 +81,18 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically and return the path."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def is_temporary(name: str) -> bool:
+    """Whether file name ``name`` is that of an `atomic_path` temporary: hidden, with ``.tmp`` in it."""
+    return name.startswith(".") and TEMP_MARK in name
+
+
+def temporaries_of(path: str | os.PathLike) -> list[Path]:
+    """The temporary files that killed `atomic_path` writes of ``path`` left beside it.
+
+    Those of the files beside it that share its stem (``<stem>.preview.obj``, say)
+    too: every file ``.<stem>.*.tmp*`` in its folder.
+    """
+    path = Path(path)
+    return [p for p in path.parent.glob(f".{glob.escape(path.stem)}.*{TEMP_MARK}*") if p.is_file()]

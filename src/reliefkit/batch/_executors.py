@@ -40,7 +40,7 @@ from ..errors import InputError
 from ._jobfile import Job
 from ._worker import execute_after, execute_job, init_pool_worker, run_in_pool
 
-__all__ = ["LocalPool", "DaskExecutor", "Task"]
+__all__ = ["LocalPool", "DaskExecutor", "Task", "worker_of"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -73,6 +73,13 @@ class Task:
     after: tuple[str, ...] = ()
     part: str | None = None
     rows: tuple[int, int] | None = None
+
+
+def worker_of(outcome: dict[str, Any]) -> str | None:
+    """``host:pid`` of the process that produced ``outcome`` (``?:pid`` without a host), None if none ran it."""
+    if "pid" not in outcome:
+        return None
+    return f"{outcome.get('host', '?')}:{outcome['pid']}"
 
 
 def _failed(error: str, attempts: int) -> dict[str, Any]:
@@ -163,8 +170,7 @@ class LocalPool:
         for pid in processes:
             with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGINT)
-        self._pool.shutdown(wait=True, cancel_futures=True)
-        self._pool = None
+        self.close()
 
     def close(self) -> None:
         if self._pool is not None:

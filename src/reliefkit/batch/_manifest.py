@@ -18,21 +18,18 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .._atomic import atomic_write_text
+from .._atomic import atomic_write_text, is_temporary, temporaries_of
 from ._jobfile import Job
 from ._registry import get_job_type
 from ._tiles import TILE_DIR
 
-__all__ = ["Manifest", "job_key", "file_digest", "TEMP_MARK"]
+__all__ = ["Manifest", "job_key", "file_digest"]
 
 MANIFEST_NAME = "manifest.json"
 _VERSION = 1
-# atomic_path names its temporary files ".<stem>.<random>.tmp<suffix>"
-TEMP_MARK = ".tmp"
 _CHUNK = 1 << 20
 
 
@@ -63,15 +60,6 @@ def job_key(job: Job, *, digests: dict[str, str] | None = None) -> str:
         "inputs": {k: digests.get(p) or file_digest(p) for k, p in sorted(job.inputs.items())},
     }
     return hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()
-
-
-@dataclass(frozen=True, kw_only=True)
-class OutputRecord:
-    """One output file: its path relative to the output folder, size in bytes and SHA-256."""
-
-    path: str
-    size: int
-    sha256: str
 
 
 class Manifest:
@@ -124,10 +112,13 @@ class Manifest:
         """Hash tile file ``path`` (rows ``[r0, r1)``) into job ``name``'s entry; write the manifest."""
         entry = self.entries.setdefault(name, {"key": key, "tiles": []})
         tiles = [r for r in entry.setdefault("tiles", []) if tuple(r["rows"]) != tuple(rows)]
-        tiles.append({"rows": list(rows), "path": os.path.relpath(path, self.folder), "size": os.path.getsize(path),
-                      "sha256": file_digest(path)})
+        tiles.append({"rows": list(rows), **self._file_record(path)})
         entry["tiles"] = sorted(tiles, key=lambda r: r["rows"])
         self.save()
+
+    def _file_record(self, path: str) -> dict[str, Any]:
+        """File ``path``'s record: its path relative to the output folder, size in bytes and SHA-256 (hex)."""
+        return {"path": os.path.relpath(path, self.folder), "size": os.path.getsize(path), "sha256": file_digest(path)}
 
     def _intact(self, record: dict[str, Any]) -> bool:
         path = self.folder / record["path"]
@@ -143,19 +134,14 @@ class Manifest:
         entry = self.entries.get(name, {})
         return [str(self.folder / r["path"]) for r in entry.get("outputs", [])]
 
-    def record(self, name: str, key: str, files: list[str], *, seconds: float) -> list[OutputRecord]:
+    def record(self, name: str, key: str, files: list[str], *, seconds: float) -> None:
         """Hash ``files`` and store them as job ``name``'s outputs; write the manifest."""
-        records = [
-            OutputRecord(path=os.path.relpath(f, self.folder), size=os.path.getsize(f), sha256=file_digest(f))
-            for f in sorted(set(files))
-        ]
         self.entries[name] = {
             "key": key,
             "seconds": round(seconds, 3),
-            "outputs": [{"path": r.path, "size": r.size, "sha256": r.sha256} for r in records],
+            "outputs": [self._file_record(f) for f in sorted(set(files))],
         }
         self.save()
-        return records
 
     def forget(self, name: str) -> None:
         """Drop job ``name`` (it is about to be redone); write the manifest."""
@@ -179,7 +165,7 @@ def collect_outputs(job: Job, summary: Any) -> list[str]:
             if os.path.isdir(path):
                 for root, dirs, names in os.walk(path):
                     dirs[:] = [d for d in dirs if d != TILE_DIR]  # a tiled job's work files, not outputs
-                    files.update(os.path.join(root, n) for n in names if not _is_temp(n))
+                    files.update(os.path.join(root, n) for n in names if not is_temporary(n))
         elif os.path.isfile(path):
             files.add(path)
     listed = summary.get("outputs") if isinstance(summary, dict) else None
@@ -190,23 +176,21 @@ def collect_outputs(job: Job, summary: Any) -> list[str]:
 
 
 def remove_temporaries(job: Job) -> list[str]:
-    """Delete what interrupted atomic writes of this job left (``.name.*.tmp*``)."""
+    """Delete what interrupted atomic writes of this job left (``.<stem>.*.tmp*`` beside a file
+    output, every ``.*.tmp*`` file directly in a folder output)."""
     job_type = get_job_type(job.type)
     removed = []
     for param, path in job.outputs.items():
-        folder = Path(path) if job_type.is_folder_output(param) else Path(path).parent
-        if not folder.is_dir():
-            continue
-        stem = None if job_type.is_folder_output(param) else Path(path).stem
-        for child in folder.iterdir():
-            if child.is_file() and _is_temp(child.name) and (stem is None or child.name.startswith(f".{stem}.")):
-                child.unlink(missing_ok=True)
-                removed.append(str(child))
+        if not job_type.is_folder_output(param):
+            found = temporaries_of(path)
+        elif os.path.isdir(path):
+            found = [c for c in Path(path).iterdir() if c.is_file() and is_temporary(c.name)]
+        else:
+            found = []
+        for child in found:
+            child.unlink(missing_ok=True)
+            removed.append(str(child))
     return removed
-
-
-def _is_temp(name: str) -> bool:
-    return name.startswith(".") and TEMP_MARK in name
 
 
 def _flatten(value: Any):

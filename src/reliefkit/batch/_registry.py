@@ -241,8 +241,9 @@ def register_job(
         settings = options
     if options is None or callable(options):
         source = options
+        hints = _hints(func)
         options = {
-            p.name: _hints(func).get(p.name, Any)
+            p.name: hints.get(p.name, Any)
             for p in params.values()
             if p.name not in _NOT_OPTIONS and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
         }

@@ -14,12 +14,12 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from typing import Any, Literal
 
-from .._atomic import atomic_write_text
+from .._atomic import TEMP_MARK, atomic_write_text
 from .._progress import ProgressCallback, report
 from ..errors import InputError
-from ._executors import DaskExecutor, LocalPool, Task
+from ._executors import DaskExecutor, LocalPool, Task, worker_of
 from ._jobfile import BatchPlan, Job
-from ._manifest import TEMP_MARK, Manifest, collect_outputs, file_digest, job_key, remove_temporaries
+from ._manifest import Manifest, collect_outputs, file_digest, job_key, remove_temporaries
 from ._registry import get_job_type
 from ._tiled import TiledJobs
 from ._tiles import clear_tiles, tile_folder
@@ -156,9 +156,9 @@ def run_batch(
     """
     if workers is not None and scheduler is not None:
         raise InputError("give either workers (a local Dask cluster) or scheduler (a running one), not both")
-    for name, value in (("processes", processes), ("workers", workers), ("retries", retries)):
-        if value is not None and value < (0 if name == "retries" else 1):
-            raise InputError(f"{name} must be at least {0 if name == 'retries' else 1}, got {value}")
+    for name, value, least in (("processes", processes, 1), ("workers", workers, 1), ("retries", retries, 0)):
+        if value is not None and value < least:
+            raise InputError(f"{name} must be at least {least}, got {value}")
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
     clock = time.perf_counter()
     output = plan.output
@@ -202,7 +202,7 @@ def run_batch(
             continue
         keys[job.name] = job_key(job, digests=digests)
         if not force and manifest.is_current(job.name, keys[job.name]):
-            _clear_stale_tiles(job)
+            _clear_tiles_of(job)
             finish(JobResult(name=job.name, type=job.type, status="skipped", outputs=tuple(manifest.outputs_of(job.name))))
         else:
             to_run.append(job)
@@ -224,7 +224,7 @@ def run_batch(
                     tasks.extend(tiled.tasks(job, keys[job.name], force=force))
                 else:
                     manifest.entries.pop(job.name, None)
-                    _clear_stale_tiles(job)  # of an earlier, tiled and unfinished, run of it
+                    _clear_tiles_of(job)  # of an earlier, tiled and unfinished, run of it
                     tasks.append(Task(id=job.name, job=job, func=get_job_type(job.type).func, args=job.args))
             # an entry with outputs means "these are whole and current": not while being redone
             manifest.save()
@@ -235,8 +235,8 @@ def run_batch(
                     if outcome is None:  # more tiles to come; this one is in the manifest
                         continue
                 result = _record(job, outcome, keys[job.name], manifest)
-                if job.tiles and result.status == "done":
-                    tiled.finished(job)
+                if job.tiles and result.status == "done":  # its stitched outputs are recorded
+                    _clear_tiles_of(job)
                 finish(result)
                 atomic_write_text(output / BATCH_JSON, _dumps(snapshot(description).to_dict()))
     except KeyboardInterrupt:
@@ -252,20 +252,19 @@ def run_batch(
     return batch
 
 
-def _clear_stale_tiles(job: Job) -> None:
-    """Delete the tile folder of a job run whole, or current (left by a batch killed between
-    recording the stitch and deleting the tiles)."""
+def _clear_tiles_of(job: Job) -> None:
+    """Delete the tile folder of a job of a tiled type: once its stitch is recorded, and when it runs
+    whole or is current (a batch killed between recording the stitch and deleting the tiles left it)."""
     job_type = get_job_type(job.type)
     if job_type.tiling is not None:
         clear_tiles(tile_folder(job.outputs, job_type.tile_folder_param))
 
 
 def _record(job: Job, outcome: dict[str, Any], key: str, manifest: Manifest) -> JobResult:
-    worker = f"{outcome.get('host', '?')}:{outcome['pid']}" if "pid" in outcome else None
     stitch = outcome.get("stitch_seconds")
     common = dict(
         name=job.name, type=job.type, seconds=float(outcome.get("seconds", 0.0)), attempts=int(outcome.get("attempts", 1)),
-        worker=worker, warnings=tuple(outcome.get("warnings", ())), tiles=tuple(outcome.get("tiles", ())),
+        worker=worker_of(outcome), warnings=tuple(outcome.get("warnings", ())), tiles=tuple(outcome.get("tiles", ())),
         stitch_seconds=None if stitch is None else float(stitch),
     )
     # a worker killed mid-write (then retried elsewhere) left its temporary file: nothing writes there now

@@ -20,7 +20,7 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from ._executors import Task
+from ._executors import Task, worker_of
 from ._jobfile import Job
 from ._manifest import Manifest
 from ._registry import get_job_type
@@ -78,11 +78,6 @@ class TiledJobs:
         self._waiting[name] -= 1
         return self._combined(task.job) if self._waiting[name] == 0 else None
 
-    def finished(self, job: Job) -> None:
-        """The job's stitched outputs are recorded: its tiles are no longer needed."""
-        job_type = get_job_type(job.type)
-        clear_tiles(tile_folder(job.outputs, job_type.tile_folder_param))
-
     def _tile_result(self, task: Task, outcome: dict[str, Any]) -> dict[str, Any]:
         status = outcome.get("status", "failed")
         error = outcome.get("error")
@@ -94,7 +89,7 @@ class TiledJobs:
                 status, error = "failed", f"the tile function returned but wrote no {path}"
         return {
             "rows": list(task.rows), "status": status, "seconds": round(float(outcome.get("seconds", 0.0)), 3),
-            "worker": _worker(outcome), "attempts": int(outcome.get("attempts", 1)), "error": error,
+            "worker": worker_of(outcome), "attempts": int(outcome.get("attempts", 1)), "error": error,
         }
 
     def _combined(self, job: Job) -> dict[str, Any]:
@@ -117,9 +112,3 @@ class TiledJobs:
             outcome.pop("pid", None)
             outcome.pop("host", None)
         return outcome
-
-
-def _worker(outcome: dict[str, Any]) -> str | None:
-    if "pid" not in outcome:
-        return None
-    return f"{outcome.get('host', '?')}:{outcome['pid']}"
