@@ -1,9 +1,27 @@
-"""Comparing batch outputs across runs: file bytes, with JSON sidecars less what differs by nature."""
+"""Helpers of the batch tests: job files, outputs compared across runs, leftovers, a worker killed mid-task.
+
+Dask workers import this module by name too (``executing`` runs on them).
+"""
 
 from __future__ import annotations
 
 import json
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable
 from pathlib import Path
+
+from reliefkit._atomic import TEMP_MARK
+from reliefkit.batch import BatchPlan, load_jobfile
+
+
+def load_jobs(folder: Path, text: str, **kw) -> BatchPlan:
+    """Write ``text`` to ``folder/jobs.toml`` and plan it: ``load_jobfile(folder / "jobs.toml", **kw)``."""
+    path = folder / "jobs.toml"
+    path.write_text(text)
+    return load_jobfile(path, **kw)
 
 
 def normalised_bytes(path: Path, root: Path) -> bytes:
@@ -19,3 +37,41 @@ def normalised_bytes(path: Path, root: Path) -> bytes:
         return value.replace(str(root), "<out>") if isinstance(value, str) else value
 
     return json.dumps(strip(json.loads(path.read_text())), sort_keys=True).encode()
+
+
+def temporaries(folder: Path) -> list[str]:
+    """Names of the files under ``folder`` (at any depth) that look like atomic-write temporaries."""
+    return [f for _, _, files in os.walk(folder) for f in files if TEMP_MARK in f]
+
+
+def executing(dask_worker) -> list[str]:
+    """Keys the worker is running right now (not merely holding in its queue)."""
+    return [ts.key for ts in dask_worker.state.executing]
+
+
+def kill_busy_worker_during(client, run: Callable[[], object], busy: Callable[[list[str]], bool]):
+    """Call ``run()`` (a batch on ``client``'s cluster) in a thread and SIGKILL the first worker
+    whose running keys satisfy ``busy``, as a crashed machine would.
+
+    Returns
+    -------
+    tuple
+        ``(result, killed_pid, lost_keys)``: what ``run`` returned (None if it raised or
+        has not ended within 120 s), the killed worker's pid and the keys it was running
+        (None and [] if no worker was busy so before ``run`` ended or 60 s passed).
+    """
+    pids = client.run(os.getpid)
+    outcome = {}
+    runner = threading.Thread(target=lambda: outcome.update(result=run()))
+    runner.start()
+    killed_pid, lost_keys = None, []
+    deadline = time.monotonic() + 60
+    while killed_pid is None and time.monotonic() < deadline and runner.is_alive():
+        for addr, keys in client.run(executing).items():
+            if busy(keys):
+                killed_pid, lost_keys = pids[addr], keys
+                os.kill(killed_pid, signal.SIGKILL)
+                break
+        time.sleep(0.01)
+    runner.join(timeout=120)
+    return outcome.get("result"), killed_pid, lost_keys

@@ -114,3 +114,11 @@ def toy_stitch_files(tile_paths: list[str], outdir: str | os.PathLike, **options
     out = Path(outdir) / "rows.txt"
     atomic_write_text(out, "".join(lines))
     return {"outputs": [str(out)], "rows": expected, "tiles": len(tile_paths)}
+
+
+def register_toy_rows():
+    """Register the tiled ``toy-rows`` job type: `toy_rows_files`, in bands of `toy_tile_rows`, stitched."""
+    from reliefkit.batch import Tiling, register_job
+
+    tiling = Tiling(split=toy_tile_rows, tile=toy_tile_files, stitch=toy_stitch_files, size="size", size_default=12)
+    return register_job("toy-rows", toy_rows_files, outputs={"outdir": "{name}"}, tiling=tiling)

@@ -1,4 +1,4 @@
-"""Fixtures of the batch tests: the toy job types, small real assets, job files, a Dask cluster."""
+"""Fixtures of the batch tests: the toy job types, small real assets, a Dask cluster."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))  # so pool processes find _batch_toy_jobs too
 
-from _batch_toy_jobs import toy_files, toy_rows_files, toy_stitch_files, toy_tile_files, toy_tile_rows  # noqa: E402
+from _batch_toy_jobs import register_toy_rows, toy_files  # noqa: E402
 
 
 @pytest.fixture
@@ -28,10 +28,7 @@ def toy_type():
 @pytest.fixture
 def toy_rows_type():
     """Register the tiled ``toy-rows`` job type (a folder output, ``rows.txt``) for one test."""
-    from reliefkit.batch import Tiling, register_job
-
-    tiling = Tiling(split=toy_tile_rows, tile=toy_tile_files, stitch=toy_stitch_files, size="size", size_default=12)
-    return register_job("toy-rows", toy_rows_files, outputs={"outdir": "{name}"}, tiling=tiling)
+    return register_toy_rows()
 
 
 @pytest.fixture
@@ -44,13 +41,8 @@ def toy_assets(tmp_path) -> Path:
     return folder
 
 
-def write_jobfile(path: Path, text: str) -> Path:
-    path.write_text(text)
-    return path
-
-
 @pytest.fixture(scope="session")
-def real_assets(tmp_path_factory, sample_mesh_path) -> dict[str, Path]:
+def real_assets(tmp_path_factory, sample_mesh_path, spot_path) -> dict[str, Path]:
     """Small real inputs: spot, pymeshlab's textured bunny, skimage textures at 64 px."""
     import skimage.data
 
@@ -63,7 +55,7 @@ def real_assets(tmp_path_factory, sample_mesh_path) -> dict[str, Path]:
         textures[name] = folder / f"{name}.png"
         save_texture(image, textures[name])
     return {
-        "spot": Path(__file__).parents[1] / "data" / "spot.obj",
+        "spot": spot_path,
         "bunny": sample_mesh_path("bunny10k_textured.obj"),
         **textures,
         "folder": folder,

@@ -12,13 +12,10 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import signal
-import threading
-import time
 from pathlib import Path
 
 import pytest
-from _batch_outputs import normalised_bytes  # tests/batch is on sys.path (conftest.py)
+from _batch_outputs import kill_busy_worker_during, normalised_bytes, temporaries  # tests/batch is on sys.path (conftest.py)
 
 from reliefkit.batch import load_jobfile, run_batch
 
@@ -139,36 +136,16 @@ def test_run_batch_local_dask_cluster_matches_local_pool(local_result, real_jobf
     assert _outputs(plan) == expected
 
 
-def _executing(dask_worker) -> list[str]:
-    """Keys the worker is running right now (not merely holding in its queue)."""
-    return [ts.key for ts in dask_worker.state.executing]
-
-
 def test_run_batch_dask_worker_killed_mid_job_loses_nothing(local_result, real_jobfile, cluster, tmp_path):
     # last in this module: it leaves the cluster one worker short
     plan_local, _ = local_result
     address, client, _ = cluster
-    pids = client.run(os.getpid)
     plan = load_jobfile(real_jobfile, output=tmp_path / "out-kill")
-    outcome = {}
-    runner = threading.Thread(target=lambda: outcome.update(batch=run_batch(plan, scheduler=address)))
-    runner.start()
-    killed_pid, lost_keys = None, []
-    deadline = time.monotonic() + 60
-    while killed_pid is None and time.monotonic() < deadline and runner.is_alive():
-        for addr, keys in client.run(_executing).items():
-            if keys:
-                killed_pid, lost_keys = pids[addr], keys
-                os.kill(killed_pid, signal.SIGKILL)
-                break
-        time.sleep(0.01)
-    runner.join(timeout=120)
+    batch, killed_pid, lost_keys = kill_busy_worker_during(client, lambda: run_batch(plan, scheduler=address), busy=bool)
     assert lost_keys, "no worker was running a job: nothing was killed mid-job"
-    batch = outcome["batch"]
     assert [r.status for r in batch.results] == ["done"] * 4, [r.error for r in batch.results]
     lost = [r for r in batch.results if any(k.startswith(f"relief-{r.name}-") for k in lost_keys)]
     assert len(lost) == 1
     assert not lost[0].worker.endswith(f":{killed_pid}")  # redone by the surviving worker
     assert _outputs(plan) == _outputs(plan_local)
-    leftovers = [f for _, _, files in os.walk(plan.output) for f in files if ".tmp" in f]
-    assert leftovers == []
+    assert temporaries(plan.output) == []

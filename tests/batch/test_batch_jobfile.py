@@ -3,19 +3,14 @@
 from __future__ import annotations
 
 import pytest
+from _batch_outputs import load_jobs  # tests/batch is on sys.path (conftest.py)
 
-from reliefkit.batch import JobFileError, load_jobfile, plan_jobs
+from reliefkit.batch import JobFileError, plan_jobs
 from reliefkit.errors import InputError
 
 
-def _plan(tmp_path, text, **kw):
-    path = tmp_path / "jobs.toml"
-    path.write_text(text)
-    return load_jobfile(path, **kw)
-
-
 def test_load_jobfile_defaults_overrides_and_globs(tmp_path, toy_type, toy_assets):
-    plan = _plan(tmp_path, """
+    plan = load_jobs(tmp_path, """
 output = "results"
 [defaults]
 repeat = 2
@@ -49,7 +44,7 @@ out = "single/a-copy.txt"
 
 def test_load_jobfile_glob_fields_name_other_inputs(tmp_path, toy_type, toy_assets):
     (toy_assets / "a.txt").rename(toy_assets / "a_high.txt")
-    plan = _plan(tmp_path, """
+    plan = load_jobs(tmp_path, """
 [[jobs]]
 type = "toy"
 src = "assets/*_high.txt"
@@ -60,7 +55,7 @@ out = "{name}/{stem}.out.txt"
 
 
 def test_load_jobfile_int_accepted_for_float(tmp_path, toy_type, toy_assets):
-    plan = _plan(tmp_path, '[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\nscale = 2\n')
+    plan = load_jobs(tmp_path, '[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\nscale = 2\n')
     assert plan.jobs[0].args["scale"] == 2.0 and isinstance(plan.jobs[0].args["scale"], float)
 
 
@@ -88,7 +83,7 @@ def test_load_jobfile_int_accepted_for_float(tmp_path, toy_type, toy_assets):
 )
 def test_load_jobfile_bad_file_names_job_and_key(tmp_path, toy_type, toy_assets, body, expected):
     with pytest.raises(JobFileError) as info:
-        _plan(tmp_path, body)
+        load_jobs(tmp_path, body)
     assert len(info.value.problems) == len(expected), info.value.problems
     for problem, fragment in zip(info.value.problems, expected):
         assert fragment in problem
@@ -98,7 +93,7 @@ def test_load_jobfile_bad_file_names_job_and_key(tmp_path, toy_type, toy_assets,
 
 def test_load_jobfile_collects_every_problem(tmp_path, toy_type, toy_assets):
     with pytest.raises(JobFileError) as info:
-        _plan(tmp_path, """
+        load_jobs(tmp_path, """
 [[jobs]]
 type = "toy"
 name = "one"
@@ -124,7 +119,7 @@ colour = "red"
 
 def test_load_jobfile_same_output_twice(tmp_path, toy_type, toy_assets):
     with pytest.raises(JobFileError, match="also job 'x''s"):
-        _plan(tmp_path, """
+        load_jobs(tmp_path, """
 [[jobs]]
 type = "toy"
 name = "x"
@@ -140,7 +135,7 @@ out = "o.txt"
 
 def test_load_jobfile_output_over_an_input_is_a_problem_before_running(tmp_path, toy_type, toy_assets):
     with pytest.raises(JobFileError) as info:
-        _plan(tmp_path, """
+        load_jobs(tmp_path, """
 [[jobs]]
 type = "toy"
 name = "x"

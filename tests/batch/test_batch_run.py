@@ -7,8 +7,9 @@ import json
 import os
 
 import pytest
+from _batch_outputs import load_jobs, temporaries  # tests/batch is on sys.path (conftest.py)
 
-from reliefkit.batch import Manifest, load_jobfile, plan_jobs, run_batch
+from reliefkit.batch import Manifest, plan_jobs, run_batch
 
 JOBS = """
 [defaults.toy]
@@ -22,8 +23,7 @@ src = "assets/*.txt"
 
 @pytest.fixture
 def plan(tmp_path, toy_type, toy_assets):
-    (tmp_path / "jobs.toml").write_text(JOBS)
-    return load_jobfile(tmp_path / "jobs.toml")
+    return load_jobs(tmp_path, JOBS)
 
 
 def _statuses(batch):
@@ -76,14 +76,12 @@ def test_run_batch_changed_input_or_option_reruns(plan, tmp_path, toy_assets):
     run_batch(plan, processes=2)
     (toy_assets / "c.txt").write_text("asset c, edited\n")
     assert _statuses(run_batch(plan, processes=2)) == {"a": "skipped", "b": "skipped", "c": "done"}
-    (tmp_path / "jobs.toml").write_text(JOBS.replace("repeat = 2", "repeat = 3"))
-    replanned = load_jobfile(tmp_path / "jobs.toml")
+    replanned = load_jobs(tmp_path, JOBS.replace("repeat = 2", "repeat = 3"))
     assert _statuses(run_batch(replanned, processes=2)) == {"a": "done", "b": "done", "c": "done"}
 
 
 def test_run_batch_failure_does_not_stop_the_others(tmp_path, toy_type, toy_assets):
-    (tmp_path / "jobs.toml").write_text(JOBS + '[[jobs]]\ntype = "toy"\nname = "bad"\nsrc = "assets/a.txt"\nfail = true\n')
-    plan = load_jobfile(tmp_path / "jobs.toml")
+    plan = load_jobs(tmp_path, JOBS + '[[jobs]]\ntype = "toy"\nname = "bad"\nsrc = "assets/a.txt"\nfail = true\n')
     batch = run_batch(plan, processes=2)
     assert _statuses(batch) == {"a": "done", "b": "done", "c": "done", "bad": "failed"}
     (failed,) = batch.failed
@@ -99,8 +97,7 @@ def test_run_batch_failure_does_not_stop_the_others(tmp_path, toy_type, toy_asse
 
 def test_run_batch_dead_worker_process_is_retried(tmp_path, toy_type, toy_assets):
     marker = tmp_path / "crashed.marker"
-    (tmp_path / "jobs.toml").write_text(JOBS + f'[[jobs]]\ntype = "toy"\nname = "crashy"\nsrc = "assets/a.txt"\ncrash_once = "{marker}"\n')
-    plan = load_jobfile(tmp_path / "jobs.toml")
+    plan = load_jobs(tmp_path, JOBS + f'[[jobs]]\ntype = "toy"\nname = "crashy"\nsrc = "assets/a.txt"\ncrash_once = "{marker}"\n')
     batch = run_batch(plan, processes=2, retries=2)
     assert marker.exists()  # its worker process really died once
     assert _statuses(batch) == {"a": "done", "b": "done", "c": "done", "crashy": "done"}
@@ -110,8 +107,8 @@ def test_run_batch_dead_worker_process_is_retried(tmp_path, toy_type, toy_assets
 
 def test_run_batch_retries_are_bounded(tmp_path, toy_type, toy_assets):
     marker = tmp_path / "crashed.marker"
-    (tmp_path / "jobs.toml").write_text(f'[[jobs]]\ntype = "toy"\nname = "crashy"\nsrc = "assets/a.txt"\ncrash_once = "{marker}"\n')
-    batch = run_batch(load_jobfile(tmp_path / "jobs.toml"), processes=1, retries=0)
+    plan = load_jobs(tmp_path, f'[[jobs]]\ntype = "toy"\nname = "crashy"\nsrc = "assets/a.txt"\ncrash_once = "{marker}"\n')
+    batch = run_batch(plan, processes=1, retries=0)
     (failed,) = batch.failed
     assert failed.error == "its worker process died (killed, or out of memory) (1 attempts)"
 
@@ -135,15 +132,13 @@ def test_run_batch_interrupt_keeps_finished_jobs(plan):
     assert len(manifest.entries) == 1
     report = json.loads((plan.output / "batch.json").read_text())
     assert report["counts"]["done"] == 1 and report["counts"]["interrupted"] == 2
-    leftovers = [f for _, _, files in os.walk(plan.output) for f in files if ".tmp" in f]
-    assert leftovers == []
+    assert temporaries(plan.output) == []
     batch = run_batch(plan, processes=2)
     assert sorted(r.status for r in batch.results) == ["done", "done", "skipped"]
 
 
 def test_run_batch_stage_warnings_go_to_the_report(tmp_path, toy_type, toy_assets):
-    (tmp_path / "jobs.toml").write_text('[[jobs]]\ntype = "toy"\nname = "w"\nsrc = "assets/a.txt"\nwarn = "UVs overlap"\n')
-    plan = load_jobfile(tmp_path / "jobs.toml")
+    plan = load_jobs(tmp_path, '[[jobs]]\ntype = "toy"\nname = "w"\nsrc = "assets/a.txt"\nwarn = "UVs overlap"\n')
     (result,) = run_batch(plan, processes=1).results
     assert result.status == "done" and result.warnings == ("UserWarning: UVs overlap",)
     assert json.loads((plan.output / "batch.json").read_text())["jobs"][0]["warnings"] == ["UserWarning: UVs overlap"]

@@ -19,8 +19,9 @@ import time
 from pathlib import Path
 
 import pytest
+from _batch_outputs import load_jobs  # tests/batch is on sys.path (conftest.py)
 
-from reliefkit.batch import Manifest, load_jobfile, run_batch
+from reliefkit.batch import Manifest, run_batch
 from reliefkit.batch._tiles import TILE_DIR
 
 JOB = """
@@ -34,8 +35,7 @@ size = 10
 
 
 def _plan(tmp_path, extra: str = "", *, output: str = "out"):
-    (tmp_path / "jobs.toml").write_text(JOB.format(extra=extra))
-    return load_jobfile(tmp_path / "jobs.toml", output=tmp_path / output)
+    return load_jobs(tmp_path, JOB.format(extra=extra), output=tmp_path / output)
 
 
 def _untiled_rows(tmp_path) -> bytes:
@@ -80,9 +80,8 @@ def test_load_jobfile_bad_tiles_named_before_running(tmp_path, toy_rows_type, to
 def test_load_jobfile_tiles_unknown_to_untiled_types(tmp_path, toy_type, toy_assets):
     from reliefkit.batch import JobFileError
 
-    (tmp_path / "jobs.toml").write_text('[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\ntiles = 2\n')
     with pytest.raises(JobFileError, match="unknown key 'tiles'"):
-        load_jobfile(tmp_path / "jobs.toml")
+        load_jobs(tmp_path, '[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\ntiles = 2\n')
 
 
 def test_run_batch_tiled_job_matches_untiled_and_cleans_up(tmp_path, toy_rows_type, toy_assets):
@@ -181,10 +180,9 @@ def test_batch_cli_dry_run_shows_tiles(tmp_path, toy_rows_type, toy_assets, caps
 _RUNNER = """
 import sys
 sys.path.insert(0, {here!r})
-from _batch_toy_jobs import toy_rows_files, toy_stitch_files, toy_tile_files, toy_tile_rows
-from reliefkit.batch import Tiling, load_jobfile, register_job, run_batch
-tiling = Tiling(split=toy_tile_rows, tile=toy_tile_files, stitch=toy_stitch_files, size="size", size_default=12)
-register_job("toy-rows", toy_rows_files, outputs={{"outdir": "{{name}}"}}, tiling=tiling)
+from _batch_toy_jobs import register_toy_rows
+from reliefkit.batch import load_jobfile, run_batch
+register_toy_rows()
 run_batch(load_jobfile({jobs!r}, output={out!r}), processes=1)
 """
 

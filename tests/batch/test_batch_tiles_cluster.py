@@ -11,14 +11,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import signal
-import threading
-import time
 import warnings
 from pathlib import Path
 
 import pytest
-from _batch_outputs import normalised_bytes  # tests/batch is on sys.path (conftest.py)
+from _batch_outputs import kill_busy_worker_during, load_jobs, normalised_bytes, temporaries  # tests/batch is on sys.path (conftest.py)
 
 from reliefkit.batch import load_jobfile, run_batch
 from reliefkit.batch._tiles import TILE_DIR
@@ -39,13 +36,12 @@ sleep = {sleep}
 
 
 def _toy_plan(tmp_path, extra: str, *, sleep: float, output: str):
-    (tmp_path / "jobs.toml").write_text(TOY.format(extra=extra, sleep=sleep))
-    return load_jobfile(tmp_path / "jobs.toml", output=tmp_path / output)
+    return load_jobs(tmp_path, TOY.format(extra=extra, sleep=sleep), output=tmp_path / output)
 
 
-def _tile_workers(plan) -> list[str]:
-    (job,) = json.loads((plan.output / "batch.json").read_text())["jobs"]
-    return [t["worker"] for t in job["tiles"]]
+def _tile_workers_of(plan, name: str) -> list[str]:
+    jobs = {j["name"]: j for j in json.loads((plan.output / "batch.json").read_text())["jobs"]}
+    return [t["worker"] for t in jobs[name]["tiles"]]
 
 
 def test_run_batch_dask_tiles_run_on_both_workers(cluster, tmp_path, toy_rows_type, toy_assets):
@@ -58,7 +54,7 @@ def test_run_batch_dask_tiles_run_on_both_workers(cluster, tmp_path, toy_rows_ty
     plan = _toy_plan(tmp_path, "tiles = 4", sleep=0.4, output="tiled")
     (result,) = run_batch(plan, scheduler=address).results
     assert result.status == "done", result.error
-    workers = _tile_workers(plan)
+    workers = _tile_workers_of(plan, "a")
     assert len(workers) == 4 and {int(w.rsplit(":", 1)[1]) for w in workers} == pids  # both workers baked tiles
     assert int(result.worker.rsplit(":", 1)[1]) in pids  # the stitch ran on the cluster too
     assert (plan.output / "a" / "rows.txt").read_bytes() == (untiled.output / "a" / "rows.txt").read_bytes()
@@ -134,41 +130,19 @@ def test_run_batch_dask_tiled_bake_matches_untiled(cluster, bake_jobfile, tmp_pa
     assert len(workers) == 4 and {int(w.rsplit(":", 1)[1]) for w in workers} == pids
 
 
-def _tile_workers_of(plan, name: str) -> list[str]:
-    jobs = {j["name"]: j for j in json.loads((plan.output / "batch.json").read_text())["jobs"]}
-    return [t["worker"] for t in jobs[name]["tiles"]]
-
-
-def _executing(dask_worker) -> list[str]:
-    """Keys the worker is running right now (not merely holding in its queue)."""
-    return [ts.key for ts in dask_worker.state.executing]
-
-
 def test_run_batch_dask_worker_killed_mid_tile_loses_nothing(cluster, tmp_path, toy_rows_type, toy_assets):
     # last in this module: it leaves the cluster one worker short
     address, client, _ = cluster
-    pids = client.run(os.getpid)
     untiled = _toy_plan(tmp_path, "", sleep=0.0, output="untiled")
     run_batch(untiled, processes=1)
     plan = _toy_plan(tmp_path, "tiles = 2", sleep=1.0, output="tiled")
-    outcome = {}
-    runner = threading.Thread(target=lambda: outcome.update(batch=run_batch(plan, scheduler=address)))
-    runner.start()
-    killed_pid, lost_keys = None, []
-    deadline = time.monotonic() + 60
-    while killed_pid is None and time.monotonic() < deadline and runner.is_alive():
-        for addr, keys in client.run(_executing).items():
-            if any("@tile" in k for k in keys):
-                killed_pid, lost_keys = pids[addr], keys
-                os.kill(killed_pid, signal.SIGKILL)
-                break
-        time.sleep(0.01)
-    runner.join(timeout=120)
+    batch, killed_pid, lost_keys = kill_busy_worker_during(
+        client, lambda: run_batch(plan, scheduler=address), busy=lambda keys: any("@tile" in k for k in keys)
+    )
     assert lost_keys, "no worker was running a tile: nothing was killed mid-tile"
-    (result,) = outcome["batch"].results
+    (result,) = batch.results
     assert result.status == "done", result.error
     lost_tile = int(lost_keys[0].split("@tile")[1].split("-")[0])
     assert not result.tiles[lost_tile]["worker"].endswith(f":{killed_pid}")  # redone by the surviving worker
     assert (plan.output / "a" / "rows.txt").read_bytes() == (untiled.output / "a" / "rows.txt").read_bytes()
-    leftovers = [f for _, _, files in os.walk(plan.output) for f in files if ".tmp" in f]
-    assert leftovers == [] and not (plan.output / "a" / TILE_DIR).exists()
+    assert temporaries(plan.output) == [] and not (plan.output / "a" / TILE_DIR).exists()

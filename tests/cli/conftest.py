@@ -1,4 +1,4 @@
-"""Running ``relief`` in-process, as the tests of every command do."""
+"""Running ``relief`` in-process, as the tests of every command do, and checking its one-line errors."""
 
 from __future__ import annotations
 
@@ -31,3 +31,15 @@ def relief(capsys):
         return code, capsys.readouterr().err
 
     return run
+
+
+def _one_error_line(err: str, pattern: str) -> None:
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1, err   # no progress bar before the error either
+    assert lines[0].startswith("relief: error:") and pattern in lines[0], err
+
+
+@pytest.fixture
+def one_error_line():
+    """``one_error_line(err, pattern)``: assert that stderr ``err`` is one ``relief: error:`` line holding ``pattern``."""
+    return _one_error_line

@@ -38,29 +38,23 @@ def test_bake_cli_writes_outputs(plane_pair, tmp_path, capsys):
     assert "miss rate 0.00%" in " ".join(capsys.readouterr().err.split())
 
 
-def test_bake_cli_low_without_uvs_exits_2_with_hint(plane_pair, tmp_path, capsys):
-    with pytest.raises(SystemExit) as exit_info:
-        main(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "nouv.obj"),
-              "--size", "32", "-o", str(tmp_path / "maps")])
-    assert exit_info.value.code == 2
+def test_bake_cli_low_without_uvs_exits_2_with_hint(plane_pair, tmp_path, capsys, relief_exit):
+    assert relief_exit(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "nouv.obj"),
+                        "--size", "32", "-o", str(tmp_path / "maps")]) == 2
     err = capsys.readouterr().err
     assert "relief unwrap" in err and "Traceback" not in err
     assert not (tmp_path / "maps").exists()
 
 
-def test_bake_cli_absurd_size_exits_2(plane_pair, tmp_path, capsys):
-    with pytest.raises(SystemExit) as exit_info:
-        main(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
-              "--size", "999999", "-o", str(tmp_path / "maps")])
-    assert exit_info.value.code == 2
+def test_bake_cli_absurd_size_exits_2(plane_pair, tmp_path, capsys, relief_exit):
+    assert relief_exit(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
+                        "--size", "999999", "-o", str(tmp_path / "maps")]) == 2
     assert "size must be between" in capsys.readouterr().err
 
 
-def test_bake_cli_missing_high_exits_2(plane_pair, tmp_path):
-    with pytest.raises(SystemExit) as exit_info:
-        main(["bake", "--high", str(tmp_path / "none.obj"), "--low", str(plane_pair / "low.obj"),
-              "-o", str(tmp_path / "maps")])
-    assert exit_info.value.code == 2
+def test_bake_cli_missing_high_exits_2(plane_pair, tmp_path, relief_exit):
+    assert relief_exit(["bake", "--high", str(tmp_path / "none.obj"), "--low", str(plane_pair / "low.obj"),
+                        "-o", str(tmp_path / "maps")]) == 2
     assert not (tmp_path / "maps").exists()
 
 
@@ -72,10 +66,8 @@ def test_bake_cli_hit_nearest_is_recorded(plane_pair, tmp_path):
     assert json.loads((out / "bake.json").read_text())["settings"]["hit"] == "nearest"
 
 
-def test_bake_cli_unknown_hit_exits_2(plane_pair, tmp_path, capsys):
-    with pytest.raises(SystemExit) as exit_info:
-        main(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
-              "--size", "16", "--hit", "last", "-o", str(tmp_path / "maps")])
-    assert exit_info.value.code == 2
+def test_bake_cli_unknown_hit_exits_2(plane_pair, tmp_path, capsys, relief_exit):
+    assert relief_exit(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
+                        "--size", "16", "--hit", "last", "-o", str(tmp_path / "maps")]) == 2
     assert "hit must be one of first, nearest" in capsys.readouterr().err
     assert not (tmp_path / "maps").exists()

@@ -17,14 +17,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from reliefkit._atomic import TEMP_MARK
 from reliefkit.cli import main
 
-SPOT = Path(__file__).parents[1] / "data" / "spot.obj"
 SCALES = (0.005, 0.01, 0.015, 0.02, 0.025, 0.03)
 
 
 @pytest.fixture
-def jobfile(tmp_path) -> Path:
+def jobfile(tmp_path, spot_path) -> Path:
     """Six real displace jobs of spot by skimage's brick (64 px), one per scale."""
     import skimage.data
 
@@ -32,7 +32,7 @@ def jobfile(tmp_path) -> Path:
 
     save_texture(skimage.data.brick()[::8, ::8].astype(np.float32) / 255.0, tmp_path / "brick.png")
     jobs = "".join(
-        f'[[jobs]]\ntype = "displace"\nname = "spot-{i}"\nlow = "{SPOT}"\nscale = {s}\n' for i, s in enumerate(SCALES)
+        f'[[jobs]]\ntype = "displace"\nname = "spot-{i}"\nlow = "{spot_path}"\nscale = {s}\n' for i, s in enumerate(SCALES)
     )
     path = tmp_path / "jobs.toml"
     path.write_text(f'output = "out"\n[defaults]\nheight = "brick.png"\nlevel = 1\n{jobs}')
@@ -51,7 +51,7 @@ def _statuses(out: Path) -> dict[str, str]:
 
 
 def _temporaries(folder: Path) -> list[str]:
-    return [f for _, _, files in os.walk(folder) for f in files if ".tmp" in f]
+    return [f for _, _, files in os.walk(folder) for f in files if TEMP_MARK in f]
 
 
 def _kill_after(proc: subprocess.Popen, manifest: Path, finished: int, sig: int) -> str:
@@ -90,14 +90,12 @@ def test_batch_dry_run_prints_plan_and_writes_nothing(jobfile, capsys):
     assert not (jobfile.parent / "out").exists()
 
 
-def test_batch_bad_jobfile_names_each_job_and_key_before_running(jobfile, capsys):
+def test_batch_bad_jobfile_names_each_job_and_key_before_running(jobfile, capsys, relief_exit):
     text = jobfile.read_text()
     text = text.replace("scale = 0.01\n", "scale = \"big\"\n").replace("scale = 0.02\n", "scael = 0.02\n")
     text += '[[jobs]]\ntype = "displace"\nname = "nothing"\nlow = "meshes/*.obj"\n'
     jobfile.write_text(text)
-    with pytest.raises(SystemExit) as info:
-        main(["batch", str(jobfile)])
-    assert info.value.code == 2
+    assert relief_exit(["batch", str(jobfile)]) == 2
     err = capsys.readouterr().err
     assert "3 problem(s), nothing was run" in err
     assert "job 2 ('spot-1'): key 'scale': expected a number, got 'big' (str)" in err
@@ -106,14 +104,12 @@ def test_batch_bad_jobfile_names_each_job_and_key_before_running(jobfile, capsys
     assert not (jobfile.parent / "out").exists()
 
 
-def test_batch_failing_job_does_not_stop_others_and_exits_1(jobfile, capsys):
+def test_batch_failing_job_does_not_stop_others_and_exits_1(jobfile, spot_path, capsys, relief_exit):
     broken = jobfile.parent / "broken.obj"
     broken.write_text("v 0 0 0\nf 1 2 3\n")  # a face naming vertices that do not exist
-    jobfile.write_text(jobfile.read_text().split("[[jobs]]")[0] + f'[[jobs]]\ntype = "displace"\nname = "ok"\nlow = "{SPOT}"\n'
+    jobfile.write_text(jobfile.read_text().split("[[jobs]]")[0] + f'[[jobs]]\ntype = "displace"\nname = "ok"\nlow = "{spot_path}"\n'
                        f'[[jobs]]\ntype = "displace"\nname = "broken"\nlow = "{broken}"\n')
-    with pytest.raises(SystemExit) as info:
-        main(["batch", str(jobfile), "-j", "2"])
-    assert info.value.code == 1
+    assert relief_exit(["batch", str(jobfile), "-j", "2"]) == 1
     err = capsys.readouterr().err
     lines = [l for l in err.splitlines() if l.startswith("relief: job")]
     assert "relief: error: 1 of 2 job(s) did not finish (broken)" in err

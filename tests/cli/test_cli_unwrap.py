@@ -46,7 +46,8 @@ def test_lowpoly_command_writes_glb(spot_path, tmp_path, relief_exit):
         (["unwrap", "{spot}", "-o", "{no_folder}"], "does not exist"),
     ],
 )
-def test_unwrap_commands_bad_input_exit_2_without_output(spot_path, tmp_path, capsys, argv, message, relief_exit):
+def test_unwrap_commands_bad_input_exit_2_without_output(spot_path, tmp_path, capsys, argv, message, relief_exit,
+                                                         one_error_line):
     paths = {
         "missing": tmp_path / "missing.obj",
         "out": tmp_path / "out.obj",
@@ -55,9 +56,7 @@ def test_unwrap_commands_bad_input_exit_2_without_output(spot_path, tmp_path, ca
         "no_folder": tmp_path / "nowhere" / "out.obj",
     }
     assert relief_exit([a.format(**paths) for a in argv]) == 2
-    err = capsys.readouterr().err
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("relief: error:") and message in lines[0]
+    one_error_line(capsys.readouterr().err, message)
     assert list(tmp_path.iterdir()) == []
 
 
