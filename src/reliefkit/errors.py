@@ -6,7 +6,9 @@ command-line interface can print it as it is (see CONVENTIONS.md, "Errors").
 
 from __future__ import annotations
 
-__all__ = ["ReliefError", "InputError", "ProcessingError"]
+from collections.abc import Sequence
+
+__all__ = ["ReliefError", "InputError", "ProcessingError", "check_choice"]
 
 
 class ReliefError(Exception):
@@ -29,3 +31,13 @@ class ProcessingError(ReliefError, RuntimeError):
     """The input was fine but the work failed (e.g. rays never hit)."""
 
     exit_code = 1
+
+
+def check_choice(name: str, value: object, allowed: Sequence[str]) -> None:
+    """Raise :class:`InputError` unless ``value`` is one of ``allowed``.
+
+    The message, ``unknown NAME VALUE: use one of A, B, C``, is the one every
+    option with a fixed set of values uses.
+    """
+    if value not in allowed:
+        raise InputError(f"unknown {name} {value!r}: use one of {', '.join(allowed)}")

@@ -6,29 +6,22 @@ import numpy as np
 import pytest
 
 from reliefkit.displace import DisplaceSettings, displace, refine_adaptive, subdivide
-from reliefkit.displace._adaptive import edge_lengths
-from reliefkit.displace._edges import unique_edges
 from reliefkit.errors import InputError
 from reliefkit.mesh import corner_angles, is_watertight
 from reliefkit.textures import Texture
 
 
-def _lengths(m, metric, shape=None):
-    edges, ce = unique_edges(m.faces, m.n_vertices)
-    return edge_lengths(m, edges, ce, metric=metric, texture_shape=shape)
-
-
-def test_refine_adaptive_meets_texel_bound(spot):
+def test_refine_adaptive_meets_texel_bound(spot, mesh_edge_lengths):
     shape = (256, 256)
     m = refine_adaptive(spot, np.zeros((spot.n_vertices, 0)), metric="texels", bound=1.0, texture_shape=shape).mesh
-    assert _lengths(m, "texels", shape).max() <= 1.0
+    assert mesh_edge_lengths(m, "texels", shape).max() <= 1.0
     assert is_watertight(m.faces)
 
 
-def test_refine_adaptive_meets_length_bound_and_is_conforming(spot):
+def test_refine_adaptive_meets_length_bound_and_is_conforming(spot, mesh_edge_lengths):
     bound = 0.01 * spot.diagonal()
     m = subdivide(spot, scheme="midpoint", max_edge="1%")
-    assert _lengths(m, "length").max() <= bound
+    assert mesh_edge_lengths(m, "length").max() <= bound
     # conforming: no T-junctions means every edge has exactly two faces on a closed input
     assert is_watertight(m.faces)
     # the surface is unchanged by flat bisection: same area
@@ -46,13 +39,13 @@ def test_refine_adaptive_has_no_slivers(spot):
     assert a1 >= a0 / 2.5
 
 
-def test_refine_adaptive_uses_fewer_faces_than_uniform(spot, brick):
+def test_refine_adaptive_uses_fewer_faces_than_uniform(spot, brick, mesh_edge_lengths):
     # 4K-style argument at test size: resolving one texel of a 512 map everywhere uniformly
     # needs the level of the longest edge; adaptive splits only where edges are long
     r = displace(spot, height=Texture(brick), settings=DisplaceSettings(scheme="midpoint", max_edge="auto"))
-    lengths = _lengths(r.base, "texels", brick.shape)
+    lengths = mesh_edge_lengths(r.base, "texels", brick.shape)
     assert lengths.max() <= 1.0
-    longest0 = _lengths(spot, "texels", brick.shape).max()
+    longest0 = mesh_edge_lengths(spot, "texels", brick.shape).max()
     uniform_level = int(np.ceil(np.log2(longest0)))
     assert r.faces_out < spot.n_faces * 4**uniform_level / 4
     assert r.watertight

@@ -203,13 +203,9 @@ def test_displace_solid_texture_needs_no_uvs(spot):
     assert r.max_displacement <= 0.02 * 0.5 + 1e-12
 
 
-def test_displace_solid_adaptive_auto(spot):
+def test_displace_solid_adaptive_auto(spot, mesh_edge_lengths):
     r = displace(spot, solid="fbm", settings=DisplaceSettings(scheme="midpoint", max_edge="auto", scale=0.01))
-    from reliefkit.displace._adaptive import edge_lengths
-    from reliefkit.displace._edges import unique_edges
-
-    e, ce = unique_edges(r.base.faces, r.base.n_vertices)
-    assert edge_lengths(r.base, e, ce, metric="length", texture_shape=None).max() <= 0.0025 * spot.diagonal()
+    assert mesh_edge_lengths(r.base, "length").max() <= 0.0025 * spot.diagonal()
 
 
 def test_relief_normals_zero_height_are_low_smooth_normals(spot):

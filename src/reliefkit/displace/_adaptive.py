@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..mesh import Mesh
-from ._edges import unique_edges
+from ._edges import corner_edges, number_edges, unique_edges
 from ._subdivide import Refined
 
 __all__ = ["refine_adaptive", "edge_lengths"]
@@ -103,7 +103,6 @@ def refine_adaptive(
                 f"adaptive subdivision would exceed {max_faces:,} faces: raise --max-edge (now {bound:g} "
                 f"{'texels' if metric == 'texels' else 'mesh units'}) or use a smaller height map"
             )
-        k = 0 if uv is None else len(uv)
         v, f, uv, uf, dom, new_uv_ends = _split_marked(v, f, uv, uf, dom, edges, ce, marked, longest)
         if extra is not None:
             extra = np.concatenate([extra, 0.5 * (extra[new_uv_ends[:, 0]] + extra[new_uv_ends[:, 1]])])
@@ -134,31 +133,27 @@ def _split_marked(v, f, uv, uf, dom, edges, ce, marked, longest):
     m2 = new_id[cer[:, 2]]
     if uf is not None:
         ufr = _rotate(uf, longest)
-        # UV midpoints: one per distinct marked UV edge
-        a = ufr
-        b = np.roll(ufr, -1, axis=1)
-        lo, hi = np.minimum(a, b), np.maximum(a, b)
-        key = lo * np.int64(len(uv)) + hi
+        # UV midpoints: one per distinct marked UV edge (a seam edge has two)
         is_marked = new_id[cer] >= 0
-        mk = key[is_marked]
-        uniq, inv = np.unique(mk, return_inverse=True)
-        uv_new = np.full(key.shape, -1, dtype=np.int64)
+        a, b = corner_edges(ufr)
+        uv_ends, inv = number_edges(a[is_marked], b[is_marked], len(uv))
+        uv_new = np.full(ufr.shape, -1, dtype=np.int64)
         uv_new[is_marked] = len(uv) + inv
-        uv_ends = np.stack([uniq // len(uv), uniq % len(uv)], axis=1)
         uv = np.concatenate([uv, 0.5 * (uv[uv_ends[:, 0]] + uv[uv_ends[:, 1]])])
         u0, u1, u2 = uv_new[:, 0], uv_new[:, 1], uv_new[:, 2]
     has0 = m0 >= 0
     has1 = m1 >= 0
     has2 = m2 >= 0
+    # which edges each face splits (edge 0, the longest, whenever any is), shared by positions and UVs
+    keep = ~has0
+    only0 = has0 & ~has1 & ~has2
+    with1 = has0 & has1 & ~has2
+    with2 = has0 & ~has1 & has2
+    both = has0 & has1 & has2
 
     def build(corner, mids):
         c0, c1, c2 = corner[:, 0], corner[:, 1], corner[:, 2]
         x0, x1, x2 = mids
-        keep = ~has0
-        only0 = has0 & ~has1 & ~has2
-        with1 = has0 & has1 & ~has2
-        with2 = has0 & ~has1 & has2
-        both = has0 & has1 & has2
         parts = [
             np.stack([c0, c1, c2], 1)[keep],
             np.stack([c0, x0, c2], 1)[only0], np.stack([x0, c1, c2], 1)[only0],

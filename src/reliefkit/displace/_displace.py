@@ -30,9 +30,9 @@ import numpy as np
 
 from .._progress import ProgressCallback, report
 from .._units import parse_length
-from ..errors import InputError
+from ..errors import InputError, check_choice
 from ..mesh import Mesh, check_mesh, is_watertight, vertex_normals
-from ..textures import Texture, TextureTransform, sample
+from ..textures import Texture, TextureTransform, procedural, procedural_dims, sample
 from ._adaptive import refine_adaptive
 from ._subdivide import SCHEMES, Refined, refine_uniform
 
@@ -100,12 +100,9 @@ class DisplaceSettings:
             raise InputError(f"scale must be finite, got {self.scale}")
         if not np.isfinite(self.midlevel):
             raise InputError(f"midlevel must be finite, got {self.midlevel}")
-        if self.scheme not in SCHEMES:
-            raise InputError(f"unknown scheme {self.scheme!r}: use one of {', '.join(SCHEMES)}")
-        if self.normals not in NORMAL_SOURCES:
-            raise InputError(f"unknown normals {self.normals!r}: use one of {', '.join(NORMAL_SOURCES)}")
-        if self.vector_space not in VECTOR_SPACES:
-            raise InputError(f"unknown vector space {self.vector_space!r}: use one of {', '.join(VECTOR_SPACES)}")
+        check_choice("scheme", self.scheme, SCHEMES)
+        check_choice("normals", self.normals, NORMAL_SOURCES)
+        check_choice("vector space", self.vector_space, VECTOR_SPACES)
         if self.level is not None and self.max_edge is not None:
             raise InputError("give either level (uniform) or max_edge (adaptive), not both")
         if self.level is not None and not 0 <= int(self.level) <= 10:
@@ -215,12 +212,12 @@ def vertex_uv_pairs(mesh: Mesh) -> np.ndarray:
     return np.stack([vertex, uv], axis=1)
 
 
-def _vertex_mean(pairs: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
-    """Mean of per-pair values per welded vertex; values of shape (p,) or (p, c)."""
-    count = np.maximum(np.bincount(pairs[:, 0], minlength=n), 1)
+def _mean_by(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """Mean of ``values`` (p,) or (p, c) over the rows sharing each ``index`` in [0, n); 0 where none do."""
+    count = np.maximum(np.bincount(index, minlength=n), 1)
     if values.ndim == 1:
-        return np.bincount(pairs[:, 0], weights=values, minlength=n) / count
-    return np.stack([np.bincount(pairs[:, 0], weights=values[:, c], minlength=n) for c in range(values.shape[1])],
+        return np.bincount(index, weights=values, minlength=n) / count
+    return np.stack([np.bincount(index, weights=values[:, c], minlength=n) for c in range(values.shape[1])],
                     axis=1) / count[:, None]
 
 
@@ -236,7 +233,7 @@ def corner_heights(
     """
     pairs = vertex_uv_pairs(mesh)
     h = _scalar_samples(height, mesh.uvs[pairs[:, 1]], settings)
-    return _vertex_mean(pairs, h, mesh.n_vertices)
+    return _mean_by(pairs[:, 0], h, mesh.n_vertices)
 
 
 def _scalar_samples(height: Texture, uv: np.ndarray, settings: DisplaceSettings) -> np.ndarray:
@@ -296,6 +293,8 @@ def displace(
     sources = [s for s in (height, solid, vector) if s is not None]
     if len(sources) != 1:
         raise InputError("give exactly one of a height map (--height), a solid texture (--solid) or a vector map (--vector)")
+    if solid is not None:
+        procedural_dims(solid)  # an unknown name fails here, not after the subdivision
     check_mesh(low)
     if height is not None or vector is not None:
         low.require_uvs("a height or vector map")
@@ -322,8 +321,6 @@ def displace(
         h = corner_heights(mesh, height, settings=settings)
         offsets = (settings.scale * (h - settings.midlevel))[:, None] * directions
     elif solid is not None:
-        from ..textures import procedural
-
         params = {"frequency": settings.frequency, **settings.solid_params}
         h = procedural(solid, mesh.vertices, **params).astype(np.float64)
         offsets = (settings.scale * (h - settings.midlevel))[:, None] * directions
@@ -385,10 +382,7 @@ def _low_tangent_frames(low: Mesh) -> np.ndarray:
     from ..mesh import tangents  # MikkTSpace, per face corner
 
     t = tangents(low).reshape(-1, 4).astype(np.float64)
-    idx = low.uv_faces.ravel()
-    k = len(low.uvs)
-    count = np.maximum(np.bincount(idx, minlength=k), 1)[:, None]
-    out = np.stack([np.bincount(idx, weights=t[:, c], minlength=k) for c in range(4)], axis=1) / count
+    out = _mean_by(low.uv_faces.ravel(), t, len(low.uvs))
     out[:, 3] = np.where(out[:, 3] < 0, -1.0, 1.0)
     return out
 
@@ -409,4 +403,4 @@ def _vector_offsets(mesh: Mesh, refined: Refined, vector: Texture, directions: n
         n = directions[pairs[:, 0]]
         b = bitangents(n, frame)
         d = d[:, :1] * frame[:, :3] + d[:, 1:2] * b + d[:, 2:3] * n
-    return _vertex_mean(pairs, d, mesh.n_vertices)
+    return _mean_by(pairs[:, 0], d, mesh.n_vertices)

@@ -10,12 +10,27 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["corner_edges", "unique_edges"]
+__all__ = ["corner_edges", "number_edges", "unique_edges"]
 
 
 def corner_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Endpoints of every corner edge, each of shape (m, 3)."""
     return faces, np.roll(faces, -1, axis=1)
+
+
+def number_edges(a: np.ndarray, b: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """Number the undirected edges ``(a[i], b[i])`` (1-D arrays of vertex indices below ``n_vertices``).
+
+    Returns
+    -------
+    edges : ndarray of shape (e, 2), int64
+        The distinct vertex pairs (lower index first), sorted.
+    index : ndarray of shape (len(a),), int64
+        Index into ``edges`` of each input pair.
+    """
+    key = np.minimum(a, b) * np.int64(n_vertices) + np.maximum(a, b)
+    uniq, index = np.unique(key, return_inverse=True)
+    return np.stack([uniq // n_vertices, uniq % n_vertices], axis=1), index
 
 
 def unique_edges(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
@@ -29,9 +44,5 @@ def unique_edges(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.nda
         Index into ``edges`` of corner edge j of face f.
     """
     a, b = corner_edges(faces)
-    lo = np.minimum(a, b).ravel()
-    hi = np.maximum(a, b).ravel()
-    key = lo * np.int64(n_vertices) + hi
-    uniq, inverse = np.unique(key, return_inverse=True)
-    edges = np.stack([uniq // n_vertices, uniq % n_vertices], axis=1)
-    return edges, inverse.reshape(faces.shape)
+    edges, index = number_edges(a.ravel(), b.ravel(), n_vertices)
+    return edges, index.reshape(faces.shape)

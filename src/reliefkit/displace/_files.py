@@ -6,27 +6,15 @@ import os
 import time
 from pathlib import Path
 
-import numpy as np
-
 from .._outputs import check_output_file
-from .._progress import ProgressCallback, report
+from .._progress import ProgressCallback
 from ..errors import InputError
-from ..mesh import MESH_SUFFIXES, Mesh, load_mesh, save_mesh
+from ..mesh import MESH_SUFFIXES, load_mesh, save_mesh, simplify
+from ..mesh._simplify import check_face_count
 from ..textures import load_texture
 from ._displace import DisplaceSettings, displace
 
 __all__ = ["displace_files"]
-
-
-def _decimate(mesh: Mesh, faces: int) -> Mesh:
-    import fast_simplification
-
-    if faces >= mesh.n_faces:
-        return mesh
-    v, f = fast_simplification.simplify(
-        mesh.vertices.astype(np.float32), mesh.faces.astype(np.int32), target_reduction=1.0 - faces / mesh.n_faces
-    )
-    return Mesh(v.astype(np.float64), f.astype(np.int64))
 
 
 def displace_files(
@@ -60,7 +48,7 @@ def displace_files(
         Exactly one displacement source (see :func:`reliefkit.displace.displace`).
     preview_faces : int, optional
         Also write ``<out stem>.preview<suffix>``, decimated to about this many faces
-        (fast-simplification; UVs are not kept in the preview).
+        (:func:`reliefkit.mesh.simplify`; UVs are not kept in the preview).
     Other parameters as :class:`DisplaceSettings`.
 
     Returns
@@ -74,33 +62,31 @@ def displace_files(
     if out_path.suffix.lower() not in MESH_SUFFIXES:
         raise InputError(f"output {out_path} must end in one of {', '.join(MESH_SUFFIXES)}")
     check_output_file(out_path, low_path, height, vector)
+    if preview_faces:
+        check_face_count(preview_faces)  # before the work, not after the main output is written
     if level is None and max_edge is None:
-        max_edge = "auto" if (height is not None or vector is not None) else None
-        if max_edge is None:
+        # a map is refined to its texels; a solid texture has none, so a fixed uniform level
+        if height is None and vector is None:
             level = 3
+        else:
+            max_edge = "auto"
     settings = DisplaceSettings(scale=scale, midlevel=midlevel, scheme=scheme, level=level, max_edge=max_edge,
                                 normals=normals, frequency=frequency, address_mode=address_mode,
                                 vector_space=vector_space)
     mesh = load_mesh(low_path)
     height_tex = load_texture(height) if height is not None else None
     vector_tex = load_texture(vector) if vector is not None else None
-    if solid is not None:
-        from ..textures import procedural_names
-
-        if solid not in procedural_names():
-            raise InputError(f"unknown solid texture {solid!r}: use one of {', '.join(procedural_names())}")
     result = displace(mesh, height=height_tex, solid=solid, vector=vector_tex, settings=settings, progress=progress)
     t_write = time.perf_counter()
     save_mesh(result.mesh, out_path)
     outputs = [str(out_path)]
     if preview_faces:
         preview = out_path.with_name(f"{out_path.stem}.preview{out_path.suffix}")
-        save_mesh(_decimate(result.mesh, preview_faces), preview)
+        save_mesh(simplify(result.mesh, faces=preview_faces), preview)
         outputs.append(str(preview))
     seconds = dict(result.seconds)
     seconds["write"] = time.perf_counter() - t_write
     seconds["total"] = time.perf_counter() - t0
-    report(progress, 3, 3, "written")
     summary = result.summary()
     summary.update({
         "input": str(low_path),

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, check_choice
 from ..mesh import Mesh
 from ._edges import unique_edges
 
@@ -164,8 +164,7 @@ def refine_uniform(mesh: Mesh, domain: np.ndarray, *, scheme: str, level: int,
     Edges are numbered once with a sort and then carried through the levels
     (:func:`_four_edges`), so each level costs O(faces) without sorting.
     """
-    if scheme not in SCHEMES:
-        raise InputError(f"unknown subdivision scheme {scheme!r}: use one of {', '.join(SCHEMES)}")
+    check_choice("subdivision scheme", scheme, SCHEMES)
     if level < 0:
         raise InputError(f"subdivision level must be >= 0, got {level}")
     v, f = mesh.vertices, mesh.faces
