@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from reliefkit.errors import InputError
-from reliefkit.render import Camera, direction_from_angles, frame_object
+from reliefkit.render import Camera, angles_from_direction, direction_from_angles, frame_object
 
 
 def test_directions_centre_pixel_looks_at_target():
@@ -37,6 +37,22 @@ def test_direction_from_angles_z_up_matches_spherical_formula():
     az, el = math.radians(30), math.radians(45)
     np.testing.assert_allclose(direction_from_angles(30, 45),
                                [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+
+
+@pytest.mark.parametrize("up", [(0, 0, 1), (0, 1, 0), (1, 0, 0), (1, 2, -3)])
+def test_angles_from_direction_inverts_direction_from_angles(up):
+    for az in (-179.0, -90.0, -30.5, 0.0, 45.0, 135.0, 179.0):  # 180 and -180 are one azimuth
+        for el in (-89.0, -45.0, 0.0, 20.0, 89.0):
+            got = angles_from_direction(direction_from_angles(az, el, up=up), up=up)
+            assert got == pytest.approx((az, el), abs=1e-9)
+    # a vector of any length, back and forth
+    d = np.array([3.0, -4.0, 12.0])
+    np.testing.assert_allclose(direction_from_angles(*angles_from_direction(d, up=up), up=up), d / 13.0, atol=1e-12)
+
+
+def test_angles_from_direction_rejects_zero_vector():
+    with pytest.raises(InputError, match="zero vector"):
+        angles_from_direction((0.0, 0.0, 0.0))
 
 
 def test_frame_object_bounding_sphere_fits(unit_sphere):

@@ -133,3 +133,18 @@ def test_scene_up_key_orients_frame_lights_and_ground(assets):
     assert scene.ground.normal == (0.0, 1.0, 0.0)
     eye = np.subtract(scene.camera.eye, scene.camera.target)
     assert np.degrees(np.arcsin(eye[1] / np.linalg.norm(eye))) == pytest.approx(30.0)
+
+
+@pytest.mark.parametrize("normal", [(0.0, 0.0, 1.0), (0.0, 1.0, 0.0), (0.3, -0.2, 1.0)])
+def test_ground_placed_fixes_the_defaults_where_mesh_puts_them(normal):
+    bounds = np.array([[-1.0, -2.0, 0.5], [3.0, 1.0, 2.0]])
+    ground = GroundPlane(normal=normal)
+    placed = ground.placed(bounds)
+    assert placed.height is not None and placed.size is not None
+    np.testing.assert_allclose(placed.mesh(bounds).vertices, ground.mesh(bounds).vertices, atol=1e-12)
+    # the floor keeps its height and size for other objects (e.g. some hidden): only its centre follows them
+    v = placed.mesh(np.array([[0.0, 0.0, 1.0], [0.5, 0.5, 1.5]])).vertices
+    assert v @ np.asarray(placed.normal) == pytest.approx(np.full(4, placed.height))
+    assert np.linalg.norm(v[2] - v[0]) == pytest.approx(placed.size * np.sqrt(2))
+    given = GroundPlane(height=1.0, size=2.0)
+    assert given.placed(bounds) is given

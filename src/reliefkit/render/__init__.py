@@ -8,7 +8,7 @@ layers with blend modes, and environment maps. :func:`render` returns the
 image and the per-pixel buffers the comparison stage needs.
 """
 
-from ._camera import Camera, direction_from_angles, frame_object
+from ._camera import Camera, angles_from_direction, direction_from_angles, frame_object
 from ._color import linear_to_srgb, srgb_to_linear, to_display
 from ._envmap import CUBE_FACES, CubeMap, EquirectMap, cube_face_cameras, envmap_from_dict
 from ._files import envmap_files, quick_scene, render_cube_map, render_files
@@ -22,6 +22,7 @@ __all__ = [
     "Camera",
     "frame_object",
     "direction_from_angles",
+    "angles_from_direction",
     "DirectionalLight",
     "PointLight",
     "Material",

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["Camera", "frame_object", "direction_from_angles"]
+__all__ = ["Camera", "frame_object", "direction_from_angles", "angles_from_direction"]
 
 
 def _vec3(value, name: str) -> tuple[float, float, float]:
@@ -60,6 +60,31 @@ def direction_from_angles(azimuth: float, elevation: float, *, up=(0.0, 0.0, 1.0
     e1, e2, u = _basis(up)
     az, el = math.radians(float(azimuth)), math.radians(float(elevation))
     return math.cos(el) * (math.cos(az) * e1 + math.sin(az) * e2) + math.sin(el) * u
+
+
+def angles_from_direction(direction, *, up=(0.0, 0.0, 1.0)) -> tuple[float, float]:
+    """(azimuth, elevation) in degrees of ``direction`` about ``up``: the inverse of :func:`direction_from_angles`.
+
+    Parameters
+    ----------
+    direction : tuple of 3 floats
+        Any non-zero vector (normalised here), e.g. ``eye - target`` of a camera
+        or a light's ``direction_to_light``.
+    up : tuple of 3 floats
+        The axis of the angles (see the module notes).
+
+    Returns
+    -------
+    azimuth : float
+        Degrees in [-180, 180], from ``e1`` towards ``e2``.
+    elevation : float
+        Degrees in [-90, 90] above the plane orthogonal to ``up``. Along ``up``
+        itself every azimuth gives the same direction and the one returned is
+        arbitrary.
+    """
+    e1, e2, u = _basis(up)
+    d = _unit(direction, "direction")
+    return (math.degrees(math.atan2(d.dot(e2), d.dot(e1))), math.degrees(math.asin(np.clip(d.dot(u), -1.0, 1.0))))
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import check_choice
 from ..textures import Texture
 
 __all__ = ["srgb_to_linear", "linear_to_srgb", "to_display", "decode_color_texture", "COLOR_SPACES"]
@@ -35,13 +35,27 @@ def to_display(image: np.ndarray, *, exposure: float = 1.0) -> np.ndarray:
     return linear_to_srgb(np.asarray(image, dtype=np.float32) * np.float32(exposure))
 
 
+def _rgb(data: np.ndarray) -> np.ndarray:
+    """Colour channels of texels or samples (..., C) as RGB (..., 3) float32.
+
+    Gray (one channel, or two with alpha) is repeated into R, G and B; an alpha
+    channel is dropped.
+    """
+    data = np.asarray(data, dtype=np.float32)
+    c = data.shape[-1]
+    if c == 3:
+        return data
+    if c in (1, 2):
+        return np.repeat(data[..., :1], 3, axis=-1)
+    return data[..., :3]
+
+
 def decode_color_texture(texture: Texture, color_space: str) -> Texture:
     """The texture in linear RGB: ``auto`` decodes sRGB for 8-bit sources only.
 
     An alpha channel (the 2nd of 2 or 4th of 4) is left linear.
     """
-    if color_space not in COLOR_SPACES:
-        raise InputError(f"unknown color_space {color_space!r}: use one of {', '.join(COLOR_SPACES)}")
+    check_choice("color_space", color_space, COLOR_SPACES)
     srgb = color_space == "srgb" or (color_space == "auto" and texture.bit_depth == 8)
     if not srgb:
         return texture

@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import InputError
 from ..textures import Texture, load_texture, sample
 from ._camera import _basis, _vec3
-from ._color import decode_color_texture
+from ._color import _rgb, decode_color_texture
 
 __all__ = ["EquirectMap", "CubeMap", "CUBE_FACES", "cube_face_cameras", "envmap_from_dict"]
 
@@ -180,16 +180,6 @@ class CubeMap:
         if self.source is None:
             raise InputError("this cube map was built in memory: write it with `relief envmap` or save_cube_map first")
         return {"type": "cube", "path": self.source, "intensity": self.intensity}
-
-
-def _rgb(data: np.ndarray) -> np.ndarray:
-    data = np.asarray(data, dtype=np.float32)
-    c = data.shape[-1]
-    if c == 3:
-        return data
-    if c in (1, 2):
-        return np.repeat(data[..., :1], 3, axis=-1)
-    return data[..., :3]
 
 
 def cube_face_cameras(position, *, size: int):

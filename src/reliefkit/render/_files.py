@@ -7,8 +7,6 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-
 from .._progress import ProgressCallback
 from .._outputs import check_output_file, check_output_folder
 from ..errors import InputError
@@ -218,14 +216,9 @@ def envmap_files(
     if position is None:
         position = tuple(bounds.mean(axis=0))
     view = scene.replace(objects=kept)
-    if scene.ground is not None and scene.ground.height is None:
-        # keep the floor where the full scene has it
-        lows = np.array([o.mesh.bounds() for o in scene.objects])
-        g = scene.ground
-        normal = np.asarray(g.normal)
-        corners = np.array([[b[i][0], b[j][1], b[k][2]] for b in lows for i in (0, 1) for j in (0, 1) for k in (0, 1)])
-        view = view.replace(ground=replace(g, height=float(corners.dot(normal).min()),
-                                           size=g.size or 20.0 * float(np.linalg.norm(bounds[1] - bounds[0]))))
+    if scene.ground is not None:
+        # keep the floor where the full scene has it, whichever objects are hidden
+        view = view.replace(ground=scene.ground.placed(bounds))
     cube = render_cube_map(view, position, size=size, supersample=supersample, progress=progress)
     out_dir = Path(out_dir)
     files = []

@@ -7,6 +7,7 @@ no 1/pi -- and a point light ``I max(0, N.L) / d^2`` at distance d.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,10 +62,14 @@ class DirectionalLight:
         return {"type": "directional", "direction_to_light": list(self.direction_to_light),
                 "intensity": self.intensity, "color": list(self.color), "cast_shadows": self.cast_shadows}
 
-    def towards(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(unit L per point, shadow-ray direction, radiance scale per point)."""
+    def towards(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(unit L per point (k, 3), radiance scale per point (k,)) at ``points`` (k, 3)."""
         d = np.broadcast_to(np.asarray(self.direction_to_light, dtype=np.float64), points.shape)
-        return d, d, np.full(len(points), self.intensity)
+        return d, np.full(len(points), self.intensity)
+
+    def shadow_rays(self, origins: np.ndarray) -> tuple[np.ndarray, float]:
+        """(directions (k, 3) float32, tfar) of the shadow rays from ``origins`` (k, 3) float32: unbounded."""
+        return np.broadcast_to(np.asarray(self.direction_to_light, dtype=np.float32), origins.shape), math.inf
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -99,11 +104,18 @@ class PointLight:
         return {"type": "point", "position": list(self.position), "intensity": self.intensity,
                 "color": list(self.color), "cast_shadows": self.cast_shadows}
 
-    def towards(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        # the shadow ray's direction is the full offset, so tfar = 1 stops it at the light
+    def towards(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(unit L per point (k, 3), radiance scale I / d^2 per point (k,)) at ``points`` (k, 3)."""
         offset = np.asarray(self.position) - points
         d2 = np.maximum(np.einsum("ij,ij->i", offset, offset), 1e-30)
-        return offset / np.sqrt(d2)[:, None], offset, self.intensity / d2
+        return offset / np.sqrt(d2)[:, None], self.intensity / d2
+
+    def shadow_rays(self, origins: np.ndarray) -> tuple[np.ndarray, float]:
+        """(directions (k, 3) float32, tfar) of the shadow rays from ``origins`` (k, 3) float32.
+
+        The direction is the full offset to the light, so tfar = 1 stops the ray at the light.
+        """
+        return np.asarray(self.position, dtype=np.float32) - origins, 1.0
 
 
 def light_from_dict(d: dict, *, up=(0.0, 0.0, 1.0)) -> "DirectionalLight | PointLight":

@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, check_choice
 from ..textures import Texture, TextureTransform, load_texture, sample
 from ..textures import MipMap, SummedAreaTable, footprint_texels
-from ._color import COLOR_SPACES, decode_color_texture
+from ._color import COLOR_SPACES, _rgb, decode_color_texture
 from ._lights import _colour
 
 __all__ = ["Material", "Layer", "SHADING_MODES", "TEXTURE_FILTERS", "BLEND_MODES"]
@@ -50,11 +50,6 @@ def _load(value, what: str, base_dir=None) -> tuple[Texture | None, str | None]:
     if isinstance(value, np.ndarray):
         return Texture(value), None
     raise InputError(f"{what} must be a Texture, an image path or None, got {type(value).__name__}")
-
-
-def _check_choice(value: str, choices: tuple[str, ...], name: str) -> None:
-    if value not in choices:
-        raise InputError(f"unknown {name} {value!r}: use one of {', '.join(choices)}")
 
 
 def _blend(mode: str, base: np.ndarray, top: np.ndarray, alpha: np.ndarray) -> np.ndarray:
@@ -99,6 +94,24 @@ class _Sampler:
             self._sat = SummedAreaTable(self.texture, self.address_mode)
         half = 0.5 * (np.abs(dst_dx) + np.abs(dst_dy))
         return self._sat.box(st, half)
+
+
+def _uv_gradient(read, uv: np.ndarray, transform: TextureTransform | None, width: int,
+                 height: int) -> np.ndarray:
+    """d h/d(u, v) per point (n, 2) by central differences one texel wide in texture space.
+
+    ``read(st)`` gives the height (float64, shape (k,)) at texture coordinates
+    ``st`` (k, 2); ``width`` and ``height`` (texels) set the step. The
+    derivatives in (s, t) are taken to (u, v) by the chain rule through M_T.
+    """
+    st = uv if transform is None else transform.to_texture(uv)
+    ds, dt = 1.0 / width, 1.0 / height
+    offsets = np.array([[ds, 0.0], [-ds, 0.0], [0.0, dt], [0.0, -dt]])
+    h = read((st[None, :, :] + offsets[:, None, :]).reshape(-1, 2)).reshape(4, -1)
+    grad = np.stack([(h[0] - h[1]) / (2 * ds), (h[2] - h[3]) / (2 * dt)], axis=1)
+    if transform is not None:
+        grad = grad @ transform.jacobian()  # d h/d(u,v) = d h/d(s,t) . d(s,t)/d(u,v)
+    return grad
 
 
 def _texture_coords(transform: TextureTransform | None, uv, duv_dx, duv_dy):
@@ -157,14 +170,14 @@ class Layer:
     _samplers: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
-        _check_choice(self.kind, LAYER_KINDS, "layer kind")
+        check_choice("layer kind", self.kind, LAYER_KINDS)
         if self.kind == "bump" and isinstance(self.texture, (tuple, list)):
             raise InputError("a bump layer needs a height map texture, not a constant colour")
         if not np.isfinite(float(self.bump_scale)):
             raise InputError(f"layer bump_scale must be finite, got {self.bump_scale}")
-        _check_choice(self.blend, BLEND_MODES, "layer blend mode")
-        _check_choice(self.address_mode, LAYER_ADDRESS_MODES, "layer address mode")
-        _check_choice(self.color_space, COLOR_SPACES, "layer color_space")
+        check_choice("layer blend mode", self.blend, BLEND_MODES)
+        check_choice("layer address mode", self.address_mode, LAYER_ADDRESS_MODES)
+        check_choice("layer color_space", self.color_space, COLOR_SPACES)
         if not 0.0 <= float(self.opacity) <= 1.0:
             raise InputError(f"layer opacity must be in [0, 1], got {self.opacity}")
         sources = dict(self.sources)
@@ -196,20 +209,16 @@ class Layer:
 
     def height_derivatives(self, uv: np.ndarray, midlevel: float) -> np.ndarray:
         """(b_u, b_v) of a bump layer at ``uv`` (n, 2): central differences of its masked height, (n, 2)."""
-        st = uv if self.transform is None else self.transform.to_texture(uv)
-        tex = self.texture
-        ds, dt = 1.0 / tex.width, 1.0 / tex.height
-        offsets = np.array([[ds, 0.0], [-ds, 0.0], [0.0, dt], [0.0, -dt]])
-        pts = (st[None, :, :] + offsets[:, None, :]).reshape(-1, 2)
-        h = self._samplers["texture"](pts, None, None, "bilinear")[:, 0].astype(np.float64) - midlevel
-        if self.mask is not None:
-            h = h * self._samplers["mask"](pts, None, None, "bilinear")[:, 0]
-        if self.address_mode == "border":
-            h = h * np.all((pts >= 0.0) & (pts <= 1.0), axis=1)
-        h = h.reshape(4, -1)
-        grad = np.stack([(h[0] - h[1]) / (2 * ds), (h[2] - h[3]) / (2 * dt)], axis=1)
-        if self.transform is not None:
-            grad = grad @ self.transform.jacobian()
+
+        def height(st: np.ndarray) -> np.ndarray:
+            h = self._samplers["texture"](st, None, None, "bilinear")[:, 0].astype(np.float64) - midlevel
+            if self.mask is not None:
+                h = h * self._samplers["mask"](st, None, None, "bilinear")[:, 0]
+            if self.address_mode == "border":
+                h = h * np.all((st >= 0.0) & (st <= 1.0), axis=1)
+            return h
+
+        grad = _uv_gradient(height, uv, self.transform, self.texture.width, self.texture.height)
         return self.bump_scale * self.opacity * grad
 
     def apply(self, base: np.ndarray, uv, duv_dx, duv_dy, filter: str) -> np.ndarray:
@@ -221,9 +230,8 @@ class Layer:
         alpha = np.full((n, 1), self.opacity, dtype=np.float32)
         if isinstance(self.texture, Texture):
             t = self._samplers["texture"](st, dx, dy, filter)
-            c = t.shape[1]
-            rgb = np.repeat(t[:, :1], 3, axis=1) if c <= 2 else t[:, :3]
-            if c in (2, 4):
+            rgb = _rgb(t)
+            if t.shape[1] in (2, 4):
                 alpha = alpha * t[:, -1:]
         else:
             rgb = np.broadcast_to(np.asarray(self.texture, dtype=np.float32), (n, 3))
@@ -359,11 +367,11 @@ class Material:
     _samplers: dict = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
-        _check_choice(self.shading, SHADING_MODES, "shading mode")
-        _check_choice(self.texture_filter, TEXTURE_FILTERS, "texture filter")
-        _check_choice(self.address_mode, ("wrap", "clamp", "mirror"), "address mode")
-        _check_choice(self.color_space, COLOR_SPACES, "color_space")
-        _check_choice(self.normal_map_y, ("opengl", "directx"), "normal_map_y")
+        check_choice("shading mode", self.shading, SHADING_MODES)
+        check_choice("texture filter", self.texture_filter, TEXTURE_FILTERS)
+        check_choice("address mode", self.address_mode, ("wrap", "clamp", "mirror"))
+        check_choice("color_space", self.color_space, COLOR_SPACES)
+        check_choice("normal_map_y", self.normal_map_y, ("opengl", "directx"))
         for name in ("diffuse", "specular"):
             if not float(getattr(self, name)) >= 0:
                 raise InputError(f"material {name} must be >= 0, got {getattr(self, name)}")
@@ -423,8 +431,7 @@ class Material:
         filter = filter or self.texture_filter
         if isinstance(self.base_color, Texture):
             st, dx, dy = _texture_coords(self.transform, uv, duv_dx, duv_dy)
-            t = self._samplers["base_color"](st, dx, dy, filter)
-            out = np.repeat(t[:, :1], 3, axis=1) if t.shape[1] <= 2 else t[:, :3].copy()
+            out = _rgb(self._samplers["base_color"](st, dx, dy, filter))
         else:
             out = np.tile(np.asarray(self.base_color, dtype=np.float32), (n, 1))
         for layer in self.layers:
@@ -435,6 +442,19 @@ class Material:
         """Bilinear read of a data map at surface coordinates, shape (n, C) float32."""
         st, _, _ = _texture_coords(self.transform, uv, None, None)
         return self._samplers[name](st, None, None, "bilinear")
+
+    def height_map_derivatives(self, uv: np.ndarray) -> np.ndarray:
+        """(b_u, b_v) of the height map at surface coordinates ``uv`` (n, 2), mesh units per UV unit.
+
+        ``bump_scale`` times the central differences of the map, one texel wide.
+        """
+        sampler = self._samplers["height_map"]
+
+        def height(st: np.ndarray) -> np.ndarray:
+            return sampler(st, None, None, "bilinear")[:, 0].astype(np.float64)
+
+        return self.bump_scale * _uv_gradient(height, uv, self.transform, self.height_map.width,
+                                              self.height_map.height)
 
     # -- serialisation ---------------------------------------------------------
     def to_dict(self) -> dict:

@@ -20,7 +20,6 @@ without visibly detaching shadows.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -29,7 +28,6 @@ import numpy as np
 from .._progress import ProgressCallback, report
 from ..errors import InputError
 from ._envmap import CubeMap, EquirectMap
-from ._lights import PointLight
 from ._scene import Scene
 from ._shading import PreparedMesh, prepare_mesh, shading_normals, surface_at, uv_footprints
 
@@ -97,11 +95,14 @@ class RenderResult:
         d["info"] = self.info
         return d
 
-    def save_aovs(self, folder) -> dict:
-        """Write every buffer to ``folder`` (NPY exact, EXR/PNG views); see ``reliefkit.render._output``."""
+    def save_aovs(self, folder, *, exposure: float = 1.0) -> dict:
+        """Write every buffer to ``folder`` (NPY exact, EXR/PNG views, ``image.png`` scaled by ``exposure``).
+
+        See ``reliefkit.render._output``.
+        """
         from ._output import save_aovs
 
-        return save_aovs(self, folder)
+        return save_aovs(self, folder, exposure=exposure)
 
 
 class _World:
@@ -251,7 +252,7 @@ def _shade(world: _World, origins, unit, *, bounce: bool, ddx=None, ddy=None,
     fix = np.nonzero(params[:, 4] > 0)[0]
     ng_dot_ns = _dot(h.normal[fix], h.shading[fix]) if len(fix) else None
     for li, light in enumerate(scene.lights):
-        L, _, scale = light.towards(h.position)
+        L, scale = light.towards(h.position)
         L = L.astype(f32, copy=False)
         h.ndl_geo[:, li] = _dot(h.normal, L)
         ndl = _dot(h.shading, L)
@@ -261,10 +262,7 @@ def _shade(world: _World, origins, unit, *, bounce: bool, ddx=None, ddy=None,
             test = np.nonzero(lit)[0]
             if len(test):
                 origin = offset_origin[test]
-                if isinstance(light, PointLight):  # the full offset as direction: tfar = 1 ends at the light
-                    h.shadow[test, li] = world.occluded(origin, np.asarray(light.position, f32) - origin, 1.0)
-                else:
-                    h.shadow[test, li] = world.occluded(origin, L[test], math.inf)
+                h.shadow[test, li] = world.occluded(origin, *light.shadow_rays(origin))
         vis = lit & ~h.shadow[:, li]
         term = params[:, 0:1] * albedo * np.maximum(ndl, f32(0.0))[:, None]
         if any_specular:

@@ -36,14 +36,14 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from ..mesh import Mesh, load_mesh
-from ._camera import Camera, _unit, frame_object
+from ._camera import Camera, _basis, _unit, frame_object
 from ._envmap import CubeMap, EquirectMap, envmap_from_dict
 from ._lights import DirectionalLight, PointLight, _colour, light_from_dict
 from ._material import Material
@@ -108,6 +108,12 @@ class SceneObject:
         return d
 
 
+def _objects_bounds(objects) -> np.ndarray:
+    """Bounds (2, 3), min and max corner, of the meshes of SceneObjects."""
+    b = np.array([o.mesh.bounds() for o in objects])
+    return np.stack([b[:, 0].min(axis=0), b[:, 1].max(axis=0)])
+
+
 @dataclass(frozen=True, kw_only=True)
 class GroundPlane:
     """A square floor that receives shadows (two-sided).
@@ -139,19 +145,46 @@ class GroundPlane:
         if self.material.shading == "normal_map":
             raise InputError("the ground plane has no tangents for a normal map: use 'geometric' or 'bump'")
 
-    def mesh(self, objects_bounds: np.ndarray) -> Mesh:
-        """The plane as a two-triangle mesh with UVs, under ``objects_bounds``."""
+    def _placement(self, objects_bounds: np.ndarray) -> tuple[float, float]:
+        """(height, size) of the plane: the given ones, else the defaults for ``objects_bounds``."""
         n = np.asarray(self.normal)
         corners = np.array([[objects_bounds[i][0], objects_bounds[j][1], objects_bounds[k][2]]
                             for i in (0, 1) for j in (0, 1) for k in (0, 1)])
         h = float(corners.dot(n).min()) if self.height is None else float(self.height)
         size = float(self.size) if self.size is not None else 20.0 * max(
             float(np.linalg.norm(objects_bounds[1] - objects_bounds[0])), 1e-6)
+        return h, size
+
+    def placed(self, objects_bounds: np.ndarray) -> "GroundPlane":
+        """This plane with ``height`` and ``size`` fixed where they default.
+
+        Parameters
+        ----------
+        objects_bounds : ndarray of shape (2, 3)
+            Min and max corner of the objects it lies under (mesh units), e.g.
+            :meth:`Scene.bounds`.
+
+        Returns
+        -------
+        GroundPlane
+            The same plane with explicit ``height`` and ``size``: the values
+            :meth:`mesh` uses for these bounds, so that the floor stays where it
+            is when the objects change (a hidden object, another mesh of the
+            same scene). ``self`` when both are already given.
+        """
+        if self.height is not None and self.size is not None:
+            return self
+        h, size = self._placement(objects_bounds)
+        return replace(self, height=h, size=size)
+
+    def mesh(self, objects_bounds: np.ndarray) -> Mesh:
+        """The plane as a two-triangle mesh with UVs, under ``objects_bounds``."""
+        n = np.asarray(self.normal)
+        h, size = self._placement(objects_bounds)
         centre = objects_bounds.mean(axis=0)
         centre = centre - centre.dot(n) * n + h * n
-        a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-        a /= np.linalg.norm(a)
-        b = np.cross(n, a)
+        e1, e2, _ = _basis(n)
+        a, b = e2, -e1  # in-plane axes of u and v: the azimuth convention's e2 and -e1 about the normal
         half = size / 2
         v = np.array([centre + half * (sa * a + sb * b) for sa, sb in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
         uv = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
@@ -222,12 +255,9 @@ class Scene:
 
     def bounds(self) -> np.ndarray:
         """Bounds (2, 3) of all objects (not the ground)."""
-        b = np.array([o.mesh.bounds() for o in self.objects])
-        return np.stack([b[:, 0].min(axis=0), b[:, 1].max(axis=0)])
+        return _objects_bounds(self.objects)
 
     def replace(self, **changes) -> "Scene":
-        from dataclasses import replace
-
         return replace(self, **changes)
 
     def to_dict(self) -> dict:
@@ -273,10 +303,8 @@ class Scene:
         cam = dict(d.get("camera", {"frame": {}}))
         if "frame" in cam:
             frame = {"up": up, **cam.pop("frame")}
-            bounds = np.array([o.mesh.bounds() for o in objects])
-            bounds = np.stack([bounds[:, 0].min(axis=0), bounds[:, 1].max(axis=0)])
             try:
-                camera = frame_object(bounds, **frame, **cam)
+                camera = frame_object(_objects_bounds(objects), **frame, **cam)
             except TypeError as exc:
                 raise InputError(f"bad [camera.frame]: {exc} (keys: azimuth, elevation, fov, width, height, margin, up)") from None
         else:

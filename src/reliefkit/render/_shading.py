@@ -47,7 +47,7 @@ class PreparedMesh:
     vertices: np.ndarray         # (n, 3) float64, for P_u / P_v
     vertices32: np.ndarray       # (n, 3) float32
     faces: np.ndarray            # (m, 3) int64
-    vertex_normals: np.ndarray   # (n, 3) float32, unit
+    vertex_normals: np.ndarray | None  # (n, 3) float32, unit; None when corner_normals is set
     corner_normals: np.ndarray | None  # (m, 3, 3) float32, unit; used instead of vertex_normals when set
     corner_uvs: np.ndarray | None  # (m, 3, 2) float32
     tangents: np.ndarray | None    # (m, 3, 4) float32, MikkTSpace xyz + sign
@@ -60,14 +60,18 @@ def prepare_mesh(mesh: Mesh, *, need_tangents: bool = False, flat: bool = False,
     ``mesh_normals`` uses ``mesh.corner_normals`` (normalised) instead of the
     angle-weighted vertex normals, for shading and for the tangent frames.
     """
-    if flat:
+    vn = cn = None
+    if mesh_normals:
+        cn = _normalize(mesh.corner_normals.astype(np.float32))
+    elif flat:
         vn = np.repeat(face_normals(mesh.vertices, mesh.faces[:1]), mesh.n_vertices, axis=0)
     else:
         vn = vertex_normals(mesh.vertices, mesh.faces)
-    cn = _normalize(mesh.corner_normals.astype(np.float32)) if mesh_normals else None
-    tangents = (np.asarray(mikk_tangents(mesh, cn), dtype=np.float32) if need_tangents else None)
+    # the frames are orthogonalised against the very normals we shade with (computed once, here)
+    tangents = (np.asarray(mikk_tangents(mesh, vn if cn is None else cn), dtype=np.float32) if need_tangents
+                else None)
     return PreparedMesh(vertices=mesh.vertices, vertices32=mesh.vertices.astype(np.float32), faces=mesh.faces,
-                        vertex_normals=vn.astype(np.float32), corner_normals=cn,
+                        vertex_normals=None if vn is None else vn.astype(np.float32), corner_normals=cn,
                         corner_uvs=mesh.corner_uvs().astype(np.float32) if mesh.has_uvs else None,
                         tangents=tangents)
 
@@ -180,21 +184,10 @@ def _map_derivatives(material, st_uv: np.ndarray) -> np.ndarray:
         if material.bump_map.bit_depth != 32:  # relief bake's bump.png: rgb = b / (2 scale) + 0.5
             raw = 2.0 * (raw - 0.5)
         if material.transform is not None:
-            # the map stores d h/d(s, t); the surface needs d h/d(u, v), as for the height map below
+            # the map stores d h/d(s, t); the surface needs d h/d(u, v), as for the height map
             raw = raw @ material.transform.jacobian()
         return material.bump_scale * raw
-    tex = material.height_map
-    from ..textures import sample
-
-    st = st_uv if material.transform is None else material.transform.to_texture(st_uv)
-    ds, dt = 1.0 / tex.width, 1.0 / tex.height
-    offsets = np.array([[ds, 0.0], [-ds, 0.0], [0.0, dt], [0.0, -dt]])
-    reads = sample(tex, (st[None, :, :] + offsets[:, None, :]).reshape(-1, 2), filter="bilinear",
-                   address_mode=material.address_mode)[:, 0].reshape(4, -1).astype(np.float64)
-    grad_st = np.stack([(reads[0] - reads[1]) / (2 * ds), (reads[2] - reads[3]) / (2 * dt)], axis=1)
-    if material.transform is not None:
-        grad_st = grad_st @ material.transform.jacobian()  # d h/d(u,v) = d h/d(s,t) . d(s,t)/d(u,v)
-    return material.bump_scale * grad_st
+    return material.height_map_derivatives(st_uv)
 
 
 def shading_normals(pm: PreparedMesh, s: Surface, material) -> np.ndarray:
@@ -211,8 +204,7 @@ def _mapped_normals(pm: PreparedMesh, s: Surface, material) -> np.ndarray:
         if material.normal_map_y == "directx":
             nt[:, 1] = -nt[:, 1]
         tan = _interp(pm.tangents[s.faces], s.weights)
-        t_raw, sign = tan[:, :3], np.where(tan[:, 3] < 0, -1.0, 1.0)
-        return decode_tangent_space(nt, t_raw, s.normal_raw, sign)
+        return decode_tangent_space(nt, tan, s.normal_raw)
     # bump
     b = _height_derivatives(material, s.uv)
     pu, pv, valid = position_derivatives(pm, s.faces)
@@ -225,9 +217,13 @@ def _mapped_normals(pm: PreparedMesh, s: Surface, material) -> np.ndarray:
     return np.where(valid[:, None], _normalize(bumped), n)
 
 
-def decode_tangent_space(nt: np.ndarray, t_raw: np.ndarray, n_raw: np.ndarray, sign: np.ndarray) -> np.ndarray:
-    """n = normalize(x T + y B + z N), B = sign cross(N, T): the mesh core's shared MikkTSpace decoder."""
+def decode_tangent_space(nt: np.ndarray, tan: np.ndarray, n_raw: np.ndarray) -> np.ndarray:
+    """n = normalize(x T + y B + z N), B = sign cross(N, T): the mesh core's shared MikkTSpace decoder.
+
+    ``tan`` (k, 4) is the interpolated tangent T (xyz, not renormalised) and the
+    sign in its fourth component (negative meaning -1).
+    """
     from ..mesh import bitangents, tangent_to_world
 
-    b = bitangents(n_raw, np.concatenate([t_raw, sign[:, None]], axis=1))
-    return np.asarray(tangent_to_world(nt, t_raw, b, n_raw), dtype=np.float64)
+    b = bitangents(n_raw, tan.astype(np.float64))  # in float64, like the rest of the decode (nt is float64)
+    return np.asarray(tangent_to_world(nt, tan[:, :3], b, n_raw), dtype=np.float64)
