@@ -5,8 +5,8 @@ separately, each size in a fresh process (peak RSS is per process), and, in the
 same process, the cost of the same subdivision by libigl (``igl.upsample``) as the
 floor a C++ library sets for the work.
 
-    python benchmarks/displace.py            # levels 4 and 5
-    python benchmarks/displace.py --level 4
+    python benchmarks/displace.py            # levels 4 and 5, midpoint and loop
+    python benchmarks/displace.py --level 4 --scheme loop
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ def child(level: int, scheme: str) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--level", type=int, action="append")
-    ap.add_argument("--scheme", default="midpoint", choices=["midpoint", "loop"])
+    ap.add_argument("--scheme", choices=["midpoint", "loop"], help="one scheme only (default: both)")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     levels = args.level or [4, 5]
@@ -80,7 +80,7 @@ def main() -> None:
     print(f"{'level':>5} {'scheme':>8} {'faces':>11} {'subdivide s':>12} {'displace s':>11} {'total s':>8} "
           f"{'peak RSS MB':>12} {'igl same s':>11}")
     for level in levels:
-        for scheme in (["midpoint", "loop"] if args.scheme is None else [args.scheme, "loop"]):
+        for scheme in (["midpoint", "loop"] if args.scheme is None else [args.scheme]):
             out = subprocess.run([sys.executable, __file__, "--child", "--level", str(level), "--scheme", scheme],
                                  capture_output=True, text=True, check=True)
             r = json.loads(out.stdout.strip().splitlines()[-1])

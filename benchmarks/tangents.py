@@ -17,30 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from reliefkit.mesh import Mesh, load_mesh, simplify, tangents, unwrap, vertex_normals
+from reliefkit.displace import refine_uniform
+from reliefkit.mesh import load_mesh, simplify, tangents, unwrap, vertex_normals
 
 SPOT = Path(__file__).resolve().parents[1] / "tests" / "data" / "spot.obj"
-
-
-def _midpoints(points: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Points with one midpoint per distinct edge appended; (m, 3) midpoint ids per face edge."""
-    edges = np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2)
-    unique, inverse = np.unique(np.sort(edges, axis=1), axis=0, return_inverse=True)
-    mids = 0.5 * (points[unique[:, 0]] + points[unique[:, 1]])
-    return np.concatenate([points, mids]), len(points) + inverse.reshape(-1, 3)
-
-
-def _split(faces: np.ndarray, mid: np.ndarray) -> np.ndarray:
-    a, b, c = faces.T
-    ab, bc, ca = mid.T
-    return np.concatenate([np.stack(x, 1) for x in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
-
-
-def subdivide(mesh: Mesh) -> Mesh:
-    """One 1-to-4 midpoint subdivision of positions and face-corner UVs."""
-    vertices, vmid = _midpoints(mesh.vertices, mesh.faces)
-    uvs, uvmid = _midpoints(mesh.uvs, mesh.uv_faces)
-    return Mesh(vertices, _split(mesh.faces, vmid), uvs, _split(mesh.uv_faces, uvmid))
 
 
 def best_of(repeat: int, fn) -> float:
@@ -58,9 +38,7 @@ def main() -> None:
     args = parser.parse_args()
     mesh = load_mesh(SPOT)
     for level in (2, 3):
-        big = mesh
-        for _ in range(level):
-            big = subdivide(big)
+        big = refine_uniform(mesh, np.zeros((mesh.n_vertices, 0)), scheme="midpoint", level=level).mesh
         t_tan = best_of(args.repeat, lambda: tangents(big))
         t_nrm = best_of(args.repeat, lambda: vertex_normals(big.vertices, big.faces))
         print(f"tangents: {big.n_faces:>7,d} triangles  {t_tan:.3f} s  (of which smooth normals {t_nrm:.3f} s)")
