@@ -18,7 +18,7 @@ import numpy as np
 
 from .._progress import ProgressCallback, report
 from ..errors import InputError
-from ..mesh import Mesh, double_areas, load_mesh
+from ..mesh import Mesh, double_areas, load_mesh, signed_uv_areas
 from ..textures import Texture, as_texture, load_texture
 from ._context import MetricContext
 from ._registry import evaluate_metrics
@@ -160,9 +160,7 @@ def _mesh(value, what: str) -> Mesh:
 def texel_length(mesh: Mesh, shape: tuple[int, int]) -> float:
     """Mean length of one texel of an (rows, cols) texture on the surface of ``mesh``, mesh units."""
     area3 = double_areas(mesh.vertices, mesh.faces).sum() / 2.0
-    uv = mesh.corner_uvs()
-    e1, e2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
-    area_uv = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum() / 2.0
+    area_uv = np.abs(signed_uv_areas(mesh.corner_uvs())).sum()
     if area_uv <= 0:
         raise InputError("the mesh's UVs have zero area: unwrap it (`relief unwrap`)")
     return float(math.sqrt(area3 / (area_uv * shape[0] * shape[1])))
@@ -216,33 +214,24 @@ class _SurfaceSource:
         return Surfaces(low=self.low, disp=disp, height=self.height, normal_map=self.normal_map)
 
 
-def _angles(direction, up) -> tuple[float, float]:
-    """(azimuth, elevation) in degrees of ``direction`` about ``up`` (reliefkit.render's convention)."""
-    u = np.asarray(up, float) / np.linalg.norm(up)
-    ref = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = ref - ref.dot(u) * u
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(u, e1)
-    d = np.asarray(direction, float) / np.linalg.norm(direction)
-    return (math.degrees(math.atan2(d.dot(e2), d.dot(e1))), math.degrees(math.asin(np.clip(d.dot(u), -1, 1))))
-
-
 def _angles_from_template(s: CompareSettings, scene, point: dict, *, camera_swept: bool,
                           light_swept: bool) -> CompareSettings:
     """With a scene template, the angles a sweep does not vary come from the template's camera and key light.
 
     ``camera_swept`` / ``light_swept``: the point varies a camera / key-light angle.
     """
+    from ..render import angles_from_direction
+
     changes = {}
     if camera_swept:
-        az, el = _angles(np.subtract(scene.camera.eye, scene.camera.target), s.up)
+        az, el = angles_from_direction(np.subtract(scene.camera.eye, scene.camera.target), up=s.up)
         if "camera_azimuth" not in point:
             changes["camera_azimuth"] = az
         if "view_angle" not in point:
             changes["camera_elevation"] = el
     lights = scene.lights
     if light_swept and s.key_light < len(lights) and hasattr(lights[s.key_light], "direction_to_light"):
-        az, el = _angles(lights[s.key_light].direction_to_light, s.up)
+        az, el = angles_from_direction(lights[s.key_light].direction_to_light, up=s.up)
         changes.update({k: v for k, v in (("light_azimuth", az), ("light_elevation", el)) if k not in point})
     return dataclasses.replace(s, **changes)
 

@@ -259,21 +259,13 @@ def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, k
         lights = [key]
     if not 0 <= settings.key_light < len(lights):
         raise InputError(f"key_light {settings.key_light} is out of range: the scene has {len(lights)} light(s)")
-    corners = np.array([[bounds[i][0], bounds[j][1], bounds[k][2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
     ground = None
     if scene is not None and scene.ground is not None:
-        g = scene.ground
-        normal = np.asarray(g.normal if g.normal is not None else camera.up, dtype=np.float64)
-        normal /= np.linalg.norm(normal)
-        ground = dataclasses.replace(
-            g, normal=tuple(normal),
-            height=g.height if g.height is not None else float(corners.dot(normal).min()),
-            size=g.size if g.size is not None else 20.0 * float(np.linalg.norm(bounds[1] - bounds[0])))
+        ground = scene.ground.placed(bounds)  # where the renderer puts it under these meshes
     elif settings.ground and scene is None:
-        diagonal = float(np.linalg.norm(bounds[1] - bounds[0]))
+        placed = GroundPlane(normal=tuple(up)).placed(bounds)
         # a hair below the lowest point, so a flat object never z-fights with the ground
-        ground = GroundPlane(height=float(corners.dot(up).min()) - 0.005 * diagonal, normal=tuple(up),
-                             size=20.0 * diagonal)
+        ground = dataclasses.replace(placed, height=placed.height - 0.005 * float(np.linalg.norm(bounds[1] - bounds[0])))
     template = scene.objects[0].material if scene is not None else None
     if surfaces.normal_map is not None:
         bump_mat = _material(template, settings, shading="normal_map", normal_map=surfaces.normal_map,
