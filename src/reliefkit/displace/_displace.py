@@ -31,7 +31,7 @@ import numpy as np
 from .._progress import ProgressCallback, report
 from .._units import parse_length
 from ..errors import InputError, check_choice
-from ..mesh import Mesh, check_mesh, is_watertight, vertex_normals
+from ..mesh import Mesh, check_mesh, is_watertight, unit_rows, vertex_normals
 from ..textures import Texture, TextureTransform, procedural, procedural_dims, sample
 from ._adaptive import refine_adaptive
 from ._subdivide import SCHEMES, Refined, refine_uniform
@@ -198,12 +198,7 @@ def transport_normals(v: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
     wv = np.cross(w, v)
     out = v + wv + np.cross(w, wv) / np.where(ok, 1 + c, 1.0)[:, None]
     out = np.where(ok[:, None], out, v)
-    return _unit(out)
-
-
-def _unit(a: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(a, axis=1, keepdims=True)
-    return a / np.where(n > 0, n, 1.0)
+    return unit_rows(out)[0]
 
 
 def vertex_uv_pairs(mesh: Mesh) -> np.ndarray:
@@ -313,7 +308,7 @@ def displace(
     report(progress, 1, 3, "displace")
 
     if settings.normals == "low":
-        directions = _unit(refined.domain[:, 3:6])
+        directions = unit_rows(refined.domain[:, 3:6])[0]
     else:
         directions = vertex_normals(mesh.vertices, mesh.faces)
 

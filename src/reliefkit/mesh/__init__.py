@@ -5,7 +5,7 @@ Knows nothing of any stage (displace, bake, render, compare).
 
 from ._io import MESH_SUFFIXES, load_mesh, save_mesh, weld
 from ._mesh import Mesh
-from ._normals import corner_angles, double_areas, face_normals, vertex_normals
+from ._normals import corner_angles, double_areas, face_normals, unit_rows, vertex_normals
 from ._checks import check_mesh, is_watertight, MeshReport
 from ._tangents import bitangents, tangent_to_world, tangents, world_to_tangent
 from ._unwrap import UVSummary, signed_uv_areas, unwrap, uv_summary
@@ -24,6 +24,7 @@ __all__ = [
     "vertex_normals",
     "corner_angles",
     "double_areas",
+    "unit_rows",
     "check_mesh",
     "is_watertight",
     "MeshReport",

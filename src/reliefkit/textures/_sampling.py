@@ -12,7 +12,7 @@ from typing import Literal
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, check_choice
 from ._texture import Texture, as_texture
 from ._transform import TextureTransform
 
@@ -27,8 +27,7 @@ Address = Literal["wrap", "clamp", "mirror"]
 
 def _check_address(mode: str) -> None:
     """Raise :class:`InputError` unless ``mode`` is one of :data:`ADDRESS_MODES`."""
-    if mode not in ADDRESS_MODES:
-        raise InputError(f"unknown address mode {mode!r}: use one of {', '.join(ADDRESS_MODES)}")
+    check_choice("address mode", mode, ADDRESS_MODES)
 
 
 def address(index: np.ndarray, size: int, mode: str) -> np.ndarray:
@@ -108,8 +107,7 @@ def sample(
         non-finite ``uv``.
     """
     tex = as_texture(texture)
-    if filter not in FILTERS:
-        raise InputError(f"unknown filter {filter!r}: use one of {', '.join(FILTERS)}")
+    check_choice("filter", filter, FILTERS)
     _check_address(address_mode)
     uv = np.asarray(uv, dtype=np.float64)
     if uv.shape[-1] != 2:
