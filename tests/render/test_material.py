@@ -232,3 +232,25 @@ def test_normal_map_convention_read_from_bake_tag(tmp_path):
     assert normal_map_convention(p) == "directx"
     assert normal_map_convention(save_texture(np.zeros((4, 4, 3)), tmp_path / "plain.png")) == "opengl"
     assert normal_map_convention(None) == "opengl"
+
+
+def test_copies_of_srgb_materials_and_layers_decode_once(rng):
+    import dataclasses
+
+    from reliefkit.render import srgb_to_linear
+
+    texture = Texture(rng.integers(0, 256, (8, 8, 3)).astype(np.uint8))
+    uv = rng.random((50, 2))
+    material = Material(base_color=texture, color_space="srgb", texture_filter="nearest")
+    layer = Layer(texture=texture, color_space="srgb")
+    # copying (as compare does with a scene template's material) must not decode sRGB again
+    for copy in (dataclasses.replace(material, specular=0.1), Material(**{
+            f.name: getattr(material, f.name) for f in dataclasses.fields(material) if f.init})):
+        assert np.array_equal(copy.albedo(uv, None, None, len(uv)), material.albedo(uv, None, None, len(uv)))
+    base = np.zeros((len(uv), 3), np.float32)
+    again = dataclasses.replace(layer, opacity=1.0)
+    assert np.array_equal(again.apply(base, uv, None, None, "nearest"), layer.apply(base, uv, None, None, "nearest"))
+    # and the one decoding is sRGB's
+    texel = np.floor(uv * 8).astype(int).clip(0, 7)
+    expected = srgb_to_linear(texture.data[7 - texel[:, 1], texel[:, 0]])
+    assert np.allclose(material.albedo(uv, None, None, len(uv)), expected, atol=1e-6)

@@ -192,9 +192,12 @@ class Layer:
             # a bump layer's height is data: linear, never sRGB-decoded (CONVENTIONS.md)
             if self.kind == "bump":
                 object.__setattr__(self, "texture", tex.luminance() if tex.channels > 2 else tex)
+                self._samplers["texture"] = _Sampler(self.texture, self.address_mode)
             else:
-                object.__setattr__(self, "texture", decode_color_texture(tex, self.color_space))
-            self._samplers["texture"] = _Sampler(self.texture, self.address_mode)
+                # the field keeps the texture as given and only the sampler reads it decoded, so that
+                # a copy of the layer (dataclasses.replace) does not decode sRGB a second time
+                object.__setattr__(self, "texture", tex)
+                self._samplers["texture"] = _Sampler(decode_color_texture(tex, self.color_space), self.address_mode)
         mask, src = _load(self.mask, "layer mask")
         if src:
             sources["mask"] = src
@@ -390,14 +393,15 @@ class Material:
             tex, src = _load(value, f"material {name}")
             if src:
                 sources[name] = src
-            if tex is not None and name == "base_color":
-                tex = decode_color_texture(tex, self.color_space)
             if tex is not None and name == "height_map" and tex.channels > 2:
                 # an RGB height map means its luminance, as reliefkit.displace and compare read it
                 tex = tex.luminance()
             object.__setattr__(self, name, tex)
             if tex is not None:
-                self._samplers[name] = _Sampler(tex, self.address_mode)
+                # the base colour is decoded for its sampler only (the field keeps what was given),
+                # so that a copy of the material does not decode sRGB a second time
+                read = decode_color_texture(tex, self.color_space) if name == "base_color" else tex
+                self._samplers[name] = _Sampler(read, self.address_mode)
         object.__setattr__(self, "sources", sources)
         layers = tuple(self.layers)
         if not all(isinstance(layer, Layer) for layer in layers):
