@@ -92,10 +92,15 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int64)
-    # a zero-area face has no normal: libigl gives it NaN angles, which would wipe out the normal of
-    # every vertex it touches, so such faces are left out (they would add nothing anyway)
-    f = f[double_areas(v, f) > 0]
     if len(f) == 0:
         return np.zeros_like(v)
     n = igl.per_vertex_normals(v, f, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE)
+    if np.isnan(n).any():
+        # a zero-area face has no normal: libigl gives it NaN angles, which wipe out the normal of every
+        # vertex it touches, so such faces are left out (they add nothing) -- only when there is a NaN,
+        # which keeps the common case at libigl's cost (finding them is as slow again on 1.5M faces)
+        f = f[double_areas(v, f) > 0]
+        if len(f) == 0:
+            return np.zeros_like(v)
+        n = igl.per_vertex_normals(v, f, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE)
     return np.nan_to_num(np.asarray(n, dtype=np.float64), nan=0.0)
