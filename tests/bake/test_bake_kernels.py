@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import igl
 import numpy as np
 import pytest
 
@@ -10,25 +9,8 @@ from reliefkit.bake import _kernels
 from reliefkit.bake._bake import _Low, _Prefetch, encode_tangent
 from reliefkit.bake._high import HighSurface
 from reliefkit.bake._raster import Triangles, rasterize, texel_triangles
+from reliefkit.errors import InputError
 from reliefkit.mesh import Mesh, vertex_normals
-
-
-def test_vertex_normals_equal_libigl_angle_weighting(spot):
-    faces = spot.faces.copy()
-    faces[:3] = faces[:3, [0, 0, 1]]  # three degenerate faces (a repeated corner) add nothing
-    expected = igl.per_vertex_normals(spot.vertices, faces[3:].astype(np.int64),
-                                      igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE)
-    got = _kernels.vertex_normals(spot.vertices, faces)
-    assert got.dtype == np.float32 and got.shape == spot.vertices.shape
-    assert np.abs(got - expected).max() < 1e-6
-    # the core's libigl-based normals, which leave zero-area faces out too
-    assert np.abs(got - vertex_normals(spot.vertices, faces)).max() < 1e-6
-
-
-def test_vertex_normals_of_an_unused_vertex_are_zero():
-    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]], float)
-    got = _kernels.vertex_normals(v, np.array([[0, 1, 2]]))
-    assert np.array_equal(got, [[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 0, 0]])
 
 
 def _numpy_rays(table, face, bary, front, cage):
@@ -96,7 +78,7 @@ def test_prefetch_equals_rasterize_and_vertex_normals(spot, jitter):
     prefetch.start_and_wait()
     assert prefetch.started[0] == 1
     normals, frags = prefetch.result()
-    assert np.array_equal(normals, _kernels.vertex_normals(spot.vertices, spot.faces))
+    assert np.array_equal(normals, vertex_normals(spot.vertices, spot.faces).astype(np.float32))
     want = rasterize(triangles, shape, (10, 40), offsets=offsets)
     for name in ("index", "face", "bary", "inside"):
         assert np.array_equal(getattr(frags, name), getattr(want, name)), name
@@ -124,8 +106,8 @@ def test_kernels_refuse_indices_out_of_range(spot):
     with pytest.raises(IndexError, match="texel index out of range"):
         _kernels.shade_normals(acc, np.array([4]), surface.faces, surface.normals, np.array([0], np.uint32),
                                np.zeros((1, 2), np.float32), np.zeros((1, 10), np.float32), 6, 1e-6, True)
-    with pytest.raises(IndexError, match="vertex index out of range"):
-        _kernels.vertex_normals(spot.vertices[:10], spot.faces)
+    with pytest.raises(InputError, match="faces index vertices 0..9"):
+        vertex_normals(spot.vertices[:10], spot.faces)
     low = _Low(spot, None, center=np.zeros(3), tangent=False)
     with pytest.raises(IndexError, match="LOW face index out of range"):
         low.rays(np.array([spot.n_faces]), np.full((1, 3), 1 / 3, np.float32), 0.01)

@@ -73,3 +73,19 @@ def test_corner_angles_accurate_at_extremes(angle_deg):
     v = np.array([[0, 0, 0], [1, 0, 0], [np.cos(a), np.sin(a), 0]])
     got = corner_angles(v, np.array([[0, 1, 2]]))
     assert got[0, 0] == pytest.approx(a, rel=1e-9)
+
+
+def test_vertex_normals_equal_libigl_angle_weighting(spot):
+    faces = spot.faces.copy()
+    faces[:3] = faces[:3, [0, 0, 1]]  # three degenerate faces (a repeated corner) add nothing
+    expected = igl.per_vertex_normals(spot.vertices, faces[3:].astype(np.int64),
+                                      igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE)
+    got = vertex_normals(spot.vertices, faces)
+    assert got.dtype == np.float64 and got.shape == spot.vertices.shape
+    assert np.abs(got - expected).max() < 1e-12
+
+
+def test_vertex_normals_of_an_unused_vertex_are_zero():
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]], float)
+    got = vertex_normals(v, np.array([[0, 1, 2]]))
+    assert np.array_equal(got, [[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 0, 0]])

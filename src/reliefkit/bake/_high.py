@@ -6,8 +6,8 @@ float32; HIGH is translated to its bounding-box centre first so float32 keeps
 ``primitive_uvs`` (u, v) give P = v0 (1 - u - v) + v1 u + v2 v.
 
 HIGH's normal at a hit is its *smooth* normal (angle-weighted vertex normals of the
-welded mesh -- libigl's weighting, computed by :func:`._kernels.vertex_normals` so
-that it can run beside the BVH build -- interpolated with the hit's barycentrics,
+welded mesh -- libigl's weighting, :func:`reliefkit.mesh.vertex_normals`, whose
+kernel the bake runs beside the BVH build -- interpolated with the hit's barycentrics,
 then normalised), as
 Blender's baker uses for smooth-shaded meshes -- not the face normal that
 ``cast_rays`` returns.
@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mesh import Mesh
+from ..mesh import Mesh, vertex_normals
 from . import _kernels
 
 __all__ = ["HighSurface"]
@@ -40,7 +40,8 @@ class HighSurface:
         self.center = (lo + hi) / 2.0
         # int32 corners: half the gather traffic of int64 when looking up hit faces
         self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int32)
-        self._normals: np.ndarray | None = _kernels.vertex_normals(mesh.vertices, self.faces) if normals else None
+        self._normals: np.ndarray | None = (vertex_normals(mesh.vertices, self.faces).astype(np.float32)
+                                            if normals else None)
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(
             o3d.core.Tensor.from_numpy(np.ascontiguousarray(mesh.vertices - self.center, dtype=np.float32)),

@@ -24,7 +24,10 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["vertex_normals", "raster_rows", "low_rays", "hit_normals", "encode_tangents", "shade_normals",
+# the core's kernel (importing it also loads numba's registries, see reliefkit.mesh._kernels)
+from ..mesh._kernels import angle_weighted_normals
+
+__all__ = ["raster_rows", "low_rays", "hit_normals", "encode_tangents", "shade_normals",
            "accumulate_hits", "ao_rays", "prefetch"]
 
 _NO_FACE = np.int32(np.iinfo(np.int32).max)
@@ -32,62 +35,6 @@ MISS = np.uint32(4294967295)  # Open3D's primitive id of a miss
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
-# numba imports its typing and lowering registries (numpy's, scipy.linalg for BLAS, ...) on the
-# first call of any kernel, ~0.3 s: done here, it is part of importing reliefkit.bake (as loading
-# open3d is), and the first bake of a process pays only the loading of its kernels from the cache
-numba.core.registry.cpu_target.target_context.refresh()
-
-
-@_jit
-def _vertex_normals(vertices, faces, out):
-    # libigl's PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE (CONVENTIONS.md): the unit face normal weighted
-    # by the corner's angle, summed per vertex, normalised; float64 throughout, so it equals libigl's
-    # to ~1e-15 (tests/bake/test_bake_kernels.py)
-    acc = np.zeros((vertices.shape[0], 3))
-    for f in range(faces.shape[0]):
-        i = faces[f, 0]
-        j = faces[f, 1]
-        k = faces[f, 2]
-        ax, ay, az = vertices[i, 0], vertices[i, 1], vertices[i, 2]
-        bx, by, bz = vertices[j, 0], vertices[j, 1], vertices[j, 2]
-        cx, cy, cz = vertices[k, 0], vertices[k, 1], vertices[k, 2]
-        abx, aby, abz = bx - ax, by - ay, bz - az
-        acx, acy, acz = cx - ax, cy - ay, cz - az
-        bcx, bcy, bcz = cx - bx, cy - by, cz - bz
-        nx = aby * acz - abz * acy
-        ny = abz * acx - abx * acz
-        nz = abx * acy - aby * acx
-        length = math.sqrt(nx * nx + ny * ny + nz * nz)
-        if length == 0.0:
-            continue  # a degenerate face has no normal and adds nothing
-        nx /= length
-        ny /= length
-        nz /= length
-        lab = math.sqrt(abx * abx + aby * aby + abz * abz)
-        lac = math.sqrt(acx * acx + acy * acy + acz * acz)
-        lbc = math.sqrt(bcx * bcx + bcy * bcy + bcz * bcz)
-        wa = math.acos(min(1.0, max(-1.0, (abx * acx + aby * acy + abz * acz) / (lab * lac))))
-        wb = math.acos(min(1.0, max(-1.0, -(abx * bcx + aby * bcy + abz * bcz) / (lab * lbc))))
-        wc = math.acos(min(1.0, max(-1.0, (acx * bcx + acy * bcy + acz * bcz) / (lac * lbc))))
-        acc[i, 0] += wa * nx
-        acc[i, 1] += wa * ny
-        acc[i, 2] += wa * nz
-        acc[j, 0] += wb * nx
-        acc[j, 1] += wb * ny
-        acc[j, 2] += wb * nz
-        acc[k, 0] += wc * nx
-        acc[k, 1] += wc * ny
-        acc[k, 2] += wc * nz
-    for v in range(acc.shape[0]):
-        length = math.sqrt(acc[v, 0] ** 2 + acc[v, 1] ** 2 + acc[v, 2] ** 2)
-        if length > 0.0:
-            out[v, 0] = acc[v, 0] / length
-            out[v, 1] = acc[v, 1] / length
-            out[v, 2] = acc[v, 2] / length
-        else:
-            out[v, 0] = 0.0
-            out[v, 1] = 0.0
-            out[v, 2] = 0.0
 
 
 def _check_index(index: np.ndarray, n: int, what: str) -> np.ndarray:
@@ -107,28 +54,6 @@ def _offsets(offsets: np.ndarray | None, rows, w: int) -> tuple[np.ndarray, bool
         raise ValueError(f"offsets must have shape (rows, W, 2) = ({int(rows[1]) - int(rows[0])}, {int(w)}, 2), "
                          f"got {off.shape}")
     return off, True
-
-
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Angle-weighted unit vertex normals (libigl's ANGLE weighting), shape (n, 3), float32.
-
-    Parameters
-    ----------
-    vertices : ndarray of shape (n, 3)
-        Positions, converted to float64.
-    faces : ndarray of shape (m, 3)
-        Vertex indices, converted to int32.
-
-    Returns
-    -------
-    ndarray of shape (n, 3), float32
-        Zero for a vertex of degenerate faces only (or of none).
-    """
-    out = np.empty((len(vertices), 3), np.float32)
-    faces = np.ascontiguousarray(faces, np.int32)
-    _check_index(faces.ravel(), len(vertices), "vertex")
-    _vertex_normals(np.ascontiguousarray(vertices, np.float64), faces, out)
-    return out
 
 
 @_jit
@@ -453,7 +378,7 @@ def accumulate_hits(idx: np.ndarray, t: np.ndarray, face: np.ndarray, reach: np.
 def _prefetch(started, vertices, faces, normals, tri, inverse, altitude, ok, r0, r1, w, offsets, jitter, reach,
               inside_eps, overlap_eps, count_overlap):
     started[0] = 1
-    _vertex_normals(vertices, faces, normals)
+    angle_weighted_normals(vertices, faces, normals)
     return _raster_rows(tri, inverse, altitude, ok, r0, r1, w, offsets, jitter, reach, inside_eps, overlap_eps,
                         count_overlap)
 

@@ -1,0 +1,77 @@
+"""The core's compiled kernels (numba): free of the GIL, so a stage can run them beside Open3D.
+
+Open3D builds its ray-casting index on one core while holding the GIL; the bake
+computes HIGH's vertex normals meanwhile on the other core with this module's
+kernel (``reliefkit.bake._kernels``), and :func:`reliefkit.mesh.vertex_normals`
+uses the same kernel, so there is one implementation of the normals. Importing
+this module imports numba (lazily, from the functions that need it: ``import
+reliefkit`` does not).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = ["angle_weighted_normals"]
+
+# numba imports its typing and lowering registries (numpy's, scipy.linalg for BLAS, ...) on the
+# first call of any kernel, ~0.3 s: done here, it is part of importing the kernels (as loading
+# open3d is), and a first call pays only the loading of its kernel from the cache
+numba.core.registry.cpu_target.target_context.refresh()
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def angle_weighted_normals(vertices, faces, out):
+    # libigl's PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE (CONVENTIONS.md): the unit face normal weighted
+    # by the corner's angle, summed per vertex, normalised, into ``out`` (float32 or float64); float64
+    # throughout, so it equals libigl's to ~1e-15 (tests/mesh/test_normals.py). A zero-area face has
+    # no normal and adds nothing (libigl would spread NaN from it); a vertex of none gets (0, 0, 0).
+    # Faces are not bounds-checked here: callers do it
+    acc = np.zeros((vertices.shape[0], 3))
+    for f in range(faces.shape[0]):
+        i = faces[f, 0]
+        j = faces[f, 1]
+        k = faces[f, 2]
+        ax, ay, az = vertices[i, 0], vertices[i, 1], vertices[i, 2]
+        bx, by, bz = vertices[j, 0], vertices[j, 1], vertices[j, 2]
+        cx, cy, cz = vertices[k, 0], vertices[k, 1], vertices[k, 2]
+        abx, aby, abz = bx - ax, by - ay, bz - az
+        acx, acy, acz = cx - ax, cy - ay, cz - az
+        bcx, bcy, bcz = cx - bx, cy - by, cz - bz
+        nx = aby * acz - abz * acy
+        ny = abz * acx - abx * acz
+        nz = abx * acy - aby * acx
+        length = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if length == 0.0:
+            continue  # a degenerate face has no normal and adds nothing
+        nx /= length
+        ny /= length
+        nz /= length
+        lab = math.sqrt(abx * abx + aby * aby + abz * abz)
+        lac = math.sqrt(acx * acx + acy * acy + acz * acz)
+        lbc = math.sqrt(bcx * bcx + bcy * bcy + bcz * bcz)
+        wa = math.acos(min(1.0, max(-1.0, (abx * acx + aby * acy + abz * acz) / (lab * lac))))
+        wb = math.acos(min(1.0, max(-1.0, -(abx * bcx + aby * bcy + abz * bcz) / (lab * lbc))))
+        wc = math.acos(min(1.0, max(-1.0, (acx * bcx + acy * bcy + acz * bcz) / (lac * lbc))))
+        acc[i, 0] += wa * nx
+        acc[i, 1] += wa * ny
+        acc[i, 2] += wa * nz
+        acc[j, 0] += wb * nx
+        acc[j, 1] += wb * ny
+        acc[j, 2] += wb * nz
+        acc[k, 0] += wc * nx
+        acc[k, 1] += wc * ny
+        acc[k, 2] += wc * nz
+    for v in range(acc.shape[0]):
+        length = math.sqrt(acc[v, 0] ** 2 + acc[v, 1] ** 2 + acc[v, 2] ** 2)
+        if length > 0.0:
+            out[v, 0] = acc[v, 0] / length
+            out[v, 1] = acc[v, 1] / length
+            out[v, 2] = acc[v, 2] / length
+        else:
+            out[v, 0] = 0.0
+            out[v, 1] = 0.0
+            out[v, 2] = 0.0
