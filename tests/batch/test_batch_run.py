@@ -137,6 +137,27 @@ def test_run_batch_interrupt_keeps_finished_jobs(plan):
     assert sorted(r.status for r in batch.results) == ["done", "done", "skipped"]
 
 
+def test_run_batch_interrupt_right_after_recording_a_job_reports_it_done(plan, monkeypatch):
+    # the window a SIGTERM hit in CI: the job is hashed into the manifest, its result not yet reported
+    record = Manifest.record
+
+    def record_then_interrupt(self, *args, **kwargs):
+        record(self, *args, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Manifest, "record", record_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(plan, processes=1)
+    recorded = set(Manifest(plan.output).entries)
+    statuses = {j["name"]: j["status"] for j in json.loads((plan.output / "batch.json").read_text())["jobs"]}
+    assert len(recorded) == 1
+    assert {n for n, s in statuses.items() if s == "done"} == recorded
+    assert sorted(statuses.values()) == ["done", "interrupted", "interrupted"]
+    monkeypatch.undo()
+    batch = run_batch(plan, processes=2)
+    assert {r.name for r in batch.results if r.status == "skipped"} == recorded
+
+
 def test_run_batch_stage_warnings_go_to_the_report(tmp_path, toy_type, toy_assets):
     plan = load_jobs(tmp_path, '[[jobs]]\ntype = "toy"\nname = "w"\nsrc = "assets/a.txt"\nwarn = "UVs overlap"\n')
     (result,) = run_batch(plan, processes=1).results

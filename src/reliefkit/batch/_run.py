@@ -242,6 +242,7 @@ def run_batch(
     except KeyboardInterrupt:
         if executor is not None:
             executor.interrupt()
+        _adopt_recorded(to_run, keys, manifest, results)
         atomic_write_text(output / BATCH_JSON, _dumps(snapshot(description, "interrupted").to_dict()))
         raise
     finally:
@@ -250,6 +251,26 @@ def run_batch(
     batch = snapshot(description)
     atomic_write_text(output / BATCH_JSON, _dumps(batch.to_dict()))
     return batch
+
+
+def _adopt_recorded(jobs: list[Job], keys: dict[str, str], manifest: Manifest, results: dict[str, JobResult]) -> None:
+    """After an interrupt, report as done the jobs the manifest recorded but the batch had not reported yet.
+
+    The interrupt (Ctrl-C, SIGTERM) can land anywhere, also between hashing a
+    job's outputs into the manifest and adding its result, or in the middle of
+    writing the manifest. An entry with outputs under this run's key was
+    recorded in this run (jobs to redo lose theirs before anything runs), so
+    its outputs are whole: batch.json must say ``done`` and the manifest on
+    disk must hold it, or the two would disagree about the job.
+    """
+    for job in jobs:
+        entry = manifest.entries.get(job.name) or {}
+        if job.name not in results and entry.get("outputs") and entry.get("key") == keys.get(job.name):
+            results[job.name] = JobResult(
+                name=job.name, type=job.type, status="done", outputs=tuple(manifest.outputs_of(job.name)),
+                seconds=float(entry.get("seconds", 0.0)),
+            )
+    manifest.save()
 
 
 def _clear_tiles_of(job: Job) -> None:
