@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from _compare_shapes import bumpy_sphere as make_bumpy_sphere
 
 from reliefkit.mesh import Mesh
 
@@ -23,3 +24,9 @@ def sphere_mesh(icosphere):
         return Mesh(v * radius + np.asarray(centre, float), f)
 
     return make
+
+
+@pytest.fixture(scope="session")
+def bumpy_sphere():
+    """A unit sphere with strong egg-crate bumps (its mesh and height map, ``_compare_shapes.bumpy_sphere``)."""
+    return make_bumpy_sphere()

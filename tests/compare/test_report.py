@@ -61,10 +61,23 @@ def test_compare_files_one_record_per_sweep_point_with_all_parameters(report):
     assert rec["params"]["settings"]["amplitude"] == 0.1
     assert rec["params"]["settings"]["camera_elevation"] == pytest.approx(30.0)
     assert {"camera", "lights", "ground", "bump_path", "disp_path", "texture_shape"} <= set(rec["params"])
-    assert set(rec["metrics"]) == {"silhouette", "cast_shadow", "self_shadow", "averted", "image", "grazing",
-                                   "attribution"}
+    assert set(rec["metrics"]) == {"silhouette", "cast_shadow", "self_shadow", "averted", "terminator", "image",
+                                   "grazing", "attribution"}
     assert "fix_removed_share" in rec["metrics"]["averted"]
+    # the terminator keys are stable: present in every record, with or without a terminator in view
+    assert rec["metrics"]["terminator"]["step_fixed"] is not None
+    for group in ("cast_shadow", "self_shadow", "averted", "terminator"):
+        assert [r["light"] for r in rec["metrics"][group]["per_light"]] == [0]
     assert doc["inputs"]["height"].endswith("brick.png")
+
+
+def test_compare_files_report_table_has_terminator_jump(report):
+    out, _ = report
+    text = (out / "report.html").read_text()
+    for key in ("terminator.step_bump", "terminator.ratio_step", "terminator.fix_reduction_step"):
+        assert f">{key}<" in text
+    # one light: its per-light record repeats the top-level keys and gets no rows of its own
+    assert "per_light" not in text
 
 
 def test_compare_files_envelope_over_ratio_and_view_angle(report):
@@ -105,3 +118,17 @@ def test_report_opens_in_headless_chromium(report, tmp_path):
     assert img.std() > 0.05
     assert len(np.unique((img * 255).astype(np.uint8).reshape(-1, 3), axis=0)) > 200
     shutil.rmtree(tmp_path / "profile", ignore_errors=True)
+
+
+def test_report_rows_list_each_light_when_there_are_several():
+    from reliefkit.compare._report import _scalar_rows
+
+    def record(pixels):
+        per = [{"light": i, "pixels": p, "rate": None} for i, p in enumerate(pixels)]
+        return {"metrics": {"self_shadow": {"pixels": pixels[0], "rate": None, "per_light": per}}}
+
+    rows = dict(_scalar_rows([record([3, 7]), record([4])]))
+    assert rows["self_shadow.pixels"] == [3, 4]
+    assert rows["self_shadow.per_light.1.pixels"] == [7, None]  # the second record has one light
+    assert rows["self_shadow.per_light.0.rate"] == [None, None]
+    assert not any(k.endswith(".light") for k in rows)

@@ -9,7 +9,6 @@ import pytest
 from _compare_shapes import grid_plane
 
 from reliefkit.compare import compare, evaluate, terminator_factor
-from reliefkit.mesh import sphere
 from reliefkit.render import Camera, DirectionalLight, Material, Scene, SceneObject, render
 
 H_BUMP, SIGMA = 0.5, 0.12      # Gaussian bump: height and width, mesh units
@@ -68,15 +67,6 @@ def test_averted_metric_gaussian_bump_has_none_on_a_lit_plane(gaussian_pair):
     back_d = (rd.object_id >= 0) & (rd.n_dot_l_shading[..., 0] <= 0)
     assert back_b.sum() > 0 and back_d.sum() > 0
     assert m["true_pixels"] <= 0.2 * back_d.sum()
-
-
-@pytest.fixture(scope="module")
-def bumpy_sphere():
-    """A sphere with strong sinusoidal bumps, lit from the side, seen from the front."""
-    rows, cols = 64, 128
-    r, c = np.mgrid[0:rows, 0:cols]
-    height = (0.5 + 0.5 * np.sin(2 * np.pi * 12 * (c + 0.5) / cols) * np.sin(2 * np.pi * 6 * (r + 0.5) / rows))
-    return sphere(radius=1.0).tessellate(48, 24), height.astype(np.float32)
 
 
 def test_averted_metric_bumpy_sphere_only_near_terminator(bumpy_sphere):

@@ -41,10 +41,11 @@ def compare_command(
     ground: Annotated[bool, typer.Option("--ground/--no-ground", help="Ground plane that receives the cast shadows.")] = True,
     specular: Annotated[float, typer.Option("--specular", help="Blinn-Phong weight of the object's material.")] = 0.0,
     base_color: Annotated[Optional[str], typer.Option("--base-color", help="Linear albedo r,g,b of the object.")] = None,
-    key_light: Annotated[int, typer.Option("--key-light", help="Index of the light the shadow metrics use (with --scene).")] = 0,
+    key_light: Annotated[int, typer.Option("--key-light", help="Index of the key light in --scene's lights: the shadow and N.L metrics' top-level values (every light also gets per_light values).")] = 0,
     angle_bins: Annotated[int, typer.Option("--angle-bins", help="Bins of the error-by-view-angle curve over 0..90 deg.")] = 9,
     supersample: Annotated[int, typer.Option("--supersample", help="Samples per pixel side.")] = 1,
     terminator_fix: Annotated[bool, typer.Option("--terminator-fix", help="Apply Chiang et al.'s shadow-terminator term to the bump path.")] = False,
+    terminator_band: Annotated[int, typer.Option("--terminator-band", help="Half-width, pixels, of the band around the coarse terminator where the terminator jump is measured.")] = 3,
     grazing_angle: Annotated[float, typer.Option("--grazing-angle", help="View angle (deg from the coarse normal) counted as grazing.")] = 60.0,
     scheme: Annotated[str, typer.Option("--scheme", help="Subdivision before displacement: midpoint or loop.")] = "midpoint",
     disp_normals: Annotated[str, typer.Option("--disp-normals", help="Displacement path shading: relief (over LOW's smooth normals) or geometric.")] = "relief",
@@ -64,7 +65,7 @@ def compare_command(
                          supersample=supersample, terminator_fix=terminator_fix, grazing_angle=grazing_angle,
                          scheme=scheme, disp_normals=disp_normals,
                          normal_map_y=normal_map_y or normal_map_convention(normal_map), level=level, max_edge=None if level is not None else max_edge,
-                         key_light=key_light, angle_bins=angle_bins)
+                         key_light=key_light, angle_bins=angle_bins, terminator_band=terminator_band)
     if base_color is not None:
         options["base_color"] = parse_numbers(base_color, 3, "--base-color", hint=_XYZ)
     if camera is not None:
@@ -87,10 +88,16 @@ def compare_command(
         f"{len(doc['records'])} comparison(s); last: silhouette {last['silhouette']['pixels']} px, "
         f"cast shadow 1-IoU {last['cast_shadow']['one_minus_iou']:.3g}, "
         f"self-shadow rate {last['self_shadow']['rate']:.3g}, averted rate {last['averted']['rate']:.3g}, "
+        f"terminator step ratio {_number(last.get('terminator', {}).get('ratio_step'))}, "
         f"RMSE {last['image']['rmse']:.3g}, FLIP {last['image']['flip_mean']:.3g} "
         f"-> {Path(out) / 'report.html'}",
         highlight=False,
     )
+
+
+def _number(value) -> str:
+    """A metric for the summary line; metrics.json writes infinity and NaN as null."""
+    return "n/a" if value is None else f"{value:.3g}"
 
 
 def register(app: typer.Typer) -> None:

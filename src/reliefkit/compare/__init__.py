@@ -9,15 +9,16 @@ metric is defined in docs/metrics.md.
 
 # metric modules register in this order; attribution comes last because it
 # reads the masks of the others
-from . import _geometry_metrics, _shading_metrics, _image_metrics  # noqa: F401  (registration)
+from . import _geometry_metrics, _shading_metrics, _terminator_metrics, _image_metrics  # noqa: F401  (registration)
 from ._compare import ComparisonResult, compare, compare_sweep, evaluate, json_safe, texel_length
 from ._context import MetricContext, luminance, srgb_encode
 from ._contours import contour_distance, perimeter
 from ._image_metrics import ATTRIBUTION_ORDER, attribution_labels
-from ._registry import evaluate_metrics, get_metric, metric_names, register_metric
+from ._registry import evaluate_metrics, get_metric, metric_names, per_light, register_metric
 from ._report import METRICS_SCHEMA_VERSION, compare_files
 from ._scenes import CompareSettings, Surfaces, build_scenes
 from ._shading_metrics import terminator_factor
+from ._terminator_metrics import luminance_gradient, terminator_band
 from ._sweep import (
     SWEEP_PARAMETERS,
     Envelope,
@@ -51,6 +52,9 @@ __all__ = [
     "height_wavelength",
     "texel_length",
     "terminator_factor",
+    "terminator_band",
+    "luminance_gradient",
+    "per_light",
     "attribution_labels",
     "ATTRIBUTION_ORDER",
     "contour_distance",

@@ -93,6 +93,7 @@ def evaluate(
     light: int = 0,
     grazing_angle: float = 60.0,
     angle_bins: int = 9,
+    terminator_band: int = 3,
     metrics: list[str] | None = None,
 ) -> ComparisonResult:
     """Run the metrics on two renders of the same scene.
@@ -109,7 +110,7 @@ def evaluate(
         (rows, columns) of the texture the uv shift is counted in (default: the height map's).
     light : int
         Key light index.
-    grazing_angle, angle_bins :
+    grazing_angle, angle_bins, terminator_band :
         See :class:`MetricContext`.
     metrics : list of str, optional
         Names of registered metrics (default: all).
@@ -126,7 +127,7 @@ def evaluate(
     h = _one_channel(None if height is None else as_texture(height))
     ctx = MetricContext(bump=bump, disp=disp, bump_image=bump_image, height=None if h is None else h.data,
                         scale=scale, midlevel=midlevel, texture_shape=texture_shape, light=light,
-                        grazing_angle=grazing_angle, angle_bins=angle_bins)
+                        grazing_angle=grazing_angle, angle_bins=angle_bins, terminator_band=terminator_band)
     t0 = time.perf_counter()
     values = evaluate_metrics(ctx, metrics)
     return ComparisonResult(metrics=values, context=ctx, seconds={"metrics": time.perf_counter() - t0})
@@ -264,7 +265,7 @@ def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *
     t2 = time.perf_counter()
     result = evaluate(rb, rd, bump_image=fixed, height=surfaces.height, scale=s.amplitude, midlevel=s.midlevel,
                       texture_shape=source.texture_shape(), light=s.key_light, grazing_angle=s.grazing_angle,
-                      angle_bins=s.angle_bins, metrics=metrics)
+                      angle_bins=s.angle_bins, terminator_band=s.terminator_band, metrics=metrics)
     params = {
         "settings": s.to_dict(),
         "sweep": dict(point),

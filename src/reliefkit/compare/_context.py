@@ -7,7 +7,8 @@ Conventions (docs/metrics.md):
   :func:`reliefkit.render.render` with the same camera, lights and materials.
 - Object pixels are those with ``object_id >= 0``; ground pixels ``object_id == -2``.
 - Light-related metrics use one light, the *key light* (index ``light``,
-  default 0): its shadow mask and its N.L buffers.
+  default 0): its shadow mask and its N.L buffers; :meth:`MetricContext.for_light`
+  gives the same pair seen through another light (the ``per_light`` records).
 - Image metrics compare *display-encoded* images: linear radiance clipped to
   [0, 1] and encoded with the sRGB transfer curve, so errors are in display
   units with data range 1 (what a viewer sees, and what FLIP's LDR mode expects).
@@ -15,6 +16,7 @@ Conventions (docs/metrics.md):
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -66,6 +68,9 @@ class MetricContext:
         angle or more form the *grazing* mask of the attribution.
     angle_bins : int
         Number of equal bins over [0, 90] degrees for the angle-binned error curve.
+    terminator_band : int
+        Half-width, pixels, of the band around the coarse terminator in which
+        the terminator jump is measured.
     """
 
     bump: Any
@@ -78,6 +83,7 @@ class MetricContext:
     texture_shape: tuple[int, int] | None = None
     grazing_angle: float = 60.0
     angle_bins: int = 9
+    terminator_band: int = 3
 
     def __post_init__(self) -> None:
         sb, sd = np.shape(self.bump.image), np.shape(self.disp.image)
@@ -86,9 +92,11 @@ class MetricContext:
                 f"the bump render is {sb[1]}x{sb[0]} px but the displacement render is {sd[1]}x{sd[0]}: "
                 "render both with the same camera"
             )
-        n_lights = np.shape(self.bump.shadow)[-1] if np.ndim(self.bump.shadow) == 3 else 1
+        n_lights = self.n_lights
         if not 0 <= int(self.light) < max(n_lights, 1):
             raise InputError(f"light index {self.light} is out of range: the scene has {n_lights} light(s)")
+        if int(self.terminator_band) != self.terminator_band or not 0 <= self.terminator_band <= 64:
+            raise InputError(f"terminator_band must be a whole number of pixels in 0..64, got {self.terminator_band!r}")
         if not 0.0 < float(self.grazing_angle) < 90.0:
             raise InputError(f"grazing_angle must be in (0, 90) degrees, got {self.grazing_angle}")
         if int(self.angle_bins) < 1:
@@ -107,6 +115,15 @@ class MetricContext:
     @property
     def shape(self) -> tuple[int, int]:
         return tuple(np.shape(self.bump.image)[:2])
+
+    @property
+    def n_lights(self) -> int:
+        """Number of lights in the renders (the last axis of the per-light buffers)."""
+        return int(np.shape(self.bump.shadow)[-1]) if np.ndim(self.bump.shadow) == 3 else 1
+
+    def for_light(self, light: int) -> "MetricContext":
+        """This context with ``light`` as the key light (the same renders, its own cached masks)."""
+        return self if light == self.light else dataclasses.replace(self, light=light)
 
     # -- masks -------------------------------------------------------------------
     @cached_property

@@ -9,7 +9,7 @@ import numpy as np
 
 from ._context import MetricContext
 from ._contours import contour_length, curve_distance, mask_contours
-from ._registry import register_metric
+from ._registry import per_light, register_metric
 
 __all__ = ["silhouette_metric", "cast_shadow_metric", "mask_overlap"]
 
@@ -64,6 +64,7 @@ def silhouette_metric(ctx: MetricContext) -> dict:
 
 
 @register_metric("cast_shadow")
+@per_light
 def cast_shadow_metric(ctx: MetricContext) -> dict:
     """Key-light shadow masks on the ground, over ground pixels seen in both renders.
 

@@ -34,6 +34,7 @@ SWEEP_PLOT_KEYS = (
     ("cast shadow: border roughness", ("cast_shadow.border_roughness",)),
     ("self-shadowing: missed rate", ("self_shadow.rate",)),
     ("light-averted normals", ("averted.rate", "averted.leaked_energy")),
+    ("terminator step: bump / disp", ("terminator.ratio_step", "terminator.ratio_step_fixed")),
     ("image: RMSE and mean FLIP", ("image.rmse", "image.flip_mean")),
     ("image: SSIM", ("image.ssim",)),
     ("uv shift vs parallax (texels)", ("grazing.uv_shift_median_texels", "grazing.parallax_median_texels")),

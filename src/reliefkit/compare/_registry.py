@@ -8,13 +8,14 @@ a record's ``metrics`` (docs/metrics.md lists every key).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Iterable
 from typing import Any
 
 from ..errors import InputError
 from ._context import MetricContext
 
-__all__ = ["register_metric", "metric_names", "get_metric", "evaluate_metrics", "MetricFunction"]
+__all__ = ["register_metric", "per_light", "metric_names", "get_metric", "evaluate_metrics", "MetricFunction"]
 
 MetricFunction = Callable[[MetricContext], dict[str, Any]]
 
@@ -39,6 +40,25 @@ def register_metric(name: str) -> Callable[[MetricFunction], MetricFunction]:
         return fn
 
     return decorator
+
+
+def per_light(fn: MetricFunction) -> MetricFunction:
+    """Decorator for a metric of one light: its values for the key light, plus ``per_light``.
+
+    ``per_light`` is a list with one record per light of the scene, in the
+    scene's order: the metric's keys for that light as the key light, and
+    ``light`` (its index). The top-level keys stay the key light's, so
+    records written before per-light values existed read the same.
+    """
+
+    @functools.wraps(fn)
+    def metric(ctx: MetricContext) -> dict[str, Any]:
+        out = fn(ctx)
+        records = [dict(out if i == ctx.light else fn(ctx.for_light(i)), light=i) for i in range(ctx.n_lights)]
+        out["per_light"] = records
+        return out
+
+    return metric
 
 
 def metric_names() -> tuple[str, ...]:

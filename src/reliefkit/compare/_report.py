@@ -178,25 +178,38 @@ def _fmt(v) -> str:
     return html.escape(str(v))
 
 
-def _scalar_rows(records: list[dict]) -> list[tuple[str, list]]:
+def _metric_keys(values: dict, prefix: str) -> list[str]:
+    """Dotted keys of a metric's scalars; ``per_light`` records as ``prefix.per_light.I.key`` for several lights."""
     keys: list[str] = []
-    for group, values in records[0]["metrics"].items():
-        for k, v in values.items():
-            if isinstance(v, (int, float)) or v is None:
-                keys.append(f"{group}.{k}")
-            elif isinstance(v, dict):
-                keys.extend(f"{group}.{k}.{kk}" for kk, vv in v.items() if isinstance(vv, (int, float)))
-    rows = []
-    for key in keys:
-        parts = key.split(".")
-        vals = []
-        for r in records:
-            v = r["metrics"]
-            for p in parts:
-                v = v.get(p) if isinstance(v, dict) else None
-            vals.append(v)
-        rows.append((key, vals))
-    return rows
+    for k, v in values.items():
+        if isinstance(v, (int, float)) or v is None:
+            keys.append(f"{prefix}.{k}")
+        elif isinstance(v, dict):
+            keys.extend(f"{prefix}.{k}.{kk}" for kk, vv in v.items() if isinstance(vv, (int, float)))
+        elif k == "per_light" and len(v) > 1:
+            # one light: its record repeats the top-level keys, so only several lights get rows
+            for i, rec in enumerate(v):
+                keys.extend(f"{prefix}.per_light.{i}.{kk}" for kk, vv in rec.items()
+                            if kk != "light" and (isinstance(vv, (int, float)) or vv is None))
+    return keys
+
+
+def _lookup(metrics: dict, key: str):
+    """The value at a dotted key of ``_metric_keys`` (list items by index), None where it is missing."""
+    v = metrics
+    for p in key.split("."):
+        if isinstance(v, dict):
+            v = v.get(p)
+        elif isinstance(v, list) and p.isdigit() and int(p) < len(v):
+            v = v[int(p)]
+        else:
+            return None
+    return v
+
+
+def _scalar_rows(records: list[dict]) -> list[tuple[str, list]]:
+    keys = [k for group, values in records[0]["metrics"].items() for k in _metric_keys(values, group)]
+    return [(key, [_lookup(r["metrics"], key) for r in records]) for key in keys]
 
 
 def _point_label(r: dict) -> str:
@@ -229,6 +242,13 @@ def write_report(doc: dict, files: dict[str, bytes]) -> str:
                      f"path: it removes <b>{_fmt(100 * share if share is not None else None)}%</b> of the energy "
                      "wrongly received by light-averted bump normals (error 5): leaked energy "
                      f"{_fmt(averted.get('leaked_energy_unfixed'))} &rarr; {_fmt(averted.get('leaked_energy'))}.</p>")
+    term = records[main]["metrics"].get("terminator", {})
+    if term.get("available"):
+        fixed = ("" if term.get("step_fixed") is None else
+                 f"; with the fix {_fmt(term['step_fixed'])} (ratio {_fmt(term.get('ratio_step_fixed'))})")
+        parts.append("<p>Terminator jump (luminance step across the coarse terminator, averaged along it): "
+                     f"bump path {_fmt(term['step_bump'])}, displacement {_fmt(term['step_disp'])} "
+                     f"(ratio <b>{_fmt(term['ratio_step'])}</b>){fixed}.</p>")
     parts.append("<h2>Renders</h2><div class='row'>")
     for key, title in _PICTURES:
         parts.append(f"<figure>{_img(files, f'p{main:02d}_{key}.png', 'px', title)}<figcaption>{title}"

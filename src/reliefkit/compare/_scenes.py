@@ -67,7 +67,13 @@ class CompareSettings:
         Also render the bump path with Chiang, Li & Burley's (2019) shadowing
         term (``Material.terminator_fix``); the metrics then use that image.
     key_light : int
-        Light whose shadows and N.L the metrics use.
+        Index into the scene's lights of the key light, whose shadows and N.L
+        the metrics' top-level keys use (every light also gets a ``per_light``
+        record). Without a scene template the only light is the key light
+        (``light_azimuth``, ``light_elevation``); light sweeps move the key light.
+    terminator_band : int
+        Half-width, pixels, of the band around the coarse terminator
+        (N_g.L = 0) in which the terminator jump is measured.
     grazing_angle : float
         View angle (degrees from the coarse normal) from which pixels count as grazing.
     angle_bins : int
@@ -110,6 +116,7 @@ class CompareSettings:
     supersample: int = 1
     terminator_fix: bool = False
     key_light: int = 0
+    terminator_band: int = 3
     grazing_angle: float = 60.0
     angle_bins: int = 9
     scheme: str = "midpoint"

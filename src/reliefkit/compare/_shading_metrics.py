@@ -10,7 +10,7 @@ import numpy as np
 
 from ._context import MetricContext, luminance
 from ._geometry_metrics import _ratio
-from ._registry import register_metric
+from ._registry import per_light, register_metric
 
 __all__ = [
     "self_shadow_metric",
@@ -36,6 +36,7 @@ def leaked_energy(luma_b: np.ndarray, luma_d: np.ndarray, mask: np.ndarray, obj_
 
 
 @register_metric("self_shadow")
+@per_light
 def self_shadow_metric(ctx: MetricContext) -> dict:
     """Pixels D's geometry shadows (facing the key light) that B lights (N'.L > 0, unoccluded).
 
@@ -55,6 +56,7 @@ def self_shadow_metric(ctx: MetricContext) -> dict:
 
 
 @register_metric("averted")
+@per_light
 def averted_metric(ctx: MetricContext) -> dict:
     """Bump normals facing the key light where the coarse or the true normal faces away.
 
