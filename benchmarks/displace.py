@@ -7,6 +7,11 @@ floor a C++ library sets for the work.
 
     python benchmarks/displace.py            # levels 4 and 5, midpoint and loop
     python benchmarks/displace.py --level 4 --scheme loop
+    python benchmarks/displace.py --load-ply  # load_mesh of HIGH (level 4, 1,499,136 triangles) as binary PLY
+
+``--load-ply`` writes HIGH (midpoint level 4, as benchmarks/bake.py makes it) as
+binary PLY with and without UVs, then times ``load_mesh`` (the vectorised PLY
+reader) against the general trimesh path it falls back to, best of ``--repeat``.
 """
 
 from __future__ import annotations
@@ -67,12 +72,46 @@ def child(level: int, scheme: str) -> dict:
     }
 
 
+def load_ply(level: int, repeat: int) -> None:
+    import tempfile
+
+    import skimage.data
+
+    import reliefkit as rk
+    from reliefkit.displace import DisplaceSettings, displace
+    from reliefkit.mesh._io import _load_trimesh
+    from reliefkit.textures import as_texture
+
+    low = rk.load_mesh(ROOT / "tests" / "data" / "spot.obj")
+    settings = DisplaceSettings(scale=0.01, scheme="midpoint", level=level)
+    high = displace(low, height=as_texture(skimage.data.brick()), settings=settings).mesh
+    _load_trimesh(ROOT / "tests" / "data" / "spot.obj")  # import trimesh before timing
+    print(f"{'file':>14} {'MB':>6} {'faces':>11} {'load_mesh s':>12} {'trimesh path s':>15}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, mesh in (("with UVs", high), ("without UVs", high.replace(uvs=None, uv_faces=None))):
+            path = rk.save_mesh(mesh, Path(tmp) / "high.ply")
+            fast = min(_seconds(rk.load_mesh, path) for _ in range(repeat))
+            general = min(_seconds(_load_trimesh, path) for _ in range(repeat))
+            print(f"{name:>14} {path.stat().st_size / 1e6:>6.1f} {mesh.n_faces:>11,} {fast:>12.3f} {general:>15.3f}")
+
+
+def _seconds(fn, *args) -> float:
+    t0 = time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - t0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--level", type=int, action="append")
     ap.add_argument("--scheme", choices=["midpoint", "loop"], help="one scheme only (default: both)")
+    ap.add_argument("--load-ply", action="store_true", help="time load_mesh of HIGH written as binary PLY")
+    ap.add_argument("--repeat", type=int, default=3, help="repeats for --load-ply (best is reported)")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.load_ply:
+        load_ply((args.level or [4])[0], args.repeat)
+        return
     levels = args.level or [4, 5]
     if args.child:
         print(json.dumps(child(levels[0], args.scheme)))

@@ -67,3 +67,24 @@ def test_refine_adaptive_rejects_bad_bound(spot):
 def test_refine_adaptive_refuses_blowup(spot):
     with pytest.raises(InputError, match="exceed"):
         refine_adaptive(spot, np.zeros((spot.n_vertices, 0)), metric="length", bound=1e-5, max_faces=100_000)
+
+
+@pytest.mark.parametrize("scheme, smooth_levels", [("loop", 1), ("loop", 2), ("midpoint", 1)])
+def test_subdivide_and_displace_share_the_adaptive_policy(spot, brick, mesh_edge_lengths, scheme, smooth_levels):
+    # one rule for both: smooth_levels Loop levels, then bisection to 2% of LOW's diagonal
+    # (not of the Loop-smoothed mesh's: 0.4% smaller for spot, which gave subdivide 23,584 faces
+    # where displace made 23,572 with one smoothing level)
+    m = subdivide(spot, scheme=scheme, max_edge="2%", smooth_levels=smooth_levels)
+    settings = DisplaceSettings(scheme=scheme, max_edge="2%", smooth_levels=smooth_levels)
+    r = displace(spot, height=Texture(brick), settings=settings)
+    np.testing.assert_array_equal(m.faces, r.base.faces)
+    np.testing.assert_array_equal(m.uv_faces, r.base.uv_faces)
+    np.testing.assert_array_equal(m.vertices, r.base.vertices)
+    assert mesh_edge_lengths(m, "length").max() <= 0.02 * spot.diagonal()
+
+
+def test_subdivide_rejects_negative_smooth_levels(spot):
+    with pytest.raises(InputError, match="smooth_levels"):
+        subdivide(spot, max_edge="2%", smooth_levels=-1)
+    with pytest.raises(InputError, match="smooth_levels"):
+        DisplaceSettings(max_edge="2%", smooth_levels=-1)

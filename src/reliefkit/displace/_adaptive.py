@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, check_choice
 from ..mesh import Mesh
 from ._edges import corner_edges, number_edges, unique_edges
-from ._subdivide import Refined
+from ._subdivide import SCHEMES, Refined, refine_uniform
 
 __all__ = ["refine_adaptive", "edge_lengths"]
 
@@ -51,8 +51,13 @@ def refine_adaptive(
     texture_shape: tuple[int, int] | None = None,
     max_faces: int = 40_000_000,
     uv_domain: np.ndarray | None = None,
+    scheme: str = "midpoint",
+    smooth_levels: int = 1,
 ) -> Refined:
     """Split until every edge is at most ``bound`` long (in ``metric``).
+
+    This is the one adaptive policy: :func:`~reliefkit.displace.subdivide` and
+    :func:`~reliefkit.displace.displace` both call it with their settings.
 
     Parameters
     ----------
@@ -68,13 +73,29 @@ def refine_adaptive(
         Stop with an error before exceeding this many faces.
     uv_domain : ndarray of shape (k, d), optional
         Per-UV attributes interpolated linearly at new UVs.
+    scheme : {'midpoint', 'loop'}
+        ``'midpoint'`` bisects ``mesh`` as given. ``'loop'`` first smooths it by
+        ``smooth_levels`` uniform Loop levels, then bisects flat.
+    smooth_levels : int
+        Uniform Loop levels before bisection (``scheme='loop'`` only), >= 0.
 
     Returns
     -------
     Refined
+
+    Notes
+    -----
+    ``bound`` is resolved by the caller; a ``'N%'`` length is of the diagonal of
+    ``mesh`` as passed -- the mesh the user gave the percentage of -- never of
+    the Loop-smoothed mesh, which is smaller.
     """
     if not bound > 0:
         raise InputError(f"max edge length must be > 0, got {bound}")
+    check_choice("subdivision scheme", scheme, SCHEMES)
+    if int(smooth_levels) != smooth_levels or smooth_levels < 0:
+        raise InputError(f"smooth_levels must be an integer >= 0, got {smooth_levels}")
+    if scheme == "loop" and smooth_levels > 0:
+        mesh, domain, uv_domain = _smoothed(mesh, domain, uv_domain, int(smooth_levels))
     v, f = mesh.vertices, mesh.faces
     uv, uf = mesh.uvs, mesh.uv_faces
     dom = np.asarray(domain, dtype=np.float64)
@@ -107,6 +128,13 @@ def refine_adaptive(
         if extra is not None:
             extra = np.concatenate([extra, 0.5 * (extra[new_uv_ends[:, 0]] + extra[new_uv_ends[:, 1]])])
     raise InputError(f"adaptive subdivision did not reach the edge bound in {_MAX_PASSES} passes")
+
+
+def _smoothed(mesh: Mesh, domain: np.ndarray, uv_domain: np.ndarray | None,
+              levels: int) -> tuple[Mesh, np.ndarray, np.ndarray | None]:
+    """``levels`` uniform Loop levels, with the domain attributes carried linearly."""
+    r = refine_uniform(mesh, domain, scheme="loop", level=levels, uv_domain=uv_domain)
+    return r.mesh, r.domain, r.uv_domain
 
 
 def _rotate(a: np.ndarray, shift: np.ndarray) -> np.ndarray:

@@ -21,21 +21,31 @@ def subdivide(
     max_edge: float | str | None = None,
     max_edge_texels: float | None = None,
     texture_shape: tuple[int, int] | None = None,
+    smooth_levels: int = 1,
 ) -> Mesh:
     """Subdivide uniformly (``level``) or adaptively (``max_edge`` / ``max_edge_texels``).
+
+    Adaptive refinement follows exactly the policy of :func:`~reliefkit.displace.displace`
+    with the same settings (one implementation, :func:`refine_adaptive`), so
+    ``subdivide(mesh, max_edge=x)`` has the topology of ``displace`` with
+    ``DisplaceSettings(max_edge=x)``.
 
     Parameters
     ----------
     mesh : Mesh
     scheme : {'loop', 'midpoint'}
-        Adaptive refinement is always midpoint (flat) bisection; with ``'loop'`` one
-        uniform Loop level smooths the surface first.
+        Adaptive refinement is always midpoint (flat) bisection; with ``'loop'``,
+        ``smooth_levels`` uniform Loop levels smooth the surface first.
     level : int, optional
         Uniform 1-to-4 splits.
     max_edge : float or str, optional
-        Bound on 3D edge length (mesh units or ``'N%'`` of the diagonal).
+        Bound on 3D edge length: mesh units, or ``'N%'`` of the bounding-box
+        diagonal of ``mesh`` as given (not of its Loop-smoothed version).
     max_edge_texels : float, optional
         Bound on UV edge length in texels of a ``texture_shape`` (H, W) image.
+    smooth_levels : int, optional
+        Uniform Loop levels before adaptive refinement (``scheme='loop'`` only);
+        1 by default, as :class:`~reliefkit.displace.DisplaceSettings`.
 
     Returns
     -------
@@ -47,12 +57,11 @@ def subdivide(
     domain = np.zeros((mesh.n_vertices, 0))
     if level is not None:
         return refine_uniform(mesh, domain, scheme=scheme, level=level).mesh
-    if scheme == "loop":
-        mesh = refine_uniform(mesh, domain, scheme="loop", level=1).mesh
-        domain = np.zeros((mesh.n_vertices, 0))
     if max_edge is not None:
-        bound = parse_length(max_edge, mesh.diagonal(), name="max_edge")
-        return refine_adaptive(mesh, domain, metric="length", bound=bound).mesh
-    if texture_shape is None:
+        metric, bound = "length", parse_length(max_edge, mesh.diagonal(), name="max_edge")
+    elif texture_shape is None:
         raise InputError("max_edge_texels needs texture_shape=(H, W)")
-    return refine_adaptive(mesh, domain, metric="texels", bound=max_edge_texels, texture_shape=texture_shape).mesh
+    else:
+        metric, bound = "texels", max_edge_texels
+    return refine_adaptive(mesh, domain, metric=metric, bound=bound, texture_shape=texture_shape, scheme=scheme,
+                           smooth_levels=smooth_levels).mesh

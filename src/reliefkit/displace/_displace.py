@@ -60,7 +60,8 @@ class DisplaceSettings:
         Adaptive subdivision: split until every edge is shorter than this. ``'auto'``
         is one texel of the height map in UV space; a number or ``'0.5%'`` is a 3D
         length in mesh units or a percentage of the bounding-box diagonal.
-        With ``scheme='loop'``, ``smooth_levels`` uniform Loop levels come first.
+        With ``scheme='loop'``, ``smooth_levels`` uniform Loop levels come first; a
+        percentage is always of LOW's diagonal (the mesh passed), as in :func:`subdivide`.
     smooth_levels : int
         Uniform Loop levels before adaptive refinement (``scheme='loop'`` only).
     normals : {'low', 'subdivided'}
@@ -109,6 +110,8 @@ class DisplaceSettings:
             raise InputError(f"level must be between 0 and 10, got {self.level}")
         if not self.frequency > 0:
             raise InputError(f"frequency must be > 0, got {self.frequency}")
+        if int(self.smooth_levels) != self.smooth_levels or self.smooth_levels < 0:
+            raise InputError(f"smooth_levels must be an integer >= 0, got {self.smooth_levels}")
 
     def to_dict(self) -> dict:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -354,16 +357,11 @@ def _refine(low: Mesh, domain: np.ndarray, texture: Texture | None, settings: Di
             )
         refined = refine_uniform(low, domain, scheme=settings.scheme, level=level, uv_domain=uv_domain)
     else:
-        base = low
-        dom = domain
-        uvd = uv_domain
-        if settings.scheme == "loop" and settings.smooth_levels > 0:
-            r0 = refine_uniform(low, domain, scheme="loop", level=settings.smooth_levels, uv_domain=uv_domain)
-            base, dom, uvd = r0.mesh, r0.domain, r0.uv_domain
         metric, bound = _resolve_max_edge(low, texture, settings)
         shape = None if texture is None else (texture.height, texture.width)
-        refined = refine_adaptive(base, dom, metric=metric, bound=bound, texture_shape=shape,
-                                  max_faces=settings.max_faces, uv_domain=uvd)
+        refined = refine_adaptive(low, domain, metric=metric, bound=bound, texture_shape=shape,
+                                  max_faces=settings.max_faces, uv_domain=uv_domain, scheme=settings.scheme,
+                                  smooth_levels=settings.smooth_levels)
     return refined
 
 

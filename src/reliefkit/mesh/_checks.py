@@ -15,7 +15,10 @@ __all__ = ["MeshReport", "check_mesh", "is_watertight", "edge_counts"]
 
 @dataclass(frozen=True, kw_only=True)
 class MeshReport:
-    """What :func:`check_mesh` found. Counts of faces and edges."""
+    """What :func:`check_mesh` found. Counts of faces and edges.
+
+    ``watertight`` is :func:`is_watertight` of the faces (its Notes give the rule).
+    """
 
     n_vertices: int
     n_faces: int
@@ -49,16 +52,42 @@ def edge_counts(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def is_watertight(faces: np.ndarray) -> bool:
-    """True when every edge is shared by exactly two faces with opposite orientation.
+    """True when ``faces`` is a closed, consistently oriented 2-manifold (edge-wise).
 
-    Equivalently: the directed edges are all distinct and their reverses are the
-    same set. Two sorts of int64 keys, no ``np.unique`` bookkeeping.
+    Parameters
+    ----------
+    faces : ndarray of shape (m, 3), int
+        Triangles (vertex indices of a welded mesh).
+
+    Returns
+    -------
+    bool
+        True when no face repeats a vertex index and every edge is shared by
+        exactly two faces that traverse it in opposite directions. False for no faces.
+
+    Notes
+    -----
+    This is the one definition of watertight in reliefkit; :func:`check_mesh`
+    reports it. A face with a repeated index, such as ``(0, 0, 1)``, is degenerate:
+    its edge ``(0, 0)`` is a loop rather than a side shared with a neighbour, so a
+    mesh containing one is not a closed surface. trimesh agrees (its ``is_watertight``
+    wants every sorted edge used exactly twice; (0, 0) is used once); libigl's
+    ``is_edge_manifold`` only counts faces per edge and does not decide this case.
+    Without this rule the directed-edge test below would call ``[[0, 0, 1]]``
+    closed, since its edges (0, 1) and (1, 0) pair up and (0, 0) is its own reverse.
+
+    Equivalently to the edge rule: the directed edges are all distinct and their
+    reverses are the same set. Two sorts of int64 keys, no ``np.unique`` bookkeeping.
     """
+    faces = np.asarray(faces)
     if len(faces) == 0:
         return False
+    nxt = np.roll(faces, -1, axis=1)  # corner edge j runs from corner j to corner j + 1
+    if (faces == nxt).any():  # a repeated index in some face
+        return False
     n = np.int64(faces.max() + 1)
-    a = faces.ravel()
-    b = np.roll(faces, -1, axis=1).ravel()
+    a = faces.ravel().astype(np.int64, copy=False)
+    b = nxt.ravel().astype(np.int64, copy=False)
     forward = np.sort(a * n + b)
     if (forward[1:] == forward[:-1]).any():
         return False
@@ -99,13 +128,13 @@ def check_mesh(mesh: Mesh, *, allow_degenerate: bool = False, area_tol: float = 
             f"mesh has {degenerate} degenerate (zero-area) faces of {mesh.n_faces}: remove them "
             "(e.g. MeshLab 'Remove Zero Area Faces', or trimesh `update_faces(nondegenerate_faces())`)"
         )
-    _, count, forward = edge_counts(mesh.faces)
+    _, count, _ = edge_counts(mesh.faces)
     return MeshReport(
         n_vertices=mesh.n_vertices,
         n_faces=mesh.n_faces,
         degenerate_faces=degenerate,
         boundary_edges=int((count == 1).sum()),
         nonmanifold_edges=int((count > 2).sum()),
-        watertight=bool(np.all(count == 2) and np.all(forward == 1)),
+        watertight=is_watertight(mesh.faces),
         area=float(a2.sum() / 2),
     )

@@ -1,5 +1,8 @@
 """Reading and writing meshes (OBJ, PLY, GLB/glTF, OFF, STL) through trimesh.
 
+Triangle PLY with fixed-size records is read by our vectorised reader (``_ply.py``)
+instead; trimesh reads everything else.
+
 trimesh splits vertices wherever a position carries more than one UV (it must,
 for GPU-style buffers); :func:`load_mesh` welds them back by exact position so
 that :class:`~reliefkit.mesh.Mesh` holds both views. OBJ is written by our own
@@ -20,6 +23,7 @@ from .._atomic import atomic_path
 from ..errors import InputError
 from ._mesh import Mesh
 from ._normals import vertex_normals
+from ._ply import read_ply
 
 __all__ = ["load_mesh", "save_mesh", "weld", "MESH_SUFFIXES"]
 
@@ -99,14 +103,35 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
     ------
     InputError
         Missing or unreadable file, no triangles, NaN/inf coordinates.
-    """
-    import trimesh
 
+    Notes
+    -----
+    A PLY of triangles with fixed-size records (what :func:`save_mesh` and most
+    scanners write) is read by a vectorised reader (``reliefkit.mesh._ply``), about
+    3x faster than trimesh on 1.5M triangles; anything else falls back to trimesh.
+    Both give the same arrays, except that the fast path keeps file normals and
+    unreferenced vertices that trimesh drops when a PLY's UVs make it re-split
+    vertices, and keeps UVs exactly as stored (trimesh merges those within 1e-8).
+    With per-corner ``texcoord`` the UV table's order may differ (trimesh's comes
+    from an unstable sort); the corner UVs are the same.
+    """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"mesh file not found: {path} (check the path)")
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise InputError(f"unsupported mesh format {path.suffix!r} for {path}: use one of {', '.join(MESH_SUFFIXES)}")
+    if path.suffix.lower() == ".ply":
+        # fixed-size triangle records are read in one numpy call; the rest goes through trimesh
+        ply = read_ply(path)
+        if ply is not None:
+            return _assemble(path, ply.vertices, ply.faces, ply.uv, ply.uv_index, ply.normals)
+    return _load_trimesh(path)
+
+
+def _load_trimesh(path: Path) -> Mesh:
+    """The general path: any format and any PLY, through trimesh."""
+    import trimesh
+
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -122,24 +147,42 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         raise InputError(f"{path} contains no triangles (is it a point cloud or empty?)")
     split_v = np.asarray(loaded.vertices, dtype=np.float64)
     split_f = np.asarray(loaded.faces, dtype=np.int64)
+    uv = getattr(loaded.visual, "uv", None)
+    if uv is not None and len(uv) != len(split_v):
+        uv = None
+    normals = None
+    if "vertex_normals" in loaded._cache or getattr(loaded, "_vertex_normals_from_file", False):
+        normals = np.asarray(loaded.vertex_normals)
+    return _assemble(path, split_v, split_f, uv, None if uv is None else split_f, normals)
+
+
+def _assemble(path: Path, split_v: np.ndarray, split_f: np.ndarray, uv: np.ndarray | None,
+              uv_index: np.ndarray | None, normals: np.ndarray | None) -> Mesh:
+    """Check a loaded mesh and weld it into the two views of :class:`Mesh`.
+
+    Parameters
+    ----------
+    split_v : (n, 3) positions as stored, possibly repeated at UV seams
+    split_f : (m, 3) triangles indexing ``split_v``
+    uv : (k, 2) texture coordinates or None; corner j of face i has ``uv[uv_index[i, j]]``
+    normals : (n, 3) file normals per stored vertex or None; dropped unless finite
+    """
     if not np.isfinite(split_v).all():
         bad = int((~np.isfinite(split_v)).any(axis=1).sum())
         raise InputError(f"{path} has {bad} vertices with NaN or infinite coordinates: fix or remove them")
     verts, remap = weld(split_v)
     faces = remap[split_f]
     uvs = uv_faces = None
-    uv = getattr(loaded.visual, "uv", None)
-    if uv is not None and len(uv) == len(split_v):
+    if uv is not None:
         uv = np.asarray(uv, dtype=np.float64)
         if not np.isfinite(uv).all():
             raise InputError(f"{path} has NaN or infinite texture coordinates: fix the UV map")
         uvs, uv_remap = weld(uv)
-        uv_faces = uv_remap[split_f]
+        uv_faces = uv_remap[uv_index]
     corner_normals = None
-    if "vertex_normals" in loaded._cache or getattr(loaded, "_vertex_normals_from_file", False):
-        vn = np.asarray(loaded.vertex_normals)
-        if vn.shape == split_v.shape and np.isfinite(vn).all():
-            corner_normals = vn[split_f]
+    if normals is not None and normals.shape == split_v.shape and np.isfinite(normals).all():
+        # Mesh stores float32: cast before the per-corner gather, which is then half the bytes
+        corner_normals = np.asarray(normals, dtype=np.float32)[split_f]
     return Mesh(verts, faces, uvs, uv_faces, corner_normals)
 
 
