@@ -9,6 +9,12 @@ machine. The target is ours within 2x of bare.
 
 Run: ``python benchmarks/render.py [--size 1024] [--levels 4] [--out render_bench.png]``
 
+``--envmap`` instead times environment-map filtering: spot with scikit-image's brick as a bump map,
+a full mirror, reflecting a fine checker (2-texel squares) as an equirect (1024 x 512) and as a cube
+map (6 x 256^2). For each map it renders ``filter = "bilinear"`` (the lookup before mip filtering)
+and ``"mipmap"`` at ``--size``, and a 4 x 4 supersampled bilinear reference; it prints the seconds and
+the RMSE of each against the reference over the object's pixels (and the reference's seconds).
+
 ``--demo DIR`` instead writes the README pictures: spot displaced by scikit-image's brick (the
 displacement path) beside spot with the normal map and the bump map baked from it (the bump path),
 same camera, light and ground, plus the per-pixel difference.
@@ -98,6 +104,50 @@ def _mirror_demo(folder: Path) -> None:
     save_image(np.concatenate([traced, mapped], axis=1), folder / "mirror_traced_vs_envmap.png")
 
 
+def envmap_bench(*, size: int = 512, repeat: int = 2) -> dict:
+    """Time and error of bilinear vs mip-mapped environment lookups on a bump-mapped mirror (module notes)."""
+    from dataclasses import replace
+
+    import skimage.data
+
+    from reliefkit.mesh import load_mesh
+    from reliefkit.render import CubeMap, EquirectMap, Material, Scene, SceneObject, frame_object, render
+    from reliefkit.textures import Texture
+
+    spot = load_mesh(Path(__file__).resolve().parents[1] / "tests" / "data" / "spot.obj")
+    brick = Texture(skimage.data.brick().astype(np.float32)[:, :, None] / 255.0, 8)
+    camera = frame_object(spot, azimuth=25, elevation=15, width=size, height=size, up=(0.0, 1.0, 0.0))
+
+    def checker(h: int, w: int) -> Texture:
+        c = ((np.arange(h)[:, None] // 2 + np.arange(w)[None, :] // 2) % 2).astype(np.float32)
+        return Texture(np.repeat(c[:, :, None], 3, axis=2))
+
+    maps = {"equirect": EquirectMap(texture=checker(512, 1024), up=(0.0, 1.0, 0.0)),
+            "cube": CubeMap(faces=tuple(checker(256, 256) for _ in range(6)))}
+    out = {"pixels": size * size}
+    for name, env in maps.items():
+        def scene(filter: str) -> Scene:
+            material = Material(mirror=1.0, diffuse=0.0, shading="bump", height_map=brick, bump_scale=0.01,
+                                environment=replace(env, filter=filter))
+            return Scene(objects=(SceneObject(mesh=spot, material=material),), camera=camera)
+
+        t0 = time.perf_counter()
+        reference = render(scene("bilinear"), supersample=4)
+        mask = reference.coverage
+        row = {"object_pixels": int(mask.sum()), "reference_4x4_seconds": round(time.perf_counter() - t0, 3)}
+        for filter in ("bilinear", "mipmap"):
+            times = []
+            for _ in range(repeat):
+                t0 = time.perf_counter()
+                image = render(scene(filter)).image
+                times.append(time.perf_counter() - t0)
+            rmse = float(np.sqrt(((image[mask] - reference.image[mask]) ** 2).mean()))
+            row[filter] = {"seconds": round(min(times), 3), "rmse_vs_4x4": round(rmse, 4)}
+        row["time_ratio"] = round(row["mipmap"]["seconds"] / row["bilinear"]["seconds"], 2)
+        out[name] = row
+    return out
+
+
 def main() -> None:
     import igl
     import open3d as o3d
@@ -112,9 +162,13 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--demo", type=Path, default=None, help="write the README pictures into this folder instead")
+    ap.add_argument("--envmap", action="store_true", help="time bilinear vs mip-mapped environment lookups instead")
     args = ap.parse_args()
     if args.demo is not None:
         print(json.dumps(demo(args.demo), indent=2))
+        return
+    if args.envmap:
+        print(json.dumps(envmap_bench(size=args.size if args.size != 1024 else 512, repeat=args.repeat), indent=2))
         return
 
     spot = load_mesh(Path(__file__).resolve().parents[1] / "tests" / "data" / "spot.obj")

@@ -74,3 +74,23 @@ def test_envmap_files_round_trip(ball, tmp_path):
     np.testing.assert_allclose(cube.faces[0].data, direct.image, atol=1e-6)
     with pytest.raises(InputError, match="cannot hide"):
         envmap_files(scene, tmp_path / "cube2", hide=("nobody",))
+
+
+def test_render_files_env_filter_override(ball, tmp_path):
+    # a scene file with a mip-filtered sky; --env-filter bilinear renders it as the plain lookup did
+    save_texture(np.random.default_rng(3).random((128, 256, 3)).astype(np.float32), tmp_path / "sky.exr")
+    (tmp_path / "scene.toml").write_text(
+        f'background = {{type = "equirect", path = "sky.exr"}}\n'
+        f'[camera]\neye = [0, -5, 0]\ntarget = [0, 0, 0]\nfov = 100\nwidth = 24\nheight = 24\n'
+        f'[[objects]]\nmesh = "{(ball / "ball.obj").as_posix()}"\nname = "ball"\n'
+        '[objects.material]\nmirror = 1.0\n'
+        'environment = {type = "equirect", path = "sky.exr", filter = "bilinear"}\n')
+    default = render_files(tmp_path / "scene.toml", tmp_path / "a.exr")
+    assert default["env_filters"] == {"background": "mipmap", "objects": {"ball": "bilinear"}}
+    plain = render_files(tmp_path / "scene.toml", tmp_path / "b.exr", env_filter="bilinear")
+    assert plain["env_filters"] == {"background": "bilinear", "objects": {"ball": "bilinear"}}
+    a, b = load_texture(tmp_path / "a.exr").data, load_texture(tmp_path / "b.exr").data
+    assert not np.array_equal(a, b)  # 100 degrees over 24 pixels of a 256-texel-wide sky: ~3 texels a pixel
+    with pytest.raises(InputError, match="unknown environment filter"):
+        render_files(tmp_path / "scene.toml", tmp_path / "c.exr", env_filter="sat")
+    assert not (tmp_path / "c.exr").exists()

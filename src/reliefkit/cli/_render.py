@@ -25,6 +25,7 @@ def render_command(
     exposure: Annotated[float, typer.Option("--exposure", help="Radiance scale before display encoding.")] = 1.0,
     width: Annotated[Optional[int], typer.Option("--width", help="Image width, pixels (overrides the scene).")] = None,
     height_px: Annotated[Optional[int], typer.Option("--height-px", help="Image height, pixels (overrides the scene).")] = None,
+    env_filter: Annotated[Optional[str], typer.Option("--env-filter", help="Filter of every environment map: mipmap (anti-aliased reflections, the default) or bilinear (one point per ray); overrides the scene's.")] = None,
     normal_map: Annotated[Optional[Path], typer.Option("--normal-map", help="Quick form: tangent-space normal map.")] = None,
     height: Annotated[Optional[Path], typer.Option("--height", help="Quick form: height map for bump shading.")] = None,
     bump_map: Annotated[Optional[Path], typer.Option("--bump-map", help="Quick form: baked (b_u, b_v) derivative map.")] = None,
@@ -55,7 +56,7 @@ def render_command(
                          "put maps and lights in the scene file")
     with progress_bar("render") as cb:
         summary = render_files(scene, out, aov_dir=aov, supersample=supersample, exposure=exposure, width=width,
-                               height=height_px, progress=cb, **quick)
+                               height=height_px, env_filter=env_filter, progress=cb, **quick)
     info = summary["render"]
     console.print(
         f"{scene.name}: {info['width']}x{info['height']} px, {info['triangles']:,} triangles, "

@@ -4,13 +4,14 @@ Every pixel's visible point is found with Open3D's ``RaycastingScene``; shading
 is Lambert + Blinn-Phong + one mirror bounce, with shadow rays, three
 shading-normal modes (geometric, tangent-space normal map, Blinn bump),
 anti-aliased textures (mip-map, summed-area table, supersampling), texture
-layers with blend modes, and environment maps. :func:`render` returns the
-image and the per-pixel buffers the comparison stage needs.
+layers with blend modes, and environment maps (mip-filtered by the spread of
+the reflected rays). :func:`render` returns the image and the per-pixel
+buffers the comparison stage needs.
 """
 
 from ._camera import Camera, angles_from_direction, direction_from_angles, frame_object
 from ._color import linear_to_srgb, srgb_to_linear, to_display
-from ._envmap import CUBE_FACES, CubeMap, EquirectMap, cube_face_cameras, envmap_from_dict
+from ._envmap import CUBE_FACES, ENV_FILTERS, CubeMap, EquirectMap, cube_face_cameras, envmap_from_dict
 from ._files import envmap_files, quick_scene, render_cube_map, render_files
 from ._lights import DirectionalLight, PointLight
 from ._material import BLEND_MODES, SHADING_MODES, TEXTURE_FILTERS, Layer, Material
@@ -42,6 +43,7 @@ __all__ = [
     "EquirectMap",
     "CubeMap",
     "CUBE_FACES",
+    "ENV_FILTERS",
     "cube_face_cameras",
     "envmap_from_dict",
     "render_files",

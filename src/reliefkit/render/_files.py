@@ -13,7 +13,7 @@ from ..errors import InputError
 from ..mesh import MESH_SUFFIXES, Mesh, load_mesh
 from ..textures import Texture
 from ._camera import frame_object
-from ._envmap import CUBE_FACES, FACE_STEMS, CubeMap, cube_face_cameras
+from ._envmap import CUBE_FACES, FACE_STEMS, CubeMap, EquirectMap, cube_face_cameras
 from ._lights import DirectionalLight
 from ._material import Material
 from ._output import IMAGE_SUFFIXES, save_aovs, save_image
@@ -89,6 +89,19 @@ def _scene_inputs(scene: Scene, base: Path | None) -> list[Path]:
     return paths
 
 
+def _env_filters(scene: Scene) -> dict:
+    """Filter of each environment map in the scene: ``background``, ``ground`` and ``objects`` by name."""
+
+    def of(env) -> str | None:
+        return env.filter if isinstance(env, (EquirectMap, CubeMap)) else None
+
+    found = {"background": of(scene.background),
+             "ground": None if scene.ground is None else of(scene.ground.material.environment),
+             "objects": {o.name: of(o.material.environment) for o in scene.objects
+                         if of(o.material.environment) is not None} or None}
+    return {k: v for k, v in found.items() if v is not None}
+
+
 def render_files(
     scene_or_mesh: "Scene | str | os.PathLike",
     out: str | os.PathLike,
@@ -98,6 +111,7 @@ def render_files(
     exposure: float = 1.0,
     width: int | None = None,
     height: int | None = None,
+    env_filter: str | None = None,
     progress: ProgressCallback | None = None,
     **quick,
 ) -> dict:
@@ -118,6 +132,9 @@ def render_files(
         Radiance scale before display encoding.
     width, height : int, optional
         Override the scene camera's resolution.
+    env_filter : {'mipmap', 'bilinear'}, optional
+        Override the filter of every environment map in the scene
+        (:meth:`Scene.with_env_filter`); default: each map's own.
     progress : callable, optional
 
     Returns
@@ -146,6 +163,8 @@ def render_files(
             width = height = None
         else:
             raise InputError(f"{path} is neither a scene (.toml, .json) nor a mesh ({', '.join(MESH_SUFFIXES)})")
+    if env_filter is not None:
+        scene = scene.with_env_filter(env_filter)
     base = None if isinstance(scene_or_mesh, Scene) else Path(scene_or_mesh).parent
     inputs = _scene_inputs(scene, base) + ([] if isinstance(scene_or_mesh, Scene) else [Path(scene_or_mesh)])
     check_output_file(out, *inputs)
@@ -157,6 +176,7 @@ def render_files(
     result = render(scene, supersample=supersample, progress=progress)
     save_image(result.image, out, exposure=exposure)
     summary = {"output": str(out), "input": kind, "supersample": supersample, "exposure": exposure,
+               "env_filters": _env_filters(scene),
                "camera": scene.camera.to_dict(), "lights": [light.to_dict() for light in scene.lights],
                "coverage": float(result.coverage.mean()), "render": result.info}
     if aov_dir is not None:

@@ -9,7 +9,10 @@ V (shadow ray), intensity I and colour c:
 ``(1 - mirror) [ambient A + sum_l V I c (diffuse A max(0, N.L) + specular max(0, N.H)^shininess [N.L > 0])]
 + mirror R`` with the albedo A, the shading normal N, H = normalize(L + view) and R
 the radiance along the mirror direction (one traced bounce, shaded without a
-further bounce, or the material's environment map). Surfaces are two-sided:
+further bounce, or the material's environment map, mip-filtered by default over
+the spread of the reflected directions across the pixel: finite differences of
+the reflection through the shading normal at the neighbouring rays' hits, see
+``_shading.reflection_differentials`` and ``_envmap``). Surfaces are two-sided:
 normals are flipped towards the viewer where the ray hits a face's back.
 
 Shadow and reflection rays start at P + eps n_f (the face normal on the viewer's
@@ -29,7 +32,8 @@ from .._progress import ProgressCallback, report
 from ..errors import InputError
 from ._envmap import CubeMap, EquirectMap
 from ._scene import Scene
-from ._shading import PreparedMesh, prepare_mesh, shading_normals, surface_at, uv_footprints
+from ._shading import (PreparedMesh, prepare_mesh, reflection_differentials, shading_normals, surface_at,
+                       uv_footprints)
 
 __all__ = ["RenderResult", "render", "GROUND_ID", "BACKGROUND_ID"]
 
@@ -155,11 +159,23 @@ class _World:
         return self.rc.test_occlusions(rays, tfar=tfar).numpy().view(bool)
 
 
-def _background(scene: Scene, directions: np.ndarray) -> np.ndarray:
+def _background(scene: Scene, directions: np.ndarray, ddx=None, ddy=None) -> np.ndarray:
+    """Radiance of rays that hit nothing; ``ddx``, ``ddy`` their direction differentials (or None)."""
     bg = scene.background
     if isinstance(bg, (EquirectMap, CubeMap)):
-        return bg.lookup(directions)
+        return bg.lookup(directions, ddx, ddy)
     return np.broadcast_to(np.asarray(bg, dtype=np.float32), (len(directions), 3))
+
+
+def _filtered_environment(env) -> bool:
+    """Whether an environment map (or None, or a colour) reads direction differentials."""
+    return isinstance(env, (EquirectMap, CubeMap)) and env.needs_footprints
+
+
+def _needs_env_footprints(world: "_World") -> bool:
+    """Whether the background or a mirror's environment map is mip-filtered (ray differentials needed)."""
+    return _filtered_environment(world.scene.background) or any(
+        m.mirror > 0 and _filtered_environment(m.environment) for _, _, m in world.entries)
 
 
 @dataclass(kw_only=True, eq=False)
@@ -206,7 +222,9 @@ def _shade(world: _World, origins, unit, *, bounce: bool, ddx=None, ddy=None,
     n_lights = len(scene.lights)
     radiance = np.empty((n, 3), dtype=f32)
     if k < n:
-        radiance[~hit] = _background(scene, unit[~hit])
+        miss = ~hit
+        radiance[miss] = _background(scene, unit[miss], None if ddx is None else ddx[miss],
+                                     None if ddy is None else ddy[miss])
     h = _Hits(index=rows, object_id=np.empty(k, np.int32), t=t_hit[rows], position=np.empty((k, 3), f32),
               uv=np.full((k, 2), np.nan, f32), normal=np.empty((k, 3), f32), shading=np.empty((k, 3), f32),
               shadow=np.zeros((k, n_lights), bool), ndl_geo=np.empty((k, n_lights), f32),
@@ -222,6 +240,8 @@ def _shade(world: _World, origins, unit, *, bounce: bool, ddx=None, ddy=None,
     params = np.empty((k, 5), dtype=f32)  # diffuse, specular, shininess, mirror, terminator fix
     mirror_env = np.full(k, -1, dtype=np.int64)
     env_maps = []
+    # change of the mirror direction per pixel step, where a filtered environment map reads it
+    refl_dx = refl_dy = None
     for e, sel in _groups(entry, len(world.entries)):
         object_id, pm, material = world.entries[e]
         s = surface_at(pm, prim[sel], bary[sel], face_n[sel])
@@ -246,6 +266,12 @@ def _shade(world: _World, origins, unit, *, bounce: bool, ddx=None, ddy=None,
         if material.mirror > 0 and material.environment is not None:
             env_maps.append(material.environment)
             mirror_env[sel] = len(env_maps) - 1
+            if ddx is not None and _filtered_environment(material.environment):
+                if refl_dx is None:
+                    refl_dx, refl_dy = np.zeros((k, 3)), np.zeros((k, 3))
+                rs = rows[sel]
+                refl_dx[sel], refl_dy[sel] = reflection_differentials(pm, s, material, h.shading[sel], flip,
+                                                                      origins[rs], ddx[rs], ddy[rs], unit[rs])
     offset_origin = h.position + f32(world.eps) * face_n
     local = albedo * f32(scene.ambient)
     any_specular = bool((params[:, 1] > 0).any())
@@ -288,7 +314,10 @@ def _shade(world: _World, origins, unit, *, bounce: bool, ddx=None, ddy=None,
         env = mirror_env[m]
         for ei, em in enumerate(env_maps):
             sel = env == ei
-            reflected[sel] = em.lookup(r[sel])
+            if refl_dx is not None and _filtered_environment(em):
+                reflected[sel] = em.lookup(r[sel], refl_dx[m[sel]], refl_dy[m[sel]])
+            else:
+                reflected[sel] = em.lookup(r[sel])
         traced = env < 0
         if traced.any():
             reflected[traced], _ = _shade(world, offset_origin[m[traced]], r[traced], bounce=False,
@@ -367,7 +396,7 @@ def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | N
     step = cam.pixel_size
     band = max(1, _RAYS_PER_BAND // (W * ss * ss))
     eye = np.asarray(cam.eye)
-    footprints = any(m.needs_footprints for _, _, m in world.entries)
+    footprints = any(m.needs_footprints for _, _, m in world.entries) or _needs_env_footprints(world)
     flat = {name: a.reshape(H * W, *a.shape[2:]) for name, a in out.items()}
     n_back = n_hits = 0
 

@@ -5,7 +5,7 @@ TOML or JSON file (:func:`load_scene`, :meth:`Scene.to_dict`,
 :meth:`Scene.from_dict`); paths in a file are relative to the file. Example::
 
     ambient = 0.05
-    background = [0.1, 0.1, 0.12]          # or {type = "equirect", path = "sky.exr"}
+    background = [0.1, 0.1, 0.12]          # or {type = "equirect", path = "sky.exr", filter = "mipmap"}
     up = [0, 0, 1]                          # world up of [camera.frame], light angles and the ground
 
     [camera]                                # or [camera.frame] with azimuth, elevation, ...
@@ -41,10 +41,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, check_choice
 from ..mesh import Mesh, load_mesh
 from ._camera import Camera, _basis, _unit, frame_object
-from ._envmap import CubeMap, EquirectMap, envmap_from_dict
+from ._envmap import ENV_FILTERS, CubeMap, EquirectMap, envmap_from_dict
 from ._lights import DirectionalLight, PointLight, _colour, light_from_dict
 from ._material import Material
 
@@ -259,6 +259,35 @@ class Scene:
 
     def replace(self, **changes) -> "Scene":
         return replace(self, **changes)
+
+    def with_env_filter(self, filter: str) -> "Scene":
+        """This scene with every environment map (the background, mirrors' ``environment``) read with ``filter``.
+
+        Parameters
+        ----------
+        filter : {'mipmap', 'bilinear'}
+            See ``reliefkit.render._envmap``; ``bilinear`` reproduces lookups without footprints.
+
+        Returns
+        -------
+        Scene
+            A copy; maps that already use ``filter``, colours and objects without
+            an environment are kept as they are.
+        """
+        check_choice("environment filter", filter, ENV_FILTERS)
+
+        def env(e):
+            return replace(e, filter=filter) if isinstance(e, (EquirectMap, CubeMap)) and e.filter != filter else e
+
+        def material(m: Material) -> Material:
+            return m if env(m.environment) is m.environment else replace(m, environment=env(m.environment))
+
+        objects = tuple(o if material(o.material) is o.material else replace(o, material=material(o.material))
+                        for o in self.objects)
+        ground = self.ground
+        if ground is not None and material(ground.material) is not ground.material:
+            ground = replace(ground, material=material(ground.material))
+        return replace(self, objects=objects, ground=ground, background=env(self.background))
 
     def to_dict(self) -> dict:
         d: dict = {

@@ -28,7 +28,8 @@ import numpy as np
 from ..mesh import Mesh, face_normals, vertex_normals
 from ..mesh import tangents as mikk_tangents
 
-__all__ = ["PreparedMesh", "prepare_mesh", "surface_at", "shading_normals", "uv_footprints"]
+__all__ = ["PreparedMesh", "prepare_mesh", "surface_at", "shading_normals", "uv_footprints",
+           "barycentric_steps", "reflection_differentials"]
 
 
 def _normalize(a: np.ndarray) -> np.ndarray:
@@ -131,19 +132,21 @@ def position_derivatives(pm: PreparedMesh, prim: np.ndarray) -> tuple[np.ndarray
     return pu, pv, valid
 
 
-def uv_footprints(pm: PreparedMesh, s: Surface, origins: np.ndarray, ddir_dx: np.ndarray,
-                  ddir_dy: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Screen-space UV derivatives (duv/dx, duv/dy), each (k, 2), from ray differentials.
+def barycentric_steps(pm: PreparedMesh, s: Surface, origins: np.ndarray, ddir_dx: np.ndarray,
+                      ddir_dy: np.ndarray, directions: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Where the neighbouring rays (direction + ddir) meet each hit face's plane, per pixel step x and y.
 
-    The neighbouring rays (direction + ddir) are intersected with the hit
-    face's plane; the position differences are mapped to UV by the face's
-    affine UV map, [duv1 duv2] ([e1 e2]^T [e1 e2])^-1 [e1 e2]^T. Rays almost
-    parallel to the plane get a footprint of the whole texture.
+    Returns
+    -------
+    list of two (dw, t) pairs
+        ``dw`` (k, 2): the change of the barycentrics (w1, w2) of P = v0 + w1 e1
+        + w2 e2, the least-squares coordinates ([e1 e2]^T [e1 e2])^-1 [e1 e2]^T dP
+        of the position step dP on the plane (not finite where the face is
+        degenerate or the neighbouring ray is parallel to the plane); ``t`` (k,):
+        the neighbouring ray's parameter at the plane (<= 0: the plane is behind).
     """
     p = pm.vertices[pm.faces[s.faces]]
-    t = pm.corner_uvs[s.faces]
     e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-    d = np.stack([t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]], axis=2)            # (k, 2, 2): columns duv1, duv2
     g11, g12, g22 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
     det = g11 * g22 - g12 * g12
     det = np.where(np.abs(det) > 1e-30, det, np.inf)
@@ -159,10 +162,59 @@ def uv_footprints(pm: PreparedMesh, s: Surface, origins: np.ndarray, ddir_dx: np
         a1, a2 = (dp * e1).sum(1), (dp * e2).sum(1)
         c1 = (g22 * a1 - g12 * a2) / det
         c2 = (g11 * a2 - g12 * a1) / det
-        duv = d[:, :, 0] * c1[:, None] + d[:, :, 1] * c2[:, None]
+        out.append((np.stack([c1, c2], axis=1), tt))
+    return out
+
+
+def uv_footprints(pm: PreparedMesh, s: Surface, origins: np.ndarray, ddir_dx: np.ndarray,
+                  ddir_dy: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Screen-space UV derivatives (duv/dx, duv/dy), each (k, 2), from ray differentials.
+
+    The neighbouring rays (direction + ddir) are intersected with the hit
+    face's plane (:func:`barycentric_steps`); the barycentric steps are mapped
+    to UV by the face's affine UV map, i.e. [duv1 duv2] ([e1 e2]^T [e1 e2])^-1
+    [e1 e2]^T dP. Rays almost parallel to the plane get a footprint of the
+    whole texture.
+    """
+    t = pm.corner_uvs[s.faces]
+    d = np.stack([t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]], axis=2)            # (k, 2, 2): columns duv1, duv2
+    out = []
+    for dw, tt in barycentric_steps(pm, s, origins, ddir_dx, ddir_dy, directions):
+        duv = d[:, :, 0] * dw[:, 0:1] + d[:, :, 1] * dw[:, 1:2]
         bad = ~np.isfinite(duv).all(axis=1) | (tt <= 0) | (np.abs(duv) > 1.0).any(axis=1)
         duv[bad] = 1.0
         out.append(duv)
+    return out[0], out[1]
+
+
+def reflection_differentials(pm: PreparedMesh, s: Surface, material, shading: np.ndarray, flip: np.ndarray,
+                             origins: np.ndarray, ddir_dx: np.ndarray, ddir_dy: np.ndarray,
+                             directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Change of the unit mirror direction per pixel step (dr/dx, dr/dy), each (k, 3) float64.
+
+    Finite differences through the shading normal: each neighbouring ray
+    (direction + ddir) meets the hit face's plane (:func:`barycentric_steps`),
+    the shading normal is evaluated there (interpolated normal, tangents and
+    maps extrapolated along the face; ``flip`` (k, 1) turns it to the viewer's
+    side like the hit's own ``shading`` normal (k, 3), already flipped), and the
+    difference of the two reflections is the differential. A bump or normal map that varies within a pixel makes it as
+    wide as the reflections really spread -- the quantity an environment
+    lookup must average over. Where the neighbour misses the plane, only the
+    ray's own change is kept (the normal is taken as constant).
+    """
+    n0 = np.asarray(shading, dtype=np.float64)
+    d0 = np.asarray(directions, dtype=np.float64)
+    r0 = _normalize(d0 - 2.0 * np.einsum("kc,kc->k", d0, n0)[:, None] * n0)
+    bary = s.weights[:, 1:].astype(np.float64)
+    out = []
+    steps = barycentric_steps(pm, s, origins, ddir_dx, ddir_dy, directions)
+    for (dw, tt), ddir in zip(steps, (ddir_dx, ddir_dy)):
+        ok = np.isfinite(dw).all(axis=1) & (tt > 0)
+        moved = surface_at(pm, s.faces, bary + np.where(ok[:, None], dw, 0.0), s.face_normal)
+        n1 = np.asarray(shading_normals(pm, moved, material), dtype=np.float64) * flip
+        d1 = _normalize(d0 + ddir)
+        r1 = _normalize(d1 - 2.0 * np.einsum("kc,kc->k", d1, n1)[:, None] * n1)
+        out.append(r1 - r0)
     return out[0], out[1]
 
 

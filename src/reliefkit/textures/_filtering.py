@@ -176,8 +176,36 @@ class MipMap:
             linearly by the fraction of lambda = log2(footprint).
         """
         uv = _check_uv(uv)
+        return self.sample_levels(uv, self.level_of(_per_point(footprint, len(uv), "footprint")[:, 0]))
+
+    def sample_levels(self, uv: np.ndarray, lam: np.ndarray,
+                      *, clamp_axes: tuple[bool, bool] = (False, False)) -> np.ndarray:
+        """Trilinear read at given continuous levels (the second half of :meth:`sample`).
+
+        Parameters
+        ----------
+        uv : ndarray of shape (n, 2)
+            Texture coordinates (origin bottom-left, v up).
+        lam : ndarray of shape (n,)
+            Continuous level per point, in [0, n_levels - 1] (e.g. from :meth:`level_of`).
+        clamp_axes : (bool, bool), optional
+            Clip u and/or v to the centres of each level's first and last texels
+            before its bilinear read, so that one axis can wrap while the other
+            clamps at every level (an equirectangular map's longitude wraps, its
+            latitude stops at the poles). Default: neither; ``address_mode`` alone.
+
+        Returns
+        -------
+        ndarray of shape (n, C), float32
+            Bilinear reads of levels floor(lam) and floor(lam) + 1 blended by the
+            fraction of lam; ``lam = 0`` gives exactly the bilinear read of level 0.
+        """
+        uv = _check_uv(uv)
+        lam = np.asarray(lam, dtype=np.float64)
+        if lam.shape != (len(uv),) or not np.isfinite(lam).all():
+            raise InputError(f"lam must be finite with shape ({len(uv)},), got shape {lam.shape}")
+        lam = np.clip(lam, 0.0, self.n_levels - 1)
         n = len(uv)
-        lam = self.level_of(_per_point(footprint, n, "footprint")[:, 0])
         lo = np.floor(lam).astype(np.int64)
         frac = (lam - lo).astype(np.float32)[:, None]
         hi = np.minimum(lo + 1, self.n_levels - 1)
@@ -188,7 +216,12 @@ class MipMap:
             # when lo == hi (the coarsest level) the two weights add up to one
             rows = np.nonzero(weight > 0)[0]
             if len(rows):
-                values = sample(self.levels[level], uv[rows], filter="bilinear", address_mode=self.address_mode)
+                at = uv[rows]
+                if any(clamp_axes):
+                    h, w = self.levels[level].shape[:2]
+                    half = np.array([0.5 / w, 0.5 / h])
+                    at = np.where(clamp_axes, np.clip(at, half, 1.0 - half), at)
+                values = sample(self.levels[level], at, filter="bilinear", address_mode=self.address_mode)
                 out[rows] += values * weight[rows, None].astype(np.float32)
         return out
 
