@@ -75,3 +75,31 @@ def kill_busy_worker_during(client, run: Callable[[], object], busy: Callable[[l
         time.sleep(0.01)
     runner.join(timeout=120)
     return outcome.get("result"), killed_pid, lost_keys
+
+
+# first (toy) -> rows (tiled toy-rows, reading first's output) -> last (toy, reading rows' stitched rows.txt),
+# listed last-first so that running in plan order would fail
+TILED_CHAIN = """
+output = "out"
+[[jobs]]
+type = "toy"
+name = "last"
+src = "out/rows/rows.txt"
+[[jobs]]
+type = "toy-rows"
+name = "rows"
+src = "out/first/out.txt"
+size = {size}
+tiles = {tiles}
+[[jobs]]
+type = "toy"
+name = "first"
+src = "assets/a.txt"
+mode = "upper"
+"""
+
+
+def tiled_chain_rows(size: int) -> str:
+    """The ``rows.txt`` of `TILED_CHAIN`: toy-rows' lines of first's text ("ASSET A" upper-cased, then its
+    toy footer; tests/batch/_batch_toy_jobs.py), one per row."""
+    return "".join(f"{r}: ASSET A\nscale=1.0 tags= {r * r}\n" for r in range(size))

@@ -152,11 +152,9 @@ name = "z"
 src = "assets/b.txt"
 out = "z.txt"
 """, output=tmp_path)
-    problems = info.value.problems
-    assert len(problems) == 2
-    assert "job 'x': key 'out'" in problems[0] and "is its own input" in problems[0]
-    assert "job 'y': key 'out'" in problems[1] and "is job 'z''s input" in problems[1]
-    assert "two job files" in problems[1]
+    # y writing z's input is a dependency now (tests/batch/test_batch_depends.py), not a problem
+    (problem,) = info.value.problems
+    assert "job 'x': key 'out'" in problem and "is its own input" in problem
     assert (toy_assets / "a.txt").read_text() == "asset a\n"  # nothing ran
 
 

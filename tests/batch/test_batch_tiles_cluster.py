@@ -15,7 +15,7 @@ import warnings
 from pathlib import Path
 
 import pytest
-from _batch_outputs import kill_busy_worker_during, load_jobs, normalised_bytes, temporaries  # tests/batch is on sys.path (conftest.py)
+from _batch_outputs import TILED_CHAIN, kill_busy_worker_during, load_jobs, normalised_bytes, temporaries, tiled_chain_rows  # tests/batch is on sys.path (conftest.py)
 
 from reliefkit.batch import load_jobfile, run_batch
 from reliefkit.batch._tiles import TILE_DIR
@@ -146,3 +146,15 @@ def test_run_batch_dask_worker_killed_mid_tile_loses_nothing(cluster, tmp_path, 
     assert not result.tiles[lost_tile]["worker"].endswith(f":{killed_pid}")  # redone by the surviving worker
     assert (plan.output / "a" / "rows.txt").read_bytes() == (untiled.output / "a" / "rows.txt").read_bytes()
     assert temporaries(plan.output) == [] and not (plan.output / "a" / TILE_DIR).exists()
+
+
+def test_run_batch_dask_runs_dependent_jobs_after_their_tiled_prerequisite(cluster, tmp_path, toy_type, toy_rows_type, toy_assets):
+    """A toy job reading a tiled job's stitched output, itself reading a toy job's: in order, on the cluster."""
+    address, _, _ = cluster
+    plan = load_jobs(tmp_path, TILED_CHAIN.format(size=4, tiles=2))
+    batch = run_batch(plan, scheduler=address)
+    assert {r.name: r.status for r in batch.results} == {"last": "done", "rows": "done", "first": "done"}, batch.failed
+    rows = tiled_chain_rows(4)
+    assert (plan.output / "rows" / "rows.txt").read_text() == rows
+    assert (plan.output / "last" / "out.txt").read_text() == rows + "scale=1.0 tags=\n"
+    assert {r.status for r in run_batch(plan, scheduler=address).results} == {"skipped"}

@@ -158,3 +158,42 @@ def test_batch_sigterm_stops_cleanly(jobfile):
     assert set(manifest["jobs"]) == {n for n, s in statuses.items() if s == "done"}
     assert "interrupted" in statuses.values()
     assert _temporaries(out) == []
+
+
+def test_batch_chained_displace_then_bake_in_one_file(jobfile, spot_path, capsys):
+    """The bake reads the displace job's output (listed after it): it waits, and a re-run skips both."""
+    jobfile.write_text(f"""output = "out"
+[[jobs]]
+type = "bake"
+name = "bake-spot"
+high = "out/displace-spot/displaced.obj"
+low = "{spot_path}"
+size = 64
+padding = 2
+maps = ["normal", "height"]
+[[jobs]]
+type = "displace"
+name = "displace-spot"
+low = "{spot_path}"
+height = "brick.png"
+scale = 0.02
+level = 1
+""")
+    main(["batch", str(jobfile), "--dry-run"])
+    printed = "".join(capsys.readouterr())
+    assert "order 1: displace-spot" in printed and "order 2: bake-spot" in printed
+    assert not (jobfile.parent / "out").exists()
+
+    main(["batch", str(jobfile), "-j", "2"])
+    out = jobfile.parent / "out"
+    report = json.loads((out / "batch.json").read_text())
+    assert report["counts"]["done"] == 2, report
+    assert {"normal.png", "bake.json"} <= {p.name for p in (out / "bake-spot").iterdir()}
+    from reliefkit.textures import load_texture
+
+    normal = load_texture(out / "bake-spot" / "normal.png").data
+    assert normal.shape[:2] == (64, 64)
+    # the brick relief of the displaced HIGH: x varies by ~0.026 (a bake of spot onto itself: ~1e-5)
+    assert float(normal[..., 0].std()) > 0.01
+    main(["batch", str(jobfile)])
+    assert set(_statuses(out).values()) == {"skipped"}

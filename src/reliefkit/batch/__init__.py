@@ -5,7 +5,10 @@ of their ``*_files`` functions (`load_jobfile`); `run_batch` runs them on a loca
 process pool or a Dask cluster, skipping jobs whose outputs are complete and
 current according to the manifest in the output folder. A bake job with
 ``tiles = N`` runs as N tile tasks, on as many workers, and one stitch task
-(`Tiling`, see ``reliefkit.batch._tiles``).
+(`Tiling`, see ``reliefkit.batch._tiles``). A job whose input is another job's
+output (or a file in its output folder), or that names it in ``after``, runs
+once that job ended done or skipped (``reliefkit.batch._depends``), so one job
+file can displace, bake the result and render it.
 """
 
 from ._jobfile import BatchPlan, Job, JobFileError, load_jobfile, plan_jobs

@@ -26,6 +26,41 @@ as that many tile tasks, each baking a band of texel rows, and a stitch task
 Input paths are relative to the job file's folder, output paths to the output
 folder (default ``{name}`` for a folder output, ``{name}/<file>`` for a file).
 Every problem is collected, so one pass names all of them before anything runs.
+
+Jobs may feed each other: an input naming another job's output file, or a
+file inside another job's output folder, makes the reading job wait for the
+writing one (see ``reliefkit.batch._depends``)::
+
+    output = "out"
+
+    [[jobs]]
+    type = "displace"
+    name = "fine"
+    low = "spot.obj"
+    height = "brick.png"      # writes out/fine/displaced.obj
+
+    [[jobs]]
+    type = "bake"
+    name = "bake"
+    high = "{output}/fine/displaced.obj"  # the first job's output (also "out/fine/...")
+    low = "spot.obj"                  # writes out/bake/normal.png, ...
+
+    [[jobs]]
+    type = "render"
+    mesh = "spot.obj"
+    normal_map = "{output}/bake/normal.png"  # inside the bake job's folder
+    after = ["fine"]                    # optional: also wait for these jobs
+
+``{output}`` is the batch output folder, so such inputs still name the right
+files when ``relief batch -o DIR`` moves it. Such an input need not exist when
+the plan is made (any other missing input is a problem). A glob is matched when the plan is made, against the files that
+exist then: it never sees what the batch is about to write (a glob over an
+earlier run's outputs sees those, and its jobs still wait for their writers).
+``after`` lists job names (after expansion; ``{stem}``, ``{filename}``,
+``{dir}`` and ``{name}`` are filled in). A job reading its own output and a
+cycle of jobs are problems, named before anything runs. A job runs once every
+prerequisite ended ``done`` or ``skipped``; one whose prerequisite failed does
+not run and fails saying so.
 """
 
 from __future__ import annotations
@@ -39,13 +74,14 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ._depends import OutputIndex, link_jobs, waves
 from ._registry import JobType, check_value, describe_type, get_job_type, job_types
 from ._tiles import TILE_OPTIONS, plan_tiles
 
 __all__ = ["Job", "BatchPlan", "JobFileError", "load_jobfile", "plan_jobs"]
 
 _TOP_KEYS = ("output", "defaults", "jobs")
-_JOB_KEYS = ("type", "name")
+_JOB_KEYS = ("type", "name", "after")
 _GLOB_CHARS = frozenset("*?[")
 _DEFAULT_NAME = "{type}-{stem}"
 
@@ -79,6 +115,11 @@ class Job:
         For a job split into tiles (``tiles`` / ``tile_rows`` in the job file):
         the half-open texel row range of each tile task, in order; empty for a
         job run as one task. Not among ``args`` (nor in the job's key).
+    after : tuple of str
+        Its prerequisites: the names of the jobs that must end ``done`` or
+        ``skipped`` before it runs (those whose outputs it reads, and those its
+        ``after`` key names), in plan order. Not in the job's key: its inputs'
+        content is.
     """
 
     name: str
@@ -87,6 +128,7 @@ class Job:
     inputs: dict[str, str]
     outputs: dict[str, str]
     tiles: tuple[tuple[int, int], ...] = ()
+    after: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable form (tuples become lists)."""
@@ -99,6 +141,8 @@ class Job:
         }
         if self.tiles:
             data["tiles"] = [list(t) for t in self.tiles]
+        if self.after:
+            data["after"] = list(self.after)
         return data
 
 
@@ -110,8 +154,13 @@ class BatchPlan:
     jobs: tuple[Job, ...]
     source: str = "<jobs>"
 
+    def waves(self) -> list[list[str]]:
+        """The job names in rounds, each needing only jobs of the rounds before it (see `waves`)."""
+        return waves(self.jobs)
+
     def to_dict(self) -> dict[str, Any]:
-        return {"source": self.source, "output": str(self.output), "jobs": [j.to_dict() for j in self.jobs]}
+        return {"source": self.source, "output": str(self.output), "jobs": [j.to_dict() for j in self.jobs],
+                "waves": self.waves()}
 
 
 def load_jobfile(path: str | os.PathLike, *, output: str | os.PathLike | None = None) -> BatchPlan:
@@ -132,8 +181,9 @@ def load_jobfile(path: str | os.PathLike, *, output: str | os.PathLike | None = 
     Raises
     ------
     JobFileError
-        Unreadable TOML, unknown keys, wrong types, missing inputs, globs that
-        match nothing, duplicate names or outputs: every problem, one line each.
+        Unreadable TOML, unknown keys, wrong types, missing inputs (that no
+        job writes), globs that match nothing, duplicate names or outputs, a job
+        reading its own output, cycles of jobs: every problem, one line each.
     """
     path = Path(path)
     if not path.is_file():
@@ -185,8 +235,9 @@ def plan_jobs(spec: Mapping[str, Any], *, base: str | os.PathLike, output: str |
 
     used_defaults: set[str] = set()
     jobs: list[Job] = []
+    missing: list[tuple[str, str, str]] = []  # (label, key, path) of inputs not on disk yet
     for index, entry in enumerate(entries, start=1):
-        jobs.extend(_expand(entry, index, defaults, typed_defaults, used_defaults, base, output, problems))
+        jobs.extend(_expand(entry, index, defaults, typed_defaults, used_defaults, base, output, problems, missing))
     for key in sorted(set(defaults) - used_defaults):
         problems.append(f"defaults: unknown key {key!r}: no job type in this file takes it")
 
@@ -200,20 +251,13 @@ def plan_jobs(spec: Mapping[str, Any], *, base: str | os.PathLike, output: str |
             if value in seen_outputs and seen_outputs[value] != job.name:
                 problems.append(f"job {job.name!r}: its output {value} is also job {seen_outputs[value]!r}'s; give one of them another output")
             seen_outputs[value] = job.name
-    # outputs never overwrite inputs (CONVENTIONS.md): say so before anything runs, not when the job fails
-    readers: dict[str, str] = {}
-    for job in jobs:
-        for value in job.inputs.values():
-            readers.setdefault(value, job.name)
-    for job in jobs:
-        for key, value in job.outputs.items():
-            if value in readers and readers[value] == job.name:
-                problems.append(f"job {job.name!r}: key {key!r}: the output {value} is its own input, and inputs "
-                                "are never overwritten; write the output elsewhere")
-            elif value in readers:
-                problems.append(f"job {job.name!r}: key {key!r}: the output {value} is job {readers[value]!r}'s "
-                                "input, but the jobs of a batch run in any order, so one cannot feed another; put "
-                                "them in two job files and run them one after the other")
+    # an input another job writes is a dependency, and need not exist yet; any other must
+    outputs_index = OutputIndex(jobs)
+    for label, key, path in missing:
+        if not outputs_index.writers(path):
+            problems.append(f"{label}: key {key!r}: file not found: {path} (check the path, or name another job's output)")
+    if not any(seen > 1 for seen in seen_names.values()):  # names must be unique to link jobs by them
+        jobs = list(link_jobs(jobs, problems, index=outputs_index))
     if problems:
         # a bad [defaults.TYPE] key is found once per job of that type: say it once
         raise JobFileError(source, list(dict.fromkeys(problems)))
@@ -239,6 +283,7 @@ def _expand(
     base: Path,
     output: Path,
     problems: list[str],
+    missing: list[tuple[str, str, str]],
 ) -> list[Job]:
     label = f"job {index}" + (f" ({entry['name']!r})" if isinstance(entry.get("name"), str) else "")
     kind = entry.get("type")
@@ -307,7 +352,11 @@ def _expand(
         return []
     for key in TILE_OPTIONS:  # the batch's options, not the stage's
         checked.pop(key, None)
-    return _instantiate(job_type, label, entry.get("name"), checked, base, output, problems, tiles)
+    after = entry.get("after", [])
+    if not isinstance(after, list) or not all(isinstance(a, str) for a in after):
+        problems.append(f"{label}: key 'after': expected a list of job names (strings), got {_show(after)}")
+        return []
+    return _instantiate(job_type, label, entry.get("name"), checked, base, output, problems, missing, tiles, after)
 
 
 def _instantiate(
@@ -318,7 +367,9 @@ def _instantiate(
     base: Path,
     output: Path,
     problems: list[str],
+    missing: list[tuple[str, str, str]],
     tiles: tuple[tuple[int, int], ...] = (),
+    after: list[str] | None = None,
 ) -> list[Job]:
     globbed = [k for k in job_type.inputs if isinstance(values.get(k), str) and _GLOB_CHARS & set(values[k])]
     if len(globbed) > 1:
@@ -346,6 +397,7 @@ def _instantiate(
             problems.append(f"{label}: key 'name' is empty; give the job a name")
             return jobs
         fields["name"] = name
+        fields["output"] = str(output)  # so an input can name another job's output wherever -o puts it
         args = dict(values)
         inputs: dict[str, str] = {}
         outputs: dict[str, str] = {}
@@ -356,9 +408,8 @@ def _instantiate(
             if path is None:
                 return jobs
             path = str((base / path).resolve())
-            if not os.path.isfile(path):
-                problems.append(f"{label}: key {key!r}: file not found: {path} (check the path)")
-                continue
+            if not os.path.isfile(path):  # a problem unless another job writes it (plan_jobs checks)
+                missing.append((label, key, path))
             args[key] = inputs[key] = path
         for key, default in job_type.outputs.items():
             template = args.get(key, default)
@@ -371,7 +422,14 @@ def _instantiate(
             if path is None:
                 return jobs
             args[key] = outputs[key] = str((output / path).resolve())
-        jobs.append(Job(name=name, type=job_type.name, args=args, inputs=inputs, outputs=outputs, tiles=tiles))
+        waits = []
+        for template in after or ():
+            filled = _fill(template, fields, label, "after", problems)
+            if filled is None:
+                return jobs
+            waits.append(filled)
+        jobs.append(Job(name=name, type=job_type.name, args=args, inputs=inputs, outputs=outputs, tiles=tiles,
+                        after=tuple(dict.fromkeys(waits))))
     return jobs
 
 
@@ -379,7 +437,7 @@ def _fill(template: str, fields: dict[str, str], label: str, key: str, problems:
     try:
         return template.format(**fields)
     except (KeyError, IndexError, ValueError) as exc:
-        problems.append(f"{label}: key {key!r}: bad template {template!r} ({exc}); use {{stem}}, {{filename}}, {{dir}} or {{name}}")
+        problems.append(f"{label}: key {key!r}: bad template {template!r} ({exc}); use {{stem}}, {{filename}}, {{dir}}, {{name}} or {{output}}")
         return None
 
 

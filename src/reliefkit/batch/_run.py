@@ -4,6 +4,15 @@ Only this process writes the manifest and ``batch.json`` (both atomically, after
 every job, and after every tile of a tiled job), so a batch killed at any moment
 leaves a valid manifest naming the jobs (and tiles) that completed, and each
 stage's outputs are whole files or absent.
+
+Jobs that read other jobs' outputs (``Job.after``) run in waves: a wave is
+every job whose prerequisites have all ended, hashed and checked against the
+manifest only then, so a dependent's key covers the bytes its prerequisites
+just wrote (an upstream job rerun to the same bytes leaves its dependents
+skipped; changed bytes rerun them). Each wave goes through the same executor,
+and within a wave the executor runs as before (tiles, then their stitch). A job
+whose prerequisite failed or was interrupted does not run: it ends ``failed``,
+its error naming the prerequisite.
 """
 
 from __future__ import annotations
@@ -117,7 +126,7 @@ def run_batch(
     progress: ProgressCallback | None = None,
     on_result: Callable[[JobResult], None] | None = None,
 ) -> BatchResult:
-    """Run every job of ``plan`` that is not already complete and current.
+    """Run every job of ``plan`` that is not already complete and current, each after its prerequisites.
 
     Parameters
     ----------
@@ -137,7 +146,8 @@ def run_batch(
         something other than a `ReliefError` (which is final: bad input fails
         the same way twice).
     progress : callable, optional
-        ``progress(finished, total, label)`` after each job (skipped ones included).
+        ``progress(finished, total, label)`` after each job (skipped ones, and
+        ones not run because a prerequisite failed, included).
     on_result : callable, optional
         Called with each `JobResult` as its job ends (for a log line per job).
 
@@ -149,7 +159,8 @@ def run_batch(
     Raises
     ------
     InputError
-        Both ``workers`` and ``scheduler``, or a negative count.
+        Both ``workers`` and ``scheduler``, a negative count, or jobs whose
+        ``after`` form a cycle (a plan not made by `plan_jobs`).
     KeyboardInterrupt
         Re-raised after queued jobs were cancelled, running ones interrupted and
         ``batch.json`` written with their status ``interrupted``.
@@ -159,6 +170,10 @@ def run_batch(
     for name, value, least in (("processes", processes, 1), ("workers", workers, 1), ("retries", retries, 0)):
         if value is not None and value < least:
             raise InputError(f"{name} must be at least {least}, got {value}")
+    try:
+        order = plan.waves()
+    except ValueError as exc:  # only a plan made by hand: plan_jobs reports cycles as job-file problems
+        raise InputError(f"the plan cannot run: {exc}; break the cycle in the jobs' 'after'") from None
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
     clock = time.perf_counter()
     output = plan.output
@@ -191,34 +206,26 @@ def run_batch(
             started=started, notes=tuple(notes),
         )
 
-    to_run: list[Job] = []
-    for job in plan.jobs:
-        try:
-            for path in job.inputs.values():
-                if path not in digests:
-                    digests[path] = file_digest(path)
-        except OSError as exc:  # gone or unreadable since the plan was made
-            finish(JobResult(name=job.name, type=job.type, status="failed", error=f"cannot read input: {exc}"))
-            continue
-        keys[job.name] = job_key(job, digests=digests)
-        if not force and manifest.is_current(job.name, keys[job.name]):
-            _clear_tiles_of(job)
-            finish(JobResult(name=job.name, type=job.type, status="skipped", outputs=tuple(manifest.outputs_of(job.name))))
-        else:
-            to_run.append(job)
+    by_name = {job.name: job for job in plan.jobs}
+    pending = [by_name[name] for names in order for name in names]  # dependency order
+    to_run: list[Job] = []  # every job handed to the executor, over all waves
     executor: LocalPool | DaskExecutor | None = None
     description = "none (every job was current)"
+    tiled = TiledJobs(manifest)
     try:
-        if to_run:
-            # connect first: an unreachable scheduler must leave the manifest as it was
-            if scheduler is not None or workers is not None:
-                executor = DaskExecutor(scheduler=scheduler, workers=workers, retries=retries)
-            else:
-                executor = LocalPool(processes=processes, retries=retries)
-            description = executor.description
-            tiled = TiledJobs(manifest)
+        # in waves: a job is hashed, and skipped or run, once its prerequisites ended, so its key
+        # covers what they wrote; one executor serves every wave
+        while wave := _settle_ready(pending, set(by_name), results, keys, digests, manifest, force=force, finish=finish):
+            if executor is None:
+                # connect first: an unreachable scheduler must leave the manifest as it was
+                if scheduler is not None or workers is not None:
+                    executor = DaskExecutor(scheduler=scheduler, workers=workers, retries=retries)
+                else:
+                    executor = LocalPool(processes=processes, retries=retries)
+                description = executor.description
+            to_run.extend(wave)
             tasks: list[Task] = []
-            for job in to_run:
+            for job in wave:
                 remove_temporaries(job)
                 if job.tiles:  # keeps the tiles that verify; drops the outputs
                     tasks.extend(tiled.tasks(job, keys[job.name], force=force))
@@ -251,6 +258,57 @@ def run_batch(
     batch = snapshot(description)
     atomic_write_text(output / BATCH_JSON, _dumps(batch.to_dict()))
     return batch
+
+
+def _settle_ready(
+    pending: list[Job],
+    planned: set[str],
+    results: dict[str, JobResult],
+    keys: dict[str, str],
+    digests: dict[str, str],
+    manifest: Manifest,
+    *,
+    force: bool,
+    finish: Callable[[JobResult], None],
+) -> list[Job]:
+    """Take from ``pending`` every job whose prerequisites have all ended; return those to run now.
+
+    A ready job whose prerequisite did not end ``done`` or ``skipped`` fails
+    without running; the others get their key from their inputs' content as it
+    is now, and are skipped if the manifest holds them current. ``pending`` is
+    in dependency order, so a job skipped (or failed) here makes its dependents
+    later in the list ready in the same pass. The jobs returned need none of
+    each other; their dependents stay in ``pending`` for the next call.
+    Prerequisites not in ``planned`` (the plan's job names) count as ended.
+    """
+    wave: list[Job] = []
+    waiting: list[Job] = []
+    for job in pending:
+        prerequisites = [p for p in job.after if p in planned]
+        if not all(p in results for p in prerequisites):
+            waiting.append(job)
+            continue
+        unfinished = [p for p in prerequisites if results[p].status not in ("done", "skipped")]
+        if unfinished:
+            reasons = ", ".join(f"{p!r} {results[p].status}" for p in unfinished)
+            finish(JobResult(name=job.name, type=job.type, status="failed", error=f"not run: prerequisite {reasons}"))
+            continue
+        try:
+            for path in job.inputs.values():
+                if path not in digests:  # read once its writer (if any) has ended
+                    digests[path] = file_digest(path)
+        except OSError as exc:  # gone or unreadable since the plan was made, or a prerequisite did not write it
+            why = f" (not written by {' or '.join(repr(p) for p in prerequisites)})" if prerequisites else ""
+            finish(JobResult(name=job.name, type=job.type, status="failed", error=f"cannot read input: {exc}{why}"))
+            continue
+        keys[job.name] = job_key(job, digests=digests)
+        if not force and manifest.is_current(job.name, keys[job.name]):
+            _clear_tiles_of(job)
+            finish(JobResult(name=job.name, type=job.type, status="skipped", outputs=tuple(manifest.outputs_of(job.name))))
+        else:
+            wave.append(job)
+    pending[:] = waiting
+    return wave
 
 
 def _adopt_recorded(jobs: list[Job], keys: dict[str, str], manifest: Manifest, results: dict[str, JobResult]) -> None:

@@ -43,12 +43,13 @@ def _terminate_as_interrupt() -> Iterator[None]:
 
 def _print_plan(plan: BatchPlan) -> None:
     tiled = [job for job in plan.jobs if job.tiles]
+    chained = any(job.after for job in plan.jobs)
     tasks = len(plan.jobs) + sum(len(job.tiles) for job in tiled)
     title = f"{len(plan.jobs)} job(s) -> {plan.output}"
     if tiled:
         title += f" ({tasks} tasks: {len(tiled)} job(s) in tiles, each stitched after its tiles)"
     table = Table(title=title, show_lines=False)
-    columns = ("job", "type", "inputs", "outputs", "options") + (("tiles",) if tiled else ())
+    columns = ("job", "type", "inputs", "outputs", "options") + (("after",) if chained else ()) + (("tiles",) if tiled else ())
     for column in columns:
         table.add_column(column, overflow="fold")
     for job in plan.jobs:
@@ -60,12 +61,17 @@ def _print_plan(plan: BatchPlan) -> None:
             "\n".join(f"{k}={v}" for k, v in job.outputs.items()),
             json.dumps(options, default=str),
         ]
+        if chained:
+            row.append("\n".join(job.after))
         if tiled:
             row.append(str(len(job.tiles)) if job.tiles else "")
         table.add_row(*row)
     console.print(table)
     for job in tiled:  # below the table, where a narrow terminal does not fold the bands
         console.print(f"{job.name}: {tile_count_label(job.tiles)}, then one stitch", highlight=False)
+    if chained:  # a job starts once every job it reads from (its 'after') has ended
+        for number, names in enumerate(plan.waves(), start=1):
+            console.print(f"order {number}: {', '.join(names)}", highlight=False)
 
 
 def batch_command(
@@ -81,7 +87,9 @@ def batch_command(
     """Run many displace / bake / render / compare jobs; re-runs skip what is done.
 
     Each job's keys are the options of its stage (as in the library's *_files
-    functions); a glob in an input expands to one job per file. The output folder
+    functions); a glob in an input expands to one job per file. A job whose input
+    is another job's output (or a file in its output folder) runs after that job,
+    in the order --dry-run prints. The output folder
     gets manifest.json (what is complete) and batch.json (every job's status,
     outputs, timings and error).
     """
