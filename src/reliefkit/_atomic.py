@@ -9,7 +9,7 @@ from __future__ import annotations
 import contextlib
 import glob
 import os
-import tempfile
+import secrets
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -19,18 +19,9 @@ __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "TEMP_MARK"
 TEMP_MARK = ".tmp"
 
 
-def _umask() -> int:
-    """The process umask, read without changing it where Linux tells (os.umask(0) is racy in threads)."""
-    try:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except OSError:
-        pass
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
+def _temporary_name(path: Path, suffix: str) -> Path:
+    """A fresh temporary name beside ``path``: ``.<stem>.<random>.tmp<suffix>``."""
+    return path.parent / f".{path.stem}.{secrets.token_hex(4)}{TEMP_MARK}{suffix}"
 
 
 @contextlib.contextmanager
@@ -48,16 +39,23 @@ def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterat
     Notes
     -----
     On any exception the temporary file is removed and ``path`` is untouched.
+    The name is chosen before the file is created, and the file is created
+    inside the ``try``: a Ctrl-C or SIGTERM landing between the two (a batch
+    interrupting its workers does exactly that) cannot leave a temporary that
+    nothing deletes, as ``tempfile.mkstemp`` followed by ``try`` could. The
+    file gets the permissions a plain ``open()`` would (0666 less the umask).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     suffix = path.suffix if suffix is None else suffix
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=TEMP_MARK + suffix, dir=path.parent)
-    os.close(fd)
-    # mkstemp makes 0600 files; give the output the permissions a plain open() would
-    os.chmod(tmp, 0o666 & ~_umask())
-    tmp_path = Path(tmp)
+    tmp_path = _temporary_name(path, suffix)
     try:
+        while True:
+            try:
+                os.close(os.open(tmp_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+                break
+            except FileExistsError:  # another writer's name; draw again
+                tmp_path = _temporary_name(path, suffix)
         yield tmp_path
         if not tmp_path.exists() or tmp_path.stat().st_size == 0:
             raise OSError(f"writing {path} produced no data")
