@@ -132,3 +132,23 @@ def test_report_rows_list_each_light_when_there_are_several():
     assert rows["self_shadow.per_light.1.pixels"] == [7, None]  # the second record has one light
     assert rows["self_shadow.per_light.0.rate"] == [None, None]
     assert not any(k.endswith(".light") for k in rows)
+
+
+def test_sweep_plot_leaves_keys_without_values_out_of_the_legend(monkeypatch):
+    import matplotlib.axes
+
+    from reliefkit.compare import _pictures
+
+    records = [{"params": {"sweep": {"amplitude": a}}, "metrics": {"terminator": {"ratio_step": 1.0 + a, "ratio_step_fixed": None}}}
+               for a in (0.0, 0.04)]
+    labels = []
+    legend = matplotlib.axes.Axes.legend
+
+    def spy(self, *args, **kwargs):
+        labels.append(self.get_legend_handles_labels()[1])
+        return legend(self, *args, **kwargs)
+
+    monkeypatch.setattr(_pictures, "SWEEP_PLOT_KEYS", (("terminator step", ("terminator.ratio_step", "terminator.ratio_step_fixed")),))
+    monkeypatch.setattr(matplotlib.axes.Axes, "legend", spy)
+    assert _pictures.sweep_plot(records, "amplitude").startswith(b"\x89PNG")
+    assert labels == [["ratio_step"]]

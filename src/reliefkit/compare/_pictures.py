@@ -112,6 +112,8 @@ def sweep_plot(records: list[dict], axis: str) -> bytes:
             tag = point_label(dict(others))
             for ki, key in enumerate(keys):
                 y = [metric_value(r, key) for r in rs]
+                if all(v is None for v in y):  # e.g. the *_fixed keys without --terminator-fix: no empty legend entry
+                    continue
                 y = [np.nan if v is None else v for v in y]
                 label = key.split(".", 1)[1] + (f" ({tag})" if tag else "")
                 ax.plot(x, y, styles[ki % 3], marker="o", ms=3, color=f"C{gi}", label=label)
@@ -119,7 +121,7 @@ def sweep_plot(records: list[dict], axis: str) -> bytes:
         ax.set_xlabel(axis, fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
-        if len(keys) > 1 or len(groups) > 1:
+        if (len(keys) > 1 or len(groups) > 1) and ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=6)
     return _png(fig)
 
