@@ -83,3 +83,20 @@ def test_compare_command_without_mesh_exits_2(capsys, relief_exit):
 def test_compare_command_without_out_is_a_usage_error(inputs, relief_exit):
     low, height = inputs
     assert relief_exit(["compare", str(low), "--height", str(height)]) == 2
+
+
+def test_compare_command_terminator_band_and_fix_reach_metrics(inputs, tmp_path, capsys, relief_exit):
+    low, height = inputs
+    out = tmp_path / "term"
+    argv = ["compare", str(low), "--height", str(height), "--scale", "0.08", "--terminator-band", "2",
+            "--terminator-fix", "--light", "30,40", "-o", str(out), *SMALL]
+    assert relief_exit(argv) == 0
+    term = json.loads((out / "metrics.json").read_text())["records"][0]["metrics"]["terminator"]
+    assert term["band_width_px"] == 2
+    assert term["step_fixed"] is not None and term["fix_reduction_step"] is not None
+    capsys.readouterr()
+    bad = ["compare", str(low), "--height", str(height), "--terminator-band", "-1", "-o", str(tmp_path / "bad"), *SMALL]
+    assert relief_exit(bad) == 2
+    err = capsys.readouterr().err
+    assert "terminator_band must be a whole number of pixels in 0..64, got -1" in err
+    assert not (tmp_path / "bad").exists()

@@ -72,3 +72,27 @@ def test_cli_envmap_writes_six_faces(assets, tmp_path):
           "--format", "png"])
     assert sorted(p.name for p in (tmp_path / "cube").iterdir()) == sorted(
         f"{s}.png" for s in ("px", "nx", "py", "ny", "pz", "nz"))
+
+
+def test_cli_render_env_filter_overrides_the_scene(assets, tmp_path, capsys, relief_exit):
+    # a full mirror over a bumpy ball reflecting a 2-texel checker: the filter must show in the pixels
+    check = ((np.indices((64, 128)).sum(axis=0) // 2) % 2).astype(np.float32)
+    save_texture(np.repeat(check[..., None], 3, axis=2), tmp_path / "env.png", bit_depth=16)
+    scene = tmp_path / "mirror.toml"
+    scene.write_text(
+        '[camera.frame]\nwidth = 48\nheight = 48\n\n[[lights]]\nazimuth = 30\nelevation = 45\n\n'
+        f'[[objects]]\nmesh = "{assets / "ball.obj"}"\n[objects.material]\nmirror = 1.0\nshading = "bump"\n'
+        f'height_map = "{assets / "h.png"}"\nbump_scale = 0.05\n'
+        f'environment = {{type = "equirect", path = "{tmp_path / "env.png"}", filter = "mipmap"}}\n')
+    images = {}
+    for name in ("mipmap", "bilinear"):
+        main(["render", str(scene), "--env-filter", name, "-o", str(tmp_path / f"{name}.exr")])
+        images[name] = load_texture(tmp_path / f"{name}.exr").data
+    capsys.readouterr()
+    # the filtered reflection averages the checker: less contrast between neighbouring pixels
+    rough = {k: float(np.abs(np.diff(v, axis=1)).mean()) for k, v in images.items()}
+    assert rough["mipmap"] < 0.8 * rough["bilinear"], rough
+    assert relief_exit(["render", str(scene), "--env-filter", "box", "-o", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown environment filter 'box': use one of bilinear, mipmap" in err
+    assert not (tmp_path / "x.png").exists()

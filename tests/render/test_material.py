@@ -254,3 +254,14 @@ def test_copies_of_srgb_materials_and_layers_decode_once(rng):
     texel = np.floor(uv * 8).astype(int).clip(0, 7)
     expected = srgb_to_linear(texture.data[7 - texel[:, 1], texel[:, 0]])
     assert np.allclose(material.albedo(uv, None, None, len(uv)), expected, atol=1e-6)
+
+
+@pytest.mark.parametrize("cls, table, message", [
+    (Material, {"height": "h.png"}, "unknown material keys ['height']: use ["),
+    (Layer, {"heigt": 1.0}, "unknown layer keys ['heigt']: use ["),
+])
+def test_scene_table_with_a_typo_names_the_keys_it_has(cls, table, message):
+    with pytest.raises(InputError) as info:
+        cls.from_dict(table)
+    assert str(info.value).startswith(message) and "__init__" not in str(info.value)
+    assert ("'height_map'" if cls is Material else "'opacity'") in str(info.value)

@@ -17,7 +17,7 @@ footprint would change the shading, not anti-alias it).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -264,6 +264,7 @@ class Layer:
     @classmethod
     def from_dict(cls, d: dict, *, base_dir=None) -> "Layer":
         d = dict(d)
+        _check_keys(cls, d, "layer")
         sources = {}
         for key in ("texture", "mask"):
             if isinstance(d.get(key), str):
@@ -275,6 +276,18 @@ class Layer:
             return cls(**d, sources=sources)
         except TypeError as exc:
             raise InputError(f"bad layer description: {exc}") from None
+
+
+def _check_keys(cls, d: dict, what: str) -> None:
+    """Refuse keys of a scene-file table that ``cls`` has no field for, naming the ones it has.
+
+    A typo (``height`` for ``height_map``) would otherwise surface as the
+    constructor's ``TypeError`` about ``__init__``.
+    """
+    known = sorted(f.name for f in fields(cls) if f.init and not f.name.startswith("_") and f.name != "sources")
+    unknown = sorted(set(d) - set(known))
+    if unknown:
+        raise InputError(f"unknown {what} keys {unknown}: use {known}")
 
 
 def _source(sources: dict, key: str, what: str) -> str:
@@ -487,6 +500,7 @@ class Material:
         from ._envmap import envmap_from_dict
 
         d = dict(d)
+        _check_keys(cls, d, "material")
         sources = {}
         for name in _MAP_FIELDS:
             if isinstance(d.get(name), str):
