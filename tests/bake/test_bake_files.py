@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from reliefkit import InputError, save_mesh
-from reliefkit.bake import BakeSettings, bake, bake_files
+from reliefkit.bake import BakeSettings, BakeWarning, bake, bake_files
 from reliefkit.textures import load_texture
 
 
@@ -120,3 +120,62 @@ def test_bake_files_writes_nothing_on_bad_input(field_paths, tmp_path, spot_path
     with pytest.raises(InputError, match="not found"):
         bake_files(tmp_path / "nope.obj", low, out)
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_bake_files_flat_bake_writes_mid_level_height_and_bump(spot_path, tmp_path):
+    # a self-bake's heights are float noise (+-1e-7): stretched to 0..1 they looked like relief
+    import imagecodecs
+
+    with pytest.warns(BakeWarning, match="outside the"):
+        summary = bake_files(spot_path, spot_path, tmp_path / "out", maps="height,bump", size=32, hit="nearest",
+                             height_format="png", padding=2)
+    for name, channels in (("height", 1), ("bump", 3)):
+        png = imagecodecs.png_decode((tmp_path / "out" / f"{name}.png").read_bytes())
+        assert png.dtype == np.uint16 and np.unique(png).tolist() == [32768], name  # 0.5 in 16 bits
+        enc = summary["encodings"][name]
+        assert enc["flat"] is True
+        lo, hi = summary["stats"]["ranges"][name]
+        assert enc["range"][0] <= lo <= hi <= enc["range"][1] and hi - lo > 0  # the true range, kept
+    assert summary["encodings"]["height"]["scale"] > 0
+    # decoding the flat map gives h = 0 everywhere, whatever the scale
+    assert summary["stats"]["low"]["diagonal"] == pytest.approx(2.588, abs=1e-3)
+
+
+def test_bake_files_real_relief_is_not_flat(field_paths, tmp_path):
+    high, low = field_paths
+    summary = bake_files(high, low, tmp_path / "out", maps="height,bump", size=32, front=0.05, rear=0.05,
+                         height_format="png")
+    assert summary["encodings"]["height"]["flat"] is False and summary["encodings"]["bump"]["flat"] is False
+    h = load_texture(tmp_path / "out" / "height.png").data
+    assert h.max() - h.min() > 0.9  # the full range, as before
+
+
+def test_bake_files_records_absolute_input_paths(field_paths, tmp_path, monkeypatch):
+    high, low = field_paths
+    monkeypatch.chdir(high.parent)
+    summary = bake_files(high.name, low.name, tmp_path / "out", maps="height", size=16, front=0.05, rear=0.05)
+    on_disk = json.loads((tmp_path / "out" / "bake.json").read_text())
+    assert on_disk["inputs"] == summary["inputs"] == {"high": str(high), "low": str(low), "cage": None}
+
+
+def test_bake_files_with_cage_records_the_cage_not_front(field_paths, tmp_path, flat_low):
+    high, low = field_paths
+    cage = tmp_path / "cage.obj"
+    save_mesh(flat_low.replace(vertices=flat_low.vertices + [0.0, 0.0, 0.05]), cage)
+    summary = bake_files(high, low, tmp_path / "out", cage_path=cage, maps="height", size=16, rear=0.05)
+    on_disk = json.loads((tmp_path / "out" / "bake.json").read_text())
+    for doc in (summary, on_disk):
+        assert doc["settings"]["front"] is None and doc["stats"]["front"] is None  # front was not used
+        assert doc["settings"]["rear"] == 0.05 and doc["stats"]["rear"] == 0.05  # rear was
+        assert doc["inputs"]["cage"] == str(cage)
+        dist = doc["stats"]["cage"]
+        assert dist["front_min"] == pytest.approx(0.05) and dist["front_max"] == pytest.approx(0.05)
+
+
+def test_export_gltf_refuses_a_grey_normal_map(flat_low, tmp_path):
+    from reliefkit.bake import export_gltf
+    from reliefkit.mesh import tangents
+
+    with pytest.raises(InputError, match="normal map has 1 channel; a normal map needs RGB"):
+        export_gltf(flat_low, np.full((8, 8, 1), 0.5, np.float32), tangents(flat_low), tmp_path / "x.glb")
+    assert not (tmp_path / "x.glb").exists()

@@ -182,3 +182,13 @@ def test_stitch_tiles_hit_nearest_equals_whole_bake(pair, tmp_path):
                           load_texture(tmp_path / "whole" / "height.exr").data)
     with pytest.raises(InputError, match="hit"):
         _quiet(stitch_tiles, paths, low, tmp_path / "other", hit="first")
+
+
+def test_stitch_tiles_counts_early_hits_of_every_tile(spot_path, tmp_path):
+    # each tile finds its own rays that start inside HIGH; the stitched bake reports them all, as a whole one
+    options = dict(maps="height", size=256, padding=0, samples=1, front="1%", rear="1%")
+    whole = _quiet(bake_files, spot_path, spot_path, tmp_path / "whole", **(OPTIONS | options))
+    paths = _tiles((spot_path, spot_path), tmp_path / "tiles", tile_rows(256, 3), **options)
+    stitched = _quiet(stitch_tiles, paths, spot_path, tmp_path / "stitched")
+    assert stitched["stats"]["early_hit_texels"] == whole["stats"]["early_hit_texels"] == 5
+    assert stitched["stats"]["warnings"] == whole["stats"]["warnings"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import warnings
 
 import numpy as np
@@ -200,6 +201,60 @@ def test_bake_rejects_cage_with_other_topology(spot, flat_low):
 def test_bake_settings_reject_absurd_values(options):
     with pytest.raises(InputError):
         BakeSettings(**options)
+
+
+def test_bake_settings_default_size_is_the_cli_default():
+    # the library defaulted to 1024 while `relief bake` used 2048: one default now, taken by the CLI
+    from dataclasses import fields
+
+    from reliefkit.bake._settings import DEFAULT_SIZE
+    from reliefkit.cli._bake import bake_command
+
+    assert BakeSettings().shape == (DEFAULT_SIZE, DEFAULT_SIZE) == (2048, 2048)
+    params = inspect.signature(bake_command).parameters
+    assert int(params["size"].default) == DEFAULT_SIZE
+    assert tuple(params["maps"].default.split(",")) == BakeSettings().maps
+    for f in fields(BakeSettings):
+        if f.name in params and f.name not in ("maps", "size"):
+            assert params[f.name].default == f.default, f.name
+
+
+@pytest.mark.parametrize("options", [{"size": 64.5}, {"size": (64, 64.5)}, {"size": "64.5"}, {"samples": 2.5},
+                                     {"padding": 1.5}, {"size": True}])
+def test_bake_settings_refuse_non_integer_counts(options):
+    # 64.5 was silently truncated to 64
+    name = next(iter(options))
+    with pytest.raises(InputError, match=f"{name} must be a whole number"):
+        BakeSettings(**options)
+
+
+def test_bake_settings_accept_whole_floats_and_strings():
+    s = BakeSettings(size=64.0, samples=4.0)
+    assert s.shape == (64, 64) and s.samples == 4 and isinstance(s.samples, int)
+    assert BakeSettings(size="32").shape == (32, 32)
+
+
+@pytest.mark.parametrize("maps", ["", ",", (), ("coverage",)])
+def test_bake_settings_no_maps_says_so(maps):
+    with pytest.raises(InputError, match="^no maps given: choose from normal, height"):
+        BakeSettings(maps=maps)
+
+
+def test_bake_self_first_hit_warns_of_rays_starting_inside_high(spot):
+    # spot's snout folds closer than front (1% of the diagonal): from LOW pushed out by front, a few
+    # rays start inside another part of spot and Blender's rule takes that part's back face
+    with pytest.warns(BakeWarning) as record:
+        first = bake(spot, spot, settings=BakeSettings(maps=("height",), size=256, padding=0))
+    messages = [str(w.message) for w in record]
+    spikes = int((np.abs(first.maps["height"]) > 0.5 * first.stats["front"]).sum())
+    assert spikes == first.stats["early_hit_texels"] == 5
+    assert any(m.startswith("5 texels' first hit lies at the very start") and "--hit nearest" in m
+               for m in messages), messages
+    with pytest.warns(BakeWarning, match="outside the") as record:
+        nearest = bake(spot, spot, settings=BakeSettings(maps=("height",), size=256, padding=0, hit="nearest"))
+    assert not any("first hit" in str(w.message) for w in record)
+    assert nearest.stats["early_hit_texels"] == 0
+    assert np.abs(nearest.maps["height"]).max() < 1e-5
 
 
 def test_bake_settings_round_trip_dict():

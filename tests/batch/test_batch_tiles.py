@@ -218,5 +218,5 @@ def test_get_job_type_bake_is_tiled_by_the_bake_api():
     tiling = get_job_type("bake").tiling
     assert (tiling.split, tiling.tile, tiling.stitch) == (
         reliefkit.bake.tile_rows, reliefkit.bake.bake_tile_files, reliefkit.bake.stitch_tiles)
-    assert tiling.size_default == 1024  # BakeSettings.size's default
+    assert tiling.size_default == reliefkit.bake.BakeSettings().size  # whatever bake makes its default
     assert {"tiles", "tile_rows"} <= set(get_job_type("bake").options)

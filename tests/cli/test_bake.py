@@ -71,3 +71,34 @@ def test_bake_cli_unknown_hit_exits_2(plane_pair, tmp_path, capsys, relief_exit)
                         "--size", "16", "--hit", "last", "-o", str(tmp_path / "maps")]) == 2
     assert "hit must be one of first, nearest" in capsys.readouterr().err
     assert not (tmp_path / "maps").exists()
+
+
+@pytest.mark.parametrize("args, pattern", [
+    (["--size", "64.5"], "size must be a whole number, got '64.5'"),
+    (["--maps", ""], "no maps given: choose from normal, height"),
+])
+def test_bake_cli_bad_size_or_no_maps_is_one_line(plane_pair, tmp_path, relief, one_error_line, args, pattern):
+    code, err = relief(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
+                        *args, "-o", str(tmp_path / "maps")])
+    assert code == 2
+    one_error_line(err, pattern)
+    assert not (tmp_path / "maps").exists()
+
+
+def test_bake_cli_default_size_is_the_documented_2048(plane_pair, tmp_path, monkeypatch, relief_exit):
+    # the command and the library had different defaults (2048 and 1024); a 2048^2 bake is slow for a
+    # test, so the command's options are caught on their way to the library
+    from reliefkit import InputError
+    from reliefkit.bake import BakeSettings
+    from reliefkit.cli import _bake
+
+    seen = {}
+
+    def fake_bake_files(high, low, out, *, cage_path, gltf, progress, **options):
+        seen.update(options)
+        raise InputError("stop here")
+
+    monkeypatch.setattr(_bake, "bake_files", fake_bake_files)
+    assert relief_exit(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
+                        "-o", str(tmp_path / "maps")]) == 2
+    assert BakeSettings(**seen).shape == BakeSettings().shape == (2048, 2048)

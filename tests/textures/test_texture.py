@@ -147,3 +147,30 @@ def test_texture_luminance_and_channel(rng):
     np.testing.assert_allclose(tex.luminance().data[:, :, 0], data[:, :, :3] @ [0.2126, 0.7152, 0.0722], rtol=1e-6)
     np.testing.assert_array_equal(tex.channel(2).data[:, :, 0], data[:, :, 2])
     assert (tex.height, tex.width, tex.channels) == (3, 3, 4)
+
+
+def test_load_texture_nan_names_the_file(tmp_path):
+    # the bad value was reported without the file: with several maps the user could not tell which one
+    path = tmp_path / "hnan.npy"
+    np.save(path, np.array([[0.1, np.nan], [0.2, 0.3]], np.float32))
+    with pytest.raises(InputError, match=r"hnan\.npy: texture contains 1 NaN or infinite value"):
+        load_texture(path)
+
+
+def test_load_normal_map_refuses_a_grey_image_naming_it(tmp_path):
+    from reliefkit.textures import load_normal_map
+
+    path = save_texture(np.full((6, 5), 0.5, np.float32), tmp_path / "brick.png", bit_depth=8)
+    with pytest.raises(InputError, match=r"brick\.png: normal map has 1 channel; a normal map needs RGB \(3 channels\)"):
+        load_normal_map(path)
+
+
+def test_check_normal_map_passes_rgb_rgba_and_none():
+    from reliefkit.textures import check_normal_map
+
+    assert check_normal_map(None, "x.png") is None
+    for channels in (3, 4):
+        tex = Texture(np.full((2, 2, channels), 0.5, np.float32))
+        assert check_normal_map(tex, "n.png") is tex
+    with pytest.raises(InputError, match="^normal map has 2 channels"):
+        check_normal_map(Texture(np.zeros((2, 2, 2), np.float32)))

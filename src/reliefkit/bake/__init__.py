@@ -11,8 +11,8 @@ splits the rows).
 from ._bake import BakeWarning, bake
 from ._files import bake_files, write_maps
 from ._gltf import export_gltf
-from ._settings import MAP_NAMES, BakeResult, BakeSettings
+from ._settings import DEFAULT_SIZE, MAP_NAMES, BakeResult, BakeSettings
 from ._tiles import bake_tile_files, stitch_tiles, tile_rows
 
 __all__ = ["bake", "bake_files", "write_maps", "export_gltf", "bake_tile_files", "stitch_tiles", "tile_rows",
-           "BakeSettings", "BakeResult", "BakeWarning", "MAP_NAMES"]
+           "BakeSettings", "BakeResult", "BakeWarning", "MAP_NAMES", "DEFAULT_SIZE"]

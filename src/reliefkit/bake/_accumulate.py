@@ -44,6 +44,11 @@ class Accumulation:
         UV chart of the face that covered the texel (-1: none).
     overlap : int
         Texels strictly inside several UV faces.
+    width : int
+        W, texels per row.
+    early : list of int
+        Global flat indices (``r * W + c``) of texels with a sample whose first hit showed the
+        ray starting inside HIGH (``_bake._note_early_hits``); ``info["early_hits"]`` when done.
     info : dict
         JSON-ready facts of the bake that :func:`finish` reports (lengths in mesh
         units, UV checks, warnings, timings, mesh sizes).
@@ -56,6 +61,8 @@ class Accumulation:
     n_cov: np.ndarray
     chart: np.ndarray
     overlap: int = 0
+    width: int = 0
+    early: list = field(default_factory=list)
     info: dict = field(default_factory=dict)
 
     @classmethod
@@ -64,7 +71,7 @@ class Accumulation:
         want = {"height"} | set(settings.maps)
         sums = {name: np.zeros((n, c) if c > 1 else n, np.float32) for name, c in SUM_CHANNELS.items() if name in want}
         return cls(rows=tuple(rows), sums=sums, n_valid=np.zeros(n, np.uint8), n_hit=np.zeros(n, np.uint8),
-                   n_cov=np.zeros(n, np.uint8), chart=np.full(n, -1, np.int32))
+                   n_cov=np.zeros(n, np.uint8), chart=np.full(n, -1, np.int32), width=settings.shape[1])
 
     def to_npz_bytes(self, meta: dict) -> bytes:
         """The arrays and ``meta`` (JSON) as an uncompressed .npz."""
@@ -275,8 +282,9 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
         raise InputError("LOW's UVs cover no texel of the map: check that the UVs lie in [0, 1] (`relief unwrap`)")
     miss_rate = 1.0 - hit_samples / covered_samples
     if miss_rate > 0.5:
-        raise ProcessingError(f"{100 * miss_rate:.1f}% of the rays missed HIGH: widen the window "
-                              f"(e.g. --front {2 * front:.3g} --rear {2 * rear:.3g})")
+        widen = (f"--front {2 * front:.3g} --rear {2 * rear:.3g}" if front is not None
+                 else f"a cage pushed out further, --rear {2 * rear:.3g}")  # front is None with a cage
+        raise ProcessingError(f"{100 * miss_rate:.1f}% of the rays missed HIGH: widen the window (e.g. {widen})")
     timings = dict(info.get("timings", {}))
     t0 = time.perf_counter()
     valid = acc.n_valid > 0
@@ -306,6 +314,12 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
     covered_texels = int(np.count_nonzero(acc.n_cov))
     messages = list(info.get("warnings", []))
     overlap = acc.overlap
+    early = len(set(info.get("early_hits", ())))
+    if early:
+        messages.append(f"{early} texels' first hit lies at the very start of the ray window, on the back of "
+                        f"HIGH: those rays started inside HIGH because the front distance ({front:.4g} mesh units) "
+                        "reaches another part of the surface (a fold), so they read height ~ front and that "
+                        "part's normal: use --hit nearest or a smaller --front")
     if overlap:
         messages.append(f"LOW's UVs overlap on {overlap} texels ({100 * overlap / (h * w):.3f}% of the UV square): "
                         "overlapping texels hold one face's bake only; re-pack the UVs (`relief unwrap`)")
@@ -313,6 +327,7 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
         "size": [h, w],
         "front": front,
         "rear": rear,
+        "cage": info.get("cage"),
         "ao_distance": info["ao_distance"] if "ao" in s.maps else None,
         "samples": s.samples,
         "rays": covered_samples,
@@ -321,6 +336,7 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
         "miss_rate": miss_rate,
         "misses": covered_samples - hit_samples,
         "uv_overlap_texels": overlap,
+        "early_hit_texels": early,
         "uv_outside": info["uv_outside"],
         "ranges": ranges,
         "warnings": messages,

@@ -11,7 +11,11 @@ from its cage. With ``settings.hit = "nearest"`` the hit is instead, of all HIGH
 surfaces inside the window, the one nearest P (smallest |height|): in concave
 regions the pushed-out origin can lie inside HIGH, and the first hit (at t ~ 0)
 would read the full front distance. The height is the signed distance from P to
-the hit along the ray, positive outwards (along n without a cage).
+the hit along the ray, positive outwards (along n without a cage). With ``"first"``
+the bake counts the texels whose first hit is the back of a HIGH face at the very
+start of the window (the origin pushed out by front lies inside HIGH, behind another
+part of it: e.g. spot's snout, 5 texels at 256^2) and warns, suggesting ``--hit
+nearest`` or a smaller ``--front`` (``stats["early_hit_texels"]``).
 
 Tangent space (CONVENTIONS.md): a renderer decodes n' = normalize(x T + y B + z N)
 with B = s cross(N, T) from the interpolated, unnormalised T and N; the baker stores
@@ -60,6 +64,12 @@ _PROBE_SIZE = 96
 # Fragments cast and shaded at once: with the shading in kernels (no big temporaries), 128K was
 # measured 3% faster in all than 32K at 2048^2 (fewer calls); a chunk's arrays take ~13 MB
 _CHUNK = 1 << 17
+
+
+# A first hit within this fraction of the ray's front part from its origin, on the back of a HIGH
+# face, means the ray started inside HIGH: the pushed-out origin crossed another part of the surface
+# (a fold, spot's snout), and the texel reads height ~ front with the normal of that other part.
+_EARLY_HIT = 0.05
 
 
 class BakeWarning(UserWarning):
@@ -214,6 +224,18 @@ def _probe(low: Mesh, table: _Low, high: HighSurface, *, front: float, rear: flo
     return miss_rate, float(np.percentile(np.linalg.norm(q - points, axis=1), 99))
 
 
+def _cage_distances(low: Mesh, cage: Mesh | None) -> dict | None:
+    """What the rays' front part was with a cage: its distance from LOW per vertex (None without a cage).
+
+    A ray starts on the cage's interpolated point and runs to LOW's, so these per-vertex
+    distances bound the front lengths used (bake.json records them instead of ``front``).
+    """
+    if cage is None:
+        return None
+    d = np.linalg.norm(cage.vertices - low.vertices, axis=1)
+    return {"front_min": float(d.min()), "front_max": float(d.max()), "front_mean": float(d.mean())}
+
+
 class _Prefetch(threading.Thread):
     """HIGH's vertex normals and the first band's fragments, computed while Open3D builds the BVH.
 
@@ -300,14 +322,20 @@ def _prepare(high: Mesh, low: Mesh, settings: BakeSettings, cage: Mesh | None,
     surface.set_normals(normals)
     if miss_probe > 0.5:
         suggestion = max(need * 1.25, 1e-6 * diag)
+        if cage is not None:  # --front is not used: the cage is what to move
+            raise InputError(
+                f"{100 * miss_probe:.1f}% of LOW's rays miss HIGH between the cage and --rear {rear:.4g} mesh units "
+                f"behind LOW: HIGH lies up to {need:.4g} from LOW (99th percentile), so push the cage out "
+                f"further or try --rear {suggestion:.3g} (are the meshes in the same place and units?)")
         raise InputError(
             f"{100 * miss_probe:.1f}% of LOW's rays miss HIGH inside the window (front {front:.4g}, rear {rear:.4g} "
             f"mesh units): HIGH lies up to {need:.4g} from LOW (99th percentile), so try "
             f"--front {suggestion:.3g} --rear {suggestion:.3g} (are both meshes in the same place and units?)")
-    info = {"front": front, "rear": rear, "ao_distance": ao_distance, "uv_outside": uv_outside,
+    info = {"front": front if cage is None else None, "rear": rear, "ao_distance": ao_distance,
+            "cage": _cage_distances(low, cage), "uv_outside": uv_outside,
             "warnings": messages, "timings": timings,
             "high": {"vertices": high.n_vertices, "faces": high.n_faces},
-            "low": {"vertices": low.n_vertices, "faces": low.n_faces}}
+            "low": {"vertices": low.n_vertices, "faces": low.n_faces, "diagonal": diag}}
     return _Prepared(settings=s, surface=surface, low=table, triangles=triangles,
                      face_chart=uv_charts(low.uv_faces, len(low.uvs)), front=front, rear=rear,
                      ao_distance=ao_distance, tangent=tangent, cells=cells, k=k, info=info,
@@ -318,6 +346,25 @@ def _band_rows(settings: BakeSettings) -> int:
     """Rows rasterised at once: ``settings.tile`` texels, whole rows."""
     h, w = settings.shape
     return max(1, min(h, settings.tile // w))
+
+
+def _note_early_hits(surface: HighSurface, acc: Accumulation, idx: np.ndarray, t: np.ndarray, hface: np.ndarray,
+                     rays: np.ndarray, reach: np.ndarray) -> None:
+    """Add to ``acc.early`` the texels (global flat indices) whose ray started inside HIGH.
+
+    Such a first hit lies at the very start of the window (``t < _EARLY_HIT * reach``; a miss
+    has t = inf) on the back of a face: Blender's rule takes it, so it is counted and warned
+    about rather than changed. The back-face test keeps HIGH that merely reaches the window's
+    front edge out of the count; it runs on the few early rays only.
+    """
+    early = np.flatnonzero(t < np.float32(_EARLY_HIT) * reach)
+    if not len(early):
+        return
+    v = surface.mesh.vertices
+    tri = surface.faces[hface[early].astype(np.int64)]
+    normal = np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]])
+    inside = np.einsum("ij,ij->i", normal, rays[early, 3:]) > 0
+    acc.early.extend((idx[early[inside]] + acc.rows[0] * acc.width).tolist())
 
 
 def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray, bary: np.ndarray,
@@ -340,6 +387,8 @@ def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray,
     t2 = time.perf_counter()
     hit, misses = _kernels.accumulate_hits(idx, t, hface, reach, ctx.rear, acc.sums["height"], acc.n_hit,
                                            acc.n_valid)
+    if s.hit == "first":
+        _note_early_hits(surface, acc, idx, t, hface, rays, reach)
     point = None
     if want & {"position", "ao"}:
         point = rays[:, :3] + np.where(hit, t, np.float32(0.0))[:, None] * rays[:, 3:]
@@ -420,7 +469,7 @@ def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback
                 report(progress, done, (r1 - r0) * n_samples, "baking")
             del frags
         report(progress, (b1 - r0) * n_samples, (r1 - r0) * n_samples, "baking")
-    acc.info = ctx.info | {"timings": timings}
+    acc.info = ctx.info | {"timings": timings, "early_hits": sorted(set(acc.early))}
     return acc
 
 

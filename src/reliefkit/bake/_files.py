@@ -10,7 +10,14 @@ Outputs (CONVENTIONS.md, "Outputs"), never sRGB-tagged, all linear data:
   (mesh units per UV unit), blue 0.5.
 - ``ao.png``: 16-bit grey, unoccluded fraction. ``position.exr`` / ``curvature.exr``: float.
 - ``coverage.png``: 8-bit grey, fraction of each texel's samples whose ray hit HIGH.
-- ``bake.json``: every parameter, ranges, encodings, miss rate, timings.
+- ``bake.json``: every parameter, ranges, encodings, miss rate, timings; ``inputs`` as
+  absolute paths; with a cage ``settings.front`` and ``stats.front`` are null (not used)
+  and ``stats.cage`` holds the cage's distances from LOW (``front_min/max/mean``).
+
+A height range below :data:`FLAT_FRACTION` of LOW's bounding-box diagonal is float
+noise (e.g. a self-bake): ``height.png`` is then written flat at mid-level 0.5 and
+``bump.png`` flat too when its slopes change the height by less than that per texel,
+with ``"flat": true`` and the true ``"range"`` in their encodings.
 
 Nothing is written unless the whole bake succeeded: every file goes to a
 temporary name first and all are renamed together at the end.
@@ -35,7 +42,11 @@ from ..textures import save_texture
 from ._bake import _corner_tangents, bake
 from ._settings import BakeResult, BakeSettings
 
-__all__ = ["bake_files", "write_maps", "write_outputs", "settings_from_options", "check_gltf"]
+__all__ = ["bake_files", "write_maps", "write_outputs", "settings_from_options", "check_gltf", "input_paths"]
+
+#: A height range below this fraction of LOW's bounding-box diagonal is float noise (a self-bake's
+#: hits land 1e-7 off), not relief: stretched to the full 16 bits it would look like real detail.
+FLAT_FRACTION = 1e-6
 
 
 def _encode(result: BakeResult) -> tuple[dict[str, tuple], dict]:
@@ -43,6 +54,8 @@ def _encode(result: BakeResult) -> tuple[dict[str, tuple], dict]:
     s = result.settings
     out: dict[str, tuple] = {}
     enc: dict[str, dict] = {}
+    # heights below `flat` (mesh units) are noise; results of older tiles lack the diagonal: no floor
+    flat = FLAT_FRACTION * float(result.stats.get("low", {}).get("diagonal", 0.0))
     for name, data in result.maps.items():
         meta = {"reliefkit:map": name}
         if name == "normal":
@@ -51,11 +64,14 @@ def _encode(result: BakeResult) -> tuple[dict[str, tuple], dict]:
             enc[name] = {"file": "normal.png", "space": s.normal_space, "y": s.y, "decode": "n = 2 * rgb - 1"}
         elif name == "height" and s.height_format == "png":
             amp = max(-float(data.min()), float(data.max()), 1e-12)
-            scale = 2.0 * amp
+            is_flat = amp < flat
+            # a flat map is all mid-level (h = 0 whatever the scale); the scale stays > 0 for decoders
+            scale = 2.0 * max(amp, flat)
             meta.update({"reliefkit:scale": repr(scale), "reliefkit:midlevel": "0.5"})
-            out[name] = ("height.png", data, 16, meta, _height_colour(scale))
+            out[name] = ("height.png", data, 16, meta, _flat_colour(1) if is_flat else _height_colour(scale))
             enc[name] = {"file": "height.png", "scale": scale, "midlevel": 0.5, "units": "mesh units",
-                         "decode": "h = scale * (value - midlevel)"}
+                         "decode": "h = scale * (value - midlevel)", "flat": is_flat,
+                         "range": [float(data.min()), float(data.max())]}
         elif name == "height":
             meta.update({"reliefkit:units": "mesh units"})
             out[name] = ("height.exr", data, 32, meta, None)
@@ -63,10 +79,16 @@ def _encode(result: BakeResult) -> tuple[dict[str, tuple], dict]:
                          "decode": "h = value"}
         elif name == "bump":
             bscale = max(-float(data.min()), float(data.max()), 1e-12)
+            # the same floor per texel: a slope whose height change across one texel is below `flat`
+            # is the height map's noise, differentiated
+            bflat = flat * max(s.shape)
+            is_flat = bscale < bflat
+            bscale = max(bscale, bflat)
             meta.update({"reliefkit:bump_scale": repr(bscale)})
-            out[name] = ("bump.png", data, 16, meta, _bump_colour(bscale))
+            out[name] = ("bump.png", data, 16, meta, _flat_colour(3) if is_flat else _bump_colour(bscale))
             enc[name] = {"file": "bump.png", "bump_scale": bscale, "units": "mesh units per UV unit",
-                         "decode": "(b_u, b_v) = (rgb[:2] - 0.5) * 2 * bump_scale"}
+                         "decode": "(b_u, b_v) = (rgb[:2] - 0.5) * 2 * bump_scale", "flat": is_flat,
+                         "range": [float(data.min()), float(data.max())]}
         elif name == "ao":
             out[name] = ("ao.png", data, 16, meta, None)
             enc[name] = {"file": "ao.png", "decode": "unoccluded fraction = value"}
@@ -120,6 +142,13 @@ def _bump_colour(bscale: float):
     return encode
 
 
+def _flat_colour(channels: int):
+    """Encoder of a flat map: mid-level 0.5 everywhere (no slope, no height), whatever the noise."""
+    def encode(band: np.ndarray) -> np.ndarray:
+        return np.full(band.shape[:2] + (channels,), 0.5, np.float32)
+    return encode
+
+
 def _height_colour(scale: float):
     def encode(band: np.ndarray) -> np.ndarray:
         return 0.5 + band / np.float32(scale)
@@ -130,9 +159,12 @@ def write_maps(result: BakeResult, outdir: str | os.PathLike, *, extra: dict | N
     """Write a :class:`BakeResult` to ``outdir`` (all files or none) and return the bake.json content."""
     outdir = Path(outdir)
     files, encodings = _encode(result)
+    settings = result.settings.to_dict()
+    if result.stats.get("cage") is not None:
+        settings["front"] = None  # rays start on the cage: stats["cage"] has the distances used
     summary = {
         "stage": "bake",
-        "settings": result.settings.to_dict(),
+        "settings": settings,
         **(extra or {}),
         "outputs": {name: str(outdir / f[0]) for name, f in files.items()} | {"json": str(outdir / "bake.json")},
         "encodings": encodings,
@@ -201,8 +233,14 @@ def bake_files(
     cage_mesh = load_mesh(cage_path) if cage_path is not None else None
     t_load = time.perf_counter() - t0
     result = bake(high, low, settings=settings, cage=cage_mesh, progress=progress)
-    extra = {"inputs": {"high": str(high_path), "low": str(low_path), "cage": str(cage_path) if cage_path else None}}
+    extra = {"inputs": input_paths(high_path, low_path, cage_path)}
     return write_outputs(result, low, outdir, gltf=gltf, extra=extra, t_load=t_load)
+
+
+def input_paths(high_path, low_path, cage_path=None) -> dict:
+    """bake.json's ``inputs``: absolute paths (a relative one would mean nothing from another folder)."""
+    return {"high": os.path.abspath(high_path), "low": os.path.abspath(low_path),
+            "cage": os.path.abspath(cage_path) if cage_path is not None else None}
 
 
 def settings_from_options(options: dict) -> BakeSettings:

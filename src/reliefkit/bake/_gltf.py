@@ -20,6 +20,7 @@ import numpy as np
 
 from .._atomic import atomic_path
 from ..mesh import Mesh, vertex_normals, weld
+from ..textures import Texture, check_normal_map
 
 __all__ = ["export_gltf"]
 
@@ -62,6 +63,8 @@ def export_gltf(low: Mesh, normal_map: np.ndarray, corner_tangents: np.ndarray, 
     import trimesh
     from PIL import Image
 
+    # a grey map (a height map by mistake) must fail here with a message, not as PIL's shape error
+    normal_map = check_normal_map(Texture(normal_map), "the .glb's normal map").data[..., :3]
     normals = vertex_normals(low.vertices, low.faces)
     m = low.n_faces
     corners = np.concatenate([

@@ -7,6 +7,7 @@ when the bake starts, so a settings object can be written to JSON/TOML as given)
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
@@ -14,7 +15,7 @@ import numpy as np
 from .._units import Length
 from ..errors import InputError
 
-__all__ = ["BakeSettings", "BakeResult", "MAP_NAMES", "MAX_SIZE"]
+__all__ = ["BakeSettings", "BakeResult", "MAP_NAMES", "MAX_SIZE", "DEFAULT_SIZE"]
 
 #: Maps :func:`reliefkit.bake.bake` knows, in the order they are written.
 MAP_NAMES = ("normal", "height", "bump", "ao", "position", "curvature")
@@ -22,11 +23,27 @@ MAP_NAMES = ("normal", "height", "bump", "ao", "position", "curvature")
 #: Largest texture side accepted (a 16384^2 bake is ~270M rays; beyond that it is a typo).
 MAX_SIZE = 16384
 
+#: Default texture side, texels: the one default of the library, ``relief bake`` and batch bake jobs.
+DEFAULT_SIZE = 2048
+
 _NORMAL_SPACES = ("tangent", "object")
 _Y_CONVENTIONS = ("opengl", "directx")
 _MISS_MODES = ("closest", "mark")
 _HEIGHT_FORMATS = ("exr", "png")
 _HIT_MODES = ("first", "nearest")
+
+
+def _whole(name: str, value: object, example: str) -> int:
+    """``value`` as an int, or InputError if it is not a whole number (64.5 must not become 64 silently)."""
+    if isinstance(value, bool):  # an int subclass, but never a count
+        raise InputError(f"{name} must be a whole number, got {value!r}: use e.g. {example}")
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    if isinstance(value, numbers.Real) and float(value).is_integer():
+        return int(value)  # 2048.0 (from JSON or TOML) is a whole number
+    if isinstance(value, str) and value.strip().lstrip("+-").isdigit():
+        return int(value)
+    raise InputError(f"{name} must be a whole number, got {value!r}: use e.g. {example}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -37,9 +54,12 @@ class BakeSettings:
     ----------
     maps : tuple of str
         Any of :data:`MAP_NAMES` (``"coverage"`` is accepted and ignored: the
-        coverage mask is always made). Default ``("normal", "height", "bump")``.
+        coverage mask is always made), or one comma-separated string. Default
+        ``("normal", "height", "bump")``; none at all is an error.
     size : int or (int, int)
-        Texture size in texels: ``2048`` or ``(height, width)``.
+        Texture size in texels: ``2048`` (:data:`DEFAULT_SIZE`, the default, as
+        ``relief bake --size``) or ``(height, width)``; whole numbers from 8 to
+        :data:`MAX_SIZE` (``64.5`` is refused, not truncated).
     samples : int
         Rays per texel (stratified jitter inside the texel; 1 = texel centre only).
     front : float or str
@@ -79,7 +99,7 @@ class BakeSettings:
     """
 
     maps: tuple[str, ...] = ("normal", "height", "bump")
-    size: int | tuple[int, int] = 1024
+    size: int | tuple[int, int] = DEFAULT_SIZE
     samples: int = 1
     front: Length = "1%"
     rear: Length = "1%"
@@ -95,30 +115,37 @@ class BakeSettings:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        maps = (self.maps,) if isinstance(self.maps, str) else tuple(self.maps)
+        # "normal,height" (an option's text) is the list it spells
+        maps = tuple(self.maps.split(",")) if isinstance(self.maps, str) else tuple(self.maps)
         # coverage.png is always written; naming it among the maps is harmless
         maps = tuple(m.strip().lower() for m in maps if m.strip() and m.strip().lower() != "coverage")
+        if not maps:
+            raise InputError(f"no maps given: choose from {', '.join(MAP_NAMES)} (e.g. --maps normal,height)")
         unknown = [m for m in maps if m not in MAP_NAMES]
-        if unknown or not maps:
-            raise InputError(f"unknown map(s) {unknown or maps!r}: choose from {', '.join(MAP_NAMES)}")
+        if unknown:
+            raise InputError(f"unknown map(s) {unknown!r}: choose from {', '.join(MAP_NAMES)}")
         object.__setattr__(self, "maps", tuple(dict.fromkeys(maps)))
         size = self.size
         if isinstance(size, (list, tuple)):
             if len(size) != 2:
                 raise InputError(f"size must be N or (height, width), got {size!r}")
-            h, w = (int(s) for s in size)
+            h, w = (_whole("size", s, "--size 2048") for s in size)
         else:
-            h = w = int(size)
+            h = w = _whole("size", size, "--size 2048")
         if not (8 <= h <= MAX_SIZE and 8 <= w <= MAX_SIZE):
             raise InputError(f"size must be between 8 and {MAX_SIZE} texels per side, got {size!r}: use e.g. --size 2048")
         object.__setattr__(self, "size", (h, w))
-        if not 1 <= int(self.samples) <= 64:
+        # counts are whole numbers: stored as int, so 4.5 samples is an error rather than 4
+        for name, example in (("samples", "--samples 4"), ("padding", "--padding 8"), ("ao_rays", "--ao-rays 16"),
+                              ("tile", "tile=4194304"), ("seed", "--seed 0")):
+            object.__setattr__(self, name, _whole(name, getattr(self, name), example))
+        if not 1 <= self.samples <= 64:
             raise InputError(f"samples must be 1..64 rays per texel, got {self.samples!r}")
-        if not 0 <= int(self.padding) <= 256:
+        if not 0 <= self.padding <= 256:
             raise InputError(f"padding must be 0..256 texels, got {self.padding!r}")
-        if not 1 <= int(self.ao_rays) <= 1024:
+        if not 1 <= self.ao_rays <= 1024:
             raise InputError(f"ao_rays must be 1..1024, got {self.ao_rays!r}")
-        if not 1024 <= int(self.tile) <= 1 << 26:
+        if not 1024 <= self.tile <= 1 << 26:
             raise InputError(f"tile must be 1024..{1 << 26} texels, got {self.tile!r}")
         for name, allowed in (("normal_space", _NORMAL_SPACES), ("y", _Y_CONVENTIONS), ("miss", _MISS_MODES),
                               ("hit", _HIT_MODES),

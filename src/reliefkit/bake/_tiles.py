@@ -36,7 +36,7 @@ from ..errors import InputError
 from ..mesh import Mesh, load_mesh
 from ._accumulate import COUNTS, Accumulation, finish
 from ._bake import BakeWarning, _bake_rows, _prepare
-from ._files import check_gltf, settings_from_options, write_outputs
+from ._files import check_gltf, input_paths, settings_from_options, write_outputs
 from ._settings import BakeSettings
 
 __all__ = ["bake_tile_files", "stitch_tiles", "tile_rows"]
@@ -161,7 +161,7 @@ def bake_tile_files(
         "tangent": ctx.tangent,
         "overlap": acc.overlap,
         "low_digest": _low_digest(low),
-        "inputs": {"high": str(high_path), "low": str(low_path), "cage": str(cage_path) if cage_path else None},
+        "inputs": input_paths(high_path, low_path, cage_path),
         "info": acc.info,
     }
     atomic_write_bytes(tile_path, acc.to_npz_bytes(meta))
@@ -310,12 +310,15 @@ def stitch_tiles(
         for key, value in meta["info"]["timings"].items():
             timings[key] = timings.get(key, 0.0) + float(value)
         report(progress, done + 1, len(order), "stitching")
-    acc.info = first["info"] | {"timings": timings}
+    # the texels each tile found (rows are disjoint), as a whole bake's one list
+    early = sorted(i for meta in metas for i in meta["info"].get("early_hits", ()))
+    acc.info = first["info"] | {"timings": timings, "early_hits": early}
     t_stitch = time.perf_counter()
     result = finish(acc, settings=settings, tangent=bool(first["tangent"]))
     for msg in result.stats["warnings"]:
         warnings.warn(msg, BakeWarning, stacklevel=2)
     result.stats["timings"]["stitch"] = time.perf_counter() - t_stitch + t_load
     result.stats["timings"]["total"] = timings.get("total", 0.0) + result.stats["timings"]["stitch"]
-    extra = {"inputs": {"high": first["inputs"]["high"], "low": str(low_path), "cage": first["inputs"]["cage"]}}
+    extra = {"inputs": {"high": first["inputs"]["high"], "low": os.path.abspath(low_path),
+                        "cage": first["inputs"]["cage"]}}
     return write_outputs(result, low, outdir, gltf=gltf, extra=extra, t_load=timings.get("load", 0.0) + t_load)

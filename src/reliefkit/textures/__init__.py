@@ -5,7 +5,8 @@ Knows nothing of any stage. UV origin bottom-left, v up; image row 0 at the top.
 
 from ._sampling import ADDRESS_MODES, FILTERS, address, sample, texel_centers, uv_to_texel
 from ._texture import (
-    TEXTURE_SUFFIXES, Texture, as_texture, load_texture, normal_map_convention, png_text, save_texture,
+    TEXTURE_SUFFIXES, Texture, as_texture, check_normal_map, load_normal_map, load_texture, normal_map_convention,
+    png_text, save_texture,
 )
 from ._transform import TextureTransform
 from ._procedural import procedural, procedural_dims, procedural_image, procedural_names, register_texture
@@ -15,6 +16,8 @@ __all__ = [
     "Texture",
     "as_texture",
     "load_texture",
+    "load_normal_map",
+    "check_normal_map",
     "save_texture",
     "png_text",
     "normal_map_convention",

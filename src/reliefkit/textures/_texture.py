@@ -25,7 +25,8 @@ import numpy as np
 from .._atomic import atomic_path
 from ..errors import InputError
 
-__all__ = ["Texture", "load_texture", "save_texture", "as_texture", "png_text", "normal_map_convention", "TEXTURE_SUFFIXES"]
+__all__ = ["Texture", "load_texture", "load_normal_map", "check_normal_map", "save_texture", "as_texture", "png_text",
+           "normal_map_convention", "TEXTURE_SUFFIXES"]
 
 TEXTURE_SUFFIXES = (".png", ".tif", ".tiff", ".exr", ".npy", ".jpg", ".jpeg", ".bmp")
 
@@ -54,8 +55,11 @@ class Texture:
         if d.shape[0] < 1 or d.shape[1] < 1:
             raise InputError(f"texture is empty: shape {d.shape}")
         d = np.ascontiguousarray(d, dtype=np.float32)
-        if not np.isfinite(d).all():
-            raise InputError("texture contains NaN or infinite values: fix the image")
+        finite = np.isfinite(d)
+        if not finite.all():
+            bad = d.size - int(np.count_nonzero(finite))  # counted only on failure: the check stays one pass
+            raise InputError(f"texture contains {bad} NaN or infinite value{'s' if bad != 1 else ''}: "
+                             "fix the image (replace them with finite values)")
         if self.bit_depth not in (8, 16, 32):
             raise InputError(f"bit_depth must be 8, 16 or 32, got {self.bit_depth}")
         object.__setattr__(self, "data", d)
@@ -104,14 +108,20 @@ def as_texture(image: "Texture | np.ndarray") -> Texture:
 
 def _from_int(a: np.ndarray, path: Path) -> Texture:
     if a.dtype == np.uint8:
-        return Texture(a.astype(np.float32) / 255.0, 8)
-    if a.dtype == np.uint16:
-        return Texture(a.astype(np.float32) / 65535.0, 16)
-    if a.dtype == np.bool_:
-        return Texture(a.astype(np.float32), 8)
-    if np.issubdtype(a.dtype, np.floating):
-        return Texture(a.astype(np.float32), 32)
-    raise InputError(f"{path}: unsupported pixel type {a.dtype}; use 8/16-bit integer or float images")
+        data, bits = a.astype(np.float32) / 255.0, 8
+    elif a.dtype == np.uint16:
+        data, bits = a.astype(np.float32) / 65535.0, 16
+    elif a.dtype == np.bool_:
+        data, bits = a.astype(np.float32), 8
+    elif np.issubdtype(a.dtype, np.floating):
+        data, bits = a.astype(np.float32), 32
+    else:
+        raise InputError(f"{path}: unsupported pixel type {a.dtype}; use 8/16-bit integer or float images")
+    try:
+        return Texture(data, bits)
+    except InputError as exc:
+        # Texture's checks (shape, NaN) do not know the file: name it, or the user cannot tell which input is bad
+        raise InputError(f"{path}: {exc}") from None
 
 
 def _read_exr(path: Path) -> np.ndarray:
@@ -180,6 +190,49 @@ def load_texture(path: str | os.PathLike) -> Texture:
     except Exception as exc:
         raise InputError(f"cannot read image {path}: {type(exc).__name__}: {exc} (is it a complete, valid {suffix} file?)") from None
     return _from_int(np.asarray(a), path)
+
+
+def check_normal_map(texture: Texture | None, source: str | os.PathLike | None = None) -> Texture | None:
+    """Return ``texture`` if it can be a normal map (3 or 4 channels), else raise InputError.
+
+    A grey image (a height map given where a normal map is needed) would otherwise
+    fail deep in the tangent-space decode with a shape error that names no file.
+
+    Parameters
+    ----------
+    texture : Texture or None
+        The loaded map; None passes through (an optional map left out).
+    source : path-like or str, optional
+        The file (or option) it came from, named in the message.
+
+    Returns
+    -------
+    Texture or None
+        ``texture`` itself.
+
+    Raises
+    ------
+    InputError
+        ``"SOURCE: normal map has 1 channel; a normal map needs RGB (3 channels) ..."``.
+    """
+    if texture is None or texture.channels >= 3:
+        return texture
+    n = texture.channels
+    where = f"{os.fspath(source)}: " if source is not None else ""
+    raise InputError(f"{where}normal map has {n} channel{'s' if n != 1 else ''}; a normal map needs RGB "
+                     "(3 channels): give the normal.png of `relief bake` (a grey image is a height map: "
+                     "pass it as --height)")
+
+
+def load_normal_map(path: str | os.PathLike) -> Texture:
+    """:func:`load_texture` for a normal map: the same, plus :func:`check_normal_map` naming ``path``.
+
+    Raises
+    ------
+    InputError
+        Missing or unreadable file, or an image with fewer than 3 channels.
+    """
+    return check_normal_map(load_texture(path), path)
 
 
 def _quantise(data: np.ndarray, bits: int) -> np.ndarray:
