@@ -71,7 +71,10 @@ def test_cli_envmap_writes_six_faces(assets, tmp_path):
     main(["envmap", str(assets / "scene.toml"), "-o", str(tmp_path / "cube"), "--size", "8", "--position", "0,0,3",
           "--format", "png"])
     assert sorted(p.name for p in (tmp_path / "cube").iterdir()) == sorted(
-        f"{s}.png" for s in ("px", "nx", "py", "ny", "pz", "nz"))
+        [f"{s}.png" for s in ("px", "nx", "py", "ny", "pz", "nz")] + ["envmap.json"])
+    summary = json.loads((tmp_path / "cube" / "envmap.json").read_text())
+    assert summary["position"] == [0.0, 0.0, 3.0] and summary["size"] == 8 and len(summary["files"]) == 6
+    assert str(assets / "scene.toml") in summary["inputs"]
 
 
 def test_cli_render_env_filter_overrides_the_scene(assets, tmp_path, capsys, relief_exit):
@@ -96,3 +99,134 @@ def test_cli_render_env_filter_overrides_the_scene(assets, tmp_path, capsys, rel
     err = capsys.readouterr().err
     assert "unknown environment filter 'box': use one of bilinear, mipmap" in err
     assert not (tmp_path / "x.png").exists()
+
+
+# -- QA defects: outputs never overwrite inputs, one-line errors, checked values, the JSON sidecar -------------------
+
+def _snapshot(folder) -> dict:
+    return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+
+
+def test_cli_render_aov_folder_never_overwrites_an_input(assets, tmp_path, relief, one_error_line):
+    # the texture is named like a buffer of the AOV folder, which is the texture's own folder
+    (tmp_path / "image.png").write_bytes((assets / "h.png").read_bytes())
+    (tmp_path / "ball.obj").write_bytes((assets / "ball.obj").read_bytes())
+    before = _snapshot(tmp_path)
+    code, err = relief(["render", str(tmp_path / "ball.obj"), "--texture", str(tmp_path / "image.png"),
+                        "--aov", str(tmp_path), "-o", str(tmp_path / "r.png"), "--width", "8"])
+    assert code == 2
+    one_error_line(err, "is an input")
+    assert _snapshot(tmp_path) == before  # nothing replaced, nothing added
+
+
+def test_cli_envmap_never_overwrites_a_scene_texture(assets, tmp_path, relief, one_error_line):
+    (tmp_path / "ball.obj").write_bytes((assets / "ball.obj").read_bytes())
+    (tmp_path / "px.png").write_bytes((assets / "h.png").read_bytes())
+    (tmp_path / "s.toml").write_text('[camera.frame]\nwidth = 8\nheight = 8\n[[objects]]\nmesh = "ball.obj"\n'
+                                     '[objects.material]\nbase_color = "px.png"\n')
+    before = _snapshot(tmp_path)
+    code, err = relief(["envmap", str(tmp_path / "s.toml"), "-o", str(tmp_path), "--size", "4", "--format", "png"])
+    assert code == 2
+    one_error_line(err, "px.png is an input")
+    assert _snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("where, message", [
+    (lambda a, t: ["-o", str(t / "x.png"), "--aov", str(a / "ball.obj" / "aov")], "is a file, not a folder"),
+    (lambda a, t: ["-o", str(a / "ball.obj" / "x.png")], "is a file, not a folder"),
+    (lambda a, t: ["-o", "/proc/reliefkit-test/x.png"], "is not writable"),
+])
+def test_cli_render_bad_output_paths_write_nothing(assets, tmp_path, relief, one_error_line, where, message):
+    code, err = relief(["render", str(assets / "ball.obj"), "--width", "8", *where(assets, tmp_path)])
+    assert code == 2
+    one_error_line(err, message)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_envmap_into_an_existing_file_exits_2(assets, tmp_path, relief, one_error_line):
+    (tmp_path / "taken").write_text("x")
+    code, err = relief(["envmap", str(assets / "scene.toml"), "-o", str(tmp_path / "taken"), "--size", "4"])
+    assert code == 2
+    one_error_line(err, "is an existing file")
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--fov", "0"], "camera fov is the vertical angle in degrees, in (0, 180); got 0"),
+    (["--fov", "nan"], "camera fov must be a finite number, got nan"),
+    (["--width", "0"], "image width must be a whole number of pixels in 1..32768, got 0"),
+    (["--exposure", "-1"], "exposure must be > 0, got -1"),
+    (["--exposure", "nan"], "exposure must be a finite number, got nan"),
+    (["--light", "30,nan"], "elevation (degrees) must be a finite number, got nan"),
+])
+def test_cli_render_bad_values_exit_2_with_the_right_message(assets, tmp_path, relief, one_error_line, argv,
+                                                             message):
+    code, err = relief(["render", str(assets / "ball.obj"), *argv, "-o", str(tmp_path / "x.png")])
+    assert code == 2
+    one_error_line(err, message)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("text, message", [
+    (b'[camera]\neye = [0, 0, 5]\n[[objects]]\nmesh = "ball.obj"\n', "[camera] needs target"),
+    (b'ambient = "x"\n[[objects]]\nmesh = "ball.obj"\n', "ambient must be a number"),
+    (b'objects = 3\n', "objects must be a list of tables"),
+    (b'[[objects]]\nmesh = "ball.obj"\n[[lights]]\ncolour = [1, 1, 1]\n', "unknown directional light keys"),
+    (b'[[objects]]\nmesh = "ball.obj"\n[camera.frame]\nwidth = 0\n', "camera width must be a whole number"),
+    (b'# caf\xe9\n[[objects]]\nmesh = "ball.obj"\n', "is not UTF-8 text"),
+])
+def test_cli_render_bad_scene_files_exit_2(assets, tmp_path, relief, one_error_line, text, message):
+    scene = tmp_path / "s.toml"
+    scene.write_bytes(text.replace(b"ball.obj", str(assets / "ball.obj").encode()))
+    code, err = relief(["render", str(scene), "-o", str(tmp_path / "x.png")])
+    assert code == 2
+    one_error_line(err, message)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_cli_render_writes_a_json_sidecar(assets, tmp_path, relief):
+    code, _ = relief(["render", str(assets / "scene.toml"), "-o", str(tmp_path / "render.png"), "--exposure", "1.5",
+                      "--env-filter", "bilinear"])
+    assert code == 0
+    summary = json.loads((tmp_path / "render.json").read_text())
+    assert summary["output"] == str(tmp_path / "render.png") and summary["exposure"] == 1.5
+    assert summary["camera"]["width"] == 32 and len(summary["lights"]) == 1
+    assert str(assets / "scene.toml") in summary["inputs"] and str(assets / "ball.obj") in summary["inputs"]
+
+
+def test_cli_render_never_writes_the_sidecar_over_its_scene(assets, tmp_path, relief, one_error_line):
+    scene = tmp_path / "render.json"
+    scene.write_text(json.dumps({"objects": [{"mesh": str(assets / "ball.obj")}],
+                                 "camera": {"frame": {"width": 8, "height": 8}}}))
+    before = scene.read_bytes()
+    code, err = relief(["render", str(scene), "-o", str(tmp_path / "render.png")])
+    assert code == 2
+    one_error_line(err, "is an input")
+    assert scene.read_bytes() == before and not (tmp_path / "render.png").exists()
+
+
+def test_cli_background_only_render_and_envmap_conversion(tmp_path, assets, relief):
+    # an equirect panorama converted to a cube map by hiding every object, and previewed alone
+    from reliefkit.render import EquirectMap, envmap_from_dict
+    from reliefkit.textures import Texture, texel_centers
+
+    # a smooth sky whose colour is its own direction, (d + 1) / 2: a lookup says which direction it read
+    h, w = 32, 64
+    grid = EquirectMap(texture=Texture(np.zeros((h, w, 3), np.float32)))
+    dirs = grid.uv_to_direction(texel_centers(h, w).reshape(h, w, 2))
+    save_texture(((dirs + 1) / 2).astype(np.float32), tmp_path / "sky.exr")
+    (tmp_path / "s.toml").write_text(
+        f'background = {{type = "equirect", path = "sky.exr", filter = "bilinear"}}\n'
+        '[camera]\neye = [3, 0, 0]\ntarget = [4, 0, 0]\nwidth = 8\nheight = 8\n'
+        f'[[objects]]\nmesh = "{assets / "ball.obj"}"\nname = "ball"\n')
+    code, err = relief(["envmap", str(tmp_path / "s.toml"), "-o", str(tmp_path / "cube"), "--hide", "ball",
+                        "--size", "8", "--position", "0,0,0"])
+    assert code == 0, err
+    cube = envmap_from_dict({"type": "cube", "path": "cube", "filter": "bilinear"}, base_dir=tmp_path)
+    sky = EquirectMap(texture=load_texture(tmp_path / "sky.exr"), filter="bilinear")
+    # cube-face pixel centres: the converted map agrees with the panorama along them
+    d = np.array([[1.0, 0.1, 0.05], [-0.2, 1.0, 0.3], [0.1, -0.3, -1.0]])
+    np.testing.assert_allclose(cube.lookup(d), sky.lookup(d), atol=0.03)
+    unit = d / np.linalg.norm(d, axis=1, keepdims=True)
+    np.testing.assert_allclose(cube.lookup(d), (unit + 1) / 2, atol=0.05)
+    code, err = relief(["render", str(tmp_path / "s.toml"), "-o", str(tmp_path / "bg.exr")])
+    assert code == 0, err  # the ball is behind the eye: only the background is seen

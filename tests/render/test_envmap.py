@@ -26,8 +26,8 @@ def equirect():
 
 @pytest.mark.parametrize("direction, uv", [
     ((1, 0, 0), (0.5, 0.5)),      # e1 = +x: the centre of the image
-    ((0, 1, 0), (0.75, 0.5)),     # azimuth +90 degrees: a quarter to the right
-    ((0, -1, 0), (0.25, 0.5)),
+    ((0, 1, 0), (0.25, 0.5)),     # azimuth +90 degrees: a quarter to the left (Blender's convention)
+    ((0, -1, 0), (0.75, 0.5)),
     ((1, 0, 1), (0.5, 0.75)),     # latitude 45 degrees: half way up
     ((0, 0, 1), (0.5, 1.0)),      # zenith: top row (longitude is arbitrary there)
     ((-1, 0, -1), (0.0, 0.25)),
@@ -333,3 +333,58 @@ def test_reflection_differentials_spread_on_a_bumpy_sphere(uv_sphere, rng):
     # a convex mirror diverges the rays (about 2 x distance / radius ~ 8 times near the centre); bumps add far more
     assert (spread_smooth > 2 * step).all()
     assert np.median(spread_bumpy) > 3 * np.median(spread_smooth)
+
+
+# -- conventions and fixes found by QA --------------------------------------------------------------------------------
+
+def test_equirect_panorama_is_not_mirrored_from_inside():
+    # left half red, right half blue: from the centre, looking at the image's centre (e1 = +x, up +z), the
+    # image's right half must be on the right of the render, as in Blender
+    h, w = 32, 64
+    img = np.zeros((h, w, 3), np.float32)
+    img[:, : w // 2, 0] = 1.0
+    img[:, w // 2:, 2] = 1.0
+    env = EquirectMap(texture=Texture(img), filter="bilinear")
+    scene = Scene(objects=(), camera=Camera(eye=(0, 0, 0), target=(1, 0, 0), fov=60, width=16, height=8),
+                  background=env)
+    image = render(scene).image
+    assert (image[:, :6, 0] > 0.99).all() and (image[:, :6, 2] < 0.01).all()    # left of the render: red
+    assert (image[:, -6:, 2] > 0.99).all() and (image[:, -6:, 0] < 0.01).all()  # right of the render: blue
+
+
+def test_equirect_is_blenders_mapping(equirect, rng):
+    # Cycles direction_to_equirectangular (z up): u = (atan2(y, x) - pi) / (-2 pi), v = (acos(z) - pi/2) / -pi + 0.5
+    d = rng.normal(size=(100, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    u = np.mod((np.arctan2(d[:, 1], d[:, 0]) - math.pi) / (-2 * math.pi), 1.0)
+    v = (np.arccos(d[:, 2]) - math.pi / 2) / -math.pi + 0.5
+    np.testing.assert_allclose(equirect.direction_to_uv(d), np.stack([u, v], axis=1), atol=1e-12)
+
+
+def test_background_only_needs_an_environment_map():
+    with pytest.raises(InputError, match="no objects"):
+        Scene(objects=(), camera=Camera(eye=(0, 0, 0), target=(1, 0, 0)))
+
+
+def test_traced_mirror_reflecting_the_background_is_mip_filtered(uv_sphere, checker_env):
+    # no material environment: the bounce escapes to the background, which must be read over the reflections'
+    # footprint as the material's environment would be (QA: --env-filter made no difference here)
+    def scene(filter: str) -> Scene:
+        s = _bumpy_mirror_scene(uv_sphere, checker_env, filter)
+        obj = s.objects[0]
+        return s.replace(objects=(replace(obj, material=replace(obj.material, environment=None)),),
+                         background=replace(checker_env, filter=filter))
+
+    reference = render(scene("bilinear"), supersample=4)
+    ball = reference.coverage
+    errors = {f: float(np.sqrt(((render(scene(f)).image[ball] - reference.image[ball]) ** 2).mean()))
+              for f in ("bilinear", "mipmap")}
+    print(f"{type(checker_env).__name__}: traced bounce to the background, RMSE vs 4x4 bilinear {errors}")
+    assert errors["mipmap"] < 0.5 * errors["bilinear"], errors
+
+
+@pytest.mark.parametrize("cls, kw", [(EquirectMap, {"texture": Texture(np.zeros((4, 8, 3), np.float32))}),
+                                     (CubeMap, {"faces": (Texture(np.zeros((4, 4, 3), np.float32)),) * 6})])
+def test_envmap_negative_intensity_raises(cls, kw):
+    with pytest.raises(InputError, match="environment intensity must be >= 0, got -2"):
+        cls(**kw, intensity=-2)

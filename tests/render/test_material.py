@@ -125,7 +125,7 @@ def test_material_missing_texture_raises(tmp_path):
 
 def test_material_normal_map_on_mesh_without_uvs_raises(square):
     nmap = Texture(np.full((4, 4, 3), 0.5, np.float32))
-    with pytest.raises(InputError, match="need UV coordinates"):
+    with pytest.raises(InputError, match="normal_map needs UV coordinates"):
         SceneObject(mesh=Mesh(square.vertices, square.faces), material=Material(shading="normal_map", normal_map=nmap))
 
 

@@ -92,10 +92,26 @@ def test_scene_to_dict_is_json_serialisable(assets):
     ({"objects": [{"mesh": "missing.obj"}]}, "mesh file not found"),
     ({"objects": [{"mesh": "ball.obj", "material": {"normal_map": "nothing.png", "shading": "normal_map"}}]},
      "not found"),
-    ({"objects": [{"mesh": "ball.obj", "colour": 1}]}, "unknown keys"),
+    ({"objects": [{"mesh": "ball.obj", "colour": 1}]}, r"unknown scene object 0 keys \['colour'\]"),
     ({"lights": [{"type": "area"}]}, "unknown light type"),
-    ({"lights": [{"type": "point", "power": 3}]}, "bad point light"),
-    ({"camera": {"eye": [0, 0, 5], "target": [0, 0, 0], "zoom": 2}}, "unknown camera keys"),
+    ({"lights": [{"type": "point", "power": 3}]}, r"unknown point light keys \['power'\]: use \['cast_shadows'"),
+    ({"camera": {"eye": [0, 0, 5], "target": [0, 0, 0], "zoom": 2}}, r"unknown \[camera\] keys"),
+    # typos in every table name the valid keys instead of an __init__ TypeError
+    ({"lights": [{"azimuth": 30, "colour": [1, 1, 1]}]}, r"unknown directional light keys \['colour'\]: use .*'color'"),
+    ({"ground": {"hight": 0}}, r"unknown \[ground\] keys \['hight'\]: use \['height', 'material'"),
+    ({"camera": {"frame": {"azimut": 3}}}, r"unknown \[camera.frame\] keys \['azimut'\]: use \['azimuth'"),
+    # wrong types name the key
+    ({"camera": {"eye": [0, 0, 5]}}, r"\[camera\] needs target"),
+    ({"ambient": "x"}, "ambient must be a number, got 'x'"),
+    ({"lights": [{"azimuth": "a"}]}, "azimuth .* must be a number, got 'a'"),
+    ({"objects": 3}, "objects must be a list of tables"),
+    ({"lights": 5}, "lights must be a list of tables"),
+    ({"ground": 5}, r"\[ground\] must be a table"),
+    ({"camera": {"frame": {"fov": 0}}}, r"fov is the vertical angle in degrees, in \(0, 180\); got 0"),
+    ({"camera": {"frame": {"width": 0}}}, "camera width must be a whole number of pixels in 1..32768, got 0"),
+    ({"camera": {"eye": [0, 0, 5], "target": [0, 0, 0], "width": 0}}, "camera width must be a whole number"),
+    ({"background": [1, 2]}, r"background must be three finite numbers \(r, g, b\)"),
+    ({"background": {"path": "x.exr", "intensity": -2}}, "environment intensity must be >= 0"),
     ({"fog": 1}, "unknown scene keys"),
     ({"background": {"type": "sphere", "path": "x.exr"}}, "unknown environment map type"),
 ])
@@ -148,3 +164,26 @@ def test_ground_placed_fixes_the_defaults_where_mesh_puts_them(normal):
     assert np.linalg.norm(v[2] - v[0]) == pytest.approx(placed.size * np.sqrt(2))
     given = GroundPlane(height=1.0, size=2.0)
     assert given.placed(bounds) is given
+
+
+def test_scene_object_with_a_nan_vertex_raises(uv_sphere):
+    from reliefkit.render import SceneObject
+
+    v = uv_sphere.vertices.copy()
+    v[5] = np.nan
+    with pytest.raises(InputError, match="1 mesh vertices are not finite"):
+        SceneObject(mesh=uv_sphere.replace(vertices=v))
+
+
+def test_load_scene_not_utf8_raises(tmp_path):
+    (tmp_path / "s.toml").write_bytes(b"# \xff\xfe\n")
+    with pytest.raises(InputError, match="not UTF-8 text"):
+        load_scene(tmp_path / "s.toml")
+
+
+def test_save_scene_elsewhere_rebases_relative_paths(assets, tmp_path):
+    (assets / "scene.toml").write_text(SCENE_TOML)
+    scene = load_scene(assets / "scene.toml")
+    saved = save_scene(scene, tmp_path / "sub" / "moved.toml")
+    again = load_scene(saved)  # failed with "mesh file not found" when the paths were written as given
+    np.testing.assert_array_equal(render(again).image, render(scene).image)

@@ -19,7 +19,7 @@ _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
 
 def render_command(
     scene: Annotated[Path, typer.Argument(help="Scene (.toml/.json) or a mesh for the quick form.")],
-    out: Annotated[Path, typer.Option("-o", "--out", help="Image: .png (display, sRGB) or .exr (linear radiance).")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="Image: .png (display, sRGB) or .exr (linear radiance); a JSON summary OUT.json is written beside it.")],
     aov: Annotated[Optional[Path], typer.Option("--aov", help="Folder for every per-pixel buffer (NPY + PNG/EXR views).")] = None,
     supersample: Annotated[int, typer.Option("--supersample", help="N x N samples per pixel (ground truth for filters).")] = 1,
     exposure: Annotated[float, typer.Option("--exposure", help="Radiance scale before display encoding.")] = 1.0,
@@ -61,14 +61,14 @@ def render_command(
     console.print(
         f"{scene.name}: {info['width']}x{info['height']} px, {info['triangles']:,} triangles, "
         f"{info['lights']} light(s), coverage {summary['coverage']:.1%}, {summary['seconds']:.2f} s -> {summary['output']}"
-        + (f" (+ buffers in {summary['aovs']})" if aov else ""),
+        + (f" (+ buffers in {summary['aovs']})" if aov else "") + f", summary {summary['summary']}",
         highlight=False,
     )
 
 
 def envmap_command(
     scene: Annotated[Path, typer.Argument(help="Scene (.toml/.json).")],
-    out: Annotated[Path, typer.Option("-o", "--out", help="Folder for the faces px, nx, py, ny, pz, nz.")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="Folder for the faces px, nx, py, ny, pz, nz and envmap.json.")],
     position: Annotated[Optional[str], typer.Option("--position", help="X,Y,Z of the map's centre (default: the objects' centre).")] = None,
     size: Annotated[int, typer.Option("--size", help="Face size, pixels.")] = 256,
     hide: Annotated[Optional[list[str]], typer.Option("--hide", help="Object name to leave out (repeatable), e.g. the mirror.")] = None,
@@ -83,7 +83,7 @@ def envmap_command(
         summary = envmap_files(scene, out, position=pos, size=size, supersample=supersample, suffix="." + fmt,
                                hide=tuple(hide or ()), progress=cb)
     console.print(f"{scene.name}: cube map {size}x{size} x 6 from {tuple(round(p, 4) for p in summary['position'])}, "
-                  f"{summary['seconds']:.2f} s -> {summary['output']}", highlight=False)
+                  f"{summary['seconds']:.2f} s -> {summary['output']} (summary {summary['summary']})", highlight=False)
 
 
 def register(app: typer.Typer) -> None:

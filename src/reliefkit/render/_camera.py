@@ -24,18 +24,36 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ._tables import check_field_keys, number
 
 __all__ = ["Camera", "frame_object", "direction_from_angles", "angles_from_direction"]
 
 
-def _vec3(value, name: str) -> tuple[float, float, float]:
+def _vec3(value, name: str, parts: str = "x, y, z") -> tuple[float, float, float]:
+    """``value`` as three finite floats; ``parts`` names them in the message (``"r, g, b"`` for a colour)."""
     try:
         a = np.asarray(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
-        raise InputError(f"{name} must be three numbers (x, y, z), got {value!r}") from None
+        raise InputError(f"{name} must be three numbers ({parts}), got {value!r}") from None
     if a.shape != (3,) or not np.isfinite(a).all():
-        raise InputError(f"{name} must be three finite numbers (x, y, z), got {value!r}")
+        raise InputError(f"{name} must be three finite numbers ({parts}), got {value!r}")
     return (float(a[0]), float(a[1]), float(a[2]))
+
+
+def _fov(value, name: str = "camera fov") -> float:
+    """A vertical field of view in degrees, in (0, 180)."""
+    fov = number(value, name)
+    if not 0.0 < fov < 180.0:
+        raise InputError(f"{name} is the vertical angle in degrees, in (0, 180); got {fov:g}")
+    return fov
+
+
+def _pixels(value, name: str) -> int:
+    """An image size: a whole number of pixels in 1..32768."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(value) or int(value) != value or not 1 <= int(value) <= 32768:
+        raise InputError(f"{name} must be a whole number of pixels in 1..32768, got {value!r}")
+    return int(value)
 
 
 def _unit(value, name: str) -> np.ndarray:
@@ -58,7 +76,8 @@ def _basis(up) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def direction_from_angles(azimuth: float, elevation: float, *, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     """Unit vector at ``azimuth``/``elevation`` degrees about ``up`` (see module notes)."""
     e1, e2, u = _basis(up)
-    az, el = math.radians(float(azimuth)), math.radians(float(elevation))
+    az = math.radians(number(azimuth, "azimuth (degrees)"))
+    el = math.radians(number(elevation, "elevation (degrees)"))
     return math.cos(el) * (math.cos(az) * e1 + math.sin(az) * e2) + math.sin(el) * u
 
 
@@ -115,14 +134,9 @@ class Camera:
         object.__setattr__(self, "eye", _vec3(self.eye, "camera eye"))
         object.__setattr__(self, "target", _vec3(self.target, "camera target"))
         object.__setattr__(self, "up", _vec3(self.up, "camera up"))
-        if not 0.0 < float(self.fov) < 180.0:
-            raise InputError(f"camera fov is the vertical angle in degrees, in (0, 180); got {self.fov}")
-        object.__setattr__(self, "fov", float(self.fov))
+        object.__setattr__(self, "fov", _fov(self.fov))
         for name in ("width", "height"):
-            v = getattr(self, name)
-            if int(v) != v or not 1 <= int(v) <= 32768:
-                raise InputError(f"camera {name} must be a whole number of pixels in 1..32768, got {v!r}")
-            object.__setattr__(self, name, int(v))
+            object.__setattr__(self, name, _pixels(getattr(self, name), f"camera {name}"))
         f = np.subtract(self.target, self.eye)
         if np.linalg.norm(f) == 0:
             raise InputError("camera eye and target coincide: move the target in front of the eye")
@@ -172,10 +186,12 @@ class Camera:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Camera":
-        known = {"eye", "target", "up", "fov", "width", "height"}
-        unknown = set(d) - known
-        if unknown:
-            raise InputError(f"unknown camera keys {sorted(unknown)}: use {sorted(known)}")
+        """A camera from a scene file's ``[camera]`` table: ``eye`` and ``target`` are required."""
+        check_field_keys(cls, d, "[camera]", extra=("frame",))
+        missing = [k for k in ("eye", "target") if k not in d]
+        if missing:
+            raise InputError(f"[camera] needs {' and '.join(missing)} (with eye and target, or a [camera.frame] "
+                             "table that frames the objects)")
         return cls(**d)
 
 
@@ -213,6 +229,11 @@ def frame_object(
     -------
     Camera
     """
+    # checked before the distance is computed from them: a bad fov would otherwise surface as a
+    # ZeroDivisionError or as a NaN "camera eye"
+    fov = _fov(fov)
+    width, height = _pixels(width, "camera width"), _pixels(height, "camera height")
+    margin = number(margin, "camera margin")
     bounds = mesh_or_bounds.bounds() if hasattr(mesh_or_bounds, "bounds") else np.asarray(mesh_or_bounds, float)
     if bounds.shape != (2, 3) or not np.isfinite(bounds).all():
         raise InputError(f"frame_object needs a mesh or bounds of shape (2, 3), got shape {bounds.shape}")

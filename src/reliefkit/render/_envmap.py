@@ -3,11 +3,15 @@
 The seed's approximation: every surface point is taken to lie at the map's
 centre, so the environment seen along a direction depends on the direction only.
 
-Equirectangular convention (about an ``up`` axis, default +Z, with the reference
-axes e1, e2 of ``reliefkit.render._camera``): a unit direction d has longitude
+Equirectangular convention (Blender's, Cycles ``direction_to_equirectangular``,
+about an ``up`` axis, default +Z, with the reference axes e1, e2 of
+``reliefkit.render._camera``): a unit direction d has longitude
 ``phi = atan2(d.e2, d.e1)`` and latitude ``theta = asin(d.up)``; it is read at
-``u = 0.5 + phi / (2 pi)`` (wrapping), ``v = 0.5 + theta / pi`` -- the zenith is
-the top row, the direction e1 the image's centre column, e2 a quarter to the right.
+``u = 0.5 - phi / (2 pi)`` (wrapping), ``v = 0.5 + theta / pi`` -- the zenith is
+the top row, the direction e1 the image's centre column, e2 (azimuth +90
+degrees) a quarter to the *left*. u decreases with azimuth so that a panorama
+seen from inside is not mirrored: looking along e1 with ``up`` up, the
+camera's right is -e2, which is where the image's right half lies.
 
 Cube-map convention (world axes, independent of ``up``): face ``+x`` is what a
 90-degree pinhole camera at the centre sees looking along +X with image-up +Z;
@@ -48,6 +52,7 @@ from ..mesh import unit_rows
 from ..textures import MipMap, Texture, footprint_texels, load_texture, sample
 from ._camera import _basis, _vec3
 from ._color import _rgb, decode_color_texture
+from ._tables import number, table
 
 __all__ = ["EquirectMap", "CubeMap", "CUBE_FACES", "ENV_FILTERS", "cube_face_cameras", "envmap_from_dict"]
 
@@ -157,6 +162,7 @@ class EquirectMap(_Lookup):
         if not isinstance(self.texture, Texture):
             raise InputError(f"EquirectMap texture must be a Texture, got {type(self.texture).__name__}")
         check_choice("environment filter", self.filter, ENV_FILTERS)
+        object.__setattr__(self, "intensity", number(self.intensity, "environment intensity", minimum=0.0))
         object.__setattr__(self, "up", _vec3(self.up, "environment up"))
 
     def direction_to_uv(self, directions: np.ndarray) -> np.ndarray:
@@ -165,13 +171,14 @@ class EquirectMap(_Lookup):
         e1, e2, u = _basis(self.up)
         phi = np.arctan2(d @ e2, d @ e1)
         theta = np.arcsin(np.clip(d @ u, -1.0, 1.0))
-        return np.stack([np.mod(0.5 + phi / (2 * math.pi), 1.0), 0.5 + theta / math.pi], axis=-1)
+        # u decreases with azimuth (Blender): seen from inside, the image is not mirrored
+        return np.stack([np.mod(0.5 - phi / (2 * math.pi), 1.0), 0.5 + theta / math.pi], axis=-1)
 
     def uv_to_direction(self, uv: np.ndarray) -> np.ndarray:
         """Inverse of :meth:`direction_to_uv`, unit vectors of shape (..., 3)."""
         uv = np.asarray(uv, dtype=np.float64)
         e1, e2, u = _basis(self.up)
-        phi = (uv[..., 0] - 0.5) * 2 * math.pi
+        phi = (0.5 - uv[..., 0]) * 2 * math.pi
         theta = (uv[..., 1] - 0.5) * math.pi
         c = np.cos(theta)[..., None]
         return c * (np.cos(phi)[..., None] * e1 + np.sin(phi)[..., None] * e2) + np.sin(theta)[..., None] * u
@@ -244,6 +251,7 @@ class CubeMap(_Lookup):
 
     def __post_init__(self) -> None:
         check_choice("environment filter", self.filter, ENV_FILTERS)
+        object.__setattr__(self, "intensity", number(self.intensity, "environment intensity", minimum=0.0))
         faces = tuple(self.faces)
         if len(faces) != 6 or not all(isinstance(f, Texture) for f in faces):
             raise InputError("a CubeMap needs six Textures in the order +x, -x, +y, -y, +z, -z")
@@ -352,14 +360,16 @@ def _find_face(folder: Path, stem: str) -> Path:
 
 def envmap_from_dict(d: dict, *, base_dir: str | os.PathLike = ".") -> "EquirectMap | CubeMap":
     """An environment map from ``{"type": "equirect"|"cube", "path": ..., ...}``; paths relative to ``base_dir``."""
-    d = dict(d)
+    d = table(d, "environment map")
     kind = d.pop("type", "equirect")
-    if "path" not in d:
-        raise InputError(f"environment map {kind!r} needs a 'path' (an image for equirect, a folder for cube)")
+    if not isinstance(d.get("path"), str):
+        raise InputError(f"environment map {kind!r} needs a 'path' string (an image for equirect, a folder for "
+                         f"cube), got {d.get('path')!r}")
     raw = d.pop("path")
     path = Path(base_dir) / raw
     color_space = d.pop("color_space", "auto")
-    intensity = float(d.pop("intensity", 1.0))
+    # checked before the image is read
+    intensity = number(d.pop("intensity", 1.0), "environment intensity", minimum=0.0)
     filter = d.pop("filter", "mipmap")
     check_choice("environment filter", filter, ENV_FILTERS)
     if kind == "equirect":

@@ -2,25 +2,29 @@
 
 from __future__ import annotations
 
+import json
 import os
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
 
+from .._atomic import atomic_write_text
 from .._progress import ProgressCallback
 from .._outputs import check_output_file, check_output_folder
 from ..errors import InputError
 from ..mesh import MESH_SUFFIXES, Mesh, load_mesh
 from ..textures import Texture
-from ._camera import frame_object
+from ._camera import _pixels, _vec3, frame_object
 from ._envmap import CUBE_FACES, FACE_STEMS, CubeMap, EquirectMap, cube_face_cameras
 from ._lights import DirectionalLight
 from ._material import Material
-from ._output import IMAGE_SUFFIXES, save_aovs, save_image
+from ._output import IMAGE_SUFFIXES, aov_files, save_aovs, save_image
+from ._tables import number
 from ._render import render
 from ._scene import GroundPlane, Scene, SceneObject, load_scene
 
-__all__ = ["quick_scene", "render_files", "render_cube_map", "envmap_files"]
+__all__ = ["quick_scene", "render_files", "render_cube_map", "envmap_files", "sidecar_path"]
 
 
 def quick_scene(
@@ -67,6 +71,47 @@ def quick_scene(
 def _check_out(out: Path) -> None:
     if out.suffix.lower() not in IMAGE_SUFFIXES:
         raise InputError(f"output {out} must end in one of {', '.join(IMAGE_SUFFIXES)}")
+
+
+def _check_writable(path: Path) -> None:
+    """Refuse an output path whose folder cannot be made or written, before any work is done.
+
+    The nearest existing ancestor must be a folder in which a file can be
+    created: a probe file (deleted at once) is the one test that holds for
+    root too, for whom ``os.access`` says yes even in ``/proc``.
+    """
+    ancestor = Path(path).absolute().parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise InputError(f"cannot write {path}: {ancestor} is a file, not a folder: choose another output path")
+    try:
+        with tempfile.TemporaryFile(dir=ancestor):
+            pass
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {ancestor} is not writable ({exc.strerror}): "
+                         "choose another output folder") from None
+
+
+def _check_outputs(files: list[Path], inputs: list[Path]) -> None:
+    """Every output file: usable, writable, not an input, and not another output of the same run."""
+    seen: dict[Path, Path] = {}
+    for f in files:
+        check_output_file(f, *inputs)
+        _check_writable(f)
+        key = f.absolute()
+        if key in seen:
+            raise InputError(f"outputs {seen[key]} and {f} are the same file: put the image and the buffers apart")
+        seen[key] = f
+
+
+def sidecar_path(out: str | os.PathLike) -> Path:
+    """The JSON summary written beside a render: ``render.png`` -> ``render.json``."""
+    return Path(out).with_suffix(".json")
+
+
+def _write_summary(path: Path, summary: dict) -> None:
+    atomic_write_text(path, json.dumps(summary, indent=2) + "\n")
 
 
 def _scene_inputs(scene: Scene, base: Path | None) -> list[Path]:
@@ -140,11 +185,28 @@ def render_files(
     Returns
     -------
     dict
-        Outputs, parameters and timings (JSON-serialisable).
+        Outputs, parameters and timings (JSON-serialisable): camera, lights,
+        exposure, environment filters, background and input files. It is also
+        written, atomically, as ``OUT.json`` beside the image
+        (:func:`sidecar_path`: ``render.png`` -> ``render.json``).
+
+    Raises
+    ------
+    InputError
+        Before anything is rendered or written: a bad option or scene, or an
+        output (the image, its JSON, any AOV file) that is an input or cannot
+        be written.
     """
     t0 = time.perf_counter()
     out = Path(out)
     _check_out(out)
+    # options first: they are cheap to check and a bad one must not cost a scene load or a render
+    exposure = number(exposure, "exposure", positive=True)
+    for name, value in (("width", width), ("height", height)):
+        if value is not None:
+            _pixels(value, f"image {name}")
+    if int(supersample) != supersample or not 1 <= int(supersample) <= 64:
+        raise InputError(f"supersample must be a whole number in 1..64 (samples per pixel side), got {supersample}")
     if isinstance(scene_or_mesh, Scene):
         scene, kind = scene_or_mesh, "scene"
         if quick:
@@ -158,32 +220,57 @@ def render_files(
         elif path.suffix.lower() in MESH_SUFFIXES:
             if not path.is_file():
                 raise InputError(f"mesh file not found: {path}")
-            size = {"width": width or height or 512, "height": height or width or 512}
-            scene, kind = quick_scene(path, **size, **quick), "mesh"
+            # 'is not None', not 'or': an explicit 0 must be refused, not replaced by the default
+            w = width if width is not None else height if height is not None else 512
+            h = height if height is not None else w
+            scene, kind = quick_scene(path, width=w, height=h, **quick), "mesh"
             width = height = None
         else:
             raise InputError(f"{path} is neither a scene (.toml, .json) nor a mesh ({', '.join(MESH_SUFFIXES)})")
     if env_filter is not None:
         scene = scene.with_env_filter(env_filter)
     base = None if isinstance(scene_or_mesh, Scene) else Path(scene_or_mesh).parent
-    inputs = _scene_inputs(scene, base) + ([] if isinstance(scene_or_mesh, Scene) else [Path(scene_or_mesh)])
-    check_output_file(out, *inputs)
+    inputs = (_scene_inputs(scene, base) + _background_inputs(scene, base)
+              + ([] if isinstance(scene_or_mesh, Scene) else [Path(scene_or_mesh)]))
+    sidecar = sidecar_path(out)
+    outputs = [out, sidecar]
     if aov_dir is not None:
+        aov_dir = Path(aov_dir)
         check_output_folder(aov_dir, *inputs)
+        outputs += [aov_dir / name for name in aov_files(len(scene.lights))]
+    # every file this run writes, checked against every input before the render starts
+    _check_outputs(outputs, inputs)
     if width is not None or height is not None:
         cam = scene.camera
-        scene = scene.replace(camera=replace(cam, width=width or cam.width, height=height or cam.height))
+        scene = scene.replace(camera=replace(cam, width=width if width is not None else cam.width,
+                                             height=height if height is not None else cam.height))
     result = render(scene, supersample=supersample, progress=progress)
     save_image(result.image, out, exposure=exposure)
-    summary = {"output": str(out), "input": kind, "supersample": supersample, "exposure": exposure,
-               "env_filters": _env_filters(scene),
+    summary = {"output": str(out), "input": kind, "inputs": _existing(inputs),
+               "supersample": supersample, "exposure": exposure, "env_filters": _env_filters(scene),
+               "background": _describe_background(scene),
                "camera": scene.camera.to_dict(), "lights": [light.to_dict() for light in scene.lights],
                "coverage": float(result.coverage.mean()), "render": result.info}
     if aov_dir is not None:
         summary["aovs"] = str(aov_dir)
         save_aovs(result, aov_dir, exposure=exposure)
+    summary["summary"] = str(sidecar)
     summary["seconds"] = round(time.perf_counter() - t0, 3)
+    _write_summary(sidecar, summary)
     return summary
+
+
+def _existing(paths: list[Path]) -> list[str]:
+    """The input files that exist, once each (``_scene_inputs`` lists each name as given and under the scene's folder)."""
+    return sorted({str(p) for p in paths if p.is_file()})
+
+
+def _describe_background(scene: Scene):
+    """The background as the summary records it: a colour, or the map's dict (its file, filter, intensity)."""
+    bg = scene.background
+    if isinstance(bg, (EquirectMap, CubeMap)):
+        return bg.to_dict() if bg.source is not None else {"type": type(bg).__name__, "filter": bg.filter}
+    return list(bg)
 
 
 def render_cube_map(scene: Scene, position, *, size: int = 256, supersample: int = 1,
@@ -198,7 +285,8 @@ def render_cube_map(scene: Scene, position, *, size: int = 256, supersample: int
         def sub(done, total, label, i=i):
             if progress is not None:
                 progress(i * total + done, 6 * total, f"face {CUBE_FACES[i][0]}")
-        result = render(scene.replace(camera=cam), supersample=supersample, progress=sub, require_hit=False)
+        result = render(scene.replace(camera=cam), supersample=supersample, progress=sub, require_hit=False,
+                        viewpoint="envmap position")
         faces.append(Texture(result.image))
     return CubeMap(faces=tuple(faces))
 
@@ -218,20 +306,40 @@ def envmap_files(
 
     Files ``px, nx, py, ny, pz, nz`` + ``suffix`` (``.exr`` linear, ``.png``
     display-encoded; both load back with ``{type = "cube", path = DIR}``).
-    ``hide`` names objects left out (usually the mirror object the map is for).
+    ``hide`` names objects left out (usually the mirror object the map is for);
+    hiding every object is allowed when the background is an environment map
+    (converting an equirect panorama to a cube map). The summary returned is
+    also written as ``envmap.json`` in ``out_dir``. Every output is checked
+    against every input (the scene, its meshes, textures and maps) before the
+    faces are rendered.
     """
     t0 = time.perf_counter()
-    scene = scene_path if isinstance(scene_path, Scene) else load_scene(scene_path)
     if suffix not in (".exr", ".png"):
         raise InputError(f"cube faces are written as .exr or .png, not {suffix!r}")
-    if int(size) != size or not 1 <= size <= 8192:
+    if isinstance(size, bool) or int(size) != size or not 1 <= size <= 8192:
         raise InputError(f"cube face size must be 1..8192 pixels, got {size}")
+    if int(supersample) != supersample or not 1 <= int(supersample) <= 64:
+        raise InputError(f"supersample must be a whole number in 1..64 (samples per pixel side), got {supersample}")
+    if position is not None:
+        position = _vec3(position, "envmap position")
+    scene = scene_path if isinstance(scene_path, Scene) else load_scene(scene_path)
     unknown = set(hide) - {o.name for o in scene.objects}
     if unknown:
         raise InputError(f"cannot hide {sorted(unknown)}: the scene's objects are {[o.name for o in scene.objects]}")
     kept = tuple(o for o in scene.objects if o.name not in hide)
-    if not kept:
-        raise InputError("hiding every object leaves nothing to render")
+    if not kept and not isinstance(scene.background, (EquirectMap, CubeMap)):
+        raise InputError("hiding every object leaves nothing to render: keep one, or give the scene an "
+                         "environment-map background to convert")
+    out_dir = Path(out_dir)
+    base = None if isinstance(scene_path, Scene) else Path(scene_path).parent
+    inputs = _scene_inputs(scene, base) + _background_inputs(scene, base)
+    if not isinstance(scene_path, Scene):
+        inputs.append(Path(scene_path))
+    check_output_folder(out_dir, *inputs)
+    face_files = [out_dir / f"{FACE_STEMS[name]}{suffix}" for name, _, _ in CUBE_FACES]
+    sidecar = out_dir / "envmap.json"
+    # every face and the summary checked against every input (a scene texture px.png in the folder) first
+    _check_outputs(face_files + [sidecar], inputs)
     bounds = scene.bounds()
     if position is None:
         position = tuple(bounds.mean(axis=0))
@@ -240,9 +348,29 @@ def envmap_files(
         # keep the floor where the full scene has it, whichever objects are hidden
         view = view.replace(ground=scene.ground.placed(bounds))
     cube = render_cube_map(view, position, size=size, supersample=supersample, progress=progress)
-    out_dir = Path(out_dir)
-    files = []
-    for (name, _, _), face in zip(CUBE_FACES, cube.faces):
-        files.append(str(save_image(face.data, out_dir / f"{FACE_STEMS[name]}{suffix}")))
-    return {"output": str(out_dir), "files": files, "position": [float(x) for x in position], "size": size,
-            "hidden": list(hide), "seconds": round(time.perf_counter() - t0, 3)}
+    files = [str(save_image(face.data, f)) for face, f in zip(cube.faces, face_files)]
+    summary = {"output": str(out_dir), "files": files, "summary": str(sidecar), "inputs": _existing(inputs),
+               "position": [float(x) for x in position], "size": size, "supersample": supersample,
+               "format": suffix.lstrip("."), "hidden": list(hide), "background": _describe_background(scene),
+               "env_filters": _env_filters(scene), "lights": [light.to_dict() for light in scene.lights],
+               "seconds": round(time.perf_counter() - t0, 3)}
+    _write_summary(sidecar, summary)
+    return summary
+
+
+def _background_inputs(scene: Scene, base: Path | None) -> list[Path]:
+    """The environment-map files of the background and of the materials (images, or a cube map's folder)."""
+    envs = [scene.background] + [o.material.environment for o in scene.objects]
+    if scene.ground is not None:
+        envs.append(scene.ground.material.environment)
+    paths = []
+    for env in envs:
+        src = getattr(env, "source", None)
+        if src is None:
+            continue
+        root = Path(src) if base is None else base / src
+        if isinstance(env, CubeMap) and root.is_dir():
+            paths.extend(p for p in root.iterdir() if p.is_file())
+        else:
+            paths.append(root)
+    return paths

@@ -14,12 +14,13 @@ import numpy as np
 
 from ..errors import InputError
 from ._camera import _unit, _vec3, direction_from_angles
+from ._tables import check_field_keys, number, table
 
 __all__ = ["DirectionalLight", "PointLight", "light_from_dict"]
 
 
 def _colour(value, name: str) -> tuple[float, float, float]:
-    c = _vec3(value, name)
+    c = _vec3(value, name, "r, g, b")
     if min(c) < 0:
         raise InputError(f"{name} must be non-negative (linear RGB), got {value!r}")
     return c
@@ -49,9 +50,9 @@ class DirectionalLight:
     def __post_init__(self) -> None:
         object.__setattr__(self, "direction_to_light", tuple(_unit(self.direction_to_light, "direction_to_light")))
         object.__setattr__(self, "color", _colour(self.color, "light color"))
-        if not float(self.intensity) >= 0:
-            raise InputError(f"light intensity must be >= 0, got {self.intensity}")
-        object.__setattr__(self, "intensity", float(self.intensity))
+        object.__setattr__(self, "intensity", number(self.intensity, "light intensity", minimum=0.0))
+        if not isinstance(self.cast_shadows, (bool, np.bool_)):
+            raise InputError(f"light cast_shadows must be true or false, got {self.cast_shadows!r}")
 
     @classmethod
     def from_angles(cls, azimuth: float, elevation: float, *, up=(0.0, 0.0, 1.0), **kw) -> "DirectionalLight":
@@ -96,9 +97,9 @@ class PointLight:
     def __post_init__(self) -> None:
         object.__setattr__(self, "position", _vec3(self.position, "light position"))
         object.__setattr__(self, "color", _colour(self.color, "light color"))
-        if not float(self.intensity) >= 0:
-            raise InputError(f"light intensity must be >= 0, got {self.intensity}")
-        object.__setattr__(self, "intensity", float(self.intensity))
+        object.__setattr__(self, "intensity", number(self.intensity, "light intensity", minimum=0.0))
+        if not isinstance(self.cast_shadows, (bool, np.bool_)):
+            raise InputError(f"light cast_shadows must be true or false, got {self.cast_shadows!r}")
 
     def to_dict(self) -> dict:
         return {"type": "point", "position": list(self.position), "intensity": self.intensity,
@@ -120,16 +121,19 @@ class PointLight:
 
 def light_from_dict(d: dict, *, up=(0.0, 0.0, 1.0)) -> "DirectionalLight | PointLight":
     """A light from its dict: ``type`` = 'directional' (direction_to_light or azimuth/elevation) or 'point'."""
-    d = dict(d)
+    d = table(d, "light")
     kind = d.pop("type", "directional")
-    try:
-        if kind == "directional":
-            if "azimuth" in d or "elevation" in d:
-                az, el = d.pop("azimuth", 0.0), d.pop("elevation", 45.0)
-                return DirectionalLight.from_angles(az, el, up=d.pop("up", up), **d)
-            return DirectionalLight(**d)
-        if kind == "point":
-            return PointLight(**d)
-    except TypeError as exc:
-        raise InputError(f"bad {kind} light description {d}: {exc}") from None
+    if kind == "directional":
+        check_field_keys(DirectionalLight, d, "directional light", extra=("azimuth", "elevation", "up"))
+        if "azimuth" in d or "elevation" in d:
+            if "direction_to_light" in d:
+                raise InputError("a directional light takes direction_to_light or azimuth/elevation, not both")
+            az, el = d.pop("azimuth", 0.0), d.pop("elevation", 45.0)
+            return DirectionalLight.from_angles(az, el, up=d.pop("up", up), **d)
+        if "up" in d:
+            raise InputError("a directional light's up is the axis of azimuth/elevation: give those, or drop up")
+        return DirectionalLight(**d)
+    if kind == "point":
+        check_field_keys(PointLight, d, "point light")
+        return PointLight(**d)
     raise InputError(f"unknown light type {kind!r}: use 'directional' or 'point'")

@@ -27,6 +27,8 @@ from ..textures import Texture, TextureTransform, load_texture, sample
 from ..textures import MipMap, SummedAreaTable, footprint_texels
 from ._color import COLOR_SPACES, _rgb, decode_color_texture
 from ._lights import _colour
+from ._tables import check_field_keys as _check_keys
+from ._tables import number
 
 __all__ = ["Material", "Layer", "SHADING_MODES", "TEXTURE_FILTERS", "BLEND_MODES"]
 
@@ -278,18 +280,6 @@ class Layer:
             raise InputError(f"bad layer description: {exc}") from None
 
 
-def _check_keys(cls, d: dict, what: str) -> None:
-    """Refuse keys of a scene-file table that ``cls`` has no field for, naming the ones it has.
-
-    A typo (``height`` for ``height_map``) would otherwise surface as the
-    constructor's ``TypeError`` about ``__init__``.
-    """
-    known = sorted(f.name for f in fields(cls) if f.init and not f.name.startswith("_") and f.name != "sources")
-    unknown = sorted(set(d) - set(known))
-    if unknown:
-        raise InputError(f"unknown {what} keys {unknown}: use {known}")
-
-
 def _source(sources: dict, key: str, what: str) -> str:
     if key not in sources:
         raise InputError(f"the {what} was given in memory, so the scene cannot be written: "
@@ -389,14 +379,12 @@ class Material:
         check_choice("color_space", self.color_space, COLOR_SPACES)
         check_choice("normal_map_y", self.normal_map_y, ("opengl", "directx"))
         for name in ("diffuse", "specular"):
-            if not float(getattr(self, name)) >= 0:
-                raise InputError(f"material {name} must be >= 0, got {getattr(self, name)}")
-        if not float(self.shininess) > 0:
-            raise InputError(f"material shininess must be > 0, got {self.shininess}")
-        if not 0.0 <= float(self.mirror) <= 1.0:
+            object.__setattr__(self, name, number(getattr(self, name), f"material {name}", minimum=0.0))
+        object.__setattr__(self, "shininess", number(self.shininess, "material shininess", positive=True))
+        if not 0.0 <= number(self.mirror, "material mirror") <= 1.0:
             raise InputError(f"material mirror must be in [0, 1], got {self.mirror}")
-        if not np.isfinite(float(self.bump_scale)):
-            raise InputError(f"bump_scale must be finite, got {self.bump_scale}")
+        number(self.bump_scale, "material bump_scale")
+        number(self.midlevel, "material midlevel")
         sources = dict(self.sources)
         for name in _MAP_FIELDS:
             value = getattr(self, name)

@@ -24,9 +24,24 @@ from ..errors import InputError
 from ..textures import save_texture
 from ._color import to_display
 
-__all__ = ["save_image", "save_aovs", "IMAGE_SUFFIXES"]
+__all__ = ["save_image", "save_aovs", "aov_files", "IMAGE_SUFFIXES"]
 
 IMAGE_SUFFIXES = (".png", ".exr", ".tif", ".tiff", ".npy")
+
+
+def aov_files(n_lights: int) -> list[str]:
+    """Names of every file :func:`save_aovs` writes for a render with ``n_lights`` lights.
+
+    The callers check each of them against the inputs before rendering, so
+    that an AOV folder holding an input named like a buffer (``image.png``)
+    is refused instead of overwritten.
+    """
+    from ._render import RenderResult
+
+    views = ["image.png", "image.exr", "coverage.png", "object_id.png", "depth.exr", "geometric_normal.png",
+             "shading_normal.png"]
+    return ([f"{name}.npy" for name in RenderResult.BUFFERS] + views
+            + [f"shadow_{li}.png" for li in range(n_lights)] + ["aovs.json"])
 
 
 def save_image(image: np.ndarray, path: str | os.PathLike, *, exposure: float = 1.0) -> Path:

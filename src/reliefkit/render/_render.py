@@ -266,7 +266,11 @@ def _shade(world: _World, origins, unit, *, bounce: bool, ddx=None, ddy=None,
         if material.mirror > 0 and material.environment is not None:
             env_maps.append(material.environment)
             mirror_env[sel] = len(env_maps) - 1
-            if ddx is not None and _filtered_environment(material.environment):
+        # the mirror's reflections read a filtered map either from its own environment or, for a traced
+        # bounce that escapes, from the background: both need the spread of the reflected directions
+        reads = material.environment if material.environment is not None else scene.background
+        if bounce and material.mirror > 0 and _filtered_environment(reads):
+            if ddx is not None:
                 if refl_dx is None:
                     refl_dx, refl_dy = np.zeros((k, 3)), np.zeros((k, 3))
                 rs = rows[sel]
@@ -320,14 +324,18 @@ def _shade(world: _World, origins, unit, *, bounce: bool, ddx=None, ddy=None,
                 reflected[sel] = em.lookup(r[sel])
         traced = env < 0
         if traced.any():
-            reflected[traced], _ = _shade(world, offset_origin[m[traced]], r[traced], bounce=False,
+            # the bounce's escaping rays look the background up over the reflections' footprint; the
+            # surfaces it hits are read bilinearly (their footprint after a bounce is not tracked)
+            tm = m[traced]
+            rdx, rdy = (None, None) if refl_dx is None else (refl_dx[tm], refl_dy[tm])
+            reflected[traced], _ = _shade(world, offset_origin[tm], r[traced], bounce=False, ddx=rdx, ddy=rdy,
                                           filter_override="bilinear")
         local[m] = local[m] * (1.0 - mirror[m, None]) + reflected * mirror[m, None]
     radiance[rows] = local
     return radiance, h
 
 
-def _check_view(world: _World, scene: Scene) -> None:
+def _check_view(world: _World, scene: Scene, viewpoint: str = "camera eye") -> None:
     """Raise when the eye is inside an object (26 rays from the eye all meet back faces of it)."""
     g = np.array([(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if (x, y, z) != (0, 0, 0)],
                  dtype=np.float64)
@@ -343,12 +351,12 @@ def _check_view(world: _World, scene: Scene) -> None:
         object_id = world.entries[e][0]
         if object_id >= 0 and np.sum(back & (entry == e)) >= 0.9 * len(g):
             name = scene.objects[object_id].name
-            raise InputError(f"the camera eye {tuple(round(c, 4) for c in scene.camera.eye)} is inside object "
+            raise InputError(f"the {viewpoint} {tuple(round(c, 4) for c in scene.camera.eye)} is inside object "
                              f"{name!r}: move it outside (e.g. with frame_object) or flip the mesh's faces")
 
 
 def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | None = None,
-           require_hit: bool = True) -> RenderResult:
+           require_hit: bool = True, viewpoint: str = "camera eye") -> RenderResult:
     """Render a scene by ray casting.
 
     Parameters
@@ -361,7 +369,12 @@ def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | N
     progress : callable, optional
         ``progress(done_rows, total_rows, label)``.
     require_hit : bool
-        Raise when no ray hits anything (a camera that sees nothing).
+        Raise when no ray hits anything (a camera that sees nothing) and the
+        background is a plain colour; with an environment-map background such a
+        render is a preview of the map and is allowed.
+    viewpoint : str
+        What the camera's eye is called in messages (``"envmap position"`` for
+        the cameras of a cube map).
 
     Returns
     -------
@@ -370,7 +383,7 @@ def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | N
     Raises
     ------
     InputError
-        The eye is inside an object, or the camera sees nothing.
+        The eye is inside an object, or the camera sees nothing but a plain background colour.
     """
     if not isinstance(scene, Scene):
         raise InputError(f"render needs a Scene, got {type(scene).__name__}")
@@ -379,7 +392,7 @@ def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | N
     ss = int(supersample)
     t0 = time.perf_counter()
     world = _World(scene)
-    _check_view(world, scene)
+    _check_view(world, scene, viewpoint)
     t_build = time.perf_counter() - t0
     cam = scene.camera
     H, W, L = cam.height, cam.width, len(scene.lights)
@@ -446,7 +459,8 @@ def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | N
         n_back += int((hits.backface & obj).sum())
         report(progress, r1, H, "rows")
     coverage = out["object_id"] != BACKGROUND_ID
-    if require_hit and not coverage.any():
+    # a camera that sees only an environment map is a background preview, not a mistake
+    if require_hit and not coverage.any() and not isinstance(scene.background, (EquirectMap, CubeMap)):
         raise InputError(f"the camera sees nothing (eye {cam.eye}, target {cam.target}, fov {cam.fov}): "
                          "aim it at the objects, e.g. with frame_object(mesh)")
     info = {"width": W, "height": H, "supersample": ss, "lights": L, "objects": len(scene.objects),

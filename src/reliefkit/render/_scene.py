@@ -47,6 +47,7 @@ from ._camera import Camera, _basis, _unit, frame_object
 from ._envmap import ENV_FILTERS, CubeMap, EquirectMap, envmap_from_dict
 from ._lights import DirectionalLight, PointLight, _colour, light_from_dict
 from ._material import Material
+from ._tables import check_field_keys, check_keys, number, table, tables
 
 __all__ = ["SceneObject", "GroundPlane", "Scene", "load_scene"]
 
@@ -85,6 +86,12 @@ class SceneObject:
                              f"got {type(self.mesh).__name__}")
         if self.mesh.n_faces == 0:
             raise InputError(f"object {self.name!r}: the mesh has no faces")
+        # an in-memory mesh has not been through load_mesh's checks: a NaN vertex would silently vanish
+        # from the ray-casting scene and its faces render as holes
+        if not np.isfinite(self.mesh.vertices).all():
+            bad = int((~np.isfinite(self.mesh.vertices).all(axis=1)).sum())
+            raise InputError(f"object {self.name!r}: {bad} mesh vertices are not finite (NaN or inf): "
+                             "fix or remove them before rendering")
         if self.normals not in ("smooth", "mesh"):
             raise InputError(f"object {self.name!r}: normals must be 'smooth' or 'mesh', got {self.normals!r}")
         if self.normals == "mesh" and self.mesh.corner_normals is None:
@@ -95,7 +102,7 @@ class SceneObject:
         needs = self.material.uv_needs
         if needs and not self.mesh.has_uvs:
             raise InputError(
-                f"object {self.name!r}: the material's {', '.join(needs)} need UV coordinates but the mesh has none: "
+                f"object {self.name!r}: the material's {', '.join(needs)} {'needs' if len(needs) == 1 else 'need'} UV coordinates but the mesh has none: "
                 "unwrap it (`relief unwrap MESH -o OUT.obj`) or drop the textures (shading = 'geometric')")
 
     def to_dict(self) -> dict:
@@ -140,8 +147,12 @@ class GroundPlane:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "normal", tuple(_unit(self.normal, "ground normal")))
-        if self.size is not None and not float(self.size) > 0:
-            raise InputError(f"ground size must be a positive length, got {self.size}")
+        if self.height is not None:
+            object.__setattr__(self, "height", number(self.height, "ground height"))
+        if self.size is not None:
+            object.__setattr__(self, "size", number(self.size, "ground size (a length)", positive=True))
+        if not isinstance(self.material, Material):
+            raise InputError(f"ground material must be a Material, got {type(self.material).__name__}")
         if self.material.shading == "normal_map":
             raise InputError("the ground plane has no tangents for a normal map: use 'geometric' or 'bump'")
 
@@ -202,13 +213,12 @@ class GroundPlane:
 
     @classmethod
     def from_dict(cls, d: dict, *, base_dir=None) -> "GroundPlane":
-        d = dict(d)
+        """A floor from a scene file's ``[ground]`` table (keys: height, size, normal, material)."""
+        d = table(d, "[ground]")
+        check_field_keys(cls, d, "[ground]")
         if "material" in d:
-            d["material"] = Material.from_dict(d["material"], base_dir=base_dir)
-        try:
-            return cls(**d)
-        except TypeError as exc:
-            raise InputError(f"bad ground description: {exc}") from None
+            d["material"] = Material.from_dict(table(d["material"], "[ground.material]"), base_dir=base_dir)
+        return cls(**d)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -226,6 +236,10 @@ class Scene:
         up along the ray's direction).
     ambient : float
         Constant ambient term, a fraction of each surface's albedo, >= 0.
+    base_dir : str, optional
+        The folder the relative file paths of the scene are relative to (set by
+        :func:`load_scene` to the scene file's folder; default: the working
+        folder). :func:`save_scene` rebases them onto the folder it writes to.
     """
 
     objects: tuple
@@ -234,11 +248,14 @@ class Scene:
     ground: GroundPlane | None = None
     background: object = (0.0, 0.0, 0.0)
     ambient: float = 0.0
+    base_dir: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         objects = (self.objects,) if isinstance(self.objects, SceneObject) else tuple(self.objects)
-        if not objects:
-            raise InputError("the scene has no objects: add at least one mesh")
+        # without objects only an environment map is seen: a background preview, or a cube map of it
+        if not objects and not isinstance(self.background, (EquirectMap, CubeMap)):
+            raise InputError("the scene has no objects: add at least one mesh (or an environment-map background "
+                             "to preview it alone)")
         if not all(isinstance(o, SceneObject) for o in objects):
             raise InputError("scene objects must be SceneObject instances")
         object.__setattr__(self, "objects", objects)
@@ -250,11 +267,12 @@ class Scene:
             raise InputError(f"scene camera must be a Camera, got {type(self.camera).__name__}")
         if not isinstance(self.background, (EquirectMap, CubeMap)):
             object.__setattr__(self, "background", _colour(self.background, "background"))
-        if not float(self.ambient) >= 0:
-            raise InputError(f"ambient must be >= 0, got {self.ambient}")
+        object.__setattr__(self, "ambient", number(self.ambient, "ambient", minimum=0.0))
 
     def bounds(self) -> np.ndarray:
-        """Bounds (2, 3) of all objects (not the ground)."""
+        """Bounds (2, 3) of all objects (not the ground); the camera's eye, as a point, when there are none."""
+        if not self.objects:
+            return np.array([self.camera.eye, self.camera.eye], dtype=np.float64)
         return _objects_bounds(self.objects)
 
     def replace(self, **changes) -> "Scene":
@@ -304,48 +322,59 @@ class Scene:
 
     @classmethod
     def from_dict(cls, d: dict, *, base_dir: str | os.PathLike = ".") -> "Scene":
-        """A scene from its dict; paths are relative to ``base_dir``."""
-        known = {"camera", "lights", "objects", "ground", "background", "ambient", "up"}
-        unknown = set(d) - known
-        if unknown:
-            raise InputError(f"unknown scene keys {sorted(unknown)}: use {sorted(known)}")
-        if not d.get("objects"):
-            raise InputError("the scene has no [[objects]]: add at least one mesh")
+        """A scene from its dict; paths are relative to ``base_dir``.
+
+        Every table and value is checked before anything is built, so that a
+        wrong type or a typo gives an ``InputError`` naming the key.
+        """
+        d = table(d, "a scene")
+        check_keys(d, ("camera", "lights", "objects", "ground", "background", "ambient", "up"), "scene")
         base = Path(base_dir)
+        background = d.get("background", (0.0, 0.0, 0.0))
+        if isinstance(background, dict):
+            background = envmap_from_dict(background, base_dir=base)
+        has_env = isinstance(background, (EquirectMap, CubeMap))
+        raw_objects = tables(d.get("objects", []), "objects")
+        if not raw_objects and not has_env:
+            raise InputError("the scene has no [[objects]]: add at least one mesh (or an environment-map "
+                             "background to preview it alone)")
         objects = []
-        for i, o in enumerate(d["objects"]):
-            o = dict(o)
-            if "mesh" not in o:
-                raise InputError(f"scene object {i} has no 'mesh' path")
+        for i, o in enumerate(raw_objects):
+            what = f"scene object {i}"
+            check_keys(o, ("mesh", "name", "material", "normals"), what)
+            if not isinstance(o.get("mesh"), str):
+                raise InputError(f"{what} needs a 'mesh' path (a string), got {o.get('mesh')!r}")
             src = o.pop("mesh")
             path = base / src
             if not path.is_file():
-                raise InputError(f"scene object {i}: mesh file not found: {path} (paths are relative to the scene file)")
-            material = Material.from_dict(o.pop("material", {}), base_dir=base)
+                raise InputError(f"{what}: mesh file not found: {path} (paths are relative to the scene file)")
+            material = Material.from_dict(table(o.pop("material", {}), f"{what} material"), base_dir=base)
             name = o.pop("name", Path(src).stem)
-            normals = o.pop("normals", "smooth")
-            if o:
-                raise InputError(f"unknown keys {sorted(o)} in scene object {i}: use mesh, name, material, normals")
+            if not isinstance(name, str):
+                raise InputError(f"{what}: name must be a string, got {name!r}")
             objects.append(SceneObject(mesh=load_mesh(path), material=material, name=name, source=str(src),
-                                       normals=normals))
+                                       normals=o.pop("normals", "smooth")))
         up = tuple(_unit(d.get("up", (0.0, 0.0, 1.0)), "scene up"))
-        cam = dict(d.get("camera", {"frame": {}}))
+        cam = table(d.get("camera", {"frame": {}}), "[camera]")
         if "frame" in cam:
-            frame = {"up": up, **cam.pop("frame")}
-            try:
-                camera = frame_object(_objects_bounds(objects), **frame, **cam)
-            except TypeError as exc:
-                raise InputError(f"bad [camera.frame]: {exc} (keys: azimuth, elevation, fov, width, height, margin, up)") from None
+            frame = table(cam.pop("frame"), "[camera.frame]")
+            keys = ("azimuth", "elevation", "fov", "width", "height", "margin", "up")
+            check_keys(frame, keys, "[camera.frame]")
+            if cam:
+                raise InputError(f"[camera] has both a [camera.frame] table and {sorted(cam)}: give eye and target, "
+                                 "or frame the objects, not both")
+            if not objects:
+                raise InputError("[camera.frame] frames the objects but the scene has none: give [camera] eye and "
+                                 "target")
+            camera = frame_object(_objects_bounds(objects), **{"up": up, **frame})
         else:
             camera = Camera.from_dict(cam)
-        lights = tuple(light_from_dict(x, up=up) for x in d.get("lights", ()))
+        lights = tuple(light_from_dict(x, up=up) for x in tables(d.get("lights", []), "lights"))
         ground = None
         if d.get("ground") is not None:
-            ground = GroundPlane.from_dict({"normal": up, **d["ground"]}, base_dir=base)
-        bg = d.get("background", (0.0, 0.0, 0.0))
-        background = envmap_from_dict(bg, base_dir=base) if isinstance(bg, dict) else bg
+            ground = GroundPlane.from_dict({"normal": up, **table(d["ground"], "[ground]")}, base_dir=base)
         return cls(objects=tuple(objects), camera=camera, lights=lights, ground=ground,
-                   background=background, ambient=float(d.get("ambient", 0.0)))
+                   background=background, ambient=d.get("ambient", 0.0), base_dir=str(base))
 
 
 def load_scene(path: str | os.PathLike) -> Scene:
@@ -353,8 +382,8 @@ def load_scene(path: str | os.PathLike) -> Scene:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"scene file not found: {path}")
-    text = path.read_text(encoding="utf-8")
     try:
+        text = path.read_text(encoding="utf-8")
         if path.suffix.lower() == ".json":
             d = json.loads(text)
         elif path.suffix.lower() == ".toml":
@@ -366,16 +395,61 @@ def load_scene(path: str | os.PathLike) -> Scene:
     except (ValueError, UnicodeDecodeError) as exc:  # tomllib.TOMLDecodeError and JSONDecodeError are ValueErrors
         if isinstance(exc, InputError):
             raise
+        if isinstance(exc, UnicodeDecodeError):
+            raise InputError(f"cannot read scene {path}: it is not UTF-8 text ({exc.reason} at byte {exc.start}); "
+                             "save it as UTF-8") from None
         raise InputError(f"cannot parse scene {path}: {exc}") from None
+    except OSError as exc:
+        raise InputError(f"cannot read scene {path}: {exc.strerror}") from None
     return Scene.from_dict(d, base_dir=path.parent)
 
 
+_MATERIAL_PATH_KEYS = ("base_color", "normal_map", "height_map", "bump_map")
+
+
+def _rebase_material(m: dict, rebase) -> None:
+    """Rebase, in place, the file paths of a material's dict (maps, layers, environment)."""
+    for key in _MATERIAL_PATH_KEYS:
+        if isinstance(m.get(key), str):
+            m[key] = rebase(m[key])
+    for layer in m.get("layers", ()):
+        for key in ("texture", "mask"):
+            if isinstance(layer.get(key), str):
+                layer[key] = rebase(layer[key])
+    if isinstance(m.get("environment"), dict):
+        m["environment"]["path"] = rebase(m["environment"]["path"])
+
+
+def _rebased(d: dict, old: Path, new: Path) -> dict:
+    """The scene dict ``d`` with its relative paths (relative to ``old``) made relative to ``new``."""
+
+    def rebase(p: str) -> str:
+        if Path(p).is_absolute():
+            return p
+        return Path(os.path.relpath(os.path.abspath(old / p), os.path.abspath(new))).as_posix()
+
+    for o in d.get("objects", ()):
+        o["mesh"] = rebase(o["mesh"])
+        _rebase_material(o["material"], rebase)
+    if "ground" in d:
+        _rebase_material(d["ground"]["material"], rebase)
+    if isinstance(d.get("background"), dict):
+        d["background"]["path"] = rebase(d["background"]["path"])
+    return d
+
+
 def save_scene(scene: Scene, path: str | os.PathLike) -> Path:
-    """Write ``scene`` as TOML or JSON (atomically); mesh and texture paths are written as given."""
+    """Write ``scene`` as TOML or JSON (atomically).
+
+    Relative mesh, texture and environment paths are rewritten relative to the
+    folder of ``path`` (from ``scene.base_dir``, the folder they were relative
+    to), so that the saved scene loads wherever it is written; absolute paths
+    are kept.
+    """
     from .._atomic import atomic_write_text
 
     path = Path(path)
-    d = scene.to_dict()
+    d = _rebased(scene.to_dict(), Path(scene.base_dir or "."), path.parent)
     if path.suffix.lower() == ".json":
         return atomic_write_text(path, json.dumps(d, indent=2))
     import tomli_w
