@@ -130,3 +130,95 @@ def test_displace_cli_unknown_solid_lists_names(tmp_path, spot_path, relief):
     out = tmp_path / "o.obj"
     code, err = relief(["displace", str(spot_path), "--solid", "lava", "-o", str(out)])
     _assert_clean_failure(code, err, out, "marble")
+
+
+def test_displace_cli_refuses_preview_path_that_is_an_input(tmp_path, spot_path, brick_png, relief):
+    # --preview writes OUT.preview.obj: that file being the (read-only) input used to be replaced
+    import shutil
+
+    src = tmp_path / "a.preview.obj"
+    shutil.copy(spot_path, src)
+    src.chmod(0o444)
+    before = src.read_bytes()
+    out = tmp_path / "a.obj"
+    code, err = relief(["displace", str(src), "--height", str(brick_png), "--level", "1", "--preview", "500",
+                        "-o", str(out)])
+    _assert_clean_failure(code, err, out, "is an input")
+    assert src.read_bytes() == before
+
+
+def test_displace_cli_preview_zero_is_refused(tmp_path, spot_path, brick_png, relief):
+    out = tmp_path / "a.obj"
+    code, err = relief(["displace", str(spot_path), "--height", str(brick_png), "--level", "1", "--preview", "0",
+                        "-o", str(out)])
+    _assert_clean_failure(code, err, out, "faces must be an integer of at least 4")
+
+
+@pytest.mark.parametrize("suffix", [".stl", ".off"])
+def test_displace_cli_refuses_uv_less_format_for_a_mesh_with_uvs(tmp_path, spot_path, brick_png, relief, suffix):
+    out = tmp_path / f"a{suffix}"
+    code, err = relief(["displace", str(spot_path), "--height", str(brick_png), "--level", "1", "-o", str(out)])
+    _assert_clean_failure(code, err, out, "cannot store the result's UVs: use one of obj, ply, glb")
+
+
+def test_displace_cli_writes_gltf_into_a_new_folder(tmp_path, spot_path, brick_png, relief):
+    out = tmp_path / "new" / "deeper" / "a.gltf"
+    code, err = relief(["displace", str(spot_path), "--height", str(brick_png), "--level", "1", "-o", str(out)])
+    assert code == 0, err
+    assert sorted(p.name for p in out.parent.iterdir()) == ["a.gltf"]
+    m = load_mesh(out)
+    assert m.n_faces == 5856 * 4 and is_watertight(m.faces) and m.has_uvs
+
+
+def test_displace_cli_ply_is_welded_as_the_summary_says(tmp_path, spot_path, brick_png, relief):
+    import trimesh
+
+    out = tmp_path / "a.ply"
+    code, err = relief(["displace", str(spot_path), "--height", str(brick_png), "--level", "1", "-o", str(out)])
+    assert code == 0 and "watertight yes" in " ".join(err.split())
+    m = load_mesh(out)
+    # one vertex per position in the file (it used to be split at UV seams)
+    assert f"element vertex {m.n_vertices}\n".encode() in out.read_bytes()[:400]
+    tm = trimesh.load(out, process=False, force="mesh")
+    tm.merge_vertices(merge_tex=True, merge_norm=True)
+    assert len(tm.vertices) == m.n_vertices and tm.is_watertight
+
+
+@pytest.mark.parametrize("value", ["0", "-1"])
+def test_displace_cli_max_edge_zero_and_negative_one_message(tmp_path, spot_path, brick_png, relief, value):
+    out = tmp_path / "a.obj"
+    code, err = relief(["displace", str(spot_path), "--height", str(brick_png), f"--max-edge={value}",
+                        "-o", str(out)])
+    _assert_clean_failure(code, err, out, "max_edge must be a length > 0")
+
+
+def test_displace_cli_max_edge_too_fine_is_refused_with_an_estimate(tmp_path, spot_path, brick_png, relief):
+    out = tmp_path / "a.obj"
+    code, err = relief(["displace", str(spot_path), "--height", str(brick_png), "--max-edge", "0.0001%",
+                        "-o", str(out)])
+    _assert_clean_failure(code, err, out, "it makes at least")
+
+
+def test_displace_cli_warns_about_a_face_wound_the_wrong_way(tmp_path, spot_path, brick_png, relief):
+    src = tmp_path / "flip.obj"
+    lines = spot_path.read_text().splitlines()
+    first = next(i for i, ln in enumerate(lines) if ln.startswith("f "))
+    corners = lines[first].split()[1:]
+    lines[first] = "f " + " ".join(corners[::-1])
+    src.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "a.obj"
+    code, err = relief(["displace", str(src), "--height", str(brick_png), "--level", "1", "-o", str(out)])
+    assert code == 0 and out.exists()
+    text = " ".join(err.split())
+    assert "relief: warning: the coarse mesh has 3 edges whose two faces are wound the same way" in text
+
+
+def test_displace_cli_says_when_the_preview_is_not_watertight(tmp_path, spot_path, brick_png, relief):
+    # fast-simplification pinches 2 edges of this result at 2,000 faces; the summary's "watertight yes"
+    # is the main output's, and the preview's defect is said, not hidden
+    out = tmp_path / "d.ply"
+    code, err = relief(["displace", str(spot_path), "--height", str(brick_png), "--level", "2", "--preview", "2000",
+                        "-o", str(out)])
+    assert code == 0
+    assert not is_watertight(load_mesh(tmp_path / "d.preview.ply").faces)
+    assert "relief: warning: the preview d.preview.ply (2,000 faces) is not watertight" in " ".join(err.split())

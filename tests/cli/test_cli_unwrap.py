@@ -43,7 +43,8 @@ def test_lowpoly_command_writes_glb(spot_path, tmp_path, relief_exit):
         (["lowpoly", "{spot}", "--faces", "2", "-o", "{out}"], "faces must be"),
         (["unwrap", "{spot}", "--resolution", "4", "-o", "{out}"], "resolution must be"),
         (["unwrap", "{spot}", "-o", "{bad_suffix}"], "unsupported output format"),
-        (["unwrap", "{spot}", "-o", "{no_folder}"], "does not exist"),
+        (["unwrap", "{spot}", "-o", "{stl}"], "cannot store the result's UVs: use one of obj, ply, glb"),
+        (["lowpoly", "{spot}", "--faces", "100", "-o", "{off}"], "cannot store the result's UVs"),
     ],
 )
 def test_unwrap_commands_bad_input_exit_2_without_output(spot_path, tmp_path, capsys, argv, message, relief_exit,
@@ -53,7 +54,8 @@ def test_unwrap_commands_bad_input_exit_2_without_output(spot_path, tmp_path, ca
         "out": tmp_path / "out.obj",
         "spot": spot_path,
         "bad_suffix": tmp_path / "out.xyz",
-        "no_folder": tmp_path / "nowhere" / "out.obj",
+        "stl": tmp_path / "out.stl",
+        "off": tmp_path / "out.off",
     }
     assert relief_exit([a.format(**paths) for a in argv]) == 2
     one_error_line(capsys.readouterr().err, message)
@@ -63,3 +65,36 @@ def test_unwrap_commands_bad_input_exit_2_without_output(spot_path, tmp_path, ca
 def test_lowpoly_command_missing_faces_option_is_usage_error(spot_path, tmp_path, relief_exit):
     assert relief_exit(["lowpoly", str(spot_path), "-o", str(tmp_path / "low.obj")]) == 2
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", [["unwrap"], ["lowpoly", "--faces", "800"]])
+def test_unwrap_commands_create_missing_output_folder(spot_path, tmp_path, relief_exit, command):
+    # as displace and bake do; they used to refuse "output folder ... does not exist"
+    out = tmp_path / "new" / "deeper" / "low.obj"
+    assert relief_exit([command[0], str(spot_path), *command[1:], "-o", str(out)]) == 0
+    assert load_mesh(out).has_uvs
+
+
+@pytest.mark.parametrize("command", [["unwrap"], ["lowpoly", "--faces", "800"]])
+def test_unwrap_commands_write_gltf(spot_path, tmp_path, relief_exit, command):
+    out = tmp_path / "low.gltf"
+    assert relief_exit([command[0], str(spot_path), *command[1:], "-o", str(out)]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["low.gltf"]
+    assert load_mesh(out).has_uvs
+
+
+def test_lowpoly_command_says_when_it_does_not_decimate(spot_path, tmp_path, relief):
+    out = tmp_path / "low.obj"
+    code, err = relief(["lowpoly", str(spot_path), "--faces", "100000", "-o", str(out)])
+    assert code == 0
+    text = " ".join(err.split())
+    assert "relief: warning: the mesh has 5,856 faces, not more than the 100,000 asked for: it is not decimated" in text
+    assert load_mesh(out).n_faces == 5856
+
+
+def test_lowpoly_command_warns_when_decimation_opens_the_mesh(spot_path, tmp_path, relief):
+    out = tmp_path / "low.obj"
+    code, err = relief(["lowpoly", str(spot_path), "--faces", "4", "-o", str(out)])
+    assert code == 0
+    assert "relief: warning: decimating to 4 faces opened the watertight mesh" in " ".join(err.split())
+

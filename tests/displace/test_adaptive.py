@@ -88,3 +88,30 @@ def test_subdivide_rejects_negative_smooth_levels(spot):
         subdivide(spot, max_edge="2%", smooth_levels=-1)
     with pytest.raises(InputError, match="smooth_levels"):
         DisplaceSettings(max_edge="2%", smooth_levels=-1)
+
+
+@pytest.mark.parametrize("value", [0, -1, "0%", "-2%", "nan", "inf", "abc"])
+def test_max_edge_zero_negative_and_garbage_share_one_message(spot, value):
+    # 0 used to say "must be > 0" and -1 "must be a finite length >= 0"
+    pattern = "max_edge must be a length > 0, in mesh units or N% of the bounding-box diagonal"
+    with pytest.raises(InputError, match=pattern):
+        DisplaceSettings(max_edge=value)
+    with pytest.raises(InputError, match=pattern):
+        subdivide(spot, max_edge=value)
+
+
+def test_max_edge_far_too_fine_is_refused_before_refining(spot, brick):
+    # 0.0001% of spot's diagonal: the area bound says ~10^12 faces, refused with that estimate
+    # before the first bisection pass (it used to run for minutes first)
+    settings = DisplaceSettings(scheme="midpoint", max_edge="0.0001%")
+    with pytest.raises(InputError, match=r"would exceed the limit of 40,000,000 faces: it makes at least [\d,]+"):
+        displace(spot, height=Texture(brick), settings=settings)
+
+
+@pytest.mark.parametrize("max_edge", ["2%", "0.8%"])
+def test_min_faces_is_a_lower_bound(spot, max_edge):
+    from reliefkit.displace._adaptive import min_faces
+
+    bound = 0.01 * float(max_edge[:-1]) * spot.diagonal()
+    refined = subdivide(spot, scheme="midpoint", max_edge=max_edge)
+    assert spot.n_faces <= min_faces(spot, metric="length", bound=bound, texture_shape=None) <= refined.n_faces

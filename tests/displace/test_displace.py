@@ -229,3 +229,15 @@ def test_transport_normals_rotates_a_onto_b(rng):
     a = rng.normal(size=(50, 3)); a /= np.linalg.norm(a, axis=1, keepdims=True)
     b = rng.normal(size=(50, 3)); b /= np.linalg.norm(b, axis=1, keepdims=True)
     np.testing.assert_allclose(transport_normals(a, a, b), b, atol=1e-12)
+
+
+def test_displace_warns_about_inconsistently_oriented_faces(spot, brick):
+    from reliefkit.mesh import MeshWarning
+
+    faces = spot.faces.copy()
+    faces[10] = faces[10, ::-1]
+    uv_faces = spot.uv_faces.copy()
+    uv_faces[10] = uv_faces[10, ::-1]
+    flipped = spot.replace(faces=faces, uv_faces=uv_faces)
+    with pytest.warns(MeshWarning, match=r"3 edges whose two faces are wound the same way.*Re-Orient all faces"):
+        displace(flipped, height=Texture(brick), settings=DisplaceSettings(level=0))

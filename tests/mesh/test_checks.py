@@ -51,3 +51,12 @@ def test_check_mesh_spot_is_watertight(spot):
     report = check_mesh(spot)
     assert report.watertight and is_watertight(spot.faces)
     assert report.boundary_edges == 0 and report.nonmanifold_edges == 0
+
+
+def test_misoriented_edges_counts_a_flipped_face(spot):
+    from reliefkit.mesh._checks import misoriented_edges
+
+    assert misoriented_edges(spot.faces) == 0
+    faces = spot.faces.copy()
+    faces[10] = faces[10, ::-1]  # wound the wrong way: all three of its edges now repeat a direction
+    assert misoriented_edges(faces) == 3

@@ -184,3 +184,49 @@ def test_weld_equals_a_lexicographic_unique_and_survives_hash_collisions(rng, mo
     u2, i2 = weld(pts)
     np.testing.assert_array_equal(u2, unique)
     np.testing.assert_array_equal(i2, inverse)
+
+
+def test_save_mesh_gltf_is_one_valid_file(spot, tmp_path):
+    # trimesh exports glTF as a dict of files; it used to crash with "'dict' object has no attribute 'encode'"
+    out = save_mesh(spot, tmp_path / "spot.gltf")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spot.gltf"]  # buffer embedded, nothing beside it
+    import json
+
+    doc = json.loads(out.read_text())
+    assert doc["asset"]["version"] == "2.0" and doc["buffers"][0]["uri"].startswith("data:")
+    back = load_mesh(out)
+    assert (back.n_vertices, back.n_faces, len(back.uvs)) == (2930, 5856, 3225)
+    np.testing.assert_allclose(back.corner_uvs(), spot.corner_uvs(), atol=1e-6)
+
+
+def test_save_mesh_ply_keeps_positions_welded(spot, tmp_path):
+    import trimesh
+
+    out = save_mesh(spot, tmp_path / "spot.ply")
+    header = out.read_bytes()[:400].decode("ascii", errors="replace")
+    assert f"element vertex {spot.n_vertices}\n" in header and "texcoord" in header  # not split at UV seams
+    back = load_mesh(out)
+    np.testing.assert_array_equal(back.vertices, spot.vertices)  # double in the file: exact
+    np.testing.assert_array_equal(back.faces, spot.faces)
+    # trimesh reads the per-corner UVs too, and the file is closed once its UV split is merged
+    tm = trimesh.load(out, process=False, force="mesh")
+    assert tm.visual.uv is not None
+    tm.merge_vertices(merge_tex=True, merge_norm=True)
+    assert len(tm.vertices) == spot.n_vertices and tm.is_watertight
+    # the per-vertex layout splits at seams, for readers without texcoord
+    split = save_mesh(spot, tmp_path / "split.ply", ply_uvs="vertex")
+    assert f"element vertex {len(spot.uvs)}\n" in split.read_bytes()[:400].decode("ascii", errors="replace")
+    np.testing.assert_allclose(load_mesh(split).corner_uvs(), spot.corner_uvs(), atol=1e-7)
+    with pytest.raises(InputError, match="unknown PLY UV layout"):
+        save_mesh(spot, tmp_path / "x.ply", ply_uvs="face")
+
+
+def test_check_mesh_output_refuses_formats_without_uvs(tmp_path):
+    from reliefkit.mesh import check_mesh_output
+
+    for suffix in (".stl", ".off"):
+        with pytest.raises(InputError, match="cannot store the result's UVs: use one of obj, ply, glb, gltf"):
+            check_mesh_output(tmp_path / f"x{suffix}", uvs=True)
+        assert check_mesh_output(tmp_path / f"x{suffix}", uvs=False).suffix == suffix
+    with pytest.raises(InputError, match="unsupported output format"):
+        check_mesh_output(tmp_path / "x.xyz", uvs=False)

@@ -1,7 +1,8 @@
 """The vectorised PLY reader (reliefkit.mesh._ply) against trimesh's loader, the general path.
 
 Every file is real data: Spot (tests/data/spot.obj) written as PLY by ``save_mesh``
-(binary little-endian, per-vertex ``s, t`` and normals), by trimesh as ASCII, and
+(binary little-endian, welded with per-corner ``texcoord`` by default or split with
+per-vertex ``s, t``, and normals), by trimesh as ASCII, and
 by hand in MeshLab's layout (per-corner ``texcoord`` list, big-endian).
 """
 
@@ -37,16 +38,24 @@ def _ascii_copy(binary: Path, path: Path) -> Path:
     return path
 
 
-@pytest.mark.parametrize("uvs, ascii", [(True, False), (False, False), (True, True)])
-def test_load_mesh_ply_fast_path_equals_trimesh(spot, tmp_path, uvs, ascii):
+@pytest.mark.parametrize("uvs, ascii, layout",
+                         [(True, False, "vertex"), (False, False, "vertex"), (True, True, "vertex"),
+                          (True, False, "corner"), (False, False, "corner")])
+def test_load_mesh_ply_fast_path_equals_trimesh(spot, tmp_path, uvs, ascii, layout):
     mesh = spot if uvs else spot.replace(uvs=None, uv_faces=None)
-    path = save_mesh(mesh, tmp_path / "spot.ply")
+    path = save_mesh(mesh, tmp_path / "spot.ply", ply_uvs=layout)
     if ascii:
         path = _ascii_copy(path, tmp_path / "spot_ascii.ply")
         assert path.read_bytes().startswith(b"ply\nformat ascii")
     assert read_ply(path) is not None  # the fast path really reads it
     fast, general = load_mesh(path), _load_trimesh(path)
-    _assert_same_mesh(fast, general)
+    if layout == "corner" and uvs:
+        # per-corner texcoord: trimesh's UV table order is not defined (see the MeshLab test),
+        # and trimesh drops the file normals when it splits vertices by UV
+        _assert_same_mesh(fast, general, ("vertices", "faces"))
+        np.testing.assert_array_equal(fast.corner_uvs(), general.corner_uvs())
+    else:
+        _assert_same_mesh(fast, general)
     assert fast.n_faces == spot.n_faces and fast.has_uvs == uvs and fast.corner_normals is not None
 
 
@@ -111,3 +120,53 @@ def test_load_mesh_ply_fast_path_rejects_nan(spot, tmp_path):
     assert read_ply(path) is not None
     with pytest.raises(InputError, match="1 vertices with NaN"):
         load_mesh(path)
+
+
+_CUBE_HEADER = (
+    "ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\nproperty float z\n"
+    "element face {n}\nproperty list uchar int vertex_indices\nend_header\n"
+)
+
+
+def _cube_ascii(path: Path, faces: list[list[int]], declared: int | None = None, corners: int = 3) -> Path:
+    """An ASCII PLY of the unit cube's 8 corners and the given faces (header count ``declared``)."""
+    v = "".join(f"{x} {y} {z}\n" for x in (0, 1) for y in (0, 1) for z in (0, 1))
+    f = "".join(f"{len(face)} {' '.join(map(str, face))}\n" for face in faces)
+    header = _CUBE_HEADER.format(n=len(faces) if declared is None else declared)
+    path.write_text(header + v + f)
+    return path
+
+
+@pytest.mark.parametrize("index, encoding", [(-1, "ascii"), (8, "ascii"), (-2, "binary"), (2930, "binary")])
+def test_load_mesh_ply_bad_face_index_names_face_and_vertex_count(spot, tmp_path, index, encoding):
+    # numpy would wrap -1 to the last vertex (face (0, 1, 7)) and 8 used to raise an IndexError traceback
+    if encoding == "ascii":
+        path = _cube_ascii(tmp_path / "bad.ply", [[0, 2, 1], [0, 1, index], [1, 2, 3]])
+        expected, n = 1, 8
+    else:
+        path = _meshlab_ply(spot, tmp_path / "bad.ply", "<")
+        data = bytearray(path.read_bytes())
+        start = data.index(b"end_header\n") + len(b"end_header\n") + 12 * spot.n_vertices
+        record = 1 + 12 + 1 + 24
+        data[start + 3 * record + 1 + 8 : start + 3 * record + 13] = np.int32(index).tobytes()  # face 3, corner 2
+        path.write_bytes(bytes(data))
+        expected, n = 3, spot.n_vertices
+    with pytest.raises(InputError, match=rf"face {expected} refers to vertex {index}, but the file has {n} vertices"):
+        load_mesh(path)
+
+
+def test_load_mesh_ply_bad_index_in_quads_general_path(tmp_path):
+    # quads are trimesh's (general) path: the same check applies after it
+    path = _cube_ascii(tmp_path / "quad.ply", [[0, 1, 3, 2], [4, 5, 7, -1]])
+    assert read_ply(path) is None
+    with pytest.raises(InputError, match=r"refers to vertex -1, but the file has 8 vertices"):
+        load_mesh(path)
+
+
+def test_load_mesh_ply_truncated_ascii_is_refused(tmp_path):
+    faces = [[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6]]
+    path = _cube_ascii(tmp_path / "short.ply", faces, declared=7)
+    with pytest.raises(InputError, match="has 4 of the 7 faces its header declares: is the file complete"):
+        load_mesh(path)
+    # a complete file of the same faces still loads
+    assert load_mesh(_cube_ascii(tmp_path / "full.ply", faces)).n_faces == 4

@@ -173,3 +173,12 @@ def test_lowpoly_bunny_is_unwrapped(pymeshlab_bunny10k):
 @pytest.fixture(scope="module")
 def pymeshlab_bunny10k(sample_mesh_path):
     return load_mesh(sample_mesh_path("bunny10k_textured.obj"))
+
+
+def test_lowpoly_library_warns(spot):
+    from reliefkit.mesh import MeshWarning, lowpoly
+
+    with pytest.warns(MeshWarning, match="not decimated"):
+        lowpoly(spot, faces=spot.n_faces)
+    with pytest.warns(MeshWarning, match="opened the watertight mesh"):
+        lowpoly(spot, faces=20)

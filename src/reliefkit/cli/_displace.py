@@ -8,7 +8,9 @@ from typing import Annotated, Optional
 import typer
 
 from ..displace import displace_files
+from ..mesh import MeshWarning
 from ._progress import console, progress_bar
+from ._warnings import advice_warnings
 
 
 def displace_command(
@@ -26,10 +28,10 @@ def displace_command(
     frequency: Annotated[float, typer.Option("--frequency", help="Solid texture frequency, cycles per mesh unit.")] = 4.0,
     address: Annotated[str, typer.Option("--address", help="wrap, clamp or mirror.")] = "wrap",
     vector_space: Annotated[str, typer.Option("--vector-space", help="tangent or object.")] = "tangent",
-    preview: Annotated[Optional[int], typer.Option("--preview", help="Also write a decimated preview with about this many faces.")] = None,
+    preview: Annotated[Optional[int], typer.Option("--preview", help="Also write OUT.preview.* decimated to about this many faces (at least 4).")] = None,
 ) -> None:
     """Subdivide LOW and really move its vertices (no cracks at UV seams)."""
-    with progress_bar("displace") as cb:
+    with advice_warnings(MeshWarning), progress_bar("displace") as cb:
         summary = displace_files(
             low, out, height=height, solid=solid, vector=vector, scale=scale, midlevel=midlevel, scheme=scheme,
             level=level, max_edge=max_edge, normals=normals, frequency=frequency, address_mode=address,

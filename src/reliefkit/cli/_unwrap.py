@@ -8,25 +8,26 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..errors import InputError
-from ..mesh import MESH_SUFFIXES, Mesh, load_mesh, lowpoly, save_mesh, unwrap, uv_summary
+from ..mesh import Mesh, MeshWarning, check_mesh_output, load_mesh, lowpoly, save_mesh, unwrap, uv_summary
 from ..mesh._simplify import check_face_count
 from ..mesh._unwrap import check_unwrap_options
 from .._outputs import check_output_file
 from ._progress import console, progress_bar
+from ._warnings import advice_warnings
 
-_OUT_HELP = "Output mesh; its suffix picks the format (OBJ keeps positions welded)."
+_OUT_HELP = "Output mesh: obj, ply, glb or gltf (they hold UVs); OBJ and PLY keep positions welded."
 _RES_HELP = "Square texture size in texels the charts are packed for (default: xatlas's estimate)."
 _PAD_HELP = "Texels between charts at that resolution."
 
 
 def _check_output(out: Path, source: Path) -> None:
-    """Fail before any work on an output that could not be written, or that is the input."""
+    """Fail before any work on an output that could not be written, or that is the input.
+
+    The result always has UVs, so formats without them (OFF, STL) are refused;
+    a missing output folder is created when writing, as ``displace`` and ``bake`` do.
+    """
     check_output_file(out, source)
-    if out.suffix.lower() not in MESH_SUFFIXES:
-        raise InputError(f"unsupported output format {out.suffix!r} for {out}: use one of {', '.join(MESH_SUFFIXES)}")
-    if not out.parent.is_dir():
-        raise InputError(f"output folder {out.parent} does not exist: create it first")
+    check_mesh_output(out, uvs=True)
 
 
 def _summary(name: str, before: Mesh, after: Mesh, out: Path, seconds: float) -> str:
@@ -68,7 +69,7 @@ def lowpoly_command(
     check_unwrap_options(resolution=resolution, padding=padding)
     _check_output(out, high)
     source = load_mesh(high)
-    with progress_bar("lowpoly") as cb:
+    with advice_warnings(MeshWarning), progress_bar("lowpoly") as cb:
         result = lowpoly(source, faces=faces, resolution=resolution, padding=padding, progress=cb)
         save_mesh(result, out)
     console.print(_summary(high.name, source, result, out, time.perf_counter() - start), highlight=False)

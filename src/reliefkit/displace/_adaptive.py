@@ -16,14 +16,53 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._units import parse_length
 from ..errors import InputError, check_choice
-from ..mesh import Mesh
+from ..mesh import Mesh, double_areas, signed_uv_areas
 from ._edges import corner_edges, number_edges, unique_edges
 from ._subdivide import SCHEMES, Refined, refine_uniform
 
-__all__ = ["refine_adaptive", "edge_lengths"]
+__all__ = ["refine_adaptive", "edge_lengths", "check_max_edge", "min_faces"]
 
 _MAX_PASSES = 40
+# the largest area of a triangle whose edges are all at most 1 long (equilateral)
+_MAX_UNIT_AREA = np.sqrt(3.0) / 4.0
+
+
+def check_max_edge(value: float | str, *, name: str = "max_edge") -> None:
+    """Raise the one :class:`InputError` for an unusable edge bound (zero, negative, NaN, not a length).
+
+    Parameters
+    ----------
+    value : float or str
+        A length in mesh units (``0.01``) or a percentage of the diagonal (``'0.5%'``).
+    name : str
+        The option's name for the message.
+    """
+    try:
+        length = parse_length(value, 1.0, name=name)  # the sign and finiteness do not depend on the diagonal
+    except InputError:
+        length = None
+    if length is None or not length > 0:
+        raise InputError(
+            f"{name} must be a length > 0, in mesh units or N% of the bounding-box diagonal "
+            f"(e.g. 0.01 or 0.5%), got {value!r}"
+        )
+
+
+def min_faces(mesh: Mesh, *, metric: str, bound: float, texture_shape: tuple[int, int] | None) -> int:
+    """A lower bound on the faces refinement to ``bound`` makes, without refining.
+
+    Bisection preserves area (3D, and UV area in texels), and a triangle whose
+    edges are all at most ``bound`` has at most the equilateral area
+    sqrt(3)/4 bound**2, so at least total area / that many faces remain.
+    """
+    if metric == "texels" and texture_shape is not None and mesh.uvs is not None:
+        h, w = texture_shape
+        area = float(np.abs(signed_uv_areas(mesh.corner_uvs())).sum()) * h * w
+    else:
+        area = float(double_areas(mesh.vertices, mesh.faces).sum()) / 2
+    return max(mesh.n_faces, int(area / (_MAX_UNIT_AREA * bound * bound)))
 
 
 def edge_lengths(mesh: Mesh, edges: np.ndarray, corner_edge: np.ndarray, *, metric: str,
@@ -90,12 +129,20 @@ def refine_adaptive(
     the Loop-smoothed mesh, which is smaller.
     """
     if not bound > 0:
-        raise InputError(f"max edge length must be > 0, got {bound}")
+        raise InputError(f"max_edge must be a length > 0, got {bound!r}")
     check_choice("subdivision scheme", scheme, SCHEMES)
     if int(smooth_levels) != smooth_levels or smooth_levels < 0:
         raise InputError(f"smooth_levels must be an integer >= 0, got {smooth_levels}")
     if scheme == "loop" and smooth_levels > 0:
         mesh, domain, uv_domain = _smoothed(mesh, domain, uv_domain, int(smooth_levels))
+    # refuse a bound far too fine before the first pass, not after minutes of passes
+    estimate = min_faces(mesh, metric=metric, bound=bound, texture_shape=texture_shape)
+    if estimate > max_faces:
+        raise InputError(
+            f"max_edge {bound:g} {'texels' if metric == 'texels' else 'mesh units'} would exceed the limit of "
+            f"{max_faces:,} faces: it makes at least {estimate:,} (surface area / the largest triangle with "
+            "edges that short); raise --max-edge"
+        )
     v, f = mesh.vertices, mesh.faces
     uv, uf = mesh.uvs, mesh.uv_faces
     dom = np.asarray(domain, dtype=np.float64)

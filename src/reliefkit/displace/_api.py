@@ -7,7 +7,7 @@ import numpy as np
 from .._units import parse_length
 from ..errors import InputError
 from ..mesh import Mesh
-from ._adaptive import refine_adaptive
+from ._adaptive import check_max_edge, refine_adaptive
 from ._subdivide import refine_uniform
 
 __all__ = ["subdivide"]
@@ -58,6 +58,7 @@ def subdivide(
     if level is not None:
         return refine_uniform(mesh, domain, scheme=scheme, level=level).mesh
     if max_edge is not None:
+        check_max_edge(max_edge)
         metric, bound = "length", parse_length(max_edge, mesh.diagonal(), name="max_edge")
     elif texture_shape is None:
         raise InputError("max_edge_texels needs texture_shape=(H, W)")

@@ -32,8 +32,9 @@ from .._progress import ProgressCallback, report
 from .._units import parse_length
 from ..errors import InputError, check_choice
 from ..mesh import Mesh, check_mesh, is_watertight, unit_rows, vertex_normals
+from ..mesh._checks import warn_misoriented
 from ..textures import Texture, TextureTransform, procedural, procedural_dims, sample
-from ._adaptive import refine_adaptive
+from ._adaptive import check_max_edge, refine_adaptive
 from ._subdivide import SCHEMES, Refined, refine_uniform
 
 __all__ = ["DisplaceSettings", "DisplaceResult", "displace", "corner_heights", "transport_normals", "NORMAL_SOURCES"]
@@ -106,6 +107,8 @@ class DisplaceSettings:
         check_choice("vector space", self.vector_space, VECTOR_SPACES)
         if self.level is not None and self.max_edge is not None:
             raise InputError("give either level (uniform) or max_edge (adaptive), not both")
+        if self.max_edge is not None and self.max_edge != "auto":
+            check_max_edge(self.max_edge)  # zero, negative and garbage: one message, before any work
         if self.level is not None and not 0 <= int(self.level) <= 10:
             raise InputError(f"level must be between 0 and 10, got {self.level}")
         if not self.frequency > 0:
@@ -287,6 +290,13 @@ def displace(
     InputError
         No or several sources, a map without UVs on the mesh, bad settings, a
         degenerate or NaN mesh, too many output faces.
+
+    Warns
+    -----
+    reliefkit.mesh.MeshWarning
+        When ``low``'s faces are not coherently oriented (an edge traversed
+        twice in the same direction): its smooth normals, and so the
+        displacement, are wrong there.
     """
     sources = [s for s in (height, solid, vector) if s is not None]
     if len(sources) != 1:
@@ -294,6 +304,9 @@ def displace(
     if solid is not None:
         procedural_dims(solid)  # an unknown name fails here, not after the subdivision
     check_mesh(low)
+    # a face wound the wrong way flips its contribution to the smooth normals it
+    # shares, so the displacement direction is wrong around it: say so, with the fix
+    warn_misoriented(low.faces, "the coarse mesh")
     if height is not None or vector is not None:
         low.require_uvs("a height or vector map")
     if vector is not None and vector.channels < 3:

@@ -4,17 +4,23 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
 from pathlib import Path
 
 from .._outputs import check_output_file
 from .._progress import ProgressCallback
 from ..errors import InputError
-from ..mesh import MESH_SUFFIXES, load_mesh, save_mesh, simplify
+from ..mesh import MESH_SUFFIXES, MeshWarning, check_mesh_output, is_watertight, load_mesh, save_mesh, simplify
 from ..mesh._simplify import check_face_count
 from ..textures import load_texture
 from ._displace import DisplaceSettings, displace
 
-__all__ = ["displace_files"]
+__all__ = ["displace_files", "preview_output"]
+
+
+def preview_output(out: Path) -> Path:
+    """The decimated preview's path beside ``out``: ``<stem>.preview<suffix>``."""
+    return out.with_name(f"{out.stem}.preview{out.suffix}")
 
 
 def displace_files(
@@ -48,22 +54,40 @@ def displace_files(
         Exactly one displacement source (see :func:`reliefkit.displace.displace`).
     preview_faces : int, optional
         Also write ``<out stem>.preview<suffix>``, decimated to about this many faces
-        (:func:`reliefkit.mesh.simplify`; UVs are not kept in the preview).
+        (:func:`reliefkit.mesh.simplify`; UVs are not kept in the preview); at least 4.
+        Neither output may be an input; missing parent folders are created.
     Other parameters as :class:`DisplaceSettings`.
 
     Returns
     -------
     dict
         Summary: inputs, outputs, settings, faces in/out, max displacement,
-        watertight, seconds.
+        watertight (of the main output), seconds.
+
+    Raises
+    ------
+    InputError
+        Before anything is written: an output (``out`` or the preview) that is an
+        input or a folder, a format that cannot hold the result's UVs (OFF, STL
+        for a mesh with UVs), a bad option or input file.
+
+    Warns
+    -----
+    reliefkit.mesh.MeshWarning
+        A coarse mesh with inconsistently oriented faces (see :func:`displace`);
+        a preview that decimation left non-watertight although the result is.
     """
     t0 = time.perf_counter()
     low_path, out_path = Path(low), Path(out)
     if out_path.suffix.lower() not in MESH_SUFFIXES:
         raise InputError(f"output {out_path} must end in one of {', '.join(MESH_SUFFIXES)}")
-    check_output_file(out_path, low_path, height, vector)
-    if preview_faces:
-        check_face_count(preview_faces)  # before the work, not after the main output is written
+    preview_path = preview_output(out_path) if preview_faces is not None else None
+    # every file this writes, not only -o: the preview could be an input (even a read-only one)
+    for path in (out_path, preview_path):
+        if path is not None:
+            check_output_file(path, low_path, height, vector)
+    if preview_faces is not None:
+        check_face_count(preview_faces)  # 0 too: before the work, not after the main output is written
     if level is None and max_edge is None:
         # a map is refined to its texels; a solid texture has none, so a fixed uniform level
         if height is None and vector is None:
@@ -74,16 +98,26 @@ def displace_files(
                                 normals=normals, frequency=frequency, address_mode=address_mode,
                                 vector_space=vector_space)
     mesh = load_mesh(low_path)
+    # the result keeps LOW's UVs; the preview has none (simplify drops them)
+    check_mesh_output(out_path, uvs=mesh.has_uvs)
     height_tex = load_texture(height) if height is not None else None
     vector_tex = load_texture(vector) if vector is not None else None
     result = displace(mesh, height=height_tex, solid=solid, vector=vector_tex, settings=settings, progress=progress)
     t_write = time.perf_counter()
     save_mesh(result.mesh, out_path)
     outputs = [str(out_path)]
-    if preview_faces:
-        preview = out_path.with_name(f"{out_path.stem}.preview{out_path.suffix}")
-        save_mesh(simplify(result.mesh, faces=preview_faces), preview)
-        outputs.append(str(preview))
+    if preview_path is not None:
+        preview = simplify(result.mesh, faces=preview_faces)
+        save_mesh(preview, preview_path)
+        outputs.append(str(preview_path))
+        if result.watertight and not is_watertight(preview.faces):
+            # fast-simplification's collapses can pinch edges (4 faces on one edge); the preview
+            # is only a look, so say it rather than fail, and the summary's "watertight" is the main output's
+            warnings.warn(
+                f"the preview {preview_path.name} ({preview.n_faces:,} faces) is not watertight (decimation made "
+                "non-manifold edges); the main output is: use it, or try another --preview count",
+                MeshWarning, stacklevel=2,
+            )
     seconds = dict(result.seconds)
     seconds["write"] = time.perf_counter() - t_write
     seconds["total"] = time.perf_counter() - t0

@@ -3,10 +3,10 @@
 Knows nothing of any stage (displace, bake, render, compare).
 """
 
-from ._io import MESH_SUFFIXES, load_mesh, save_mesh, weld
+from ._io import MESH_SUFFIXES, UV_SUFFIXES, check_mesh_output, load_mesh, save_mesh, weld
 from ._mesh import Mesh
 from ._normals import corner_angles, double_areas, face_normals, unit_rows, vertex_normals
-from ._checks import check_mesh, is_watertight, MeshReport
+from ._checks import MeshWarning, check_mesh, is_watertight, MeshReport
 from ._tangents import bitangents, tangent_to_world, tangents, world_to_tangent
 from ._unwrap import UVSummary, signed_uv_areas, unwrap, uv_summary
 from ._simplify import lowpoly, simplify
@@ -20,6 +20,9 @@ __all__ = [
     "save_mesh",
     "weld",
     "MESH_SUFFIXES",
+    "UV_SUFFIXES",
+    "check_mesh_output",
+    "MeshWarning",
     "face_normals",
     "vertex_normals",
     "corner_angles",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,7 +11,12 @@ from ..errors import InputError
 from ._mesh import Mesh
 from ._normals import double_areas
 
-__all__ = ["MeshReport", "check_mesh", "is_watertight", "edge_counts"]
+__all__ = ["MeshReport", "MeshWarning", "check_mesh", "is_watertight", "edge_counts", "misoriented_edges",
+           "warn_misoriented"]
+
+
+class MeshWarning(UserWarning):
+    """Advice about an input mesh that is usable but will give poor results (the CLI prints it as one line)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -92,6 +98,43 @@ def is_watertight(faces: np.ndarray) -> bool:
     if (forward[1:] == forward[:-1]).any():
         return False
     return bool(np.array_equal(forward, np.sort(b * n + a)))
+
+
+def misoriented_edges(faces: np.ndarray) -> int:
+    """Count edges shared by two faces that traverse it in the same direction.
+
+    Such a pair is wound inconsistently: one face's normal points in, so the
+    angle-weighted smooth normals of its vertices (and anything displaced or
+    shaded along them) are wrong there.
+
+    Parameters
+    ----------
+    faces : ndarray of shape (m, 3), int
+
+    Returns
+    -------
+    int
+        Edges used by exactly two faces in the same direction (0 for a
+        coherently oriented mesh; non-manifold edges are not counted).
+    """
+    faces = np.asarray(faces)
+    if len(faces) == 0:
+        return 0
+    _, count, forward = edge_counts(faces)
+    return int(((count == 2) & (forward != 1)).sum())
+
+
+def warn_misoriented(faces: np.ndarray, what: str = "the mesh") -> int:
+    """Warn (:class:`MeshWarning`) when ``faces`` are not coherently oriented; return the edge count."""
+    n = misoriented_edges(faces)
+    if n:
+        warnings.warn(
+            f"{what} has {n} edge{'s' if n != 1 else ''} whose two faces are wound the same way (inconsistently "
+            "oriented faces): normals and displacement are wrong there; re-orient the faces coherently "
+            "(MeshLab 'Re-Orient all faces coherently', or trimesh `fix_normals()`)",
+            MeshWarning, stacklevel=3,
+        )
+    return n
 
 
 def check_mesh(mesh: Mesh, *, allow_degenerate: bool = False, area_tol: float = 1e-14) -> MeshReport:

@@ -7,7 +7,11 @@ trimesh splits vertices wherever a position carries more than one UV (it must,
 for GPU-style buffers); :func:`load_mesh` welds them back by exact position so
 that :class:`~reliefkit.mesh.Mesh` holds both views. OBJ is written by our own
 writer so that positions stay welded in the file (``v`` and ``vt`` indexed
-separately), as Blender and MeshLab expect; the other formats go through trimesh.
+separately), as Blender and MeshLab expect. PLY is written by our own writer too:
+welded positions with per-face-corner ``texcoord`` (MeshLab's layout, read by
+trimesh, MeshLab and our reader), or split per-vertex ``s, t`` on request. GLB
+and glTF go through trimesh and must split vertices at UV seams (glTF has only
+per-vertex attributes); OFF and STL cannot hold UVs at all.
 """
 
 from __future__ import annotations
@@ -20,14 +24,48 @@ from pathlib import Path
 import numpy as np
 
 from .._atomic import atomic_path
-from ..errors import InputError
+from ..errors import InputError, check_choice
 from ._mesh import Mesh
 from ._normals import vertex_normals
-from ._ply import read_ply
+from ._ply import check_face_indices, read_ply
 
-__all__ = ["load_mesh", "save_mesh", "weld", "MESH_SUFFIXES"]
+__all__ = ["load_mesh", "save_mesh", "weld", "check_mesh_output", "MESH_SUFFIXES", "UV_SUFFIXES", "PLY_UV_LAYOUTS"]
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
+# the formats that can store texture coordinates (OFF and STL cannot)
+UV_SUFFIXES = (".obj", ".ply", ".glb", ".gltf")
+PLY_UV_LAYOUTS = ("corner", "vertex")
+
+
+def check_mesh_output(path: str | os.PathLike, *, uvs: bool) -> Path:
+    """Refuse, before any work, an output mesh path whose format cannot hold the result.
+
+    Parameters
+    ----------
+    path : path-like
+        The output file; its suffix picks the format.
+    uvs : bool
+        Whether the mesh to be written has UVs; OFF and STL would silently drop them.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    InputError
+        An unknown suffix, or a UV-less format for a mesh with UVs.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise InputError(f"unsupported output format {path.suffix!r} for {path}: use one of {', '.join(MESH_SUFFIXES)}")
+    if uvs and suffix not in UV_SUFFIXES:
+        raise InputError(
+            f"output {path}: {suffix} cannot store the result's UVs: use one of "
+            f"{', '.join(s.lstrip('.') for s in UV_SUFFIXES)}"
+        )
+    return path
 
 
 def weld(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -170,6 +208,8 @@ def _assemble(path: Path, split_v: np.ndarray, split_f: np.ndarray, uv: np.ndarr
     if not np.isfinite(split_v).all():
         bad = int((~np.isfinite(split_v)).any(axis=1).sum())
         raise InputError(f"{path} has {bad} vertices with NaN or infinite coordinates: fix or remove them")
+    # before any fancy indexing: numpy would wrap a negative index to another vertex silently
+    check_face_indices(path, split_f, len(split_v))
     verts, remap = weld(split_v)
     faces = remap[split_f]
     uvs = uv_faces = None
@@ -240,16 +280,73 @@ def _obj_bytes(mesh: Mesh) -> bytes:
     return buf.getvalue()
 
 
-def save_mesh(mesh: Mesh, path: str | os.PathLike) -> Path:
+def _ply_bytes(mesh: Mesh, uv_layout: str) -> bytes:
+    """Binary little-endian PLY: double positions, float normals, triangles, UVs in ``uv_layout``.
+
+    ``'corner'`` keeps positions welded (a watertight mesh stays watertight in
+    the file) and stores the UVs per face corner as ``texcoord`` (a list of 6:
+    u0 v0 u1 v1 u2 v2), MeshLab's layout; ``'vertex'`` splits vertices at UV
+    seams and stores ``s, t`` per vertex, for readers that know only that.
+    Positions are double so that no two distinct vertices merge on reading.
+    """
+    normals = vertex_normals(mesh.vertices, mesh.faces)
+    v, f, uv = mesh.vertices, mesh.faces, None
+    if mesh.uvs is not None and uv_layout == "vertex":
+        vertex, uv_index, f = mesh.split_at_seams()
+        v, normals, uv = v[vertex], normals[vertex], mesh.uvs[uv_index]
+    vfields = [("xyz", "<f8", (3,)), ("n", "<f4", (3,))]
+    vprops = ["property double x", "property double y", "property double z",
+              "property float nx", "property float ny", "property float nz"]
+    if uv is not None:
+        vfields.append(("st", "<f4", (2,)))
+        vprops += ["property float s", "property float t"]
+    vrec = np.empty(len(v), dtype=vfields)
+    vrec["xyz"], vrec["n"] = v, normals
+    if uv is not None:
+        vrec["st"] = uv
+    ffields = [("nv", "u1"), ("vi", "<i4", (3,))]
+    fprops = ["property list uchar int vertex_indices"]
+    corner = mesh.uvs is not None and uv_layout == "corner"
+    if corner:
+        ffields += [("nt", "u1"), ("tc", "<f4", (6,))]
+        fprops.append("property list uchar float texcoord")
+    frec = np.empty(len(f), dtype=ffields)
+    frec["nv"], frec["vi"] = 3, f
+    if corner:
+        frec["nt"], frec["tc"] = 6, mesh.corner_uvs().reshape(-1, 6)
+    header = "\n".join(["ply", "format binary_little_endian 1.0", "comment written by reliefkit",
+                        f"element vertex {len(v)}", *vprops, f"element face {len(f)}", *fprops,
+                        "end_header"]) + "\n"
+    return header.encode("ascii") + vrec.tobytes() + frec.tobytes()
+
+
+def save_mesh(mesh: Mesh, path: str | os.PathLike, *, ply_uvs: str = "corner") -> Path:
     """Write ``mesh`` atomically with fresh smooth normals.
 
-    OBJ keeps positions welded (separate ``v``/``vt`` indices); PLY, GLB, OFF and
-    STL split vertices at UV seams where the format has per-vertex UVs only.
+    Parameters
+    ----------
+    mesh : Mesh
+    path : path-like
+        Its suffix picks the format: ``.obj``, ``.ply``, ``.glb``, ``.gltf``,
+        ``.off`` or ``.stl``. Missing parent folders are created.
+    ply_uvs : {'corner', 'vertex'}
+        PLY only: UVs per face corner (``texcoord``, positions stay welded; read
+        by trimesh, MeshLab and :func:`load_mesh`) or per vertex (``s, t``,
+        vertices split at UV seams, for readers without ``texcoord``, e.g. Blender's).
 
     Returns
     -------
     Path
         The written file.
+
+    Notes
+    -----
+    OBJ and PLY (by default) keep positions welded, so a watertight mesh is
+    watertight in the file. GLB and glTF split vertices at UV seams: glTF has
+    per-vertex attributes only, so a reader that does not weld by position sees
+    the seams as boundaries. A ``.gltf`` is one self-contained file (its buffer
+    embedded as a data URI). OFF and STL hold no UVs; they are dropped (the CLI
+    refuses those formats for a mesh with UVs, see :func:`check_mesh_output`).
     """
     import trimesh
 
@@ -257,13 +354,22 @@ def save_mesh(mesh: Mesh, path: str | os.PathLike) -> Path:
     suffix = path.suffix.lower()
     if suffix not in MESH_SUFFIXES:
         raise InputError(f"unsupported output format {suffix!r} for {path}: use one of {', '.join(MESH_SUFFIXES)}")
+    check_choice("PLY UV layout", ply_uvs, PLY_UV_LAYOUTS)
     with atomic_path(path) as tmp:
         if suffix == ".obj":
             tmp.write_bytes(_obj_bytes(mesh))
+        elif suffix == ".ply":
+            tmp.write_bytes(_ply_bytes(mesh, ply_uvs))
         else:
             v, f, uv, n = _split_for_export(mesh)
             visual = trimesh.visual.TextureVisuals(uv=uv) if uv is not None else None
             tm = trimesh.Trimesh(v, f, vertex_normals=n, visual=visual, process=False)
-            data = tm.export(file_type=suffix.lstrip("."))
+            if suffix == ".gltf":
+                # trimesh returns {name: bytes} for glTF; an embedded buffer makes it one file,
+                # so the write stays a single atomic rename and nothing is left beside it
+                files = tm.export(file_type="gltf", embed_buffers=True)
+                data = files["model.gltf"]
+            else:
+                data = tm.export(file_type=suffix.lstrip("."))
             tmp.write_bytes(data if isinstance(data, bytes) else data.encode())
     return path

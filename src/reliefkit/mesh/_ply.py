@@ -10,7 +10,10 @@ body is one structured numpy array per element (binary) or one token array
 :func:`read_ply` returns ``None`` for anything else -- polygons other than
 triangles, list properties outside the face element, unknown types, a truncated
 or malformed body -- and the caller falls back to trimesh, which reads (or
-rejects, with its own message) everything PLY allows.
+rejects, with its own message) everything PLY allows. Two faults it does report
+itself, with :class:`~reliefkit.errors.InputError`, because trimesh would accept
+them: a face index outside the vertex table (numpy would wrap a negative one to
+another vertex) and an ASCII body with fewer records than its header declares.
 
 What is read (the same as trimesh's loader):
 
@@ -31,7 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PlyTriangles", "read_ply"]
+from ..errors import InputError
+
+__all__ = ["PlyTriangles", "read_ply", "check_face_indices"]
 
 # PLY scalar type names (PLY 1.0 and the sized aliases in the wild) -> numpy kind
 _TYPES = {
@@ -100,6 +105,11 @@ def read_ply(path: Path) -> PlyTriangles | None:
     PlyTriangles or None
         ``None`` for what this reader does not handle (see the module notes):
         the caller then uses the general loader, which also reports a corrupt file.
+
+    Raises
+    ------
+    InputError
+        A face index outside the vertex table; a truncated ASCII body.
     """
     data = path.read_bytes()
     parsed = _parse_header(data)
@@ -110,12 +120,12 @@ def read_ply(path: Path) -> PlyTriangles | None:
     if "vertex" not in names or "face" not in names:
         return None
     if fmt == "ascii":
-        arrays = _read_ascii(data[body:], elements)
+        arrays = _read_ascii(data[body:], elements, path)
     else:
         arrays = _read_binary(data, body, elements, "<" if fmt == "binary_little_endian" else ">")
     if arrays is None:
         return None
-    return _triangles(arrays["vertex"], arrays["face"])
+    return _triangles(arrays["vertex"], arrays["face"], path)
 
 
 def _parse_header(data: bytes) -> tuple[str, list[_Element], int] | None:
@@ -188,8 +198,13 @@ def _read_binary(data: bytes, offset: int, elements: list[_Element], order: str)
     return None
 
 
-def _read_ascii(body: bytes, elements: list[_Element]) -> dict | None:
-    """All tokens in one parse; each element is a block of equal-width rows."""
+def _read_ascii(body: bytes, elements: list[_Element], path: Path) -> dict | None:
+    """All tokens in one parse; each element is a block of equal-width rows.
+
+    Raises :class:`InputError` for a body with fewer lines than the header
+    declares records (ASCII PLY writes one record per line): trimesh would read
+    the records present and silently drop the rest.
+    """
     layouts = [_fields(e) for e in elements]
     if any(layout is None for layout in layouts):
         return None
@@ -202,7 +217,9 @@ def _read_ascii(body: bytes, elements: list[_Element]) -> dict | None:
     except ValueError:
         return None
     if len(tokens) != sum(e.count * w for e, w in zip(elements, widths)):
-        return None
+        if len(tokens) < sum(e.count * w for e, w in zip(elements, widths)):
+            _check_complete(body, elements, path)
+        return None  # lists of other lengths (quads, say): the general loader's case
     arrays = {}
     start = 0
     for element, layout, width in zip(elements, layouts, widths):
@@ -219,7 +236,45 @@ def _read_ascii(body: bytes, elements: list[_Element]) -> dict | None:
     return arrays
 
 
-def _triangles(vertex: np.ndarray, face: np.ndarray) -> PlyTriangles | None:
+def check_face_indices(path: Path, faces: np.ndarray, n_vertices: int) -> None:
+    """Raise :class:`InputError` naming the first face that refers to a vertex the file lacks.
+
+    Parameters
+    ----------
+    path : Path
+        The file, for the message.
+    faces : ndarray of shape (m, 3), int
+        Vertex indices as stored (0-based).
+    n_vertices : int
+        How many vertices the file has.
+    """
+    bad = (faces < 0) | (faces >= n_vertices)
+    if bad.any():
+        face = int(np.flatnonzero(bad.any(axis=1))[0])
+        index = int(faces[face][bad[face]][0])
+        raise InputError(
+            f"{path}: face {face} refers to vertex {index}, but the file has {n_vertices} vertices "
+            f"(indices 0..{n_vertices - 1}): fix or remove that face"
+        )
+
+
+def _check_complete(body: bytes, elements: list[_Element], path: Path) -> None:
+    """Raise :class:`InputError` when the ASCII body has fewer records (lines) than the header declares.
+
+    Fewer tokens alone do not prove truncation (faces with fewer corners have
+    fewer); fewer non-empty lines than records do.
+    """
+    present = sum(1 for line in body.split(b"\n") if line.strip())
+    for element in elements:
+        if present < element.count:
+            raise InputError(
+                f"{path} has {present} of the {element.count:,} {element.name}s its header declares: "
+                "is the file complete? (re-export or re-download it)"
+            )
+        present -= element.count
+
+
+def _triangles(vertex: np.ndarray, face: np.ndarray, path: Path) -> PlyTriangles | None:
     """Pick the known properties out of the vertex and face records."""
     vnames = vertex.dtype.names
     fnames = face.dtype.names
@@ -232,8 +287,7 @@ def _triangles(vertex: np.ndarray, face: np.ndarray) -> PlyTriangles | None:
             return None
     vertices = np.stack([vertex[c].astype(np.float64) for c in "xyz"], axis=1)
     faces = face[index].astype(np.int64)
-    if faces.min() < 0 or faces.max() >= len(vertices):
-        return None  # the general loader reports bad indices with its own message
+    check_face_indices(path, faces, len(vertices))
     normals = None
     if {"nx", "ny", "nz"} <= set(vnames):
         normals = np.stack([vertex[c].astype(np.float64) for c in ("nx", "ny", "nz")], axis=1)

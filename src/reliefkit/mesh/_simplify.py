@@ -6,10 +6,13 @@ survive a collapse and are dropped (unwrap the result, see :func:`lowpoly`).
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from .._progress import ProgressCallback, report
 from ..errors import InputError, ProcessingError
+from ._checks import MeshWarning, is_watertight
 from ._mesh import Mesh, require_mesh
 from ._unwrap import _is_int, check_unwrap_options, unwrap
 
@@ -106,8 +109,21 @@ def lowpoly(
     InputError
         If ``resolution`` or ``padding`` is not a sensible integer (before
         decimating), or as :func:`simplify` and :func:`unwrap`.
+
+    Warns
+    -----
+    MeshWarning
+        When ``faces`` is not below the mesh's face count (nothing is
+        decimated), and when decimating a watertight mesh left it open or
+        non-manifold (fast-simplification does at small targets: about 100
+        faces and fewer for Keenan Crane's Spot), which ``relief bake`` and
+        ``relief displace`` then treat as holes.
     """
     check_unwrap_options(resolution=resolution, padding=padding)
+    # validated properly by simplify; only a usable target can be 'too large'
+    if isinstance(mesh, Mesh) and _is_int(faces) and faces >= mesh.n_faces:
+        warnings.warn(f"the mesh has {mesh.n_faces:,} faces, not more than the {faces:,} asked for: it is not "
+                      "decimated, only unwrapped (ask for fewer --faces)", MeshWarning, stacklevel=2)
 
     def step(offset: int) -> ProgressCallback | None:
         if progress is None:
@@ -115,4 +131,7 @@ def lowpoly(
         return lambda done, total, label: progress(offset + int(done >= total), 2, label)
 
     coarse = simplify(mesh, faces=faces, progress=step(0))
+    if coarse.n_faces < mesh.n_faces and is_watertight(mesh.faces) and not is_watertight(coarse.faces):
+        warnings.warn(f"decimating to {faces:,} faces opened the watertight mesh (holes or non-manifold edges "
+                      "in the result): ask for more --faces", MeshWarning, stacklevel=2)
     return unwrap(coarse, resolution=resolution, padding=padding, progress=step(1))
