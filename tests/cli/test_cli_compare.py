@@ -100,3 +100,36 @@ def test_compare_command_terminator_band_and_fix_reach_metrics(inputs, tmp_path,
     err = capsys.readouterr().err
     assert "terminator_band must be a whole number of pixels in 0..64, got -1" in err
     assert not (tmp_path / "bad").exists()
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--terminator-band", "99"], "terminator_band must be a whole number of pixels in 0..64"),
+    (["--key-light", "1"], "only light is the key light"),
+    (["--angle-bins", "0"], "angle_bins must be a whole number in 1..90"),
+    (["--grazing-angle", "95"], "grazing_angle must be in (0, 90)"),
+    (["--ambient", "-1"], "ambient must be >= 0"),
+    (["--light-intensity", "-2"], "light_intensity must be >= 0"),
+    (["--fov", "0"], "fov is the vertical field of view"),
+    (["--envelope-metric", "image.flipmean"], "unknown metric key 'image.flipmean'"),
+    (["-o", "{height}/x"], "cannot write the report folder"),
+])
+def test_compare_command_checks_options_before_any_work(inputs, tmp_path, relief, one_error_line, extra, message):
+    low, height = inputs
+    out = tmp_path / "never"
+    code, err = relief(["compare", str(low), "--height", str(height), "-o", str(out),
+                        *[e.format(height=height) for e in extra], *SMALL])
+    assert code == 2
+    one_error_line(err, message)  # also: no progress bar, so nothing was rendered
+    assert not out.exists()
+
+
+def test_compare_command_refuses_options_the_scene_sets(inputs, tmp_path, relief, one_error_line):
+    low, height = inputs
+    scene = tmp_path / "s.toml"
+    scene.write_text(f"[camera]\neye = [0, -3, 3]\ntarget = [0, 0, 0]\nwidth = 40\nheight = 24\n"
+                     f"[[lights]]\nelevation = 45\n[[objects]]\nmesh = '{low.as_posix()}'\n")
+    code, err = relief(["compare", str(low), "--height", str(height), "--scene", str(scene), "--width", "64",
+                        "--light", "10,20", "-o", str(tmp_path / "r")])
+    assert code == 2
+    one_error_line(err, "--light, --width cannot be combined with --scene")
+    assert not (tmp_path / "r").exists()

@@ -101,8 +101,10 @@ def test_compare_missing_height_file_raises(tmp_path):
 
 def test_compare_mesh_without_uvs_raises(brick_height):
     p = grid_plane(4)
-    with pytest.raises(InputError, match="no UV coordinates"):
+    with pytest.raises(InputError, match="no UV coordinates") as info:
         compare(Mesh(p.vertices, p.faces), brick_height, **SMALL)
+    # the fix compare can use: it has no --solid
+    assert "relief unwrap" in str(info.value) and "--solid" not in str(info.value)
 
 
 def test_compare_unknown_option_raises(brick_height):
@@ -119,7 +121,7 @@ def test_compare_camera_sees_nothing_raises(tmp_path, brick_height):
     )
     save_mesh(grid_plane(4), tmp_path / "unused.obj")
     with pytest.raises(InputError, match="sees nothing|sees neither"):
-        compare(grid_plane(4), brick_height, scene=scene, **SMALL)
+        compare(grid_plane(4), brick_height, scene=scene, level=2, max_edge=None)
 
 
 def test_compare_scene_template_camera_and_lights_are_used(tmp_path, brick_height):
@@ -223,7 +225,7 @@ def test_compare_baked_normal_map_path_beats_a_flat_map(spot, brick_height):
         baked = bake(high, spot, settings=BakeSettings(maps=("normal",), size=256, front="1%", rear="1%", padding=4))
     normal = baked.maps["normal"]  # colour-encoded, rgb = (n + 1) / 2
     flat = np.zeros_like(normal) + np.array([0.5, 0.5, 1.0], np.float32)
-    opts = dict(up=(0.0, 1.0, 0.0), width=96, height_px=96, scale=0.06)
+    opts = dict(up=(0.0, 1.0, 0.0), width=96, height_px=96)  # no scale: it has no effect in this form
     with_map = compare(spot, normal_map=normal, high=high, **opts)
     without = compare(spot, normal_map=flat, high=high, **opts)
     # per-pixel shading-normal angle between the paths where both see the object: the baked map
@@ -247,3 +249,54 @@ def test_reliefkit_compare_is_callable(brick_height):
     res = reliefkit.compare(grid_plane(8), brick_height, scale=0.0, **SMALL)
     assert isinstance(res, reliefkit.compare.ComparisonResult)
     assert res.to_dict()["metrics"]["silhouette"]["pixels"] == 0
+
+
+def test_every_declared_metric_key_is_returned_and_every_returned_scalar_declared(brick_height):
+    # the declared keys are what --envelope-metric is checked against before any render
+    from reliefkit.compare import metric_keys
+
+    res = compare(grid_plane(4), brick_height, scale=0.05, terminator_fix=True, width=32, height_px=32,
+                  level=1, max_edge=None)
+    returned = {f"{g}.{k}" for g, values in res.metrics.items() for k, v in values.items()
+                if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))}
+    assert returned == set(metric_keys())
+
+
+def test_check_metric_key_lists_the_valid_keys():
+    from reliefkit.compare import check_metric_key
+
+    assert check_metric_key("image.flip_mean") == "image.flip_mean"
+    with pytest.raises(InputError, match=r"unknown metric key 'image.flipmean'.*image\.flip_mean"):
+        check_metric_key("image.flipmean")
+    with pytest.raises(InputError, match="unknown metric key 'image.rmse'"):
+        check_metric_key("image.rmse", ["silhouette"])  # only the metrics that are run
+
+
+def test_scale_without_a_height_map_is_refused_and_not_recorded(tmp_path):
+    flat = np.zeros((8, 8, 3), np.float32) + np.array([0.5, 0.5, 1.0], np.float32)
+    save_mesh(grid_plane(4), tmp_path / "low.obj")
+    with pytest.raises(InputError, match="--scale .* has no effect"):
+        compare(grid_plane(4), normal_map=flat, high=tmp_path / "low.obj", scale=0.3, width=32, height_px=32)
+    res = compare(grid_plane(4), normal_map=flat, high=tmp_path / "low.obj", width=32, height_px=32,
+                  metrics=["image"])
+    assert res.params["settings"]["amplitude"] is None
+
+
+def test_key_light_other_than_0_without_scene_is_refused(brick_height):
+    with pytest.raises(InputError, match="only light is the key light, index 0"):
+        compare(grid_plane(4), brick_height, key_light=1, **SMALL)
+
+
+def test_zero_amplitude_is_exact_on_a_flat_mesh_and_geometrically_exact_on_spot(spot, brick_height):
+    # docs/metrics.md, "The zero-amplitude baseline": exact where LOW's normals agree; on a curved
+    # mesh only the renormalised normals at the added vertices differ, by a fraction of a degree
+    flat = compare(grid_plane(8), brick_height, scale=0.0, metrics=["image"], **SMALL)
+    assert flat.metrics["image"]["rmse"] == 0.0 and flat.metrics["image"]["psnr_db"] == math.inf
+    res = compare(spot, brick_height, scale=0.0, up=(0.0, 1.0, 0.0),
+                  metrics=["silhouette", "cast_shadow", "self_shadow", "averted", "image"], **SMALL)
+    for group in ("silhouette", "cast_shadow", "self_shadow", "averted"):
+        assert res.metrics[group]["pixels"] == 0, group
+    both = (res.bump.object_id >= 0) & (res.disp.object_id >= 0)
+    cos = np.clip((res.bump.shading_normal[both] * res.disp.shading_normal[both]).sum(-1), -1, 1)
+    assert np.degrees(np.arccos(cos)).max() < 0.5
+    assert res.metrics["image"]["rmse"] < 1e-4

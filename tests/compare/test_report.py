@@ -152,3 +152,75 @@ def test_sweep_plot_leaves_keys_without_values_out_of_the_legend(monkeypatch):
     monkeypatch.setattr(matplotlib.axes.Axes, "legend", spy)
     assert _pictures.sweep_plot(records, "amplitude").startswith(b"\x89PNG")
     assert labels == [["ratio_step"]]
+
+
+TINY = dict(width=32, height_px=32, level=1, max_edge=None)
+
+
+def test_compare_files_removes_a_previous_runs_files_only(tmp_path, inputs):
+    low, height = inputs
+    out = tmp_path / "st"
+    first = compare_files(low, out, height=height, sweep=("amplitude=0:0.1:3",), metrics=["image"], **TINY)
+    assert {"p02_bump.png", "sweep_amplitude.png"} <= set(first["outputs"])
+    (out / "notes.txt").write_text("mine")
+    (out / "p01_mine.png").write_bytes(b"mine")
+    second = compare_files(low, out, height=height, scale=0.05, metrics=["image"], **TINY)
+    # the folder holds this run's report and the user's own files, nothing left from the sweep
+    assert sorted(p.name for p in out.iterdir()) == sorted([*second["outputs"], "notes.txt", "p01_mine.png"])
+    assert not (out / "p01_bump.png").exists() and not (out / "sweep_amplitude.png").exists()
+
+
+def test_compare_files_never_removes_files_without_a_compare_metrics_json(tmp_path, inputs):
+    low, height = inputs
+    out = tmp_path / "other"
+    out.mkdir()
+    (out / "p05_bump.png").write_bytes(b"someone else's")
+    compare_files(low, out, height=height, metrics=["image"], **TINY)
+    assert (out / "p05_bump.png").read_bytes() == b"someone else's"
+
+
+def test_compare_files_checks_the_envelope_metric_before_any_work(tmp_path, inputs):
+    low, height = inputs
+    calls = []
+    with pytest.raises(InputError, match=r"unknown metric key 'image.flipmean'.*image\.flip_mean"):
+        compare_files(low, tmp_path / "env", height=height, envelope_metric="image.flipmean",
+                      progress=lambda *a: calls.append(a), **TINY)
+    assert not calls and not (tmp_path / "env").exists()
+
+
+@pytest.mark.parametrize("where", ["file", "proc"])
+def test_compare_files_unwritable_folder_is_an_input_error(tmp_path, inputs, where):
+    low, height = inputs
+    calls = []
+    out = height / "x" if where == "file" else "/proc/reliefkit-report"
+    with pytest.raises(InputError, match="cannot write the report folder"):
+        compare_files(low, out, height=height, progress=lambda *a: calls.append(a), **TINY)
+    assert not calls
+
+
+def _scene(folder, camera: str):
+    """A scene template in ``folder`` with ``camera`` (the [camera] table's lines), one light and a plane."""
+    save_mesh(grid_plane(2), folder / "plane.obj")
+    path = folder / "scene.toml"
+    path.write_text(f"[camera]\n{camera}[[lights]]\nelevation = 45\n[[objects]]\nmesh = 'plane.obj'\n")
+    return path
+
+
+def test_compare_files_failed_run_removes_the_folder_it_made(tmp_path, inputs):
+    low, height = inputs
+    scene = _scene(tmp_path, "eye = [0, 0, 10]\ntarget = [0, 0, 20]\nup = [0, 1, 0]\nwidth = 16\nheight = 16\n")
+    with pytest.raises(InputError, match="sees nothing|sees neither"):
+        compare_files(low, tmp_path / "a" / "b", height=height, scene=scene, level=1, max_edge=None)
+    assert not (tmp_path / "a").exists()
+
+
+def test_report_header_shows_the_scene_size_and_no_unused_amplitude(tmp_path, inputs):
+    low, height = inputs
+    scene = _scene(tmp_path, "eye = [0, -3, 3]\ntarget = [0, 0, 0]\nwidth = 40\nheight = 24\n")
+    compare_files(low, tmp_path / "sc", height=height, scene=scene, metrics=["image"], level=1, max_edge=None)
+    assert "40x24 px from the scene template" in (tmp_path / "sc" / "report.html").read_text()
+    flat = tmp_path / "flat.png"
+    save_texture(np.zeros((8, 8, 3), np.float32) + np.array([0.5, 0.5, 1.0], np.float32), flat)
+    compare_files(low, tmp_path / "nm", normal_map=flat, high=low, metrics=["image"], **TINY)
+    text = (tmp_path / "nm" / "report.html").read_text()
+    assert "amplitude" not in text.split("Shown in full")[1].split("</p>")[0]

@@ -80,3 +80,18 @@ def test_validity_envelope_marks_cells_below_threshold():
 def test_validity_envelope_needs_amplitude_and_angle():
     records = [{"params": {"sweep": {"amplitude": a}}, "metrics": {}} for a in (0.0, 0.1)]
     assert validity_envelope(records, peak_to_peak=1.0, wavelength=1.0) is None
+
+
+def test_validity_envelope_takes_the_worst_case_over_a_third_axis():
+    # the error depends on the light azimuth too: a cell is valid only if it is valid at every azimuth,
+    # whichever order the records come in
+    def rec(a, v, az):
+        return {"params": {"sweep": {"amplitude": a, "view_angle": v, "light_azimuth": az}},
+                "metrics": {"image": {"flip_mean": a * (1 + v / 30) * (3.0 if az == 90.0 else 1.0)}}}
+
+    records = [rec(a, v, az) for a in (0.0, 0.1) for v in (0.0, 60.0) for az in (90.0, 0.0)]
+    env = validity_envelope(records, peak_to_peak=1.0, wavelength=1.0, metric="image.flip_mean", threshold=0.2)
+    assert env.reduced_over == ("light_azimuth",)
+    assert env.values[0][1] == pytest.approx(0.3) and env.values[1][1] == pytest.approx(0.9)
+    assert env.valid == ((True, False), (True, False))
+    assert env.to_dict()["reduced_over"] == ["light_azimuth"]

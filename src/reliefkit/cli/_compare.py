@@ -22,25 +22,25 @@ def compare_command(
     out: Annotated[Path, typer.Option("-o", "--out", help="Report folder (report.html, metrics.json, PNGs).")],
     low: Annotated[Optional[Path], typer.Argument(help="Coarse mesh with UVs (both paths are made from it).")] = None,
     height: Annotated[Optional[Path], typer.Option("--height", help="Height map: bump path's map and LOW's displacement.")] = None,
-    scale: Annotated[float, typer.Option("--scale", help="Displacement per unit height, mesh units (the amplitude).")] = 0.02,
+    scale: Annotated[Optional[float], typer.Option("--scale", help="Displacement per unit height, mesh units (the amplitude; default 0.02).")] = None,
     midlevel: Annotated[float, typer.Option("--midlevel", help="Height value that does not move.")] = 0.5,
     bump_from: Annotated[Optional[Path], typer.Option("--bump-from", help="Coarse mesh of the bump path (instead of LOW).")] = None,
     normal_map: Annotated[Optional[Path], typer.Option("--normal-map", help="Tangent-space normal map for the bump path.")] = None,
     normal_map_y: Annotated[Optional[str], typer.Option("--normal-map-y", help="Green channel of --normal-map: opengl or directx (default: its reliefkit:y tag from `relief bake`, else opengl).")] = None,
     disp_from: Annotated[Optional[Path], typer.Option("--disp-from", help="Already-displaced mesh for the displacement path.")] = None,
-    scene: Annotated[Optional[Path], typer.Option("--scene", help="Scene template (TOML/JSON): camera, lights, ground, material.")] = None,
+    scene: Annotated[Optional[Path], typer.Option("--scene", help="Scene template (TOML/JSON): its camera, lights, ambient, up, ground and material are used (the options that set those are refused with it).")] = None,
     sweep: Annotated[Optional[list[str]], typer.Option("--sweep", help="NAME=START:STOP:COUNT (or NAME=a,b,c); NAME in amplitude, light_elevation, light_azimuth, view_angle, camera_azimuth. Repeat for a grid.")] = None,
-    width: Annotated[int, typer.Option("--width", help="Render width, pixels.")] = 192,
-    height_px: Annotated[int, typer.Option("--height-px", help="Render height, pixels.")] = 192,
-    fov: Annotated[float, typer.Option("--fov", help="Vertical field of view, degrees.")] = 35.0,
-    camera: Annotated[Optional[str], typer.Option("--camera", help="Camera AZIMUTH,ELEVATION in degrees about the up axis.")] = None,
-    light: Annotated[Optional[str], typer.Option("--light", help="Key light AZIMUTH,ELEVATION in degrees.")] = None,
-    light_intensity: Annotated[float, typer.Option("--light-intensity", help="Key light intensity.")] = 1.0,
-    ambient: Annotated[float, typer.Option("--ambient", help="Ambient term, fraction of the albedo.")] = 0.05,
-    up: Annotated[Optional[str], typer.Option("--up", help="World up axis x,y,z (angles and ground plane).")] = None,
-    ground: Annotated[bool, typer.Option("--ground/--no-ground", help="Ground plane that receives the cast shadows.")] = True,
-    specular: Annotated[float, typer.Option("--specular", help="Blinn-Phong weight of the object's material.")] = 0.0,
-    base_color: Annotated[Optional[str], typer.Option("--base-color", help="Linear albedo r,g,b of the object.")] = None,
+    width: Annotated[Optional[int], typer.Option("--width", help="Render width, pixels (default 192; not with --scene).")] = None,
+    height_px: Annotated[Optional[int], typer.Option("--height-px", help="Render height, pixels (default 192; not with --scene).")] = None,
+    fov: Annotated[Optional[float], typer.Option("--fov", help="Vertical field of view, degrees (default 35; not with --scene).")] = None,
+    camera: Annotated[Optional[str], typer.Option("--camera", help="Camera AZIMUTH,ELEVATION in degrees about the up axis (not with --scene).")] = None,
+    light: Annotated[Optional[str], typer.Option("--light", help="Key light AZIMUTH,ELEVATION in degrees (not with --scene).")] = None,
+    light_intensity: Annotated[Optional[float], typer.Option("--light-intensity", help="Key light intensity (default 1; not with --scene).")] = None,
+    ambient: Annotated[Optional[float], typer.Option("--ambient", help="Ambient term, fraction of the albedo (default 0.05; not with --scene).")] = None,
+    up: Annotated[Optional[str], typer.Option("--up", help="World up axis x,y,z (angles and ground plane; with --scene its up key).")] = None,
+    ground: Annotated[Optional[bool], typer.Option("--ground/--no-ground", help="Ground plane that receives the cast shadows (default on; not with --scene).")] = None,
+    specular: Annotated[Optional[float], typer.Option("--specular", help="Blinn-Phong weight of the object's material (default 0; not with --scene).")] = None,
+    base_color: Annotated[Optional[str], typer.Option("--base-color", help="Linear albedo r,g,b of the object (not with --scene).")] = None,
     key_light: Annotated[int, typer.Option("--key-light", help="Index of the key light in --scene's lights: the shadow and N.L metrics' top-level values (every light also gets per_light values).")] = 0,
     angle_bins: Annotated[int, typer.Option("--angle-bins", help="Bins of the error-by-view-angle curve over 0..90 deg.")] = 9,
     supersample: Annotated[int, typer.Option("--supersample", help="Samples per pixel side.")] = 1,
@@ -51,7 +51,7 @@ def compare_command(
     disp_normals: Annotated[str, typer.Option("--disp-normals", help="Displacement path shading: relief (over LOW's smooth normals) or geometric.")] = "relief",
     level: Annotated[Optional[int], typer.Option("--level", help="Uniform subdivision level (default: adaptive).")] = None,
     max_edge: Annotated[Optional[str], typer.Option("--max-edge", help="Adaptive edge bound: 'auto' (one texel), a length or N%.")] = "auto",
-    envelope_metric: Annotated[str, typer.Option("--envelope-metric", help="Error of the validity envelope, group.key.")] = "image.flip_mean",
+    envelope_metric: Annotated[str, typer.Option("--envelope-metric", help="Error of the validity envelope, group.key (e.g. image.flip_mean); worst case over sweep axes beyond amplitude and one angle.")] = "image.flip_mean",
     envelope_threshold: Annotated[float, typer.Option("--envelope-threshold", help="Largest acceptable envelope error.")] = 0.05,
 ) -> None:
     """Quantify what bump mapping gets wrong against true displacement, with an HTML report."""
@@ -60,12 +60,14 @@ def compare_command(
     low = low if low is not None else bump_from
     if low is None:
         raise InputError("no coarse mesh: give LOW (relief compare LOW --height MAP -o DIR) or --bump-from LOW")
-    options: dict = dict(midlevel=midlevel, width=width, height_px=height_px, fov=fov,
-                         light_intensity=light_intensity, ambient=ambient, ground=ground, specular=specular,
-                         supersample=supersample, terminator_fix=terminator_fix, grazing_angle=grazing_angle,
-                         scheme=scheme, disp_normals=disp_normals,
+    options: dict = dict(midlevel=midlevel, supersample=supersample, terminator_fix=terminator_fix,
+                         grazing_angle=grazing_angle, scheme=scheme, disp_normals=disp_normals,
                          normal_map_y=normal_map_y or normal_map_convention(normal_map), level=level, max_edge=None if level is not None else max_edge,
                          key_light=key_light, angle_bins=angle_bins, terminator_band=terminator_band)
+    # only the options given: a scene template decides these otherwise, and one given with --scene is refused
+    options.update({k: v for k, v in dict(width=width, height_px=height_px, fov=fov, light_intensity=light_intensity,
+                                          ambient=ambient, ground=ground, specular=specular).items()
+                    if v is not None})
     if base_color is not None:
         options["base_color"] = parse_numbers(base_color, 3, "--base-color", hint=_XYZ)
     if camera is not None:

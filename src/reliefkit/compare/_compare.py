@@ -21,8 +21,8 @@ from ..errors import InputError
 from ..mesh import Mesh, double_areas, load_mesh, signed_uv_areas
 from ..textures import Texture, as_texture, load_texture
 from ._context import MetricContext
-from ._registry import evaluate_metrics
-from ._scenes import CompareSettings, Surfaces, build_scenes
+from ._registry import evaluate_metrics, get_metric
+from ._scenes import SCENE_OWNED, CompareSettings, Surfaces, build_scenes, scene_file_up, settings_from_scene
 from ._sweep import SweepAxis, point_label, sweep_points
 
 __all__ = ["ComparisonResult", "evaluate", "compare", "compare_sweep", "json_safe", "texel_length"]
@@ -180,7 +180,10 @@ class _SurfaceSource:
         if self.high is None and self.height is None:
             raise InputError("the displacement path needs a height map (--height MAP) or a displaced mesh "
                              "(--disp-from HIGH)")
-        self.low.require_uvs("the bump path's height or normal map")
+        if self.low.uvs is None:
+            # Mesh.require_uvs also offers solid textures, which compare has no option for
+            raise InputError("the LOW mesh has no UV coordinates, which the bump path's height or normal map "
+                             "needs: unwrap it first (`relief unwrap LOW -o LOW_uv.obj`) and compare LOW_uv.obj")
         self._displaced = None
         self.settings = settings
 
@@ -188,6 +191,11 @@ class _SurfaceSource:
     def amplitude_fixed(self) -> bool:
         """True when the amplitude cannot change the surfaces (normal map and HIGH mesh given)."""
         return self.high is not None and self.normal_map is not None
+
+    @property
+    def amplitude_used(self) -> bool:
+        """False when no height map is given: the amplitude then changes neither path nor any metric."""
+        return self.height is not None
 
     def texture_shape(self) -> tuple[int, int]:
         tex = self.height if self.height is not None else self.normal_map
@@ -215,28 +223,6 @@ class _SurfaceSource:
         return Surfaces(low=self.low, disp=disp, height=self.height, normal_map=self.normal_map)
 
 
-def _angles_from_template(s: CompareSettings, scene, point: dict, *, camera_swept: bool,
-                          light_swept: bool) -> CompareSettings:
-    """With a scene template, the angles a sweep does not vary come from the template's camera and key light.
-
-    ``camera_swept`` / ``light_swept``: the point varies a camera / key-light angle.
-    """
-    from ..render import angles_from_direction
-
-    changes = {}
-    if camera_swept:
-        az, el = angles_from_direction(np.subtract(scene.camera.eye, scene.camera.target), up=s.up)
-        if "camera_azimuth" not in point:
-            changes["camera_azimuth"] = az
-        if "view_angle" not in point:
-            changes["camera_elevation"] = el
-    lights = scene.lights
-    if light_swept and s.key_light < len(lights) and hasattr(lights[s.key_light], "direction_to_light"):
-        az, el = angles_from_direction(lights[s.key_light].direction_to_light, up=s.up)
-        changes.update({k: v for k, v in (("light_azimuth", az), ("light_elevation", el)) if k not in point})
-    return dataclasses.replace(s, **changes)
-
-
 def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *, scene, metrics) -> ComparisonResult:
     from ..render import render
 
@@ -244,10 +230,10 @@ def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *
     t0 = time.perf_counter()
     surfaces = source.surfaces(s.amplitude)
     t1 = time.perf_counter()
+    # with a template, ``settings`` already hold its camera and key-light angles (settings_from_scene),
+    # so a swept angle changes only itself
     camera_swept = any(k in point for k in ("view_angle", "camera_azimuth"))
     light_swept = any(k in point for k in ("light_elevation", "light_azimuth"))
-    if scene is not None and (camera_swept or light_swept):
-        s = _angles_from_template(s, scene, point, camera_swept=camera_swept, light_swept=light_swept)
     framing = dict(scene=scene, keep_camera=not camera_swept, keep_lights=not light_swept)
     bump_scene, disp_scene = build_scenes(surfaces, s, **framing)
     rb = render(bump_scene, supersample=s.supersample)
@@ -266,8 +252,11 @@ def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *
     result = evaluate(rb, rd, bump_image=fixed, height=surfaces.height, scale=s.amplitude, midlevel=s.midlevel,
                       texture_shape=source.texture_shape(), light=s.key_light, grazing_angle=s.grazing_angle,
                       angle_bins=s.angle_bins, terminator_band=s.terminator_band, metrics=metrics)
+    recorded = s.to_dict()
+    if not source.amplitude_used:
+        recorded["amplitude"] = None  # no height map: the amplitude had no effect, so none is claimed
     params = {
-        "settings": s.to_dict(),
+        "settings": recorded,
         "sweep": dict(point),
         "camera": bump_scene.camera.to_dict(),
         "lights": [light.to_dict() for light in bump_scene.lights],
@@ -293,6 +282,23 @@ def _settings(settings: CompareSettings | None, options: dict) -> CompareSetting
     if unknown:
         raise InputError(f"unknown compare options {sorted(unknown)}: use scale or {', '.join(sorted(known))}")
     return dataclasses.replace(settings, **options)
+
+
+def _template_settings(settings: CompareSettings, scene, scene_path, low: Mesh, options: dict) -> CompareSettings:
+    """The settings of a comparison with a scene template: the template's, after refusing options it overrides."""
+    # a Scene object carries no up of its own: there the caller's up (or the ground's normal) is the axis
+    owned = {k: flag for k, flag in SCENE_OWNED.items() if k != "up" or scene_path is not None}
+    clash = sorted({flag for k, flag in owned.items() if k in options})
+    if clash:
+        raise InputError(f"{', '.join(clash)} cannot be combined with --scene, whose camera, lights, ambient, "
+                         "up, ground and material are used: change them in the scene file, or leave --scene out")
+    if scene_path is not None:
+        up = scene_file_up(scene_path)
+    elif "up" not in options and scene.ground is not None:
+        up = tuple(scene.ground.normal)
+    else:
+        up = settings.up
+    return settings_from_scene(settings, scene, low, up=up)
 
 
 def compare_sweep(
@@ -323,14 +329,25 @@ def compare_sweep(
     """
     settings = _settings(settings, dict(options))
     points = sweep_points(list(sweep))
+    for name in metrics or ():
+        get_metric(name)  # an unknown name fails now, not after the first render
+    scene_path = None
     if scene is not None and not hasattr(scene, "camera"):
         from ..render import load_scene
 
-        scene = load_scene(scene)
+        scene_path, scene = scene, load_scene(scene)
     source = _SurfaceSource(low, height, normal_map, high, settings)
     if source.amplitude_fixed and any(a.name == "amplitude" for a in sweep):
         raise InputError("an amplitude sweep needs a height map: with a normal map and a given HIGH mesh "
                          "the amplitude changes nothing")
+    if not source.amplitude_used and {"amplitude", "scale"} & set(options):
+        raise InputError("--scale (amplitude) has no effect here: the bump path is the normal map and the "
+                         "displacement path the given HIGH mesh; leave --scale out (or add --height MAP)")
+    if scene is not None:
+        settings = _template_settings(settings, scene, scene_path, source.low, options)
+    elif settings.key_light != 0:
+        raise InputError(f"key_light {settings.key_light} is out of range: without a scene template the only "
+                         "light is the key light, index 0; give --scene with several [[lights]] or leave it out")
     out = []
     for i, point in enumerate(points):
         report(progress, i, len(points), point_label(point))
@@ -365,7 +382,13 @@ def compare(
     high : Mesh or path, optional
         Already-displaced mesh for the displacement path.
     scene : Scene or path, optional
-        Scene template (camera, lights, ground, background, ambient, material).
+        Scene template (camera, lights, ground, background, ambient, material
+        and, for a file, its ``up``); it needs at least one light. The options
+        it decides (:data:`SCENE_OWNED`: size, fov, camera and light angles,
+        light intensity, ambient, up, ground, material) are refused with it,
+        and ``params["settings"]`` records the template's values. A light
+        sweep moves the template's key light (a point light on its sphere
+        around LOW's centre), keeping its intensity and colour.
     settings : CompareSettings, optional
     metrics : list of str, optional
         Registered metric names (default: all).
@@ -382,8 +405,9 @@ def compare(
     Raises
     ------
     InputError
-        Missing maps or files, a mesh without UVs, unknown options, a camera
-        that sees neither object.
+        Missing maps or files, a mesh without UVs, unknown or out-of-range
+        options, options the template decides, a ``scale`` without a height
+        map to apply it to, a camera that sees neither object.
     """
     return compare_sweep(low, height, normal_map=normal_map, high=high, scene=scene, settings=settings,
                          metrics=metrics, progress=progress, **options)[0]

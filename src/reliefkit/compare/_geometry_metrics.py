@@ -52,7 +52,10 @@ def mask_overlap(b: np.ndarray, d: np.ndarray, *, contours: tuple[list, list] | 
     }
 
 
-@register_metric("silhouette")
+@register_metric("silhouette", keys=(
+    "pixels", "one_minus_iou", "contour_mean_px", "contour_hausdorff_px", "share", "area_bump_px",
+    "area_disp_px",
+))
 def silhouette_metric(ctx: MetricContext) -> dict:
     """Coverage masks of the object in B and D: symmetric difference, 1 - IoU, contour distances.
 
@@ -63,7 +66,10 @@ def silhouette_metric(ctx: MetricContext) -> dict:
     return out
 
 
-@register_metric("cast_shadow")
+@register_metric("cast_shadow", keys=(
+    "pixels", "one_minus_iou", "contour_mean_px", "contour_hausdorff_px", "border_roughness",
+    "roughness_excess", "area_bump_px", "area_disp_px", "perimeter_bump_px", "perimeter_disp_px",
+))
 @per_light
 def cast_shadow_metric(ctx: MetricContext) -> dict:
     """Key-light shadow masks on the ground, over ground pixels seen in both renders.

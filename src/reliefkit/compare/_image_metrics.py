@@ -23,7 +23,10 @@ ATTRIBUTION_ORDER = ("silhouette", "cast_shadow", "self_shadow", "averted", "gra
 _MAX_PARALLAX_ANGLE = 80.0
 
 
-@register_metric("image")
+@register_metric("image", keys=(
+    "rmse", "psnr_db", "ssim", "dssim", "flip_mean", "flip_mean_image", "max_abs_error",
+    "region_pixels",
+))
 def image_metric(ctx: MetricContext) -> dict:
     """RMSE, PSNR, SSIM and mean FLIP of B against D over the covered region.
 
@@ -71,7 +74,10 @@ def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(x)))
 
 
-@register_metric("grazing")
+@register_metric("grazing", keys=(
+    "curve_area_rmse", "uv_shift_mean_texels", "uv_shift_median_texels", "uv_shift_p95_texels",
+    "parallax_mean_texels", "parallax_median_texels", "parallax_ratio",
+))
 def grazing_metric(ctx: MetricContext) -> dict:
     """Error against the view angle to the coarse normal, and the uv shift against parallax.
 
@@ -151,7 +157,9 @@ def attribution_labels(ctx: MetricContext) -> np.ndarray:
     return labels
 
 
-@register_metric("attribution")
+@register_metric("attribution", keys=(
+    "total_squared_error", "total_flip",
+))
 def attribution_metric(ctx: MetricContext) -> dict:
     """Split the total squared error and the total FLIP into the error masks plus the rest.
 

@@ -148,7 +148,8 @@ def angle_plot(records: list[dict]) -> bytes:
     axes[1].set(title="uv shift between paths (median)", xlabel="view angle (deg)", ylabel="texels")
     for ax in axes:
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=6)
+        if ax.get_legend_handles_labels()[0]:  # without the grazing metric there is nothing to label
+            ax.legend(fontsize=6)
     return _png(fig)
 
 

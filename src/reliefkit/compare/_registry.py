@@ -15,15 +15,27 @@ from typing import Any
 from ..errors import InputError
 from ._context import MetricContext
 
-__all__ = ["register_metric", "per_light", "metric_names", "get_metric", "evaluate_metrics", "MetricFunction"]
+__all__ = ["register_metric", "per_light", "metric_names", "metric_keys", "check_metric_key", "get_metric",
+           "evaluate_metrics", "MetricFunction"]
 
 MetricFunction = Callable[[MetricContext], dict[str, Any]]
 
 _METRICS: dict[str, MetricFunction] = {}
+# the scalar keys each metric declares, so that a "group.key" (--envelope-metric) is checked before any render
+_KEYS: dict[str, tuple[str, ...]] = {}
 
 
-def register_metric(name: str) -> Callable[[MetricFunction], MetricFunction]:
+def register_metric(name: str, *, keys: Iterable[str] = ()) -> Callable[[MetricFunction], MetricFunction]:
     """Decorator registering ``fn(ctx) -> dict`` under ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The metric's name: the top-level key of a record's ``metrics``.
+    keys : iterable of str
+        The scalar (number or None) keys the metric returns, including those it
+        returns only on request (e.g. with the terminator fix): the keys that
+        :func:`check_metric_key` accepts as ``"name.key"``.
 
     Raises
     ------
@@ -37,6 +49,7 @@ def register_metric(name: str) -> Callable[[MetricFunction], MetricFunction]:
         if name in _METRICS and _METRICS[name] is not fn:
             raise InputError(f"a metric named {name!r} is already registered: choose another name")
         _METRICS[name] = fn
+        _KEYS[name] = tuple(keys)
         return fn
 
     return decorator
@@ -64,6 +77,26 @@ def per_light(fn: MetricFunction) -> MetricFunction:
 def metric_names() -> tuple[str, ...]:
     """Registered metric names, in registration order (attribution last)."""
     return tuple(_METRICS)
+
+
+def metric_keys(names: Iterable[str] | None = None) -> tuple[str, ...]:
+    """The ``"group.key"`` of every declared scalar of the metrics ``names`` (default: all), in order."""
+    chosen = metric_names() if names is None else tuple(names)
+    return tuple(f"{n}.{k}" for n in chosen for k in _KEYS.get(n, ()))
+
+
+def check_metric_key(metric: str, names: Iterable[str] | None = None) -> str:
+    """``metric`` if it is a declared ``"group.key"`` of the metrics ``names`` (default: all).
+
+    Raises
+    ------
+    InputError
+        Naming the valid keys, when ``metric`` is not one of them.
+    """
+    valid = metric_keys(names)
+    if metric not in valid:
+        raise InputError(f"unknown metric key {metric!r}: use group.key, one of {', '.join(valid)}")
+    return metric
 
 
 def get_metric(name: str) -> MetricFunction:

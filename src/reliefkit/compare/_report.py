@@ -5,7 +5,9 @@ Layout of the output folder (CONVENTIONS.md, "Outputs"): ``report.html``
 ``metrics.json`` (docs/metrics.md, "metrics.json"), per sweep point ``pNN_bump.png``,
 ``pNN_disp.png``, ``pNN_diff.png``, ``pNN_flip.png``, ``pNN_masks.png``, and the plots
 ``sweep_<axis>.png``, ``angles.png``, ``attribution.png``, ``envelope.png``. Every file
-is written atomically, and only after all comparisons succeeded.
+is written atomically, and only after all comparisons succeeded. The folder is created and
+checked before any work; files an earlier compare wrote there that this run does not are
+removed after it (:func:`_previous_outputs`), nothing else.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ import base64
 import html
 import json
 import os
+import re
+import tempfile
 import time
 from pathlib import Path
 
@@ -24,6 +28,7 @@ from .._atomic import atomic_write_bytes, atomic_write_text
 from .._progress import ProgressCallback
 from ..errors import InputError
 from ._compare import _mesh, compare_sweep, json_safe, texel_length
+from ._registry import check_metric_key
 from ._pictures import (MASK_COLOURS, angle_plot, attribution_plot, comparison_pictures, envelope_plot,
                         sweep_plot)
 from ._sweep import SweepAxis, height_wavelength, parse_sweep, point_label, validity_envelope
@@ -96,10 +101,88 @@ def compare_files(
     axes = tuple(a if isinstance(a, SweepAxis) else parse_sweep(a) for a in sweep)
     if not np.isfinite(float(envelope_threshold)):
         raise InputError(f"envelope_threshold must be finite, got {envelope_threshold}")
-    if "." not in envelope_metric:
-        raise InputError(f"envelope_metric is group.key, e.g. image.flip_mean, got {envelope_metric!r}")
+    check_metric_key(envelope_metric, metrics)
     if scale is not None:
         options["amplitude"] = scale
+    out = Path(outdir)
+    previous = _previous_outputs(out)
+    created = _make_output_folder(out)
+    try:
+        doc, files = _compare_and_write(low, out, height=height, normal_map=normal_map, high=high, scene=scene,
+                                        axes=axes, envelope_metric=envelope_metric,
+                                        envelope_threshold=envelope_threshold, metrics=metrics,
+                                        progress=progress, t0=t0, options=options)
+    except BaseException:
+        for folder in reversed(created):  # a failed run leaves no folder it made
+            try:
+                folder.rmdir()
+            except OSError:
+                pass
+        raise
+    for name in sorted(previous - set(doc["outputs"])):
+        (out / name).unlink(missing_ok=True)  # a previous compare's file this run did not rewrite
+    return doc
+
+
+# names of the files compare writes (the module docstring's layout)
+_OUTPUT_NAME = re.compile(r"(report\.html|metrics\.json|p\d{2,}_(bump|disp|diff|flip|masks)\.png|"
+                          r"sweep_[a-z_]+\.png|angles\.png|attribution\.png|envelope\.png)")
+
+
+def _previous_outputs(out: Path) -> set[str]:
+    """Files of an earlier ``relief compare`` in ``out``: those its metrics.json lists, plus compare's own names.
+
+    Nothing is taken from a folder without a compare metrics.json, and only plain
+    files directly in ``out`` are, so no other file is ever removed.
+    """
+    try:
+        doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return set()
+    if not isinstance(doc, dict) or not str(doc.get("schema", "")).startswith("reliefkit.compare/"):
+        return set()
+    listed = {n for n in doc.get("outputs", ()) if isinstance(n, str) and Path(n).name == n
+              and _OUTPUT_NAME.fullmatch(n)}
+    own = {p.name for p in out.iterdir() if _OUTPUT_NAME.fullmatch(p.name)}
+    return {n for n in listed | own if (out / n).is_file() and not (out / n).is_symlink()}
+
+
+def _make_output_folder(out: Path) -> list[Path]:
+    """Create ``out`` (and missing parents) and check it can be written, before any work.
+
+    Returns
+    -------
+    list of Path
+        The folders created, outermost first (removed again if the run fails).
+
+    Raises
+    ------
+    InputError
+        The folder cannot be created (a parent is a file, a read-only or virtual
+        file system) or written.
+    """
+    missing = [p for p in (out, *out.parents) if not p.exists()][::-1]
+    created: list[Path] = []
+    try:
+        for folder in missing:
+            folder.mkdir()
+            created.append(folder)
+        fd, probe = tempfile.mkstemp(dir=out, prefix=".probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        for folder in reversed(created):
+            folder.rmdir()
+        reason = exc.strerror or type(exc).__name__
+        raise InputError(f"cannot write the report folder {out}: {reason} ({exc.filename or out}); "
+                         "choose a folder you can write (-o DIR)") from None
+    return created
+
+
+def _compare_and_write(low, out: Path, *, height, normal_map, high, scene, axes, envelope_metric: str,
+                       envelope_threshold: float, metrics, progress, t0: float,
+                       options: dict) -> tuple[dict, dict[str, bytes]]:
+    """Run the comparisons and write every file of the report; (metrics.json content, PNGs)."""
     mesh = _mesh(low, "LOW mesh")  # loaded once: the comparisons and the texel length read it
     results = compare_sweep(mesh, height, sweep=axes, normal_map=normal_map, high=high, scene=scene,
                             metrics=metrics, progress=progress, **options)
@@ -126,7 +209,6 @@ def compare_files(
     files["attribution.png"] = attribution_plot(records)
     if envelope is not None:
         files["envelope.png"] = envelope_plot(envelope)
-    out = Path(outdir)
     doc = {
         "schema": METRICS_SCHEMA_VERSION,
         "inputs": inputs,
@@ -143,7 +225,7 @@ def compare_files(
         atomic_write_bytes(out / name, data)
     atomic_write_text(out / "metrics.json", json.dumps(doc, indent=1))
     atomic_write_text(out / "report.html", write_report(doc, files))
-    return doc
+    return doc, files
 
 
 # -- HTML ---------------------------------------------------------------------------
@@ -227,9 +309,13 @@ def write_report(doc: dict, files: dict[str, bytes]) -> str:
              "<p>Inputs: " + ", ".join(f"{k} = <code>{e(str(v))}</code>" for k, v in doc["inputs"].items()
                                        if v is not None) + ". Metric definitions: docs/metrics.md.</p>"]
     s = records[main]["params"]["settings"]
+    # the settings record what was used (a scene template's size, camera and light); amplitude is None
+    # when it had no effect (normal map against a given HIGH mesh)
+    amplitude = "" if s["amplitude"] is None else f"amplitude {s['amplitude']:g}, "
+    scene_note = " from the scene template" if doc["inputs"].get("scene") else ""
     parts.append(f"<p>Shown in full: <b>{e(_point_label(records[main]))}</b> "
-                 f"(amplitude {s['amplitude']:g}, light elevation {s['light_elevation']:g}&deg;, "
-                 f"view angle {s['view_angle']:g}&deg;, {s['width']}x{s['height_px']} px).</p>")
+                 f"({amplitude}light elevation {s['light_elevation']:g}&deg;, "
+                 f"view angle {s['view_angle']:g}&deg;, {s['width']}x{s['height_px']} px{scene_note}).</p>")
     if (any(r["params"]["settings"]["amplitude"] == 0 for r in records) and len(records) > 1
             and records[main]["params"]["settings"].get("disp_normals") == "geometric"):
         parts.append("<p>Records at amplitude 0 are the baseline: the same geometry in both paths, but the "
@@ -267,7 +353,9 @@ def write_report(doc: dict, files: dict[str, bytes]) -> str:
     if doc.get("envelope") is not None:
         env = doc["envelope"]
         parts.append(f"<h2>Validity envelope</h2><p>Where bump mapping keeps {e(env['metric'])} at or below "
-                     f"{env['threshold']:g}, over relief height / wavelength and {e(env['angle_name'])}.</p>"
+                     f"{env['threshold']:g}, over relief height / wavelength and {e(env['angle_name'])}"
+                     + (f"; each cell is the worst case (largest value) over {e(', '.join(env['reduced_over']))}"
+                        if env.get("reduced_over") else "") + ".</p>"
                      f"<p>{_img(files, 'envelope.png', 'plot', 'validity envelope')}</p>")
     if len(records) > 1:
         parts.append("<h2>Every sweep point</h2>")

@@ -25,7 +25,17 @@ import numpy as np
 from ..errors import InputError
 from ..mesh import Mesh
 
-__all__ = ["CompareSettings", "Surfaces", "build_scenes"]
+__all__ = ["CompareSettings", "Surfaces", "build_scenes", "SCENE_OWNED", "settings_from_scene", "scene_file_up",
+           "moved_light"]
+
+#: Settings a scene template decides, with the CLI option that would set them: given together with a
+#: template they would be ignored, so they are refused (:func:`settings_from_scene` records the template's).
+SCENE_OWNED = {
+    "width": "--width", "height_px": "--height-px", "fov": "--fov", "camera_azimuth": "--camera",
+    "camera_elevation": "--camera", "light_azimuth": "--light", "light_elevation": "--light",
+    "light_intensity": "--light-intensity", "ambient": "--ambient", "up": "--up", "ground": "--ground/--no-ground",
+    "base_color": "--base-color", "specular": "--specular", "shininess": "shininess",
+}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -152,6 +162,23 @@ class CompareSettings:
             raise InputError(f"unknown disp_normals {self.disp_normals!r}: use relief or geometric")
         if self.scheme not in ("midpoint", "loop"):
             raise InputError(f"unknown subdivision scheme {self.scheme!r}: use midpoint or loop")
+        # every range is checked here, when the settings are made, so that a bad option fails before
+        # anything is loaded or rendered (the metrics and the renderer check them again, too late for that)
+        if not 0.0 < self.fov < 180.0:
+            raise InputError(f"fov is the vertical field of view in degrees, in (0, 180); got {self.fov:g}")
+        for name in ("ambient", "light_intensity"):
+            if getattr(self, name) < 0:
+                raise InputError(f"{name} must be >= 0, got {getattr(self, name):g}")
+        if not 0.0 < self.grazing_angle < 90.0:
+            raise InputError(f"grazing_angle must be in (0, 90) degrees, got {self.grazing_angle:g}")
+        for name, what in (("terminator_band", "a whole number of pixels in 0..64"),
+                           ("angle_bins", "a whole number in 1..90"),
+                           ("key_light", "a light index, a whole number >= 0")):
+            v = getattr(self, name)
+            lo, hi = {"terminator_band": (0, 64), "angle_bins": (1, 90)}.get(name, (0, math.inf))
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi or int(v) != v:
+                raise InputError(f"{name} must be {what}, got {v!r}")
+            object.__setattr__(self, name, int(v))
 
     @property
     def view_angle(self) -> float:
@@ -199,6 +226,103 @@ class Surfaces:
     height: object = None
     normal_map: object = None
     disp_normals: str = "smooth"  # 'mesh': shade disp with its corner_normals (relief normals)
+
+
+def scene_file_up(path) -> tuple[float, float, float]:
+    """The ``up`` of a scene file (default +Z), which :class:`reliefkit.render.Scene` does not keep.
+
+    Called after :func:`reliefkit.render.load_scene` has read (and validated) the same file.
+    """
+    import json
+    import tomllib
+    from pathlib import Path
+
+    path = Path(path)
+    text = path.read_text(encoding="utf-8")
+    d = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
+    up = np.asarray(d.get("up", (0.0, 0.0, 1.0)), dtype=np.float64)
+    return tuple(float(x) for x in up / np.linalg.norm(up))
+
+
+def _centre(mesh: Mesh) -> np.ndarray:
+    """The point a point light circles when a sweep moves it: LOW's bounding-box centre (fixed over a sweep)."""
+    return mesh.bounds().mean(axis=0)
+
+
+def _light_angles(light, up, centre) -> tuple[float, float]:
+    """(azimuth, elevation) of a light about ``up``: its direction, or a point light's position seen from ``centre``."""
+    from ..render import angles_from_direction
+
+    d = light.direction_to_light if hasattr(light, "direction_to_light") else np.subtract(light.position, centre)
+    if np.linalg.norm(d) == 0:
+        raise InputError("the key point light sits at the centre of the mesh: move it out of the object")
+    return angles_from_direction(d, up=up)
+
+
+def moved_light(light, azimuth: float, elevation: float, *, up, centre):
+    """``light`` moved to (azimuth, elevation) about ``up``, keeping its intensity, colour and shadows.
+
+    A directional light turns; a point light moves on its sphere around ``centre``
+    (same distance, so the same irradiance at the centre).
+    """
+    from ..render import direction_from_angles
+
+    d = direction_from_angles(azimuth, elevation, up=up)
+    if hasattr(light, "direction_to_light"):
+        return dataclasses.replace(light, direction_to_light=tuple(d))
+    r = float(np.linalg.norm(np.subtract(light.position, centre)))
+    return dataclasses.replace(light, position=tuple(np.asarray(centre) + r * d))
+
+
+def settings_from_scene(settings: CompareSettings, scene, low: Mesh, *, up=None) -> CompareSettings:
+    """``settings`` with what the scene template decides, so that ``metrics.json`` records what was used.
+
+    Parameters
+    ----------
+    settings : CompareSettings
+    scene : Scene
+        The template.
+    low : Mesh
+        The coarse mesh (a point light's angles are seen from its centre).
+    up : tuple of 3 floats, optional
+        The template's up (its file's ``up``); default ``settings.up``.
+
+    Returns
+    -------
+    CompareSettings
+        Render size, fov, camera and key-light angles, key-light intensity,
+        ambient, up, ground and material from the template.
+
+    Raises
+    ------
+    InputError
+        A template without lights, or ``key_light`` out of its range.
+    """
+    from ..render import angles_from_direction
+
+    if not scene.lights:
+        raise InputError("the scene template has no [[lights]]: add one (e.g. type = 'directional', azimuth = 30, "
+                         "elevation = 45); compare measures the shadows and shading of a key light")
+    if settings.key_light >= len(scene.lights):
+        raise InputError(f"key_light {settings.key_light} is out of range: the scene has {len(scene.lights)} "
+                         f"light(s), use 0..{len(scene.lights) - 1}")
+    up = settings.up if up is None else tuple(up)
+    cam, key = scene.camera, scene.lights[settings.key_light]
+    mat = _template_material(scene) or _material(None, settings)
+    cam_az, cam_el = angles_from_direction(np.subtract(cam.eye, cam.target), up=up)
+    light_az, light_el = _light_angles(key, up, _centre(low))
+    changes = dict(up=up, width=cam.width, height_px=cam.height, fov=cam.fov, camera_azimuth=cam_az,
+                   camera_elevation=cam_el, light_azimuth=light_az, light_elevation=light_el,
+                   light_intensity=key.intensity, ambient=float(scene.ambient), ground=scene.ground is not None,
+                   specular=float(mat.specular), shininess=float(mat.shininess))
+    if isinstance(mat.base_color, (tuple, list)):
+        changes["base_color"] = tuple(mat.base_color)  # a textured albedo keeps the default as a placeholder
+    return dataclasses.replace(settings, **changes)
+
+
+def _template_material(scene):
+    """The template's material (its first object's), or None: no template, or one without objects."""
+    return scene.objects[0].material if scene is not None and scene.objects else None
 
 
 def _material(template, settings: CompareSettings, **shading):
@@ -256,14 +380,16 @@ def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, k
         height = scene.camera.height if scene is not None else settings.height_px
         camera = frame_object(bounds, azimuth=settings.camera_azimuth, elevation=settings.camera_elevation,
                               fov=fov, width=width, height=height, margin=settings.margin, up=tuple(up))
-    key = DirectionalLight.from_angles(settings.light_azimuth, settings.light_elevation, up=tuple(up),
-                                       intensity=settings.light_intensity)
     if scene is not None and scene.lights:
         lights = list(scene.lights)
         if not keep_lights:
-            lights[settings.key_light] = key
+            # a sweep moves the template's own key light: its kind, intensity and colour stay
+            lights[settings.key_light] = moved_light(lights[settings.key_light], settings.light_azimuth,
+                                                     settings.light_elevation, up=tuple(up),
+                                                     centre=_centre(surfaces.low))
     else:
-        lights = [key]
+        lights = [DirectionalLight.from_angles(settings.light_azimuth, settings.light_elevation, up=tuple(up),
+                                               intensity=settings.light_intensity)]
     if not 0 <= settings.key_light < len(lights):
         raise InputError(f"key_light {settings.key_light} is out of range: the scene has {len(lights)} light(s)")
     ground = None
@@ -273,7 +399,7 @@ def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, k
         placed = GroundPlane(normal=tuple(up)).placed(bounds)
         # a hair below the lowest point, so a flat object never z-fights with the ground
         ground = dataclasses.replace(placed, height=placed.height - 0.005 * float(np.linalg.norm(bounds[1] - bounds[0])))
-    template = scene.objects[0].material if scene is not None else None
+    template = _template_material(scene)
     if surfaces.normal_map is not None:
         bump_mat = _material(template, settings, shading="normal_map", normal_map=surfaces.normal_map,
                              normal_map_y=settings.normal_map_y, terminator_fix=terminator_fix)

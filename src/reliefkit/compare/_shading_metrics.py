@@ -35,7 +35,9 @@ def leaked_energy(luma_b: np.ndarray, luma_d: np.ndarray, mask: np.ndarray, obj_
     return _ratio(excess, luma_d[obj_d].sum(dtype=np.float64))
 
 
-@register_metric("self_shadow")
+@register_metric("self_shadow", keys=(
+    "pixels", "rate", "radiance_rmse", "luminance_excess", "energy_share",
+))
 @per_light
 def self_shadow_metric(ctx: MetricContext) -> dict:
     """Pixels D's geometry shadows (facing the key light) that B lights (N'.L > 0, unoccluded).
@@ -55,7 +57,10 @@ def self_shadow_metric(ctx: MetricContext) -> dict:
     }
 
 
-@register_metric("averted")
+@register_metric("averted", keys=(
+    "pixels", "rate", "coarse_pixels", "coarse_rate", "coarse_lit_pixels", "true_pixels", "true_rate",
+    "leaked_energy", "max_beyond_terminator_deg", "leaked_energy_unfixed", "fix_removed_share",
+))
 @per_light
 def averted_metric(ctx: MetricContext) -> dict:
     """Bump normals facing the key light where the coarse or the true normal faces away.

@@ -175,8 +175,13 @@ class Envelope:
     threshold : float
     values : tuple of tuple of float
         ``values[i][j]`` = the metric at angle i and ratio j (None if missing).
+        When the sweep has further axes (e.g. ``light_azimuth`` besides
+        ``amplitude`` and ``view_angle``), the worst case: the largest value
+        over all their points.
     valid : tuple of tuple of bool
-        ``values <= threshold``.
+        ``values <= threshold``: valid at every point of the other axes.
+    reduced_over : tuple of str
+        The other swept axes that ``values`` is the worst case over (empty for two axes).
     """
 
     ratio: tuple[float, ...]
@@ -186,11 +191,13 @@ class Envelope:
     threshold: float
     values: tuple[tuple[float | None, ...], ...]
     valid: tuple[tuple[bool, ...], ...]
+    reduced_over: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
         return {"ratio": list(self.ratio), "angle_name": self.angle_name, "angles": list(self.angles),
                 "metric": self.metric, "threshold": self.threshold,
-                "values": [list(r) for r in self.values], "valid": [list(r) for r in self.valid]}
+                "values": [list(r) for r in self.values], "valid": [list(r) for r in self.valid],
+                "reduced_over": list(self.reduced_over)}
 
 
 def metric_value(record: dict, metric: str) -> float | None:
@@ -227,7 +234,9 @@ def validity_envelope(
     Returns
     -------
     Envelope or None
-        None unless the records sweep ``amplitude`` and an angle.
+        None unless the records sweep ``amplitude`` and an angle. The first
+        angle axis of :data:`ENVELOPE_ANGLES` that is swept gives the rows; any
+        other swept axis is reduced to its worst case (see :class:`Envelope`).
     """
     if not records:
         return None
@@ -237,13 +246,17 @@ def validity_envelope(
         return None
     amps = sorted({r["params"]["sweep"]["amplitude"] for r in records})
     angles = sorted({r["params"]["sweep"][angle_name] for r in records})
-    grid: dict[tuple[float, float], float | None] = {}
+    others = tuple(k for k in swept if k not in ("amplitude", angle_name))
+    # several records share an (angle, amplitude) cell when more axes are swept: the cell keeps the
+    # worst (largest) error over them, so "valid" means valid wherever those axes are
+    cells: dict[tuple[float, float], list[float]] = {}
     for r in records:
         s = r["params"]["sweep"]
-        grid[(s[angle_name], s["amplitude"])] = metric_value(r, metric)
-    values = tuple(tuple(grid.get((a, m)) for m in amps) for a in angles)
+        v = metric_value(r, metric)
+        cells.setdefault((s[angle_name], s["amplitude"]), []).extend(() if v is None else (v,))
+    values = tuple(tuple(max(cells[(a, m)]) if cells.get((a, m)) else None for m in amps) for a in angles)
     valid = tuple(tuple(v is not None and v <= threshold for v in row) for row in values)
     ratio = tuple(m * peak_to_peak / wavelength if math.isfinite(wavelength) and wavelength > 0 else 0.0
                   for m in amps)
     return Envelope(ratio=ratio, angle_name=angle_name, angles=tuple(angles), metric=metric,
-                    threshold=float(threshold), values=values, valid=valid)
+                    threshold=float(threshold), values=values, valid=valid, reduced_over=others)

@@ -161,7 +161,12 @@ def _jump_ratio(bump: float, disp: float) -> float:
     return _ratio(bump, disp, empty=1.0 if bump == 0 else float("inf"))
 
 
-@register_metric("terminator")
+@register_metric("terminator", keys=(
+    "step_bump", "step_disp", "ratio_step", "jump_max_bump", "jump_max_disp", "ratio_max",
+    "jump_p95_bump", "jump_p95_disp", "ratio_p95", "band_pixels", "band_width_px", "step_fixed",
+    "ratio_step_fixed", "jump_max_fixed", "ratio_max_fixed", "jump_p95_fixed", "ratio_p95_fixed",
+    "fix_reduction_step", "fix_reduction_max", "fix_reduction_p95",
+))
 @per_light
 def terminator_metric(ctx: MetricContext) -> dict:
     """Luminance jump across the key light's coarse terminator, bump path against displacement.
