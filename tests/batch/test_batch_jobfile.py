@@ -67,7 +67,7 @@ def test_load_jobfile_int_accepted_for_float(tmp_path, toy_type, toy_assets):
          ["job 1 ('t'): key 'repeat': expected an integer, got 'two' (str)"]),
         ('[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\nrepeat = true\n', ["key 'repeat': expected an integer, got True (bool)"]),
         ('[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\nmode = "lower"\n', ["key 'mode': expected one of 'copy', 'upper'"]),
-        ('[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\ntags = [1]\n', ["key 'tags': expected a list of a string"]),
+        ('[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\ntags = [1]\n', ["key 'tags': expected a list of strings"]),
         ('[[jobs]]\ntype = "toy"\nsrc = "assets/*.png"\n', ["job 1: key 'src': the glob 'assets/*.png' matches no file"]),
         ('[[jobs]]\ntype = "toy"\nsrc = "assets/nope.txt"\n', ["job 1: key 'src': file not found"]),
         ('[[jobs]]\ntype = "toy"\n', ["job 1: missing key 'src'"]),
@@ -190,3 +190,58 @@ def test_plan_jobs_stage_settings_checked_before_running(tmp_path, real_assets, 
     with pytest.raises(JobFileError) as info:
         plan_jobs({"jobs": [{**paths[job["type"]], **job}]}, base=tmp_path, output=tmp_path / "out")
     assert info.value.problems[0].startswith(fragment)
+
+
+def test_typed_defaults_are_checked_without_a_job_of_that_type(tmp_path, toy_type, toy_rows_type, toy_assets):
+    with pytest.raises(JobFileError) as info:
+        load_jobs(tmp_path, '[defaults.toy]\nmood = "x"\nrepeat = "two"\n'
+                            '[[jobs]]\ntype = "toy-rows"\nsrc = "assets/a.txt"\n')
+    assert len(info.value.problems) == 2, info.value.problems
+    assert "defaults.toy: unknown key 'mood' (toy takes" in info.value.problems[0]
+    assert "defaults.toy key 'repeat': expected an integer, got 'two' (str)" in info.value.problems[1]
+
+
+def test_list_types_are_named_in_the_plural():
+    from reliefkit.batch._registry import describe_type
+
+    assert describe_type(int | tuple[int, ...]) == "an integer or a list of integers"
+    assert describe_type(tuple[str, ...]) == "a list of strings"
+    assert describe_type(list[float]) == "a list of numbers"
+
+
+@pytest.mark.parametrize(
+    ("outdir", "fragment"),
+    [
+        (".", "is or holds the batch output folder"),
+        ("..", "is or holds the batch output folder"),
+        ("{output}/a", "overlaps job 'a''s output"),
+        ("a/out.txt/inner", "overlaps job 'a''s output"),
+    ],
+)
+def test_folder_output_overlapping_the_batch_or_another_job_is_a_problem(tmp_path, toy_type, toy_rows_type,
+                                                                          toy_assets, outdir, fragment):
+    with pytest.raises(JobFileError) as info:
+        load_jobs(tmp_path, 'output = "out"\n'
+                            '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "assets/a.txt"\n'
+                            f'[[jobs]]\ntype = "toy-rows"\nname = "r"\nsrc = "assets/b.txt"\noutdir = "{outdir}"\n')
+    # ('..' also holds job r's own input, a problem of its own)
+    named = [p for p in info.value.problems if p.startswith("job 'r': key 'outdir'")]
+    assert len(named) == 1 and fragment in named[0], info.value.problems
+
+
+def test_nested_folder_outputs_of_two_jobs_are_named_once(tmp_path, toy_rows_type, toy_assets):
+    with pytest.raises(JobFileError) as info:
+        load_jobs(tmp_path, '[[jobs]]\ntype = "toy-rows"\nname = "r"\nsrc = "assets/a.txt"\n'
+                            '[[jobs]]\ntype = "toy-rows"\nname = "s"\nsrc = "assets/b.txt"\noutdir = "r/s"\n')
+    assert len(info.value.problems) == 1, info.value.problems
+    assert "overlaps job 's''s output" in info.value.problems[0]
+
+
+def test_output_folder_that_is_an_existing_file_is_a_problem(tmp_path, toy_type, toy_assets):
+    taken = tmp_path / "taken.png"
+    taken.write_bytes(b"not a folder")
+    with pytest.raises(InputError, match="the output folder .*taken.png is an existing file"):
+        load_jobs(tmp_path, '[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\n', output=taken)
+    with pytest.raises(JobFileError, match="the output folder .*taken.png is an existing file"):
+        load_jobs(tmp_path, 'output = "taken.png"\n[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\n')
+    assert taken.read_bytes() == b"not a folder"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import tomllib
 from typing import Any, Literal
 
 import pytest
@@ -74,3 +75,32 @@ def test_register_job_rejects_unknown_output_parameter():
 
     with pytest.raises(InputError, match=r"\['dest'\] are not parameters"):
         register_job("bad-test-type", stage, outputs={"dest": "{name}/x.txt"})
+
+
+@pytest.mark.parametrize(
+    ("keys", "fragment"),
+    [
+        ('height = "{brick}"\nsweep = ["amplitude=0:1"]\n', "sweep"),
+        ('height = "{brick}"\nmetrics = ["imagee"]\n', "unknown metric 'imagee'"),
+        ('height = "{brick}"\nenvelope_metric = "image.nope"\n', "unknown metric key 'image.nope'"),
+        ('scale = 0.01\n', "the bump path needs a height map (height = MAP) or a normal map"),
+        ('normal_map = "{brick}"\n', "the displacement path needs a height map (height = MAP) or a displaced mesh"),
+    ],
+)
+def test_compare_jobs_are_checked_by_compares_own_checks_at_plan_time(tmp_path, spot_path, real_assets, keys, fragment):
+    from reliefkit.batch import JobFileError, plan_jobs
+
+    text = f'[[jobs]]\ntype = "compare"\nname = "c"\nlow = "{spot_path}"\n' + keys.replace("{brick}", str(real_assets["brick"]))
+    with pytest.raises(JobFileError) as info:
+        plan_jobs(tomllib.loads(text), base=tmp_path, output=tmp_path / "out")
+    assert len(info.value.problems) == 1 and fragment in info.value.problems[0], info.value.problems
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_good_compare_job_passes_the_plan_time_checks(tmp_path, spot_path, real_assets):
+    from reliefkit.batch import plan_jobs
+
+    text = (f'[[jobs]]\ntype = "compare"\nname = "c"\nlow = "{spot_path}"\nheight = "{real_assets["brick"]}"\n'
+            'sweep = ["amplitude=0:0.02:3"]\nmetrics = ["image"]\nenvelope_metric = "image.flip_mean"\n')
+    (job,) = plan_jobs(tomllib.loads(text), base=tmp_path, output=tmp_path / "out").jobs
+    assert job.args["sweep"] == ("amplitude=0:0.02:3",)

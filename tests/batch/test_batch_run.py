@@ -5,11 +5,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
 
 import pytest
 from _batch_outputs import load_jobs, temporaries  # tests/batch is on sys.path (conftest.py)
 
 from reliefkit.batch import Manifest, plan_jobs, run_batch
+from reliefkit.batch._manifest import collect_outputs
+from reliefkit.errors import InputError
 
 JOBS = """
 [defaults.toy]
@@ -192,3 +195,62 @@ def test_run_batch_unreadable_manifest_reruns_everything(plan):
     assert _statuses(batch) == {"a": "done", "b": "done", "c": "done"}
     assert batch.notes == ("manifest.json was unreadable; every job was rerun",)
     assert sorted(Manifest(plan.output).entries) == ["a", "b", "c"]
+
+
+def test_run_batch_refuses_to_overwrite_a_user_file_another_job_reads(tmp_path, toy_type, toy_assets):
+    # job 'b' writes ../user.txt, the very file job 'a' reads: the plan would run b first and replace it
+    user = tmp_path / "user.txt"
+    user.write_text("the user's own text\n")
+    plan = load_jobs(tmp_path, 'output = "out"\n'
+                     '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "user.txt"\n'
+                     '[[jobs]]\ntype = "toy"\nname = "b"\nsrc = "assets/b.txt"\nout = "../user.txt"\n')
+    assert plan.jobs[0].after == ("b",)
+    with pytest.raises(InputError, match=r"job 'a' reads .*user\.txt.*job 'b' would overwrite"):
+        run_batch(plan, processes=1)
+    assert user.read_text() == "the user's own text\n"
+    assert not plan.output.exists()
+
+
+def test_run_batch_reads_a_file_it_wrote_itself_on_rerun(tmp_path, toy_type, toy_assets):
+    # the same chain where the batch wrote the file (it is in the manifest as b's): no refusal
+    plan = load_jobs(tmp_path, 'output = "out"\n'
+                     '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "{output}/b/out.txt"\n'
+                     '[[jobs]]\ntype = "toy"\nname = "b"\nsrc = "assets/b.txt"\n')
+    assert _statuses(run_batch(plan, processes=1)) == {"a": "done", "b": "done"}
+    assert _statuses(run_batch(plan, processes=1)) == {"a": "skipped", "b": "skipped"}
+
+
+def test_collect_outputs_never_claims_the_batch_files_or_other_jobs_outputs(tmp_path, toy_type, toy_rows_type, toy_assets):
+    plan = load_jobs(tmp_path, 'output = "out"\n'
+                     '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "assets/a.txt"\n'
+                     '[[jobs]]\ntype = "toy-rows"\nname = "r"\nsrc = "assets/b.txt"\n')
+    run_batch(plan, processes=1)
+    manifest = Manifest(plan.output)
+    # a folder output at the batch folder (which plan_jobs refuses) still must not claim what is there
+    rows = dataclasses.replace(plan.jobs[1], outputs={"outdir": str(plan.output)})
+    files = collect_outputs(rows, {"outputs": [str(plan.output / "a" / "out.txt")]},
+                            exclude=manifest.not_outputs_of("r", "batch.json"))
+    assert files == [str(plan.output / "r" / "rows.txt")]
+
+
+@pytest.mark.parametrize(
+    ("options", "fragment"),
+    [
+        ({"processes": 2, "workers": 2}, "give either processes (a local pool, -j) or a Dask cluster"),
+        ({"processes": 2, "scheduler": "tcp://127.0.0.1:8786"}, "give either processes"),
+        ({"scheduler": "nonsense"}, "scheduler address 'nonsense' is not of the form tcp://HOST:PORT"),
+        ({"scheduler": "tcp://127.0.0.1"}, "is not of the form tcp://HOST:PORT"),
+        ({"scheduler": "tcp://127.0.0.1:99999"}, "is not of the form tcp://HOST:PORT"),
+    ],
+)
+def test_run_batch_refuses_bad_executor_options_before_anything(plan, options, fragment):
+    with pytest.raises(InputError, match=re.escape(fragment)):
+        run_batch(plan, **options)
+    assert not plan.output.exists()
+
+
+def test_check_scheduler_address_takes_host_and_port_forms():
+    from reliefkit.batch._run import check_scheduler_address
+
+    for address in ("tcp://127.0.0.1:8786", "tcp://scheduler.local:1", "tcp://[::1]:8786"):
+        check_scheduler_address(address)

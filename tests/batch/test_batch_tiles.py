@@ -10,6 +10,7 @@ must give exactly the untiled ``rows.txt`` (tests/batch/_batch_toy_jobs.py).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -218,5 +219,7 @@ def test_get_job_type_bake_is_tiled_by_the_bake_api():
     tiling = get_job_type("bake").tiling
     assert (tiling.split, tiling.tile, tiling.stitch) == (
         reliefkit.bake.tile_rows, reliefkit.bake.bake_tile_files, reliefkit.bake.stitch_tiles)
-    assert tiling.size_default == reliefkit.bake.BakeSettings().size  # whatever bake makes its default
+    # the field's default, whatever bake makes it (BakeSettings normalises an instance's size to (h, w))
+    default = next(f.default for f in dataclasses.fields(reliefkit.bake.BakeSettings) if f.name == "size")
+    assert tiling.size_default == default
     assert {"tiles", "tile_rows"} <= set(get_job_type("bake").options)

@@ -197,3 +197,40 @@ level = 1
     assert float(normal[..., 0].std()) > 0.01
     main(["batch", str(jobfile)])
     assert set(_statuses(out).values()) == {"skipped"}
+
+
+@pytest.mark.parametrize(
+    ("options", "fragment"),
+    [
+        (["-o", "{brick}"], "is an existing file; choose a folder"),
+        (["--scheduler", "nonsense", "--force"], "scheduler address 'nonsense' is not of the form tcp://HOST:PORT"),
+        (["--workers", "2", "-j", "2"], "give either processes (a local pool, -j) or a Dask cluster"),
+    ],
+)
+def test_batch_bad_options_are_one_line_and_write_nothing(jobfile, relief, one_error_line, options, fragment):
+    brick = jobfile.parent / "brick.png"
+    before = brick.read_bytes()
+    code, err = relief(["batch", str(jobfile), *(o.replace("{brick}", str(brick)) for o in options)])
+    assert code == 2
+    one_error_line(err, fragment)
+    assert not (jobfile.parent / "out").exists()
+    assert brick.read_bytes() == before
+
+
+def test_batch_refuses_to_replace_the_users_mesh_another_job_reads(tmp_path, spot_path, relief, one_error_line):
+    # job 'b' writes spot.obj beside the job file, the very mesh job 'a' displaces
+    import shutil
+
+    shutil.copy(spot_path, tmp_path / "spot.obj")
+    shutil.copy(spot_path, tmp_path / "spot_keep.obj")
+    before = (tmp_path / "spot.obj").read_bytes()
+    (tmp_path / "jobs.toml").write_text(
+        'output = "out"\n[defaults]\nsolid = "noise"\nlevel = 0\n'
+        '[[jobs]]\ntype = "displace"\nname = "a"\nlow = "spot.obj"\n'
+        f'[[jobs]]\ntype = "displace"\nname = "b"\nlow = "spot_keep.obj"\nout = "{tmp_path / "spot.obj"}"\n')
+    code, err = relief(["batch", str(tmp_path / "jobs.toml")])
+    assert code == 2
+    one_error_line(err, "job 'a' reads")
+    assert "job 'b' would overwrite" in err and "spot.obj" in err
+    assert (tmp_path / "spot.obj").read_bytes() == before
+    assert not (tmp_path / "out").exists()

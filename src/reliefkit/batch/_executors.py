@@ -195,7 +195,7 @@ class DaskExecutor:
         if scheduler is not None:
             try:
                 self._client = Client(scheduler, timeout="10s", set_as_default=False)
-            except (OSError, TimeoutError) as exc:
+            except (OSError, TimeoutError, ValueError) as exc:  # unreachable, refused, or a bad address
                 raise InputError(f"cannot reach the Dask scheduler at {scheduler} ({exc}); check --scheduler tcp://HOST:PORT") from None
             self.description = f"Dask scheduler {scheduler}"
         else:

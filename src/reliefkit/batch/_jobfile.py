@@ -193,6 +193,9 @@ def load_jobfile(path: str | os.PathLike, *, output: str | os.PathLike | None = 
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise JobFileError(str(path), [f"not valid TOML: {exc}"]) from None
     base = path.resolve().parent
+    if output is not None and Path(output).exists() and not Path(output).is_dir():
+        # the caller's choice, not the file's: one line, not a list of job-file problems
+        raise InputError(f"the output folder {output} is an existing file; choose a folder (relief batch -o DIR)")
     if output is None:
         out = spec.get("output", f"{path.stem}-out")
         output = base / out if isinstance(out, str) else base / f"{path.stem}-out"
@@ -240,6 +243,12 @@ def plan_jobs(spec: Mapping[str, Any], *, base: str | os.PathLike, output: str |
         jobs.extend(_expand(entry, index, defaults, typed_defaults, used_defaults, base, output, problems, missing))
     for key in sorted(set(defaults) - used_defaults):
         problems.append(f"defaults: unknown key {key!r}: no job type in this file takes it")
+    # a [defaults.TYPE] table is checked by its jobs; one with no job of its type must not pass unread
+    kinds = {e.get("type") for e in entries}
+    for kind in sorted(set(typed_defaults) - kinds):
+        _check_typed_defaults(kind, typed_defaults[kind], problems)
+    if output.exists() and not output.is_dir():
+        problems.append(f"top level: the output folder {output} is an existing file; choose a folder (relief batch -o DIR)")
 
     seen_names: dict[str, int] = {}
     seen_outputs: dict[str, str] = {}
@@ -251,6 +260,7 @@ def plan_jobs(spec: Mapping[str, Any], *, base: str | os.PathLike, output: str |
             if value in seen_outputs and seen_outputs[value] != job.name:
                 problems.append(f"job {job.name!r}: its output {value} is also job {seen_outputs[value]!r}'s; give one of them another output")
             seen_outputs[value] = job.name
+    problems.extend(_folder_clashes(jobs, output))
     # an input another job writes is a dependency, and need not exist yet; any other must
     outputs_index = OutputIndex(jobs)
     for label, key, path in missing:
@@ -262,6 +272,59 @@ def plan_jobs(spec: Mapping[str, Any], *, base: str | os.PathLike, output: str |
         # a bad [defaults.TYPE] key is found once per job of that type: say it once
         raise JobFileError(source, list(dict.fromkeys(problems)))
     return BatchPlan(output=output, jobs=tuple(jobs), source=source)
+
+
+def _check_typed_defaults(kind: str, table: dict[str, Any], problems: list[str]) -> None:
+    """Check the keys and value types of ``[defaults.KIND]`` against job type ``kind``'s options."""
+    try:
+        job_type = get_job_type(kind)
+    except InputError as exc:
+        problems.append(f"defaults.{kind}: {exc}")
+        return
+    alias = job_type.aliases
+    takes = ", ".join([*job_type.options, *alias])
+    for key, value in table.items():
+        param = alias.get(key, key)
+        if param not in job_type.options:
+            problems.append(f"defaults.{kind}: unknown key {key!r} ({kind} takes {takes})")
+        elif not check_value(value, job_type.options[param])[0]:
+            problems.append(f"defaults.{kind} key {key!r}: expected {describe_type(job_type.options[param])}, "
+                            f"got {_show(value)}")
+
+
+def _folder_clashes(jobs: list[Job], output: Path) -> list[str]:
+    """Problems of folder outputs that would claim files their job does not write.
+
+    Every file in a job's output folder counts as its output (see
+    `collect_outputs`), so that folder must not be the batch folder (which
+    holds manifest.json, batch.json and every job's outputs), contain it, or
+    overlap another job's output (equal it, hold it or lie inside it).
+    """
+    problems: list[str] = []
+    reported: set[frozenset[str]] = set()
+    outputs = [(job, param, Path(path)) for job in jobs for param, path in job.outputs.items()]
+    for job in jobs:
+        job_type = get_job_type(job.type)
+        for param, path in job.outputs.items():
+            if not job_type.is_folder_output(param):
+                continue
+            folder = Path(path)
+            if folder == output or folder in output.parents:
+                problems.append(f"job {job.name!r}: key {param!r}: the output folder {folder} is or holds the batch "
+                                f"output folder {output}, so it would claim every job's files; use a subfolder "
+                                f"(the default is \"{{name}}\")")
+                continue
+            for other, other_param, other_path in outputs:
+                # the same path twice is the duplicate-output problem, named already; a pair of
+                # nested folders is named once
+                if other is job or other_path == folder or frozenset((job.name, other.name)) in reported:
+                    continue
+                if folder in other_path.parents or other_path in folder.parents:
+                    reported.add(frozenset((job.name, other.name)))
+                    problems.append(f"job {job.name!r}: key {param!r}: the output folder {folder} overlaps job "
+                                    f"{other.name!r}'s output {other_path} (key {other_param!r}); give each job "
+                                    "its own folder")
+    return problems
 
 
 def _split_defaults(defaults: Any, problems: list[str]) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -143,6 +144,15 @@ class Manifest:
         }
         self.save()
 
+    def not_outputs_of(self, name: str, *others: str) -> set[str]:
+        """Absolute paths no output of job ``name`` can be: the manifest, ``others`` (file names in the
+        output folder, e.g. batch.json) and every other job's recorded outputs."""
+        paths = {str(self.path), *(str(self.folder / o) for o in others)}
+        for other in self.entries:
+            if other != name:
+                paths.update(self.outputs_of(other))
+        return paths
+
     def forget(self, name: str) -> None:
         """Drop job ``name`` (it is about to be redone); write the manifest."""
         if self.entries.pop(name, None) is not None:
@@ -154,10 +164,25 @@ class Manifest:
         atomic_write_text(self.path, text + "\n")
 
 
-def collect_outputs(job: Job, summary: Any) -> list[str]:
-    """The files job ``job`` wrote: its file outputs, the files in its folder
-    outputs (less temporaries of interrupted writes) and any existing path the
-    stage's summary lists under ``outputs``."""
+def collect_outputs(job: Job, summary: Any, *, exclude: Iterable[str] = ()) -> list[str]:
+    """The files job ``job`` wrote.
+
+    Parameters
+    ----------
+    job : Job
+        The job that just finished.
+    summary : object
+        Its stage's summary; existing paths it lists under ``outputs`` count.
+    exclude : iterable of str
+        Absolute paths that are never this job's: the batch's own files
+        (manifest.json, batch.json) and other jobs' recorded outputs.
+
+    Returns
+    -------
+    list of str
+        Its file outputs, the files in its folder outputs (less temporaries of
+        interrupted writes) and the summary's, less ``exclude``; sorted.
+    """
     job_type = get_job_type(job.type)
     files: set[str] = set()
     for param, path in job.outputs.items():
@@ -172,7 +197,8 @@ def collect_outputs(job: Job, summary: Any) -> list[str]:
     for item in _flatten(listed):
         if isinstance(item, str) and os.path.isfile(item):
             files.add(os.path.abspath(item))
-    return sorted(files)
+    # a stage's summary or a folder output can name files the job did not write
+    return sorted(files - {os.path.abspath(p) for p in exclude})
 
 
 def remove_temporaries(job: Job) -> list[str]:

@@ -68,6 +68,10 @@ class JobType:
         How a job of this type splits into tile tasks and a stitch task
         (``tiles`` / ``tile_rows`` options, see `reliefkit.batch._tiles`);
         None: it cannot be split.
+    precheck : callable or None
+        ``precheck(options)`` raises `InputError` for options the stage would
+        refuse that `settings` does not check (run by `check`, at plan time;
+        it must not load meshes or images).
     """
 
     name: str
@@ -79,6 +83,7 @@ class JobType:
     aliases: dict[str, str] = field(default_factory=dict)
     settings: type | None = None
     tiling: Tiling | None = None
+    precheck: Callable[[Mapping[str, Any]], None] | None = None
 
     def __post_init__(self) -> None:
         unknown = (set(self.outputs) | set(self.inputs)) - set(self.options)
@@ -112,12 +117,14 @@ class JobType:
         return _qualname(self.func)
 
     def check(self, options: Mapping[str, Any]) -> None:
-        """Build `settings` from the options that are its fields; raises `InputError` as it does."""
-        if self.settings is None:
-            return
-        names = {f.name for f in dataclasses.fields(self.settings) if f.init}
+        """Build `settings` from the options that are its fields, then run `precheck`; raises
+        `InputError` as they do."""
         try:
-            self.settings(**{k: v for k, v in options.items() if k in names})
+            if self.settings is not None:
+                names = {f.name for f in dataclasses.fields(self.settings) if f.init}
+                self.settings(**{k: v for k, v in options.items() if k in names})
+            if self.precheck is not None:
+                self.precheck(options)
         except (ValueError, TypeError) as exc:  # InputError is a ValueError
             raise InputError(str(exc)) from None
 
@@ -197,6 +204,7 @@ def register_job(
     aliases: Mapping[str, str] | None = None,
     settings: type | None = None,
     tiling: Tiling | None = None,
+    precheck: Callable[[Mapping[str, Any]], None] | None = None,
     strict: bool = True,
 ) -> JobType:
     """Register (or replace) the job type ``name`` running ``func``.
@@ -228,6 +236,9 @@ def register_job(
     tiling : Tiling, optional
         Lets jobs of this type be split into tile tasks and a stitch task;
         adds the options ``tiles`` and ``tile_rows``.
+    precheck : callable, optional
+        ``precheck(options)``: the stage's own checks of options that are not
+        `settings` fields, run at plan time (see `JobType.precheck`).
     strict : bool
         Whether naming an input, alias or optional output that is not a
         parameter is an error (True) or ignored (False, for the built-ins).
@@ -279,7 +290,7 @@ def register_job(
     )
     job_type = JobType(
         name=name, func=func, outputs=outputs, inputs=tuple(inputs), options=options, required=required,
-        aliases=aliases, settings=settings, tiling=tiling,
+        aliases=aliases, settings=settings, tiling=tiling, precheck=precheck,
     )
     _REGISTRY.add(job_type)
     return job_type
@@ -414,9 +425,24 @@ def describe_type(tp: Any) -> str:
     origin = typing.get_origin(tp)
     if origin is not None:
         args = [a for a in typing.get_args(tp) if a is not Ellipsis]
-        inner = describe_type(args[0]) if args else "values"
-        return f"a list of {inner}"
+        return f"a list of {_plural(args[0]) if args else 'values'}"
     return getattr(tp, "__name__", str(tp))
+
+
+def _plural(tp: Any) -> str:
+    """What a list's items must be, in the plural ("integers", "numbers or strings")."""
+    if _is_union(tp):
+        return " or ".join(_plural(a) for a in typing.get_args(tp) if a is not type(None))
+    names = {bool: "true or false values", int: "integers", float: "numbers", str: "strings", Any: "values"}
+    if tp in names:
+        return names[tp]
+    if _is_path_type(tp):
+        return "paths (strings)"
+    if typing.get_origin(tp) is Literal:
+        return "values among " + ", ".join(repr(a) for a in typing.get_args(tp))
+    if typing.get_origin(tp) is not None:
+        return "lists"
+    return f"{getattr(tp, '__name__', str(tp))} values"
 
 
 # the stages, registered by import path so that planning a displace batch does not need bake
@@ -436,4 +462,29 @@ _REGISTRY.add_lazy(
     outputs={"out": "{name}/render.png", "aov_dir": None}, options="quick_scene",
     inputs=("scene_or_mesh", "normal_map", "height_map", "bump_map"), aliases={"scene": "scene_or_mesh", "mesh": "scene_or_mesh"},
 )
-_REGISTRY.add_lazy("compare", "reliefkit.compare", "compare_files", outputs={"outdir": "{name}"}, options="CompareSettings")
+def _check_compare_options(options: Mapping[str, Any]) -> None:
+    """What ``compare_files`` refuses beyond `CompareSettings`, checked with compare's own functions.
+
+    The sweep axes (`parse_sweep`), the metric names (`get_metric`) and the
+    envelope's ``group.key`` (`check_metric_key`) use compare's checks; which
+    maps the two paths need repeats its rule, as compare checks that only
+    while loading the files.
+    """
+    from ..compare import get_metric, parse_sweep
+    from ..compare._registry import check_metric_key
+
+    for axis in options.get("sweep", ()):
+        if isinstance(axis, str):
+            parse_sweep(axis)
+    metrics = options.get("metrics")
+    for name in metrics or ():
+        get_metric(name)
+    check_metric_key(options.get("envelope_metric", "image.flip_mean"), metrics)
+    if options.get("height") is None and options.get("normal_map") is None:
+        raise InputError("the bump path needs a height map (height = MAP) or a normal map (normal_map = MAP)")
+    if options.get("height") is None and options.get("high") is None:
+        raise InputError("the displacement path needs a height map (height = MAP) or a displaced mesh (high = MESH)")
+
+
+_REGISTRY.add_lazy("compare", "reliefkit.compare", "compare_files", outputs={"outdir": "{name}"}, options="CompareSettings",
+                   precheck=_check_compare_options)

@@ -17,6 +17,8 @@ its error naming the prerequisite.
 
 from __future__ import annotations
 
+import os
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -26,6 +28,7 @@ from typing import Any, Literal
 from .._atomic import TEMP_MARK, atomic_write_text
 from .._progress import ProgressCallback, report
 from ..errors import InputError
+from ._depends import OutputIndex
 from ._executors import DaskExecutor, LocalPool, Task, worker_of
 from ._jobfile import BatchPlan, Job
 from ._manifest import Manifest, collect_outputs, file_digest, job_key, remove_temporaries
@@ -38,6 +41,7 @@ __all__ = ["JobResult", "BatchResult", "run_batch"]
 # "pending" appears only in the batch.json of a batch still running (or killed)
 Status = Literal["done", "skipped", "failed", "interrupted", "pending"]
 BATCH_JSON = "batch.json"
+_ADDRESS = re.compile(r"tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>[0-9]{1,5})")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -167,6 +171,11 @@ def run_batch(
     """
     if workers is not None and scheduler is not None:
         raise InputError("give either workers (a local Dask cluster) or scheduler (a running one), not both")
+    if processes is not None and (workers is not None or scheduler is not None):
+        # the pool size means nothing to a Dask cluster: refuse rather than silently drop one
+        raise InputError("give either processes (a local pool, -j) or a Dask cluster (--workers or --scheduler), not both")
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
     for name, value, least in (("processes", processes, 1), ("workers", workers, 1), ("retries", retries, 0)):
         if value is not None and value < least:
             raise InputError(f"{name} must be at least {least}, got {value}")
@@ -177,11 +186,14 @@ def run_batch(
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
     clock = time.perf_counter()
     output = plan.output
+    if output.exists() and not output.is_dir():
+        raise InputError(f"the batch output folder {output} is an existing file; choose a folder")
+    manifest = Manifest(output)
+    _check_user_inputs(plan, manifest)
     output.mkdir(parents=True, exist_ok=True)
     for stem in ("manifest", "batch"):  # left by a batch killed while writing them
         for leftover in output.glob(f".{stem}.*{TEMP_MARK}.json"):
             leftover.unlink(missing_ok=True)
-    manifest = Manifest(output)
     notes = ["manifest.json was unreadable; every job was rerun"] if manifest.was_unreadable else []
 
     results: dict[str, JobResult] = {}
@@ -258,6 +270,40 @@ def run_batch(
     batch = snapshot(description)
     atomic_write_text(output / BATCH_JSON, _dumps(batch.to_dict()))
     return batch
+
+
+def check_scheduler_address(address: str) -> None:
+    """Raise `InputError` unless ``address`` has the form ``tcp://HOST:PORT`` (PORT 1 to 65535).
+
+    Checked before connecting: Dask takes a malformed address for a host name,
+    fails deep inside its comm layer and leaves a client that hangs on close.
+    """
+    match = _ADDRESS.fullmatch(address)
+    if match is None or not 0 < int(match["port"]) < 65536:
+        raise InputError(f"scheduler address {address!r} is not of the form tcp://HOST:PORT "
+                         "(e.g. tcp://127.0.0.1:8786); give the address the Dask scheduler prints")
+
+
+def _check_user_inputs(plan: BatchPlan, manifest: Manifest) -> None:
+    """Refuse a plan whose jobs would overwrite an existing file that another job reads.
+
+    An input at another job's output that exists but that the manifest does not
+    record as that job's output was not written by this batch: it is the user's
+    file, and inputs are never overwritten (CONVENTIONS.md).
+    """
+    index = OutputIndex(plan.jobs)
+    clashes = []
+    for job in plan.jobs:
+        for key, path in job.inputs.items():
+            if not os.path.isfile(path):
+                continue
+            for writer, param, _ in index.writers(path):
+                if writer != job.name and path not in manifest.outputs_of(writer):
+                    clashes.append(f"job {job.name!r} reads {path} (key {key!r}), which job {writer!r} would "
+                                   f"overwrite (key {param!r})")
+    if clashes:
+        raise InputError(f"{'; '.join(dict.fromkeys(clashes))}; that file exists and this batch did not write it, "
+                         "and inputs are never overwritten: give the writing job another output, or move the file")
 
 
 def _settle_ready(
@@ -352,7 +398,7 @@ def _record(job: Job, outcome: dict[str, Any], key: str, manifest: Manifest) -> 
         status = "interrupted" if outcome.get("status") == "interrupted" else "failed"
         return JobResult(status=status, error=str(outcome.get("error", "unknown error")), **common)
     summary = outcome.get("summary")
-    files = collect_outputs(job, summary)
+    files = collect_outputs(job, summary, exclude=manifest.not_outputs_of(job.name, BATCH_JSON))
     if not files:
         where = ", ".join(job.outputs.values())
         return JobResult(status="failed", error=f"the stage returned but wrote no output file in {where}", summary=summary, **common)

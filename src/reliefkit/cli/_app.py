@@ -52,9 +52,34 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(exc.exit_code)
     except Exception as exc:
         # usage errors of the click that typer carries (typer vendors its own copy)
-        if callable(getattr(exc, "show", None)) and hasattr(exc, "exit_code"):
-            exc.show()
-            sys.exit(exc.exit_code)
+        if callable(getattr(exc, "format_message", None)) and hasattr(exc, "exit_code"):
+            if _shows_help(exc):  # `relief` or `relief CMD` alone: the help is the answer
+                exc.show()
+                sys.exit(exc.exit_code)
+            print(f"relief: error: {usage_line(exc)}", file=sys.stderr)
+            sys.exit(2)
         if type(exc).__name__ == "Abort":
             sys.exit(130)
         raise
+
+
+def _shows_help(exc: Exception) -> bool:
+    """Whether ``exc`` is click's "no arguments, so print the help" (no_args_is_help), not a mistake."""
+    return type(exc).__name__ == "NoArgsIsHelpError"
+
+
+def usage_line(exc: Exception) -> str:
+    """One line for a click usage error: its message and where the help is.
+
+    Click prints Usage / Try --help / blank / Error, four lines where the
+    project's rule is one; this keeps its message (which names the option
+    and the bad value) and points at the command's --help.
+    """
+    message = " ".join(exc.format_message().split())  # click's messages may wrap
+    ctx = getattr(exc, "ctx", None)
+    names = []
+    while ctx is not None and ctx.parent is not None:  # the root's name is the script's, not 'relief'
+        names.append(ctx.info_name)
+        ctx = ctx.parent
+    command = " ".join(["relief", *reversed(names)])
+    return f"{message.rstrip('.')} (see {command} --help)"

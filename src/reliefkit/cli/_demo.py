@@ -2,7 +2,10 @@
 
 Spot the cow (shipped, CC0) is displaced by scikit-image's brick photograph, the
 displaced mesh is baked back onto Spot as normal/height/bump maps, both paths are
-rendered under the same light, and ``relief compare`` measures the difference.
+rendered under the same light, and ``relief compare`` measures the difference
+twice: height-map bump shading against displacement over an amplitude sweep
+(``compare/``), and the baked normal map on coarse Spot against the demo's
+displaced mesh (``compare_normal_map/``).
 """
 
 from __future__ import annotations
@@ -12,9 +15,12 @@ from typing import Annotated
 
 import typer
 
+from ..errors import InputError
 from ._progress import console, progress_bar
 
 DATA = Path(__file__).resolve().parent.parent / "data"
+SCALE = 0.06  # displacement of the brick photograph, mesh units (Spot is about 2 units tall)
+_MIN_COMPARE_PX = 7  # CompareSettings' smallest width and height
 
 
 def _say(text: str) -> None:
@@ -34,19 +40,55 @@ def demo_command(
     from ..displace import displace_files
     from ..textures import save_texture
 
+    _check_options(out, level, size, image, quick)
     out.mkdir(parents=True, exist_ok=True)
     low = DATA / "spot.obj"
     height = save_texture(skimage.data.brick(), out / "brick.png")
-    scale = 0.06
     with progress_bar("displace") as cb:
-        s = displace_files(low, out / "spot_displaced.ply", height=height, scale=scale, midlevel=0.5,
+        s = displace_files(low, out / "spot_displaced.ply", height=height, scale=SCALE, midlevel=0.5,
                            scheme="loop", level=level, progress=cb)
     _say(f"displace: spot.obj ({s['faces_in']:,} faces) + brick.png -> {s['outputs'][0]} "
          f"({s['faces_out']:,} faces, max displacement {s['max_displacement']:.4f}, "
          f"watertight {'yes' if s['watertight'] else 'no'}, {s['seconds']['total']:.2f} s)")
     if not quick:
-        _bake_render_compare(out, low, height, scale, size, image)
+        _bake_render_compare(out, low, height, SCALE, size, image)
     _say(f"demo outputs are in {out.resolve()}")
+
+
+def _check_options(out: Path, level: int, size: int, image: int, quick: bool) -> None:
+    """Check every option with the stages' own checks before anything is written.
+
+    Each stage would refuse a bad value only once the stages before it had
+    written their files, leaving a partial demo behind.
+
+    Raises
+    ------
+    InputError
+        ``out`` is an existing file, or a stage refuses ``level``, ``size`` or
+        ``image`` (the comparison renders at ``image // 2`` pixels).
+    """
+    from ..displace import DisplaceSettings
+
+    if out.exists() and not out.is_dir():
+        raise InputError(f"-o {out} is an existing file; the demo writes a folder: give a new or existing folder")
+    try:
+        DisplaceSettings(scale=SCALE, midlevel=0.5, scheme="loop", level=level)
+    except InputError as exc:
+        raise InputError(f"--level: {exc}") from None
+    if quick:  # nothing is baked, rendered or compared
+        return
+    from ..bake import BakeSettings
+    from ..compare import CompareSettings
+
+    try:
+        BakeSettings(size=size)
+    except InputError as exc:
+        raise InputError(f"--size: {exc}") from None
+    try:
+        CompareSettings(width=image // 2, height_px=image // 2)
+    except InputError as exc:
+        raise InputError(f"--image {image}: the comparison renders at half of it, and {exc}; "
+                         f"use --image {2 * _MIN_COMPARE_PX} or more") from None
 
 
 def _bake_render_compare(out: Path, low: Path, height: Path, scale: float, size: int, image: int) -> None:
@@ -76,6 +118,15 @@ def _bake_render_compare(out: Path, low: Path, height: Path, scale: float, size:
                           camera_elevation=15.0, light_azimuth=70.0, light_elevation=35.0, progress=cb)
     _say(f"compare: bump vs displacement report -> {out / 'compare' / 'report.html'} "
          f"({len(c.get('records', []))} sweep points, metrics.json beside it)")
+    with progress_bar("compare the baked map") as cb:
+        # what the demo baked, judged against what it displaced: the normal-mapped coarse Spot
+        # versus the demo's displaced mesh (not a fresh displacement of the height map)
+        n = compare_files(low, out / "compare_normal_map", normal_map=out / "bake" / "normal.png", high=displaced,
+                          up=(0.0, 1.0, 0.0), width=image // 2, height_px=image // 2, camera_azimuth=35.0,
+                          camera_elevation=15.0, light_azimuth=70.0, light_elevation=35.0, progress=cb)
+    flip = (n.get("records") or [{}])[0].get("metrics", {}).get("image", {}).get("flip_mean")
+    _say(f"compare: baked normal map vs displaced mesh -> {out / 'compare_normal_map' / 'report.html'}"
+         + (f" (mean FLIP {flip:.3f})" if isinstance(flip, float) else ""))
 
 
 def register(app: typer.Typer) -> None:

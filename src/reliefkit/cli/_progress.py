@@ -15,12 +15,17 @@ console = Console(stderr=True)
 def progress_bar(description: str) -> Iterator:
     """Yield a callback ``(done, total, label)`` that drives one rich bar.
 
-    The bar appears at the first call, so input checks that fail before any work
-    leave just their one error line on stderr.
+    The bar is drawn only on a terminal: rich cannot redraw a line in a pipe or
+    a log file, where it would print the bar's last state as a stray line (one
+    before every error of a stage that reports progress before it fails). On a
+    terminal it appears at the first call, and a block that raises removes it,
+    so an error is the one line left on stderr.
     """
     state: dict = {}
 
     def callback(done: int, total: int, label: str = "") -> None:
+        if not console.is_terminal:
+            return
         if "bar" not in state:
             bar = Progress(
                 TextColumn("[bold]{task.description}"),
@@ -39,6 +44,10 @@ def progress_bar(description: str) -> Iterator:
 
     try:
         yield callback
+    except BaseException:
+        if "bar" in state:  # erase it: the error line says what happened
+            state["bar"].live.transient = True
+        raise
     finally:
         if "bar" in state:
             state["bar"].stop()

@@ -1,0 +1,51 @@
+"""``relief demo``: every option is checked before anything is written."""
+
+from __future__ import annotations
+
+import pytest
+
+
+@pytest.mark.parametrize(
+    ("options", "fragment"),
+    [
+        (["--size", "0"], "--size: size must be between 8"),
+        (["--level", "11"], "--level: level must be between 0 and 10"),
+        (["--image", "0"], "--image 0: the comparison renders at half of it"),
+        (["--image", "12"], "use --image 14 or more"),
+    ],
+)
+def test_demo_bad_option_writes_nothing(tmp_path, relief, one_error_line, options, fragment):
+    out = tmp_path / "demo"
+    code, err = relief(["demo", "-o", str(out), *options])
+    assert code == 2
+    one_error_line(err, fragment)
+    assert not out.exists()
+
+
+def test_demo_output_that_is_an_existing_file_is_refused(tmp_path, relief, one_error_line):
+    taken = tmp_path / "spot.obj"
+    taken.write_text("v 0 0 0\n")
+    code, err = relief(["demo", "-o", str(taken), "--quick"])
+    assert code == 2
+    one_error_line(err, "is an existing file; the demo writes a folder")
+    assert taken.read_text() == "v 0 0 0\n"
+
+
+def test_demo_quick_does_not_check_the_bake_options(tmp_path, relief):
+    # --quick skips the bake and the comparison, so their options do not matter
+    code, err = relief(["demo", "-o", str(tmp_path / "q"), "--quick", "--level", "0", "--size", "0"])
+    assert code == 0, err
+    assert (tmp_path / "q" / "spot_displaced.ply").is_file()
+
+
+@pytest.mark.slow
+def test_demo_compares_the_baked_normal_map_with_its_displaced_mesh(tmp_path, relief):
+    import json
+
+    out = tmp_path / "demo"
+    code, err = relief(["demo", "-o", str(out), "--level", "1", "--size", "64", "--image", "32"])
+    assert code == 0, err
+    inputs = json.loads((out / "compare_normal_map" / "metrics.json").read_text())["inputs"]
+    assert inputs["height"] is None
+    assert inputs["normal_map"].endswith("normal.png") and inputs["high"].endswith("spot_displaced.ply")
+    assert (out / "compare" / "report.html").is_file()  # the amplitude sweep as before
