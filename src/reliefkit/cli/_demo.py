@@ -98,9 +98,12 @@ def _bake_render_compare(out: Path, low: Path, height: Path, scale: float, size:
     from ..render import render_files
 
     displaced = out / "spot_displaced.ply"
+    # nearest, not first: at 1% front a few of spot's rays start behind another part (the snout) and would
+    # read its back face (BakeWarning); the nearest hit to LOW is the relief above each texel
     with advice_warnings(BakeWarning), progress_bar("bake") as cb:
         b = bake_files(displaced, low, out / "bake", maps=("normal", "height", "bump"), size=size,
-                       front="1%", rear="1%", padding=8, gltf=out / "spot_normal_mapped.glb", progress=cb)
+                       front="1%", rear="1%", hit="nearest", padding=8, gltf=out / "spot_normal_mapped.glb",
+                       progress=cb)
     _say(f"bake: {displaced.name} onto spot.obj at {size}x{size} -> {out / 'bake'} "
          f"(normal, height, bump; miss rate {b['stats']['miss_rate']:.2%}) and {out / 'spot_normal_mapped.glb'}")
     view = dict(lights=((60.0, 35.0),), azimuth=35.0, elevation=15.0, width=image, height=image, up=(0.0, 1.0, 0.0),
