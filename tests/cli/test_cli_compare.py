@@ -133,3 +133,13 @@ def test_compare_command_refuses_options_the_scene_sets(inputs, tmp_path, relief
     assert code == 2
     one_error_line(err, "--light, --width cannot be combined with --scene")
     assert not (tmp_path / "r").exists()
+
+
+def test_compare_command_grey_normal_map_is_one_line(inputs, tmp_path, capsys, relief_exit):
+    low, height = inputs  # brick.png is grey: a height map, not a normal map
+    argv = ["compare", "--bump-from", str(low), "--normal-map", str(height), "--disp-from", str(low),
+            "-o", str(tmp_path / "rep"), *SMALL]
+    assert relief_exit(argv) == 2
+    err = capsys.readouterr().err
+    assert f"{height}: normal map has 1 channel" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "rep").exists()

@@ -265,3 +265,9 @@ def test_scene_table_with_a_typo_names_the_keys_it_has(cls, table, message):
         cls.from_dict(table)
     assert str(info.value).startswith(message) and "__init__" not in str(info.value)
     assert ("'height_map'" if cls is Material else "'opacity'") in str(info.value)
+
+
+def test_material_grey_normal_map_is_named_as_a_height_map_mistake():
+    grey = Texture(np.full((8, 8, 1), 0.5, np.float32))
+    with pytest.raises(InputError, match="normal map has 1 channel; a normal map needs RGB"):
+        Material(shading="normal_map", normal_map=grey)

@@ -19,7 +19,7 @@ import numpy as np
 from .._progress import ProgressCallback, report
 from ..errors import InputError
 from ..mesh import Mesh, double_areas, load_mesh, signed_uv_areas
-from ..textures import Texture, as_texture, load_texture
+from ..textures import Texture, as_texture, check_normal_map, load_texture
 from ._context import MetricContext
 from ._registry import evaluate_metrics, get_metric
 from ._scenes import SCENE_OWNED, CompareSettings, Surfaces, build_scenes, scene_file_up, settings_from_scene
@@ -173,7 +173,8 @@ class _SurfaceSource:
     def __init__(self, low, height, normal_map, high, settings: CompareSettings) -> None:
         self.low = _mesh(low, "LOW mesh")
         self.height = _one_channel(_texture(height, "height map"))
-        self.normal_map = _texture(normal_map, "normal map")
+        self.normal_map = check_normal_map(_texture(normal_map, "normal map"),
+                                           normal_map if isinstance(normal_map, (str, os.PathLike)) else "normal map")
         self.high = None if high is None else _mesh(high, "displaced (HIGH) mesh")
         if self.height is None and self.normal_map is None:
             raise InputError("the bump path needs a height map (--height MAP) or a normal map (--normal-map MAP)")

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, check_choice
-from ..textures import Texture, TextureTransform, load_texture, sample
+from ..textures import Texture, TextureTransform, check_normal_map, load_texture, sample
 from ..textures import MipMap, SummedAreaTable, footprint_texels
 from ._color import COLOR_SPACES, _rgb, decode_color_texture
 from ._lights import _colour
@@ -394,6 +394,8 @@ class Material:
             tex, src = _load(value, f"material {name}")
             if src:
                 sources[name] = src
+            if tex is not None and name == "normal_map":  # a grey image here is a height map given by mistake
+                tex = check_normal_map(tex, src or "material normal_map")
             if tex is not None and name == "height_map" and tex.channels > 2:
                 # an RGB height map means its luminance, as reliefkit.displace and compare read it
                 tex = tex.luminance()
