@@ -6,6 +6,7 @@ import json
 import os
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -164,9 +165,13 @@ def test_compare_files_removes_a_previous_runs_files_only(tmp_path, inputs):
     assert {"p02_bump.png", "sweep_amplitude.png"} <= set(first["outputs"])
     (out / "notes.txt").write_text("mine")
     (out / "p01_mine.png").write_bytes(b"mine")
+    for looks_like_ours in ("p07_bump.png", "sweep_mine.png", "envelope.png"):  # never written by the first run
+        (out / looks_like_ours).write_bytes(b"mine")
     second = compare_files(low, out, height=height, scale=0.05, metrics=["image"], **TINY)
     # the folder holds this run's report and the user's own files, nothing left from the sweep
-    assert sorted(p.name for p in out.iterdir()) == sorted([*second["outputs"], "notes.txt", "p01_mine.png"])
+    mine = ["notes.txt", "p01_mine.png", "p07_bump.png", "sweep_mine.png", "envelope.png"]
+    assert sorted(p.name for p in out.iterdir()) == sorted({*second["outputs"], *mine})
+    assert all((out / n).read_bytes() == b"mine" for n in mine if n not in second["outputs"])
     assert not (out / "p01_bump.png").exists() and not (out / "sweep_amplitude.png").exists()
 
 
@@ -224,3 +229,20 @@ def test_report_header_shows_the_scene_size_and_no_unused_amplitude(tmp_path, in
     compare_files(low, tmp_path / "nm", normal_map=flat, high=low, metrics=["image"], **TINY)
     text = (tmp_path / "nm" / "report.html").read_text()
     assert "amplitude" not in text.split("Shown in full")[1].split("</p>")[0]
+
+
+@pytest.mark.parametrize("name", ["p00_bump.png", "sweep_height.png"])
+def test_compare_files_refuses_an_input_it_would_replace_or_remove(tmp_path, inputs, name):
+    low, height = inputs
+    out = tmp_path / "rep"
+    compare_files(low, out, height=height, sweep=("amplitude=0:0.1:2",), metrics=["image"], **TINY)
+    if name == "sweep_height.png":  # a name the first report listed as its own
+        doc = json.loads((out / "metrics.json").read_text())
+        doc["outputs"].append(name)
+        (out / "metrics.json").write_text(json.dumps(doc))
+    moved = out / name
+    moved.write_bytes(Path(height).read_bytes())
+    before = moved.read_bytes()
+    with pytest.raises(InputError, match="lies in the report folder"):
+        compare_files(low, out, height=moved, metrics=["image"], **TINY)
+    assert moved.read_bytes() == before

@@ -95,3 +95,12 @@ def test_validity_envelope_takes_the_worst_case_over_a_third_axis():
     assert env.values[0][1] == pytest.approx(0.3) and env.values[1][1] == pytest.approx(0.9)
     assert env.valid == ((True, False), (True, False))
     assert env.to_dict()["reduced_over"] == ["light_azimuth"]
+
+
+@pytest.mark.parametrize("key", ["image.ssim", "image.psnr_db", "image.region_pixels"])
+def test_envelope_refuses_a_metric_where_larger_is_better(key):
+    from reliefkit.compare import check_envelope_metric
+
+    with pytest.raises(InputError, match="is not an error"):
+        check_envelope_metric(key)
+    assert check_envelope_metric("image.dssim") == "image.dssim"

@@ -466,12 +466,12 @@ def _check_compare_options(options: Mapping[str, Any]) -> None:
     """What ``compare_files`` refuses beyond `CompareSettings`, checked with compare's own functions.
 
     The sweep axes (`parse_sweep`), the metric names (`get_metric`) and the
-    envelope's ``group.key`` (`check_metric_key`) use compare's checks; which
+    envelope's ``group.key`` (`check_envelope_metric`) use compare's checks; which
     maps the two paths need repeats its rule, as compare checks that only
     while loading the files.
     """
     from ..compare import get_metric, parse_sweep
-    from ..compare._registry import check_metric_key
+    from ..compare._registry import check_envelope_metric
 
     for axis in options.get("sweep", ()):
         if isinstance(axis, str):
@@ -479,7 +479,7 @@ def _check_compare_options(options: Mapping[str, Any]) -> None:
     metrics = options.get("metrics")
     for name in metrics or ():
         get_metric(name)
-    check_metric_key(options.get("envelope_metric", "image.flip_mean"), metrics)
+    check_envelope_metric(options.get("envelope_metric", "image.flip_mean"), metrics)
     if options.get("height") is None and options.get("normal_map") is None:
         raise InputError("the bump path needs a height map (height = MAP) or a normal map (normal_map = MAP)")
     if options.get("height") is None and options.get("high") is None:

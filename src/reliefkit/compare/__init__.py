@@ -14,8 +14,8 @@ from ._compare import ComparisonResult, compare, compare_sweep, evaluate, json_s
 from ._context import MetricContext, luminance, srgb_encode
 from ._contours import contour_distance, perimeter
 from ._image_metrics import ATTRIBUTION_ORDER, attribution_labels
-from ._registry import (check_metric_key, evaluate_metrics, get_metric, metric_keys, metric_names, per_light,
-                        register_metric)
+from ._registry import (check_envelope_metric, check_metric_key, evaluate_metrics, get_metric, metric_keys,
+                        metric_names, per_light, register_metric)
 from ._report import METRICS_SCHEMA_VERSION, compare_files
 from ._scenes import CompareSettings, Surfaces, build_scenes
 from ._shading_metrics import terminator_factor
@@ -44,6 +44,7 @@ __all__ = [
     "metric_names",
     "metric_keys",
     "check_metric_key",
+    "check_envelope_metric",
     "get_metric",
     "evaluate_metrics",
     "SWEEP_PARAMETERS",

@@ -15,8 +15,8 @@ from typing import Any
 from ..errors import InputError
 from ._context import MetricContext
 
-__all__ = ["register_metric", "per_light", "metric_names", "metric_keys", "check_metric_key", "get_metric",
-           "evaluate_metrics", "MetricFunction"]
+__all__ = ["register_metric", "per_light", "metric_names", "metric_keys", "check_metric_key", "check_envelope_metric",
+           "get_metric", "evaluate_metrics", "MetricFunction"]
 
 MetricFunction = Callable[[MetricContext], dict[str, Any]]
 
@@ -96,6 +96,27 @@ def check_metric_key(metric: str, names: Iterable[str] | None = None) -> str:
     valid = metric_keys(names)
     if metric not in valid:
         raise InputError(f"unknown metric key {metric!r}: use group.key, one of {', '.join(valid)}")
+    return metric
+
+
+# scalars that grow as the two paths agree (or that count, not measure, error): an envelope bounds an error from
+# above, so these would come out inverted
+_NOT_ERRORS = ("image.psnr_db", "image.ssim", "image.region_pixels")
+
+
+def check_envelope_metric(metric: str, names: Iterable[str] | None = None) -> str:
+    """``metric`` if the validity envelope can bound it: a declared key (:func:`check_metric_key`) that is an error.
+
+    Raises
+    ------
+    InputError
+        An unknown key, or one where larger means better (``image.ssim``: use
+        ``image.dssim``; ``image.psnr_db``: use ``image.rmse``).
+    """
+    check_metric_key(metric, names)
+    if metric in _NOT_ERRORS:
+        raise InputError(f"envelope metric {metric!r} is not an error (larger is not worse): the envelope keeps "
+                         "points under a threshold, so use an error such as image.flip_mean, image.rmse or image.dssim")
     return metric
 
 

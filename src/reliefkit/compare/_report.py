@@ -6,8 +6,9 @@ Layout of the output folder (CONVENTIONS.md, "Outputs"): ``report.html``
 ``pNN_disp.png``, ``pNN_diff.png``, ``pNN_flip.png``, ``pNN_masks.png``, and the plots
 ``sweep_<axis>.png``, ``angles.png``, ``attribution.png``, ``envelope.png``. Every file
 is written atomically, and only after all comparisons succeeded. The folder is created and
-checked before any work; files an earlier compare wrote there that this run does not are
-removed after it (:func:`_previous_outputs`), nothing else.
+checked before any work; files an earlier compare wrote there (as its metrics.json lists
+them) that this run does not are removed after it (:func:`_previous_outputs`), nothing else;
+an input in that folder under one of these names is refused.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from .._atomic import atomic_write_bytes, atomic_write_text
 from .._progress import ProgressCallback
 from ..errors import InputError
 from ._compare import _mesh, compare_sweep, json_safe, texel_length
-from ._registry import check_metric_key
+from ._registry import check_envelope_metric
 from ._pictures import (MASK_COLOURS, angle_plot, attribution_plot, comparison_pictures, envelope_plot,
                         sweep_plot)
 from ._sweep import SweepAxis, height_wavelength, parse_sweep, point_label, validity_envelope
@@ -101,11 +102,12 @@ def compare_files(
     axes = tuple(a if isinstance(a, SweepAxis) else parse_sweep(a) for a in sweep)
     if not np.isfinite(float(envelope_threshold)):
         raise InputError(f"envelope_threshold must be finite, got {envelope_threshold}")
-    check_metric_key(envelope_metric, metrics)
+    check_envelope_metric(envelope_metric, metrics)
     if scale is not None:
         options["amplitude"] = scale
     out = Path(outdir)
     previous = _previous_outputs(out)
+    _check_inputs_not_replaced(out, previous, low=low, height=height, normal_map=normal_map, high=high, scene=scene)
     created = _make_output_folder(out)
     try:
         doc, files = _compare_and_write(low, out, height=height, normal_map=normal_map, high=high, scene=scene,
@@ -143,8 +145,27 @@ def _previous_outputs(out: Path) -> set[str]:
         return set()
     listed = {n for n in doc.get("outputs", ()) if isinstance(n, str) and Path(n).name == n
               and _OUTPUT_NAME.fullmatch(n)}
-    own = {p.name for p in out.iterdir() if _OUTPUT_NAME.fullmatch(p.name)}
-    return {n for n in listed | own if (out / n).is_file() and not (out / n).is_symlink()}
+    # only what that run said it wrote: a file of the user's that merely looks like ours (p07_bump.png) stays
+    return {n for n in listed if (out / n).is_file() and not (out / n).is_symlink()}
+
+
+def _check_inputs_not_replaced(out: Path, previous: set[str], **inputs) -> None:
+    """Refuse an input lying in the report folder under a name this run writes or removes.
+
+    Inputs are never overwritten (CONVENTIONS.md): a height map saved as
+    ``report/p00_bump.png`` would be replaced by a render, one listed by the
+    previous report's metrics.json would be removed as stale.
+    """
+    folder = out.resolve() if out.exists() else None
+    if folder is None:
+        return
+    for key, value in inputs.items():
+        if not isinstance(value, (str, os.PathLike)):
+            continue
+        path = Path(value).resolve()
+        if path.parent == folder and (_OUTPUT_NAME.fullmatch(path.name) or path.name in previous):
+            raise InputError(f"the {key} input {value} lies in the report folder {out} under a name the report "
+                             "writes or replaces: move it out of that folder, or give another -o")
 
 
 def _make_output_folder(out: Path) -> list[Path]:
