@@ -234,3 +234,7 @@ def test_batch_refuses_to_replace_the_users_mesh_another_job_reads(tmp_path, spo
     assert "job 'b' would overwrite" in err and "spot.obj" in err
     assert (tmp_path / "spot.obj").read_bytes() == before
     assert not (tmp_path / "out").exists()
+    # the dry run refuses what the run would
+    code, err = relief(["batch", str(tmp_path / "jobs.toml"), "--dry-run"])
+    assert code == 2
+    one_error_line(err, "job 'a' reads")

@@ -14,13 +14,14 @@ file can displace, bake the result and render it.
 from ._jobfile import BatchPlan, Job, JobFileError, load_jobfile, plan_jobs
 from ._manifest import Manifest, file_digest, job_key
 from ._registry import JobType, get_job_type, job_types, register_job
-from ._run import BatchResult, JobResult, run_batch
+from ._run import BatchResult, JobResult, check_plan, run_batch
 from ._tiles import Tiling
 
 __all__ = [
     "load_jobfile",
     "plan_jobs",
     "run_batch",
+    "check_plan",
     "register_job",
     "get_job_type",
     "job_types",

@@ -186,10 +186,7 @@ def run_batch(
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
     clock = time.perf_counter()
     output = plan.output
-    if output.exists() and not output.is_dir():
-        raise InputError(f"the batch output folder {output} is an existing file; choose a folder")
-    manifest = Manifest(output)
-    _check_user_inputs(plan, manifest)
+    manifest = check_plan(plan)
     output.mkdir(parents=True, exist_ok=True)
     for stem in ("manifest", "batch"):  # left by a batch killed while writing them
         for leftover in output.glob(f".{stem}.*{TEMP_MARK}.json"):
@@ -282,6 +279,20 @@ def check_scheduler_address(address: str) -> None:
     if match is None or not 0 < int(match["port"]) < 65536:
         raise InputError(f"scheduler address {address!r} is not of the form tcp://HOST:PORT "
                          "(e.g. tcp://127.0.0.1:8786); give the address the Dask scheduler prints")
+
+
+def check_plan(plan: BatchPlan) -> Manifest:
+    """The checks a plan gets before anything runs that need its output folder; returns its manifest (read only).
+
+    What `run_batch` refuses here, ``relief batch --dry-run`` refuses too: an
+    output folder that is a file, and an output over a user's file another
+    job reads (:func:`_check_user_inputs`).
+    """
+    if plan.output.exists() and not plan.output.is_dir():
+        raise InputError(f"the batch output folder {plan.output} is an existing file; choose a folder")
+    manifest = Manifest(plan.output)
+    _check_user_inputs(plan, manifest)
+    return manifest
 
 
 def _check_user_inputs(plan: BatchPlan, manifest: Manifest) -> None:

@@ -13,7 +13,7 @@ from typing import Annotated, Optional
 import typer
 from rich.table import Table
 
-from ..batch import BatchPlan, JobResult, load_jobfile, run_batch
+from ..batch import BatchPlan, JobResult, check_plan, load_jobfile, run_batch
 from ..batch._tiles import tile_count_label
 from ..errors import ProcessingError
 from ._progress import console, progress_bar
@@ -95,6 +95,7 @@ def batch_command(
     """
     plan = load_jobfile(jobfile, output=output)
     if dry_run:
+        check_plan(plan)  # what the run would refuse before starting, the dry run refuses too
         _print_plan(plan)
         return
 
