@@ -19,7 +19,7 @@ def test_parse_sweep_start_stop_count_includes_ends():
 
 def test_parse_sweep_list_and_single_point():
     assert parse_sweep("view_angle=0,30,60").values == (0.0, 30.0, 60.0)
-    assert parse_sweep("light_elevation=10:80:1").values == (10.0,)
+    assert parse_sweep("light_elevation=10:10:1").values == parse_sweep("light_elevation=10").values == (10.0,)
 
 
 @pytest.mark.parametrize("text, match", [
@@ -30,6 +30,9 @@ def test_parse_sweep_list_and_single_point():
     ("amplitude=0:1:2.5", "not understood"),
     ("amplitude", "not name=values"),
     ("wobble=0:1:3", "cannot sweep 'wobble'"),
+    ("amplitude=0:0.1:1", "one point cannot include both ends"),
+    ("amplitude=0.1,0.1", "repeats 0.1"),
+    ("amplitude=nan,1", "not a finite number"),
 ])
 def test_parse_sweep_bad_input_raises(text, match):
     with pytest.raises(InputError, match=match):
@@ -104,3 +107,12 @@ def test_envelope_refuses_a_metric_where_larger_is_better(key):
     with pytest.raises(InputError, match="is not an error"):
         check_envelope_metric(key)
     assert check_envelope_metric("image.dssim") == "image.dssim"
+
+
+@pytest.mark.parametrize("threshold", [-1.0, float("nan"), "x"])
+def test_envelope_threshold_must_be_a_finite_error_bound(threshold):
+    from reliefkit.compare import check_envelope_metric
+
+    with pytest.raises(InputError, match="envelope_threshold must be a finite number >= 0"):
+        check_envelope_metric("image.flip_mean", threshold=threshold)
+    assert check_envelope_metric("image.flip_mean", threshold=0.0) == "image.flip_mean"

@@ -479,7 +479,8 @@ def _check_compare_options(options: Mapping[str, Any]) -> None:
     metrics = options.get("metrics")
     for name in metrics or ():
         get_metric(name)
-    check_envelope_metric(options.get("envelope_metric", "image.flip_mean"), metrics)
+    check_envelope_metric(options.get("envelope_metric", "image.flip_mean"), metrics,
+                          threshold=options.get("envelope_threshold", 0.05))
     if options.get("height") is None and options.get("normal_map") is None:
         raise InputError("the bump path needs a height map (height = MAP) or a normal map (normal_map = MAP)")
     if options.get("height") is None and options.get("high") is None:

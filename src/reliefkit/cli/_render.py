@@ -9,7 +9,6 @@ import typer
 
 from ..errors import InputError
 from ..render import envmap_files, render_files
-from ..textures import normal_map_convention
 from ._options import parse_numbers
 from ._progress import console, progress_bar
 
@@ -29,31 +28,42 @@ def render_command(
     normal_map: Annotated[Optional[Path], typer.Option("--normal-map", help="Quick form: tangent-space normal map.")] = None,
     height: Annotated[Optional[Path], typer.Option("--height", help="Quick form: height map for bump shading.")] = None,
     bump_map: Annotated[Optional[Path], typer.Option("--bump-map", help="Quick form: baked (b_u, b_v) derivative map.")] = None,
-    bump_scale: Annotated[float, typer.Option("--bump-scale", help="Quick form: height per map unit, mesh units.")] = 1.0,
+    bump_scale: Annotated[Optional[float], typer.Option("--bump-scale", help="Quick form: height per map unit, mesh units (default 1).")] = None,
     normal_map_y: Annotated[Optional[str], typer.Option("--normal-map-y", help="Quick form: green channel of the normal map, opengl or directx (default: the map's reliefkit:y tag from `relief bake`, else opengl).")] = None,
     texture: Annotated[Optional[Path], typer.Option("--texture", help="Quick form: base-colour image (8-bit = sRGB).")] = None,
     light: Annotated[Optional[list[str]], typer.Option("--light", help="Quick form: directional light AZ,EL degrees (repeatable).")] = None,
-    view: Annotated[str, typer.Option("--view", help="Quick form: camera AZ,EL degrees about --up.")] = "30,20",
-    fov: Annotated[float, typer.Option("--fov", help="Quick form: vertical field of view, degrees.")] = 40.0,
-    up: Annotated[str, typer.Option("--up", help="Quick form: up axis of the mesh (x, y, z, -x, ...); OBJ files are usually y.")] = "z",
-    ground: Annotated[bool, typer.Option("--ground/--no-ground", help="Quick form: a floor that receives shadows.")] = False,
+    view: Annotated[Optional[str], typer.Option("--view", help="Quick form: camera AZ,EL degrees about --up (default 30,20).")] = None,
+    fov: Annotated[Optional[float], typer.Option("--fov", help="Quick form: vertical field of view, degrees (default 40).")] = None,
+    up: Annotated[Optional[str], typer.Option("--up", help="Quick form: up axis of the mesh (x, y, z, -x, ...; default z); OBJ files are usually y.")] = None,
+    ground: Annotated[Optional[bool], typer.Option("--ground/--no-ground", help="Quick form: a floor that receives shadows (default: none).")] = None,
 ) -> None:
     """Ray-cast a scene (or a mesh with a normal or height map) to an image."""
     quick = {}
+    # the quick-form options default to None so that an option given with a scene file is seen and refused
+    # (the scene sets these), even when its value equals the quick form's default
+    quick_only = {"--normal-map": normal_map, "--height": height, "--bump-map": bump_map, "--texture": texture,
+                  "--light": light or None, "--view": view, "--fov": fov, "--up": up, "--ground/--no-ground": ground,
+                  "--bump-scale": bump_scale, "--normal-map-y": normal_map_y}
     if scene.suffix.lower() not in (".toml", ".json"):
+        up = "z" if up is None else up
         if up not in _AXES:
             raise InputError(f"--up must be one of {', '.join(_AXES)}, got {up!r}")
         lights = tuple(parse_numbers(x, 2, "--light") for x in (light or ["30,45"]))
-        azimuth, elevation = parse_numbers(view, 2, "--view")
+        azimuth, elevation = parse_numbers("30,20" if view is None else view, 2, "--view")
         quick = dict(
-            normal_map=normal_map, height_map=height, bump_map=bump_map, bump_scale=bump_scale,
-            normal_map_y=normal_map_y or normal_map_convention(normal_map),
+            normal_map=normal_map, height_map=height, bump_map=bump_map,
+            bump_scale=1.0 if bump_scale is None else bump_scale,
+            # None: the Material reads the map's reliefkit:y tag (and refuses a map tagged as another kind)
+            normal_map_y=normal_map_y,
             base_color=texture if texture is not None else (0.8, 0.8, 0.8),
-            lights=lights, azimuth=azimuth, elevation=elevation, fov=fov, up=_AXES[up], ground=ground,
+            lights=lights, azimuth=azimuth, elevation=elevation, fov=40.0 if fov is None else fov, up=_AXES[up],
+            ground=bool(ground),
         )
-    elif normal_map or height or bump_map or light or texture:
-        raise InputError("--normal-map, --height, --bump-map, --texture and --light are for the quick form (a mesh); "
-                         "put maps and lights in the scene file")
+    else:
+        given = [name for name, value in quick_only.items() if value is not None]
+        if given:
+            raise InputError(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for the quick form (a mesh); "
+                             "put maps, lights, camera and ground in the scene file")
     with progress_bar("render") as cb:
         summary = render_files(scene, out, aov_dir=aov, supersample=supersample, exposure=exposure, width=width,
                                height=height_px, env_filter=env_filter, progress=cb, **quick)

@@ -12,6 +12,8 @@ import functools
 from collections.abc import Callable, Iterable
 from typing import Any
 
+import numpy as np
+
 from ..errors import InputError
 from ._context import MetricContext
 
@@ -104,15 +106,23 @@ def check_metric_key(metric: str, names: Iterable[str] | None = None) -> str:
 _NOT_ERRORS = ("image.psnr_db", "image.ssim", "image.region_pixels")
 
 
-def check_envelope_metric(metric: str, names: Iterable[str] | None = None) -> str:
+def check_envelope_metric(metric: str, names: Iterable[str] | None = None, *, threshold: float | None = None) -> str:
     """``metric`` if the validity envelope can bound it: a declared key (:func:`check_metric_key`) that is an error.
 
     Raises
     ------
     InputError
-        An unknown key, or one where larger means better (``image.ssim``: use
-        ``image.dssim``; ``image.psnr_db``: use ``image.rmse``).
+        An unknown key, one where larger means better (``image.ssim``: use
+        ``image.dssim``; ``image.psnr_db``: use ``image.rmse``), or a
+        ``threshold`` that is not a finite number >= 0 (errors are never negative).
     """
+    if threshold is not None:
+        try:
+            bound = float(threshold)
+        except (TypeError, ValueError):
+            bound = float("nan")
+        if not (np.isfinite(bound) and bound >= 0):
+            raise InputError(f"envelope_threshold must be a finite number >= 0 (an error bound), got {threshold!r}")
     check_metric_key(metric, names)
     if metric in _NOT_ERRORS:
         raise InputError(f"envelope metric {metric!r} is not an error (larger is not worse): the envelope keeps "

@@ -100,9 +100,7 @@ def compare_files(
     t0 = time.perf_counter()
     check_output_folder(outdir, low, height, normal_map, high, scene)
     axes = tuple(a if isinstance(a, SweepAxis) else parse_sweep(a) for a in sweep)
-    if not np.isfinite(float(envelope_threshold)):
-        raise InputError(f"envelope_threshold must be finite, got {envelope_threshold}")
-    check_envelope_metric(envelope_metric, metrics)
+    check_envelope_metric(envelope_metric, metrics, threshold=envelope_threshold)
     if scale is not None:
         options["amplitude"] = scale
     out = Path(outdir)

@@ -107,7 +107,15 @@ def parse_sweep(text: str) -> SweepAxis:
     if ":" in spec:
         if count < 1:
             raise InputError(f"sweep {name}={spec} has no points: the count must be >= 1, got {int(count)}")
+        if count == 1 and start != stop:  # linspace would silently keep start alone
+            raise InputError(f"sweep {name}={spec}: one point cannot include both ends {start:g} and {stop:g}; "
+                             f"give a count of 2 or more, or one value as {name}={start:g}")
         values = tuple(np.linspace(start, stop, int(count)).tolist())
+    if not all(np.isfinite(values)):
+        raise InputError(f"sweep {text!r} has a value that is not a finite number: {form}")
+    repeated = sorted({v for v in values if values.count(v) > 1})
+    if repeated:
+        raise InputError(f"sweep {name} repeats {', '.join(f'{v:g}' for v in repeated)}: give each value once")
     return SweepAxis(name=name, values=values)
 
 

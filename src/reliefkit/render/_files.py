@@ -34,7 +34,7 @@ def quick_scene(
     height_map=None,
     bump_map=None,
     bump_scale: float = 1.0,
-    normal_map_y: str = "opengl",
+    normal_map_y: str | None = None,
     base_color=(0.8, 0.8, 0.8),
     lights=((30.0, 45.0),),
     azimuth: float = 30.0,
@@ -50,6 +50,8 @@ def quick_scene(
 
     The shading mode follows the maps given: ``normal_map`` -> normal_map,
     ``height_map`` or ``bump_map`` -> bump, neither -> geometric.
+    ``normal_map_y`` None reads the map's ``reliefkit:y`` tag (see
+    :class:`Material`), as a scene file does.
     """
     source = None
     if isinstance(mesh, (str, os.PathLike)):
@@ -65,7 +67,7 @@ def quick_scene(
     lights = tuple(DirectionalLight.from_angles(az, el, up=up) for az, el in lights)
     return Scene(objects=(SceneObject(mesh=mesh, material=material, name="object", source=source),),
                  camera=camera, lights=lights, ground=GroundPlane(normal=up) if ground else None,
-                 ambient=ambient)
+                 ambient=ambient, up=up)
 
 
 def _check_out(out: Path) -> None:
@@ -93,8 +95,30 @@ def _check_writable(path: Path) -> None:
                          "choose another output folder") from None
 
 
-def _check_outputs(files: list[Path], inputs: list[Path]) -> None:
-    """Every output file: usable, writable, not an input, and not another output of the same run."""
+def _norm(path: Path) -> Path:
+    # absolute and without '..', so that 'a/../b.png' and 'b.png' compare equal; links are not followed
+    return Path(os.path.abspath(path))
+
+
+def _check_outputs(files: list[Path], inputs: list[Path], folders: list[Path] = ()) -> None:
+    """Every output file: usable, writable, not an input, and not another output of the same run.
+
+    ``folders`` are output folders of the run (the AOV folder): no output file
+    may be one of them or lie on the way to one (``--aov out.png`` or
+    ``--aov out.json`` would make the folder where a file goes), and no output
+    file may sit where another one's folder must be made.
+    """
+    by_path = {_norm(f): f for f in files}
+    for folder in folders:
+        for place in (_norm(folder), *_norm(folder).parents):
+            if place in by_path:
+                raise InputError(f"output folder {folder} and output file {by_path[place]} collide: put the "
+                                 "buffers (--aov) in a folder apart from the image and its .json summary")
+    for f in files:
+        for place in _norm(f).parents:
+            if place in by_path:
+                raise InputError(f"output {by_path[place]} would have to be the folder of output {f}: "
+                                 "choose other output paths")
     seen: dict[Path, Path] = {}
     for f in files:
         check_output_file(f, *inputs)
@@ -115,7 +139,13 @@ def _write_summary(path: Path, summary: dict) -> None:
 
 
 def _scene_inputs(scene: Scene, base: Path | None) -> list[Path]:
-    """Every file the scene was read from (meshes, maps, layers), as given and relative to ``base``."""
+    """Every file the scene was read from (meshes, maps, layers), where the scene resolved it.
+
+    ``base`` is the folder the scene's paths are relative to (its file's
+    folder; None: the working folder, as for the quick form's paths). Only
+    that resolution: a name is never also looked up elsewhere, or the summary
+    would list files that were not read and refuse outputs that are no input.
+    """
     names = []
     for obj in scene.objects:
         names.append(obj.source)
@@ -128,9 +158,7 @@ def _scene_inputs(scene: Scene, base: Path | None) -> list[Path]:
     for name in names:
         if name is None:
             continue
-        paths.append(Path(name))
-        if base is not None:
-            paths.append(base / name)
+        paths.append(Path(name) if base is None else base / name)
     return paths
 
 
@@ -229,17 +257,23 @@ def render_files(
             raise InputError(f"{path} is neither a scene (.toml, .json) nor a mesh ({', '.join(MESH_SUFFIXES)})")
     if env_filter is not None:
         scene = scene.with_env_filter(env_filter)
-    base = None if isinstance(scene_or_mesh, Scene) else Path(scene_or_mesh).parent
+    # the folder the scene's relative paths were resolved against: a scene file's folder, the working
+    # folder for the quick form (its maps are command-line paths) and for a Scene built in memory
+    base = None if kind == "mesh" or scene.base_dir is None else Path(scene.base_dir)
     inputs = (_scene_inputs(scene, base) + _background_inputs(scene, base)
               + ([] if isinstance(scene_or_mesh, Scene) else [Path(scene_or_mesh)]))
     sidecar = sidecar_path(out)
     outputs = [out, sidecar]
+    folders = []
     if aov_dir is not None:
         aov_dir = Path(aov_dir)
+        # the folder against the image and the summary first: '--aov out.png' would fail after the render
+        _check_outputs(outputs, inputs, [aov_dir])
         check_output_folder(aov_dir, *inputs)
         outputs += [aov_dir / name for name in aov_files(len(scene.lights))]
+        folders.append(aov_dir)
     # every file this run writes, checked against every input before the render starts
-    _check_outputs(outputs, inputs)
+    _check_outputs(outputs, inputs, folders)
     if width is not None or height is not None:
         cam = scene.camera
         scene = scene.replace(camera=replace(cam, width=width if width is not None else cam.width,
@@ -250,7 +284,7 @@ def render_files(
                "supersample": supersample, "exposure": exposure, "env_filters": _env_filters(scene),
                "background": _describe_background(scene),
                "camera": scene.camera.to_dict(), "lights": [light.to_dict() for light in scene.lights],
-               "coverage": float(result.coverage.mean()), "render": result.info}
+               "coverage": float(result.coverage.mean()), "render": result.info, **_describe_scene(scene)}
     if aov_dir is not None:
         summary["aovs"] = str(aov_dir)
         save_aovs(result, aov_dir, exposure=exposure)
@@ -260,8 +294,44 @@ def render_files(
     return summary
 
 
+def _describe_scene(scene: Scene) -> dict:
+    """What the summary needs to reproduce the render besides camera and lights.
+
+    ``scene``: the objects (mesh, normals, the material with every parameter:
+    shading mode, resolved ``normal_map_y``, bump_scale, the normal/height/bump
+    map roles, layers, transforms), ``up``, ``ambient`` and the ground, placed
+    as the renderer places it (height and size filled in). ``Scene.to_dict``
+    writes it, so that it loads back as a scene (paths relative to the scene's
+    folder, ``scene_dir``). A material whose textures were given in memory has
+    no file to name: its object is described without them, by its name, and
+    ``scene_complete`` is false.
+    """
+    complete = True
+    objects = []
+    for o in scene.objects:
+        try:
+            objects.append(o.to_dict())
+        except InputError:
+            complete = False
+            objects.append({"name": o.name, "mesh": o.source, "in_memory": True,
+                            "shading": o.material.shading, "normal_map_y": o.material.normal_map_y,
+                            "bump_scale": o.material.bump_scale})
+    ground = None
+    if scene.ground is not None:
+        placed = scene.ground.placed(scene.bounds())
+        try:
+            ground = placed.to_dict()
+        except InputError:
+            complete = False
+            ground = {"normal": list(placed.normal), "height": placed.height, "size": placed.size,
+                      "in_memory": True}
+    d = {"objects": objects, "up": [float(x) for x in scene.up], "ambient": scene.ambient,
+         "ground": ground}
+    return {"scene": d, "scene_dir": scene.base_dir or ".", "scene_complete": complete}
+
+
 def _existing(paths: list[Path]) -> list[str]:
-    """The input files that exist, once each (``_scene_inputs`` lists each name as given and under the scene's folder)."""
+    """The input files that exist, once each (a file used twice, or a cube map's faces, is listed once)."""
     return sorted({str(p) for p in paths if p.is_file()})
 
 
@@ -331,7 +401,7 @@ def envmap_files(
         raise InputError("hiding every object leaves nothing to render: keep one, or give the scene an "
                          "environment-map background to convert")
     out_dir = Path(out_dir)
-    base = None if isinstance(scene_path, Scene) else Path(scene_path).parent
+    base = None if scene.base_dir is None else Path(scene.base_dir)
     inputs = _scene_inputs(scene, base) + _background_inputs(scene, base)
     if not isinstance(scene_path, Scene):
         inputs.append(Path(scene_path))

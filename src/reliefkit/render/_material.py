@@ -23,12 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, check_choice
-from ..textures import Texture, TextureTransform, check_normal_map, load_texture, sample
+from ..textures import Texture, TextureTransform, check_normal_map, load_texture, png_text, sample
 from ..textures import MipMap, SummedAreaTable, footprint_texels
 from ._color import COLOR_SPACES, _rgb, decode_color_texture
 from ._lights import _colour
 from ._tables import check_field_keys as _check_keys
-from ._tables import number
+from ._tables import number, table, tables
 
 __all__ = ["Material", "Layer", "SHADING_MODES", "TEXTURE_FILTERS", "BLEND_MODES"]
 
@@ -52,6 +52,55 @@ def _load(value, what: str, base_dir=None) -> tuple[Texture | None, str | None]:
     if isinstance(value, np.ndarray):
         return Texture(value), None
     raise InputError(f"{what} must be a Texture, an image path or None, got {type(value).__name__}")
+
+
+def _transform(value, what: str) -> TextureTransform | None:
+    """``value`` (None, a TextureTransform or a scene table of its coefficients) as a TextureTransform.
+
+    A scene file's table is checked key by key, so that a typo (``scal``) or a
+    wrong type (``[1, 2]``, ``"2"``) names the key instead of reaching the
+    constructor's ``TypeError``.
+    """
+    if value is None or isinstance(value, TextureTransform):
+        return value
+    d = table(value, what)
+    check_keys = {f.name for f in fields(TextureTransform) if f.init}
+    unknown = sorted(set(d) - check_keys)
+    if unknown:
+        raise InputError(f"unknown {what} keys {unknown}: use {sorted(check_keys)}")
+    return TextureTransform(**{k: number(v, f"{what} {k}") for k, v in d.items()})
+
+
+def _check_transform(value, what: str) -> None:
+    if value is not None and not isinstance(value, TextureTransform):
+        raise InputError(f"{what} must be a TextureTransform (a table of a_u, b_u, c_u, a_v, b_v, c_v in a scene "
+                         f"file) or None, got {type(value).__name__} {value!r}")
+
+
+def normal_map_tags(path: str | os.PathLike, what: str = "normal_map") -> str:
+    """Check the ``relief bake`` tags of a normal map file; return its green convention (``reliefkit:y``).
+
+    A map tagged as another kind (``reliefkit:map`` other than ``normal``, e.g.
+    ``bump.png``) or as an object-space normal map (``reliefkit:normal_space``)
+    would be decoded as a tangent-space map and shade silently wrong, so it is
+    refused. Untagged images (from other tools) are accepted as they are.
+
+    Returns
+    -------
+    str
+        ``'opengl'`` or ``'directx'``: the ``reliefkit:y`` tag, else ``'opengl'``.
+    """
+    tags = png_text(path)
+    kind = tags.get("reliefkit:map")
+    if kind is not None and kind != "normal":
+        raise InputError(f"{what} {path} is a baked {kind} map (its reliefkit:map tag), not a normal map: "
+                         f"pass it as a {kind} map, or give the bake's normal.png")
+    space = tags.get("reliefkit:normal_space")
+    if space is not None and space != "tangent":
+        raise InputError(f"{what} {path} is an {space}-space normal map (its reliefkit:normal_space tag); the "
+                         "renderer reads tangent-space maps: bake with --normal-space tangent")
+    y = tags.get("reliefkit:y", "opengl")
+    return y if y in ("opengl", "directx") else "opengl"
 
 
 def _blend(mode: str, base: np.ndarray, top: np.ndarray, alpha: np.ndarray) -> np.ndarray:
@@ -173,15 +222,21 @@ class Layer:
 
     def __post_init__(self) -> None:
         check_choice("layer kind", self.kind, LAYER_KINDS)
+        if self.texture is None:
+            raise InputError("a layer needs a 'texture' (an image path; a colour layer may give a constant "
+                             "[r, g, b] instead)")
         if self.kind == "bump" and isinstance(self.texture, (tuple, list)):
             raise InputError("a bump layer needs a height map texture, not a constant colour")
-        if not np.isfinite(float(self.bump_scale)):
-            raise InputError(f"layer bump_scale must be finite, got {self.bump_scale}")
+        # number() refuses strings ("0.01" would pass float() here and fail mid-render) and bools
+        object.__setattr__(self, "bump_scale", number(self.bump_scale, "layer bump_scale"))
         check_choice("layer blend mode", self.blend, BLEND_MODES)
         check_choice("layer address mode", self.address_mode, LAYER_ADDRESS_MODES)
         check_choice("layer color_space", self.color_space, COLOR_SPACES)
-        if not 0.0 <= float(self.opacity) <= 1.0:
+        opacity = number(self.opacity, "layer opacity")
+        if not 0.0 <= opacity <= 1.0:
             raise InputError(f"layer opacity must be in [0, 1], got {self.opacity}")
+        object.__setattr__(self, "opacity", opacity)
+        _check_transform(self.transform, "layer transform")
         sources = dict(self.sources)
         if isinstance(self.texture, (tuple, list)):
             object.__setattr__(self, "texture", _colour(self.texture, "layer colour"))
@@ -265,15 +320,18 @@ class Layer:
 
     @classmethod
     def from_dict(cls, d: dict, *, base_dir=None) -> "Layer":
-        d = dict(d)
+        d = table(d, "layer")
         _check_keys(cls, d, "layer")
+        if "texture" not in d:
+            raise InputError("a layer needs a 'texture' (an image path; a colour layer may give a constant "
+                             "[r, g, b] instead)")
         sources = {}
         for key in ("texture", "mask"):
             if isinstance(d.get(key), str):
                 sources[key] = d[key]
                 d[key], _ = _load(d[key], f"layer {key}", base_dir)
         if "transform" in d:
-            d["transform"] = TextureTransform.from_dict(d["transform"])
+            d["transform"] = _transform(d["transform"], "layer transform")
         try:
             return cls(**d, sources=sources)
         except TypeError as exc:
@@ -309,8 +367,12 @@ class Material:
         Where the shading normal comes from (see ``reliefkit.render._shading``).
     normal_map : Texture or path, optional
         Tangent-space normal map (MikkTSpace), rgb = (n + 1) / 2.
-    normal_map_y : {'opengl', 'directx'}
-        Green-channel convention of the normal map (DirectX flips it).
+    normal_map_y : {'opengl', 'directx'}, optional
+        Green-channel convention of the normal map (DirectX flips it). Default
+        (None): the ``reliefkit:y`` tag of a normal map given as a path (written
+        by ``relief bake --y``), else ``'opengl'``; an explicit value wins over
+        the tag. A map tagged as another kind (``bump.png``) or as object space
+        is refused (:func:`normal_map_tags`).
     height_map : Texture or path, optional
         Height for ``bump`` (first channel): derivatives by central differences
         of one texel, times ``bump_scale`` (mesh units per unit of the map).
@@ -357,7 +419,7 @@ class Material:
     mirror: float = 0.0
     shading: str = "geometric"
     normal_map: object = None
-    normal_map_y: str = "opengl"
+    normal_map_y: str | None = None
     height_map: object = None
     bump_map: object = None
     bump_scale: float = 1.0
@@ -377,7 +439,19 @@ class Material:
         check_choice("texture filter", self.texture_filter, TEXTURE_FILTERS)
         check_choice("address mode", self.address_mode, ("wrap", "clamp", "mirror"))
         check_choice("color_space", self.color_space, COLOR_SPACES)
-        check_choice("normal_map_y", self.normal_map_y, ("opengl", "directx"))
+        if self.normal_map_y is not None:
+            check_choice("normal_map_y", self.normal_map_y, ("opengl", "directx"))
+        if not isinstance(self.terminator_fix, (bool, np.bool_)):
+            raise InputError(f"material terminator_fix must be true or false, got {self.terminator_fix!r}")
+        object.__setattr__(self, "terminator_fix", bool(self.terminator_fix))
+        _check_transform(self.transform, "material transform")
+        if self.normal_map_y is None:
+            # a path given here is read relative to the working folder, as _load reads it
+            tagged = (normal_map_tags(self.normal_map) if isinstance(self.normal_map, (str, os.PathLike))
+                      else "opengl")
+            object.__setattr__(self, "normal_map_y", tagged)
+        elif isinstance(self.normal_map, (str, os.PathLike)):
+            normal_map_tags(self.normal_map)
         for name in ("diffuse", "specular"):
             object.__setattr__(self, name, number(getattr(self, name), f"material {name}", minimum=0.0))
         object.__setattr__(self, "shininess", number(self.shininess, "material shininess", positive=True))
@@ -489,16 +563,21 @@ class Material:
     def from_dict(cls, d: dict, *, base_dir=None) -> "Material":
         from ._envmap import envmap_from_dict
 
-        d = dict(d)
+        d = table(d, "material")
         _check_keys(cls, d, "material")
         sources = {}
         for name in _MAP_FIELDS:
             if isinstance(d.get(name), str):
+                if name == "normal_map":
+                    # the tags are read where the scene resolves the path (its folder), as the quick form
+                    # reads them; an explicit normal_map_y wins over the tag
+                    y = normal_map_tags(Path(base_dir or ".") / d[name], f"material {name}")
+                    d.setdefault("normal_map_y", y)
                 sources[name] = d[name]
                 d[name], _ = _load(d[name], f"material {name}", base_dir)
-        d["layers"] = tuple(Layer.from_dict(x, base_dir=base_dir) for x in d.get("layers", ()))
+        d["layers"] = tuple(Layer.from_dict(x, base_dir=base_dir) for x in tables(d.get("layers", []), "layers"))
         if "transform" in d:
-            d["transform"] = TextureTransform.from_dict(d["transform"])
+            d["transform"] = _transform(d["transform"], "material transform")
         if "environment" in d:
             d["environment"] = envmap_from_dict(d["environment"], base_dir=base_dir or ".")
         try:

@@ -9,6 +9,11 @@ The AOV folder holds every buffer of a :class:`RenderResult` exactly, as
 (misses written as 0), ``geometric_normal.png`` and ``shading_normal.png``
 ((n + 1) / 2, misses black), ``shadow_L.png`` per light, and ``aovs.json``
 listing the files, shapes and dtypes.
+
+The AOV image is the main output's image: ``image.npy``, ``image.exr`` and
+``image.png`` all hold the linear radiance times ``exposure`` (the PNG then
+display-encoded), as the main ``.exr``/``.npy``/``.png`` do, so that every copy
+of the image is one linear image. Other buffers are unscaled.
 """
 
 from __future__ import annotations
@@ -74,10 +79,13 @@ def save_aovs(result, folder: str | os.PathLike, *, exposure: float = 1.0) -> di
     files: dict[str, dict] = {}
     for name in result.BUFFERS:
         a = getattr(result, name)
+        if name == "image":
+            # the same linear image as the main output (and image.exr/image.png), exposure included
+            a = (np.asarray(a, dtype=np.float32) * np.float32(exposure)).astype(a.dtype)
         files[name] = {"file": _npy(folder, name, a), "shape": list(a.shape), "dtype": str(a.dtype)}
     views = {
         "image_png": save_image(result.image, folder / "image.png", exposure=exposure).name,
-        "image_exr": save_image(result.image, folder / "image.exr").name,
+        "image_exr": save_image(result.image, folder / "image.exr", exposure=exposure).name,
         "coverage": save_texture(result.coverage.astype(np.float32), folder / "coverage.png", bit_depth=8).name,
         "object_id": save_texture((result.object_id + 2).astype(np.float32) / 255.0, folder / "object_id.png",
                                   bit_depth=8).name,
@@ -90,6 +98,6 @@ def save_aovs(result, folder: str | os.PathLike, *, exposure: float = 1.0) -> di
     for li in range(result.shadow.shape[2]):
         views[f"shadow_{li}"] = save_texture(result.shadow[:, :, li].astype(np.float32), folder / f"shadow_{li}.png",
                                              bit_depth=8).name
-    index = {"buffers": files, "views": views, "info": result.info}
+    index = {"buffers": files, "views": views, "exposure": float(exposure), "info": result.info}
     atomic_write_text(folder / "aovs.json", json.dumps(index, indent=2))
     return index

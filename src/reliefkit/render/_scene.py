@@ -236,6 +236,10 @@ class Scene:
         up along the ray's direction).
     ambient : float
         Constant ambient term, a fraction of each surface's albedo, >= 0.
+    up : tuple of 3 floats
+        The scene's world up (the file's ``up``): the axis of ``[camera.frame]``,
+        the light angles and the ground. Recorded (render summaries, ``to_dict``);
+        the camera, lights and ground already hold what it set.
     base_dir : str, optional
         The folder the relative file paths of the scene are relative to (set by
         :func:`load_scene` to the scene file's folder; default: the working
@@ -248,6 +252,7 @@ class Scene:
     ground: GroundPlane | None = None
     background: object = (0.0, 0.0, 0.0)
     ambient: float = 0.0
+    up: tuple = (0.0, 0.0, 1.0)
     base_dir: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -268,6 +273,7 @@ class Scene:
         if not isinstance(self.background, (EquirectMap, CubeMap)):
             object.__setattr__(self, "background", _colour(self.background, "background"))
         object.__setattr__(self, "ambient", number(self.ambient, "ambient", minimum=0.0))
+        object.__setattr__(self, "up", tuple(float(x) for x in _unit(self.up, "scene up")))
 
     def bounds(self) -> np.ndarray:
         """Bounds (2, 3) of all objects (not the ground); the camera's eye, as a point, when there are none."""
@@ -313,6 +319,7 @@ class Scene:
             "lights": [light.to_dict() for light in self.lights],
             "objects": [o.to_dict() for o in self.objects],
             "ambient": self.ambient,
+            "up": list(self.up),
         }
         d["background"] = (self.background.to_dict() if isinstance(self.background, (EquirectMap, CubeMap))
                            else list(self.background))
@@ -374,7 +381,7 @@ class Scene:
         if d.get("ground") is not None:
             ground = GroundPlane.from_dict({"normal": up, **table(d["ground"], "[ground]")}, base_dir=base)
         return cls(objects=tuple(objects), camera=camera, lights=lights, ground=ground,
-                   background=background, ambient=d.get("ambient", 0.0), base_dir=str(base))
+                   background=background, ambient=d.get("ambient", 0.0), up=up, base_dir=str(base))
 
 
 def load_scene(path: str | os.PathLike) -> Scene:
