@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -230,3 +231,107 @@ def test_cli_background_only_render_and_envmap_conversion(tmp_path, assets, reli
     np.testing.assert_allclose(cube.lookup(d), (unit + 1) / 2, atol=0.05)
     code, err = relief(["render", str(tmp_path / "s.toml"), "-o", str(tmp_path / "bg.exr")])
     assert code == 0, err  # the ball is behind the eye: only the background is seen
+
+
+# -- QA pass 2 -------------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("aov", ["a.png", "a.json"])
+def test_cli_render_aov_folder_on_the_image_or_its_sidecar_is_refused_before_work(assets, tmp_path, relief,
+                                                                                 one_error_line, aov):
+    code, err = relief(["render", str(assets / "ball.obj"), "-o", str(tmp_path / "a.png"), "--aov",
+                        str(tmp_path / aov), "--width", "8"])
+    assert code == 2
+    one_error_line(err, "collide")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_render_output_file_inside_another_output_is_refused(assets, tmp_path, relief, one_error_line):
+    # the image would have to be a folder of the AOV folder's own files: aov/image.png/x.png
+    code, err = relief(["render", str(assets / "ball.obj"), "-o", str(tmp_path / "aov" / "image.png" / "x.png"),
+                        "--aov", str(tmp_path / "aov"), "--width", "8"])
+    assert code == 2
+    one_error_line(err, "would have to be the folder of output")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("argv", [["--view", "30,20"], ["--fov", "0"], ["--up", "z"], ["--ground"], ["--no-ground"],
+                                  ["--bump-scale", "1"], ["--normal-map-y", "opengl"]])
+def test_cli_render_scene_refuses_every_quick_form_option(assets, tmp_path, relief, one_error_line, argv):
+    code, err = relief(["render", str(assets / "scene.toml"), *argv, "-o", str(tmp_path / "x.png")])
+    assert code == 2
+    one_error_line(err, f"{argv[0]} is for the quick form")
+    assert list(tmp_path.iterdir()) == []
+
+
+def _tagged(path, **tags):
+    save_texture(np.tile(np.array([0.5, 0.5, 1.0], np.float32), (8, 8, 1)), path, bit_depth=16,
+                 metadata={f"reliefkit:{k}": v for k, v in tags.items()})
+    return path
+
+
+@pytest.mark.parametrize("tags, message", [({"map": "bump"}, "is a baked bump map"),
+                                           ({"map": "normal", "normal_space": "object"}, "object-space")])
+def test_cli_render_refuses_a_map_tagged_as_another_kind(assets, tmp_path, relief, one_error_line, tags, message):
+    m = _tagged(tmp_path / "m.png", **tags)
+    code, err = relief(["render", str(assets / "ball.obj"), "--normal-map", str(m), "-o", str(tmp_path / "x.png"),
+                        "--width", "8"])
+    assert code == 2
+    one_error_line(err, message)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.png"]
+
+
+def test_cli_render_scene_and_quick_form_both_read_the_y_tag(assets, tmp_path, relief):
+    _tagged(tmp_path / "normal.png", map="normal", normal_space="tangent", y="directx")
+    (tmp_path / "ball.obj").write_bytes((assets / "ball.obj").read_bytes())
+    (tmp_path / "s.toml").write_text('[camera.frame]\nwidth = 8\nheight = 8\n[[objects]]\nmesh = "ball.obj"\n'
+                                     '[objects.material]\nshading = "normal_map"\nnormal_map = "normal.png"\n')
+    assert relief(["render", str(tmp_path / "s.toml"), "-o", str(tmp_path / "s.png")])[0] == 0
+    assert relief(["render", str(tmp_path / "ball.obj"), "--normal-map", str(tmp_path / "normal.png"), "-o",
+                   str(tmp_path / "q.png"), "--width", "8"])[0] == 0
+    for name in ("s.json", "q.json"):
+        material = json.loads((tmp_path / name).read_text())["scene"]["objects"][0]["material"]
+        assert material["normal_map_y"] == "directx"
+
+
+def test_cli_render_scene_inputs_resolve_only_against_the_scene_folder(assets, tmp_path, relief, monkeypatch):
+    (tmp_path / "scn").mkdir()
+    (tmp_path / "scn" / "ball.obj").write_bytes((assets / "ball.obj").read_bytes())
+    (tmp_path / "scn" / "tex.png").write_bytes((assets / "h.png").read_bytes())
+    (tmp_path / "tex.png").write_bytes((assets / "h.png").read_bytes())  # same name in the working folder: unread
+    (tmp_path / "scn" / "s.toml").write_text('[camera.frame]\nwidth = 8\nheight = 8\n[[objects]]\nmesh = "ball.obj"\n'
+                                             '[objects.material]\nbase_color = "tex.png"\n')
+    monkeypatch.chdir(tmp_path)
+    assert relief(["render", "scn/s.toml", "-o", "out.png"])[0] == 0
+    inputs = json.loads((tmp_path / "out.json").read_text())["inputs"]
+    assert sorted(inputs) == sorted([str(Path("scn") / n) for n in ("ball.obj", "tex.png", "s.toml")])
+    # the working folder's tex.png is no input: writing it is allowed (the scene's own tex.png is not)
+    assert relief(["render", "scn/s.toml", "-o", "tex.png"])[0] == 0
+    code, err = relief(["render", "scn/s.toml", "-o", "scn/tex.png"])
+    assert code == 2 and "is an input" in err
+
+
+def test_cli_render_exposure_scales_every_copy_of_the_image(assets, tmp_path, relief):
+    assert relief(["render", str(assets / "scene.toml"), "-o", str(tmp_path / "r.exr"), "--aov",
+                   str(tmp_path / "aov"), "--exposure", "2"])[0] == 0
+    main_img = load_texture(tmp_path / "r.exr").data
+    assert main_img.max() > 0
+    np.testing.assert_array_equal(load_texture(tmp_path / "aov" / "image.exr").data, main_img)
+    np.testing.assert_array_equal(np.load(tmp_path / "aov" / "image.npy"), main_img)
+
+
+def test_cli_render_sidecar_records_what_reproduces_the_render(assets, tmp_path, relief):
+    assert relief(["render", str(assets / "ball.obj"), "--height", str(assets / "h.png"), "--bump-scale", "0.02",
+                   "--up", "y", "--ground", "-o", str(tmp_path / "q.png"), "--width", "8"])[0] == 0
+    scene = json.loads((tmp_path / "q.json").read_text())["scene"]
+    material = scene["objects"][0]["material"]
+    assert material["shading"] == "bump" and material["bump_scale"] == 0.02
+    assert material["height_map"] == str(assets / "h.png") and "normal_map" not in material
+    assert scene["up"] == [0.0, 1.0, 0.0] and scene["ambient"] == 0.05
+    assert scene["ground"]["normal"] == [0.0, 1.0, 0.0] and {"height", "size"} <= set(scene["ground"])
+    # the recorded scene loads back and renders the same image
+    from reliefkit.render import Scene, render_files
+
+    d = json.loads((tmp_path / "q.json").read_text())
+    back = Scene.from_dict({**d["scene"], "camera": d["camera"], "lights": d["lights"]}, base_dir=d["scene_dir"])
+    render_files(back, tmp_path / "back.png")
+    np.testing.assert_array_equal(load_texture(tmp_path / "back.png").data, load_texture(tmp_path / "q.png").data)

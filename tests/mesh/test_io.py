@@ -230,3 +230,20 @@ def test_check_mesh_output_refuses_formats_without_uvs(tmp_path):
         assert check_mesh_output(tmp_path / f"x{suffix}", uvs=False).suffix == suffix
     with pytest.raises(InputError, match="unsupported output format"):
         check_mesh_output(tmp_path / "x.xyz", uvs=False)
+
+
+def test_weld_compiled_and_numpy_paths_agree(monkeypatch):
+    # large inputs go through the compiled hash table: same rows, same first-appearance order, -0.0 == 0.0
+    from reliefkit.mesh import _io
+
+    rng = np.random.default_rng(3)
+    base = rng.integers(0, 50, size=(400, 2)).astype(np.float64) / 7.0
+    base[:20] = 0.0
+    points = base[rng.integers(0, len(base), 5000)]
+    points[::9] *= -1.0  # turns some 0.0 into -0.0
+    monkeypatch.setattr(_io, "_COMPILED_WELD_ROWS", 1)
+    compiled = _io.weld(points)
+    monkeypatch.setattr(_io, "_COMPILED_WELD_ROWS", 10**12)
+    sorted_ = _io.weld(points)
+    assert all(np.array_equal(a, b) for a, b in zip(compiled, sorted_))
+    assert np.array_equal(compiled[0][compiled[1]], points + 0.0)

@@ -271,3 +271,83 @@ def test_material_grey_normal_map_is_named_as_a_height_map_mistake():
     grey = Texture(np.full((8, 8, 1), 0.5, np.float32))
     with pytest.raises(InputError, match="normal map has 1 channel; a normal map needs RGB"):
         Material(shading="normal_map", normal_map=grey)
+
+
+# -- QA pass 2: every field's type checked at construction, naming the key ---------------------------------------
+
+@pytest.fixture
+def brick_dir(tmp_path):
+    from reliefkit.textures import save_texture
+
+    save_texture(np.random.default_rng(3).random((8, 8)).astype(np.float32), tmp_path / "brick.png", bit_depth=16)
+    return tmp_path
+
+
+@pytest.mark.parametrize("material, message", [
+    ({"terminator_fix": "yes"}, "material terminator_fix must be true or false, got 'yes'"),
+    ({"transform": {"scal": 2}}, "unknown material transform keys ['scal']"),
+    ({"transform": [1, 2]}, "material transform must be a table"),
+    ({"transform": {"a_u": "2"}}, "material transform a_u must be a number, got '2'"),
+    ({"shading": "bump", "layers": [{"kind": "bump", "texture": "brick.png", "transform": [1, 2]}]},
+     "layer transform must be a table"),
+    ({"layers": {"texture": "brick.png"}}, "layers must be a list of tables"),
+    ({"shading": "bump", "layers": [{"kind": "bump", "texture": "brick.png", "bump_scale": "0.01"}]},
+     "layer bump_scale must be a number, got '0.01'"),
+    ({"shading": "bump", "layers": [{"kind": "bump", "texture": "brick.png", "opacity": "0.5"}]},
+     "layer opacity must be a number, got '0.5'"),
+    ({"layers": [{"texture": "brick.png", "opacity": "1"}]}, "layer opacity must be a number, got '1'"),
+    ({"shading": "bump", "layers": [{"kind": "bump"}]}, "a layer needs a 'texture'"),
+])
+def test_material_from_dict_refuses_wrong_types_naming_the_key(brick_dir, material, message):
+    with pytest.raises(InputError) as info:
+        Material.from_dict(material, base_dir=brick_dir)
+    assert message in str(info.value)
+
+
+def test_material_and_layer_constructors_check_types():
+    with pytest.raises(InputError, match="material terminator_fix must be true or false"):
+        Material(terminator_fix="no")
+    with pytest.raises(InputError, match="material transform must be a TextureTransform"):
+        Material(transform={"a_u": 2.0})
+    with pytest.raises(InputError, match="layer opacity must be a number"):
+        Layer(texture=(1.0, 0.0, 0.0), opacity="0.5")
+    with pytest.raises(InputError, match="a layer needs a 'texture'"):
+        Layer(texture=None)
+
+
+# -- the reliefkit tags of a normal map (relief bake) -------------------------------------------------------------
+
+def _tagged_normal_map(path, **tags):
+    from reliefkit.textures import save_texture
+
+    save_texture(np.tile(np.array([0.5, 0.5, 1.0], np.float32), (4, 4, 1)), path, bit_depth=16,
+                 metadata={f"reliefkit:{k}": v for k, v in tags.items()})
+    return path
+
+
+def test_scene_material_reads_the_normal_maps_y_tag_and_an_explicit_value_wins(tmp_path):
+    _tagged_normal_map(tmp_path / "normal.png", map="normal", normal_space="tangent", y="directx")
+    tagged = Material.from_dict({"shading": "normal_map", "normal_map": "normal.png"}, base_dir=tmp_path)
+    assert tagged.normal_map_y == "directx"
+    explicit = Material.from_dict({"shading": "normal_map", "normal_map": "normal.png", "normal_map_y": "opengl"},
+                                  base_dir=tmp_path)
+    assert explicit.normal_map_y == "opengl"
+    assert Material.from_dict(tagged.to_dict(), base_dir=tmp_path).normal_map_y == "directx"
+
+
+@pytest.mark.parametrize("tags, message", [
+    ({"map": "bump"}, "is a baked bump map"),
+    ({"map": "normal", "normal_space": "object", "y": "opengl"}, "is an object-space normal map"),
+])
+def test_a_map_tagged_as_another_kind_is_refused_as_a_normal_map(tmp_path, tags, message):
+    path = _tagged_normal_map(tmp_path / "m.png", **tags)
+    with pytest.raises(InputError, match=message):
+        Material.from_dict({"shading": "normal_map", "normal_map": "m.png"}, base_dir=tmp_path)
+    with pytest.raises(InputError, match=message):
+        Material(shading="normal_map", normal_map=str(path))
+
+
+def test_an_untagged_normal_map_is_accepted_as_opengl(tmp_path):
+    _tagged_normal_map(tmp_path / "n.png")
+    assert Material.from_dict({"shading": "normal_map", "normal_map": "n.png"}, base_dir=tmp_path).normal_map_y \
+        == "opengl"

@@ -42,7 +42,8 @@ def render_command(
     # the quick-form options default to None so that an option given with a scene file is seen and refused
     # (the scene sets these), even when its value equals the quick form's default
     quick_only = {"--normal-map": normal_map, "--height": height, "--bump-map": bump_map, "--texture": texture,
-                  "--light": light or None, "--view": view, "--fov": fov, "--up": up, "--ground/--no-ground": ground,
+                  "--light": light or None, "--view": view, "--fov": fov, "--up": up,
+                  "--ground" if ground else "--no-ground": ground,
                   "--bump-scale": bump_scale, "--normal-map-y": normal_map_y}
     if scene.suffix.lower() not in (".toml", ".json"):
         up = "z" if up is None else up

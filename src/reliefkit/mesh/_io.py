@@ -92,6 +92,11 @@ def weld(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return pts.copy(), np.zeros(0, dtype=np.int64)
     # +0.0 turns -0.0 into 0.0 so that equal coordinates compare equal bitwise too
     cols = np.ascontiguousarray(pts + 0.0, dtype=np.float64)
+    if len(cols) >= _COMPILED_WELD_ROWS:
+        from ._kernels import weld_bits  # imports numba: only for inputs where it pays
+
+        first, inverse = weld_bits(cols.view(np.uint64).reshape(cols.shape))
+        return points[first], inverse
     key = _row_hash(cols)
     order = np.argsort(key, kind="stable")
     sorted_pts = cols[order]
@@ -111,6 +116,11 @@ def weld(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     inverse = np.empty(len(pts), dtype=np.int64)
     inverse[order] = rank[np.cumsum(new_group) - 1]
     return points[is_first], inverse
+
+
+# from this many rows up weld runs the compiled hash table (reliefkit.mesh._kernels.weld_bits): the same result,
+# ~10x faster on millions of rows, but its first call in a process imports numba (~0.4 s)
+_COMPILED_WELD_ROWS = 200_000
 
 
 def _row_hash(cols: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["angle_weighted_normals"]
+__all__ = ["angle_weighted_normals", "weld_bits"]
 
 # numba imports its typing and lowering registries (numpy's, scipy.linalg for BLAS, ...) on the
 # first call of any kernel, ~0.3 s: done here, it is part of importing the kernels (as loading
@@ -75,3 +75,45 @@ def angle_weighted_normals(vertices, faces, out):
             out[v, 0] = 0.0
             out[v, 1] = 0.0
             out[v, 2] = 0.0
+
+
+@numba.njit(cache=True, nogil=True)
+def weld_bits(bits):
+    # rows of equal bits (uint64 view of float64 rows, -0.0 already made 0.0) get one id, numbered in order of
+    # first appearance: one pass over an open-addressing table instead of a sort (4.5M UV rows: ~0.2 s vs 2 s);
+    # the hash is the one of reliefkit.mesh._io._row_hash, and rows that share a slot are compared in full
+    n, d = bits.shape
+    size = 1
+    while size < 2 * n:
+        size <<= 1
+    mask = np.uint64(size - 1)
+    table = np.full(size, -1, np.int64)
+    first = np.empty(n, np.int64)
+    inverse = np.empty(n, np.int64)
+    count = 0
+    for i in range(n):
+        h = np.uint64(0x9E3779B97F4A7C15)
+        for j in range(d):
+            h ^= bits[i, j]
+            h *= np.uint64(0xBF58476D1CE4E5B9)
+            h ^= h >> np.uint64(31)
+        slot = h & mask
+        while True:
+            u = table[slot]
+            if u < 0:
+                table[slot] = count
+                first[count] = i
+                inverse[i] = count
+                count += 1
+                break
+            r = first[u]
+            same = True
+            for j in range(d):
+                if bits[r, j] != bits[i, j]:
+                    same = False
+                    break
+            if same:
+                inverse[i] = u
+                break
+            slot = (slot + np.uint64(1)) & mask
+    return first[:count].copy(), inverse
