@@ -215,8 +215,13 @@ def test_bake_settings_default_size_is_the_cli_default():
     assert int(params["size"].default) == DEFAULT_SIZE
     assert tuple(params["maps"].default.split(",")) == BakeSettings().maps
     for f in fields(BakeSettings):
-        if f.name in params and f.name not in ("maps", "size"):
+        if f.name in params and f.name not in ("maps", "size", "front"):
             assert params[f.name].default == f.default, f.name
+    # --front is None on the command line (so that it can be refused with --cage) and then BakeSettings' default
+    import typing
+
+    front_help = typing.get_type_hints(bake_command, include_extras=True)["front"].__metadata__[0].help
+    assert params["front"].default is None and f"default: {BakeSettings().front}" in front_help
 
 
 @pytest.mark.parametrize("options", [{"size": 64.5}, {"size": (64, 64.5)}, {"size": "64.5"}, {"samples": 2.5},

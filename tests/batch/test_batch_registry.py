@@ -51,7 +51,7 @@ def test_get_job_type_displace_from_its_signature():
     assert job_type.required == {"low"}
     assert "progress" not in job_type.options
     assert {"low", "height"} <= set(job_type.inputs) and "out" not in job_type.inputs
-    assert job_type.options["scale"] is float
+    assert job_type.options["scale"] == float | None  # not given: per displacement source (displace_files)
 
 
 def test_get_job_type_bake_takes_bake_settings_fields():

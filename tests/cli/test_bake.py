@@ -102,3 +102,12 @@ def test_bake_cli_default_size_is_the_documented_2048(plane_pair, tmp_path, monk
     assert relief_exit(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
                         "-o", str(tmp_path / "maps")]) == 2
     assert BakeSettings(**seen).shape == BakeSettings().shape == (2048, 2048)
+
+
+def test_bake_cli_front_with_cage_is_refused(plane_pair, tmp_path, relief, one_error_line):
+    high, low = plane_pair / "high.obj", plane_pair / "low.obj"
+    code, err = relief(["bake", "--high", str(high), "--low", str(low), "--cage", str(low), "--front", "2%",
+                        "--size", "16", "-o", str(tmp_path / "b")])
+    assert code == 2
+    one_error_line(err, "--front is not used with --cage")
+    assert not (tmp_path / "b").exists()

@@ -222,3 +222,23 @@ def test_displace_cli_says_when_the_preview_is_not_watertight(tmp_path, spot_pat
     assert code == 0
     assert not is_watertight(load_mesh(tmp_path / "d.preview.ply").faces)
     assert "relief: warning: the preview d.preview.ply (2,000 faces) is not watertight" in " ".join(err.split())
+
+
+def test_displace_cli_vector_map_is_in_mesh_units_by_default(tmp_path, spot_path, relief):
+    # as Blender's Vector Displacement node: scale 1, midlevel 0, so zero moves nothing
+    from reliefkit.mesh import vertex_normals
+
+    zero = np.zeros((16, 16, 3), np.float32)
+    save_texture(zero, tmp_path / "zero.exr")
+    up = zero.copy()
+    up[..., 2] = 0.01  # tangent space: 0.01 mesh units along the normal
+    save_texture(up, tmp_path / "up.exr")
+    for name, expected in (("zero", 0.0), ("up", 0.01)):
+        code, err = relief(["displace", str(spot_path), "--vector", str(tmp_path / f"{name}.exr"), "--level", "0",
+                            "-o", str(tmp_path / f"{name}.obj")])
+        assert code == 0, err
+        moved = load_mesh(tmp_path / f"{name}.obj").vertices - load_mesh(spot_path).vertices
+        assert np.abs(np.linalg.norm(moved, axis=1) - expected).max() < 1e-6
+    spot = load_mesh(spot_path)
+    n = vertex_normals(spot.vertices, spot.faces)
+    assert np.allclose((moved * n).sum(axis=1), 0.01, atol=1e-6)  # along the normal

@@ -9,6 +9,7 @@ from typing import Annotated, Optional
 import typer
 
 from ..bake import BakeSettings, BakeWarning, bake_files
+from ..errors import InputError
 from ._warnings import advice_warnings
 from ._progress import console, progress_bar
 
@@ -24,7 +25,7 @@ def bake_command(
     # a string, so that a non-integer size reaches BakeSettings and gets its one-line error
     size: Annotated[str, typer.Option("--size", metavar="N", help="Map size in texels (square), a whole number 8..16384.")] = str(_D["size"]),
     samples: Annotated[int, typer.Option("--samples", help="Rays per texel (stratified jitter).")] = _D["samples"],
-    front: Annotated[str, typer.Option("--front", help="Ray start in front of LOW: mesh units or N% of the diagonal (not used with --cage).")] = _D["front"],
+    front: Annotated[Optional[str], typer.Option("--front", help=f"Ray start in front of LOW: mesh units or N% of the diagonal [default: {_D['front']}; not with --cage].")] = None,
     rear: Annotated[str, typer.Option("--rear", help="How far behind LOW rays look: mesh units or N%.")] = _D["rear"],
     cage: Annotated[Optional[Path], typer.Option("--cage", exists=True, dir_okay=False, help="Cage mesh with LOW's topology (replaces --front).")] = None,
     padding: Annotated[int, typer.Option("--padding", help="Edge padding around UV islands, texels.")] = _D["padding"],
@@ -39,6 +40,9 @@ def bake_command(
     seed: Annotated[int, typer.Option("--seed", help="Seed of the jitter and AO rays.")] = _D["seed"],
 ) -> None:
     """Bake HIGH's detail into maps on LOW's UV layout (writes nothing on bad input)."""
+    if cage is not None and front is not None:  # silently unused otherwise: rays start on the cage
+        raise InputError("--front is not used with --cage (rays start on the cage): give one of them")
+    front = _D["front"] if front is None else front
     with advice_warnings(BakeWarning):
         with progress_bar("bake") as cb:
             summary = bake_files(

@@ -52,7 +52,9 @@ class DisplaceSettings:
     scale : float
         Displacement per unit of height above ``midlevel``, mesh units.
     midlevel : float
-        Height value that does not move the surface (0.5, as Blender).
+        Height value that does not move the surface (0.5, as Blender's Displacement
+        node). For a vector map give ``scale=1, midlevel=0`` (Blender's Vector
+        Displacement node), as ``displace_files`` and ``relief displace --vector`` do.
     scheme : {'loop', 'midpoint'}
         Subdivision scheme. Loop smooths the surface; midpoint keeps LOW's facets.
     level : int or None

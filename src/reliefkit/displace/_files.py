@@ -30,8 +30,8 @@ def displace_files(
     height: str | os.PathLike | None = None,
     solid: str | None = None,
     vector: str | os.PathLike | None = None,
-    scale: float = 0.05,
-    midlevel: float = 0.5,
+    scale: float | None = None,
+    midlevel: float | None = None,
     scheme: str = "loop",
     level: int | None = None,
     max_edge: float | str | None = None,
@@ -56,6 +56,10 @@ def displace_files(
         Also write ``<out stem>.preview<suffix>``, decimated to about this many faces
         (:func:`reliefkit.mesh.simplify`; UVs are not kept in the preview); at least 4.
         Neither output may be an input; missing parent folders are created.
+    scale, midlevel : float, optional
+        As :class:`DisplaceSettings`. Not given: 0.05 and 0.5 for a height map or
+        solid texture; 1 and 0 for a vector map, as Blender's Vector Displacement
+        node, so a float map's values are offsets in mesh units.
     Other parameters as :class:`DisplaceSettings`.
 
     Returns
@@ -94,6 +98,10 @@ def displace_files(
             level = 3
         else:
             max_edge = "auto"
+    if scale is None:
+        scale = 1.0 if vector is not None else 0.05
+    if midlevel is None:
+        midlevel = 0.0 if vector is not None else 0.5
     settings = DisplaceSettings(scale=scale, midlevel=midlevel, scheme=scheme, level=level, max_edge=max_edge,
                                 normals=normals, frequency=frequency, address_mode=address_mode,
                                 vector_space=vector_space)

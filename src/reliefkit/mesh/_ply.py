@@ -236,6 +236,11 @@ def _read_ascii(body: bytes, elements: list[_Element], path: Path) -> dict | Non
     return arrays
 
 
+def _plural(name: str) -> str:
+    """English plural of a PLY element name for messages (vertex -> vertices, face -> faces)."""
+    return {"vertex": "vertices"}.get(name, f"{name}s")
+
+
 def check_face_indices(path: Path, faces: np.ndarray, n_vertices: int) -> None:
     """Raise :class:`InputError` naming the first face that refers to a vertex the file lacks.
 
@@ -268,7 +273,7 @@ def _check_complete(body: bytes, elements: list[_Element], path: Path) -> None:
     for element in elements:
         if present < element.count:
             raise InputError(
-                f"{path} has {present} of the {element.count:,} {element.name}s its header declares: "
+                f"{path} has {present} of the {element.count:,} {_plural(element.name)} its header declares: "
                 "is the file complete? (re-export or re-download it)"
             )
         present -= element.count
