@@ -187,3 +187,42 @@ def test_save_scene_elsewhere_rebases_relative_paths(assets, tmp_path):
     saved = save_scene(scene, tmp_path / "sub" / "moved.toml")
     again = load_scene(saved)  # failed with "mesh file not found" when the paths were written as given
     np.testing.assert_array_equal(render(again).image, render(scene).image)
+
+
+# -- QA pass 2: resizing a framed camera, repeated names, a cube map given as a file --------------------------------
+
+@pytest.fixture
+def ball_dir(tmp_path):
+    from reliefkit.mesh import save_mesh, sphere
+
+    save_mesh(sphere(radius=1.0).tessellate(16, 8), tmp_path / "ball.obj")
+    return tmp_path
+
+
+def test_a_new_size_frames_a_framed_camera_again(ball_dir):
+    from reliefkit.render import render_files
+
+    (ball_dir / "s.toml").write_text('[camera.frame]\nwidth = 8\nheight = 8\n[[objects]]\nmesh = "ball.obj"\n')
+    (ball_dir / "wide.toml").write_text('[camera.frame]\nwidth = 16\nheight = 4\n[[objects]]\nmesh = "ball.obj"\n')
+    resized = render_files(ball_dir / "s.toml", ball_dir / "r.png", width=16, height=4)["camera"]
+    assert resized == load_scene(ball_dir / "wide.toml").camera.to_dict()
+    # a camera given by eye and target keeps its view
+    scene = load_scene(ball_dir / "s.toml")
+    fixed = scene.replace(frame=None).with_size(16, 4).camera
+    assert (fixed.eye, fixed.target, fixed.fov, fixed.width, fixed.height) == (
+        scene.camera.eye, scene.camera.target, scene.camera.fov, 16, 4)
+
+
+def test_repeated_object_names_in_a_scene_file_are_refused(ball_dir):
+    (ball_dir / "s.toml").write_text('[[objects]]\nmesh = "ball.obj"\n[[objects]]\nmesh = "ball.obj"\n')
+    with pytest.raises(InputError, match=r"scene object names must be unique, \['ball'\] repeated"):
+        load_scene(ball_dir / "s.toml")
+
+
+def test_a_cube_map_given_as_a_file_says_it_must_be_a_folder_of_six_faces(ball_dir):
+    from reliefkit.textures import save_texture
+
+    save_texture(np.zeros((4, 8, 3), np.float32), ball_dir / "x.png", bit_depth=8)
+    (ball_dir / "s.toml").write_text('background = {type = "cube", path = "x.png"}\n[[objects]]\nmesh = "ball.obj"\n')
+    with pytest.raises(InputError, match="is a file: a cube map is a folder of six faces"):
+        load_scene(ball_dir / "s.toml")

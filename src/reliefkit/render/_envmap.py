@@ -382,8 +382,14 @@ def envmap_from_dict(d: dict, *, base_dir: str | os.PathLike = ".") -> "Equirect
     if kind == "cube":
         if d:
             raise InputError(f"unknown cube environment keys {sorted(d)}: use path, intensity, filter, color_space")
+        if path.is_file():
+            # a cube map is six images, not one: a single file here is usually an equirect panorama
+            raise InputError(f"cube map path {path} is a file: a cube map is a folder of six faces px, nx, py, ny, "
+                             "pz, nz (write one with `relief envmap`); for one panorama image use type = "
+                             '"equirect"')
         if not path.is_dir():
-            raise InputError(f"cube map folder not found: {path} (write one with `relief envmap`)")
+            raise InputError(f"cube map folder not found: {path}: a cube map is a folder of six faces (write one "
+                             "with `relief envmap`)")
         faces = tuple(decode_color_texture(load_texture(_find_face(path, FACE_STEMS[name])), color_space)
                       for name, _, _ in CUBE_FACES)
         return CubeMap(faces=faces, intensity=intensity, filter=filter, source=str(raw))

@@ -6,7 +6,6 @@ import json
 import os
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 from .._atomic import atomic_write_text
@@ -204,7 +203,8 @@ def render_files(
     exposure : float
         Radiance scale before display encoding.
     width, height : int, optional
-        Override the scene camera's resolution.
+        Override the scene camera's resolution; a ``[camera.frame]`` camera is
+        framed again at the new size (:meth:`Scene.with_size`).
     env_filter : {'mipmap', 'bilinear'}, optional
         Override the filter of every environment map in the scene
         (:meth:`Scene.with_env_filter`); default: each map's own.
@@ -275,9 +275,8 @@ def render_files(
     # every file this run writes, checked against every input before the render starts
     _check_outputs(outputs, inputs, folders)
     if width is not None or height is not None:
-        cam = scene.camera
-        scene = scene.replace(camera=replace(cam, width=width if width is not None else cam.width,
-                                             height=height if height is not None else cam.height))
+        # a framed camera is framed again at the new aspect (Scene.with_size), not cropped
+        scene = scene.with_size(width, height)
     result = render(scene, supersample=supersample, progress=progress)
     save_image(result.image, out, exposure=exposure)
     summary = {"output": str(out), "input": kind, "inputs": _existing(inputs),

@@ -64,10 +64,7 @@ def _transform(value, what: str) -> TextureTransform | None:
     if value is None or isinstance(value, TextureTransform):
         return value
     d = table(value, what)
-    check_keys = {f.name for f in fields(TextureTransform) if f.init}
-    unknown = sorted(set(d) - check_keys)
-    if unknown:
-        raise InputError(f"unknown {what} keys {unknown}: use {sorted(check_keys)}")
+    _check_keys(TextureTransform, d, what)
     return TextureTransform(**{k: number(v, f"{what} {k}") for k, v in d.items()})
 
 

@@ -236,6 +236,10 @@ class Scene:
         up along the ray's direction).
     ambient : float
         Constant ambient term, a fraction of each surface's albedo, >= 0.
+    frame : dict, optional
+        The ``[camera.frame]`` table the camera was framed with (set by
+        :meth:`from_dict`): :meth:`with_size` frames the objects again for a
+        new image size instead of cropping the old view.
     up : tuple of 3 floats
         The scene's world up (the file's ``up``): the axis of ``[camera.frame]``,
         the light angles and the ground. Recorded (render summaries, ``to_dict``);
@@ -253,6 +257,7 @@ class Scene:
     background: object = (0.0, 0.0, 0.0)
     ambient: float = 0.0
     up: tuple = (0.0, 0.0, 1.0)
+    frame: dict | None = field(default=None, compare=False, repr=False)
     base_dir: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -283,6 +288,23 @@ class Scene:
 
     def replace(self, **changes) -> "Scene":
         return replace(self, **changes)
+
+    def with_size(self, width: int | None = None, height: int | None = None) -> "Scene":
+        """This scene rendered at ``width`` x ``height`` pixels (None keeps the camera's).
+
+        A camera framed from ``[camera.frame]`` is framed again at the new
+        size, so that the objects stay in view whatever the aspect; a camera
+        given by eye and target keeps its view and field of view.
+        """
+        cam = self.camera
+        w = cam.width if width is None else width
+        h = cam.height if height is None else height
+        if self.frame is not None and self.objects:
+            camera = frame_object(_objects_bounds(self.objects), **{"up": self.up, **self.frame, "width": w,
+                                                                   "height": h})
+        else:
+            camera = replace(cam, width=w, height=h)
+        return replace(self, camera=camera)
 
     def with_env_filter(self, filter: str) -> "Scene":
         """This scene with every environment map (the background, mirrors' ``environment``) read with ``filter``.
@@ -361,8 +383,16 @@ class Scene:
                 raise InputError(f"{what}: name must be a string, got {name!r}")
             objects.append(SceneObject(mesh=load_mesh(path), material=material, name=name, source=str(src),
                                        normals=o.pop("normals", "smooth")))
+        names = [o.name for o in objects]
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            # names select objects (envmap --hide, summaries): a repeated name would select several. Only
+            # files are checked: scenes built in code often leave every object at the default name
+            raise InputError(f"scene object names must be unique, {repeated} repeated (an object without a name "
+                             "is named after its mesh file): give each [[objects]] its own name")
         up = tuple(_unit(d.get("up", (0.0, 0.0, 1.0)), "scene up"))
         cam = table(d.get("camera", {"frame": {}}), "[camera]")
+        frame = None
         if "frame" in cam:
             frame = table(cam.pop("frame"), "[camera.frame]")
             keys = ("azimuth", "elevation", "fov", "width", "height", "margin", "up")
@@ -381,7 +411,7 @@ class Scene:
         if d.get("ground") is not None:
             ground = GroundPlane.from_dict({"normal": up, **table(d["ground"], "[ground]")}, base_dir=base)
         return cls(objects=tuple(objects), camera=camera, lights=lights, ground=ground,
-                   background=background, ambient=d.get("ambient", 0.0), up=up, base_dir=str(base))
+                   background=background, ambient=d.get("ambient", 0.0), up=up, frame=frame, base_dir=str(base))
 
 
 def load_scene(path: str | os.PathLike) -> Scene:
