@@ -49,3 +49,10 @@ def test_demo_compares_the_baked_normal_map_with_its_displaced_mesh(tmp_path, re
     assert inputs["height"] is None
     assert inputs["normal_map"].endswith("normal.png") and inputs["high"].endswith("spot_displaced.ply")
     assert (out / "compare" / "report.html").is_file()  # the amplitude sweep as before
+
+
+def test_demo_too_large_image_says_use_a_smaller_one(tmp_path, relief, one_error_line):
+    code, err = relief(["demo", "--image", "100000", "-o", str(tmp_path / "d")])
+    assert code == 2
+    one_error_line(err, "use a smaller --image")
+    assert not (tmp_path / "d").exists()

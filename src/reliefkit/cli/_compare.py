@@ -37,7 +37,7 @@ def compare_command(
     light: Annotated[Optional[str], typer.Option("--light", help="Key light AZIMUTH,ELEVATION in degrees (not with --scene).")] = None,
     light_intensity: Annotated[Optional[float], typer.Option("--light-intensity", help="Key light intensity (default 1; not with --scene).")] = None,
     ambient: Annotated[Optional[float], typer.Option("--ambient", help="Ambient term, fraction of the albedo (default 0.05; not with --scene).")] = None,
-    up: Annotated[Optional[str], typer.Option("--up", help="World up axis x,y,z (angles and ground plane; with --scene its up key).")] = None,
+    up: Annotated[Optional[str], typer.Option("--up", help="World up axis x,y,z (angles and ground plane); not with --scene, whose up key decides.")] = None,
     ground: Annotated[Optional[bool], typer.Option("--ground/--no-ground", help="Ground plane that receives the cast shadows (default on; not with --scene).")] = None,
     specular: Annotated[Optional[float], typer.Option("--specular", help="Blinn-Phong weight of the object's material (default 0; not with --scene).")] = None,
     base_color: Annotated[Optional[str], typer.Option("--base-color", help="Linear albedo r,g,b of the object (not with --scene).")] = None,

@@ -87,8 +87,9 @@ def _check_options(out: Path, level: int, size: int, image: int, quick: bool) ->
     try:
         CompareSettings(width=image // 2, height_px=image // 2)
     except InputError as exc:
-        raise InputError(f"--image {image}: the comparison renders at half of it, and {exc}; "
-                         f"use --image {2 * _MIN_COMPARE_PX} or more") from None
+        # too small or too large: say the bound that was crossed
+        fix = f"use --image {2 * _MIN_COMPARE_PX} or more" if image < 2 * _MIN_COMPARE_PX else "use a smaller --image"
+        raise InputError(f"--image {image}: the comparison renders at half of it, and {exc}; {fix}") from None
 
 
 def _bake_render_compare(out: Path, low: Path, height: Path, scale: float, size: int, image: int) -> None:
