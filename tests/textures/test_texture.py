@@ -174,3 +174,36 @@ def test_check_normal_map_passes_rgb_rgba_and_none():
         assert check_normal_map(tex, "n.png") is tex
     with pytest.raises(InputError, match="^normal map has 2 channels"):
         check_normal_map(Texture(np.zeros((2, 2, 2), np.float32)))
+
+
+def test_load_texture_truncated_exr_is_one_error_line(tmp_path, spot_path):
+    # OpenEXR's C library prints its own errors to fds 1 and 2; they must end up in our one line, not beside it
+    import subprocess
+    import sys
+
+    import OpenEXR
+
+    path = save_texture(np.linspace(0, 1, 96 * 64 * 3, dtype=np.float32).reshape(96, 64, 3), tmp_path / "full.exr")
+    with OpenEXR.File(str(path)) as f:  # the complete file reads back: the truncation below is what breaks it
+        assert f.channels()
+    raw = path.read_bytes()
+    cut = tmp_path / "cut.exr"
+    cut.write_bytes(raw[: len(raw) * 2 // 3])  # into the pixel data: the header and chunk table are intact
+    out = tmp_path / "d.ply"
+    proc = subprocess.run([sys.executable, "-m", "reliefkit.cli", "displace", str(spot_path), "--height", str(cut),
+                           "--level", "1", "-o", str(out)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and proc.stderr.endswith("\n"), proc.stderr
+    assert lines[0].startswith(f"relief: error: cannot read image {cut}: OpenEXR:")
+    assert "EXR_ERR" in lines[0] and "is the file complete?" in lines[0]
+    assert not out.exists()
+    # in-process: the same message, and fds 1 and 2 are back where they were
+    import os
+
+    before = [(os.fstat(fd).st_dev, os.fstat(fd).st_ino) for fd in (1, 2)]
+    with pytest.raises(InputError, match=r"cut\.exr: OpenEXR: .*is the file complete\?"):
+        load_texture(cut)
+    assert [(os.fstat(fd).st_dev, os.fstat(fd).st_ino) for fd in (1, 2)] == before
+    assert load_texture(path).shape == (96, 64, 3)

@@ -17,6 +17,11 @@ tifffile, EXR through the OpenEXR bindings (a real EXR, not TIFF data with an
 from __future__ import annotations
 
 import os
+import sys
+import tempfile
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -124,24 +129,130 @@ def _from_int(a: np.ndarray, path: Path) -> Texture:
         raise InputError(f"{path}: {exc}") from None
 
 
-def _read_exr(path: Path) -> np.ndarray:
+_capture_lock = threading.Lock()
+
+
+def _flush_c_stdio() -> None:
+    """Flush the C library's stdio buffers (``fflush(NULL)``): C/C++ code may hold text not yet written."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except Exception:  # no libc by that name (Windows): nothing buffered we could flush anyway
+        pass
+
+
+@contextmanager
+def _capture_fds() -> Iterator[list[str]]:
+    """Send what C code writes to file descriptors 1 and 2 to a temporary file while the block runs.
+
+    OpenEXR prints its errors (and the bindings their warnings) straight to the
+    process's stdout/stderr, which no Python-level redirection catches; left alone
+    they run into the CLI's one ``relief: error:`` line. The yielded list receives
+    the captured text once the block ends. Both descriptors are restored in a
+    ``finally``, also when the block raises. Where they cannot be duplicated
+    (closed descriptors, no temporary folder) the block runs uncaptured. Output
+    of other threads during the block is captured too, so keep the block to the
+    library call alone (a read that succeeds writes what was captured back to
+    stderr, where it was going).
+    """
+    text: list[str] = []
+    with _capture_lock:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                if stream is not None:
+                    stream.flush()
+            except Exception:
+                pass
+        _flush_c_stdio()
+        saved: list[int] = []
+        try:
+            tmp = tempfile.TemporaryFile()
+        except OSError:
+            yield text
+            return
+        with tmp:
+            try:
+                for fd in (1, 2):
+                    saved.append(os.dup(fd))
+            except OSError:
+                for fd in saved:
+                    os.close(fd)
+                yield text
+                return
+            try:
+                os.dup2(tmp.fileno(), 1)
+                os.dup2(tmp.fileno(), 2)
+                try:
+                    yield text
+                finally:
+                    _flush_c_stdio()
+                    os.dup2(saved[0], 1)
+                    os.dup2(saved[1], 2)
+                    tmp.seek(0)
+                    text.append(tmp.read(1 << 16).decode("utf-8", errors="replace"))
+            finally:
+                for fd in saved:
+                    os.close(fd)
+
+
+def _exr_said(text: str, path: Path) -> str:
+    """The library's most specific line, shortened to one line without the file-name prefix."""
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    if not lines:
+        return ""
+    errs = [ln for ln in lines if "EXR_ERR" in ln]
+    line = errs[-1] if errs else lines[-1]  # the last error names the chunk where reading stopped
+    for prefix in (f"{path}:", f"{path.name}:"):
+        if line.startswith(prefix):
+            line = line[len(prefix):].strip()
+            break
+    line = " ".join(line.split())
+    return line if len(line) <= 160 else line[:157] + "..."
+
+
+def _exr_pixels(path: Path) -> dict[str, np.ndarray]:
     import OpenEXR
 
     with OpenEXR.File(str(path)) as f:
-        channels = f.channels()
-        names = list(channels)
-        order = [c for c in ("R", "G", "B", "A") if c in names]
-        if "RGBA" in names or "RGB" in names:
-            return np.asarray(channels["RGBA" if "RGBA" in names else "RGB"].pixels, dtype=np.float32)
-        # gray(+alpha) first: a (Y, A) file also matches the R/G/B/A test below and would lose Y
-        if "Y" in names:
-            gray = [c for c in ("Y", "A") if c in names]
-            if len(gray) == 1:
-                return np.asarray(channels["Y"].pixels, dtype=np.float32)
-            return np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in gray], axis=-1)
-        if order:
-            return np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in order], axis=-1)
-        return np.stack([np.asarray(channels[c].pixels, dtype=np.float32) for c in names], axis=-1)
+        return {name: np.asarray(ch.pixels, dtype=np.float32) for name, ch in f.channels().items()}
+
+
+def _read_exr(path: Path) -> np.ndarray:
+    failure: Exception | None = None
+    channels: dict[str, np.ndarray] = {}
+    with _capture_fds() as captured:
+        try:
+            channels = _exr_pixels(path)
+        except Exception as exc:  # reported below, with what the library printed, once the fds are back
+            failure = exc
+    text = "".join(captured)
+    said = _exr_said(text, path)
+    # the bindings only warn ("Exception raised reading pixel data ...") and return a file with no parts
+    if failure is not None or "EXR_ERR" in text or "Exception raised" in text:
+        detail = said or f"{type(failure).__name__}: {failure}"
+        raise InputError(f"cannot read image {path}: OpenEXR: {detail} (is the file complete? "
+                         "it looks truncated or damaged: write or copy it again)")
+    if text:
+        # no error: what was captured may be another thread's output (a progress bar) written during the read,
+        # so it goes where it was headed rather than becoming a warning
+        try:
+            os.write(2, text.encode("utf-8", "replace"))
+        except OSError:
+            pass
+    names = list(channels)
+    order = [c for c in ("R", "G", "B", "A") if c in names]
+    if "RGBA" in names or "RGB" in names:
+        return channels["RGBA" if "RGBA" in names else "RGB"]
+    # gray(+alpha) first: a (Y, A) file also matches the R/G/B/A test below and would lose Y
+    if "Y" in names:
+        gray = [c for c in ("Y", "A") if c in names]
+        if len(gray) == 1:
+            return channels["Y"]
+        return np.stack([channels[c] for c in gray], axis=-1)
+    if order:
+        return np.stack([channels[c] for c in order], axis=-1)
+    return np.stack([channels[c] for c in names], axis=-1)
 
 
 def load_texture(path: str | os.PathLike) -> Texture:
