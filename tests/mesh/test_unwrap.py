@@ -182,3 +182,22 @@ def test_lowpoly_library_warns(spot):
         lowpoly(spot, faces=spot.n_faces)
     with pytest.warns(MeshWarning, match="opened the watertight mesh"):
         lowpoly(spot, faces=20)
+
+
+@pytest.mark.filterwarnings("ignore:decimating")  # fast-simplification may leave fins (non-manifold edges)
+def test_lowpoly_of_displaced_spot_has_no_overlapping_uvs(spot):
+    # decimating a noisy surface leaves sharp cones that xatlas's LSCM folds over
+    # one another inside a chart (faces sharing one vertex, tens of texels at 2048);
+    # the bake's overlap detector must find none
+    from reliefkit.bake._raster import rasterize, texel_triangles
+    from reliefkit.displace import DisplaceSettings, displace
+
+    dense = displace(spot.without_uvs(), solid="marble",
+                     settings=DisplaceSettings(scheme="loop", level=1, scale=0.05, frequency=3.0)).mesh
+    size = 2048
+    for low in (lowpoly(dense, faces=3000), lowpoly(dense, faces=3000, resolution=1024)):
+        summary = uv_summary(low)
+        assert summary.in_unit_square and summary.mirrored_faces == 0
+        tri = texel_triangles(low.corner_uvs(), (size, size))
+        assert rasterize(tri, (size, size), (0, size)).overlap == 0
+        np.testing.assert_array_equal(low.faces, simplify(dense, faces=3000).faces)

@@ -5,7 +5,8 @@ computes HIGH's vertex normals meanwhile on the other core with this module's
 kernel (``reliefkit.bake._kernels``), and :func:`reliefkit.mesh.vertex_normals`
 uses the same kernel, so there is one implementation of the normals. Importing
 this module imports numba (lazily, from the functions that need it: ``import
-reliefkit`` does not).
+reliefkit`` does not). Also here: the hash-table ``weld`` of big arrays and the UV overlap
+test ``unwrap`` runs on xatlas's charts.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["angle_weighted_normals", "weld_bits"]
+__all__ = ["angle_weighted_normals", "weld_bits", "overlapping_uv_pairs"]
 
 # numba imports its typing and lowering registries (numpy's, scipy.linalg for BLAS, ...) on the
 # first call of any kernel, ~0.3 s: done here, it is part of importing the kernels (as loading
@@ -117,3 +118,53 @@ def weld_bits(bits):
                 break
             slot = (slot + np.uint64(1)) & mask
     return first[:count].copy(), inverse
+
+
+@numba.njit(cache=True, nogil=True)
+def overlapping_uv_pairs(tri, chart, eps):
+    # sweep over the faces sorted by their smallest u; for two faces of one chart whose boxes
+    # meet, the separating-axis test on the six edge normals: they overlap unless their
+    # projections on one of them overlap by eps or less (neighbours sharing an edge touch at 0)
+    m = tri.shape[0]
+    lo = np.empty((m, 2))
+    hi = np.empty((m, 2))
+    for f in range(m):
+        for k in range(2):
+            lo[f, k] = min(tri[f, 0, k], tri[f, 1, k], tri[f, 2, k])
+            hi[f, k] = max(tri[f, 0, k], tri[f, 1, k], tri[f, 2, k])
+    order = np.argsort(lo[:, 0])
+    pairs = [(0, 0) for _ in range(0)]  # an empty list of (int, int) that numba can type
+    for ii in range(m):
+        a = order[ii]
+        for jj in range(ii + 1, m):
+            b = order[jj]
+            if lo[b, 0] >= hi[a, 0] - eps:
+                break
+            if chart[a] != chart[b] or lo[b, 1] >= hi[a, 1] - eps or lo[a, 1] >= hi[b, 1] - eps:
+                continue
+            separated = False
+            for p in (a, b):
+                for e in range(3):
+                    nx = tri[p, e, 1] - tri[p, (e + 1) % 3, 1]
+                    ny = tri[p, (e + 1) % 3, 0] - tri[p, e, 0]
+                    length = math.hypot(nx, ny)
+                    if length == 0.0:  # a zero-area face covers nothing
+                        separated = True
+                        break
+                    nx /= length
+                    ny /= length
+                    amin = bmin = 1e300
+                    amax = bmax = -1e300
+                    for c in range(3):
+                        pa = tri[a, c, 0] * nx + tri[a, c, 1] * ny
+                        pb = tri[b, c, 0] * nx + tri[b, c, 1] * ny
+                        amin, amax = min(amin, pa), max(amax, pa)
+                        bmin, bmax = min(bmin, pb), max(bmax, pb)
+                    if min(amax, bmax) - max(amin, bmin) <= eps:
+                        separated = True
+                        break
+                if separated:
+                    break
+            if not separated:
+                pairs.append((min(a, b), max(a, b)))
+    return pairs

@@ -5,6 +5,13 @@ mesh split at the chart seams together with ``vmapping`` (new vertex -> input
 vertex). We keep only what a :class:`Mesh` needs: the welded positions and
 faces stay exactly as given, the new UVs become face-corner UVs
 (``uv_faces``), so seams split UVs and never positions (CONVENTIONS.md).
+
+xatlas checks a chart's flattening for flipped faces and for crossings of its
+boundary, but not for faces folded over one another inside the chart (LSCM
+does that around the sharp cones that decimating a noisy scan leaves, e.g.
+faces sharing one vertex overlapping by tens of texels). :func:`unwrap` looks
+for such pairs, cuts one face of each out of its chart and packs the charts
+again (translations only), so no two faces overlap in UV.
 """
 
 from __future__ import annotations
@@ -23,6 +30,9 @@ __all__ = ["unwrap", "uv_summary", "UVSummary", "signed_uv_areas"]
 # square atlas of the requested resolution, and how often to try
 _SHRINK = 0.95
 _TRIES = 12
+# UV faces whose interiors overlap by more than this (UV units, 1/1000 of a
+# texel at 1M texels) count as folded over one another
+_FOLD_EPS = 1e-9
 
 
 def _atlas(vertices: np.ndarray, faces: np.ndarray, *, resolution: int, padding: int, texels_per_unit: float):
@@ -41,6 +51,79 @@ def _atlas(vertices: np.ndarray, faces: np.ndarray, *, resolution: int, padding:
     pack.rotate_charts = False
     atlas.generate(chart_options=charts, pack_options=pack)
     return atlas
+
+
+def _pack_uvs(uvs: np.ndarray, uv_faces: np.ndarray, *, resolution: int, padding: int, texels_per_unit: float):
+    import xatlas
+
+    atlas = xatlas.Atlas()
+    atlas.add_uv_mesh(uvs.astype(np.float32), uv_faces.astype(np.uint32))
+    pack = xatlas.PackOptions()
+    pack.resolution = resolution
+    pack.padding = padding
+    pack.texels_per_unit = texels_per_unit
+    pack.rotate_charts = False  # as in _atlas: no mirrored charts
+    atlas.generate(pack_options=pack)
+    return atlas
+
+
+def _uv_charts(uv_faces: np.ndarray, n_uvs: int) -> np.ndarray:
+    """Chart label of each face: components of the faces joined where they share UV indices."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    rows = np.concatenate([uv_faces[:, 0], uv_faces[:, 1]])
+    cols = np.concatenate([uv_faces[:, 1], uv_faces[:, 2]])
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n_uvs, n_uvs))
+    return connected_components(graph, directed=False)[1][uv_faces[:, 0]]
+
+
+def _folded_face_pairs(uvs: np.ndarray, uv_faces: np.ndarray) -> np.ndarray:
+    """Pairs ``(f, g)``, ``f < g``, of faces of one UV chart whose interiors overlap in UV, shape (k, 2)."""
+    tri = np.ascontiguousarray(uvs[uv_faces], dtype=np.float64)
+    chart = np.ascontiguousarray(_uv_charts(uv_faces, len(uvs)), dtype=np.int64)
+    from ._kernels import overlapping_uv_pairs  # imports numba: only when xatlas's charts are checked
+
+    pairs = overlapping_uv_pairs(tri, chart, _FOLD_EPS)
+    return np.array(sorted(set(pairs)), dtype=np.int64).reshape(-1, 2)
+
+
+def _cut_folds(uvs: np.ndarray, uv_faces: np.ndarray, side: int, *, resolution: int | None, padding: int):
+    """Cut one face of each folded pair out of its chart and re-pack; ``side`` is the atlas's texels."""
+    pairs = _folded_face_pairs(uvs, uv_faces)
+    if len(pairs) == 0:
+        return uvs, uv_faces
+    # greedily cut the faces in most pairs until every pair has one cut
+    count = np.bincount(pairs.ravel(), minlength=len(uv_faces))
+    cut: set[int] = set()
+    for f, g in pairs[np.argsort(-np.maximum(count[pairs[:, 0]], count[pairs[:, 1]]), kind="stable")]:
+        if f not in cut and g not in cut:
+            cut.add(int(f) if count[f] >= count[g] else int(g))
+    cut_faces = np.array(sorted(cut))
+    # fresh UVs for each cut face, moved apart (xatlas joins charts at coincident UVs); packing
+    # only translates charts, at the same texel density (texel units, one texel per unit)
+    moved = uvs[uv_faces[cut_faces]] + np.stack([2.0 + 2.0 * np.arange(len(cut_faces)),
+                                                 np.zeros(len(cut_faces))], axis=1)[:, None, :]
+    uv_faces = uv_faces.copy()
+    uv_faces[cut_faces] = len(uvs) + np.arange(3 * len(cut_faces)).reshape(-1, 3)
+    uvs = np.vstack([uvs, moved.reshape(-1, 2)])
+    used, remap = np.unique(uv_faces, return_inverse=True)
+    uvs, uv_faces = uvs[used] * side, remap.reshape(-1, 3)
+    density = 1.0
+    for _ in range(_TRIES):
+        atlas = _pack_uvs(uvs, uv_faces, resolution=resolution or 0, padding=padding, texels_per_unit=density)
+        if atlas.atlas_count == 1:
+            break
+        density *= _SHRINK
+    if atlas.atlas_count != 1:
+        raise ProcessingError(
+            f"xatlas needed {atlas.atlas_count} atlases at resolution {resolution}: use a larger --resolution"
+        )
+    vmapping, indices, packed = atlas[0]
+    if not np.array_equal(vmapping[indices], uv_faces):
+        raise ProcessingError("xatlas changed the UV faces while packing (please report this with the mesh)")
+    packed = packed.astype(np.float64) * np.array([atlas.width, atlas.height]) / max(atlas.width, atlas.height)
+    return packed, indices.astype(np.int64)
 
 
 def _is_int(value) -> bool:
@@ -99,7 +182,10 @@ def unwrap(
     With ``resolution`` given, xatlas packs at an exact ``resolution`` x
     ``resolution`` atlas; where its texel-density estimate needs more than one
     atlas, the density is lowered by 5 % and the charts are packed again.
-    Faces with zero area get all three UVs at one point.
+    Faces with zero area get all three UVs at one point. Where xatlas folds
+    faces of one chart over one another (it does not check for that), one face
+    of each such pair is cut out as a chart of its own and the charts are
+    packed again at the same texel density, so the result has no overlaps.
     """
     require_mesh(mesh)
     check_unwrap_options(resolution=resolution, padding=padding)
@@ -132,6 +218,11 @@ def unwrap(
     # scale keeps texels square when the atlas is not
     uvs = uvs.astype(np.float64) * np.array([atlas.width, atlas.height]) / max(atlas.width, atlas.height)
     uv_faces = indices.astype(np.int64)
+    try:
+        uvs, uv_faces = _cut_folds(uvs, uv_faces, max(atlas.width, atlas.height), resolution=resolution,
+                                   padding=int(padding))
+    except (RuntimeError, ValueError) as exc:
+        raise ProcessingError(f"xatlas could not re-pack the charts: {exc}") from None
     report(progress, total, total, "unwrapped")
     return Mesh(mesh.vertices, mesh.faces, uvs, uv_faces, mesh.corner_normals)
 
@@ -194,18 +285,9 @@ def uv_summary(mesh: Mesh) -> UVSummary:
     InputError
         If the mesh has no UVs.
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     mesh.require_uvs("a UV summary")
     uf = mesh.uv_faces
-    k = len(mesh.uvs)
-    # join the corners of each face; components of the UV graph are the charts
-    rows = np.concatenate([uf[:, 0], uf[:, 1]])
-    cols = np.concatenate([uf[:, 1], uf[:, 2]])
-    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(k, k))
-    _, labels = connected_components(graph, directed=False)
-    charts = len(np.unique(labels[uf[:, 0]]))
+    charts = len(np.unique(_uv_charts(uf, len(mesh.uvs))))
     areas = signed_uv_areas(mesh.corner_uvs())
     used = mesh.uvs[np.unique(uf)]
     return UVSummary(
