@@ -465,12 +465,12 @@ _REGISTRY.add_lazy(
 def _check_compare_options(options: Mapping[str, Any]) -> None:
     """What ``compare_files`` refuses beyond `CompareSettings`, checked with compare's own functions.
 
-    The sweep axes (`parse_sweep`), the metric names (`get_metric`) and the
-    envelope's ``group.key`` (`check_envelope_metric`) use compare's checks; which
-    maps the two paths need repeats its rule, as compare checks that only
-    while loading the files.
+    The sweep axes (`parse_sweep`), the metric names (`get_metric`), the
+    envelope's ``group.key`` (`check_envelope_metric`) and the maps each path
+    needs (`check_sources`, spelled as job-file keys) are compare's own checks.
     """
     from ..compare import get_metric, parse_sweep
+    from ..compare._compare import check_sources
     from ..compare._registry import check_envelope_metric
 
     for axis in options.get("sweep", ()):
@@ -481,10 +481,8 @@ def _check_compare_options(options: Mapping[str, Any]) -> None:
         get_metric(name)
     check_envelope_metric(options.get("envelope_metric", "image.flip_mean"), metrics,
                           threshold=options.get("envelope_threshold", 0.05))
-    if options.get("height") is None and options.get("normal_map") is None:
-        raise InputError("the bump path needs a height map (height = MAP) or a normal map (normal_map = MAP)")
-    if options.get("height") is None and options.get("high") is None:
-        raise InputError("the displacement path needs a height map (height = MAP) or a displaced mesh (high = MESH)")
+    check_sources(options.get("height"), options.get("normal_map"), options.get("high"),
+                  spelling={"height": "height = MAP", "normal_map": "normal_map = MAP", "high": "high = MESH"})
 
 
 _REGISTRY.add_lazy("compare", "reliefkit.compare", "compare_files", outputs={"outdir": "{name}"}, options="CompareSettings",

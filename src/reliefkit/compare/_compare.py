@@ -167,6 +167,24 @@ def texel_length(mesh: Mesh, shape: tuple[int, int]) -> float:
     return float(math.sqrt(area3 / (area_uv * shape[0] * shape[1])))
 
 
+# how the command line spells each input, for check_sources' messages (batch passes its job-file keys)
+_CLI_SPELLING = {"height": "--height MAP", "normal_map": "--normal-map MAP", "high": "--disp-from HIGH"}
+
+
+def check_sources(height, normal_map, high, *, spelling: dict[str, str] = _CLI_SPELLING) -> None:
+    """Refuse inputs that leave a path without a surface: the bump path needs a height or a normal map,
+    the displacement path a height map or a displaced mesh (HIGH). Only presence is checked (None or not).
+
+    ``spelling`` names each input in the message as the caller's user writes it.
+    """
+    if height is None and normal_map is None:
+        raise InputError(f"the bump path needs a height map ({spelling['height']}) or a normal map "
+                         f"({spelling['normal_map']})")
+    if high is None and height is None:
+        raise InputError(f"the displacement path needs a height map ({spelling['height']}) or a displaced mesh "
+                         f"({spelling['high']})")
+
+
 class _SurfaceSource:
     """Makes the two surfaces for any amplitude, displacing LOW only once."""
 
@@ -176,11 +194,7 @@ class _SurfaceSource:
         self.normal_map = check_normal_map(_texture(normal_map, "normal map"),
                                            normal_map if isinstance(normal_map, (str, os.PathLike)) else "normal map")
         self.high = None if high is None else _mesh(high, "displaced (HIGH) mesh")
-        if self.height is None and self.normal_map is None:
-            raise InputError("the bump path needs a height map (--height MAP) or a normal map (--normal-map MAP)")
-        if self.high is None and self.height is None:
-            raise InputError("the displacement path needs a height map (--height MAP) or a displaced mesh "
-                             "(--disp-from HIGH)")
+        check_sources(self.height, self.normal_map, self.high)
         if self.low.uvs is None:
             # Mesh.require_uvs also offers solid textures, which compare has no option for
             raise InputError("the LOW mesh has no UV coordinates, which the bump path's height or normal map "
