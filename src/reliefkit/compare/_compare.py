@@ -22,7 +22,7 @@ from ..mesh import Mesh, double_areas, load_mesh, signed_uv_areas
 from ..textures import Texture, as_texture, check_normal_map, load_texture
 from ._context import MetricContext
 from ._registry import evaluate_metrics, get_metric
-from ._scenes import SCENE_OWNED, CompareSettings, Surfaces, build_scenes, scene_file_up, settings_from_scene
+from ._scenes import SCENE_OWNED, CompareSettings, Surfaces, build_scenes, settings_from_scene
 from ._sweep import SweepAxis, point_label, sweep_points
 
 __all__ = ["ComparisonResult", "evaluate", "compare", "compare_sweep", "json_safe", "texel_length"]
@@ -301,14 +301,14 @@ def _settings(settings: CompareSettings | None, options: dict) -> CompareSetting
 
 def _template_settings(settings: CompareSettings, scene, scene_path, low: Mesh, options: dict) -> CompareSettings:
     """The settings of a comparison with a scene template: the template's, after refusing options it overrides."""
-    # a Scene object carries no up of its own: there the caller's up (or the ground's normal) is the axis
+    # a Scene built in code has +Z unless its maker set up: there the caller's up (or the ground's normal) decides
     owned = {k: flag for k, flag in SCENE_OWNED.items() if k != "up" or scene_path is not None}
     clash = sorted({flag for k, flag in owned.items() if k in options})
     if clash:
         raise InputError(f"{', '.join(clash)} cannot be combined with --scene, whose camera, lights, ambient, "
                          "up, ground and material are used: change them in the scene file, or leave --scene out")
     if scene_path is not None:
-        up = scene_file_up(scene_path)
+        up = scene.up  # load_scene read and checked the file's up
     elif "up" not in options and scene.ground is not None:
         up = tuple(scene.ground.normal)
     else:

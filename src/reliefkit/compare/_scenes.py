@@ -25,7 +25,7 @@ import numpy as np
 from ..errors import InputError
 from ..mesh import Mesh
 
-__all__ = ["CompareSettings", "Surfaces", "build_scenes", "SCENE_OWNED", "settings_from_scene", "scene_file_up",
+__all__ = ["CompareSettings", "Surfaces", "build_scenes", "SCENE_OWNED", "settings_from_scene",
            "moved_light"]
 
 #: Settings a scene template decides, with the CLI option that would set them: given together with a
@@ -226,22 +226,6 @@ class Surfaces:
     height: object = None
     normal_map: object = None
     disp_normals: str = "smooth"  # 'mesh': shade disp with its corner_normals (relief normals)
-
-
-def scene_file_up(path) -> tuple[float, float, float]:
-    """The ``up`` of a scene file (default +Z), which :class:`reliefkit.render.Scene` does not keep.
-
-    Called after :func:`reliefkit.render.load_scene` has read (and validated) the same file.
-    """
-    import json
-    import tomllib
-    from pathlib import Path
-
-    path = Path(path)
-    text = path.read_text(encoding="utf-8")
-    d = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
-    up = np.asarray(d.get("up", (0.0, 0.0, 1.0)), dtype=np.float64)
-    return tuple(float(x) for x in up / np.linalg.norm(up))
 
 
 def _centre(mesh: Mesh) -> np.ndarray:

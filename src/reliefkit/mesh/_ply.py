@@ -109,7 +109,8 @@ def read_ply(path: Path) -> PlyTriangles | None:
     Raises
     ------
     InputError
-        A face index outside the vertex table; a truncated ASCII body.
+        A truncated ASCII body. (Face indices outside the vertex table are refused by
+        ``load_mesh``, which checks them for every reader.)
     """
     data = path.read_bytes()
     parsed = _parse_header(data)
@@ -291,8 +292,7 @@ def _triangles(vertex: np.ndarray, face: np.ndarray, path: Path) -> PlyTriangles
         if name.endswith("#count") and (face[name] != _LIST_LENGTHS[name[:-6]]).any():
             return None
     vertices = np.stack([vertex[c].astype(np.float64) for c in "xyz"], axis=1)
-    faces = face[index].astype(np.int64)
-    check_face_indices(path, faces, len(vertices))
+    faces = face[index].astype(np.int64)  # indices are checked in _io._assemble, as for every reader
     normals = None
     if {"nx", "ny", "nz"} <= set(vnames):
         normals = np.stack([vertex[c].astype(np.float64) for c in ("nx", "ny", "nz")], axis=1)

@@ -131,7 +131,7 @@ def lowpoly(
         return lambda done, total, label: progress(offset + int(done >= total), 2, label)
 
     coarse = simplify(mesh, faces=faces, progress=step(0))
-    if coarse.n_faces < mesh.n_faces and is_watertight(mesh.faces) and not is_watertight(coarse.faces):
+    if coarse.n_faces < mesh.n_faces and not is_watertight(coarse.faces) and is_watertight(mesh.faces):
         warnings.warn(f"decimating to {faces:,} faces opened the watertight mesh (holes or non-manifold edges "
                       "in the result): ask for more --faces", MeshWarning, stacklevel=2)
     return unwrap(coarse, resolution=resolution, padding=padding, progress=step(1))
