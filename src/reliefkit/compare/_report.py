@@ -108,7 +108,7 @@ def compare_files(
     _check_inputs_not_replaced(out, previous, low=low, height=height, normal_map=normal_map, high=high, scene=scene)
     created = _make_output_folder(out)
     try:
-        doc, files = _compare_and_write(low, out, height=height, normal_map=normal_map, high=high, scene=scene,
+        doc = _compare_and_write(low, out, height=height, normal_map=normal_map, high=high, scene=scene,
                                         axes=axes, envelope_metric=envelope_metric,
                                         envelope_threshold=envelope_threshold, metrics=metrics,
                                         progress=progress, t0=t0, options=options)
@@ -200,8 +200,8 @@ def _make_output_folder(out: Path) -> list[Path]:
 
 def _compare_and_write(low, out: Path, *, height, normal_map, high, scene, axes, envelope_metric: str,
                        envelope_threshold: float, metrics, progress, t0: float,
-                       options: dict) -> tuple[dict, dict[str, bytes]]:
-    """Run the comparisons and write every file of the report; (metrics.json content, PNGs)."""
+                       options: dict) -> dict:
+    """Run the comparisons and write every file of the report; return the metrics.json content."""
     mesh = _mesh(low, "LOW mesh")  # loaded once: the comparisons and the texel length read it
     results = compare_sweep(mesh, height, sweep=axes, normal_map=normal_map, high=high, scene=scene,
                             metrics=metrics, progress=progress, **options)
@@ -244,7 +244,7 @@ def _compare_and_write(low, out: Path, *, height, normal_map, high, scene, axes,
         atomic_write_bytes(out / name, data)
     atomic_write_text(out / "metrics.json", json.dumps(doc, indent=1))
     atomic_write_text(out / "report.html", write_report(doc, files))
-    return doc, files
+    return doc
 
 
 # -- HTML ---------------------------------------------------------------------------

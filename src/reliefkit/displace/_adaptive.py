@@ -22,11 +22,17 @@ from ..mesh import Mesh, double_areas, signed_uv_areas
 from ._edges import corner_edges, number_edges, unique_edges
 from ._subdivide import SCHEMES, Refined, refine_uniform
 
-__all__ = ["refine_adaptive", "edge_lengths", "check_max_edge", "min_faces"]
+__all__ = ["refine_adaptive", "edge_lengths", "check_max_edge", "check_smooth_levels", "min_faces"]
 
 _MAX_PASSES = 40
 # the largest area of a triangle whose edges are all at most 1 long (equilateral)
 _MAX_UNIT_AREA = np.sqrt(3.0) / 4.0
+
+
+def check_smooth_levels(value) -> None:
+    """Refuse a ``smooth_levels`` that is not a whole number >= 0 (uniform Loop levels before bisection)."""
+    if int(value) != value or value < 0:
+        raise InputError(f"smooth_levels must be an integer >= 0, got {value}")
 
 
 def check_max_edge(value: float | str, *, name: str = "max_edge") -> None:
@@ -131,8 +137,7 @@ def refine_adaptive(
     if not bound > 0:
         raise InputError(f"max_edge must be a length > 0, got {bound!r}")
     check_choice("subdivision scheme", scheme, SCHEMES)
-    if int(smooth_levels) != smooth_levels or smooth_levels < 0:
-        raise InputError(f"smooth_levels must be an integer >= 0, got {smooth_levels}")
+    check_smooth_levels(smooth_levels)
     if scheme == "loop" and smooth_levels > 0:
         mesh, domain, uv_domain = _smoothed(mesh, domain, uv_domain, int(smooth_levels))
     # refuse a bound far too fine before the first pass, not after minutes of passes

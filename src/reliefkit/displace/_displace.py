@@ -34,7 +34,7 @@ from ..errors import InputError, check_choice
 from ..mesh import Mesh, check_mesh, is_watertight, unit_rows, vertex_normals
 from ..mesh._checks import warn_misoriented
 from ..textures import Texture, TextureTransform, procedural, procedural_dims, sample
-from ._adaptive import check_max_edge, refine_adaptive
+from ._adaptive import check_max_edge, check_smooth_levels, refine_adaptive
 from ._subdivide import SCHEMES, Refined, refine_uniform
 
 __all__ = ["DisplaceSettings", "DisplaceResult", "displace", "corner_heights", "transport_normals", "NORMAL_SOURCES"]
@@ -115,8 +115,7 @@ class DisplaceSettings:
             raise InputError(f"level must be between 0 and 10, got {self.level}")
         if not self.frequency > 0:
             raise InputError(f"frequency must be > 0, got {self.frequency}")
-        if int(self.smooth_levels) != self.smooth_levels or self.smooth_levels < 0:
-            raise InputError(f"smooth_levels must be an integer >= 0, got {self.smooth_levels}")
+        check_smooth_levels(self.smooth_levels)
 
     def to_dict(self) -> dict:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}

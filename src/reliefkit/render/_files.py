@@ -20,7 +20,7 @@ from ._lights import DirectionalLight
 from ._material import Material
 from ._output import IMAGE_SUFFIXES, aov_files, save_aovs, save_image
 from ._tables import number
-from ._render import render
+from ._render import check_supersample, render
 from ._scene import GroundPlane, Scene, SceneObject, load_scene
 
 __all__ = ["quick_scene", "render_files", "render_cube_map", "envmap_files", "sidecar_path"]
@@ -233,8 +233,7 @@ def render_files(
     for name, value in (("width", width), ("height", height)):
         if value is not None:
             _pixels(value, f"image {name}")
-    if int(supersample) != supersample or not 1 <= int(supersample) <= 64:
-        raise InputError(f"supersample must be a whole number in 1..64 (samples per pixel side), got {supersample}")
+    check_supersample(supersample)
     if isinstance(scene_or_mesh, Scene):
         scene, kind = scene_or_mesh, "scene"
         if quick:
@@ -387,8 +386,7 @@ def envmap_files(
         raise InputError(f"cube faces are written as .exr or .png, not {suffix!r}")
     if isinstance(size, bool) or int(size) != size or not 1 <= size <= 8192:
         raise InputError(f"cube face size must be 1..8192 pixels, got {size}")
-    if int(supersample) != supersample or not 1 <= int(supersample) <= 64:
-        raise InputError(f"supersample must be a whole number in 1..64 (samples per pixel side), got {supersample}")
+    check_supersample(supersample)
     if position is not None:
         position = _vec3(position, "envmap position")
     scene = scene_path if isinstance(scene_path, Scene) else load_scene(scene_path)

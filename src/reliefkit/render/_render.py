@@ -355,6 +355,13 @@ def _check_view(world: _World, scene: Scene, viewpoint: str = "camera eye") -> N
                              f"{name!r}: move it outside (e.g. with frame_object) or flip the mesh's faces")
 
 
+def check_supersample(supersample) -> int:
+    """``supersample`` as an int: a whole number of samples per pixel side in 1..64, else `InputError`."""
+    if int(supersample) != supersample or not 1 <= int(supersample) <= 64:
+        raise InputError(f"supersample must be a whole number in 1..64 (samples per pixel side), got {supersample}")
+    return int(supersample)
+
+
 def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | None = None,
            require_hit: bool = True, viewpoint: str = "camera eye") -> RenderResult:
     """Render a scene by ray casting.
@@ -387,9 +394,7 @@ def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | N
     """
     if not isinstance(scene, Scene):
         raise InputError(f"render needs a Scene, got {type(scene).__name__}")
-    if int(supersample) != supersample or not 1 <= int(supersample) <= 64:
-        raise InputError(f"supersample must be a whole number in 1..64 (samples per pixel side), got {supersample}")
-    ss = int(supersample)
+    ss = check_supersample(supersample)
     t0 = time.perf_counter()
     world = _World(scene)
     _check_view(world, scene, viewpoint)
