@@ -32,8 +32,8 @@ from .._progress import ProgressCallback, report
 from ..errors import InputError
 from ._envmap import CubeMap, EquirectMap
 from ._scene import Scene
-from ._shading import (PreparedMesh, prepare_mesh, reflection_differentials, shading_normals, surface_at,
-                       uv_footprints)
+from ._shading import (PreparedMesh, barycentric_steps, prepare_mesh, reflection_differentials, shading_normals,
+                       surface_at, uv_footprints)
 
 __all__ = ["RenderResult", "render", "GROUND_ID", "BACKGROUND_ID"]
 
@@ -255,11 +255,13 @@ def _shade(world: _World, origins, unit, *, bounce: bool, ddx=None, ddy=None,
         face_n[sel] = s.face_normal * flip
         h.backface[sel] = back
         duv_dx = duv_dy = None
+        steps = None  # the neighbouring rays on the hit faces: texture footprints and mirror spread share them
         if s.uv is not None:
             h.uv[sel] = s.uv
             if ddx is not None and material.needs_footprints and filter_override is None:
                 rs = rows[sel]
-                duv_dx, duv_dy = uv_footprints(pm, s, origins[rs], ddx[rs], ddy[rs], unit[rs])
+                steps = barycentric_steps(pm, s, origins[rs], ddx[rs], ddy[rs], unit[rs])
+                duv_dx, duv_dy = uv_footprints(pm, s, origins[rs], ddx[rs], ddy[rs], unit[rs], steps=steps)
         albedo[sel] = material.albedo(s.uv, duv_dx, duv_dy, len(s.faces), filter_override)
         params[sel] = (material.diffuse, material.specular, material.shininess, material.mirror,
                        float(material.terminator_fix))
@@ -275,7 +277,8 @@ def _shade(world: _World, origins, unit, *, bounce: bool, ddx=None, ddy=None,
                     refl_dx, refl_dy = np.zeros((k, 3)), np.zeros((k, 3))
                 rs = rows[sel]
                 refl_dx[sel], refl_dy[sel] = reflection_differentials(pm, s, material, h.shading[sel], flip,
-                                                                      origins[rs], ddx[rs], ddy[rs], unit[rs])
+                                                                      origins[rs], ddx[rs], ddy[rs], unit[rs],
+                                                                      steps=steps)
     offset_origin = h.position + f32(world.eps) * face_n
     local = albedo * f32(scene.ambient)
     any_specular = bool((params[:, 1] > 0).any())

@@ -167,19 +167,22 @@ def barycentric_steps(pm: PreparedMesh, s: Surface, origins: np.ndarray, ddir_dx
 
 
 def uv_footprints(pm: PreparedMesh, s: Surface, origins: np.ndarray, ddir_dx: np.ndarray,
-                  ddir_dy: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                  ddir_dy: np.ndarray, directions: np.ndarray, *, steps=None) -> tuple[np.ndarray, np.ndarray]:
     """Screen-space UV derivatives (duv/dx, duv/dy), each (k, 2), from ray differentials.
 
     The neighbouring rays (direction + ddir) are intersected with the hit
     face's plane (:func:`barycentric_steps`); the barycentric steps are mapped
     to UV by the face's affine UV map, i.e. [duv1 duv2] ([e1 e2]^T [e1 e2])^-1
     [e1 e2]^T dP. Rays almost parallel to the plane get a footprint of the
-    whole texture.
+    whole texture. ``steps``: :func:`barycentric_steps` of these rays, when the
+    caller has them already (a mirror needs them for its reflections too).
     """
     t = pm.corner_uvs[s.faces]
     d = np.stack([t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]], axis=2)            # (k, 2, 2): columns duv1, duv2
     out = []
-    for dw, tt in barycentric_steps(pm, s, origins, ddir_dx, ddir_dy, directions):
+    if steps is None:
+        steps = barycentric_steps(pm, s, origins, ddir_dx, ddir_dy, directions)
+    for dw, tt in steps:
         duv = d[:, :, 0] * dw[:, 0:1] + d[:, :, 1] * dw[:, 1:2]
         bad = ~np.isfinite(duv).all(axis=1) | (tt <= 0) | (np.abs(duv) > 1.0).any(axis=1)
         duv[bad] = 1.0
@@ -189,7 +192,7 @@ def uv_footprints(pm: PreparedMesh, s: Surface, origins: np.ndarray, ddir_dx: np
 
 def reflection_differentials(pm: PreparedMesh, s: Surface, material, shading: np.ndarray, flip: np.ndarray,
                              origins: np.ndarray, ddir_dx: np.ndarray, ddir_dy: np.ndarray,
-                             directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                             directions: np.ndarray, *, steps=None) -> tuple[np.ndarray, np.ndarray]:
     """Change of the unit mirror direction per pixel step (dr/dx, dr/dy), each (k, 3) float64.
 
     Finite differences through the shading normal: each neighbouring ray
@@ -200,14 +203,16 @@ def reflection_differentials(pm: PreparedMesh, s: Surface, material, shading: np
     difference of the two reflections is the differential. A bump or normal map that varies within a pixel makes it as
     wide as the reflections really spread -- the quantity an environment
     lookup must average over. Where the neighbour misses the plane, only the
-    ray's own change is kept (the normal is taken as constant).
+    ray's own change is kept (the normal is taken as constant). ``steps`` as
+    :func:`uv_footprints`.
     """
     n0 = np.asarray(shading, dtype=np.float64)
     d0 = np.asarray(directions, dtype=np.float64)
     r0 = _normalize(d0 - 2.0 * np.einsum("kc,kc->k", d0, n0)[:, None] * n0)
     bary = s.weights[:, 1:].astype(np.float64)
     out = []
-    steps = barycentric_steps(pm, s, origins, ddir_dx, ddir_dy, directions)
+    if steps is None:
+        steps = barycentric_steps(pm, s, origins, ddir_dx, ddir_dy, directions)
     for (dw, tt), ddir in zip(steps, (ddir_dx, ddir_dy)):
         ok = np.isfinite(dw).all(axis=1) & (tt > 0)
         moved = surface_at(pm, s.faces, bary + np.where(ok[:, None], dw, 0.0), s.face_normal)
