@@ -176,7 +176,9 @@ class MipMap:
             linearly by the fraction of lambda = log2(footprint).
         """
         uv = _check_uv(uv)
-        return self.sample_levels(uv, self.level_of(_per_point(footprint, len(uv), "footprint")[:, 0]))
+        # level_of's levels are finite and in range: straight to the read, without sample_levels' checks
+        lam = self.level_of(_per_point(footprint, len(uv), "footprint")[:, 0])
+        return self._read_levels(uv, lam, (False, False))
 
     def sample_levels(self, uv: np.ndarray, lam: np.ndarray,
                       *, clamp_axes: tuple[bool, bool] = (False, False)) -> np.ndarray:
@@ -204,7 +206,10 @@ class MipMap:
         lam = np.asarray(lam, dtype=np.float64)
         if lam.shape != (len(uv),) or not np.isfinite(lam).all():
             raise InputError(f"lam must be finite with shape ({len(uv)},), got shape {lam.shape}")
-        lam = np.clip(lam, 0.0, self.n_levels - 1)
+        return self._read_levels(uv, np.clip(lam, 0.0, self.n_levels - 1), clamp_axes)
+
+    def _read_levels(self, uv: np.ndarray, lam: np.ndarray, clamp_axes: tuple[bool, bool]) -> np.ndarray:
+        """:meth:`sample_levels` on checked ``uv`` and levels already in [0, n_levels - 1]."""
         n = len(uv)
         lo = np.floor(lam).astype(np.int64)
         frac = (lam - lo).astype(np.float32)[:, None]
