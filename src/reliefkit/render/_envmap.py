@@ -52,7 +52,7 @@ from ..mesh import unit_rows
 from ..textures import MipMap, Texture, footprint_texels, load_texture, sample
 from ._camera import _basis, _vec3
 from ._color import _rgb, decode_color_texture
-from ._tables import number, table
+from ._tables import check_keys, number, table
 
 __all__ = ["EquirectMap", "CubeMap", "CUBE_FACES", "ENV_FILTERS", "cube_face_cameras", "envmap_from_dict"]
 
@@ -374,14 +374,11 @@ def envmap_from_dict(d: dict, *, base_dir: str | os.PathLike = ".") -> "Equirect
     check_choice("environment filter", filter, ENV_FILTERS)
     if kind == "equirect":
         up = d.pop("up", (0.0, 0.0, 1.0))
-        if d:
-            raise InputError(f"unknown equirect environment keys {sorted(d)}: use path, up, intensity, filter, "
-                             "color_space")
+        check_keys(d, ("type", "path", "up", "intensity", "filter", "color_space"), "equirect environment")
         tex = decode_color_texture(load_texture(path), color_space)
         return EquirectMap(texture=tex, up=up, intensity=intensity, filter=filter, source=str(raw))
     if kind == "cube":
-        if d:
-            raise InputError(f"unknown cube environment keys {sorted(d)}: use path, intensity, filter, color_space")
+        check_keys(d, ("type", "path", "intensity", "filter", "color_space"), "cube environment")
         if path.is_file():
             # a cube map is six images, not one: a single file here is usually an equirect panorama
             raise InputError(f"cube map path {path} is a file: a cube map is a folder of six faces px, nx, py, ny, "
