@@ -9,8 +9,7 @@ from pathlib import Path
 
 from .._outputs import check_output_file
 from .._progress import ProgressCallback
-from ..errors import InputError
-from ..mesh import MESH_SUFFIXES, MeshWarning, check_mesh_output, is_watertight, load_mesh, save_mesh, simplify
+from ..mesh import MeshWarning, check_mesh_output, is_watertight, load_mesh, save_mesh, simplify
 from ..mesh._simplify import check_face_count
 from ..textures import load_texture
 from ._displace import DisplaceSettings, displace
@@ -83,8 +82,7 @@ def displace_files(
     """
     t0 = time.perf_counter()
     low_path, out_path = Path(low), Path(out)
-    if out_path.suffix.lower() not in MESH_SUFFIXES:
-        raise InputError(f"output {out_path} must end in one of {', '.join(MESH_SUFFIXES)}")
+    check_mesh_output(out_path, uvs=False)  # the format now; whether it holds UVs once LOW is read
     preview_path = preview_output(out_path) if preview_faces is not None else None
     # every file this writes, not only -o: the preview could be an input (even a read-only one)
     for path in (out_path, preview_path):
