@@ -88,9 +88,9 @@ def test_bake_cli_bad_size_or_no_maps_is_one_line(plane_pair, tmp_path, relief, 
 def test_bake_cli_default_size_is_the_documented_2048(plane_pair, tmp_path, monkeypatch, relief_exit):
     # the command and the library had different defaults (2048 and 1024); a 2048^2 bake is slow for a
     # test, so the command's options are caught on their way to the library
+    import reliefkit.bake
     from reliefkit import InputError
     from reliefkit.bake import BakeSettings
-    from reliefkit.cli import _bake
 
     seen = {}
 
@@ -98,7 +98,8 @@ def test_bake_cli_default_size_is_the_documented_2048(plane_pair, tmp_path, monk
         seen.update(options)
         raise InputError("stop here")
 
-    monkeypatch.setattr(_bake, "bake_files", fake_bake_files)
+    # the command imports bake_files from reliefkit.bake when it runs (not with its module)
+    monkeypatch.setattr(reliefkit.bake, "bake_files", fake_bake_files)
     assert relief_exit(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
                         "-o", str(tmp_path / "maps")]) == 2
     assert BakeSettings(**seen).shape == BakeSettings().shape == (2048, 2048)

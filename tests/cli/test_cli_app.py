@@ -1,8 +1,13 @@
-"""The entry point: click usage errors as one line, --help untouched, no progress bar off a terminal."""
+"""The entry point: click usage errors as one line, --help untouched and quick, no progress bar off a terminal."""
 
 from __future__ import annotations
 
+import errno
+import subprocess
+import sys
+
 import pytest
+import typer
 
 from reliefkit.cli._progress import progress_bar
 
@@ -40,3 +45,59 @@ def test_progress_bar_prints_nothing_off_a_terminal(capsys):
             callback(1, 4, "first")
             raise RuntimeError("the stage failed")
     assert capsys.readouterr().err == ""
+
+
+# what `relief --help` and `relief CMD --help` must not import: the stages' dependencies (seconds of start-up)
+_HEAVY = ("scipy", "numba", "open3d", "trimesh", "matplotlib", "dask", "skimage", "imagecodecs", "OpenEXR")
+
+
+@pytest.mark.parametrize("command", ["", "displace", "demo", "bake", "unwrap", "lowpoly", "render", "envmap",
+                                     "compare", "batch"])
+def test_help_imports_no_stage(command):
+    # a fresh interpreter: this one has imported everything already
+    code = ("import contextlib, io, sys\n"
+            "from reliefkit.cli._entry import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
+            f"    assert main({[*command.split(), '--help']!r}) == 0\n"
+            "assert 'Usage' in out.getvalue()\n"
+            f"print(sorted(m for m in {_HEAVY!r} if m in sys.modules))\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]", f"relief {command} --help imported {done.stdout.strip()}"
+    if command == "":
+        assert "numpy" not in done.stdout
+
+
+def test_help_lists_the_commands_as_their_own_help_does(capsys):
+    from reliefkit.cli import _app
+
+    def listing(group) -> str:
+        with group.make_context("relief", [], resilient_parsing=True) as ctx:
+            return ctx.get_help() + capsys.readouterr().out  # typer's rich help prints rather than returns
+
+    group = typer.main.get_command(_app.app)
+    text = listing(group)  # from the docstrings in the sources: no command module imported
+    for module in sorted(set(_app._COMMANDS.values())):  # every command imported: the listing is the same
+        group.commands.update(_app._load(module))
+    assert listing(group) == text
+    for name in _app._COMMANDS:
+        assert f" {name} " in text
+
+
+def test_an_oserror_no_stage_caught_is_one_line(monkeypatch, tmp_path, relief):
+    from reliefkit.cli import _demo
+
+    def fail(*args, **kwargs):
+        raise OSError(errno.EIO, "Input/output error", str(tmp_path / "x"))
+
+    monkeypatch.setattr(_demo, "_check_options", fail)
+    code, err = relief(["demo", "-o", str(tmp_path / "d")])
+    assert code == 1
+    assert err.splitlines() == [f"relief: error: {tmp_path / 'x'}: input/output error (check this path and its "
+                                "file system, then re-run)"]
+
+
+def test_a_mistyped_command_gets_the_close_names(relief, one_error_line):
+    code, err = relief(["bak"])
+    assert code == 2
+    one_error_line(err, "No such command 'bak'. Did you mean 'bake'?")

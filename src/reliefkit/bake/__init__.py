@@ -8,11 +8,39 @@ finishes the maps from the tiles, byte-identical to ``bake_files`` (``tile_rows`
 splits the rows).
 """
 
-from ._bake import BakeWarning, bake
-from ._files import bake_files, write_maps
-from ._gltf import export_gltf
-from ._settings import DEFAULT_SIZE, MAP_NAMES, BakeResult, BakeSettings
-from ._tiles import bake_tile_files, stitch_tiles, tile_rows
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # what the names below are, for type checkers and editors; loaded on first use
+    from ._bake import BakeWarning, bake
+    from ._files import bake_files, write_maps
+    from ._gltf import export_gltf
+    from ._settings import DEFAULT_SIZE, MAP_NAMES, BakeResult, BakeSettings
+    from ._tiles import bake_tile_files, stitch_tiles, tile_rows
+
+# each public name and its module, imported on first access (PEP 562): the baker's kernels load numba
+# and Open3D (seconds), which `relief bake --help` and BakeSettings alone do not need
+_LAZY = {
+    "BakeWarning": "_bake", "bake": "_bake", "bake_files": "_files", "write_maps": "_files",
+    "export_gltf": "_gltf", "DEFAULT_SIZE": "_settings", "MAP_NAMES": "_settings", "BakeResult": "_settings",
+    "BakeSettings": "_settings", "bake_tile_files": "_tiles", "stitch_tiles": "_tiles", "tile_rows": "_tiles",
+}
+
+
+def __getattr__(name: str):
+    """A public name of the package, imported from its module on first use."""
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+        globals()[name] = value  # later accesses are plain attribute lookups
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = ["bake", "bake_files", "write_maps", "export_gltf", "bake_tile_files", "stitch_tiles", "tile_rows",
            "BakeSettings", "BakeResult", "BakeWarning", "MAP_NAMES", "DEFAULT_SIZE"]

@@ -19,13 +19,14 @@ noise (e.g. a self-bake): ``height.png`` is then written flat at mid-level 0.5 a
 ``bump.png`` flat too when its slopes change the height by less than that per texel,
 with ``"flat": true`` and the true ``"range"`` in their encodings.
 
-Nothing is written unless the whole bake succeeded: every file goes to a
-temporary name first and all are renamed together at the end.
+Nothing is written unless the whole bake succeeded: every file (the maps,
+``bake.json`` and the ``.glb``) goes to a temporary name first and all are renamed
+together at the end (``reliefkit._atomic.atomic_paths``), so an interrupted or
+failed bake leaves the previous bake's files as they were.
 """
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import time
@@ -33,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._atomic import atomic_path
+from .._atomic import AtomicGroup, atomic_paths, check_writable
 from .._outputs import check_output_file, check_output_folder
 from .._progress import ProgressCallback
 from ..errors import InputError
@@ -155,8 +156,27 @@ def _height_colour(scale: float):
     return encode
 
 
-def write_maps(result: BakeResult, outdir: str | os.PathLike, *, extra: dict | None = None) -> dict:
-    """Write a :class:`BakeResult` to ``outdir`` (all files or none) and return the bake.json content."""
+def write_maps(result: BakeResult, outdir: str | os.PathLike, *, extra: dict | None = None,
+               group: AtomicGroup | None = None) -> dict:
+    """Write a :class:`BakeResult` to ``outdir`` (all files or none) and return the bake.json content.
+
+    Parameters
+    ----------
+    result : BakeResult
+    outdir : path-like
+        Folder of the maps and ``bake.json`` (created).
+    extra : dict, optional
+        More keys of bake.json (``inputs``).
+    group : AtomicGroup, optional
+        Write the maps into this set of outputs (`reliefkit._atomic.atomic_paths`),
+        renamed with the rest of it, and leave ``bake.json`` to the caller; by
+        default the maps and ``bake.json`` are a set of their own.
+    """
+    if group is None:
+        with atomic_paths() as own:
+            summary = write_maps(result, outdir, extra=extra, group=own)
+            own.write_text(Path(outdir) / "bake.json", _json(summary))
+        return summary
     outdir = Path(outdir)
     files, encodings = _encode(result)
     settings = result.settings.to_dict()
@@ -170,16 +190,17 @@ def write_maps(result: BakeResult, outdir: str | os.PathLike, *, extra: dict | N
         "encodings": encodings,
         "stats": result.stats,
     }
-    with contextlib.ExitStack() as stack:
-        for fname, data, bits, meta, encode in files.values():
-            tmp = stack.enter_context(atomic_path(outdir / fname))
-            if fname.endswith(".png"):
-                _write_png(data, tmp, bits, meta, encode)
-            else:
-                save_texture(data, tmp, bit_depth=bits, metadata=meta)
-        tmp = stack.enter_context(atomic_path(outdir / "bake.json"))
-        tmp.write_text(json.dumps(summary, indent=2, default=float))
+    for fname, data, bits, meta, encode in files.values():
+        tmp = group.path(outdir / fname)
+        if fname.endswith(".png"):
+            _write_png(data, tmp, bits, meta, encode)
+        else:
+            save_texture(data, tmp, bit_depth=bits, metadata=meta)
     return summary
+
+
+def _json(summary: dict) -> str:
+    return json.dumps(summary, indent=2, default=float)
 
 
 def bake_files(
@@ -226,8 +247,10 @@ def bake_files(
     settings = settings_from_options(options)
     check_gltf(settings, gltf)
     check_output_folder(outdir, high_path, low_path, cage_path)
+    check_writable(Path(outdir) / "bake.json")  # a read-only folder is refused now, not after the bake
     if gltf is not None:
         check_output_file(gltf, high_path, low_path, cage_path)
+        check_writable(gltf)
     high = load_mesh(high_path)
     low = load_mesh(low_path)
     cage_mesh = load_mesh(cage_path) if cage_path is not None else None
@@ -263,24 +286,23 @@ def check_gltf(settings: BakeSettings, gltf) -> None:
 
 
 def write_outputs(result: BakeResult, low, outdir, *, gltf, extra: dict, t_load: float) -> dict:
-    """Write the maps, the optional .glb and bake.json; return bake.json's content."""
+    """Write the maps, the optional .glb and bake.json as one set (all or none); return bake.json's content."""
     t1 = time.perf_counter()
-    if gltf is not None:
-        # the .glb first: if it fails, no maps are left behind without it
-        from ._gltf import export_gltf
+    with atomic_paths() as group:
+        if gltf is not None:
+            from ._gltf import export_gltf
 
-        normal = result.maps["normal"]
-        if result.settings.y == "directx":
-            normal = normal.copy()
-            normal[..., 1] = 1.0 - normal[..., 1]
-        frames = _corner_tangents(low, vertex_normals(low.vertices, low.faces))
-        export_gltf(low, normal, frames, gltf)
-    summary = write_maps(result, outdir, extra=extra)
-    result.stats["timings"]["load"] = t_load
-    result.stats["timings"]["write"] = time.perf_counter() - t1
-    if gltf is not None:
-        summary["outputs"]["gltf"] = str(gltf)
-    # rewrite the sidecar with the final timings (atomic; the maps are already in place)
-    with atomic_path(Path(outdir) / "bake.json") as tmp:
-        tmp.write_text(json.dumps(summary, indent=2, default=float))
+            normal = result.maps["normal"]
+            if result.settings.y == "directx":
+                normal = normal.copy()
+                normal[..., 1] = 1.0 - normal[..., 1]
+            frames = _corner_tangents(low, vertex_normals(low.vertices, low.faces))
+            export_gltf(low, normal, frames, group.path(gltf))
+        summary = write_maps(result, outdir, extra=extra, group=group)
+        result.stats["timings"]["load"] = t_load
+        # bake.json last, so that it holds the time the other files took (its own write is not in it)
+        result.stats["timings"]["write"] = time.perf_counter() - t1
+        if gltf is not None:
+            summary["outputs"]["gltf"] = str(gltf)
+        group.write_text(Path(outdir) / "bake.json", _json(summary))
     return summary

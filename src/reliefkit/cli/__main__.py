@@ -1,3 +1,7 @@
-from . import main
+"""``python -m reliefkit.cli``: the ``relief`` command, through the same entry as the console script."""
 
-main()
+import sys
+
+from ._entry import main
+
+sys.exit(main())

@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..bake import BakeSettings, BakeWarning, bake_files
+from ..bake import BakeSettings
 from ..errors import InputError
 from ._warnings import advice_warnings
 from ._progress import console, progress_bar
@@ -40,6 +40,9 @@ def bake_command(
     seed: Annotated[int, typer.Option("--seed", help="Seed of the jitter and AO rays.")] = _D["seed"],
 ) -> None:
     """Bake HIGH's detail into maps on LOW's UV layout (writes nothing on bad input)."""
+    # the baker (numba, Open3D) is imported here, not with the module, so that `relief bake --help` stays fast
+    from ..bake import BakeWarning, bake_files
+
     if cage is not None and front is not None:  # silently unused otherwise: rays start on the cage
         raise InputError("--front is not used with --cage (rays start on the cage): give one of them")
     front = _D["front"] if front is None else front

@@ -15,6 +15,7 @@ from typing import Annotated
 
 import typer
 
+from .._atomic import write_error
 from ..errors import InputError
 from ._progress import console, progress_bar
 
@@ -41,7 +42,10 @@ def demo_command(
     from ..textures import save_texture
 
     _check_options(out, level, size, image, quick)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a read-only or full file system: one line, as for any output
+        raise write_error(out, exc) from None
     low = DATA / "spot.obj"
     height = save_texture(skimage.data.brick(), out / "brick.png")
     with progress_bar("displace") as cb:

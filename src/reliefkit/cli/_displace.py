@@ -7,8 +7,6 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..displace import displace_files
-from ..mesh import MeshWarning
 from ._progress import console, progress_bar
 from ._warnings import advice_warnings
 
@@ -31,6 +29,10 @@ def displace_command(
     preview: Annotated[Optional[int], typer.Option("--preview", help="Also write OUT.preview.* decimated to about this many faces (at least 4).")] = None,
 ) -> None:
     """Subdivide LOW and really move its vertices (no cracks at UV seams)."""
+    # the stage is imported here, not with the module, so that `relief displace --help` stays fast
+    from ..displace import displace_files
+    from ..mesh import MeshWarning
+
     with advice_warnings(MeshWarning), progress_bar("displace") as cb:
         summary = displace_files(
             low, out, height=height, solid=solid, vector=vector, scale=scale, midlevel=midlevel, scheme=scheme,

@@ -8,12 +8,17 @@ from collections.abc import Iterator
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from .._interrupt import stop_if_requested
+
 console = Console(stderr=True)
 
 
 @contextlib.contextmanager
 def progress_bar(description: str) -> Iterator:
     """Yield a callback ``(done, total, label)`` that drives one rich bar.
+
+    Each call first raises KeyboardInterrupt if this ``relief`` process was
+    asked to stop (``reliefkit._interrupt``) and the interrupt got lost.
 
     The bar is drawn only on a terminal: rich cannot redraw a line in a pipe or
     a log file, where it would print the bar's last state as a stray line (one
@@ -24,6 +29,9 @@ def progress_bar(description: str) -> Iterator:
     state: dict = {}
 
     def callback(done: int, total: int, label: str = "") -> None:
+        # a Ctrl-C that a library swallowed (trimesh catches BaseException around its imports) stops the
+        # work here, at its next progress report, instead of letting it run to the end
+        stop_if_requested()
         if not console.is_terminal:
             return
         if "bar" not in state:

@@ -8,12 +8,8 @@ from typing import Annotated, Optional
 import typer
 
 from ..errors import InputError
-from ..render import envmap_files, render_files
 from ._options import parse_numbers
 from ._progress import console, progress_bar
-
-_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
-         "-x": (-1.0, 0.0, 0.0), "-y": (0.0, -1.0, 0.0), "-z": (0.0, 0.0, -1.0)}
 
 
 def render_command(
@@ -38,6 +34,9 @@ def render_command(
     ground: Annotated[Optional[bool], typer.Option("--ground/--no-ground", help="Quick form: a floor that receives shadows (default: none).")] = None,
 ) -> None:
     """Ray-cast a scene (or a mesh with a normal or height map) to an image."""
+    # the renderer (numpy, Open3D) is imported here, not with the module, so that `relief render --help` stays fast
+    from ..render import SCENE_SUFFIXES, UP_AXES, render_files
+
     quick = {}
     # the quick-form options default to None so that an option given with a scene file is seen and refused
     # (the scene sets these), even when its value equals the quick form's default
@@ -45,10 +44,10 @@ def render_command(
                   "--light": light or None, "--view": view, "--fov": fov, "--up": up,
                   "--ground" if ground else "--no-ground": ground,
                   "--bump-scale": bump_scale, "--normal-map-y": normal_map_y}
-    if scene.suffix.lower() not in (".toml", ".json"):
+    if scene.suffix.lower() not in SCENE_SUFFIXES:
         up = "z" if up is None else up
-        if up not in _AXES:
-            raise InputError(f"--up must be one of {', '.join(_AXES)}, got {up!r}")
+        if up not in UP_AXES:
+            raise InputError(f"--up must be one of {', '.join(UP_AXES)}, got {up!r}")
         lights = tuple(parse_numbers(x, 2, "--light") for x in (light or ["30,45"]))
         azimuth, elevation = parse_numbers("30,20" if view is None else view, 2, "--view")
         quick = dict(
@@ -57,7 +56,7 @@ def render_command(
             # None: the Material reads the map's reliefkit:y tag (and refuses a map tagged as another kind)
             normal_map_y=normal_map_y,
             base_color=texture if texture is not None else (0.8, 0.8, 0.8),
-            lights=lights, azimuth=azimuth, elevation=elevation, fov=40.0 if fov is None else fov, up=_AXES[up],
+            lights=lights, azimuth=azimuth, elevation=elevation, fov=40.0 if fov is None else fov, up=UP_AXES[up],
             ground=bool(ground),
         )
     else:
@@ -87,6 +86,8 @@ def envmap_command(
     supersample: Annotated[int, typer.Option("--supersample", help="N x N samples per pixel.")] = 1,
 ) -> None:
     """Render a cube environment map of a scene from one point (six 90-degree faces)."""
+    from ..render import envmap_files
+
     if fmt not in ("exr", "png"):
         raise InputError(f"--format must be exr or png, got {fmt!r}")
     pos = parse_numbers(position, 3, "--position") if position else None

@@ -5,10 +5,12 @@ Layout of the output folder (CONVENTIONS.md, "Outputs"): ``report.html``
 ``metrics.json`` (docs/metrics.md, "metrics.json"), per sweep point ``pNN_bump.png``,
 ``pNN_disp.png``, ``pNN_diff.png``, ``pNN_flip.png``, ``pNN_masks.png``, and the plots
 ``sweep_<axis>.png``, ``angles.png``, ``attribution.png``, ``envelope.png``. Every file
-is written atomically, and only after all comparisons succeeded. The folder is created and
-checked before any work; files an earlier compare wrote there (as its metrics.json lists
-them) that this run does not are removed after it (:func:`_previous_outputs`), nothing else;
-an input in that folder under one of these names is refused.
+is written atomically, and only after all comparisons succeeded: all the report's files are
+renamed into place together (``reliefkit._atomic.atomic_paths``), so an interrupted run leaves
+the previous report whole. The folder is created and checked before any work; files an earlier
+compare wrote there (as its metrics.json lists them) that this run does not are removed with
+those renames (:func:`_previous_outputs`), nothing else; an input in that folder under one of
+these names is refused.
 """
 
 from __future__ import annotations
@@ -22,17 +24,16 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 
 from .._outputs import check_output_folder
-from .._atomic import atomic_write_bytes, atomic_write_text
+from .._atomic import atomic_paths
 from .._progress import ProgressCallback
 from ..errors import InputError
 from ._compare import _mesh, compare_sweep, json_safe, texel_length
 from ._registry import check_envelope_metric
 from ._pictures import (MASK_COLOURS, angle_plot, attribution_plot, comparison_pictures, envelope_plot,
                         sweep_plot)
-from ._sweep import SweepAxis, height_wavelength, parse_sweep, point_label, validity_envelope
+from ._sweep import SweepAxis, check_sweep_size, height_wavelength, parse_sweep, point_label, validity_envelope
 
 __all__ = ["compare_files", "METRICS_SCHEMA_VERSION", "write_report"]
 
@@ -100,6 +101,7 @@ def compare_files(
     t0 = time.perf_counter()
     check_output_folder(outdir, low, height, normal_map, high, scene)
     axes = tuple(a if isinstance(a, SweepAxis) else parse_sweep(a) for a in sweep)
+    check_sweep_size(axes, terminator_fix=bool(options.get("terminator_fix", False)))
     check_envelope_metric(envelope_metric, metrics, threshold=envelope_threshold)
     if scale is not None:
         options["amplitude"] = scale
@@ -111,7 +113,7 @@ def compare_files(
         doc = _compare_and_write(low, out, height=height, normal_map=normal_map, high=high, scene=scene,
                                         axes=axes, envelope_metric=envelope_metric,
                                         envelope_threshold=envelope_threshold, metrics=metrics,
-                                        progress=progress, t0=t0, options=options)
+                                        progress=progress, t0=t0, options=options, previous=previous)
     except BaseException:
         for folder in reversed(created):  # a failed run leaves no folder it made
             try:
@@ -119,8 +121,6 @@ def compare_files(
             except OSError:
                 pass
         raise
-    for name in sorted(previous - set(doc["outputs"])):
-        (out / name).unlink(missing_ok=True)  # a previous compare's file this run did not rewrite
     return doc
 
 
@@ -137,7 +137,7 @@ def _previous_outputs(out: Path) -> set[str]:
     """
     try:
         doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):  # RecursionError: a file nested thousands deep is not ours
         return set()
     if not isinstance(doc, dict) or not str(doc.get("schema", "")).startswith("reliefkit.compare/"):
         return set()
@@ -200,8 +200,12 @@ def _make_output_folder(out: Path) -> list[Path]:
 
 def _compare_and_write(low, out: Path, *, height, normal_map, high, scene, axes, envelope_metric: str,
                        envelope_threshold: float, metrics, progress, t0: float,
-                       options: dict) -> dict:
-    """Run the comparisons and write every file of the report; return the metrics.json content."""
+                       options: dict, previous: set[str] = frozenset()) -> dict:
+    """Run the comparisons and write every file of the report; return the metrics.json content.
+
+    ``previous``: the files of an earlier report in ``out``; those this one does
+    not rewrite are removed when its files are renamed into place.
+    """
     mesh = _mesh(low, "LOW mesh")  # loaded once: the comparisons and the texel length read it
     results = compare_sweep(mesh, height, sweep=axes, normal_map=normal_map, high=high, scene=scene,
                             metrics=metrics, progress=progress, **options)
@@ -240,10 +244,13 @@ def _compare_and_write(low, out: Path, *, height, normal_map, high, scene, axes,
         "seconds": {"total": time.perf_counter() - t0},
     }
     doc = json_safe(doc)
-    for name, data in files.items():
-        atomic_write_bytes(out / name, data)
-    atomic_write_text(out / "metrics.json", json.dumps(doc, indent=1))
-    atomic_write_text(out / "report.html", write_report(doc, files))
+    with atomic_paths() as group:
+        for name, data in files.items():
+            group.write_bytes(out / name, data)
+        group.write_text(out / "metrics.json", json.dumps(doc, indent=1))
+        group.write_text(out / "report.html", write_report(doc, files))
+        for name in sorted(previous - set(doc["outputs"])):
+            group.remove(out / name)  # a previous compare's file this run did not rewrite
     return doc
 
 

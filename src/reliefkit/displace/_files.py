@@ -7,6 +7,7 @@ import time
 import warnings
 from pathlib import Path
 
+from .._atomic import atomic_paths, check_writable
 from .._outputs import check_output_file
 from .._progress import ProgressCallback
 from ..mesh import MeshWarning, check_mesh_output, is_watertight, load_mesh, save_mesh, simplify
@@ -48,7 +49,8 @@ def displace_files(
     low : path
         Coarse mesh (OBJ, PLY, GLB, OFF, STL).
     out : path
-        Output mesh; its suffix picks the format. Written atomically; never the input.
+        Output mesh; its suffix picks the format. Written atomically (with the
+        preview, as one set: both or neither are replaced); never the input.
     height, solid, vector :
         Exactly one displacement source (see :func:`reliefkit.displace.displace`).
     preview_faces : int, optional
@@ -71,8 +73,12 @@ def displace_files(
     ------
     InputError
         Before anything is written: an output (``out`` or the preview) that is an
-        input or a folder, a format that cannot hold the result's UVs (OFF, STL
-        for a mesh with UVs), a bad option or input file.
+        input, a folder or in a folder that cannot be written, a format that
+        cannot hold the result's UVs (OFF, STL for a mesh with UVs), a bad
+        option or input file.
+    ProcessingError
+        Writing failed (no space left, the file-size limit): neither output was
+        replaced and no temporary is left.
 
     Warns
     -----
@@ -88,6 +94,7 @@ def displace_files(
     for path in (out_path, preview_path):
         if path is not None:
             check_output_file(path, low_path, height, vector)
+            check_writable(path)  # a read-only folder is refused now, not after the work
     if preview_faces is not None:
         check_face_count(preview_faces)  # 0 too: before the work, not after the main output is written
     if level is None and max_edge is None:
@@ -106,24 +113,29 @@ def displace_files(
     mesh = load_mesh(low_path)
     # the result keeps LOW's UVs; the preview has none (simplify drops them)
     check_mesh_output(out_path, uvs=mesh.has_uvs)
+    settings.check_face_count(mesh.n_faces)  # LOW's faces x 4**level: refused before the maps are read
     height_tex = load_texture(height) if height is not None else None
     vector_tex = load_texture(vector) if vector is not None else None
     result = displace(mesh, height=height_tex, solid=solid, vector=vector_tex, settings=settings, progress=progress)
     t_write = time.perf_counter()
-    save_mesh(result.mesh, out_path)
     outputs = [str(out_path)]
-    if preview_path is not None:
-        preview = simplify(result.mesh, faces=preview_faces)
-        save_mesh(preview, preview_path)
-        outputs.append(str(preview_path))
-        if result.watertight and not is_watertight(preview.faces):
-            # fast-simplification's collapses can pinch edges (4 faces on one edge); the preview
-            # is only a look, so say it rather than fail, and the summary's "watertight" is the main output's
-            warnings.warn(
-                f"the preview {preview_path.name} ({preview.n_faces:,} faces) is not watertight (decimation made "
-                "non-manifold edges); the main output is: use it, or try another --preview count",
-                MeshWarning, stacklevel=2,
-            )
+    preview = None
+    # the mesh and its preview are one set: both are renamed into place once both are written, so an
+    # interrupted run leaves the previous run's pair (or nothing), never a new mesh beside an old preview
+    with atomic_paths() as group:
+        save_mesh(result.mesh, group.path(out_path))
+        if preview_path is not None:
+            preview = simplify(result.mesh, faces=preview_faces)
+            save_mesh(preview, group.path(preview_path))
+            outputs.append(str(preview_path))
+    if preview is not None and result.watertight and not is_watertight(preview.faces):
+        # fast-simplification's collapses can pinch edges (4 faces on one edge); the preview
+        # is only a look, so say it rather than fail, and the summary's "watertight" is the main output's
+        warnings.warn(
+            f"the preview {preview_path.name} ({preview.n_faces:,} faces) is not watertight (decimation made "
+            "non-manifold edges); the main output is: use it, or try another --preview count",
+            MeshWarning, stacklevel=2,
+        )
     seconds = dict(result.seconds)
     seconds["write"] = time.perf_counter() - t_write
     seconds["total"] = time.perf_counter() - t0

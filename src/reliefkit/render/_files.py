@@ -8,18 +8,18 @@ import tempfile
 import time
 from pathlib import Path
 
-from .._atomic import atomic_write_text
+from .._atomic import AtomicGroup, atomic_paths
 from .._progress import ProgressCallback
 from .._outputs import check_output_file, check_output_folder
 from ..errors import InputError
-from ..mesh import MESH_SUFFIXES, Mesh, load_mesh
+from ..mesh import Mesh, load_mesh
 from ..textures import Texture
-from ._camera import _pixels, _vec3, frame_object
+from ._camera import _vec3, frame_object
 from ._envmap import CUBE_FACES, FACE_STEMS, CubeMap, EquirectMap, cube_face_cameras
 from ._lights import DirectionalLight
 from ._material import Material
-from ._output import IMAGE_SUFFIXES, aov_files, save_aovs, save_image
-from ._tables import number
+from ._options import SCENE_SUFFIXES, check_render_options
+from ._output import aov_files, save_aovs, save_image
 from ._render import check_supersample, render
 from ._scene import GroundPlane, Scene, SceneObject, load_scene
 
@@ -51,13 +51,21 @@ def quick_scene(
     ``height_map`` or ``bump_map`` -> bump, neither -> geometric.
     ``normal_map_y`` None reads the map's ``reliefkit:y`` tag (see
     :class:`Material`), as a scene file does.
+
+    Raises
+    ------
+    InputError
+        A bad option value (:func:`check_render_options`, before the mesh is
+        read), a missing or unreadable mesh or map.
     """
+    check_render_options(dict(normal_map=normal_map, height_map=height_map, bump_map=bump_map,
+                              bump_scale=bump_scale, normal_map_y=normal_map_y, base_color=base_color,
+                              lights=lights, azimuth=azimuth, elevation=elevation, width=width, height=height,
+                              fov=fov, up=up, ground=ground, ambient=ambient))
     source = None
     if isinstance(mesh, (str, os.PathLike)):
         source = str(mesh)
         mesh = load_mesh(mesh)
-    if normal_map is not None and (height_map is not None or bump_map is not None):
-        raise InputError("give either a normal map or a height/bump map, not both")
     shading = "normal_map" if normal_map is not None else (
         "bump" if height_map is not None or bump_map is not None else "geometric")
     material = Material(base_color=base_color, shading=shading, normal_map=normal_map, height_map=height_map,
@@ -67,11 +75,6 @@ def quick_scene(
     return Scene(objects=(SceneObject(mesh=mesh, material=material, name="object", source=source),),
                  camera=camera, lights=lights, ground=GroundPlane(normal=up) if ground else None,
                  ambient=ambient, up=up)
-
-
-def _check_out(out: Path) -> None:
-    if out.suffix.lower() not in IMAGE_SUFFIXES:
-        raise InputError(f"output {out} must end in one of {', '.join(IMAGE_SUFFIXES)}")
 
 
 def _check_writable(path: Path) -> None:
@@ -133,8 +136,8 @@ def sidecar_path(out: str | os.PathLike) -> Path:
     return Path(out).with_suffix(".json")
 
 
-def _write_summary(path: Path, summary: dict) -> None:
-    atomic_write_text(path, json.dumps(summary, indent=2) + "\n")
+def _write_summary(group: AtomicGroup, path: Path, summary: dict) -> None:
+    group.write_text(path, json.dumps(summary, indent=2) + "\n")
 
 
 def _scene_inputs(scene: Scene, base: Path | None) -> list[Path]:
@@ -227,24 +230,17 @@ def render_files(
     """
     t0 = time.perf_counter()
     out = Path(out)
-    _check_out(out)
     # options first: they are cheap to check and a bad one must not cost a scene load or a render
-    exposure = number(exposure, "exposure", positive=True)
-    for name, value in (("width", width), ("height", height)):
-        if value is not None:
-            _pixels(value, f"image {name}")
-    check_supersample(supersample)
+    check_render_options(dict(quick, scene_or_mesh=scene_or_mesh, out=out, supersample=supersample,
+                              exposure=exposure, width=width, height=height, env_filter=env_filter))
+    exposure, supersample = float(exposure), int(supersample)
     if isinstance(scene_or_mesh, Scene):
         scene, kind = scene_or_mesh, "scene"
-        if quick:
-            raise InputError(f"options {sorted(quick)} apply to the quick form (a mesh file), not to a Scene")
     else:
         path = Path(scene_or_mesh)
-        if path.suffix.lower() in (".toml", ".json"):
-            if quick:
-                raise InputError(f"options {sorted(quick)} apply to the quick form (a mesh file), not to a scene file")
+        if path.suffix.lower() in SCENE_SUFFIXES:
             scene, kind = load_scene(path), "scene"
-        elif path.suffix.lower() in MESH_SUFFIXES:
+        else:  # a mesh: check_render_options refused every other suffix
             if not path.is_file():
                 raise InputError(f"mesh file not found: {path}")
             # 'is not None', not 'or': an explicit 0 must be refused, not replaced by the default
@@ -252,8 +248,6 @@ def render_files(
             h = height if height is not None else w
             scene, kind = quick_scene(path, width=w, height=h, **quick), "mesh"
             width = height = None
-        else:
-            raise InputError(f"{path} is neither a scene (.toml, .json) nor a mesh ({', '.join(MESH_SUFFIXES)})")
     if env_filter is not None:
         scene = scene.with_env_filter(env_filter)
     # the folder the scene's relative paths were resolved against: a scene file's folder, the working
@@ -277,18 +271,21 @@ def render_files(
         # a framed camera is framed again at the new aspect (Scene.with_size), not cropped
         scene = scene.with_size(width, height)
     result = render(scene, supersample=supersample, progress=progress)
-    save_image(result.image, out, exposure=exposure)
     summary = {"output": str(out), "input": kind, "inputs": _existing(inputs),
                "supersample": supersample, "exposure": exposure, "env_filters": _env_filters(scene),
                "background": _describe_background(scene),
                "camera": scene.camera.to_dict(), "lights": [light.to_dict() for light in scene.lights],
                "coverage": float(result.coverage.mean()), "render": result.info, **_describe_scene(scene)}
-    if aov_dir is not None:
-        summary["aovs"] = str(aov_dir)
-        save_aovs(result, aov_dir, exposure=exposure)
-    summary["summary"] = str(sidecar)
-    summary["seconds"] = round(time.perf_counter() - t0, 3)
-    _write_summary(sidecar, summary)
+    # the image, its summary and the buffers are one set: all are renamed into place once all are
+    # written, so an interrupted render leaves the previous render's files, never a mix
+    with atomic_paths() as group:
+        save_image(result.image, group.path(out), exposure=exposure)
+        if aov_dir is not None:
+            summary["aovs"] = str(aov_dir)
+            save_aovs(result, aov_dir, exposure=exposure, group=group)
+        summary["summary"] = str(sidecar)
+        summary["seconds"] = round(time.perf_counter() - t0, 3)
+        _write_summary(group, sidecar, summary)
     return summary
 
 
@@ -415,13 +412,16 @@ def envmap_files(
         # keep the floor where the full scene has it, whichever objects are hidden
         view = view.replace(ground=scene.ground.placed(bounds))
     cube = render_cube_map(view, position, size=size, supersample=supersample, progress=progress)
-    files = [str(save_image(face.data, f)) for face, f in zip(cube.faces, face_files)]
+    files = [str(f) for f in face_files]
     summary = {"output": str(out_dir), "files": files, "summary": str(sidecar), "inputs": _existing(inputs),
                "position": [float(x) for x in position], "size": size, "supersample": supersample,
                "format": suffix.lstrip("."), "hidden": list(hide), "background": _describe_background(scene),
-               "env_filters": _env_filters(scene), "lights": [light.to_dict() for light in scene.lights],
-               "seconds": round(time.perf_counter() - t0, 3)}
-    _write_summary(sidecar, summary)
+               "env_filters": _env_filters(scene), "lights": [light.to_dict() for light in scene.lights]}
+    with atomic_paths() as group:  # the six faces and envmap.json: all or none
+        for face, f in zip(cube.faces, face_files):
+            save_image(face.data, group.path(f))
+        summary["seconds"] = round(time.perf_counter() - t0, 3)
+        _write_summary(group, sidecar, summary)
     return summary
 
 

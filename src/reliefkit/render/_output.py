@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._atomic import atomic_path, atomic_write_text
+from .._atomic import AtomicGroup, atomic_paths
 from ..errors import InputError
 from ..textures import save_texture
 from ._color import to_display
@@ -61,10 +61,9 @@ def save_image(image: np.ndarray, path: str | os.PathLike, *, exposure: float = 
     return save_texture(to_display(img, exposure=exposure), path, bit_depth=8)
 
 
-def _npy(folder: Path, name: str, a: np.ndarray) -> str:
-    with atomic_path(folder / f"{name}.npy") as tmp:
-        with open(tmp, "wb") as fh:
-            np.save(fh, a)
+def _npy(group: AtomicGroup, folder: Path, name: str, a: np.ndarray) -> str:
+    with open(group.path(folder / f"{name}.npy"), "wb") as fh:
+        np.save(fh, a)
     return f"{name}.npy"
 
 
@@ -72,32 +71,49 @@ def _normal_view(n: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(n), (n + 1.0) / 2.0, 0.0).astype(np.float32)
 
 
-def save_aovs(result, folder: str | os.PathLike, *, exposure: float = 1.0) -> dict:
-    """Write all buffers of ``result`` into ``folder``; returns the ``aovs.json`` content."""
+def save_aovs(result, folder: str | os.PathLike, *, exposure: float = 1.0, group: AtomicGroup | None = None) -> dict:
+    """Write all buffers of ``result`` into ``folder``; returns the ``aovs.json`` content.
+
+    Parameters
+    ----------
+    result : RenderResult
+    folder : path-like
+        Created if missing.
+    exposure : float
+        Scale of the image buffers (as the main image).
+    group : AtomicGroup, optional
+        The set of outputs these files join (`reliefkit._atomic.atomic_paths`),
+        renamed with the rest of it (``render_files`` adds the image and its
+        summary); by default the folder's files are a set of their own: all of
+        them or none are replaced.
+    """
+    if group is None:
+        with atomic_paths() as own:
+            return save_aovs(result, folder, exposure=exposure, group=own)
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
     files: dict[str, dict] = {}
     for name in result.BUFFERS:
         a = getattr(result, name)
         if name == "image":
             # the same linear image as the main output (and image.exr/image.png), exposure included
             a = (np.asarray(a, dtype=np.float32) * np.float32(exposure)).astype(a.dtype)
-        files[name] = {"file": _npy(folder, name, a), "shape": list(a.shape), "dtype": str(a.dtype)}
-    views = {
-        "image_png": save_image(result.image, folder / "image.png", exposure=exposure).name,
-        "image_exr": save_image(result.image, folder / "image.exr", exposure=exposure).name,
-        "coverage": save_texture(result.coverage.astype(np.float32), folder / "coverage.png", bit_depth=8).name,
-        "object_id": save_texture((result.object_id + 2).astype(np.float32) / 255.0, folder / "object_id.png",
-                                  bit_depth=8).name,
-        "depth": save_texture(np.where(np.isfinite(result.depth), result.depth, 0.0), folder / "depth.exr").name,
-        "geometric_normal": save_texture(_normal_view(result.geometric_normal), folder / "geometric_normal.png",
-                                         bit_depth=8).name,
-        "shading_normal": save_texture(_normal_view(result.shading_normal), folder / "shading_normal.png",
-                                       bit_depth=8).name,
-    }
-    for li in range(result.shadow.shape[2]):
-        views[f"shadow_{li}"] = save_texture(result.shadow[:, :, li].astype(np.float32), folder / f"shadow_{li}.png",
-                                             bit_depth=8).name
+        files[name] = {"file": _npy(group, folder, name, a), "shape": list(a.shape), "dtype": str(a.dtype)}
+    # (name in aovs.json, file, data, bit depth): 8-bit views for people, float EXR for depth
+    textures = [
+        ("coverage", "coverage.png", result.coverage.astype(np.float32), 8),
+        ("object_id", "object_id.png", (result.object_id + 2).astype(np.float32) / 255.0, 8),
+        ("depth", "depth.exr", np.where(np.isfinite(result.depth), result.depth, 0.0), None),
+        ("geometric_normal", "geometric_normal.png", _normal_view(result.geometric_normal), 8),
+        ("shading_normal", "shading_normal.png", _normal_view(result.shading_normal), 8),
+    ] + [(f"shadow_{li}", f"shadow_{li}.png", result.shadow[:, :, li].astype(np.float32), 8)
+         for li in range(result.shadow.shape[2])]
+    views = {}
+    for key, fname in (("image_png", "image.png"), ("image_exr", "image.exr")):
+        save_image(result.image, group.path(folder / fname), exposure=exposure)
+        views[key] = fname
+    for key, fname, data, bits in textures:
+        save_texture(data, group.path(folder / fname), bit_depth=bits)
+        views[key] = fname
     index = {"buffers": files, "views": views, "exposure": float(exposure), "info": result.info}
-    atomic_write_text(folder / "aovs.json", json.dumps(index, indent=2))
+    group.write_text(folder / "aovs.json", json.dumps(index, indent=2))
     return index
