@@ -92,9 +92,49 @@ def test_lowpoly_command_says_when_it_does_not_decimate(spot_path, tmp_path, rel
     assert load_mesh(out).n_faces == 5856
 
 
-def test_lowpoly_command_warns_when_decimation_opens_the_mesh(spot_path, tmp_path, relief):
+def test_lowpoly_command_to_too_few_faces_fails_in_one_line(spot_path, tmp_path, relief, one_error_line):
+    # it wrote 4 faces folded onto each other (open and non-manifold) with a warning
     out = tmp_path / "low.obj"
     code, err = relief(["lowpoly", str(spot_path), "--faces", "4", "-o", str(out)])
-    assert code == 0
-    assert "relief: warning: decimating to 4 faces opened the watertight mesh" in " ".join(err.split())
+    assert code == 1
+    one_error_line(err, "decimating to 4 faces left only faces folded onto each other")
+    assert not out.exists()
 
+
+
+def test_lowpoly_of_bunny_scan_is_accepted_by_displace_loop(sample_mesh_path, brick, tmp_path, relief):
+    # at 50 faces fast-simplification folds the scan onto itself (face pairs on edges shared by four
+    # faces), which Loop subdivision refused as non-manifold
+    from reliefkit.textures import save_texture
+
+    low = tmp_path / "low.obj"
+    code, err = relief(["lowpoly", str(sample_mesh_path("bunny.obj")), "--faces", "50", "-o", str(low)])
+    assert code == 0, err
+    height = save_texture(brick, tmp_path / "brick.png")
+    code, err = relief(["displace", str(low), "--height", str(height), "--scheme", "loop", "--level", "1",
+                        "-o", str(tmp_path / "out.ply")])
+    assert code == 0, err
+    assert load_mesh(tmp_path / "out.ply").n_faces == 4 * load_mesh(low).n_faces
+
+
+def test_unwrap_commands_name_the_damaged_obj_line(spot_path, tmp_path, relief, one_error_line):
+    lines = spot_path.read_text().split("\n")
+    lines[100] = "v 0.25 0.5"  # a vertex line cut in half
+    damaged = tmp_path / "damaged.obj"
+    damaged.write_text("\n".join(lines))
+    for argv in (["unwrap", str(damaged)], ["lowpoly", str(damaged), "--faces", "500"]):
+        code, err = relief([*argv, "-o", str(tmp_path / "out.obj")])
+        assert code == 2
+        one_error_line(err, "line 101: vertex 'v 0.25 0.5' is malformed")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["damaged.obj"]
+
+
+def test_unwrap_command_warns_in_one_line_of_a_cleanly_truncated_obj(spot_path, tmp_path, relief):
+    text = spot_path.read_text()
+    cut = tmp_path / "cut.obj"
+    cut.write_text(text[: text.index("\nf ") + 1] + "".join(ln + "\n" for ln in text.split("\n")
+                                                          if ln.startswith("f "))[:3000].rsplit("\n", 1)[0] + "\n")
+    code, err = relief(["unwrap", str(cut), "-o", str(tmp_path / "out.obj")])
+    assert code == 0, err
+    assert err.count("relief: warning:") == 1  # printed as one line (the console wraps it to its width)
+    assert "vertices are used by no face: the file may be truncated" in " ".join(err.split())

@@ -60,3 +60,43 @@ def test_misoriented_edges_counts_a_flipped_face(spot):
     faces = spot.faces.copy()
     faces[10] = faces[10, ::-1]  # wound the wrong way: all three of its edges now repeat a direction
     assert misoriented_edges(faces) == 3
+
+
+@pytest.mark.parametrize(
+    "transform, message",
+    [
+        (lambda v: v * 1e30, r"has coordinates up to 1\.\d+e\+30 in magnitude, beyond 1e\+15: float32"),
+        (lambda v: v * 2e15, r"beyond 1e\+15"),
+        (lambda v: v + [1e6, 0, 0], r"at distance 1e\+06 from the origin is only 2\.59 across: float32 cannot "
+                                    r"resolve it; move it near the origin"),
+    ],
+)
+def test_check_float32_range_refuses_what_float32_cannot_hold(spot, transform, message):
+    from reliefkit.mesh import check_float32_range, unwrap
+
+    mesh = Mesh(transform(spot.vertices), spot.faces)
+    with pytest.raises(InputError, match=message):
+        check_float32_range(mesh)
+    # stages given a Mesh built in memory refuse it too, before xatlas or Open3D see it
+    with pytest.raises(InputError, match=message):
+        check_mesh(mesh)
+    with pytest.raises(InputError, match=message):
+        unwrap(mesh)
+
+
+def test_check_float32_range_accepts_large_but_resolvable_meshes(spot):
+    from reliefkit.mesh import check_float32_range
+
+    check_float32_range(spot)
+    check_float32_range(spot.vertices * 1e14)  # big, and far only in proportion to its size
+    check_float32_range(spot.vertices + [1e2, 0, 0])  # ~50 diagonals away: float32 still has 2**16 steps across
+    check_float32_range(np.zeros((3, 3)))  # a point: nothing to resolve (check_mesh calls it degenerate)
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".ply"])
+def test_load_mesh_refuses_geometry_out_of_float32_range(spot, tmp_path, suffix):
+    from reliefkit import load_mesh, save_mesh
+
+    path = save_mesh(Mesh(spot.vertices * 1e30, spot.faces), tmp_path / f"huge{suffix}")
+    with pytest.raises(InputError, match=rf"{path.name} has coordinates up to .* beyond 1e\+15"):
+        load_mesh(path)

@@ -6,7 +6,6 @@ Expected counts for spot.obj come from tests/data/README.md (Keenan Crane's "Spo
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest

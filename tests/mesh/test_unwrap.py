@@ -180,11 +180,20 @@ def test_lowpoly_library_warns(spot):
 
     with pytest.warns(MeshWarning, match="not decimated"):
         lowpoly(spot, faces=spot.n_faces)
-    with pytest.warns(MeshWarning, match="opened the watertight mesh"):
-        lowpoly(spot, faces=20)
+    # at 20 faces fast-simplification folds faces onto each other, which left the mesh open and
+    # non-manifold (a warning); the repair removes the folds and the result stays closed
+    assert is_watertight(lowpoly(spot, faces=20).faces)
 
 
-@pytest.mark.filterwarnings("ignore:decimating")  # fast-simplification may leave fins (non-manifold edges)
+def test_lowpoly_to_too_few_faces_says_so_in_one_line(spot):
+    from reliefkit.errors import ProcessingError
+    from reliefkit.mesh import lowpoly
+
+    # fast-simplification's 4 faces are two pairs folded onto each other: no surface
+    with pytest.raises(ProcessingError, match="decimating to 4 faces left only faces folded onto each other"):
+        lowpoly(spot, faces=4)
+
+
 def test_lowpoly_of_displaced_spot_has_no_overlapping_uvs(spot):
     # decimating a noisy surface leaves sharp cones that xatlas's LSCM folds over
     # one another inside a chart (faces sharing one vertex, tens of texels at 2048);
@@ -200,4 +209,4 @@ def test_lowpoly_of_displaced_spot_has_no_overlapping_uvs(spot):
         assert summary.in_unit_square and summary.mirrored_faces == 0
         tri = texel_triangles(low.corner_uvs(), (size, size))
         assert rasterize(tri, (size, size), (0, size)).overlap == 0
-        np.testing.assert_array_equal(low.faces, simplify(dense, faces=3000).faces)
+        np.testing.assert_array_equal(low.faces, simplify(dense, faces=3000, repair=True).faces)

@@ -46,8 +46,8 @@ import numpy as np
 
 from .._progress import ProgressCallback, report
 from .._units import parse_length
-from ..errors import InputError, ProcessingError
-from ..mesh import Mesh, check_mesh, signed_uv_areas, tangents, vertex_normals
+from ..errors import InputError
+from ..mesh import Mesh, check_float32_range, check_mesh, signed_uv_areas, tangents, vertex_normals
 from ..mesh._tangents import SINGULAR_FRAME
 from ._accumulate import Accumulation, finish
 from ._high import HighSurface
@@ -186,6 +186,7 @@ def _check_inputs(high: Mesh, low: Mesh, cage: Mesh | None) -> None:
         raise InputError("HIGH has no faces: give the detailed mesh as --high")
     if not np.isfinite(high.vertices).all():
         raise InputError("HIGH has NaN or infinite vertex coordinates: fix or remove them")
+    check_float32_range(high, "HIGH")  # a mesh built in memory did not pass load_mesh's check
     if cage is not None and (cage.n_vertices != low.n_vertices or cage.faces.shape != low.faces.shape
                              or not np.array_equal(cage.faces, low.faces)):
         raise InputError(f"the cage must have LOW's topology ({low.n_vertices} vertices, {low.n_faces} faces "

@@ -4,16 +4,20 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import TYPE_CHECKING, Annotated, Optional
 
 import typer
 
-from ..mesh import Mesh, MeshWarning, check_mesh_output, load_mesh, lowpoly, save_mesh, unwrap, uv_summary
-from ..mesh._simplify import check_face_count
-from ..mesh._unwrap import check_unwrap_options
+from .._atomic import check_writable
 from .._outputs import check_output_file
 from ._progress import console, progress_bar
 from ._warnings import advice_warnings
+
+if TYPE_CHECKING:
+    from ..mesh import Mesh
+
+# reliefkit.mesh (trimesh, xatlas, numba) is imported by the commands, not with the module,
+# so that `relief unwrap --help` and `relief lowpoly --help` stay fast
 
 _OUT_HELP = "Output mesh: obj, ply, glb or gltf (they hold UVs); OBJ and PLY keep positions welded."
 _RES_HELP = "Square texture size in texels the charts are packed for (default: xatlas's estimate)."
@@ -26,11 +30,16 @@ def _check_output(out: Path, source: Path) -> None:
     The result always has UVs, so formats without them (OFF, STL) are refused;
     a missing output folder is created when writing, as ``displace`` and ``bake`` do.
     """
+    from ..mesh import check_mesh_output
+
     check_output_file(out, source)
     check_mesh_output(out, uvs=True)
+    check_writable(out)  # a read-only folder is refused now, not after the work
 
 
 def _summary(name: str, before: Mesh, after: Mesh, out: Path, seconds: float) -> str:
+    from ..mesh import uv_summary
+
     uv = uv_summary(after)
     faces = f"{before.n_faces:,}" if before.n_faces == after.n_faces else f"{before.n_faces:,} -> {after.n_faces:,}"
     return (
@@ -46,10 +55,14 @@ def unwrap_command(
     padding: Annotated[int, typer.Option("--padding", help=_PAD_HELP)] = 2,
 ) -> None:
     """New UVs with xatlas; positions and faces stay as they are (seams split only UVs)."""
+    from ..mesh import MeshWarning, load_mesh, save_mesh, unwrap
+    from ..mesh._unwrap import check_unwrap_options
+
     start = time.perf_counter()
     check_unwrap_options(resolution=resolution, padding=padding)
     _check_output(out, mesh)
-    source = load_mesh(mesh)
+    with advice_warnings(MeshWarning):  # an OBJ that looks truncated, say: one line
+        source = load_mesh(mesh)
     with progress_bar("unwrap") as cb:
         result = unwrap(source, resolution=resolution, padding=padding, progress=cb)
         save_mesh(result, out)
@@ -64,11 +77,16 @@ def lowpoly_command(
     padding: Annotated[int, typer.Option("--padding", help=_PAD_HELP)] = 2,
 ) -> None:
     """Decimate HIGH (fast-simplification) and unwrap the result (xatlas): a LOW for `relief bake`."""
+    from ..mesh import MeshWarning, load_mesh, lowpoly, save_mesh
+    from ..mesh._simplify import check_face_count
+    from ..mesh._unwrap import check_unwrap_options
+
     start = time.perf_counter()
     check_face_count(faces)
     check_unwrap_options(resolution=resolution, padding=padding)
     _check_output(out, high)
-    source = load_mesh(high)
+    with advice_warnings(MeshWarning):
+        source = load_mesh(high)
     with advice_warnings(MeshWarning), progress_bar("lowpoly") as cb:
         result = lowpoly(source, faces=faces, resolution=resolution, padding=padding, progress=cb)
         save_mesh(result, out)

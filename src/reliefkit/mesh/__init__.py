@@ -6,7 +6,7 @@ Knows nothing of any stage (displace, bake, render, compare).
 from ._io import MESH_SUFFIXES, UV_SUFFIXES, check_mesh_output, load_mesh, save_mesh, weld
 from ._mesh import Mesh
 from ._normals import corner_angles, double_areas, face_normals, unit_rows, vertex_normals
-from ._checks import MeshWarning, check_mesh, is_watertight, MeshReport
+from ._checks import MeshWarning, check_float32_range, check_mesh, is_watertight, MeshReport
 from ._tangents import bitangents, tangent_to_world, tangents, world_to_tangent
 from ._unwrap import UVSummary, signed_uv_areas, unwrap, uv_summary
 from ._simplify import lowpoly, simplify
@@ -29,6 +29,7 @@ __all__ = [
     "double_areas",
     "unit_rows",
     "check_mesh",
+    "check_float32_range",
     "is_watertight",
     "MeshReport",
     "tangents",

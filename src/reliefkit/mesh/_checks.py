@@ -12,7 +12,14 @@ from ._mesh import Mesh
 from ._normals import double_areas
 
 __all__ = ["MeshReport", "MeshWarning", "check_mesh", "is_watertight", "edge_counts", "misoriented_edges",
-           "warn_misoriented"]
+           "warn_misoriented", "check_float32_range", "MAX_COORDINATE", "MIN_RESOLUTION"]
+
+# Open3D's ray casting, xatlas, fast-simplification and the PLY writer's normals work in float32 (max ~3.4e38,
+# 24-bit mantissa). Beyond MAX_COORDINATE, squared lengths (~1e30, and sums of them) near float32's range; a
+# mesh whose bounding-box diagonal is below MIN_RESOLUTION of its largest |coordinate| has fewer than
+# 2**11 float32 steps across it (spacing 2**-23 of the magnitude): faces collapse and ray hits miss.
+MAX_COORDINATE = 1e15
+MIN_RESOLUTION = 2.0**-12
 
 
 class MeshWarning(UserWarning):
@@ -137,6 +144,49 @@ def warn_misoriented(faces: np.ndarray, what: str = "the mesh") -> int:
     return n
 
 
+def check_float32_range(mesh: Mesh | np.ndarray, what: str = "the mesh") -> None:
+    """Refuse geometry that float32 cannot hold or resolve, before any stage works on it.
+
+    Parameters
+    ----------
+    mesh : Mesh or ndarray of shape (n, 3)
+        The mesh, or its vertex positions (mesh units); finite (see :func:`check_mesh`).
+    what : str, optional
+        How the message names the mesh (a file path, ``"HIGH"``, ...).
+
+    Raises
+    ------
+    InputError
+        A coordinate beyond ``MAX_COORDINATE`` (1e15) in magnitude, or a bounding-box
+        diagonal below ``MIN_RESOLUTION`` (2**-12) of the largest |coordinate| (a mesh
+        far from the origin for its size).
+
+    Notes
+    -----
+    Open3D's ray casting, xatlas, fast-simplification and the PLY writer's normals
+    work in float32; geometry outside these bounds crashed the bake (Open3D's miss
+    id 4294967295 used as an index) and kept xatlas busy for minutes. :func:`load_mesh`
+    calls this on every file, :func:`check_mesh` (displace, bake's LOW) and
+    :func:`reliefkit.mesh.unwrap` on every mesh.
+    """
+    vertices = mesh.vertices if isinstance(mesh, Mesh) else np.asarray(mesh, dtype=np.float64)
+    if len(vertices) == 0:
+        return
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    reach = float(np.maximum(np.abs(lo), np.abs(hi)).max())
+    if reach > MAX_COORDINATE:
+        raise InputError(
+            f"{what} has coordinates up to {reach:.3g} in magnitude, beyond {MAX_COORDINATE:.0e}: float32 (ray "
+            "casting, xatlas, PLY) cannot hold its squared distances; scale it to a sensible unit (or fix the file)"
+        )
+    across = float(np.linalg.norm(hi - lo))
+    if 0 < reach and across < reach * MIN_RESOLUTION:
+        raise InputError(
+            f"{what} at distance {reach:.6g} from the origin is only {across:.3g} across: float32 cannot resolve it; "
+            "move it near the origin (subtract its centre)"
+        )
+
+
 def check_mesh(mesh: Mesh, *, allow_degenerate: bool = False, area_tol: float = 1e-14) -> MeshReport:
     """Validate a mesh and report its manifoldness.
 
@@ -152,7 +202,8 @@ def check_mesh(mesh: Mesh, *, allow_degenerate: bool = False, area_tol: float = 
     Raises
     ------
     InputError
-        NaN/inf coordinates, a mesh with zero total area, degenerate faces.
+        NaN/inf coordinates, geometry out of float32's range (:func:`check_float32_range`),
+        a mesh with zero total area, degenerate faces.
     """
     if not np.isfinite(mesh.vertices).all():
         bad = int((~np.isfinite(mesh.vertices)).any(axis=1).sum())
@@ -161,6 +212,7 @@ def check_mesh(mesh: Mesh, *, allow_degenerate: bool = False, area_tol: float = 
         raise InputError("mesh has no faces")
     if mesh.uvs is not None and not np.isfinite(mesh.uvs).all():
         raise InputError("mesh has NaN or infinite texture coordinates: fix the UV map")
+    check_float32_range(mesh)
     diag = mesh.diagonal()
     a2 = double_areas(mesh.vertices, mesh.faces)
     if diag == 0 or a2.sum() <= 0:

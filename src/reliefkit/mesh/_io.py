@@ -1,7 +1,7 @@
-"""Reading and writing meshes (OBJ, PLY, GLB/glTF, OFF, STL) through trimesh.
+"""Reading and writing meshes (OBJ, PLY, GLB/glTF, OFF, STL).
 
-Triangle PLY with fixed-size records is read by our vectorised reader (``_ply.py``)
-instead; trimesh reads everything else.
+OBJ is read by our strict reader (``_obj.py``), triangle PLY with fixed-size
+records by our vectorised reader (``_ply.py``); trimesh reads everything else.
 
 trimesh splits vertices wherever a position carries more than one UV (it must,
 for GPU-style buffers); :func:`load_mesh` welds them back by exact position so
@@ -25,8 +25,10 @@ import numpy as np
 
 from .._atomic import atomic_path
 from ..errors import InputError, check_choice
+from ._checks import check_float32_range
 from ._mesh import Mesh
 from ._normals import vertex_normals
+from ._obj import read_obj
 from ._ply import check_face_indices, read_ply
 
 __all__ = ["load_mesh", "save_mesh", "weld", "check_mesh_output", "MESH_SUFFIXES", "UV_SUFFIXES", "PLY_UV_LAYOUTS"]
@@ -150,10 +152,29 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
     Raises
     ------
     InputError
-        Missing or unreadable file, no triangles, NaN/inf coordinates.
+        Missing or unreadable file, no triangles, NaN/inf coordinates, geometry
+        float32 cannot hold (:func:`~reliefkit.mesh.check_float32_range`); for OBJ,
+        a damaged file (see Notes).
+
+    Warns
+    -----
+    MeshWarning
+        An OBJ whose faces use fewer than half of its vertices (it may be truncated),
+        or whose texture coordinates or normals are on only some faces (dropped).
 
     Notes
     -----
+    OBJ is read by a strict reader of our own (``reliefkit.mesh._obj``, one compiled
+    pass: 1.5M triangles with UVs and normals in ~0.9 s where trimesh takes ~10 s). It
+    refuses, naming the line, a malformed record (too few numbers, text that is not a
+    number, a face of fewer than 3 corners, a line cut in half), an index outside the
+    file's ``v``/``vt``/``vn``, and a face mixing corners with and without ``vt`` or
+    ``vn``; polygons are fan-split (0, 1, 2), (0, 2, 3), ... in file order. It gives
+    trimesh's arrays (vertices used by faces, in file order; the same faces, corner
+    UVs and corner normals) except that the UV table keeps the file's order (trimesh's
+    follows its vertex split, from an unstable sort), and a file with several
+    materials keeps its face order (trimesh groups faces by material).
+
     A PLY of triangles with fixed-size records (what :func:`save_mesh` and most
     scanners write) is read by a vectorised reader (``reliefkit.mesh._ply``), about
     3x faster than trimesh on 1.5M triangles; anything else falls back to trimesh.
@@ -168,6 +189,9 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         raise InputError(f"mesh file not found: {path} (check the path)")
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise InputError(f"unsupported mesh format {path.suffix!r} for {path}: use one of {', '.join(MESH_SUFFIXES)}")
+    if path.suffix.lower() == ".obj":
+        obj = read_obj(path)
+        return _assemble(path, obj.vertices, obj.faces, obj.uv, obj.uv_index, None, corner_normals=obj.corner_normals)
     if path.suffix.lower() == ".ply":
         # fixed-size triangle records are read in one numpy call; the rest goes through trimesh
         ply = read_ply(path)
@@ -205,7 +229,8 @@ def _load_trimesh(path: Path) -> Mesh:
 
 
 def _assemble(path: Path, split_v: np.ndarray, split_f: np.ndarray, uv: np.ndarray | None,
-              uv_index: np.ndarray | None, normals: np.ndarray | None) -> Mesh:
+              uv_index: np.ndarray | None, normals: np.ndarray | None, *,
+              corner_normals: np.ndarray | None = None) -> Mesh:
     """Check a loaded mesh and weld it into the two views of :class:`Mesh`.
 
     Parameters
@@ -214,10 +239,12 @@ def _assemble(path: Path, split_v: np.ndarray, split_f: np.ndarray, uv: np.ndarr
     split_f : (m, 3) triangles indexing ``split_v``
     uv : (k, 2) texture coordinates or None; corner j of face i has ``uv[uv_index[i, j]]``
     normals : (n, 3) file normals per stored vertex or None; dropped unless finite
+    corner_normals : (m, 3, 3) file normals per face corner (OBJ's ``vn``), instead of ``normals``
     """
     if not np.isfinite(split_v).all():
         bad = int((~np.isfinite(split_v)).any(axis=1).sum())
         raise InputError(f"{path} has {bad} vertices with NaN or infinite coordinates: fix or remove them")
+    check_float32_range(split_v, what=str(path))
     # before any fancy indexing: numpy would wrap a negative index to another vertex silently
     check_face_indices(path, split_f, len(split_v))
     verts, remap = weld(split_v)
@@ -229,8 +256,9 @@ def _assemble(path: Path, split_v: np.ndarray, split_f: np.ndarray, uv: np.ndarr
             raise InputError(f"{path} has NaN or infinite texture coordinates: fix the UV map")
         uvs, uv_remap = weld(uv)
         uv_faces = uv_remap[uv_index]
-    corner_normals = None
-    if normals is not None and normals.shape == split_v.shape and np.isfinite(normals).all():
+    if corner_normals is not None:
+        corner_normals = corner_normals if np.isfinite(corner_normals).all() else None
+    elif normals is not None and normals.shape == split_v.shape and np.isfinite(normals).all():
         # Mesh stores float32: cast before the per-corner gather, which is then half the bytes
         corner_normals = np.asarray(normals, dtype=np.float32)[split_f]
     return Mesh(verts, faces, uvs, uv_faces, corner_normals)

@@ -224,7 +224,8 @@ class Cylinder(ParametricSurface):
     angle: float = _TAU
 
     def __post_init__(self) -> None:
-        r, h = _positive("radius", self.radius), _positive("height", self.height)
+        _positive("radius", self.radius)
+        h = _positive("height", self.height)
         a = float(self.angle)
         if not 0 < a <= _TAU + 1e-12:
             raise InputError(f"angle must be in (0, 2 pi] radians, got {a}")

@@ -22,6 +22,7 @@ import numpy as np
 
 from .._progress import ProgressCallback, report
 from ..errors import InputError, ProcessingError
+from ._checks import check_float32_range
 from ._mesh import Mesh, require_mesh
 
 __all__ = ["unwrap", "uv_summary", "UVSummary", "signed_uv_areas"]
@@ -173,7 +174,8 @@ def unwrap(
     Raises
     ------
     InputError
-        If ``resolution`` or ``padding`` is not a sensible integer.
+        If ``resolution`` or ``padding`` is not a sensible integer, or the geometry is
+        out of float32's range (:func:`reliefkit.mesh.check_float32_range`).
     ProcessingError
         If xatlas fails or the charts never fit one atlas.
 
@@ -191,6 +193,8 @@ def unwrap(
     check_unwrap_options(resolution=resolution, padding=padding)
     if mesh.n_faces == 0:
         raise InputError("the mesh has no faces to unwrap")
+    # xatlas works in float32: geometry beyond it kept xatlas busy for minutes
+    check_float32_range(mesh)
     vertices = mesh.vertices.astype(np.float32)
     faces = mesh.faces.astype(np.uint32)
     total = 1 if resolution is None else 2
