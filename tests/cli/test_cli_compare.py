@@ -63,6 +63,10 @@ def test_compare_command_bump_from_and_disp_from(inputs, tmp_path, relief_exit):
     (["--height", "missing.png"], "does not exist"),
     (["--height", "{height}", "--sweep", "amplitude=0:1:0"], "no points"),
     (["--height", "{height}", "--sweep", "tilt=0:1:3"], "cannot sweep 'tilt'"),
+    (["--height", "{height}", "--sweep", "amplitude=0:0.1:100000"],
+     "has 100,000 points, 200,000 renders (bump and displacement path each), above the limit of 10,000"),
+    (["--height", "{height}", "--sweep", "amplitude=0:0.1:100", "--sweep", "view_angle=0:80:60"],
+     "the sweep would make 12,000 renders (100 amplitude x 60 view_angle points x 2 paths), above the limit"),
     (["--height", "{height}", "--light", "45"], "AZIMUTH,ELEVATION"),
 ])
 def test_compare_command_bad_input_exits_2_with_one_line(inputs, tmp_path, capsys, extra, message, relief_exit):

@@ -242,3 +242,27 @@ def test_displace_cli_vector_map_is_in_mesh_units_by_default(tmp_path, spot_path
     spot = load_mesh(spot_path)
     n = vertex_normals(spot.vertices, spot.faces)
     assert np.allclose((moved * n).sum(axis=1), 0.01, atol=1e-6)  # along the normal
+
+
+def test_displace_cli_refuses_an_image_above_the_pixel_limit_in_one_line(tmp_path, spot_path, brick_png, relief,
+                                                                        one_error_line, monkeypatch):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parents[1] / "textures"))
+    from _big_images import big_png
+
+    monkeypatch.delenv("RELIEFKIT_MAX_PIXELS", raising=False)
+    big = tmp_path / "big.png"
+    big.write_bytes(big_png(30000, 30000))
+    out = tmp_path / "x.ply"
+    code, err = relief(["displace", str(spot_path), "--height", str(big), "-o", str(out)])
+    assert code == 2
+    one_error_line(err, f"image {big} is 30000 x 30000 = 900.0 Mpx, above the limit of 268.4 Mpx; "
+                        "set RELIEFKIT_MAX_PIXELS=900000000 to allow it")
+    # the environment sets the limit of every command: brick (512 x 512) under a limit of 1,000 pixels
+    monkeypatch.setenv("RELIEFKIT_MAX_PIXELS", "1000")
+    code, err = relief(["displace", str(spot_path), "--height", str(brick_png), "--level", "1", "-o", str(out)])
+    assert code == 2
+    one_error_line(err, "is 512 x 512 = 0.3 Mpx, above the limit of 1,000 px; set RELIEFKIT_MAX_PIXELS=262144")
+    assert not out.exists()

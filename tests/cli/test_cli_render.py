@@ -335,3 +335,14 @@ def test_cli_render_sidecar_records_what_reproduces_the_render(assets, tmp_path,
     back = Scene.from_dict({**d["scene"], "camera": d["camera"], "lights": d["lights"]}, base_dir=d["scene_dir"])
     render_files(back, tmp_path / "back.png")
     np.testing.assert_array_equal(load_texture(tmp_path / "back.png").data, load_texture(tmp_path / "q.png").data)
+
+
+@pytest.mark.parametrize("name, text", [("deep.json", "[" * 100_000 + "]" * 100_000),
+                                        ("deep.toml", "objects = " + "[" * 100_000 + "]" * 100_000 + "\n")],
+                         ids=["json", "toml"])
+def test_cli_render_a_scene_nested_too_deeply_exits_2_in_one_line(tmp_path, relief, one_error_line, name, text):
+    (tmp_path / name).write_text(text)
+    code, err = relief(["render", str(tmp_path / name), "-o", str(tmp_path / "out.png")])
+    assert code == 2
+    one_error_line(err, f"scene file {tmp_path / name} is nested too deeply")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]

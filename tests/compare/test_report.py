@@ -246,3 +246,17 @@ def test_compare_files_refuses_an_input_it_would_replace_or_remove(tmp_path, inp
     with pytest.raises(InputError, match="lies in the report folder"):
         compare_files(low, out, height=moved, metrics=["image"], **TINY)
     assert moved.read_bytes() == before
+
+
+def test_compare_files_reads_a_metrics_json_nested_too_deeply_as_not_its_own(tmp_path, inputs):
+    # the folder's metrics.json is the user's file here: json.loads meets the recursion limit on it, which
+    # must neither end the run with a traceback nor make its neighbours look like a previous report's
+    low, height = inputs
+    out = tmp_path / "deep"
+    out.mkdir()
+    (out / "metrics.json").write_text('{"schema": "reliefkit.compare/1", "outputs": ' + "[" * 100_000
+                                      + "]" * 100_000 + "}")
+    (out / "p05_bump.png").write_bytes(b"someone else's")
+    doc = compare_files(low, out, height=height, metrics=["image"], **TINY)
+    assert (out / "p05_bump.png").read_bytes() == b"someone else's"
+    assert json.loads((out / "metrics.json").read_text())["outputs"] == doc["outputs"]

@@ -116,3 +116,92 @@ def test_envelope_threshold_must_be_a_finite_error_bound(threshold):
     with pytest.raises(InputError, match="envelope_threshold must be a finite number >= 0"):
         check_envelope_metric("image.flip_mean", threshold=threshold)
     assert check_envelope_metric("image.flip_mean", threshold=0.0) == "image.flip_mean"
+
+
+def test_parse_sweep_refuses_an_axis_above_the_render_limit_before_computing_it():
+    import tracemalloc
+
+    from reliefkit.compare import MAX_RENDERS
+
+    assert MAX_RENDERS == 10_000  # the limit README's Compare section states
+    assert len(parse_sweep(f"amplitude=0:0.1:{MAX_RENDERS // 2}").values) == MAX_RENDERS // 2  # 2 renders each
+    with pytest.raises(InputError) as info:
+        parse_sweep("amplitude=0:0.1:100000")
+    assert str(info.value) == (
+        "sweep amplitude=0:0.1:100000 has 100,000 points, 200,000 renders (bump and displacement path each), above "
+        "the limit of 10,000 renders per comparison: use fewer points per axis (COUNT in NAME=START:STOP:COUNT, or "
+        "fewer values) or fewer axes")
+    tracemalloc.start()
+    try:
+        with pytest.raises(InputError, match="has 1,000,000,000,000 points"):
+            parse_sweep("amplitude=0:0.1:1e12")  # linspace would need 8 TB
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 1 << 20
+    with pytest.raises(InputError, match="not understood"):
+        parse_sweep("amplitude=0:0.1:inf")  # int(inf) raises OverflowError, not ValueError
+
+
+def test_check_sweep_size_counts_every_axis_and_path():
+    from reliefkit.compare import check_sweep_size, count_renders
+
+    axes = [parse_sweep("amplitude=0:0.1:50"), parse_sweep("view_angle=0:80:50")]
+    assert count_renders(axes) == 5000 and count_renders(axes, terminator_fix=True) == 7500
+    assert check_sweep_size(axes) == 5000 and count_renders([]) == 2
+    three = axes + [parse_sweep("light_azimuth=0:350:36")]
+    with pytest.raises(InputError) as info:
+        check_sweep_size(three)
+    assert str(info.value) == (
+        "the sweep would make 180,000 renders (50 amplitude x 50 view_angle x 36 light_azimuth points x 2 paths), "
+        "above the limit of 10,000 renders per comparison: use fewer points per axis (COUNT in "
+        "NAME=START:STOP:COUNT, or fewer values) or fewer axes")
+    with pytest.raises(InputError, match=r"would make 10,002 renders \(3,334 amplitude points x 3 paths\)"):
+        check_sweep_size([parse_sweep("amplitude=0:0.1:3334")], terminator_fix=True)
+    # the grid is refused before it is built
+    with pytest.raises(InputError, match="would make 180,000 renders"):
+        sweep_points(three)
+
+
+def test_compare_sweep_refuses_too_many_renders_before_loading_anything(tmp_path):
+    from reliefkit.compare import compare_sweep
+
+    axes = [parse_sweep("amplitude=0:0.1:2000"), parse_sweep("view_angle=0,30,60")]
+    calls = []
+    # the inputs do not exist: the refusal comes first, with the count
+    with pytest.raises(InputError, match=r"would make 12,000 renders \(2,000 amplitude x 3 view_angle points x 2 "):
+        compare_sweep(tmp_path / "none.obj", tmp_path / "none.png", sweep=axes, progress=lambda *a: calls.append(a))
+    # 4,000 points are 8,000 renders, under the limit; with the terminator-fixed bump path 12,000
+    with pytest.raises(InputError, match=r"would make 12,000 renders \(2,000 amplitude x 2 view_angle points x 3 paths"):
+        compare_sweep(tmp_path / "none.obj", tmp_path / "none.png", sweep=axes[:1] + [parse_sweep("view_angle=0,30")],
+                      terminator_fix=True)
+    assert calls == []
+
+
+def test_batch_dry_run_refuses_a_compare_sweep_above_the_render_limit(tmp_path, spot_path, brick):
+    from reliefkit.batch import JobFileError, load_jobfile
+    from reliefkit.textures import save_texture
+
+    save_texture(brick, tmp_path / "brick.png")
+    (tmp_path / "jobs.toml").write_text(
+        f'[[jobs]]\ntype = "compare"\nname = "huge"\nlow = "{spot_path.as_posix()}"\nheight = "brick.png"\n'
+        'sweep = ["amplitude=0:0.1:100", "view_angle=0:80:100"]\n'
+        f'[[jobs]]\ntype = "compare"\nname = "fixed"\nlow = "{spot_path.as_posix()}"\nheight = "brick.png"\n'
+        'sweep = ["amplitude=0:0.1:4000"]\nterminator_fix = true\n'
+        f'[[jobs]]\ntype = "compare"\nname = "fine"\nlow = "{spot_path.as_posix()}"\nheight = "brick.png"\n'
+        'sweep = ["amplitude=0:0.1:4000"]\n')
+    with pytest.raises(JobFileError) as info:
+        load_jobfile(tmp_path / "jobs.toml")
+    problems = info.value.problems
+    assert len(problems) == 2, problems
+    assert "'huge'" in problems[0] and "would make 20,000 renders (100 amplitude x 100 view_angle points" in problems[0]
+    assert "'fixed'" in problems[1] and "would make 12,000 renders (4,000 amplitude points x 3 paths)" in problems[1]
+
+
+def test_readme_states_the_render_limit_compare_applies():
+    from pathlib import Path
+
+    from reliefkit.compare import MAX_RENDERS
+
+    readme = (Path(__file__).parents[2] / "README.md").read_text(encoding="utf-8")
+    assert f"{MAX_RENDERS:,} (`reliefkit.compare.MAX_RENDERS`)" in readme

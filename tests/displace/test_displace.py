@@ -241,3 +241,24 @@ def test_displace_warns_about_inconsistently_oriented_faces(spot, brick):
     flipped = spot.replace(faces=faces, uv_faces=uv_faces)
     with pytest.warns(MeshWarning, match=r"3 edges whose two faces are wound the same way.*Re-Orient all faces"):
         displace(flipped, height=Texture(brick), settings=DisplaceSettings(level=0))
+
+
+def test_displace_refuses_a_level_above_the_face_limit_before_any_work(spot, brick):
+    calls = []
+    with pytest.raises(InputError, match=r"level 8 would make 383,778,816 faces \(5,856 x 4\^8\), above the limit"):
+        displace(spot, height=Texture(brick), settings=DisplaceSettings(level=8),
+                 progress=lambda *a: calls.append(a))
+    assert calls == []  # refused before the first stage reported (normals, tangent frames, splits)
+
+
+def test_displace_files_refuses_a_level_before_reading_the_maps(spot_path, tmp_path, monkeypatch):
+    import reliefkit.displace._files as files
+    from reliefkit.displace import displace_files
+
+    def no_read(path):
+        raise AssertionError(f"{path} was read before the level was checked")
+
+    monkeypatch.setattr(files, "load_texture", no_read)
+    with pytest.raises(InputError, match="level 9 would make 1,535,115,264 faces"):
+        displace_files(spot_path, tmp_path / "x.ply", height=tmp_path / "brick.png", level=9)
+    assert list(tmp_path.iterdir()) == []

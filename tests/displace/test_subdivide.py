@@ -114,3 +114,29 @@ def test_subdivide_requires_one_mode(spot):
         subdivide(spot, level=1, max_edge=0.1)
     with pytest.raises(InputError):
         subdivide(spot)
+
+
+def test_subdivide_refuses_a_level_above_the_face_limit_before_any_work(spot):
+    import tracemalloc
+
+    from reliefkit.displace import MAX_FACES
+
+    # spot has 5,856 faces: level 9 would make 5,856 x 4^9 = 1,535,115,264 (about 190 GB with UVs)
+    tracemalloc.start()
+    try:
+        with pytest.raises(InputError) as info:
+            subdivide(spot, level=9)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert str(info.value) == (f"level 9 would make 1,535,115,264 faces (5,856 x 4^9), above the limit of "
+                               f"{MAX_FACES:,}: lower --level or use adaptive --max-edge")
+    assert peak < 1 << 20  # nothing was split: one level alone would allocate tens of MB
+
+
+def test_subdivide_max_faces_is_the_limit_for_level_and_smooth_levels(spot):
+    assert subdivide(spot, level=2, max_faces=16 * spot.n_faces).n_faces == 16 * spot.n_faces
+    with pytest.raises(InputError, match=r"level 2 would make 93,696 faces \(5,856 x 4\^2\), above the limit of 93,695"):
+        subdivide(spot, level=2, max_faces=16 * spot.n_faces - 1)
+    with pytest.raises(InputError, match=r"smooth_levels 12 would make .* faces .*: lower smooth_levels"):
+        subdivide(spot, max_edge="2%", smooth_levels=12)

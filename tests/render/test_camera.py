@@ -78,3 +78,17 @@ def test_frame_object_straight_down_has_valid_up(unit_sphere):
 def test_camera_bad_input_raises(kw, message):
     with pytest.raises(InputError, match=message):
         Camera(**kw)
+
+
+def test_unit_is_idempotent_so_saved_directions_load_unchanged():
+    # dividing a unit vector by its computed norm (1 give or take an ulp) moves its last digits; _unit
+    # must return a vector that is already unit as it is, or every save/load cycle would move it again
+    from reliefkit.render._camera import _unit
+
+    rng = np.random.default_rng(7)
+    for scale in (1e-100, 1e-3, 1.0, 1e3, 1e100):
+        for v in rng.standard_normal((2000, 3)) * scale:
+            u = _unit(v, "v")
+            assert abs(np.linalg.norm(u) - 1.0) <= 4 * np.finfo(np.float64).eps
+            np.testing.assert_array_equal(_unit(u, "u"), u)
+            np.testing.assert_array_equal(_unit([float(x) for x in u], "u"), u)  # as a file holds it

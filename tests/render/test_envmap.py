@@ -127,7 +127,7 @@ def test_render_equirect_background_along_rays(equirect, unit_sphere):
 
 
 def test_envmap_from_dict_equirect_file(tmp_path, unit_sphere):
-    from reliefkit.render import envmap_from_dict, load_scene
+    from reliefkit.render import envmap_from_dict
     from reliefkit.textures import save_texture
 
     sky = np.zeros((8, 16, 3), np.float32)

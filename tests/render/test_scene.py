@@ -226,3 +226,92 @@ def test_a_cube_map_given_as_a_file_says_it_must_be_a_folder_of_six_faces(ball_d
     (ball_dir / "s.toml").write_text('background = {type = "cube", path = "x.png"}\n[[objects]]\nmesh = "ball.obj"\n')
     with pytest.raises(InputError, match="is a file: a cube map is a folder of six faces"):
         load_scene(ball_dir / "s.toml")
+
+
+AWKWARD_TOML = """
+ambient = 0.1
+up = [0.3, 1.0, 0.2]
+background = [0.1, 0.7, 0.3]
+
+[camera]
+eye = [2.1, 0.3, -3.7]
+target = [0.1, 0.2, 0.3]
+up = [0.3, 1.0, 0.2]
+fov = 33.3
+width = 24
+height = 20
+
+[[lights]]
+direction_to_light = [1.0, 2.0, 3.0]
+intensity = 0.7
+
+[[lights]]
+azimuth = 33.3
+elevation = 12.7
+color = [0.9, 0.8, 0.1]
+
+[[lights]]
+azimuth = -170.1
+elevation = 71.9
+
+[[objects]]
+mesh = "ball.obj"
+name = "ball"
+[objects.material]
+base_color = [0.1, 0.2, 0.3]
+specular = 0.3
+shininess = 20.1
+
+[ground]
+height = -1.1
+"""
+
+
+def _plain(value) -> bool:
+    """Whether ``value`` holds only what TOML and JSON write as themselves (no numpy scalars)."""
+    if isinstance(value, dict):
+        return all(isinstance(k, str) and _plain(v) for k, v in value.items())
+    if isinstance(value, list):
+        return all(_plain(v) for v in value)
+    return type(value) in (str, int, float, bool)
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".json"])
+def test_save_scene_round_trips_every_float_exactly(assets, suffix):
+    # unit vectors normalised on load (a light's direction, up, the ground's normal) must not move again when
+    # the saved file is read back: the second save is the same text as the first
+    (assets / "awkward.toml").write_text(AWKWARD_TOML)
+    scene = load_scene(assets / "awkward.toml")
+    assert _plain(scene.to_dict()), scene.to_dict()
+    first = save_scene(scene, assets / f"awkward1{suffix}").read_text()
+    again = load_scene(assets / f"awkward1{suffix}")
+    assert again.to_dict() == scene.to_dict()
+    assert save_scene(again, assets / f"awkward2{suffix}").read_text() == first
+    np.testing.assert_array_equal(render(again).image, render(scene).image)
+
+
+@pytest.mark.parametrize("suffix, text", [
+    (".json", "[" * 100_000 + "]" * 100_000),
+    (".toml", "objects = " + "[" * 100_000 + "]" * 100_000 + "\n"),
+    (".toml", "a = " + "{b = " * 100_000 + "1" + "}" * 100_000 + "\n"),
+    # deep enough to refuse, shallow enough that the parser copes: refused by the walk after parsing,
+    # before a message's repr or the table checks could recurse through it
+    (".json", '{"objects": ' + "[" * 500 + "]" * 500 + "}"),
+], ids=["json-100k-lists", "toml-100k-arrays", "toml-100k-inline-tables", "json-500-lists"])
+def test_load_scene_refuses_a_file_nested_too_deeply_in_one_line(tmp_path, suffix, text):
+    path = tmp_path / f"deep{suffix}"
+    path.write_text(text)
+    with pytest.raises(InputError) as info:
+        load_scene(path)
+    message = str(info.value)
+    assert message.startswith(f"scene file {path} is nested too deeply: more than 32 levels") and "\n" not in message
+
+
+def test_check_nesting_allows_the_depth_a_scene_needs(assets):
+    from reliefkit._documents import MAX_NESTING, check_nesting
+
+    check_nesting(load_scene(assets / "scene.toml").to_dict(), "scene")
+    check_nesting({"a": [[[1]]]}, "x", limit=4)
+    with pytest.raises(InputError, match="x is nested too deeply: more than 3 levels"):
+        check_nesting({"a": [[[1]]]}, "x", limit=3)
+    assert MAX_NESTING >= 8

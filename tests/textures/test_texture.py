@@ -207,3 +207,184 @@ def test_load_texture_truncated_exr_is_one_error_line(tmp_path, spot_path):
         load_texture(cut)
     assert [(os.fstat(fd).st_dev, os.fstat(fd).st_ino) for fd in (1, 2)] == before
     assert load_texture(path).shape == (96, 64, 3)
+
+
+# -- the pixel limit: read from the header, refused before any pixel is decoded ------------------------------------
+
+from _big_images import big_png as _big_png  # noqa: E402  (tests/textures is on sys.path, as for any test folder)
+
+
+def test_big_png_helper_makes_a_png_that_decodes():
+    import imagecodecs
+
+    assert imagecodecs.png_decode(_big_png(300, 200)).shape == (200, 300)
+
+
+def test_load_texture_refuses_a_png_declaring_30000_squared_before_decoding(tmp_path, monkeypatch):
+    import tracemalloc
+    import zlib
+
+    monkeypatch.delenv("RELIEFKIT_MAX_PIXELS", raising=False)
+    path = tmp_path / "big.png"
+    path.write_bytes(_big_png(30000, 30000))
+    assert path.stat().st_size < 900_000
+    # the body is real: its first rows inflate to zeros (the whole of it would be 900 MB)
+    assert zlib.decompressobj().decompress(path.read_bytes()[41:], 4 * 30001) == bytes(4 * 30001)
+    tracemalloc.start()
+    try:
+        with pytest.raises(InputError) as info:
+            load_texture(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert str(info.value) == (f"image {path} is 30000 x 30000 = 900.0 Mpx, above the limit of 268.4 Mpx; "
+                               "set RELIEFKIT_MAX_PIXELS=900000000 to allow it")
+    assert peak < 1 << 20  # decoding would take 900 MB for the pixels and 3.35 GiB for the float32 copy
+
+
+def _declare_size(path, width: int, height: int) -> None:
+    """Rewrite, in place, the size a small image file's header declares (its pixels stay as they were)."""
+    import io
+    import struct
+
+    data = bytearray(path.read_bytes())
+    suffix = path.suffix
+    if suffix == ".png":  # IHDR after the 8-byte signature, its length and type: width, height
+        data[16:24] = struct.pack(">II", width, height)
+    elif suffix == ".bmp":  # BITMAPINFOHEADER: int32 width and height at bytes 18 and 22
+        data[18:26] = struct.pack("<ii", width, height)
+    elif suffix == ".jpg":  # SOF0 marker FFC0: length (2), precision (1), then height, width
+        at = data.index(b"\xff\xc0")
+        data[at + 5:at + 9] = struct.pack(">HH", height, width)
+    elif suffix == ".tif":  # the first IFD's tags 256 (ImageWidth) and 257 (ImageLength), SHORT or LONG
+        (ifd,) = struct.unpack("<I", data[4:8])
+        (count,) = struct.unpack("<H", data[ifd:ifd + 2])
+        for i in range(count):
+            at = ifd + 2 + 12 * i
+            tag, kind = struct.unpack("<HH", data[at:at + 4])
+            if tag in (256, 257):
+                value = width if tag == 256 else height
+                data[at + 8:at + 12] = struct.pack("<HH", value, 0) if kind == 3 else struct.pack("<I", value)
+    elif suffix == ".exr":  # attribute dataWindow, type box2i, size 16: xMin, yMin, xMax, yMax
+        at = data.index(b"dataWindow\0box2i\0") + len(b"dataWindow\0box2i\0") + 4
+        data[at:at + 16] = struct.pack("<iiii", 0, 0, width - 1, height - 1)
+    elif suffix == ".npy":  # a header alone, as a file cut after it
+        fh = io.BytesIO()
+        np.lib.format.write_array_header_1_0(fh, {"descr": "<f4", "fortran_order": False,
+                                                  "shape": (height, width, 3)})
+        data = bytearray(fh.getvalue())
+    path.write_bytes(bytes(data))
+
+
+def _small_image(folder, suffix: str, brick):
+    """brick, 40 x 30 RGB, saved as ``suffix`` (Pillow writes the JPEG and BMP, which save_texture does not)."""
+    image = np.repeat(brick[:30, :40, None], 3, axis=2)
+    path = folder / f"brick{suffix}"
+    if suffix in (".jpg", ".bmp"):
+        from PIL import Image
+
+        Image.fromarray(np.round(image * 255).astype(np.uint8)).save(path)
+    else:
+        save_texture(image, path)
+    return path
+
+
+FORMATS = [".png", ".tif", ".exr", ".npy", ".jpg", ".bmp"]
+
+
+@pytest.mark.parametrize("suffix", FORMATS)
+def test_image_size_reads_every_format_from_its_header(tmp_path, brick, suffix, monkeypatch):
+    from reliefkit.textures import image_size
+
+    monkeypatch.delenv("RELIEFKIT_MAX_PIXELS", raising=False)
+    path = _small_image(tmp_path, suffix, brick)
+    size = image_size(path)
+    assert (size.width, size.height, size.pixels) == (40, 30, 1200)
+    assert load_texture(path).shape == (30, 40, 3)
+    _declare_size(path, 30000, 30000)
+    assert (image_size(path).width, image_size(path).height) == (30000, 30000)
+    with pytest.raises(InputError, match=r"is 30000 x 30000 = 900\.0 Mpx, above the limit of 268\.4 Mpx; "
+                                         r"set RELIEFKIT_MAX_PIXELS=900000000 to allow it$"):
+        load_texture(path)
+
+
+@pytest.mark.parametrize("suffix", FORMATS)
+def test_max_pixels_keyword_and_environment_set_the_limit(tmp_path, brick, suffix, monkeypatch):
+    path = _small_image(tmp_path, suffix, brick)  # 40 x 30 = 1,200 pixels
+    monkeypatch.setenv("RELIEFKIT_MAX_PIXELS", "1199")
+    with pytest.raises(InputError, match=r"is 40 x 30 = 1,200 px, above the limit of 1,199 px; "
+                                         r"set RELIEFKIT_MAX_PIXELS=1200 to allow it"):
+        load_texture(path)
+    monkeypatch.setenv("RELIEFKIT_MAX_PIXELS", "1200")
+    assert load_texture(path).shape == (30, 40, 3)
+    # the keyword wins over the environment, both ways
+    with pytest.raises(InputError, match=r"above the limit of 1,199 px; pass max_pixels=1200 to allow it"):
+        load_texture(path, max_pixels=1199)
+    monkeypatch.setenv("RELIEFKIT_MAX_PIXELS", "10")
+    assert load_texture(path, max_pixels=1200).shape == (30, 40, 3)
+
+
+@pytest.mark.parametrize("value", ["lots", "0", "-5", "1.5", "nan"])
+def test_a_bad_max_pixels_environment_value_is_refused_naming_it(tmp_path, brick, value, monkeypatch):
+    path = _small_image(tmp_path, ".png", brick)
+    monkeypatch.setenv("RELIEFKIT_MAX_PIXELS", value)
+    with pytest.raises(InputError, match="RELIEFKIT_MAX_PIXELS must be a whole number of pixels >= 1, got"):
+        load_texture(path)
+    monkeypatch.setenv("RELIEFKIT_MAX_PIXELS", "1e9")
+    assert load_texture(path).shape == (30, 40, 3)
+    with pytest.raises(InputError, match="max_pixels must be a whole number of pixels >= 1, got True"):
+        load_texture(path, max_pixels=True)
+
+
+def test_pixel_limit_defaults_to_16384_squared(monkeypatch):
+    from reliefkit.textures import MAX_PIXELS, pixel_limit
+
+    monkeypatch.delenv("RELIEFKIT_MAX_PIXELS", raising=False)
+    assert MAX_PIXELS == pixel_limit() == 16384 * 16384 == 268_435_456
+    monkeypatch.setenv("RELIEFKIT_MAX_PIXELS", "1000000000")
+    assert pixel_limit() == 1_000_000_000 and pixel_limit(5) == 5
+
+
+def test_png_text_reads_tags_of_an_image_above_the_limit_without_decoding_it(tmp_path):
+    import struct
+    import tracemalloc
+    import zlib
+
+    from PIL import Image, PngImagePlugin
+
+    from reliefkit.textures import png_text
+
+    # a big normal map's tag must still be found (Pillow's Image.open refuses 900 Mpx outright)
+    png = _big_png(30000, 30000)
+    body = b"reliefkit:y\0directx"
+    tag = struct.pack(">I", len(body)) + b"tEXt" + body + struct.pack(">I", zlib.crc32(b"tEXt" + body))
+    (tmp_path / "big.png").write_bytes(png[:33] + tag + png[33:])
+    tracemalloc.start()
+    try:
+        assert png_text(tmp_path / "big.png") == {"reliefkit:y": "directx"}
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 1 << 20
+    # every kind of text chunk reads as Pillow reads it: plain, zlib-compressed, international (both ways)
+    info = PngImagePlugin.PngInfo()
+    info.add_text("plain", "a")
+    info.add_text("zipped", "b" * 500, zip=True)
+    info.add_itxt("intl", "caf\u00e9", lang="fr", tkey="Caf\u00e9")
+    info.add_itxt("intl-zipped", "\u00fcber" * 100, zip=True)
+    Image.fromarray(np.zeros((4, 4), np.uint8)).save(tmp_path / "tags.png", pnginfo=info)
+    with Image.open(tmp_path / "tags.png") as im:
+        expected = {str(k): str(v) for k, v in im.text.items()}
+    assert png_text(tmp_path / "tags.png") == expected and len(expected) == 4
+
+
+def test_readme_states_the_pixel_limit_and_how_to_raise_it():
+    from pathlib import Path
+
+    from reliefkit.textures import MAX_PIXELS, MAX_PIXELS_ENV
+
+    readme = (Path(__file__).parents[2] / "README.md").read_text(encoding="utf-8")
+    conventions = readme.split("## Conventions")[1].split("\n## ")[0]
+    side = int(MAX_PIXELS ** 0.5)
+    assert f"{side} x {side} pixels ({MAX_PIXELS:,})" in conventions
+    assert f"`{MAX_PIXELS_ENV}=N`" in conventions and "max_pixels=N" in conventions

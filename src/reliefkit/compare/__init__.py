@@ -21,9 +21,12 @@ from ._scenes import CompareSettings, Surfaces, build_scenes
 from ._shading_metrics import terminator_factor
 from ._terminator_metrics import luminance_gradient, terminator_band
 from ._sweep import (
+    MAX_RENDERS,
     SWEEP_PARAMETERS,
     Envelope,
     SweepAxis,
+    check_sweep_size,
+    count_renders,
     height_wavelength,
     parse_sweep,
     sweep_points,
@@ -51,6 +54,9 @@ __all__ = [
     "SweepAxis",
     "parse_sweep",
     "sweep_points",
+    "MAX_RENDERS",
+    "count_renders",
+    "check_sweep_size",
     "Envelope",
     "validity_envelope",
     "height_wavelength",

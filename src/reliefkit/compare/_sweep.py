@@ -18,9 +18,13 @@ from ..errors import InputError
 
 __all__ = [
     "SWEEP_PARAMETERS",
+    "MAX_RENDERS",
     "SweepAxis",
     "parse_sweep",
     "sweep_points",
+    "renders_per_point",
+    "count_renders",
+    "check_sweep_size",
     "point_label",
     "height_wavelength",
     "Envelope",
@@ -39,6 +43,54 @@ SWEEP_PARAMETERS = {
 
 #: The angle axes an envelope can be drawn over.
 ENVELOPE_ANGLES = ("view_angle", "light_elevation", "light_azimuth", "camera_azimuth")
+
+#: Most renders one comparison may make over all its sweep points and paths (a second or more each at
+#: the default size: 10,000 is hours of work); a larger sweep is refused before the first render.
+MAX_RENDERS = 10_000
+
+_HOW_TO_REDUCE = "use fewer points per axis (COUNT in NAME=START:STOP:COUNT, or fewer values) or fewer axes"
+
+
+def renders_per_point(*, terminator_fix: bool = False) -> int:
+    """Renders of one sweep point: the bump path and the displacement path, and the fixed bump path with
+    ``terminator_fix``."""
+    return 3 if terminator_fix else 2
+
+
+def count_renders(axes, *, terminator_fix: bool = False) -> int:
+    """Renders a comparison over the grid of ``axes`` makes: points (the product of the axes' lengths) x
+    :func:`renders_per_point` (one point without axes)."""
+    return math.prod(len(a.values) for a in axes) * renders_per_point(terminator_fix=terminator_fix)
+
+
+def check_sweep_size(axes, *, terminator_fix: bool = False) -> int:
+    """Refuse a sweep that would make more than :data:`MAX_RENDERS` renders; return its render count.
+
+    Parameters
+    ----------
+    axes : sequence of SweepAxis
+        The swept parameters (their grid is run).
+    terminator_fix : bool
+        Whether each point also renders the terminator-fixed bump path.
+
+    Returns
+    -------
+    int
+        :func:`count_renders`.
+
+    Raises
+    ------
+    InputError
+        Saying the render count, how it comes about, the limit and how to reduce it.
+    """
+    axes = list(axes)
+    renders = count_renders(axes, terminator_fix=terminator_fix)
+    if renders > MAX_RENDERS:
+        per = renders_per_point(terminator_fix=terminator_fix)
+        grid = " x ".join(f"{len(a.values):,} {a.name}" for a in axes)
+        raise InputError(f"the sweep would make {renders:,} renders ({grid} points x {per} paths), above the limit "
+                         f"of {MAX_RENDERS:,} renders per comparison: {_HOW_TO_REDUCE}")
+    return renders
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -81,7 +133,9 @@ def parse_sweep(text: str) -> SweepAxis:
     Raises
     ------
     InputError
-        Missing ``=``, unknown name, unparseable numbers, or no points.
+        Missing ``=``, unknown name, unparseable numbers, no points, or more
+        points than :data:`MAX_RENDERS` renders allow (2 per point), before any
+        value is computed.
     """
     name, sep, spec = str(text).partition("=")
     name, spec = name.strip(), spec.strip()
@@ -102,8 +156,13 @@ def parse_sweep(text: str) -> SweepAxis:
                 raise ValueError
         else:
             values = tuple(float(v) for v in spec.split(",") if v.strip())
-    except ValueError:
+    except (ValueError, OverflowError):  # OverflowError: int() of an infinite count
         raise InputError(f"sweep {text!r} is not understood: {form}") from None
+    points = int(count) if ":" in spec else len(values)
+    if points * renders_per_point() > MAX_RENDERS:  # before linspace allocates the points
+        raise InputError(f"sweep {name}={spec} has {points:,} points, {points * renders_per_point():,} renders (bump "
+                         f"and displacement path each), above the limit of {MAX_RENDERS:,} renders per comparison: "
+                         f"{_HOW_TO_REDUCE}")
     if ":" in spec:
         if count < 1:
             raise InputError(f"sweep {name}={spec} has no points: the count must be >= 1, got {int(count)}")
@@ -125,11 +184,13 @@ def sweep_points(axes: tuple[SweepAxis, ...] | list[SweepAxis]) -> list[dict[str
     Raises
     ------
     InputError
-        If an axis is given twice.
+        If an axis is given twice, or the grid is larger than :data:`MAX_RENDERS`
+        allows (:func:`check_sweep_size`), before it is built.
     """
     names = [a.name for a in axes]
     if len(set(names)) != len(names):
         raise InputError(f"each parameter may be swept once, got {names}: merge the values into one sweep")
+    check_sweep_size(axes)
     return [dict(zip(names, combo)) for combo in itertools.product(*(a.values for a in axes))]
 
 

@@ -6,12 +6,13 @@ and the subdivision building blocks :func:`subdivide`.
 """
 
 from ._displace import NORMAL_SOURCES, DisplaceResult, DisplaceSettings, corner_heights, displace, transport_normals
-from ._files import displace_files
-from ._subdivide import SCHEMES, Refined, refine_uniform
+from ._files import displace_files, preview_output
+from ._subdivide import MAX_FACES, SCHEMES, Refined, check_uniform_faces, refine_uniform
 from ._adaptive import refine_adaptive
 from ._api import subdivide
 
 __all__ = [
+    "preview_output",
     "displace",
     "displace_files",
     "DisplaceSettings",
@@ -20,6 +21,8 @@ __all__ = [
     "transport_normals",
     "subdivide",
     "refine_uniform",
+    "check_uniform_faces",
+    "MAX_FACES",
     "refine_adaptive",
     "Refined",
     "SCHEMES",

@@ -20,7 +20,7 @@ from .._units import parse_length
 from ..errors import InputError, check_choice
 from ..mesh import Mesh, double_areas, signed_uv_areas
 from ._edges import corner_edges, number_edges, unique_edges
-from ._subdivide import SCHEMES, Refined, refine_uniform
+from ._subdivide import MAX_FACES, SCHEMES, Refined, check_uniform_faces, refine_uniform
 
 __all__ = ["refine_adaptive", "edge_lengths", "check_max_edge", "check_smooth_levels", "min_faces"]
 
@@ -94,7 +94,7 @@ def refine_adaptive(
     metric: str,
     bound: float,
     texture_shape: tuple[int, int] | None = None,
-    max_faces: int = 40_000_000,
+    max_faces: int = MAX_FACES,
     uv_domain: np.ndarray | None = None,
     scheme: str = "midpoint",
     smooth_levels: int = 1,
@@ -139,7 +139,9 @@ def refine_adaptive(
     check_choice("subdivision scheme", scheme, SCHEMES)
     check_smooth_levels(smooth_levels)
     if scheme == "loop" and smooth_levels > 0:
-        mesh, domain, uv_domain = _smoothed(mesh, domain, uv_domain, int(smooth_levels))
+        check_uniform_faces(mesh.n_faces, int(smooth_levels), max_faces=max_faces, name="smooth_levels",
+                            fix="lower smooth_levels (uniform Loop levels before the adaptive splits)")
+        mesh, domain, uv_domain = _smoothed(mesh, domain, uv_domain, int(smooth_levels), max_faces)
     # refuse a bound far too fine before the first pass, not after minutes of passes
     estimate = min_faces(mesh, metric=metric, bound=bound, texture_shape=texture_shape)
     if estimate > max_faces:
@@ -183,9 +185,9 @@ def refine_adaptive(
 
 
 def _smoothed(mesh: Mesh, domain: np.ndarray, uv_domain: np.ndarray | None,
-              levels: int) -> tuple[Mesh, np.ndarray, np.ndarray | None]:
+              levels: int, max_faces: int) -> tuple[Mesh, np.ndarray, np.ndarray | None]:
     """``levels`` uniform Loop levels, with the domain attributes carried linearly."""
-    r = refine_uniform(mesh, domain, scheme="loop", level=levels, uv_domain=uv_domain)
+    r = refine_uniform(mesh, domain, scheme="loop", level=levels, uv_domain=uv_domain, max_faces=max_faces)
     return r.mesh, r.domain, r.uv_domain
 
 

@@ -8,7 +8,7 @@ from .._units import parse_length
 from ..errors import InputError
 from ..mesh import Mesh
 from ._adaptive import check_max_edge, refine_adaptive
-from ._subdivide import refine_uniform
+from ._subdivide import MAX_FACES, refine_uniform
 
 __all__ = ["subdivide"]
 
@@ -22,6 +22,7 @@ def subdivide(
     max_edge_texels: float | None = None,
     texture_shape: tuple[int, int] | None = None,
     smooth_levels: int = 1,
+    max_faces: int = MAX_FACES,
 ) -> Mesh:
     """Subdivide uniformly (``level``) or adaptively (``max_edge`` / ``max_edge_texels``).
 
@@ -46,17 +47,26 @@ def subdivide(
     smooth_levels : int, optional
         Uniform Loop levels before adaptive refinement (``scheme='loop'`` only);
         1 by default, as :class:`~reliefkit.displace.DisplaceSettings`.
+    max_faces : int, optional
+        Refuse, before any work, a subdivision that would make more faces
+        (``reliefkit.displace.MAX_FACES``, 40M, by default): ``level`` by
+        faces x 4**level, ``max_edge`` by an estimate from the surface area.
 
     Returns
     -------
     Mesh
+
+    Raises
+    ------
+    InputError
+        Not exactly one of the bounds, a bad bound, or more faces than ``max_faces``.
     """
     given = sum(x is not None for x in (level, max_edge, max_edge_texels))
     if given != 1:
         raise InputError("give exactly one of level, max_edge or max_edge_texels")
     domain = np.zeros((mesh.n_vertices, 0))
     if level is not None:
-        return refine_uniform(mesh, domain, scheme=scheme, level=level).mesh
+        return refine_uniform(mesh, domain, scheme=scheme, level=level, max_faces=max_faces).mesh
     if max_edge is not None:
         check_max_edge(max_edge)
         metric, bound = "length", parse_length(max_edge, mesh.diagonal(), name="max_edge")
@@ -65,4 +75,4 @@ def subdivide(
     else:
         metric, bound = "texels", max_edge_texels
     return refine_adaptive(mesh, domain, metric=metric, bound=bound, texture_shape=texture_shape, scheme=scheme,
-                           smooth_levels=smooth_levels).mesh
+                           smooth_levels=smooth_levels, max_faces=max_faces).mesh

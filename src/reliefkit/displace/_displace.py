@@ -35,7 +35,7 @@ from ..mesh import Mesh, check_mesh, is_watertight, unit_rows, vertex_normals
 from ..mesh._checks import warn_misoriented
 from ..textures import Texture, TextureTransform, procedural, procedural_dims, sample
 from ._adaptive import check_max_edge, check_smooth_levels, refine_adaptive
-from ._subdivide import SCHEMES, Refined, refine_uniform
+from ._subdivide import MAX_FACES, SCHEMES, Refined, check_uniform_faces, refine_uniform
 
 __all__ = ["DisplaceSettings", "DisplaceResult", "displace", "corner_heights", "transport_normals", "NORMAL_SOURCES"]
 
@@ -80,7 +80,8 @@ class DisplaceSettings:
     frequency : float
         Spatial frequency of a solid texture (cycles per mesh unit).
     max_faces : int
-        Refuse to produce more faces than this (memory guard).
+        Refuse to produce more faces than this (memory guard; :data:`MAX_FACES`,
+        40M, by default), before the work starts (:meth:`check_face_count`).
     """
 
     scale: float = 0.05
@@ -97,7 +98,7 @@ class DisplaceSettings:
     vector_space: Literal["tangent", "object"] = "tangent"
     frequency: float = 4.0
     solid_params: dict = field(default_factory=dict)
-    max_faces: int = 40_000_000
+    max_faces: int = MAX_FACES
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.scale):
@@ -116,6 +117,21 @@ class DisplaceSettings:
         if not self.frequency > 0:
             raise InputError(f"frequency must be > 0, got {self.frequency}")
         check_smooth_levels(self.smooth_levels)
+
+    def check_face_count(self, n_faces: int) -> None:
+        """Refuse, before any work, a uniform subdivision of ``n_faces`` faces beyond ``max_faces``.
+
+        ``level`` (0 when neither bound is given) makes ``n_faces * 4**level``
+        faces (:func:`check_uniform_faces`); a ``max_edge`` bound is estimated
+        from the surface once the mesh is at hand (``refine_adaptive``).
+
+        Raises
+        ------
+        InputError
+            Naming the level, the face count and the limit.
+        """
+        if self.max_edge is None:
+            check_uniform_faces(n_faces, 0 if self.level is None else int(self.level), max_faces=self.max_faces)
 
     def to_dict(self) -> dict:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -305,6 +321,7 @@ def displace(
     if solid is not None:
         procedural_dims(solid)  # an unknown name fails here, not after the subdivision
     check_mesh(low)
+    settings.check_face_count(low.n_faces)  # before the normals, tangent frames and splits
     # a face wound the wrong way flips its contribution to the smooth normals it
     # shares, so the displacement direction is wrong around it: say so, with the fix
     warn_misoriented(low.faces, "the coarse mesh")
@@ -363,13 +380,8 @@ def _refine(low: Mesh, domain: np.ndarray, texture: Texture | None, settings: Di
             uv_domain: np.ndarray | None) -> Refined:
     if settings.max_edge is None:
         level = 0 if settings.level is None else int(settings.level)
-        expected = low.n_faces * 4**level
-        if expected > settings.max_faces:
-            raise InputError(
-                f"level {level} would make {expected:,} faces, above the limit of {settings.max_faces:,}: "
-                "lower --level or use adaptive --max-edge"
-            )
-        refined = refine_uniform(low, domain, scheme=settings.scheme, level=level, uv_domain=uv_domain)
+        refined = refine_uniform(low, domain, scheme=settings.scheme, level=level, uv_domain=uv_domain,
+                                 max_faces=settings.max_faces)
     else:
         metric, bound = _resolve_max_edge(low, texture, settings)
         shape = None if texture is None else (texture.height, texture.width)

@@ -27,9 +27,46 @@ from ..errors import InputError, check_choice
 from ..mesh import Mesh
 from ._edges import unique_edges
 
-__all__ = ["Refined", "refine_uniform", "loop_positions", "SCHEMES"]
+__all__ = ["Refined", "refine_uniform", "loop_positions", "check_uniform_faces", "SCHEMES", "MAX_FACES"]
 
 SCHEMES = ("loop", "midpoint")
+
+#: Most faces any subdivision may make, uniform or adaptive (about 5 GB of positions, UVs, domain
+#: attributes and the displaced copy): a larger result is refused before the work starts.
+MAX_FACES = 40_000_000
+
+
+def check_uniform_faces(n_faces: int, level: int, *, max_faces: int = MAX_FACES, name: str = "level",
+                        fix: str = "lower --level or use adaptive --max-edge") -> int:
+    """The face count of ``level`` uniform 1-to-4 splits of ``n_faces`` faces, refused above ``max_faces``.
+
+    Parameters
+    ----------
+    n_faces : int
+        Faces of the mesh to subdivide.
+    level : int
+        Uniform levels; each multiplies the faces by 4.
+    max_faces : int
+        The limit (:data:`MAX_FACES` by default).
+    name, fix : str
+        The option that set ``level`` and how to stay under the limit, for the message.
+
+    Returns
+    -------
+    int
+        ``n_faces * 4**level``.
+
+    Raises
+    ------
+    InputError
+        ``"level L would make N faces (F x 4^L), above the limit of M: FIX"``,
+        before anything is computed.
+    """
+    expected = int(n_faces) * 4 ** int(level)
+    if expected > max_faces:
+        raise InputError(f"{name} {level} would make {expected:,} faces ({int(n_faces):,} x 4^{level}), above the "
+                         f"limit of {max_faces:,}: {fix}")
+    return expected
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,7 +181,7 @@ def _four_edges(f: np.ndarray, edges: np.ndarray, ce: np.ndarray, n: int) -> tup
 
 
 def refine_uniform(mesh: Mesh, domain: np.ndarray, *, scheme: str, level: int,
-                   uv_domain: np.ndarray | None = None) -> Refined:
+                   uv_domain: np.ndarray | None = None, max_faces: int = MAX_FACES) -> Refined:
     """Subdivide every face ``level`` times with the given scheme.
 
     Parameters
@@ -158,6 +195,9 @@ def refine_uniform(mesh: Mesh, domain: np.ndarray, *, scheme: str, level: int,
         Number of 1-to-4 splits; faces grow by 4**level.
     uv_domain : ndarray of shape (k, d), optional
         Per-UV attributes interpolated linearly (needs UVs).
+    max_faces : int
+        Refuse (:func:`check_uniform_faces`), before the first split, a level
+        that would make more faces than this.
 
     Notes
     -----
@@ -167,6 +207,7 @@ def refine_uniform(mesh: Mesh, domain: np.ndarray, *, scheme: str, level: int,
     check_choice("subdivision scheme", scheme, SCHEMES)
     if level < 0:
         raise InputError(f"subdivision level must be >= 0, got {level}")
+    check_uniform_faces(mesh.n_faces, level, max_faces=max_faces)
     v, f = mesh.vertices, mesh.faces
     uv, uf = mesh.uvs, mesh.uv_faces
     dom = np.asarray(domain, dtype=np.float64)

@@ -12,14 +12,16 @@ buffers the comparison stage needs.
 from ._camera import Camera, angles_from_direction, direction_from_angles, frame_object
 from ._color import linear_to_srgb, srgb_to_linear, to_display
 from ._envmap import CUBE_FACES, ENV_FILTERS, CubeMap, EquirectMap, cube_face_cameras, envmap_from_dict
-from ._files import envmap_files, quick_scene, render_cube_map, render_files
+from ._files import envmap_files, quick_scene, render_cube_map, render_files, sidecar_path
 from ._lights import DirectionalLight, PointLight
 from ._material import BLEND_MODES, SHADING_MODES, TEXTURE_FILTERS, Layer, Material
+from ._options import SCENE_SUFFIXES, UP_AXES, check_render_options
 from ._output import save_aovs, save_image
 from ._render import BACKGROUND_ID, GROUND_ID, RenderResult, render
 from ._scene import GroundPlane, Scene, SceneObject, load_scene, save_scene
 
 __all__ = [
+    "sidecar_path",
     "Camera",
     "frame_object",
     "direction_from_angles",
@@ -48,6 +50,9 @@ __all__ = [
     "envmap_from_dict",
     "render_files",
     "quick_scene",
+    "check_render_options",
+    "UP_AXES",
+    "SCENE_SUFFIXES",
     "render_cube_map",
     "envmap_files",
     "save_image",

@@ -48,7 +48,9 @@ class DirectionalLight:
     cast_shadows: bool = True
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "direction_to_light", tuple(_unit(self.direction_to_light, "direction_to_light")))
+        # Python floats: to_dict must hold plain numbers, not numpy scalars
+        object.__setattr__(self, "direction_to_light",
+                           tuple(float(x) for x in _unit(self.direction_to_light, "direction_to_light")))
         object.__setattr__(self, "color", _colour(self.color, "light color"))
         object.__setattr__(self, "intensity", number(self.intensity, "light intensity", minimum=0.0))
         if not isinstance(self.cast_shadows, (bool, np.bool_)):

@@ -17,7 +17,7 @@ footprint would change the shading, not anti-alias it).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np

@@ -47,9 +47,14 @@ from ._camera import Camera, _basis, _unit, frame_object
 from ._envmap import ENV_FILTERS, CubeMap, EquirectMap, envmap_from_dict
 from ._lights import DirectionalLight, PointLight, _colour, light_from_dict
 from ._material import Material
+from .._documents import check_nesting, nested_too_deeply
 from ._tables import check_field_keys, check_keys, number, table, tables
 
 __all__ = ["SceneObject", "GroundPlane", "Scene", "load_scene"]
+
+
+# an object's ray-visibility switches, all true by default (written to a scene file only when false)
+_OBJECT_FLAGS = ("visible", "casts_shadows", "receives_shadows")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -69,6 +74,15 @@ class SceneObject:
         the normals every stage bakes and shades with. ``'mesh'``: the mesh's own
         per-corner normals (``Mesh.corner_normals``, e.g. from the file, or
         :meth:`reliefkit.displace.DisplaceResult.relief_normals`).
+    visible : bool
+        Seen by camera (and mirror) rays. An invisible object can still cast
+        shadows: a shadow proxy (e.g. the displaced mesh shadowing a bump-mapped
+        coarse one).
+    casts_shadows : bool
+        Blocks shadow rays (its own included).
+    receives_shadows : bool
+        Its points test shadow rays; False lights it as a rasteriser without
+        shadow maps would (every light reaches every point facing it).
     """
 
     mesh: object
@@ -76,6 +90,9 @@ class SceneObject:
     name: str = "object"
     source: str | None = None
     normals: str = "smooth"
+    visible: bool = True
+    casts_shadows: bool = True
+    receives_shadows: bool = True
 
     def __post_init__(self) -> None:
         if isinstance(self.mesh, (str, os.PathLike)):
@@ -94,6 +111,9 @@ class SceneObject:
                              "fix or remove them before rendering")
         if self.normals not in ("smooth", "mesh"):
             raise InputError(f"object {self.name!r}: normals must be 'smooth' or 'mesh', got {self.normals!r}")
+        for flag in ("visible", "casts_shadows", "receives_shadows"):
+            if not isinstance(getattr(self, flag), bool):
+                raise InputError(f"object {self.name!r}: {flag} must be true or false, got {getattr(self, flag)!r}")
         if self.normals == "mesh" and self.mesh.corner_normals is None:
             raise InputError(f"object {self.name!r}: normals = 'mesh' but the mesh carries no normals: "
                              "use normals = 'smooth' or give the mesh corner normals")
@@ -112,6 +132,9 @@ class SceneObject:
         d = {"mesh": self.source, "name": self.name, "material": self.material.to_dict()}
         if self.normals != "smooth":
             d["normals"] = self.normals
+        for flag in _OBJECT_FLAGS:
+            if not getattr(self, flag):
+                d[flag] = False
         return d
 
 
@@ -146,7 +169,7 @@ class GroundPlane:
     material: Material = field(default_factory=lambda: Material(base_color=(0.8, 0.8, 0.8)))
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "normal", tuple(_unit(self.normal, "ground normal")))
+        object.__setattr__(self, "normal", tuple(float(x) for x in _unit(self.normal, "ground normal")))
         if self.height is not None:
             object.__setattr__(self, "height", number(self.height, "ground height"))
         if self.size is not None:
@@ -370,7 +393,7 @@ class Scene:
         objects = []
         for i, o in enumerate(raw_objects):
             what = f"scene object {i}"
-            check_keys(o, ("mesh", "name", "material", "normals"), what)
+            check_keys(o, ("mesh", "name", "material", "normals", *_OBJECT_FLAGS), what)
             if not isinstance(o.get("mesh"), str):
                 raise InputError(f"{what} needs a 'mesh' path (a string), got {o.get('mesh')!r}")
             src = o.pop("mesh")
@@ -382,7 +405,8 @@ class Scene:
             if not isinstance(name, str):
                 raise InputError(f"{what}: name must be a string, got {name!r}")
             objects.append(SceneObject(mesh=load_mesh(path), material=material, name=name, source=str(src),
-                                       normals=o.pop("normals", "smooth")))
+                                       normals=o.pop("normals", "smooth"),
+                                       **{flag: o.pop(flag) for flag in _OBJECT_FLAGS if flag in o}))
         names = [o.name for o in objects]
         repeated = sorted({n for n in names if names.count(n) > 1})
         if repeated:
@@ -390,7 +414,7 @@ class Scene:
             # files are checked: scenes built in code often leave every object at the default name
             raise InputError(f"scene object names must be unique, {repeated} repeated (an object without a name "
                              "is named after its mesh file): give each [[objects]] its own name")
-        up = tuple(_unit(d.get("up", (0.0, 0.0, 1.0)), "scene up"))
+        up = tuple(float(x) for x in _unit(d.get("up", (0.0, 0.0, 1.0)), "scene up"))
         cam = table(d.get("camera", {"frame": {}}), "[camera]")
         frame = None
         if "frame" in cam:
@@ -415,7 +439,14 @@ class Scene:
 
 
 def load_scene(path: str | os.PathLike) -> Scene:
-    """Read a scene from a ``.toml`` or ``.json`` file (paths inside are relative to it)."""
+    """Read a scene from a ``.toml`` or ``.json`` file (paths inside are relative to it).
+
+    Raises
+    ------
+    InputError
+        A missing, unreadable or malformed file, one nested deeper than
+        :data:`~reliefkit._documents.MAX_NESTING` tables and lists, or a bad scene (``Scene.from_dict``).
+    """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"scene file not found: {path}")
@@ -429,6 +460,8 @@ def load_scene(path: str | os.PathLike) -> Scene:
             d = tomllib.loads(text)
         else:
             raise InputError(f"scene files are .toml or .json, got {path.name}")
+    except RecursionError:  # both parsers recurse per level: thousands of nested lists exhaust the stack
+        raise nested_too_deeply(f"scene file {path}") from None
     except (ValueError, UnicodeDecodeError) as exc:  # tomllib.TOMLDecodeError and JSONDecodeError are ValueErrors
         if isinstance(exc, InputError):
             raise
@@ -438,6 +471,7 @@ def load_scene(path: str | os.PathLike) -> Scene:
         raise InputError(f"cannot parse scene {path}: {exc}") from None
     except OSError as exc:
         raise InputError(f"cannot read scene {path}: {exc.strerror}") from None
+    check_nesting(d, f"scene file {path}")
     return Scene.from_dict(d, base_dir=path.parent)
 
 

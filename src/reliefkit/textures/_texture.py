@@ -12,14 +12,22 @@ Conventions (CONVENTIONS.md):
 Writers: PNG through imagecodecs (Pillow cannot write 16-bit RGB), TIFF through
 tifffile, EXR through the OpenEXR bindings (a real EXR, not TIFF data with an
 .exr name), .npy through numpy.
+
+Readers refuse an image above a pixel limit (:data:`MAX_PIXELS`, raised or
+lowered by ``load_texture(max_pixels=)`` or the environment variable
+:data:`MAX_PIXELS_ENV`) from its header (:func:`image_size`), before any pixel
+is decoded: a small compressed file can declare billions of pixels.
 """
 
 from __future__ import annotations
 
+import math
 import os
+import struct
 import sys
 import tempfile
 import threading
+import zlib
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -31,9 +39,19 @@ from .._atomic import atomic_path
 from ..errors import InputError
 
 __all__ = ["Texture", "load_texture", "load_normal_map", "check_normal_map", "save_texture", "as_texture", "png_text",
-           "normal_map_convention", "TEXTURE_SUFFIXES"]
+           "normal_map_convention", "TEXTURE_SUFFIXES", "MAX_PIXELS", "MAX_PIXELS_ENV", "ImageSize", "image_size",
+           "pixel_limit"]
 
 TEXTURE_SUFFIXES = (".png", ".tif", ".tiff", ".exr", ".npy", ".jpg", ".jpeg", ".bmp")
+
+#: Most pixels :func:`load_texture` reads by default: 16384 x 16384 = 268,435,456 (as float32 RGBA, 4 GiB).
+MAX_PIXELS = 16384 * 16384
+
+#: The environment variable that sets the pixel limit where no ``max_pixels`` is passed, so that CLI
+#: commands and batch workers (which inherit the environment) read larger images: a whole number of pixels.
+MAX_PIXELS_ENV = "RELIEFKIT_MAX_PIXELS"
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 @dataclass(frozen=True, eq=False)
@@ -218,12 +236,22 @@ def _exr_pixels(path: Path) -> dict[str, np.ndarray]:
         return {name: np.asarray(ch.pixels, dtype=np.float32) for name, ch in f.channels().items()}
 
 
-def _read_exr(path: Path) -> np.ndarray:
+def _exr_header_size(path: Path) -> tuple[int, int]:
+    """(width, height) of the first part's data window, from the header alone (no pixel is read)."""
+    import OpenEXR
+
+    with OpenEXR.File(str(path), header_only=True) as f:
+        low, high = f.header()["dataWindow"]
+    return int(high[0]) - int(low[0]) + 1, int(high[1]) - int(low[1]) + 1
+
+
+def _exr_call(path: Path, action):
+    """``action()``, an OpenEXR read of ``path``, with what the C library prints turned into one InputError."""
     failure: Exception | None = None
-    channels: dict[str, np.ndarray] = {}
+    result = None
     with _capture_fds() as captured:
         try:
-            channels = _exr_pixels(path)
+            result = action()
         except Exception as exc:  # reported below, with what the library printed, once the fds are back
             failure = exc
     text = "".join(captured)
@@ -240,6 +268,11 @@ def _read_exr(path: Path) -> np.ndarray:
             os.write(2, text.encode("utf-8", "replace"))
         except OSError:
             pass
+    return result
+
+
+def _read_exr(path: Path) -> np.ndarray:
+    channels: dict[str, np.ndarray] = _exr_call(path, lambda: _exr_pixels(path))
     names = list(channels)
     order = [c for c in ("R", "G", "B", "A") if c in names]
     if "RGBA" in names or "RGB" in names:
@@ -255,13 +288,191 @@ def _read_exr(path: Path) -> np.ndarray:
     return np.stack([channels[c] for c in names], axis=-1)
 
 
-def load_texture(path: str | os.PathLike) -> Texture:
+@dataclass(frozen=True)
+class ImageSize:
+    """The size an image file declares in its header.
+
+    Parameters
+    ----------
+    width, height : int
+        Pixels.
+    planes : int
+        Images of that size the file holds beyond channels (the pages of a
+        TIFF series, extra axes of an ``.npy`` array), all of which are read.
+    """
+
+    width: int
+    height: int
+    planes: int = 1
+
+    @property
+    def pixels(self) -> int:
+        """``width * height * planes``: what the pixel limit counts."""
+        return self.width * self.height * self.planes
+
+    def __str__(self) -> str:
+        return f"{self.width} x {self.height}" + (f" x {self.planes} planes" if self.planes != 1 else "")
+
+
+def _shape_size(shape) -> ImageSize:
+    """The size of an array shaped (H, W[, C[, ...]]) as ``load_texture`` reads it (axis 2 is channels)."""
+    shape = tuple(int(n) for n in shape)
+    if len(shape) < 2:
+        return ImageSize(shape[0] if shape else 1, 1)
+    return ImageSize(shape[1], shape[0], math.prod(shape[3:]))
+
+
+def _png_size(path: Path) -> ImageSize:
+    with open(path, "rb") as fh:
+        head = fh.read(24)
+    if len(head) < 24 or head[:8] != _PNG_SIGNATURE or head[12:16] != b"IHDR":
+        raise InputError(f"cannot read image {path}: it does not start with a PNG signature and header "
+                         "(is it a complete, valid .png file?)")
+    width, height = struct.unpack(">II", head[16:24])
+    return ImageSize(width, height)
+
+
+def _tiff_size(path: Path) -> ImageSize:
+    import tifffile
+
+    with tifffile.TiffFile(path) as tif:  # reads the tags of the pages, not their strips or tiles
+        series = tif.series[0]  # what tifffile.imread reads
+        shape, axes = tuple(int(n) for n in series.shape), series.axes
+    if "X" not in axes or "Y" not in axes:
+        return _shape_size(shape)
+    planes = math.prod(n for n, axis in zip(shape, axes) if axis not in "XYS")
+    return ImageSize(shape[axes.index("X")], shape[axes.index("Y")], planes)
+
+
+def _npy_size(path: Path) -> ImageSize:
+    fmt = np.lib.format
+    with open(path, "rb") as fh:
+        version = fmt.read_magic(fh)
+        # version 3 differs from 2 only in the header's text encoding, which the shape does not need
+        read = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+        shape, _, _ = read(fh)
+    return _shape_size(shape)
+
+
+def _pil_image(path: Path, suffix: str):
+    """The JPEG or BMP file opened by its Pillow plugin: the header read, the pixels not yet decoded.
+
+    Not ``Image.open``: that applies Pillow's own decompression-bomb limit (89
+    Mpx warns, 179 Mpx fails), which would override :data:`MAX_PIXELS` and the
+    user's choice of it.
+    """
+    from PIL import BmpImagePlugin, JpegImagePlugin
+
+    plugin = JpegImagePlugin.JpegImageFile if suffix in (".jpg", ".jpeg") else BmpImagePlugin.BmpImageFile
+    return plugin(str(path))
+
+
+def image_size(path: str | os.PathLike) -> ImageSize:
+    """The size an image file declares, read from its header without decoding any pixel.
+
+    Parameters
+    ----------
+    path : path-like
+        A file :func:`load_texture` reads (:data:`TEXTURE_SUFFIXES`). PNG: the
+        IHDR chunk; TIFF: the tags of the first series (tifffile); EXR: the
+        first part's data window (OpenEXR, header only); NPY: the array header;
+        JPEG and BMP: Pillow's header parse.
+
+    Returns
+    -------
+    ImageSize
+
+    Raises
+    ------
+    InputError
+        A missing file, an unsupported suffix or a header that cannot be read.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"image file not found: {path} (check the path)")
+    suffix = path.suffix.lower()
+    if suffix not in TEXTURE_SUFFIXES:
+        raise InputError(f"unsupported image format {suffix!r} for {path}: use one of {', '.join(TEXTURE_SUFFIXES)}")
+    try:
+        if suffix == ".png":
+            return _png_size(path)
+        if suffix in (".tif", ".tiff"):
+            return _tiff_size(path)
+        if suffix == ".exr":
+            return ImageSize(*_exr_call(path, lambda: _exr_header_size(path)))
+        if suffix == ".npy":
+            return _npy_size(path)
+        with _pil_image(path, suffix) as im:
+            return ImageSize(*im.size)
+    except InputError:
+        raise
+    except Exception as exc:
+        raise InputError(f"cannot read image {path}: {type(exc).__name__}: {exc} (is it a complete, valid {suffix} "
+                         "file?)") from None
+
+
+def _whole_pixels(value, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(value) or int(value) != value or value < 1:
+        raise InputError(f"{name} must be a whole number of pixels >= 1, got {value!r}: e.g. {name}="
+                         f"{4 * MAX_PIXELS} for four times the default {MAX_PIXELS}")
+    return int(value)
+
+
+def pixel_limit(max_pixels: int | None = None) -> int:
+    """The most pixels an image may have: ``max_pixels``, else ``$RELIEFKIT_MAX_PIXELS``, else :data:`MAX_PIXELS`.
+
+    Parameters
+    ----------
+    max_pixels : int, optional
+        An explicit limit (pixels, >= 1); it wins over the environment.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    InputError
+        A ``max_pixels`` or an environment value that is not a whole number >= 1.
+    """
+    if max_pixels is not None:
+        return _whole_pixels(max_pixels, "max_pixels")
+    text = os.environ.get(MAX_PIXELS_ENV, "").strip()
+    if not text:
+        return MAX_PIXELS
+    try:
+        value = float(text) if any(c in text for c in ".eE") else int(text)
+    except ValueError:
+        value = text
+    return _whole_pixels(value, MAX_PIXELS_ENV)
+
+
+def _amount(pixels: int) -> str:
+    """``900.0 Mpx`` for an image-sized count, ``1,200 px`` where megapixels would round to nothing."""
+    return f"{pixels / 1e6:.1f} Mpx" if pixels >= 100_000 else f"{pixels:,} px"
+
+
+def _check_pixels(path: Path, size: ImageSize, limit: int, explicit: bool) -> None:
+    if size.pixels > limit:
+        how = f"pass max_pixels={size.pixels}" if explicit else f"set {MAX_PIXELS_ENV}={size.pixels}"
+        raise InputError(f"image {path} is {size} = {_amount(size.pixels)}, above the limit of {_amount(limit)}; "
+                         f"{how} to allow it")
+
+
+def load_texture(path: str | os.PathLike, *, max_pixels: int | None = None) -> Texture:
     """Read an image or data map as float32, remembering its bit depth.
 
     Parameters
     ----------
     path : path-like
         PNG (8/16-bit), TIFF, EXR (float), NPY, JPEG or BMP; gray or RGB(A).
+    max_pixels : int, optional
+        Refuse an image with more pixels (width x height, x pages for a TIFF
+        stack) than this. Default: the environment variable
+        ``RELIEFKIT_MAX_PIXELS`` if set, else :data:`MAX_PIXELS` (16384 x 16384).
+        The size comes from the file's header (:func:`image_size`): a refused
+        image is never decoded.
 
     Returns
     -------
@@ -270,11 +481,14 @@ def load_texture(path: str | os.PathLike) -> Texture:
     Raises
     ------
     InputError
-        Missing, unreadable or unsupported file.
+        Missing, unreadable or unsupported file; an image above the pixel
+        limit (naming its size, the limit and how to raise it); a bad
+        ``max_pixels`` or ``RELIEFKIT_MAX_PIXELS``.
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"image file not found: {path} (check the path)")
+    limit = pixel_limit(max_pixels)
+    size = image_size(path)  # also refuses a missing file and an unsupported suffix
+    _check_pixels(path, size, limit, max_pixels is not None)
     suffix = path.suffix.lower()
     try:
         if suffix == ".png":
@@ -289,13 +503,9 @@ def load_texture(path: str | os.PathLike) -> Texture:
             a = _read_exr(path)
         elif suffix == ".npy":
             a = np.load(path, allow_pickle=False)
-        elif suffix in (".jpg", ".jpeg", ".bmp"):
-            from PIL import Image
-
-            with Image.open(path) as im:
-                a = np.asarray(im)
         else:
-            raise InputError(f"unsupported image format {suffix!r} for {path}: use one of {', '.join(TEXTURE_SUFFIXES)}")
+            with _pil_image(path, suffix) as im:
+                a = np.asarray(im)
     except InputError:
         raise
     except Exception as exc:
@@ -335,15 +545,16 @@ def check_normal_map(texture: Texture | None, source: str | os.PathLike | None =
                      "pass it as --height)")
 
 
-def load_normal_map(path: str | os.PathLike) -> Texture:
+def load_normal_map(path: str | os.PathLike, *, max_pixels: int | None = None) -> Texture:
     """:func:`load_texture` for a normal map: the same, plus :func:`check_normal_map` naming ``path``.
 
     Raises
     ------
     InputError
-        Missing or unreadable file, or an image with fewer than 3 channels.
+        Missing or unreadable file, an image above the pixel limit (``max_pixels``
+        as in :func:`load_texture`), or an image with fewer than 3 channels.
     """
-    return check_normal_map(load_texture(path), path)
+    return check_normal_map(load_texture(path, max_pixels=max_pixels), path)
 
 
 def _quantise(data: np.ndarray, bits: int) -> np.ndarray:
@@ -442,18 +653,63 @@ def _png_add_text(png: bytes, metadata: dict) -> bytes:
     return png[:ihdr_end] + chunks + png[ihdr_end:]
 
 
+# the most text one compressed chunk may expand to: tags are short, a zip bomb is not
+_MAX_TEXT_BYTES = 1 << 20
+
+
+def _inflate_text(data: bytes) -> bytes:
+    d = zlib.decompressobj()
+    out = d.decompress(data, _MAX_TEXT_BYTES)
+    if d.unconsumed_tail:
+        raise ValueError("compressed text chunk too large")
+    return out
+
+
+def _text_chunk(kind: bytes, body: bytes) -> tuple[str, str]:
+    """(keyword, text) of a tEXt, zTXt or iTXt chunk body (PNG specification, section 11.3.4)."""
+    key, _, rest = body.partition(b"\0")
+    keyword = key.decode("latin-1")
+    if kind == b"tEXt":
+        return keyword, rest.decode("latin-1")
+    if kind == b"zTXt":  # compression method byte, then zlib data
+        return keyword, _inflate_text(rest[1:]).decode("latin-1")
+    compressed = rest[:1] == b"\1"
+    _language, _, rest = rest[2:].partition(b"\0")
+    _translated, _, text = rest.partition(b"\0")
+    return keyword, (_inflate_text(text) if compressed else text).decode("utf-8", errors="replace")
+
+
 def png_text(path: str | os.PathLike) -> dict[str, str]:
-    """The tEXt/iTXt chunks of a PNG file (``{}`` for other formats or unreadable files)."""
+    """The tEXt/zTXt/iTXt chunks of a PNG file (``{}`` for other formats or unreadable files).
+
+    The chunks are read by walking the file's chunk headers, seeking past the
+    image data: no pixel is decoded, so a tag is found in an image of any size
+    (above the pixel limit too, which :func:`load_texture` then refuses).
+    """
     path = Path(path)
     if path.suffix.lower() != ".png" or not path.is_file():
         return {}
+    text: dict[str, str] = {}
     try:
-        from PIL import Image
-
-        with Image.open(path) as im:
-            return {str(k): str(v) for k, v in getattr(im, "text", {}).items()}
-    except Exception:
-        return {}
+        with open(path, "rb") as fh:
+            if fh.read(8) != _PNG_SIGNATURE:
+                return {}
+            while True:
+                head = fh.read(8)
+                if len(head) < 8:
+                    break
+                length, kind = struct.unpack(">I4s", head)
+                if kind == b"IEND":
+                    break
+                if kind in (b"tEXt", b"zTXt", b"iTXt"):
+                    key, value = _text_chunk(kind, fh.read(length))
+                    text[key] = value  # a later chunk wins, as in Pillow's reader
+                    fh.seek(4, os.SEEK_CUR)  # the CRC
+                else:
+                    fh.seek(length + 4, os.SEEK_CUR)
+    except (OSError, ValueError, zlib.error):
+        return text
+    return text
 
 
 def normal_map_convention(path: str | os.PathLike | None) -> str:
