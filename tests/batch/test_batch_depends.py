@@ -158,12 +158,12 @@ def test_run_batch_failed_prerequisite_blocks_its_dependents(tmp_path, toy_type,
     assert errors["third"] == "not run: prerequisite 'second' failed"
     assert {r.name: r.attempts for r in batch.results}["second"] == 0
     report = json.loads((plan.output / "batch.json").read_text())
-    assert report["counts"] == {"done": 1, "skipped": 0, "failed": 3, "interrupted": 0, "pending": 0}
+    assert report["counts"] == {"done": 1, "skipped": 0, "failed": 3, "interrupted": 0, "not run": 0, "pending": 0}
     assert sorted(Manifest(plan.output).entries) == ["alone"]
     assert not (plan.output / "second").exists()
 
 
-def test_run_batch_interrupt_in_a_wave_leaves_later_waves_interrupted(tmp_path, toy_type, toy_assets):
+def test_run_batch_interrupt_in_a_wave_leaves_later_waves_not_run(tmp_path, toy_type, toy_assets):
     plan = _chain(tmp_path)
 
     def stop(result):
@@ -172,7 +172,8 @@ def test_run_batch_interrupt_in_a_wave_leaves_later_waves_interrupted(tmp_path, 
     with pytest.raises(KeyboardInterrupt):
         run_batch(plan, processes=1, on_result=stop)
     report = json.loads((plan.output / "batch.json").read_text())
-    assert {j["name"]: j["status"] for j in report["jobs"]} == {"third": "interrupted", "second": "interrupted", "first": "done"}
+    # never started: "not run", not "failed" or "interrupted"
+    assert {j["name"]: j["status"] for j in report["jobs"]} == {"third": "not run", "second": "not run", "first": "done"}
     assert sorted(Manifest(plan.output).entries) == ["first"]
     assert _statuses(run_batch(plan, processes=2)) == {"third": "done", "second": "done", "first": "skipped"}
 

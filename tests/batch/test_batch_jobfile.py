@@ -213,7 +213,7 @@ def test_list_types_are_named_in_the_plural():
     ("outdir", "fragment"),
     [
         (".", "is or holds the batch output folder"),
-        ("..", "is or holds the batch output folder"),
+        ("..", "is outside the batch output folder"),
         ("{output}/a", "overlaps job 'a''s output"),
         ("a/out.txt/inner", "overlaps job 'a''s output"),
     ],
@@ -225,7 +225,7 @@ def test_folder_output_overlapping_the_batch_or_another_job_is_a_problem(tmp_pat
                             '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "assets/a.txt"\n'
                             f'[[jobs]]\ntype = "toy-rows"\nname = "r"\nsrc = "assets/b.txt"\noutdir = "{outdir}"\n')
     # ('..' also holds job r's own input, a problem of its own)
-    named = [p for p in info.value.problems if p.startswith("job 'r': key 'outdir'")]
+    named = [p for p in info.value.problems if "'r'" in p.split(":")[0] and "key 'outdir'" in p]
     assert len(named) == 1 and fragment in named[0], info.value.problems
 
 

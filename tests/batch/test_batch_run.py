@@ -6,6 +6,8 @@ import dataclasses
 import json
 import os
 import re
+import subprocess
+import sys
 
 import pytest
 from _batch_outputs import load_jobs, temporaries  # tests/batch is on sys.path (conftest.py)
@@ -45,7 +47,7 @@ def test_run_batch_runs_every_job_and_records_it(plan):
     assert record["path"] == os.path.join("a", "out.txt")
     assert record["size"] == (plan.output / "a" / "out.txt").stat().st_size
     report = json.loads((plan.output / "batch.json").read_text())
-    assert report["counts"] == {"done": 3, "skipped": 0, "failed": 0, "interrupted": 0, "pending": 0}
+    assert report["counts"] == {"done": 3, "skipped": 0, "failed": 0, "interrupted": 0, "not run": 0, "pending": 0}
     assert [j["status"] for j in report["jobs"]] == ["done"] * 3
     assert report["jobs"][0]["outputs"] == [str(plan.output / "a" / "out.txt")]
 
@@ -117,7 +119,10 @@ def test_run_batch_retries_are_bounded(tmp_path, toy_type, toy_assets):
 
 
 def test_run_batch_removes_leftovers_of_killed_writes(plan):
-    leftover = plan.output / "a" / ".out.x1y2z3.tmp.txt"  # what atomic_path leaves after SIGKILL
+    # what atomic_path leaves after its process was SIGKILLed (a dead pid), and a user's look-alike
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    leftover = plan.output / "a" / f".out.{dead.pid}-0a1b2c3d.tmp.txt"
     leftover.parent.mkdir(parents=True)
     leftover.write_text("half")
     run_batch(plan, processes=2)
@@ -134,7 +139,9 @@ def test_run_batch_interrupt_keeps_finished_jobs(plan):
     manifest = Manifest(plan.output)  # still valid JSON
     assert len(manifest.entries) == 1
     report = json.loads((plan.output / "batch.json").read_text())
-    assert report["counts"]["done"] == 1 and report["counts"]["interrupted"] == 2
+    # the one worker may have taken the next job already (interrupted) or not (not run); none failed
+    counts = report["counts"]
+    assert counts["done"] == 1 and counts["interrupted"] + counts["not run"] == 2 and counts["failed"] == 0
     assert temporaries(plan.output) == []
     batch = run_batch(plan, processes=2)
     assert sorted(r.status for r in batch.results) == ["done", "done", "skipped"]
@@ -178,7 +185,9 @@ def test_run_batch_render_and_compare_jobs_plan_and_render_runs(tmp_path, real_a
     plan = plan_jobs(spec, base=tmp_path, output=tmp_path / "out")
     render, compare = plan.jobs
     assert set(render.inputs) == {"scene_or_mesh", "height_map"}
-    assert render.outputs == {"out": str(tmp_path / "out" / "render-spot" / "render.png")}
+    # the sidecar render_files writes beside the image is an output too
+    assert render.outputs == {"out": str(tmp_path / "out" / "render-spot" / "render.png"),
+                              "out.json": str(tmp_path / "out" / "render-spot" / "render.json")}
     assert set(compare.inputs) == {"low", "height"} and compare.args["height_px"] == 32
     batch = run_batch(dataclasses.replace(plan, jobs=(render,)), processes=1)
     (result,) = batch.results
@@ -198,17 +207,19 @@ def test_run_batch_unreadable_manifest_reruns_everything(plan):
 
 
 def test_run_batch_refuses_to_overwrite_a_user_file_another_job_reads(tmp_path, toy_type, toy_assets):
-    # job 'b' writes ../user.txt, the very file job 'a' reads: the plan would run b first and replace it
-    user = tmp_path / "user.txt"
+    # job 'b' writes out/user.txt, the user's file that job 'a' reads: the plan would run b first and replace it
+    user = tmp_path / "out" / "user.txt"
+    user.parent.mkdir()
     user.write_text("the user's own text\n")
     plan = load_jobs(tmp_path, 'output = "out"\n'
-                     '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "user.txt"\n'
-                     '[[jobs]]\ntype = "toy"\nname = "b"\nsrc = "assets/b.txt"\nout = "../user.txt"\n')
+                     '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "{output}/user.txt"\n'
+                     '[[jobs]]\ntype = "toy"\nname = "b"\nsrc = "assets/b.txt"\nout = "user.txt"\n')
     assert plan.jobs[0].after == ("b",)
-    with pytest.raises(InputError, match=r"job 'a' reads .*user\.txt.*job 'b' would overwrite"):
+    with pytest.raises(InputError, match=r"job 'b': key 'out': .*user\.txt exists and this batch did not write it, "
+                                         r"and job 'a' reads it"):
         run_batch(plan, processes=1)
     assert user.read_text() == "the user's own text\n"
-    assert not plan.output.exists()
+    assert sorted(os.listdir(plan.output)) == ["user.txt"]  # not even a lock or manifest was written
 
 
 def test_run_batch_reads_a_file_it_wrote_itself_on_rerun(tmp_path, toy_type, toy_assets):
@@ -229,7 +240,7 @@ def test_collect_outputs_never_claims_the_batch_files_or_other_jobs_outputs(tmp_
     # a folder output at the batch folder (which plan_jobs refuses) still must not claim what is there
     rows = dataclasses.replace(plan.jobs[1], outputs={"outdir": str(plan.output)})
     files = collect_outputs(rows, {"outputs": [str(plan.output / "a" / "out.txt")]},
-                            exclude=manifest.not_outputs_of("r", "batch.json"))
+                            exclude=manifest.not_outputs_of("r"))
     assert files == [str(plan.output / "r" / "rows.txt")]
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 from _batch_outputs import load_jobs  # tests/batch is on sys.path (conftest.py)
 
+from reliefkit.batch._ownership import Claims
 from reliefkit.batch import Manifest, run_batch
 from reliefkit.batch._tiles import TILE_DIR
 
@@ -137,9 +138,11 @@ def test_run_batch_tiled_unrecorded_tile_file_is_not_taken_as_done(tmp_path, toy
     plan = _plan(tmp_path, "tiles = 2")
     tiles = plan.output / "a" / TILE_DIR
     tiles.mkdir(parents=True)
-    # what a batch killed mid-write leaves, and a tile never recorded in the manifest
+    # what a batch killed mid-write leaves, and a tile never recorded in the manifest: that batch
+    # had claimed the job's folder before its workers wrote there
     (tiles / ".tile-0-5.x1y2.tmp.npz").write_bytes(b"half")
     (tiles / "tile-0-5.npz").write_bytes(b"not a tile")
+    Claims(plan.output).claim(plan.jobs)
     (result,) = run_batch(plan, processes=2).results
     assert result.status == "done", result.error
     assert [t["status"] for t in result.tiles] == ["done", "done"]

@@ -218,23 +218,120 @@ def test_batch_bad_options_are_one_line_and_write_nothing(jobfile, relief, one_e
 
 
 def test_batch_refuses_to_replace_the_users_mesh_another_job_reads(tmp_path, spot_path, relief, one_error_line):
-    # job 'b' writes spot.obj beside the job file, the very mesh job 'a' displaces
+    # job 'b' writes out/spot.obj, the user's mesh that job 'a' displaces
     import shutil
 
-    shutil.copy(spot_path, tmp_path / "spot.obj")
+    (tmp_path / "out").mkdir()
+    shutil.copy(spot_path, tmp_path / "out" / "spot.obj")
     shutil.copy(spot_path, tmp_path / "spot_keep.obj")
-    before = (tmp_path / "spot.obj").read_bytes()
+    before = (tmp_path / "out" / "spot.obj").read_bytes()
     (tmp_path / "jobs.toml").write_text(
         'output = "out"\n[defaults]\nsolid = "noise"\nlevel = 0\n'
-        '[[jobs]]\ntype = "displace"\nname = "a"\nlow = "spot.obj"\n'
-        f'[[jobs]]\ntype = "displace"\nname = "b"\nlow = "spot_keep.obj"\nout = "{tmp_path / "spot.obj"}"\n')
-    code, err = relief(["batch", str(tmp_path / "jobs.toml")])
-    assert code == 2
-    one_error_line(err, "job 'a' reads")
-    assert "job 'b' would overwrite" in err and "spot.obj" in err
-    assert (tmp_path / "spot.obj").read_bytes() == before
-    assert not (tmp_path / "out").exists()
-    # the dry run refuses what the run would
-    code, err = relief(["batch", str(tmp_path / "jobs.toml"), "--dry-run"])
-    assert code == 2
-    one_error_line(err, "job 'a' reads")
+        '[[jobs]]\ntype = "displace"\nname = "a"\nlow = "{output}/spot.obj"\n'
+        '[[jobs]]\ntype = "displace"\nname = "b"\nlow = "spot_keep.obj"\nout = "spot.obj"\n')
+    for dry in ([], ["--dry-run"]):  # the dry run refuses what the run would
+        code, err = relief(["batch", str(tmp_path / "jobs.toml"), *dry])
+        assert code == 2
+        one_error_line(err, "job 'b': key 'out': ")
+        assert "spot.obj exists and this batch did not write it, and job 'a' reads it" in err
+    assert (tmp_path / "out" / "spot.obj").read_bytes() == before
+    assert sorted(os.listdir(tmp_path / "out")) == ["spot.obj"]
+
+
+def test_batch_refuses_outputs_outside_its_folder(tmp_path, spot_path, relief):
+    (tmp_path / "jobs.toml").write_text(
+        f'output = "out"\n[[jobs]]\ntype = "displace"\nname = "b"\nlow = "{spot_path}"\nsolid = "noise"\n'
+        f'out = "{tmp_path / "spot.obj"}"\n')
+    for dry in ([], ["--dry-run"]):
+        code, err = relief(["batch", str(tmp_path / "jobs.toml"), *dry])
+        assert code == 2
+        assert "job 1 ('b'): key 'out': " in err and "is outside the batch output folder" in err
+        assert "Traceback" not in err
+    assert sorted(os.listdir(tmp_path)) == ["jobs.toml"]
+
+
+def _interrupt_group(proc: subprocess.Popen, manifest: Path, *, finished: int | None, delay: float) -> tuple[float, str]:
+    """SIGINT the batch's whole process group (as Ctrl-C in a terminal does) ``delay`` seconds after
+    the start, or after the manifest lists ``finished`` jobs; return the seconds from the signal to
+    its exit, and its stderr."""
+    deadline = time.monotonic() + 60
+    while finished is not None and time.monotonic() < deadline and proc.poll() is None:
+        try:
+            if len(json.loads(manifest.read_text())["jobs"]) >= finished:
+                break
+        except (OSError, ValueError, KeyError):
+            pass
+        time.sleep(0.01)
+    time.sleep(delay)
+    sent = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    return time.monotonic() - sent, err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("finished", "delay", "executor"),
+                         [(None, 0.3, "-j1"), (None, 1.5, "-j1"), (1, 0.0, "-j1"), (1, 0.3, "--workers=2")],
+                         ids=["starting", "workers-starting", "mid-run", "dask-mid-run"])
+def test_batch_ctrl_c_stops_everything_at_once_at_any_stage(jobfile, finished, delay, executor):
+    out = jobfile.parent / "out"
+    jobfile.write_text(jobfile.read_text().replace("level = 1", "level = 3"))  # ~0.5 s a job: some stay queued
+    proc = _relief(str(jobfile), executor)
+    took, err = _interrupt_group(proc, out / "manifest.json", finished=finished, delay=delay)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert [ln for ln in err.splitlines() if ln.startswith("relief:")] == [ln for ln in err.splitlines()
+                                                                          if ln.startswith("relief: ")][:1]
+    assert took < 5.0, f"the batch took {took:.1f} s to stop"  # the promise is 2 s; slack for a busy CI machine
+    assert _group_gone(proc.pid, timeout=5), "a worker outlived its batch"
+    assert _temporaries(out) == [] if out.exists() else True
+    if (out / "batch.json").exists():
+        statuses = _statuses(out)
+        assert "failed" not in statuses.values(), statuses
+        done = {n for n, s in statuses.items() if s == "done"}
+        started = done | {n for n, s in statuses.items() if s == "interrupted"}
+        # no queued job ran after the interrupt: the done ones are recorded, and only jobs that had started
+        # wrote anything (one may have finished its write as the interrupt reached the batch)
+        assert set(json.loads((out / "manifest.json").read_text())["jobs"]) == done
+        assert {p.name for p in out.iterdir() if p.is_dir() and (p / "displaced.obj").exists()} <= started
+        if finished is not None:
+            assert len(done) < len(SCALES) and "not run" in statuses.values(), statuses
+    # and the next run finishes the rest
+    rerun = _relief(str(jobfile), "-j", "2")
+    _, stderr = rerun.communicate(timeout=180)
+    assert rerun.returncode == 0, stderr
+    assert set(_statuses(out).values()) <= {"done", "skipped"}
+
+
+@pytest.mark.slow
+def test_batch_ctrl_c_while_a_later_stage_runs(jobfile, spot_path):
+    jobfile.write_text(f"""output = "out"
+[[jobs]]
+type = "displace"
+name = "fine"
+low = "{spot_path}"
+height = "brick.png"
+level = 3
+[[jobs]]
+type = "bake"
+name = "bake"
+high = "{{output}}/fine/displaced.obj"
+low = "{spot_path}"
+size = 2048
+[[jobs]]
+type = "displace"
+name = "after-bake"
+low = "{{output}}/bake/height.exr"
+solid = "noise"
+""".replace('low = "{output}/bake/height.exr"\nsolid = "noise"', f'low = "{spot_path}"\nsolid = "noise"\nafter = ["bake"]'))
+    out = jobfile.parent / "out"
+    proc = _relief(str(jobfile), "-j", "2")
+    took, err = _interrupt_group(proc, out / "manifest.json", finished=1, delay=1.0)  # the bake is running
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    assert took < 5.0, f"the batch took {took:.1f} s to stop"
+    statuses = _statuses(out)
+    assert statuses["fine"] == "done"
+    assert statuses["bake"] == "interrupted" and statuses["after-bake"] == "not run", statuses
+    assert "failed" not in statuses.values()
+    assert _temporaries(out) == []

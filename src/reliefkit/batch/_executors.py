@@ -25,9 +25,12 @@ on a running one); exceptions other than reliefkit's own are retried
 from __future__ import annotations
 
 import contextlib
+import logging
 import multiprocessing
 import os
 import signal
+import threading
+import time
 import uuid
 from collections import Counter, deque
 from collections.abc import Callable, Iterator
@@ -90,6 +93,36 @@ def _blocked(failed: list[str]) -> dict[str, Any]:
     return {**_failed(f"not run: {', '.join(failed)} failed", 0), "blocked": True}
 
 
+# after an interrupt, how long busy workers get to end their jobs (and remove their temporaries)
+# before they are killed: a stage deep in a C call (a BVH build) only sees SIGINT when it returns
+_INTERRUPT_GRACE_S = 1.0
+
+
+@contextlib.contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    """Block SIGINT and SIGTERM in this thread while child processes are started from it.
+
+    A child inherits the blocked mask through fork and exec, so a Ctrl-C that reaches the
+    terminal's whole process group while a worker is still importing cannot print its
+    KeyboardInterrupt traceback; the worker unblocks once it ignores SIGINT itself
+    (`init_pool_worker`). Here the signal stays pending, and arrives when the block ends.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    # multiprocessing starts its resource tracker on the first process it spawns, and around that *unblocks*
+    # SIGINT and SIGTERM in the spawning thread (rather than restoring its mask): started now, it cannot
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+    signals = {signal.SIGINT, signal.SIGTERM}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 class LocalPool:
     """Run jobs in ``processes`` local worker processes (default: every core)."""
 
@@ -97,6 +130,12 @@ class LocalPool:
         self.processes = processes or os.cpu_count() or 1
         self.retries = retries
         self._pool: ProcessPoolExecutor | None = None
+        self._context = multiprocessing.get_context("spawn")
+        # set on interrupt: a job a worker takes after it does not start (the pool's call queue
+        # holds a few tasks that cancelling cannot reach)
+        self._stop = self._context.Event()
+        self._started = self._context.SimpleQueue()  # task ids, as workers start them
+        self._started_ids: set[str] = set()
 
     @property
     def description(self) -> str:
@@ -105,10 +144,14 @@ class LocalPool:
     def _new_pool(self) -> ProcessPoolExecutor:
         return ProcessPoolExecutor(
             max_workers=self.processes,
-            mp_context=multiprocessing.get_context("spawn"),
+            mp_context=self._context,
             initializer=init_pool_worker,
-            initargs=(os.getpid(),),
+            initargs=(os.getpid(), self._stop, self._started),
         )
+
+    def _submit(self, task: Task):
+        with _sigint_blocked():  # the pool starts its processes on submit
+            return self._pool.submit(run_in_pool, task.id, task.func, task.args)
 
     def run(self, tasks: list[Task]) -> Iterator[tuple[Task, dict[str, Any]]]:
         waiting = [t for t in tasks if t.after]
@@ -134,7 +177,7 @@ class LocalPool:
                 self._pool = self._new_pool()
             while queue:
                 task = queue.popleft()
-                running[self._pool.submit(run_in_pool, task.func, task.args)] = task
+                running[self._submit(task)] = task
             done, _ = wait(running, return_when=FIRST_COMPLETED)
             broken = False
             for future in done:
@@ -162,15 +205,31 @@ class LocalPool:
                 self._pool.shutdown(wait=True, cancel_futures=True)
                 self._pool = None
 
-    def interrupt(self) -> None:
-        """Stop: cancel queued jobs, interrupt running ones (their writes clean up)."""
-        if self._pool is None:
-            return
-        processes = dict(getattr(self._pool, "_processes", None) or {})
-        for pid in processes:
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(pid, signal.SIGINT)
-        self.close()
+    def interrupt(self) -> set[str]:
+        """Stop now: no queued job starts, running ones are interrupted (their writes clean up), and
+        workers still busy after a short grace are killed. Returns the ids of the tasks that started."""
+        self._stop.set()
+        if self._pool is not None:
+            processes = dict(getattr(self._pool, "_processes", None) or {})
+            for pid in processes:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGINT)
+            deadline = time.monotonic() + _INTERRUPT_GRACE_S
+            while time.monotonic() < deadline and self._busy():
+                time.sleep(0.02)
+            if self._busy():  # a job still in a C call: kill; the batch removes its temporaries after
+                for process in processes.values():
+                    with contextlib.suppress(ProcessLookupError, AttributeError):
+                        process.kill()
+            self.close()
+        while not self._started.empty():
+            self._started_ids.add(self._started.get())
+        return set(self._started_ids)
+
+    def _busy(self) -> list[Any]:
+        """The pool's futures still running (handed to a worker and not finished)."""
+        pending = getattr(self._pool, "_pending_work_items", None) or {}
+        return [item.future for item in list(pending.values()) if item.future.running()]
 
     def close(self) -> None:
         if self._pool is not None:
@@ -187,8 +246,11 @@ class DaskExecutor:
     """
 
     def __init__(self, *, scheduler: str | None = None, workers: int | None = None, retries: int = 2) -> None:
-        import dask
-        from distributed import Client, LocalCluster
+        # importing distributed starts a thread that later starts the cluster's own (and they their
+        # processes): under the block, so that all of them inherit it (see below)
+        with _sigint_blocked():
+            import dask
+            from distributed import Client, LocalCluster
 
         self.retries = retries
         self._cluster = None
@@ -202,14 +264,20 @@ class DaskExecutor:
             n = workers or os.cpu_count() or 1
             # our scheduler: a job whose worker dies is tried again at most `retries` times;
             # no dashboard, and its HTTP server on a free port rather than 8787 (often taken)
-            with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
+            # the cluster's threads and processes start with SIGINT blocked (see _sigint_blocked), so a
+            # Ctrl-C reaches only this process, which stops the cluster, not every worker with a traceback
+            with dask.config.set({"distributed.scheduler.allowed-failures": retries}), _sigint_blocked():
                 self._cluster = LocalCluster(
                     n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
                     scheduler_kwargs={"dashboard": False, "dashboard_address": ":0"},
+                    # its log lines (a worker restarted, a comm closed on shutdown) say nothing a job's
+                    # outcome does not, and would break the one-line-per-event output
+                    silence_logs=logging.CRITICAL,
                 )
-            self._client = Client(self._cluster, set_as_default=False)
+                self._client = Client(self._cluster, set_as_default=False)
             self.description = f"local Dask cluster of {n} worker(s)"
         self._futures: list[Any] = []
+        self._ids: dict[str, str] = {}  # future key -> task id
 
     def run(self, tasks: list[Task]) -> Iterator[tuple[Task, dict[str, Any]]]:
         from distributed import as_completed
@@ -227,6 +295,7 @@ class DaskExecutor:
                 future = self._client.submit(execute_job, task.func, task.args, key=key, pure=False, retries=self.retries)
             by_key[future.key] = task
             by_id[task.id] = future
+            self._ids[future.key] = task.id
             self._futures.append(future)
         failed_ids: set[str] = set()
         dependents = Counter(d for task in tasks for d in task.after)
@@ -254,11 +323,30 @@ class DaskExecutor:
             yield task, outcome
         self._futures = []
 
-    def interrupt(self) -> None:
-        """Cancel what has not finished; running tasks finish on their workers (atomically)."""
+    def interrupt(self) -> set[str]:
+        """Cancel what has not finished; running tasks finish on their workers (atomically).
+        Returns the ids of the tasks that had started (those the scheduler had given a worker)."""
+        started: set[str] = set()
+        busy: list[int] = []
+        with contextlib.suppress(Exception):
+            # "processing" on the scheduler includes tasks queued on a worker: ask the workers what runs
+            running = self._client.run(_executing, wait=True, on_error="ignore")
+            states = self._client.run_on_scheduler(_task_states, [f.key for f in self._futures])
+            for info in running.values():
+                if isinstance(info, dict) and info["executing"]:
+                    started |= {self._ids[k] for k in info["executing"] if k in self._ids}
+                    busy.append(info["pid"])
+            started |= {self._ids[k] for k, state in states.items() if state in ("memory", "erred")}
         with contextlib.suppress(Exception):
             self._client.cancel(self._futures, force=True)
+        if self._cluster is not None:
+            # a task runs in a worker thread, which nothing interrupts: a busy worker of our own cluster
+            # would hold up its close for seconds; the batch removes what its killed job was writing
+            for pid in busy:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
         self.close()
+        return started
 
     def close(self) -> None:
         with contextlib.suppress(Exception):
@@ -267,3 +355,14 @@ class DaskExecutor:
             with contextlib.suppress(Exception):
                 self._cluster.close()
             self._cluster = None
+
+
+def _task_states(keys: list[str], dask_scheduler=None) -> dict[str, str]:
+    """On the scheduler: the state of each of ``keys`` it knows (``processing``, ``queued``, ...)."""
+    tasks = dask_scheduler.tasks
+    return {k: tasks[k].state for k in keys if k in tasks}
+
+
+def _executing(dask_worker=None) -> dict[str, Any]:
+    """On a worker: its process id and the keys it is running now (not those waiting in its queue)."""
+    return {"pid": os.getpid(), "executing": [ts.key for ts in dask_worker.state.executing]}

@@ -65,7 +65,6 @@ not run and fails saying so.
 
 from __future__ import annotations
 
-import glob
 import os
 import tomllib
 from collections.abc import Mapping
@@ -73,8 +72,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .._documents import check_nesting, nested_too_deeply
 from ..errors import InputError
 from ._depends import OutputIndex, link_jobs, waves
+from ._ownership import RESERVED_NAMES
+from ._paths import GlobError, TemplateError, check_inside, check_name, fill_template, glob_files, is_glob
 from ._registry import JobType, check_value, describe_type, get_job_type, job_types
 from ._tiles import TILE_OPTIONS, plan_tiles
 
@@ -82,7 +84,6 @@ __all__ = ["Job", "BatchPlan", "JobFileError", "load_jobfile", "plan_jobs"]
 
 _TOP_KEYS = ("output", "defaults", "jobs")
 _JOB_KEYS = ("type", "name", "after")
-_GLOB_CHARS = frozenset("*?[")
 _DEFAULT_NAME = "{type}-{stem}"
 
 
@@ -192,6 +193,12 @@ def load_jobfile(path: str | os.PathLike, *, output: str | os.PathLike | None = 
         spec = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise JobFileError(str(path), [f"not valid TOML: {exc}"]) from None
+    except RecursionError:  # a file built to be deep: tomllib recurses per nested table or list
+        raise JobFileError(str(path), [str(nested_too_deeply(f"job file {path}"))]) from None
+    try:
+        check_nesting(spec, f"job file {path}")
+    except InputError as exc:
+        raise JobFileError(str(path), [str(exc)]) from None
     base = path.resolve().parent
     if output is not None and Path(output).exists() and not Path(output).is_dir():
         # the caller's choice, not the file's: one line, not a list of job-file problems
@@ -221,7 +228,7 @@ def plan_jobs(spec: Mapping[str, Any], *, base: str | os.PathLike, output: str |
     -------
     BatchPlan
     """
-    base, output = Path(base), Path(output)
+    base, output = Path(base), Path(output).resolve()
     problems: list[str] = []
     for key in spec:
         if key not in _TOP_KEYS:
@@ -434,13 +441,17 @@ def _instantiate(
     tiles: tuple[tuple[int, int], ...] = (),
     after: list[str] | None = None,
 ) -> list[Job]:
-    globbed = [k for k in job_type.inputs if isinstance(values.get(k), str) and _GLOB_CHARS & set(values[k])]
+    globbed = [k for k in job_type.inputs if isinstance(values.get(k), str) and is_glob(values[k])]
     if len(globbed) > 1:
         problems.append(f"{label}: keys {globbed} are all globs; glob one input and name the others with {{stem}}, {{dir}} or {{filename}}")
         return []
     if globbed:
         key = globbed[0]
-        matches = sorted(p for p in glob.glob(str(base / values[key]), recursive=True) if os.path.isfile(p))
+        try:
+            matches = glob_files(values[key], base)
+        except GlobError as exc:
+            problems.append(f"{label}: key {key!r}: {exc}")
+            return []
         if not matches:
             problems.append(f"{label}: key {key!r}: the glob {values[key]!r} matches no file under {base}; check the pattern")
             return []
@@ -451,13 +462,12 @@ def _instantiate(
     jobs = []
     for match in matches:
         fields = {"stem": Path(match).stem, "filename": Path(match).name, "dir": str(Path(match).parent), "type": job_type.name}
-        try:
-            name = (name_template or _DEFAULT_NAME).format(**fields)
-        except (KeyError, IndexError, ValueError) as exc:
-            problems.append(f"{label}: key 'name': bad template {name_template!r} ({exc}); use {{stem}}, {{filename}}, {{dir}} or {{type}}")
+        name = _fill(name_template or _DEFAULT_NAME, fields, label, "name", problems)
+        if name is None:
             return jobs
-        if not name:
-            problems.append(f"{label}: key 'name' is empty; give the job a name")
+        why = check_name(name)
+        if why is not None:
+            problems.append(f"{label}: key 'name': the job name {name!r} cannot be used: {why}")
             return jobs
         fields["name"] = name
         fields["output"] = str(output)  # so an input can name another job's output wherever -o puts it
@@ -484,7 +494,18 @@ def _instantiate(
             path = _fill(template, fields, label, key, problems)
             if path is None:
                 return jobs
-            args[key] = outputs[key] = str((output / path).resolve())
+            resolved = (output / path).resolve()  # through symbolic links: where the bytes would land
+            why = check_inside(resolved, output)
+            if why is None and not job_type.is_folder_output(key) and resolved == output:
+                why = f"{resolved} is the batch output folder itself; name a file inside it"
+            if why is None and resolved.parent == output and resolved.name in RESERVED_NAMES:
+                why = f"{resolved.name} in the batch output folder is the batch's own file; choose another name"
+            if why is not None:
+                problems.append(f"{label}: key {key!r}: {why}")
+                return jobs
+            args[key] = outputs[key] = str(resolved)
+        for key, path in job_type.companions(args).items():
+            outputs[key] = path  # written beside an output (a preview, a sidecar): checked as outputs are
         waits = []
         for template in after or ():
             filled = _fill(template, fields, label, "after", problems)
@@ -498,9 +519,9 @@ def _instantiate(
 
 def _fill(template: str, fields: dict[str, str], label: str, key: str, problems: list[str]) -> str | None:
     try:
-        return template.format(**fields)
-    except (KeyError, IndexError, ValueError) as exc:
-        problems.append(f"{label}: key {key!r}: bad template {template!r} ({exc}); use {{stem}}, {{filename}}, {{dir}}, {{name}} or {{output}}")
+        return fill_template(template, fields)
+    except TemplateError as exc:
+        problems.append(f"{label}: key {key!r}: bad template {template!r}: {exc}")
         return None
 
 

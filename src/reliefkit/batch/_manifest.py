@@ -22,7 +22,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from .._atomic import atomic_write_text, is_temporary, temporaries_of
+from .._atomic import atomic_write_text, is_temporary, remove_stale_temporaries, stale_temporaries_in
 from ._jobfile import Job
 from ._registry import get_job_type
 from ._tiles import TILE_DIR
@@ -74,11 +74,13 @@ class Manifest:
         self.path = self.folder / MANIFEST_NAME
         self.entries: dict[str, dict[str, Any]] = {}
         self.was_unreadable = False
+        self.is_ours = False  # a readable reliefkit manifest (not some other tool's manifest.json)
         if self.path.is_file():
             try:
                 data = json.loads(self.path.read_text(encoding="utf-8"))
                 if data.get("version") == _VERSION and isinstance(data.get("jobs"), dict):
                     self.entries = data["jobs"]
+                    self.is_ours = True
                 else:
                     self.was_unreadable = True
             except (OSError, ValueError, AttributeError):
@@ -145,9 +147,12 @@ class Manifest:
         self.save()
 
     def not_outputs_of(self, name: str, *others: str) -> set[str]:
-        """Absolute paths no output of job ``name`` can be: the manifest, ``others`` (file names in the
-        output folder, e.g. batch.json) and every other job's recorded outputs."""
-        paths = {str(self.path), *(str(self.folder / o) for o in others)}
+        """Absolute paths no output of job ``name`` can be: the batch's own files (manifest.json,
+        batch.json, its claims and lock), ``others`` (file names in the output folder) and every
+        other job's recorded outputs."""
+        from ._ownership import RESERVED_NAMES
+
+        paths = {str(self.path), *(str(self.folder / o) for o in (*RESERVED_NAMES, *others))}
         for other in self.entries:
             if other != name:
                 paths.update(self.outputs_of(other))
@@ -202,18 +207,15 @@ def collect_outputs(job: Job, summary: Any, *, exclude: Iterable[str] = ()) -> l
 
 
 def remove_temporaries(job: Job) -> list[str]:
-    """Delete what interrupted atomic writes of this job left (``.<stem>.*.tmp*`` beside a file
-    output, every ``.*.tmp*`` file directly in a folder output)."""
+    """Delete what interrupted atomic writes of this job left: the stale temporaries (those whose
+    writing process is gone) beside each file output and directly in each folder output."""
     job_type = get_job_type(job.type)
     removed = []
     for param, path in job.outputs.items():
         if not job_type.is_folder_output(param):
-            found = temporaries_of(path)
-        elif os.path.isdir(path):
-            found = [c for c in Path(path).iterdir() if c.is_file() and is_temporary(c.name)]
-        else:
-            found = []
-        for child in found:
+            removed.extend(str(p) for p in remove_stale_temporaries(path))
+            continue
+        for child in stale_temporaries_in(path):
             child.unlink(missing_ok=True)
             removed.append(str(child))
     return removed

@@ -72,6 +72,11 @@ class JobType:
         ``precheck(options)`` raises `InputError` for options the stage would
         refuse that `settings` does not check (run by `check`, at plan time;
         it must not load meshes or images).
+    companions : callable or None
+        ``companions(args)`` gives the files a job writes beside its outputs
+        (a preview, a JSON sidecar) as ``{label: absolute path}``, from its
+        arguments with output paths filled in; they are checked and recorded
+        as outputs (see `JobType.companions_of`).
     """
 
     name: str
@@ -84,6 +89,7 @@ class JobType:
     settings: type | None = None
     tiling: Tiling | None = None
     precheck: Callable[[Mapping[str, Any]], None] | None = None
+    companion_files: Callable[[Mapping[str, Any]], Mapping[str, str]] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         unknown = (set(self.outputs) | set(self.inputs)) - set(self.options)
@@ -128,9 +134,16 @@ class JobType:
         except (ValueError, TypeError) as exc:  # InputError is a ValueError
             raise InputError(str(exc)) from None
 
+    def companions(self, args: Mapping[str, Any]) -> dict[str, str]:
+        """The files a job with arguments ``args`` writes beside its outputs, ``{label: path}``.
+
+        Labels are ``<output parameter>.<what>`` (``out.preview``), never a parameter.
+        """
+        return {} if self.companion_files is None else {k: str(v) for k, v in self.companion_files(args).items()}
+
     def is_folder_output(self, param: str) -> bool:
-        """Whether output parameter ``param`` is a folder (its default has no suffix)."""
-        default = self.outputs[param]
+        """Whether output ``param`` (a parameter or a companion label) is a folder (its default has no suffix)."""
+        default = self.outputs.get(param)
         return default is not None and not Path(default).suffix
 
 
@@ -167,6 +180,8 @@ class _Registry:
                     spec[key] = getattr(stage, spec[key])
             if "tiling" in spec:
                 spec["tiling"] = _lazy_tiling(stage, spec)
+            if isinstance(spec.get("companions"), str):  # a function of the stage, by name
+                spec["companions"] = getattr(importlib.import_module(__name__), spec["companions"])
         except (ImportError, AttributeError) as exc:
             raise InputError(
                 f"job type {name!r} is not available: {module}.{func} cannot be imported ({exc}); "
@@ -205,6 +220,7 @@ def register_job(
     settings: type | None = None,
     tiling: Tiling | None = None,
     precheck: Callable[[Mapping[str, Any]], None] | None = None,
+    companions: Callable[[Mapping[str, Any]], Mapping[str, str]] | None = None,
     strict: bool = True,
 ) -> JobType:
     """Register (or replace) the job type ``name`` running ``func``.
@@ -239,6 +255,9 @@ def register_job(
     precheck : callable, optional
         ``precheck(options)``: the stage's own checks of options that are not
         `settings` fields, run at plan time (see `JobType.precheck`).
+    companions : callable, optional
+        ``companions(args) -> {label: path}``: files written beside the outputs
+        (see `JobType.companions`).
     strict : bool
         Whether naming an input, alias or optional output that is not a
         parameter is an error (True) or ignored (False, for the built-ins).
@@ -290,7 +309,7 @@ def register_job(
     )
     job_type = JobType(
         name=name, func=func, outputs=outputs, inputs=tuple(inputs), options=options, required=required,
-        aliases=aliases, settings=settings, tiling=tiling, precheck=precheck,
+        aliases=aliases, settings=settings, tiling=tiling, precheck=precheck, companion_files=companions,
     )
     _REGISTRY.add(job_type)
     return job_type
@@ -446,10 +465,24 @@ def _plural(tp: Any) -> str:
 
 
 # the stages, registered by import path so that planning a displace batch does not need bake
+def _displace_companions(args: Mapping[str, Any]) -> dict[str, str]:
+    """A displace job's preview mesh, when it asks for one (``displace_files``'s own naming)."""
+    from ..displace import preview_output
+
+    return {"out.preview": str(preview_output(Path(args["out"])))} if args.get("preview_faces") else {}
+
+
+def _render_companions(args: Mapping[str, Any]) -> dict[str, str]:
+    """A render job's JSON sidecar (``render_files``'s own naming)."""
+    from ..render import sidecar_path
+
+    return {"out.json": str(sidecar_path(args["out"]))}
+
+
 _REGISTRY.add_lazy(
     "displace", "reliefkit.displace", "displace_files",
     outputs={"out": "{name}/displaced.obj"}, aliases={"address": "address_mode", "preview": "preview_faces"},
-    settings="DisplaceSettings",
+    settings="DisplaceSettings", companions="_displace_companions",
 )
 _REGISTRY.add_lazy(
     "bake", "reliefkit.bake", "bake_files",
@@ -457,25 +490,35 @@ _REGISTRY.add_lazy(
     aliases={"high": "high_path", "low": "low_path", "cage": "cage_path"},
     tiling={"split": "tile_rows", "tile": "bake_tile_files", "stitch": "stitch_tiles"},
 )
+
+
+def _check_render_options(options: Mapping[str, Any]) -> None:
+    """render's own `check_render_options`, imported when a render job is planned (not with this module)."""
+    from ..render import check_render_options
+
+    check_render_options(options)
+
+
 _REGISTRY.add_lazy(
     "render", "reliefkit.render", "render_files",
     outputs={"out": "{name}/render.png", "aov_dir": None}, options="quick_scene",
     inputs=("scene_or_mesh", "normal_map", "height_map", "bump_map"), aliases={"scene": "scene_or_mesh", "mesh": "scene_or_mesh"},
+    precheck=_check_render_options,
+    companions="_render_companions",
 )
 def _check_compare_options(options: Mapping[str, Any]) -> None:
     """What ``compare_files`` refuses beyond `CompareSettings`, checked with compare's own functions.
 
-    The sweep axes (`parse_sweep`), the metric names (`get_metric`), the
+    The sweep axes (`parse_sweep`) and their render count (`check_sweep_size`), the metric names (`get_metric`), the
     envelope's ``group.key`` (`check_envelope_metric`) and the maps each path
     needs (`check_sources`, spelled as job-file keys) are compare's own checks.
     """
-    from ..compare import get_metric, parse_sweep
+    from ..compare import check_sweep_size, get_metric, parse_sweep
     from ..compare._compare import check_sources
     from ..compare._registry import check_envelope_metric
 
-    for axis in options.get("sweep", ()):
-        if isinstance(axis, str):
-            parse_sweep(axis)
+    axes = [parse_sweep(axis) for axis in options.get("sweep", ()) if isinstance(axis, str)]
+    check_sweep_size(axes, terminator_fix=bool(options.get("terminator_fix", False)))
     metrics = options.get("metrics")
     for name in metrics or ():
         get_metric(name)

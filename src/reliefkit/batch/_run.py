@@ -17,7 +17,6 @@ its error naming the prerequisite.
 
 from __future__ import annotations
 
-import os
 import re
 import time
 from collections.abc import Callable
@@ -25,22 +24,24 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from typing import Any, Literal
 
-from .._atomic import TEMP_MARK, atomic_write_text
+from .._atomic import atomic_write_text, remove_stale_temporaries
 from .._progress import ProgressCallback, report
 from ..errors import InputError
-from ._depends import OutputIndex
 from ._executors import DaskExecutor, LocalPool, Task, worker_of
 from ._jobfile import BatchPlan, Job
+from ._lock import batch_lock
 from ._manifest import Manifest, collect_outputs, file_digest, job_key, remove_temporaries
+from ._ownership import BATCH_JSON, CLAIMS_NAME, Claims, check_ownership
 from ._registry import get_job_type
 from ._tiled import TiledJobs
 from ._tiles import clear_tiles, tile_folder
 
 __all__ = ["JobResult", "BatchResult", "run_batch"]
 
-# "pending" appears only in the batch.json of a batch still running (or killed)
-Status = Literal["done", "skipped", "failed", "interrupted", "pending"]
-BATCH_JSON = "batch.json"
+# "pending" appears only in the batch.json of a batch still running (or killed); "not run": an
+# interrupt stopped the batch before the job started
+Status = Literal["done", "skipped", "failed", "interrupted", "not run", "pending"]
+_STATUSES = ("done", "skipped", "failed", "interrupted", "not run", "pending")
 _ADDRESS = re.compile(r"tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>[0-9]{1,5})")
 
 
@@ -104,7 +105,8 @@ class BatchResult:
 
     @property
     def failed(self) -> tuple[JobResult, ...]:
-        return tuple(r for r in self.results if r.status in ("failed", "interrupted"))
+        """The jobs that did not finish: failed, interrupted, or not run because of an interrupt."""
+        return tuple(r for r in self.results if r.status in ("failed", "interrupted", "not run"))
 
     def to_dict(self) -> dict[str, Any]:
         """The content of ``batch.json``."""
@@ -113,7 +115,7 @@ class BatchResult:
             "executor": self.executor,
             "started": self.started,
             "seconds": round(self.seconds, 3),
-            "counts": {s: self.count(s) for s in ("done", "skipped", "failed", "interrupted", "pending")},
+            "counts": {s: self.count(s) for s in _STATUSES},
             "notes": list(self.notes),
             "jobs": [r.to_dict() for r in self.results],
         }
@@ -165,9 +167,12 @@ def run_batch(
     InputError
         Both ``workers`` and ``scheduler``, a negative count, or jobs whose
         ``after`` form a cycle (a plan not made by `plan_jobs`).
+    FolderBusy
+        Another batch holds the output folder (see `batch_lock`).
     KeyboardInterrupt
         Re-raised after queued jobs were cancelled, running ones interrupted and
-        ``batch.json`` written with their status ``interrupted``.
+        ``batch.json`` written with their status ``interrupted`` (those that had
+        started) or ``not run``.
     """
     if workers is not None and scheduler is not None:
         raise InputError("give either workers (a local Dask cluster) or scheduler (a running one), not both")
@@ -180,93 +185,116 @@ def run_batch(
         if value is not None and value < least:
             raise InputError(f"{name} must be at least {least}, got {value}")
     try:
-        order = plan.waves()
+        plan.waves()
     except ValueError as exc:  # only a plan made by hand: plan_jobs reports cycles as job-file problems
         raise InputError(f"the plan cannot run: {exc}; break the cycle in the jobs' 'after'") from None
     started = datetime.now(timezone.utc).isoformat(timespec="seconds")
     clock = time.perf_counter()
     output = plan.output
-    manifest = check_plan(plan)
-    output.mkdir(parents=True, exist_ok=True)
-    for stem in ("manifest", "batch"):  # left by a batch killed while writing them
-        for leftover in output.glob(f".{stem}.*{TEMP_MARK}.json"):
-            leftover.unlink(missing_ok=True)
-    notes = ["manifest.json was unreadable; every job was rerun"] if manifest.was_unreadable else []
+    check_plan(plan)  # before the lock: a refused plan writes nothing, not even the lock file
+    with batch_lock(output):
+        manifest = check_plan(plan)  # again under the lock: another batch may have ended meanwhile
+        Claims(output).claim(plan.jobs)  # before any job writes: what it writes stays recognisably ours
+        # left by a batch killed while writing its own files
+        remove_stale_temporaries(*(output / n for n in ("manifest.json", BATCH_JSON, CLAIMS_NAME)))
+        return _Run(plan, manifest, started=started, clock=clock, force=force, progress=progress,
+                    on_result=on_result).run(processes=processes, workers=workers, scheduler=scheduler, retries=retries)
 
-    results: dict[str, JobResult] = {}
-    keys: dict[str, str] = {}
-    digests: dict[str, str] = {}
-    total = len(plan.jobs)
 
-    def finish(result: JobResult) -> None:
-        results[result.name] = result
-        report(progress, len(results), total, result.name)
-        if on_result is not None:
-            on_result(result)
+class _Run:
+    """One run of a plan under its folder's lock: settle, dispatch and record each wave, report each job."""
 
-    def snapshot(executor: str, unfinished: Status = "pending") -> BatchResult:
-        ordered = tuple(
-            results.get(j.name)
-            or JobResult(name=j.name, type=j.type, status=unfinished, error=None if unfinished == "pending" else "interrupted before it finished")
-            for j in plan.jobs
-        )
-        return BatchResult(
-            output=str(output), executor=executor, seconds=time.perf_counter() - clock, results=ordered,
-            started=started, notes=tuple(notes),
-        )
+    def __init__(self, plan: BatchPlan, manifest: Manifest, *, started: str, clock: float, force: bool,
+                 progress: ProgressCallback | None, on_result: Callable[[JobResult], None] | None) -> None:
+        self.plan, self.manifest, self.started, self.clock, self.force = plan, manifest, started, clock, force
+        self.progress, self.on_result = progress, on_result
+        self.notes = ["manifest.json was unreadable; every job was rerun"] if manifest.was_unreadable else []
+        self.results: dict[str, JobResult] = {}
+        self.keys: dict[str, str] = {}
+        self.digests: dict[str, str] = {}
+        self.description = "none (every job was current)"
 
-    by_name = {job.name: job for job in plan.jobs}
-    pending = [by_name[name] for names in order for name in names]  # dependency order
-    to_run: list[Job] = []  # every job handed to the executor, over all waves
-    executor: LocalPool | DaskExecutor | None = None
-    description = "none (every job was current)"
-    tiled = TiledJobs(manifest)
-    try:
-        # in waves: a job is hashed, and skipped or run, once its prerequisites ended, so its key
-        # covers what they wrote; one executor serves every wave
-        while wave := _settle_ready(pending, set(by_name), results, keys, digests, manifest, force=force, finish=finish):
-            if executor is None:
-                # connect first: an unreachable scheduler must leave the manifest as it was
-                if scheduler is not None or workers is not None:
-                    executor = DaskExecutor(scheduler=scheduler, workers=workers, retries=retries)
-                else:
-                    executor = LocalPool(processes=processes, retries=retries)
-                description = executor.description
-            to_run.extend(wave)
-            tasks: list[Task] = []
-            for job in wave:
+    def finish(self, result: JobResult) -> None:
+        self.results[result.name] = result
+        report(self.progress, len(self.results), len(self.plan.jobs), result.name)
+        if self.on_result is not None:
+            self.on_result(result)
+
+    def snapshot(self, started: set[str] | None = None) -> BatchResult:
+        """Every job's result so far; the others ``pending``, or after an interrupt ``interrupted`` if
+        they had ``started`` and ``not run`` otherwise."""
+
+        def unfinished(job: Job) -> JobResult:
+            if started is None:
+                return JobResult(name=job.name, type=job.type, status="pending")
+            if job.name in started:
+                return JobResult(name=job.name, type=job.type, status="interrupted", error="interrupted before it finished")
+            return JobResult(name=job.name, type=job.type, status="not run", error="not run: the batch was interrupted")
+
+        ordered = tuple(self.results.get(j.name) or unfinished(j) for j in self.plan.jobs)
+        return BatchResult(output=str(self.plan.output), executor=self.description,
+                           seconds=time.perf_counter() - self.clock, results=ordered, started=self.started,
+                           notes=tuple(self.notes))
+
+    def write_report(self, started: set[str] | None = None) -> BatchResult:
+        batch = self.snapshot(started)
+        atomic_write_text(self.plan.output / BATCH_JSON, _dumps(batch.to_dict()))
+        return batch
+
+    def run(self, *, processes: int | None, workers: int | None, scheduler: str | None, retries: int) -> BatchResult:
+        plan, manifest, keys = self.plan, self.manifest, self.keys
+        by_name = {job.name: job for job in plan.jobs}
+        pending = [by_name[name] for names in plan.waves() for name in names]  # dependency order
+        to_run: list[Job] = []  # every job handed to the executor, over all waves
+        executor: LocalPool | DaskExecutor | None = None
+        tiled = TiledJobs(manifest)
+        try:
+            # in waves: a job is hashed, and skipped or run, once its prerequisites ended, so its key
+            # covers what they wrote; one executor serves every wave
+            while wave := _settle_ready(pending, set(by_name), self.results, keys, self.digests, manifest,
+                                        force=self.force, finish=self.finish):
+                if executor is None:
+                    # connect first: an unreachable scheduler must leave the manifest as it was
+                    if scheduler is not None or workers is not None:
+                        executor = DaskExecutor(scheduler=scheduler, workers=workers, retries=retries)
+                    else:
+                        executor = LocalPool(processes=processes, retries=retries)
+                    self.description = executor.description
+                to_run.extend(wave)
+                tasks: list[Task] = []
+                for job in wave:
+                    remove_temporaries(job)
+                    if job.tiles:  # keeps the tiles that verify; drops the outputs
+                        tasks.extend(tiled.tasks(job, keys[job.name], force=self.force))
+                    else:
+                        manifest.entries.pop(job.name, None)
+                        _clear_tiles_of(job)  # of an earlier, tiled and unfinished, run of it
+                        tasks.append(Task(id=job.name, job=job, func=get_job_type(job.type).func, args=job.args))
+                # an entry with outputs means "these are whole and current": not while being redone
+                manifest.save()
+                for task, outcome in executor.run(tasks):
+                    job = task.job
+                    if task.part is not None:
+                        outcome = tiled.report(task, outcome)
+                        if outcome is None:  # more tiles to come; this one is in the manifest
+                            continue
+                    result = _record(job, outcome, keys[job.name], manifest)
+                    if job.tiles and result.status == "done":  # its stitched outputs are recorded
+                        _clear_tiles_of(job)
+                    self.finish(result)
+                    self.write_report()
+        except KeyboardInterrupt:
+            started_tasks = executor.interrupt() if executor is not None else set()
+            started = {t.split("@", 1)[0] for t in started_tasks}  # a tiled job's tasks are NAME@tileI
+            for job in to_run:  # their workers were stopped: what they were writing is left behind
                 remove_temporaries(job)
-                if job.tiles:  # keeps the tiles that verify; drops the outputs
-                    tasks.extend(tiled.tasks(job, keys[job.name], force=force))
-                else:
-                    manifest.entries.pop(job.name, None)
-                    _clear_tiles_of(job)  # of an earlier, tiled and unfinished, run of it
-                    tasks.append(Task(id=job.name, job=job, func=get_job_type(job.type).func, args=job.args))
-            # an entry with outputs means "these are whole and current": not while being redone
-            manifest.save()
-            for task, outcome in executor.run(tasks):
-                job = task.job
-                if task.part is not None:
-                    outcome = tiled.report(task, outcome)
-                    if outcome is None:  # more tiles to come; this one is in the manifest
-                        continue
-                result = _record(job, outcome, keys[job.name], manifest)
-                if job.tiles and result.status == "done":  # its stitched outputs are recorded
-                    _clear_tiles_of(job)
-                finish(result)
-                atomic_write_text(output / BATCH_JSON, _dumps(snapshot(description).to_dict()))
-    except KeyboardInterrupt:
-        if executor is not None:
-            executor.interrupt()
-        _adopt_recorded(to_run, keys, manifest, results)
-        atomic_write_text(output / BATCH_JSON, _dumps(snapshot(description, "interrupted").to_dict()))
-        raise
-    finally:
-        if executor is not None:
-            executor.close()
-    batch = snapshot(description)
-    atomic_write_text(output / BATCH_JSON, _dumps(batch.to_dict()))
-    return batch
+            _adopt_recorded(to_run, keys, manifest, self.results)
+            self.write_report(started)
+            raise
+        finally:
+            if executor is not None:
+                executor.close()
+        return self.write_report()
 
 
 def check_scheduler_address(address: str) -> None:
@@ -285,36 +313,15 @@ def check_plan(plan: BatchPlan) -> Manifest:
     """The checks a plan gets before anything runs that need its output folder; returns its manifest (read only).
 
     What `run_batch` refuses here, ``relief batch --dry-run`` refuses too: an
-    output folder that is a file, and an output over a user's file another
-    job reads (:func:`_check_user_inputs`).
+    output folder that is a file, and any output over a file, or into a
+    folder, that this batch did not write (`check_ownership`), which covers
+    an output over a user's file that another job reads.
     """
     if plan.output.exists() and not plan.output.is_dir():
         raise InputError(f"the batch output folder {plan.output} is an existing file; choose a folder")
     manifest = Manifest(plan.output)
-    _check_user_inputs(plan, manifest)
+    check_ownership(plan.jobs, plan.output, manifest, Claims(plan.output))
     return manifest
-
-
-def _check_user_inputs(plan: BatchPlan, manifest: Manifest) -> None:
-    """Refuse a plan whose jobs would overwrite an existing file that another job reads.
-
-    An input at another job's output that exists but that the manifest does not
-    record as that job's output was not written by this batch: it is the user's
-    file, and inputs are never overwritten (CONVENTIONS.md).
-    """
-    index = OutputIndex(plan.jobs)
-    clashes = []
-    for job in plan.jobs:
-        for key, path in job.inputs.items():
-            if not os.path.isfile(path):
-                continue
-            for writer, param, _ in index.writers(path):
-                if writer != job.name and path not in manifest.outputs_of(writer):
-                    clashes.append(f"job {job.name!r} reads {path} (key {key!r}), which job {writer!r} would "
-                                   f"overwrite (key {param!r})")
-    if clashes:
-        raise InputError(f"{'; '.join(dict.fromkeys(clashes))}; that file exists and this batch did not write it, "
-                         "and inputs are never overwritten: give the writing job another output, or move the file")
 
 
 def _settle_ready(
@@ -406,10 +413,10 @@ def _record(job: Job, outcome: dict[str, Any], key: str, manifest: Manifest) -> 
     # a worker killed mid-write (then retried elsewhere) left its temporary file: nothing writes there now
     remove_temporaries(job)
     if outcome.get("status") != "done":
-        status = "interrupted" if outcome.get("status") == "interrupted" else "failed"
+        status = outcome.get("status") if outcome.get("status") in ("interrupted", "not run") else "failed"
         return JobResult(status=status, error=str(outcome.get("error", "unknown error")), **common)
     summary = outcome.get("summary")
-    files = collect_outputs(job, summary, exclude=manifest.not_outputs_of(job.name, BATCH_JSON))
+    files = collect_outputs(job, summary, exclude=manifest.not_outputs_of(job.name))
     if not files:
         where = ", ".join(job.outputs.values())
         return JobResult(status="failed", error=f"the stage returned but wrote no output file in {where}", summary=summary, **common)

@@ -22,6 +22,8 @@ from ..errors import ReliefError
 __all__ = ["execute_job", "execute_after", "run_in_pool", "init_pool_worker"]
 
 _PARENT_POLL_S = 0.5
+# a pool process's link to its batch: set once by init_pool_worker (per process, never changed)
+_POOL: dict[str, Any] = {}
 
 
 def execute_job(func: Callable[..., Mapping[str, Any]], args: dict[str, Any]) -> dict[str, Any]:
@@ -72,15 +74,29 @@ def execute_after(
     return execute_job(func, args)
 
 
-def init_pool_worker(parent_pid: int) -> None:
+def init_pool_worker(parent_pid: int, stop: Any = None, started: Any = None) -> None:
     """Initializer of local pool processes.
 
     Ctrl-C reaches every process of the terminal's group: an idle worker
     ignores it (the batch process decides), a busy one is interrupted so its
     atomic writes clean up (see `run_in_pool`). A worker whose batch process
     was killed exits instead of finishing jobs nobody will record.
+
+    Parameters
+    ----------
+    parent_pid : int
+        The batch process.
+    stop : multiprocessing.Event, optional
+        Set by the batch on interrupt: a job taken after it is not started.
+    started : multiprocessing.SimpleQueue, optional
+        Where each job's task id goes as it starts, so an interrupted batch
+        can tell interrupted jobs from ones never started.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # the batch starts its workers with SIGINT blocked (a Ctrl-C during their imports would print a
+    # traceback); ignored now, a pending one is dropped and later ones reach the job (run_in_pool)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+    _POOL.update(stop=stop, started=started)
 
     def watch() -> None:
         while os.getppid() == parent_pid:
@@ -90,10 +106,16 @@ def init_pool_worker(parent_pid: int) -> None:
     threading.Thread(target=watch, name="reliefkit-parent-watch", daemon=True).start()
 
 
-def run_in_pool(func: Callable[..., Mapping[str, Any]], args: dict[str, Any]) -> dict[str, Any]:
-    """`execute_job` in a local pool process, interruptible by Ctrl-C while it runs."""
+def run_in_pool(task_id: str, func: Callable[..., Mapping[str, Any]], args: dict[str, Any]) -> dict[str, Any]:
+    """`execute_job` in a local pool process, interruptible by Ctrl-C while it runs; not started
+    at all once the batch was interrupted."""
+    stop, started = _POOL.get("stop"), _POOL.get("started")
+    if stop is not None and stop.is_set():
+        return {"status": "not run", "error": "not run: the batch was interrupted", "seconds": 0.0, "pid": os.getpid()}
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
+        if started is not None:
+            started.put(task_id)
         return execute_job(func, args)
     except KeyboardInterrupt:
         return {"status": "interrupted", "error": "interrupted", "seconds": 0.0, "pid": os.getpid()}

@@ -24,21 +24,27 @@ class BatchInterrupted(ProcessingError):
     exit_code = 130
 
 
-_STYLES = {"done": "green", "skipped": "dim", "failed": "bold red", "interrupted": "yellow", "pending": "dim"}
+_STYLES = {"done": "green", "skipped": "dim", "failed": "bold red", "interrupted": "yellow", "not run": "yellow",
+           "pending": "dim"}
 
 
 @contextlib.contextmanager
 def _terminate_as_interrupt() -> Iterator[None]:
-    """Let ``kill`` (SIGTERM) stop a batch as cleanly as Ctrl-C does."""
+    """Let Ctrl-C (SIGINT) and ``kill`` (SIGTERM) stop a batch, whatever the shell left them as.
+
+    A shell starting a command in the background (``relief batch ... &`` in a script) leaves SIGINT
+    ignored, and Python keeps it so: the workers would still be interrupted and the batch go on.
+    """
 
     def handler(signum, frame):
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, handler)
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def _print_plan(plan: BatchPlan) -> None:
@@ -92,6 +98,17 @@ def batch_command(
     in the order --dry-run prints. The output folder
     gets manifest.json (what is complete) and batch.json (every job's status,
     outputs, timings and error).
+
+    Safety: every output stays inside the output folder (paths outside it, absolute
+    ones and names with folders in them are refused before anything runs); a job
+    never overwrites or writes into a file or folder the batch did not write itself
+    (claimed in .relief-claims.json before it first writes), nor a manifest.json or
+    batch.json of another tool; templates fill only {stem} {filename} {dir} {type}
+    (and {name} {output} in paths), plainly; globs do not follow links to folders
+    and stop after 200,000 entries or 10,000 matches; one batch at a time per output
+    folder (.relief-batch.lock names the holder). Ctrl-C stops every job at once:
+    finished jobs stay recorded, running ones are "interrupted", queued ones
+    "not run", and a re-run (or --force) continues.
     """
     plan = load_jobfile(jobfile, output=output)
     if dry_run:
@@ -125,9 +142,9 @@ def batch_command(
     table = Table()
     for column in ("status", "jobs", "job seconds"):
         table.add_column(column, justify="right")
-    for status in ("done", "skipped", "failed", "interrupted"):
+    for status in ("done", "skipped", "failed", "interrupted", "not run"):
         rows = [r for r in batch.results if r.status == status]
-        if rows or status != "interrupted":
+        if rows or status in ("done", "skipped", "failed"):
             table.add_row(status, str(len(rows)), f"{sum(r.seconds for r in rows):.1f}")
     console.print(table)
     console.print(f"{batch.executor}: {batch.seconds:.1f} s wall; report {plan.output / 'batch.json'}", highlight=False)
