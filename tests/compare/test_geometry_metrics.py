@@ -27,7 +27,8 @@ def _scene(mesh, camera):
 def _pair(sphere_mesh, camera):
     small = sphere_mesh(R, (0.0, 0.0, CENTRE_Z))
     big = sphere_mesh(R + A, (0.0, 0.0, CENTRE_Z))
-    return render(_scene(small, camera)), render(_scene(big, camera))
+    # outlines located to 1/1024 px, as compare renders them
+    return render(_scene(small, camera), refine_outlines=True), render(_scene(big, camera), refine_outlines=True)
 
 
 def _focal_px() -> float:
@@ -41,12 +42,15 @@ def top_view(sphere_mesh):
     return _pair(sphere_mesh, cam)
 
 
-@pytest.fixture(scope="module")
-def shadow_view(sphere_mesh):
+def _shadow_camera() -> Camera:
     """Camera straight above the shadow's centre: the ground is at one depth, so areas scale uniformly."""
     cx = -CENTRE_Z / math.tan(math.radians(LIGHT_ELEVATION))
-    cam = Camera(eye=(cx, 0.0, EYE_Z), target=(cx, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov=FOV, width=SIZE, height=SIZE)
-    return _pair(sphere_mesh, cam)
+    return Camera(eye=(cx, 0.0, EYE_Z), target=(cx, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov=FOV, width=SIZE, height=SIZE)
+
+
+@pytest.fixture(scope="module")
+def shadow_view(sphere_mesh):
+    return _pair(sphere_mesh, _shadow_camera())
 
 
 def test_silhouette_metric_sphere_ring_equals_projected_area(top_view):
@@ -58,10 +62,24 @@ def test_silhouette_metric_sphere_ring_equals_projected_area(top_view):
     ring = disc[1] - disc[0]
     assert m["pixels"] == pytest.approx(ring, rel=0.02)
     assert m["one_minus_iou"] == pytest.approx(ring / disc[1], rel=0.02)
-    # the contours are concentric circles: every distance is the difference of the radii
+    # the contours are concentric circles: every distance is the difference of the radii (5.7 px here)
     dr = _focal_px() * (math.tan(math.asin((R + A) / d)) - math.tan(math.asin(R / d)))
-    assert m["contour_mean_px"] == pytest.approx(dr, abs=0.5)
-    assert m["contour_hausdorff_px"] == pytest.approx(dr, abs=1.0)
+    assert m["contour_mean_px"] == pytest.approx(dr, rel=0.02)
+    assert m["contour_hausdorff_px"] == pytest.approx(dr, rel=0.02)
+
+
+@pytest.mark.parametrize("a", [0.035, 0.05, 0.1])
+def test_silhouette_contour_distances_agree_with_the_analytic_outline_to_2_percent(sphere_mesh, a):
+    # rings of 1.0, 1.4 and 2.9 px: the staircase between pixel centres read 2-6% low (mean) and up to
+    # 0.45 px high (Hausdorff) here; through the renderer's located crossings both are within 2%
+    cam = Camera(eye=(0.0, 0.0, EYE_Z), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov=FOV, width=SIZE, height=SIZE)
+    rb, rd = (render(_scene(sphere_mesh(rho, (0.0, 0.0, CENTRE_Z)), cam), refine_outlines=True) for rho in (R, R + a))
+    m = evaluate(rb, rd, metrics=["silhouette"]).metrics["silhouette"]
+    d = EYE_Z - CENTRE_Z
+    dr = _focal_px() * (math.tan(math.asin((R + a) / d)) - math.tan(math.asin(R / d)))
+    assert dr >= 0.99
+    assert m["contour_mean_px"] == pytest.approx(dr, rel=0.02)
+    assert m["contour_hausdorff_px"] == pytest.approx(dr, rel=0.02)
 
 
 def test_cast_shadow_metric_matches_analytic_ellipse_ring(shadow_view):
@@ -77,8 +95,25 @@ def test_cast_shadow_metric_matches_analytic_ellipse_ring(shadow_view):
     assert m["area_disp_px"] == pytest.approx(area[1], rel=0.03)
     assert m["pixels"] == pytest.approx(area[1] - area[0], rel=0.03)
     assert m["one_minus_iou"] == pytest.approx(1 - area[0] / area[1], rel=0.03)
-    # both borders are smooth ellipses: the perimeter ratio is the ratio of the sizes, (R + A) / R
-    assert m["border_roughness"] == pytest.approx((R + A) / R, rel=0.03)
+    # both borders are smooth ellipses, of different sizes: neither is rough
+    assert m["perimeter_disp_px"] / m["perimeter_bump_px"] == pytest.approx((R + A) / R, rel=0.01)
+    assert m["roughness_bump"] == pytest.approx(1.0, abs=0.01)
+    assert m["roughness_disp"] == pytest.approx(1.0, abs=0.01)
+    assert m["border_roughness"] == pytest.approx(1.0, abs=0.01)
+
+
+def test_cast_shadow_roughness_grows_with_real_border_detail(sphere_mesh, shadow_view):
+    # the displaced sphere's radius varies by 8% with 24 bumps around its equator: a wavy shadow border
+    from reliefkit.mesh import Mesh
+
+    base = sphere_mesh(1.0, (0.0, 0.0, 0.0))
+    v = base.vertices
+    azimuth = np.arctan2(v[:, 1], v[:, 0])
+    wavy = Mesh(v * (R + A + 0.08 * np.cos(24 * azimuth))[:, None] + np.array([0.0, 0.0, CENTRE_Z]), base.faces)
+    rough = evaluate(shadow_view[0], render(_scene(wavy, _shadow_camera()), refine_outlines=True),
+                     metrics=["cast_shadow"]).metrics["cast_shadow"]
+    assert rough["roughness_bump"] == pytest.approx(1.0, abs=0.01)
+    assert rough["border_roughness"] > 1.05 and rough["roughness_excess"] > 0.05
 
 
 def test_evaluate_identical_renders_gives_zero_errors(top_view):

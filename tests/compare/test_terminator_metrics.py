@@ -68,14 +68,17 @@ def test_terminator_metric_smooth_sphere_equal_jumps_and_lambert_slope(bumpy_sph
     for stat in ("max", "p95", "step"):
         assert m[f"ratio_{stat}"] == pytest.approx(1.0, abs=1e-3)
         assert m[f"fix_reduction_{stat}"] == pytest.approx(0.0, abs=1e-6)
-    # a smooth terminator has no step: the steepest part of the profile is Lambert's ramp. The terminator
-    # x = 0 is a plane through the eye, seen as the disc's vertical diameter; one pixel across it at the
-    # sphere's front (depth d - r) is (d - r) / f mesh units, and N.L = x / r there, so the luminance
-    # rises by albedo (d - r) / (f r) per pixel (5%: the band's other rows and LOW's 7.5-degree facets)
+    # a smooth terminator has no step: across it is Lambert's ramp, clamped at 0. The terminator x = 0 is a
+    # plane through the eye, seen as the disc's vertical diameter; one pixel across it at the sphere's front
+    # (depth d - r) is (d - r) / f mesh units, and N.L = x / r there, so the luminance rises by
+    # albedo (d - r) / (f r) per pixel; the crossing lies anywhere between a pair's two centres, so the lit
+    # one is on average half a pixel past it: a mean jump of half that slope (5%: the band's other rows
+    # and LOW's 7.5-degree facets)
     cam = res.params["camera"]
     d = float(np.linalg.norm(cam["eye"]))
     f = cam["height"] / 2 / math.tan(math.radians(cam["fov"] / 2))
-    assert m["step_disp"] == pytest.approx(ALBEDO * (d - 1.0) / f, rel=0.05)
+    assert m["step_disp"] == pytest.approx(0.5 * ALBEDO * (d - 1.0) / f, rel=0.05)
+
 
 def test_terminator_metric_bumped_sphere_hard_terminator_and_fix_softens_it(bumpy_sphere):
     low, height = bumpy_sphere

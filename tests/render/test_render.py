@@ -207,3 +207,36 @@ def test_render_mesh_normals_option_uses_corner_normals():
     np.testing.assert_allclose(res.shading_normal[obj], np.tile([0, 0, 1], (obj.sum(), 1)), atol=1e-6)
     smooth = render(Scene(objects=(SceneObject(mesh=m),), camera=cam, lights=(light,), ambient=0.0))
     assert np.abs(smooth.image[obj] - res.image[obj]).max() > 0.1
+
+
+def test_render_invisible_shadow_caster_and_unshadowed_receiver(unit_sphere):
+    # a sphere above a ground plane under a sun at 45 degrees: the ellipse shadow of test above
+    sphere = unit_sphere.replace(vertices=unit_sphere.vertices + [0.0, 0.0, 3.0])
+    light = DirectionalLight.from_angles(0.0, 45.0)
+    cx = -3.0
+    cam = Camera(eye=(cx, 0, 20), target=(cx, 0, 0), up=(0, 1, 0), fov=40, width=96, height=96)
+    ground = GroundPlane(height=0.0, size=40.0, normal=(0, 0, 1))
+
+    def shadowed_ground(*objects):
+        result = render(Scene(objects=objects, camera=cam, lights=(light,), ground=ground))
+        return result, (result.object_id == GROUND_ID) & result.shadow[:, :, 0]
+
+    seen, shadow = shadowed_ground(SceneObject(mesh=sphere))
+    proxy, proxy_shadow = shadowed_ground(SceneObject(mesh=sphere, visible=False))
+    assert shadow.sum() > 100 and (proxy.object_id >= 0).sum() == 0  # not seen ...
+    assert (proxy_shadow & ~shadow).sum() == 0 and (shadow & ~proxy_shadow & (seen.object_id == GROUND_ID)).sum() == 0
+    _, none = shadowed_ground(SceneObject(mesh=sphere, casts_shadows=False))
+    assert none.sum() == 0  # ... and one that casts none
+
+
+def test_render_an_object_that_receives_no_shadows_is_lit_wherever_it_faces_the_light(unit_sphere):
+    # two spheres, one behind the other along the light: the back one receives the front one's shadow
+    light = DirectionalLight.from_angles(0.0, 0.0)
+    front = unit_sphere.replace(vertices=unit_sphere.vertices + [3.0, 0.0, 0.0])
+    cam = Camera(eye=(0, -8, 0), target=(1.5, 0, 0), fov=50, width=96, height=96)
+    for receives, expect_shadow in ((True, True), (False, False)):
+        scene = Scene(objects=(SceneObject(mesh=unit_sphere, receives_shadows=receives), SceneObject(mesh=front)),
+                      camera=cam, lights=(light,))
+        result = render(scene)
+        back = result.object_id == 0
+        assert bool((result.shadow[:, :, 0] & back).any()) is expect_shadow

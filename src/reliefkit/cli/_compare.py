@@ -7,9 +7,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..compare import compare_files
 from ..errors import InputError
-from ..textures import normal_map_convention
 from ._options import parse_numbers
 from ._progress import console, progress_bar
 
@@ -55,6 +53,10 @@ def compare_command(
     envelope_threshold: Annotated[float, typer.Option("--envelope-threshold", help="Largest acceptable envelope error.")] = 0.05,
 ) -> None:
     """Quantify what bump mapping gets wrong against true displacement, with an HTML report."""
+    # the stage is imported here, not with the module, so that `relief compare --help` stays fast
+    from ..compare import compare_files
+    from ..textures import normal_map_convention
+
     if low is not None and bump_from is not None:
         raise InputError("give the coarse mesh once: either LOW or --bump-from LOW")
     low = low if low is not None else bump_from

@@ -22,8 +22,8 @@ from ..mesh import Mesh, double_areas, load_mesh, signed_uv_areas
 from ..textures import Texture, as_texture, check_normal_map, load_texture
 from ._context import MetricContext
 from ._registry import evaluate_metrics, get_metric
-from ._scenes import SCENE_OWNED, CompareSettings, Surfaces, build_scenes, settings_from_scene
-from ._sweep import SweepAxis, point_label, sweep_points
+from ._scenes import BUMP_SHADOWS, SCENE_OWNED, CompareSettings, Surfaces, build_scenes, settings_from_scene
+from ._sweep import SweepAxis, check_sweep_size, point_label, sweep_points
 
 __all__ = ["ComparisonResult", "evaluate", "compare", "compare_sweep", "json_safe", "texel_length"]
 
@@ -251,8 +251,8 @@ def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *
     light_swept = any(k in point for k in ("light_elevation", "light_azimuth"))
     framing = dict(scene=scene, keep_camera=not camera_swept, keep_lights=not light_swept)
     bump_scene, disp_scene = build_scenes(surfaces, s, **framing)
-    rb = render(bump_scene, supersample=s.supersample)
-    rd = render(disp_scene, supersample=s.supersample)
+    rb = render(bump_scene, supersample=s.supersample, refine_outlines=True)
+    rd = render(disp_scene, supersample=s.supersample, refine_outlines=True)
     if not (rb.object_id >= 0).any() and not (rd.object_id >= 0).any():
         raise InputError(f"the camera (eye {tuple(round(c, 3) for c in bump_scene.camera.eye)}, target "
                          f"{tuple(round(c, 3) for c in bump_scene.camera.target)}) sees neither mesh: aim it at the "
@@ -264,9 +264,20 @@ def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *
         fixed_scene, _ = build_scenes(surfaces, s, terminator_fix=True, **framing)
         fixed = render(fixed_scene, supersample=s.supersample).image
     t2 = time.perf_counter()
-    result = evaluate(rb, rd, bump_image=fixed, height=surfaces.height, scale=s.amplitude, midlevel=s.midlevel,
-                      texture_shape=source.texture_shape(), light=s.key_light, grazing_angle=s.grazing_angle,
-                      angle_bins=s.angle_bins, terminator_band=s.terminator_band, metrics=metrics)
+    common = dict(height=surfaces.height, scale=s.amplitude, midlevel=s.midlevel, texture_shape=source.texture_shape(),
+                  light=s.key_light, grazing_angle=s.grazing_angle, angle_bins=s.angle_bins,
+                  terminator_band=s.terminator_band)
+    result = evaluate(rb, rd, bump_image=fixed, metrics=metrics, **common)
+    if not point and "averted" in result.metrics:
+        # one comparison (not a sweep): the light leaked and missed under each shadow policy of the bump path,
+        # each a bump render more
+        by_policy = {}
+        for policy in BUMP_SHADOWS:
+            other = rb if policy == s.bump_shadows else render(
+                build_scenes(surfaces, s, bump_shadows=policy, **framing)[0], supersample=s.supersample)
+            averted = evaluate(other, rd, metrics=["averted"], **common).metrics["averted"]
+            by_policy[policy] = {k: averted[k] for k in ("leaked_energy", "missed_energy", "coarse_lit_pixels")}
+        result.metrics["bump_shadows"] = {"used": s.bump_shadows, **by_policy}
     recorded = s.to_dict()
     if not source.amplitude_used:
         recorded["amplitude"] = None  # no height map: the amplitude had no effect, so none is claimed
@@ -341,8 +352,16 @@ def compare_sweep(
     -------
     list of ComparisonResult
         One per sweep point, in grid order (last axis fastest).
+
+    Raises
+    ------
+    InputError
+        As :func:`compare`, and a sweep of more than
+        :data:`~reliefkit.compare.MAX_RENDERS` renders (2 per point, 3 with
+        ``terminator_fix``), before anything is loaded or rendered.
     """
     settings = _settings(settings, dict(options))
+    check_sweep_size(sweep, terminator_fix=settings.terminator_fix)  # the renders counted before any is made
     points = sweep_points(list(sweep))
     for name in metrics or ():
         get_metric(name)  # an unknown name fails now, not after the first render

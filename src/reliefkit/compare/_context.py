@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ._contours import mask_contours
 # the image metrics' display encoding is the renderer's (exported here as srgb_encode)
 from ..render import linear_to_srgb as srgb_encode
 
@@ -40,6 +41,11 @@ def luminance(image: np.ndarray) -> np.ndarray:
 def _light_slice(a: np.ndarray, light: int) -> np.ndarray:
     a = np.asarray(a)
     return a[..., light] if a.ndim == 3 else a
+
+
+def _light_crossings(crossings, light: int):
+    """One light's tables of ``RenderResult.shadow_crossings`` (None without them)."""
+    return None if crossings is None else tuple(_light_slice(t, light) for t in crossings)
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -133,6 +139,13 @@ class MetricContext:
     @cached_property
     def obj_d(self) -> np.ndarray:
         return np.asarray(self.disp.object_id) >= 0
+
+    @cached_property
+    def obj_contours(self) -> tuple[list, list]:
+        """Contours of ``obj_b`` and ``obj_d`` (:func:`mask_contours`), through the true outline where the
+        renders located it (``render(refine_outlines=True)``)."""
+        return (mask_contours(self.obj_b, self.bump.object_crossings),
+                mask_contours(self.obj_d, self.disp.object_crossings))
 
     @cached_property
     def obj_both(self) -> np.ndarray:
@@ -244,6 +257,13 @@ class MetricContext:
     @cached_property
     def shadow_ground_d(self) -> np.ndarray:
         return self.ground_both & self.shadow_d
+
+    @cached_property
+    def shadow_contours(self) -> tuple[list, list]:
+        """Contours of ``shadow_ground_b`` and ``shadow_ground_d``, through the key light's shadow
+        outlines where the renders located them (see ``obj_contours``)."""
+        return (mask_contours(self.shadow_ground_b, _light_crossings(self.bump.shadow_crossings, self.light)),
+                mask_contours(self.shadow_ground_d, _light_crossings(self.disp.shadow_crossings, self.light)))
 
     @cached_property
     def cast_shadow_mask(self) -> np.ndarray:

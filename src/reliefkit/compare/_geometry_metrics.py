@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._context import MetricContext
-from ._contours import contour_length, curve_distance, mask_contours
+from ._contours import contour_length, curve_distance, mask_contours, roughness
 from ._registry import per_light, register_metric
 
 __all__ = ["silhouette_metric", "cast_shadow_metric", "mask_overlap"]
@@ -61,33 +61,40 @@ def silhouette_metric(ctx: MetricContext) -> dict:
 
     Also ``share`` = |B xor D| / image pixels.
     """
-    out = mask_overlap(ctx.obj_b, ctx.obj_d)
+    out = mask_overlap(ctx.obj_b, ctx.obj_d, contours=ctx.obj_contours)
     out["share"] = out["pixels"] / float(ctx.obj_b.size)
     return out
 
 
 @register_metric("cast_shadow", keys=(
     "pixels", "one_minus_iou", "contour_mean_px", "contour_hausdorff_px", "border_roughness",
-    "roughness_excess", "area_bump_px", "area_disp_px", "perimeter_bump_px", "perimeter_disp_px",
+    "roughness_excess", "roughness_bump", "roughness_disp", "area_bump_px", "area_disp_px", "perimeter_bump_px",
+    "perimeter_disp_px",
 ))
 @per_light
 def cast_shadow_metric(ctx: MetricContext) -> dict:
     """Key-light shadow masks on the ground, over ground pixels seen in both renders.
 
-    Adds ``perimeter_bump_px``, ``perimeter_disp_px``, ``border_roughness`` =
-    perimeter(S_D) / perimeter(S_B) (1 when both are empty) and
-    ``roughness_excess`` = border_roughness - 1 (0 when both borders are alike),
-    and ``available`` (False when no ground pixel is seen in both renders).
+    Adds ``perimeter_bump_px``, ``perimeter_disp_px``; ``roughness_bump`` and
+    ``roughness_disp``, each border's :func:`roughness` (its length over that
+    of the same border smoothed over 2 px at the same area: 1 for a smooth
+    border of any size); ``border_roughness`` = roughness_disp / roughness_bump
+    (1 when both are alike, above 1 when the true shadow's border is more
+    jagged than the bump path's smooth one) and ``roughness_excess`` =
+    border_roughness - 1; and ``available`` (False when no ground pixel is
+    seen in both renders).
     """
     sb, sd = ctx.shadow_ground_b, ctx.shadow_ground_d
-    cb, cd = mask_contours(sb), mask_contours(sd)  # for the distances and the perimeters
+    cb, cd = ctx.shadow_contours  # for the distances and the perimeters
     out = mask_overlap(sb, sd, contours=(cb, cd))
-    pb, pd = contour_length(cb), contour_length(cd)
-    rough = _ratio(pd, pb, empty=1.0 if pd == 0 else float("inf"))
+    rb, rd = roughness(cb), roughness(cd)
+    rough = rd / rb
     out.update(
         available=bool(ctx.ground_both.any()),
-        perimeter_bump_px=pb,
-        perimeter_disp_px=pd,
+        perimeter_bump_px=contour_length(cb),
+        perimeter_disp_px=contour_length(cd),
+        roughness_bump=rb,
+        roughness_disp=rd,
         border_roughness=rough,
         roughness_excess=rough - 1.0,
     )

@@ -22,10 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, check_choice
 from ..mesh import Mesh
 
-__all__ = ["CompareSettings", "Surfaces", "build_scenes", "SCENE_OWNED", "settings_from_scene",
+# what the bump path's shadow rays meet (CompareSettings.bump_shadows)
+BUMP_SHADOWS = ("coarse", "none", "displaced")
+
+__all__ = ["BUMP_SHADOWS", "CompareSettings", "Surfaces", "build_scenes", "SCENE_OWNED", "settings_from_scene",
            "moved_light"]
 
 #: Settings a scene template decides, with the CLI option that would set them: given together with a
@@ -104,6 +107,15 @@ class CompareSettings:
         so the refined base's facets do not count as bump-mapping error and zero
         amplitude gives zero error. 'geometric': the displaced mesh's own normals.
         Silhouettes and shadows always come from the displaced geometry.
+    bump_shadows : {'coarse', 'none', 'displaced'}
+        What the bump path's shadow rays meet. 'coarse' (default): LOW itself,
+        as a ray tracer shades a bump-mapped mesh; its own silhouette then hides
+        most light-averted bump normals. 'none': the object receives no shadows
+        (the ground still does), as a rasteriser without shadow maps shades it,
+        where averted bump normals receive the light they should not (the seed's
+        error 5 as stated). 'displaced': the displaced mesh, unseen, casts the
+        bump path's shadows (a shadow proxy). ``compare`` also reports the leaked
+        and missed light under every policy (``metrics['bump_shadows']``).
     """
 
     amplitude: float = 0.02
@@ -131,6 +143,7 @@ class CompareSettings:
     angle_bins: int = 9
     scheme: str = "midpoint"
     disp_normals: str = "relief"
+    bump_shadows: str = "coarse"
     normal_map_y: str = "opengl"
     level: int | None = None
     max_edge: float | str | None = "auto"
@@ -160,6 +173,7 @@ class CompareSettings:
             raise InputError(f"unknown normal_map_y {self.normal_map_y!r}: use opengl or directx")
         if self.disp_normals not in ("relief", "geometric"):
             raise InputError(f"unknown disp_normals {self.disp_normals!r}: use relief or geometric")
+        check_choice("bump_shadows", self.bump_shadows, BUMP_SHADOWS)
         if self.scheme not in ("midpoint", "loop"):
             raise InputError(f"unknown subdivision scheme {self.scheme!r}: use midpoint or loop")
         # every range is checked here, when the settings are made, so that a bad option fails before
@@ -329,7 +343,7 @@ def _bounds(*meshes: Mesh) -> np.ndarray:
 
 
 def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, keep_camera: bool = True,
-                 keep_lights: bool = True, terminator_fix: bool = False):
+                 keep_lights: bool = True, terminator_fix: bool = False, bump_shadows: str | None = None):
     """The bump-path and displacement-path scenes.
 
     Parameters
@@ -346,6 +360,9 @@ def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, k
         Give the bump path's material the renderer's shadow-terminator term
         (``Material.terminator_fix``). Whatever the template says, the
         displacement path never has it and the bump path has it only when asked.
+    bump_shadows : str, optional
+        The bump path's shadow policy (default ``settings.bump_shadows``, see
+        :class:`CompareSettings`).
 
     Returns
     -------
@@ -395,7 +412,13 @@ def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, k
     common = dict(camera=camera, lights=tuple(lights), ground=ground,
                   background=scene.background if scene is not None else (0.0, 0.0, 0.0),
                   ambient=scene.ambient if scene is not None else settings.ambient)
-    bump = Scene(objects=(SceneObject(mesh=surfaces.low, material=bump_mat, name="bump"),), **common)
+    policy = settings.bump_shadows if bump_shadows is None else bump_shadows
+    check_choice("bump_shadows", policy, BUMP_SHADOWS)
+    objects = [SceneObject(mesh=surfaces.low, material=bump_mat, name="bump", receives_shadows=policy != "none",
+                           casts_shadows=policy != "displaced")]
+    if policy == "displaced":  # unseen, it shadows the bump path and the ground in LOW's place
+        objects.append(SceneObject(mesh=surfaces.disp, name="shadow proxy", visible=False))
+    bump = Scene(objects=tuple(objects), **common)
     disp = Scene(objects=(SceneObject(mesh=surfaces.disp, material=disp_mat, name="displaced",
                                       normals=surfaces.disp_normals),), **common)
     return bump, disp

@@ -26,13 +26,16 @@ def _masked_rmse(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
     return float(np.sqrt(np.mean((a[mask] - b[mask]) ** 2)))
 
 
-def leaked_energy(luma_b: np.ndarray, luma_d: np.ndarray, mask: np.ndarray, obj_d: np.ndarray) -> float:
+def leaked_energy(luma_b: np.ndarray, luma_d: np.ndarray, mask: np.ndarray, obj_d: np.ndarray,
+                  *, total: np.ndarray | None = None) -> float:
     """Light wrongly received on ``mask``: sum of max(0, Y_B - Y_D) over the mask / sum of Y_D on D's object.
 
     Y is linear Rec. 709 luminance. 0 when D's object receives no light.
+    ``total``: the luminance whose sum over D's object normalises (default
+    ``luma_d``; the missed light passes D's as ``luma_b`` and says so).
     """
     excess = np.maximum(luma_b - luma_d, 0.0)[mask].sum(dtype=np.float64)
-    return _ratio(excess, luma_d[obj_d].sum(dtype=np.float64))
+    return _ratio(excess, (luma_d if total is None else total)[obj_d].sum(dtype=np.float64))
 
 
 @register_metric("self_shadow", keys=(
@@ -59,7 +62,8 @@ def self_shadow_metric(ctx: MetricContext) -> dict:
 
 @register_metric("averted", keys=(
     "pixels", "rate", "coarse_pixels", "coarse_rate", "coarse_lit_pixels", "true_pixels", "true_rate",
-    "leaked_energy", "max_beyond_terminator_deg", "leaked_energy_unfixed", "fix_removed_share",
+    "leaked_energy", "missed_pixels", "missed_energy", "max_beyond_terminator_deg", "leaked_energy_unfixed",
+    "fix_removed_share",
 ))
 @per_light
 def averted_metric(ctx: MetricContext) -> dict:
@@ -72,12 +76,18 @@ def averted_metric(ctx: MetricContext) -> dict:
     light in B (where light really leaks; elsewhere B's own shadow hides it);
     ``max_beyond_terminator_deg``: how far past the coarse terminator
     (N_g.L = 0) coarse-averted pixels lie, degrees; ``leaked_energy``
-    (:func:`leaked_energy` on the union mask). With the terminator fix the
+    (:func:`leaked_energy` on the union mask); and the opposite error,
+    ``missed_pixels`` / ``missed_energy``: pixels the true surface turns to the
+    key light and lets it reach (N_D.L > 0, unshadowed) where the bump path
+    stays dark (N'.L <= 0 or shadowed), and the light it misses there, sum of
+    max(0, Y_D - Y_B) / sum of Y_D on D's object. With the terminator fix the
     leaked energy is that of the fixed image, and ``leaked_energy_unfixed``
     and ``fix_removed_share`` (the fraction of it the fix removes) are added.
     """
     m = ctx.averted_mask
     coarse, true = ctx.averted_coarse_mask, ctx.averted_true_mask
+    lit_d = ctx.obj_d & (ctx.ndl_d > 0) & ~ctx.shadow_d
+    missed = ctx.obj_both & lit_d & ~ctx.lit_b
     facing_b = ctx.obj_b & (ctx.ndl_b > 0)
     beyond = np.degrees(np.arccos(np.clip(ctx.ndl_coarse[coarse], -1.0, 1.0))) - 90.0
     out = {
@@ -90,6 +100,8 @@ def averted_metric(ctx: MetricContext) -> dict:
         "true_rate": _ratio(np.count_nonzero(true), np.count_nonzero(facing_b & ctx.obj_d)),
         "max_beyond_terminator_deg": float(beyond.max()) if beyond.size else 0.0,
         "leaked_energy": leaked_energy(ctx.luma_b, ctx.luma_d, m, ctx.obj_d),
+        "missed_pixels": int(np.count_nonzero(missed)),
+        "missed_energy": leaked_energy(ctx.luma_d, ctx.luma_b, missed, ctx.obj_d, total=ctx.luma_d),
     }
     if ctx.bump_image is not None:
         unfixed = leaked_energy(luminance(ctx.bump.image), ctx.luma_d, m, ctx.obj_d)

@@ -13,7 +13,8 @@ from ._context import MetricContext, luminance
 from ._geometry_metrics import _ratio
 from ._registry import per_light, register_metric
 
-__all__ = ["terminator_metric", "terminator_distance", "terminator_band", "luminance_gradient", "terminator_profile"]
+__all__ = ["terminator_metric", "terminator_distance", "terminator_band", "luminance_gradient", "terminator_profile",
+           "crossing_step"]
 
 # the robust companion of the maximum: one bright outlier pixel must not decide it alone
 _ROBUST_PERCENTILE = 95.0
@@ -134,10 +135,27 @@ def terminator_profile(luma: np.ndarray, distance: np.ndarray, on_object: np.nda
         return np.where(count > 0, total / np.maximum(count, 1), np.nan)
 
 
-def _profile_step(profile: np.ndarray) -> float:
-    """Largest change between neighbouring non-empty bins of a profile (0 with fewer than two)."""
-    p = profile[np.isfinite(profile)]
-    return float(np.abs(np.diff(p)).max()) if p.size > 1 else 0.0
+def crossing_step(luma: np.ndarray, ndl_coarse: np.ndarray, coarse_id: np.ndarray, object_id: np.ndarray) -> float:
+    """Mean luminance jump across the coarse terminator: |Y(lit side) - Y(averted side)| over its crossings.
+
+    A crossing is a pair of horizontal or vertical neighbours on one object of
+    the coarse render (``coarse_id``) whose N_g.L has opposite signs (as in
+    :func:`terminator_distance`), kept where both pixels lie on one object of
+    this render too. Each pair's jump is taken on its own, then averaged along
+    the terminator: a relief running along the terminator shifts a profile
+    averaged before differencing by whole stripes (reading D's stripes as a
+    step), but not the jump at the line itself. 0 without crossings.
+    """
+    lit = np.asarray(ndl_coarse) > 0
+    y = np.asarray(luma, dtype=np.float64)
+    oid = np.asarray(object_id)
+    jumps = []
+    for axis in (0, 1):
+        a, b, same = _neighbour_pairs(np.asarray(coarse_id), axis)
+        pairs = same & (lit[a] != lit[b]) & (oid[a] >= 0) & (oid[a] == oid[b])
+        jumps.append(np.abs(y[b] - y[a])[pairs])
+    values = np.concatenate(jumps)
+    return float(values.mean()) if values.size else 0.0
 
 
 def _jumps(grad: np.ndarray, band: np.ndarray) -> tuple[float, float, int]:
@@ -148,12 +166,12 @@ def _jumps(grad: np.ndarray, band: np.ndarray) -> tuple[float, float, int]:
     return float(values.max()), float(np.percentile(values, _ROBUST_PERCENTILE)), int(values.size)
 
 
-def _path_jumps(luma: np.ndarray, object_id: np.ndarray, distance: np.ndarray, width: int) -> dict:
-    """``max``, ``p95`` (per-pixel gradient on the band), ``step`` (of the profile) and ``pixels`` of one render."""
+def _path_jumps(luma: np.ndarray, object_id: np.ndarray, distance: np.ndarray, width: int, ndl_coarse: np.ndarray,
+                coarse_id: np.ndarray) -> dict:
+    """``max``, ``p95`` (per-pixel gradient on the band), ``step`` (:func:`crossing_step`) and ``pixels`` of one render."""
     oid = np.asarray(object_id)
     gmax, gp95, n = _jumps(luminance_gradient(luma, oid), _within(distance, width))
-    step = _profile_step(terminator_profile(luma, distance, oid >= 0, width=width))
-    return {"max": gmax, "p95": gp95, "step": step, "pixels": n}
+    return {"max": gmax, "p95": gp95, "step": crossing_step(luma, ndl_coarse, coarse_id, oid), "pixels": n}
 
 
 def _jump_ratio(bump: float, disp: float) -> float:
@@ -176,21 +194,22 @@ def terminator_metric(ctx: MetricContext) -> dict:
     fix (``*_bump``), D (``*_disp``) and, with the terminator fix, the fixed
     image (``*_fixed``; None without it): ``jump_max_*`` and ``jump_p95_*``,
     the maximum and 95th percentile on the band of :func:`luminance_gradient`;
-    ``step_*``, the largest change between neighbouring bins of
-    :func:`terminator_profile` (the edge averaged along the terminator). All in
+    ``step_*``, the mean jump across the terminator line
+    (:func:`crossing_step`: each crossing's own jump, averaged along it). All in
     linear luminance per pixel. ``ratio_*`` = bump / disp (1 when both are 0),
     ``ratio_*_fixed`` = fixed / disp, ``fix_reduction_*`` = 1 - fixed / bump.
     """
     width = int(ctx.terminator_band)
     dist = terminator_distance(ctx.ndl_coarse, ctx.bump.object_id)
-    bump = _path_jumps(luminance(ctx.bump.image), ctx.bump.object_id, dist, width)
-    disp = _path_jumps(ctx.luma_d, ctx.disp.object_id, dist, width)
+    line = (ctx.ndl_coarse, ctx.bump.object_id)  # the crossings: of B's coarse terminator, for every path
+    bump = _path_jumps(luminance(ctx.bump.image), ctx.bump.object_id, dist, width, *line)
+    disp = _path_jumps(ctx.luma_d, ctx.disp.object_id, dist, width, *line)
     out = {
         "available": bool(bump["pixels"] and disp["pixels"]),
         "band_pixels": int(np.count_nonzero(_within(dist, width))),
         "band_width_px": width,
     }
-    fixed = _path_jumps(ctx.luma_b, ctx.bump.object_id, dist, width) if ctx.bump_image is not None else None
+    fixed = _path_jumps(ctx.luma_b, ctx.bump.object_id, dist, width, *line) if ctx.bump_image is not None else None
     stats = ("max", "p95", "step")
     names = {"max": "jump_max", "p95": "jump_p95", "step": "step"}
     for path, values in (("bump", bump), ("disp", disp), ("fixed", fixed)):

@@ -16,9 +16,15 @@ the reflection through the shading normal at the neighbouring rays' hits, see
 normals are flipped towards the viewer where the ray hits a face's back.
 
 Shadow and reflection rays start at P + eps n_f (the face normal on the viewer's
-side), eps = 1e-4 of the scene's bounding diagonal (plus a relative term for
-float32 positions far from the origin), which avoids self-intersection acne
-without visibly detaching shadows.
+side), with eps a bound on the float32 rounding of the hit point P (as pbrt-v4
+offsets its spawned rays): ``SHADOW_OFFSET_ULPS`` float32 units in the last place
+of sum_i |b_i| max|p_i| over the hit triangle's corners p_i and barycentrics b_i.
+That is far enough for Embree never to find the ray's own triangle again (no
+acne), and close enough that shadows start where the geometry says: a fixed
+offset of 1e-4 of the scene diagonal missed ~6% of the self-shadow of a plane
+rippled by a 0.01-high sine lit at 10 degrees, and let light ~1.5 degrees past
+the terminator of a finely tessellated cylinder (a ray from r + eps clears a
+cylinder of radius r up to acos(r / (r + eps)) past it).
 """
 
 from __future__ import annotations
@@ -38,6 +44,8 @@ from ._shading import (PreparedMesh, barycentric_steps, prepare_mesh, reflection
 __all__ = ["RenderResult", "render", "GROUND_ID", "BACKGROUND_ID"]
 
 BACKGROUND_ID = -1
+# shadow and reflection rays start this many float32 ulps of the hit point's magnitude off its face (see above)
+SHADOW_OFFSET_ULPS = 64
 GROUND_ID = -2
 _RAYS_PER_BAND = 1 << 18
 _INVALID = 4294967295
@@ -74,6 +82,16 @@ class RenderResult:
         Unclamped cosines between each normal and the direction to light l (NaN on a miss).
     info : dict
         Settings, counts and timings (JSON-serialisable).
+    object_crossings : (ndarray (H, W-1), ndarray (H-1, W)) float32, or None
+        With ``render(refine_outlines=True)``: where the outline of the object
+        mask (``object_id >= 0``) crosses the segment between two neighbouring
+        pixel centres, as the fraction of the way from the first to the second
+        (along a row, then along a column), found by bisection with sub-pixel
+        rays to 1/1024 of a pixel; NaN where both centres agree. Contours through
+        these points follow the true outline instead of the staircase between
+        pixel centres (``reliefkit.compare`` measures outlines with them).
+    shadow_crossings : (ndarray (H, W-1, L), ndarray (H-1, W, L)) float32, or None
+        The same for each light's shadow mask (``shadow[..., l]``).
     """
 
     image: np.ndarray
@@ -89,6 +107,8 @@ class RenderResult:
     n_dot_l_geometric: np.ndarray
     n_dot_l_shading: np.ndarray
     info: dict = field(default_factory=dict)
+    object_crossings: tuple[np.ndarray, np.ndarray] | None = None
+    shadow_crossings: tuple[np.ndarray, np.ndarray] | None = None
 
     BUFFERS = ("image", "coverage", "object_id", "depth", "position", "uv", "geometric_normal",
                "shading_normal", "view_dir", "shadow", "n_dot_l_geometric", "n_dot_l_shading")
@@ -117,26 +137,40 @@ class _World:
 
         self.o3d = o3d
         self.rc = o3d.t.geometry.RaycastingScene()
+        # shadow rays meet what casts shadows; a second scene only when that differs from what is seen
+        split = any(not (o.visible and o.casts_shadows) for o in scene.objects)
+        self.shadow_rc = o3d.t.geometry.RaycastingScene() if split else self.rc
         self.scene = scene
         self.entries: list[tuple[int, PreparedMesh, object]] = []  # (object id, mesh, material)
+        receives = []  # per entry: its points test shadow rays
         gid_to_entry = []
         for index, obj in enumerate(scene.objects):
+            if split and obj.casts_shadows:
+                self._triangles(self.shadow_rc, obj.mesh)
+            if not obj.visible:
+                continue
             pm = prepare_mesh(obj.mesh, need_tangents=obj.material.shading == "normal_map",
                               mesh_normals=obj.normals == "mesh")
             self._add(obj.mesh, pm, index, obj.material, gid_to_entry)
+            receives.append(obj.receives_shadows)
         bounds = scene.bounds()
         self.diagonal = float(np.linalg.norm(bounds[1] - bounds[0])) or 1.0
         if scene.ground is not None:
             gmesh = scene.ground.mesh(bounds)
             self._add(gmesh, prepare_mesh(gmesh, flat=True), GROUND_ID, scene.ground.material, gid_to_entry)
+            receives.append(True)
+            if split:
+                self._triangles(self.shadow_rc, gmesh)
         self.gid_to_entry = np.asarray(gid_to_entry, dtype=np.int64)
-        reach = float(np.abs(np.concatenate([bounds.ravel(), scene.camera.eye])).max())
-        self.eps = 1e-4 * self.diagonal + 1e-6 * reach
+        self.receives = np.asarray(receives, dtype=bool)
+
+    def _triangles(self, rc, mesh) -> int:
+        o3d = self.o3d
+        return rc.add_triangles(o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, dtype=np.float32)),
+                                o3d.core.Tensor(np.ascontiguousarray(mesh.faces, dtype=np.uint32)))
 
     def _add(self, mesh, pm, object_id, material, gid_to_entry) -> None:
-        o3d = self.o3d
-        gid = self.rc.add_triangles(o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, dtype=np.float32)),
-                                    o3d.core.Tensor(np.ascontiguousarray(mesh.faces, dtype=np.uint32)))
+        gid = self._triangles(self.rc, mesh)
         while len(gid_to_entry) <= gid:
             gid_to_entry.append(-1)
         gid_to_entry[gid] = len(self.entries)
@@ -156,7 +190,7 @@ class _World:
 
     def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar: float) -> np.ndarray:
         rays = self.o3d.core.Tensor.from_numpy(self._rays(origins, directions))
-        return self.rc.test_occlusions(rays, tfar=tfar).numpy().view(bool)
+        return self.shadow_rc.test_occlusions(rays, tfar=tfar).numpy().view(bool)
 
 
 def _background(scene: Scene, directions: np.ndarray, ddx=None, ddy=None) -> np.ndarray:
@@ -193,6 +227,7 @@ class _Hits:
     ndl_geo: np.ndarray       # (k, L)
     ndl_shade: np.ndarray     # (k, L)
     backface: np.ndarray      # (k,) bool
+    offset: np.ndarray        # (k,) distance of shadow and reflection ray origins off the hit face
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -228,7 +263,7 @@ def _shade(world: _World, origins, unit, *, bounce: bool, ddx=None, ddy=None,
     h = _Hits(index=rows, object_id=np.empty(k, np.int32), t=t_hit[rows], position=np.empty((k, 3), f32),
               uv=np.full((k, 2), np.nan, f32), normal=np.empty((k, 3), f32), shading=np.empty((k, 3), f32),
               shadow=np.zeros((k, n_lights), bool), ndl_geo=np.empty((k, n_lights), f32),
-              ndl_shade=np.empty((k, n_lights), f32), backface=np.zeros(k, bool))
+              ndl_shade=np.empty((k, n_lights), f32), backface=np.zeros(k, bool), offset=np.empty(k, f32))
     if k == 0:
         return radiance, h
     d = unit[rows]
@@ -254,6 +289,7 @@ def _shade(world: _World, origins, unit, *, bounce: bool, ddx=None, ddy=None,
         h.shading[sel] = ns * flip
         face_n[sel] = s.face_normal * flip
         h.backface[sel] = back
+        h.offset[sel] = s.position_scale * f32(SHADOW_OFFSET_ULPS * np.finfo(np.float32).eps)
         duv_dx = duv_dy = None
         steps = None  # the neighbouring rays on the hit faces: texture footprints and mirror spread share them
         if s.uv is not None:
@@ -279,7 +315,8 @@ def _shade(world: _World, origins, unit, *, bounce: bool, ddx=None, ddy=None,
                 refl_dx[sel], refl_dy[sel] = reflection_differentials(pm, s, material, h.shading[sel], flip,
                                                                       origins[rs], ddx[rs], ddy[rs], unit[rs],
                                                                       steps=steps)
-    offset_origin = h.position + f32(world.eps) * face_n
+    offset_origin = h.position + h.offset[:, None] * face_n
+    receives = world.receives[entry]
     local = albedo * f32(scene.ambient)
     any_specular = bool((params[:, 1] > 0).any())
     fix = np.nonzero(params[:, 4] > 0)[0]
@@ -292,7 +329,7 @@ def _shade(world: _World, origins, unit, *, bounce: bool, ddx=None, ddy=None,
         h.ndl_shade[:, li] = ndl
         lit = ndl > 0
         if light.cast_shadows:
-            test = np.nonzero(lit)[0]
+            test = np.nonzero(lit & receives)[0]
             if len(test):
                 origin = offset_origin[test]
                 h.shadow[test, li] = world.occluded(origin, *light.shadow_rays(origin))
@@ -358,15 +395,17 @@ def _check_view(world: _World, scene: Scene, viewpoint: str = "camera eye") -> N
                              f"{name!r}: move it outside (e.g. with frame_object) or flip the mesh's faces")
 
 
-def check_supersample(supersample) -> int:
+def check_supersample(supersample, *, name: str = "supersample") -> int:
     """``supersample`` as an int: a whole number of samples per pixel side in 1..64, else `InputError`."""
-    if int(supersample) != supersample or not 1 <= int(supersample) <= 64:
-        raise InputError(f"supersample must be a whole number in 1..64 (samples per pixel side), got {supersample}")
+    # a string or a bool would pass (or crash) int(): a job file's "4" or true is not a sample count
+    if (isinstance(supersample, bool) or not isinstance(supersample, (int, float, np.integer, np.floating))
+            or not np.isfinite(supersample) or int(supersample) != supersample or not 1 <= int(supersample) <= 64):
+        raise InputError(f"{name} must be a whole number in 1..64 (samples per pixel side), got {supersample!r}")
     return int(supersample)
 
 
 def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | None = None,
-           require_hit: bool = True, viewpoint: str = "camera eye") -> RenderResult:
+           require_hit: bool = True, viewpoint: str = "camera eye", refine_outlines: bool = False) -> RenderResult:
     """Render a scene by ray casting.
 
     Parameters
@@ -385,6 +424,12 @@ def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | N
     viewpoint : str
         What the camera's eye is called in messages (``"envmap position"`` for
         the cameras of a cube map).
+    refine_outlines : bool
+        Also locate, to 1/1024 of a pixel, where the object's outline and each
+        shadow's outline cross between neighbouring pixel centres
+        (``object_crossings``, ``shadow_crossings``): bisection with rays (and
+        shadow rays) between the two centres, about ten per crossing, so it
+        costs in proportion to the outlines' length, not the image's area.
 
     Returns
     -------
@@ -471,8 +516,65 @@ def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | N
     if require_hit and not coverage.any() and not isinstance(scene.background, (EquirectMap, CubeMap)):
         raise InputError(f"the camera sees nothing (eye {cam.eye}, target {cam.target}, fov {cam.fov}): "
                          "aim it at the objects, e.g. with frame_object(mesh)")
+    refined, refined_info = {}, {}
+    if refine_outlines:
+        t_refine = time.perf_counter()
+        refined["object_crossings"], n_obj = _crossings(
+            out["object_id"] >= 0, lambda r, c: _probe(world, rays, r, c)[0])
+        refined["shadow_crossings"], n_shadow = _crossings(
+            out["shadow"], lambda r, c: _probe(world, rays, r, c)[1])
+        refined_info = {"outline_crossings": n_obj + n_shadow,
+                        "seconds_outlines": round(time.perf_counter() - t_refine, 4)}
     info = {"width": W, "height": H, "supersample": ss, "lights": L, "objects": len(scene.objects),
             "triangles": int(sum(o.mesh.n_faces for o in scene.objects)), "object_pixels": n_hits,
-            "backface_pixels": n_back, "shadow_offset": world.eps,
-            "seconds_build": round(t_build, 4), "seconds": round(time.perf_counter() - t0, 4)}
-    return RenderResult(coverage=coverage, info=info, **out)
+            "backface_pixels": n_back, "shadow_offset_ulps": SHADOW_OFFSET_ULPS,
+            "seconds_build": round(t_build, 4), "seconds": round(time.perf_counter() - t0, 4), **refined_info}
+    return RenderResult(coverage=coverage, info=info, **out, **refined)
+
+
+# bisection steps of an outline crossing: 2^-10 of the one-pixel segment
+_CROSSING_STEPS = 10
+
+
+def _probe(world: _World, rays, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """What the rays through sub-pixel points (``rows``, ``cols``: pixel units, 0 at the image's top-left
+    corner) see: (sees an object (k,), in each light's shadow (k, L))."""
+    unit = rays(rows[:, None], cols[:, None])[0]
+    eye = np.asarray(world.scene.camera.eye, dtype=np.float32)
+    _, hits = _shade(world, np.broadcast_to(eye, unit.shape), unit, bounce=False)
+    obj = np.zeros(len(unit), bool)
+    shadow = np.zeros((len(unit), len(world.scene.lights)), bool)
+    obj[hits.index] = hits.object_id >= 0
+    shadow[hits.index] = hits.shadow
+    return obj, shadow
+
+
+def _crossings(mask: np.ndarray, probe) -> tuple[tuple[np.ndarray, np.ndarray], int]:
+    """Where the outline of ``mask`` ((H, W) or (H, W, L), at pixel centres) crosses between neighbours.
+
+    ``probe(rows, cols)`` evaluates the mask at sub-pixel points (same shape
+    as one pixel of ``mask``, per point). Returns the along-row and along-column
+    crossing tables (see ``RenderResult.object_crossings``) and their count.
+    """
+    f32 = np.float32
+    m = mask if mask.ndim == 3 else mask[..., None]
+    tables, count = [], 0
+    for axis in (1, 0):  # along a row (between columns c, c+1), then along a column
+        a = m[:, :-1] if axis == 1 else m[:-1, :]
+        b = m[:, 1:] if axis == 1 else m[1:, :]
+        table = np.full(a.shape, np.nan, f32)
+        r, c, layer = np.nonzero(a != b)
+        count += len(r)
+        lo, hi = np.zeros(len(r)), np.ones(len(r))
+        inside_at_lo = a[r, c, layer]
+        for _ in range(_CROSSING_STEPS):
+            mid = 0.5 * (lo + hi)
+            pr = r + 0.5 + (mid if axis == 0 else 0.0)
+            pc = c + 0.5 + (mid if axis == 1 else 0.0)
+            seen = np.asarray(probe(pr, pc))
+            at_mid = seen[np.arange(len(r)), layer] if seen.ndim == 2 else seen
+            same = at_mid == inside_at_lo
+            lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
+        table[r, c, layer] = 0.5 * (lo + hi)
+        tables.append(table if mask.ndim == 3 else table[..., 0])
+    return (tables[0], tables[1]), count

@@ -42,7 +42,9 @@ class PreparedMesh:
     """Per-mesh arrays the renderer reads at hits (built once per render).
 
     Hit attributes are interpolated in float32, the precision Embree
-    intersects in; the shadow-ray offset is far above float32 rounding.
+    intersects in; ``vertex_magnitude`` (each vertex's largest absolute
+    coordinate) scales the rounding of an interpolated position, from which
+    the renderer derives its shadow-ray offsets.
     """
 
     vertices: np.ndarray         # (n, 3) float64, for P_u / P_v
@@ -52,6 +54,7 @@ class PreparedMesh:
     corner_normals: np.ndarray | None  # (m, 3, 3) float32, unit; used instead of vertex_normals when set
     corner_uvs: np.ndarray | None  # (m, 3, 2) float32
     tangents: np.ndarray | None    # (m, 3, 4) float32, MikkTSpace xyz + sign
+    vertex_magnitude: np.ndarray   # (n,) float32, max |coordinate| of each vertex
 
 
 def prepare_mesh(mesh: Mesh, *, need_tangents: bool = False, flat: bool = False,
@@ -71,8 +74,9 @@ def prepare_mesh(mesh: Mesh, *, need_tangents: bool = False, flat: bool = False,
     # the frames are orthogonalised against the very normals we shade with (computed once, here)
     tangents = (np.asarray(mikk_tangents(mesh, vn if cn is None else cn), dtype=np.float32) if need_tangents
                 else None)
-    return PreparedMesh(vertices=mesh.vertices, vertices32=mesh.vertices.astype(np.float32), faces=mesh.faces,
-                        vertex_normals=None if vn is None else vn.astype(np.float32), corner_normals=cn,
+    v32 = mesh.vertices.astype(np.float32)
+    return PreparedMesh(vertices=mesh.vertices, vertices32=v32, vertex_magnitude=np.abs(v32).max(axis=1),
+                        faces=mesh.faces, vertex_normals=None if vn is None else vn.astype(np.float32), corner_normals=cn,
                         corner_uvs=mesh.corner_uvs().astype(np.float32) if mesh.has_uvs else None,
                         tangents=tangents)
 
@@ -99,6 +103,8 @@ class Surface:
     normal_raw: np.ndarray  # (k, 3) interpolated, unnormalised
     face_normal: np.ndarray  # (k, 3) unit
     uv: np.ndarray | None  # (k, 2)
+    # (k,) sum over the corners of |weight| * max |coordinate|: the scale of the float32 rounding in ``position``
+    position_scale: np.ndarray
 
 
 def surface_at(pm: PreparedMesh, prim: np.ndarray, bary: np.ndarray, face_normal: np.ndarray) -> Surface:
@@ -109,13 +115,14 @@ def surface_at(pm: PreparedMesh, prim: np.ndarray, bary: np.ndarray, face_normal
     w[:, 0] = 1.0 - b[:, 0] - b[:, 1]
     tri = pm.faces[prim]
     pos = _interp_vertices(pm.vertices32, tri, w)
+    scale = _interp_vertices(pm.vertex_magnitude[:, None], tri, np.abs(w))[:, 0]
     if pm.corner_normals is not None:
         n_raw = _interp(pm.corner_normals[prim], w)
     else:
         n_raw = _interp_vertices(pm.vertex_normals, tri, w)
     uv = _interp(pm.corner_uvs[prim], w) if pm.corner_uvs is not None else None
     return Surface(faces=prim, weights=w, position=pos, normal=_normalize(n_raw), normal_raw=n_raw,
-                   face_normal=face_normal, uv=uv)
+                   face_normal=face_normal, uv=uv, position_scale=scale)
 
 
 def position_derivatives(pm: PreparedMesh, prim: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
