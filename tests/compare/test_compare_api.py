@@ -37,8 +37,10 @@ def test_compare_zero_amplitude_gives_zero_on_every_metric(brick_height):
     res = compare(grid_plane(8), brick_height, scale=0.0, **SMALL)
     for group, keys in ERROR_KEYS.items():
         for key in keys:
-            # uv shifts carry float32 interpolation noise of ~1e-5 texels
-            assert res.metrics[group][key] == pytest.approx(0.0, abs=1e-4), (group, key)
+            # uv shifts carry float32 interpolation noise of ~1e-5 texels; outline crossings are located to
+            # 1/1331 px on each path's own triangles, which Embree may split one step apart at an edge
+            tolerance = 2e-3 if key.startswith("contour_") else 1e-4
+            assert res.metrics[group][key] == pytest.approx(0.0, abs=tolerance), (group, key)
     assert res.metrics["image"]["ssim"] == 1.0
     assert res.metrics["image"]["psnr_db"] == math.inf
     assert res.metrics["cast_shadow"]["border_roughness"] == 1.0
@@ -46,7 +48,7 @@ def test_compare_zero_amplitude_gives_zero_on_every_metric(brick_height):
 
 
 def test_compare_nonzero_amplitude_gives_errors(brick_height):
-    res = compare(grid_plane(8), brick_height, scale=0.15, light_elevation=25.0, **SMALL)
+    res = compare(grid_plane(8), brick_height, scale=0.15, light_elevation=25.0, light_azimuth=120.0, **SMALL)
     m = res.metrics
     assert m["silhouette"]["pixels"] > 0 and m["image"]["rmse"] > 0 and m["self_shadow"]["pixels"] > 0
     assert 0 < m["image"]["ssim"] < 1

@@ -27,7 +27,7 @@ def _scene(mesh, camera):
 def _pair(sphere_mesh, camera):
     small = sphere_mesh(R, (0.0, 0.0, CENTRE_Z))
     big = sphere_mesh(R + A, (0.0, 0.0, CENTRE_Z))
-    # outlines located to 1/1024 px, as compare renders them
+    # outlines located to 1/1331 px, as compare renders them
     return render(_scene(small, camera), refine_outlines=True), render(_scene(big, camera), refine_outlines=True)
 
 

@@ -1,11 +1,13 @@
-"""compare_files(): report.html, metrics.json and PNGs; the report in headless Chromium."""
+"""compare_files(): report.html, metrics.json and PNGs; the report's verdict, panels, table and plots.
+
+The report in a real browser: test_report_browser.py.
+"""
 
 from __future__ import annotations
 
+import html
 import json
-import os
-import shutil
-import subprocess
+import re
 from pathlib import Path
 
 import numpy as np
@@ -17,8 +19,6 @@ from reliefkit import save_mesh
 from reliefkit.compare import METRICS_SCHEMA_VERSION, compare_files
 from reliefkit.errors import InputError
 from reliefkit.textures import load_texture, save_texture
-
-CHROMIUM = "/usr/bin/chromium"
 
 
 @pytest.fixture(scope="module")
@@ -101,24 +101,6 @@ def test_compare_files_bad_input_writes_nothing(tmp_path, inputs):
     with pytest.raises(InputError, match="does not exist"):
         compare_files(low, out, height=tmp_path / "missing.png")
     assert not out.exists()
-
-
-# CI installs chromium (.ci/run), so there a missing browser is a failure, not a skip
-@pytest.mark.skipif(not os.path.exists(CHROMIUM) and not os.environ.get("CI"),
-                    reason="Debian's chromium is not installed (apt-get install chromium)")
-def test_report_opens_in_headless_chromium(report, tmp_path):
-    out, _ = report
-    shot = tmp_path / "shot.png"
-    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-           "--disable-background-networking", "--disable-component-update", "--disable-sync",
-           f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={shot}", "--window-size=1200,2000",
-           (out / "report.html").resolve().as_uri()]
-    subprocess.run(cmd, check=True, timeout=120, capture_output=True)
-    img = load_texture(shot).data[..., :3]
-    # not blank: many distinct colours (the renders and heat maps), not one flat page
-    assert img.std() > 0.05
-    assert len(np.unique((img * 255).astype(np.uint8).reshape(-1, 3), axis=0)) > 200
-    shutil.rmtree(tmp_path / "profile", ignore_errors=True)
 
 
 def test_report_rows_list_each_light_when_there_are_several():
@@ -228,7 +210,10 @@ def test_report_header_shows_the_scene_size_and_no_unused_amplitude(tmp_path, in
     save_texture(np.zeros((8, 8, 3), np.float32) + np.array([0.5, 0.5, 1.0], np.float32), flat)
     compare_files(low, tmp_path / "nm", normal_map=flat, high=low, metrics=["image"], **TINY)
     text = (tmp_path / "nm" / "report.html").read_text()
-    assert "amplitude" not in text.split("Shown in full")[1].split("</p>")[0]
+    said = _verdict_text(text)
+    assert said.startswith("For the normal map against the given displaced mesh, seen at a view angle of")
+    assert "amplitude" not in said  # none was used, so none is claimed, nor a sweep over it suggested
+    assert "amplitude" not in text.split("<h2 id='errors'>")[1].split("</h2>")[0]
 
 
 @pytest.mark.parametrize("name", ["p00_bump.png", "sweep_height.png"])
@@ -260,3 +245,243 @@ def test_compare_files_reads_a_metrics_json_nested_too_deeply_as_not_its_own(tmp
     doc = compare_files(low, out, height=height, metrics=["image"], **TINY)
     assert (out / "p05_bump.png").read_bytes() == b"someone else's"
     assert json.loads((out / "metrics.json").read_text())["outputs"] == doc["outputs"]
+
+
+# -- the report's words, panels, table and plots ------------------------------------------
+
+
+def _verdict_text(page: str) -> str:
+    """The verdict paragraph of a report page, as plain text."""
+    m = re.search(r"<p class='verdict' id='verdict'>(.*?)</p>", page, re.S)
+    assert m, "the report has no verdict paragraph"
+    return html.unescape(re.sub(r"<[^>]+>", "", m.group(1)))
+
+
+def test_report_opens_with_the_verdict_in_units(report):
+    out, doc = report
+    page = (out / "report.html").read_text()
+    said = _verdict_text(page)
+    # before any heading, table or picture: it answers the question the report is read for
+    start = page.index("id='verdict'")
+    assert start < page.index("<h2") and start < page.index("<table") and start < page.index("<img")
+    # the largest amplitude, in mesh units and as a share of the plane's diagonal (2 x 2: 2.83)
+    assert said.startswith("At amplitude 0.1 mesh units (3.5% of the mesh's bounding-box diagonal of 2.8 mesh "
+                           "units; relief ")
+    assert "seen at a view angle of 60° (from the up axis)" in said
+    for unit in (" px", "%", " texels", "mesh units"):
+        assert unit in said
+    # the envelope's answer, one clause per swept view angle
+    assert "Bump mapping stays within your budget (" in said and "at view angle" in said
+    # no placeholder headings
+    assert "Shown in full" not in page and ">comparison<" not in page
+
+
+def test_report_has_a_panel_per_error_with_its_number_meaning_and_zoom(report):
+    from reliefkit.compare._verdict import ERRORS
+
+    out, doc = report
+    page = (out / "report.html").read_text()
+    panels = re.findall(r"<figure class='panel' id='error-(\w+)'>(.*?)</figure>", page, re.S)
+    assert [name for name, _ in panels] == [name for name, _ in ERRORS]
+    for name, body in panels:
+        # the zoom is there exactly when the mask has pixels (compare wrote its picture)
+        assert ("<img" in body) == (f"zoom_{name}.png" in doc["outputs"])
+        number = html.unescape(re.search(r"<div class='num'>(.*?)</div>", body).group(1))
+        assert re.search(r"px|%|texels", number), (name, number)
+        assert re.search(r"<figcaption>\w.+\.</figcaption>", body), name
+    assert "zoom_silhouette.png" in doc["outputs"]  # the relief of 0.1 moves the plane's outline
+
+
+def test_metric_table_is_grouped_by_error_with_a_unit_and_a_definition_per_row(report):
+    out, _ = report
+    table = (out / "report.html").read_text().split("<table id='metrics'>")[1].split("</table>")[0]
+    groups = [html.unescape(g).strip() for g in re.findall(r"<tr class='group'><th [^>]*>([^<]*)", table)]
+    assert groups == ["1 · Grazing-angle distortion", "2 · Silhouette", "3 · Cast shadow", "4 · Self-shadowing",
+                      "5 · Light-averted normals and the terminator", "Whole image",
+                      "Attribution of the error to the five masks"]
+    rows = re.findall(r"<tr><td class='k'>([^<]*)</td><td class='u'>([^<]*)</td><td class='d'>([^<]*)</td>", table)
+    assert len(rows) > 60
+    # every key of the metrics compare computes has its unit and definition
+    assert [key for key, unit, definition in rows if not unit or not definition] == []
+    units = dict((k, u) for k, u, _ in rows)
+    assert units["silhouette.contour_hausdorff_px"] == "px" and units["grazing.uv_shift_p95_texels"] == "texels"
+
+
+def _record(metrics: dict, *, amplitude: float | None = 0.05, sweep: dict | None = None) -> dict:
+    """A metrics.json record with ``metrics``, seen at 60 degrees and lit from 35 degrees."""
+    settings = {"amplitude": amplitude, "view_angle": 60.0, "light_elevation": 35.0, "light_azimuth": 120.0}
+    return {"params": {"settings": settings, "sweep": sweep or {}}, "metrics": metrics}
+
+
+_IMAGE = {"max_abs_error": 0.5, "flip_mean": 0.08}
+
+
+def test_verdict_says_below_resolution_instead_of_a_sub_pixel_distance():
+    from reliefkit.compare._verdict import verdict
+
+    sil = {"pixels": 40, "one_minus_iou": 0.01, "contour_mean_px": 0.21, "contour_hausdorff_px": 0.43,
+           "below_resolution": True}
+    doc = {"inputs": {}, "sweep": [], "envelope": None, "records": [_record({"silhouette": sil, "image": _IMAGE})],
+           "envelope_settings": {"metric": "image.flip_mean", "threshold": 0.05}}
+    said = verdict(doc, diagonal=2.0)
+    assert "the outline differs by less than a pixel (below resolution" in said
+    assert "0.43" not in said and "0.21" not in said
+    assert said.startswith("At amplitude 0.05 mesh units (2.5% of the mesh's bounding-box diagonal of 2 mesh units)")
+    assert ("Here bump mapping is over your budget (image.flip_mean at most 0.05: image.flip_mean = 0.08); sweep "
+            "the amplitude (--sweep amplitude=0:0.1:5)") in said
+
+
+_OLD_ENVELOPE = {"ratio": [0.0, 0.1, 0.2], "angle_name": "view_angle", "angles": [30.0, 60.0],
+                 "metric": "silhouette.contour_hausdorff_px", "threshold": 1.0,
+                 "values": [[0.0, 0.5, 2.0], [0.0, 1.5, 3.0]], "valid": [[True, True, False], [True, False, False]],
+                 "reduced_over": []}
+
+
+def _envelope_doc(envelope: dict) -> dict:
+    records = [_record({"image": _IMAGE}, amplitude=a, sweep={"amplitude": a, "view_angle": 60.0})
+               for a in (0.0, 0.02, 0.04)]
+    return {"inputs": {}, "sweep": [{"name": "amplitude", "values": [0.0, 0.02, 0.04]},
+                                    {"name": "view_angle", "values": [30.0, 60.0]}],
+            "envelope": envelope, "relief": {"peak_to_peak": 1.0, "wavelength": 0.2}, "records": records,
+            "envelope_settings": {"metric": envelope["metric"], "threshold": envelope["threshold"]}}
+
+
+def test_budget_sentence_reads_an_envelope_without_budget_words_or_limits():
+    from reliefkit.compare._verdict import budget_sentence
+
+    doc = _envelope_doc(_OLD_ENVELOPE)
+    said = budget_sentence(doc, doc["records"][-1])
+    # the threshold in the metric's unit, and each row's limit found from its valid cells
+    assert said == ("Bump mapping stays within your budget (silhouette.contour_hausdorff_px at most 1 px) up to "
+                    "amplitude 0.02 mesh units (relief 0.02 mesh units peak to peak), over from amplitude 0.04 mesh "
+                    "units on at view angle 30°; only without relief (amplitude 0; over from amplitude 0.02 mesh "
+                    "units on) at view angle 60°, at this light.")
+
+
+@pytest.mark.parametrize("budget", [{"label": "the outline off by at most 1 px", "unit": "px"},
+                                    "the outline off by at most 1 px"])
+def test_budget_sentence_reads_the_budget_words_and_limits_when_given(budget):
+    from reliefkit.compare._verdict import budget_sentence
+
+    env = dict(_OLD_ENVELOPE, budget=budget, amplitudes=[0.0, 0.02, 0.04], max_valid_amplitude=[0.04, None],
+               reduced_over=["light_azimuth"])
+    doc = _envelope_doc(env)
+    said = budget_sentence(doc, doc["records"][-1], diagonal=4.0)
+    assert said == ("Bump mapping stays within your budget (the outline off by at most 1 px) at every swept "
+                    "amplitude, up to at least amplitude 0.04 mesh units (1% of the mesh's bounding-box diagonal "
+                    "of 4 mesh units; relief 0.04 mesh units peak to peak) at view angle 30°; not even at the "
+                    "smallest swept amplitude (0 mesh units) at view angle 60°, in the worst case over light "
+                    "azimuth.")
+
+
+def test_budget_sentence_of_an_amplitude_sweep_without_an_angle():
+    from reliefkit.compare._verdict import budget_sentence
+
+    records = [_record({"image": {"max_abs_error": 0.5, "flip_mean": f}}, amplitude=a, sweep={"amplitude": a})
+               for a, f in ((0.0, 0.0), (0.02, 0.01), (0.04, 0.2))]
+    doc = {"inputs": {}, "sweep": [{"name": "amplitude", "values": [0.0, 0.02, 0.04]}], "envelope": None,
+           "records": records, "envelope_settings": {"metric": "image.flip_mean", "threshold": 0.05}}
+    assert budget_sentence(doc, records[-1]) == (
+        "Bump mapping stays within your budget (image.flip_mean at most 0.05) up to amplitude 0.02 mesh units, "
+        "over from amplitude 0.04 mesh units on at this view and light.")
+
+
+def test_below_noise_is_less_than_one_8_bit_display_level():
+    from reliefkit.compare._verdict import below_noise, verdict
+
+    assert below_noise(_record({"image": {"max_abs_error": 0.9 / 255}}))
+    assert not below_noise(_record({"image": {"max_abs_error": 1.1 / 255}}))
+    # without the image metric, only an attribution of exactly nothing is noise
+    assert below_noise(_record({"attribution": {"total_squared_error": 0.0}}))
+    assert not below_noise(_record({"attribution": {"total_squared_error": 1e-6}}))
+    doc = {"inputs": {}, "sweep": [], "envelope": None, "envelope_settings": {"metric": "image.rmse", "threshold": 0.1},
+           "records": [_record({"image": {"max_abs_error": 0.0, "rmse": 0.0}}, amplitude=0.0)]}
+    assert "bump mapping and displacement agree: no pixel differs by one 8-bit display level" in verdict(doc)
+
+
+def test_attribution_bars_leave_out_comparisons_below_noise(monkeypatch, report):
+    import matplotlib.axes
+
+    from reliefkit.compare._pictures import attribution_plot
+
+    out, doc = report
+    records = doc["records"]
+    quiet = [r for r in records if r["params"]["sweep"]["amplitude"] == 0]
+    assert quiet and attribution_plot(quiet) is None  # the plane at amplitude 0: both paths are the same image
+    bars = []
+    bar = matplotlib.axes.Axes.bar
+
+    def spy(self, x, *args, **kwargs):
+        bars.append(len(x))
+        return bar(self, x, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "bar", spy)
+    assert attribution_plot(records).startswith(b"\x89PNG")
+    assert set(bars) == {len(records) - len(quiet)}
+    page = (out / "report.html").read_text()
+    assert "No bar for amplitude=0, view_angle=30; amplitude=0, view_angle=60: below noise" in page
+
+
+def test_every_plot_axis_names_its_unit(monkeypatch, report):
+    from reliefkit.compare import _pictures
+    from reliefkit.compare._sweep import Envelope
+
+    _, doc = report
+    figures = []
+    png = _pictures._png
+    monkeypatch.setattr(_pictures, "_png", lambda fig: figures.append(fig) or png(fig))
+    records = doc["records"]
+    _pictures.sweep_plot(records, "amplitude")
+    _pictures.sweep_plot(records, "view_angle")
+    _pictures.angle_plot(records)
+    _pictures.attribution_plot(records)
+    env = {k: v for k, v in doc["envelope"].items() if k in Envelope.__dataclass_fields__ and k != "budget"}
+    _pictures.envelope_plot(Envelope(**{k: tuple(map(tuple, v)) if k in ("values", "valid") else
+                                        (tuple(v) if isinstance(v, list) else v) for k, v in env.items()}))
+    unit = re.compile(r"\(.+\)|%")
+    checked = 0
+    for fig in figures:
+        for ax in fig.axes:
+            if not ax.get_visible():
+                continue
+            labels = [ax.get_ylabel()] if ax.get_label() == "<colorbar>" else [ax.get_xlabel(), ax.get_ylabel()]
+            for label in labels:
+                if label == "sweep point":  # the attribution's categories: each tick names its swept values
+                    continue
+                assert unit.search(label), (ax.get_title(), label)
+                checked += 1
+    assert checked >= 2 * (2 * len(_pictures.SWEEP_PLOT_KEYS) + 2 + 1) + 2 + 1
+
+
+def test_densest_window_frames_the_densest_part_of_a_mask():
+    from reliefkit.compare._pictures import densest_window
+
+    w = np.zeros((100, 120))
+    w[70:80, 10:20] = 1.0  # the dense part
+    w[::9, ::13] = 1.0  # scattered pixels elsewhere
+    r, c = densest_window(w, 25)
+    assert r <= 70 and r + 25 >= 80 and c <= 10 and c + 25 >= 20
+    # a mask filling the image is framed in its middle
+    assert densest_window(np.ones((41, 41)), 10) == (15, 15)
+
+
+def test_error_zooms_crop_around_each_non_empty_mask():
+    import imagecodecs
+    from types import SimpleNamespace
+
+    from reliefkit.compare._pictures import MASK_COLOURS, error_zooms
+
+    shape = (64, 96)
+    empty = np.zeros(shape, bool)
+    sil = empty.copy()
+    sil[40:48, 70:78] = True
+    grey = np.full((*shape, 3), 0.5, np.float32)
+    ctx = SimpleNamespace(shape=shape, enc_b=grey, enc_d=grey, sq_error=np.zeros(shape), grazing_mask=empty,
+                          silhouette_mask=sil, cast_shadow_mask=empty, self_shadow_mask=empty, averted_mask=empty)
+    zooms = error_zooms(ctx)
+    assert set(zooms) == {"silhouette"}  # no picture for an empty mask
+    img = imagecodecs.png_decode(zooms["silhouette"])
+    # a 16 px window (a quarter of 64), enlarged 8 times: bump | gap | displacement with the mask in red
+    assert img.shape == (128, (16 + 1 + 16) * 8, 3)
+    red = np.all(img == np.round(np.asarray(MASK_COLOURS["silhouette"]) * 0.8 * 255 + 0.5 * 0.2 * 255), axis=-1)
+    assert red[:, 17 * 8:].sum() == 8 * 8 * 64 and not red[:, :17 * 8].any()

@@ -72,12 +72,12 @@ def test_terminator_metric_smooth_sphere_equal_jumps_and_lambert_slope(bumpy_sph
     # plane through the eye, seen as the disc's vertical diameter; one pixel across it at the sphere's front
     # (depth d - r) is (d - r) / f mesh units, and N.L = x / r there, so the luminance rises by
     # albedo (d - r) / (f r) per pixel; the crossing lies anywhere between a pair's two centres, so the lit
-    # one is on average half a pixel past it: a mean jump of half that slope (5%: the band's other rows
-    # and LOW's 7.5-degree facets)
+    # one is on average half a pixel past it: a mean jump of half that slope (10%: where the line falls
+    # between the centres of ~100 pairs, the band's other rows and LOW's 7.5-degree facets)
     cam = res.params["camera"]
     d = float(np.linalg.norm(cam["eye"]))
     f = cam["height"] / 2 / math.tan(math.radians(cam["fov"] / 2))
-    assert m["step_disp"] == pytest.approx(0.5 * ALBEDO * (d - 1.0) / f, rel=0.05)
+    assert m["step_disp"] == pytest.approx(0.5 * ALBEDO * (d - 1.0) / f, rel=0.10)
 
 
 def test_terminator_metric_bumped_sphere_hard_terminator_and_fix_softens_it(bumpy_sphere):

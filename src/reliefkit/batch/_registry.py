@@ -506,24 +506,25 @@ _REGISTRY.add_lazy(
     precheck=_check_render_options,
     companions="_render_companions",
 )
+
+
 def _check_compare_options(options: Mapping[str, Any]) -> None:
     """What ``compare_files`` refuses beyond `CompareSettings`, checked with compare's own functions.
 
     The sweep axes (`parse_sweep`) and their render count (`check_sweep_size`), the metric names (`get_metric`), the
-    envelope's ``group.key`` (`check_envelope_metric`) and the maps each path
-    needs (`check_sources`, spelled as job-file keys) are compare's own checks.
+    envelope's budget (`resolve_budget`) and the maps each path needs
+    (`check_sources`, spelled as job-file keys) are compare's own checks.
     """
-    from ..compare import check_sweep_size, get_metric, parse_sweep
+    from ..compare import check_sweep_size, get_metric, parse_sweep, resolve_budget
     from ..compare._compare import check_sources
-    from ..compare._registry import check_envelope_metric
 
     axes = [parse_sweep(axis) for axis in options.get("sweep", ()) if isinstance(axis, str)]
     check_sweep_size(axes, terminator_fix=bool(options.get("terminator_fix", False)))
     metrics = options.get("metrics")
     for name in metrics or ():
         get_metric(name)
-    check_envelope_metric(options.get("envelope_metric", "image.flip_mean"), metrics,
-                          threshold=options.get("envelope_threshold", 0.05))
+    resolve_budget(options.get("budget"), options.get("envelope_metric"), options.get("envelope_threshold"),
+                   metrics=metrics)
     check_sources(options.get("height"), options.get("normal_map"), options.get("high"),
                   spelling={"height": "height = MAP", "normal_map": "normal_map = MAP", "high": "high = MESH"})
 

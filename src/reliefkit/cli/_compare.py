@@ -49,8 +49,10 @@ def compare_command(
     disp_normals: Annotated[str, typer.Option("--disp-normals", help="Displacement path shading: relief (over LOW's smooth normals) or geometric.")] = "relief",
     level: Annotated[Optional[int], typer.Option("--level", help="Uniform subdivision level (default: adaptive).")] = None,
     max_edge: Annotated[Optional[str], typer.Option("--max-edge", help="Adaptive edge bound: 'auto' (one texel), a length or N%.")] = "auto",
-    envelope_metric: Annotated[str, typer.Option("--envelope-metric", help="Error of the validity envelope, group.key (e.g. image.flip_mean); worst case over sweep axes beyond amplitude and one angle.")] = "image.flip_mean",
-    envelope_threshold: Annotated[float, typer.Option("--envelope-threshold", help="Largest acceptable envelope error.")] = 0.05,
+    budget: Annotated[Optional[str], typer.Option("--budget", help="Error budget of the validity envelope: outline=1px (the outline's largest offset), shadow=5% (of the true shadow's area), self-shadow=2% (of lit pixels) or flip=0.05 (mean FLIP on the object and its shadow) [default: flip=0.05].")] = None,
+    envelope_metric: Annotated[Optional[str], typer.Option("--envelope-metric", help="Instead of --budget: any error group.key of docs/metrics.md (e.g. image.rmse_object); worst case over sweep axes beyond amplitude and one angle.")] = None,
+    envelope_threshold: Annotated[Optional[float], typer.Option("--envelope-threshold", help="With --envelope-metric: the largest acceptable error [default: 0.05].")] = None,
+    bump_shadows: Annotated[str, typer.Option("--bump-shadows", help="What the bump path's shadow rays meet: coarse (LOW), none (no shadows on the object, as a rasteriser) or displaced (the displaced mesh as an unseen shadow proxy); the leak under each is reported too.")] = "coarse",
 ) -> None:
     """Quantify what bump mapping gets wrong against true displacement, with an HTML report."""
     # the stage is imported here, not with the module, so that `relief compare --help` stays fast
@@ -65,7 +67,8 @@ def compare_command(
     options: dict = dict(midlevel=midlevel, supersample=supersample, terminator_fix=terminator_fix,
                          grazing_angle=grazing_angle, scheme=scheme, disp_normals=disp_normals,
                          normal_map_y=normal_map_y or normal_map_convention(normal_map), level=level, max_edge=None if level is not None else max_edge,
-                         key_light=key_light, angle_bins=angle_bins, terminator_band=terminator_band)
+                         key_light=key_light, angle_bins=angle_bins, terminator_band=terminator_band,
+                         bump_shadows=bump_shadows)
     # only the options given: a scene template decides these otherwise, and one given with --scene is refused
     options.update({k: v for k, v in dict(width=width, height_px=height_px, fov=fov, light_intensity=light_intensity,
                                           ambient=ambient, ground=ground, specular=specular).items()
@@ -85,7 +88,7 @@ def compare_command(
             options["max_edge"] = max_edge  # "N%", resolved by displace
     with progress_bar("compare") as cb:
         doc = compare_files(low, out, height=height, normal_map=normal_map, high=disp_from, scale=scale,
-                            scene=scene, sweep=tuple(sweep or ()), envelope_metric=envelope_metric,
+                            scene=scene, sweep=tuple(sweep or ()), budget=budget, envelope_metric=envelope_metric,
                             envelope_threshold=envelope_threshold, progress=cb, **options)
     last = doc["records"][-1]["metrics"]
     console.print(

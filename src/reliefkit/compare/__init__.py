@@ -31,6 +31,9 @@ from ._sweep import (
     parse_sweep,
     sweep_points,
     validity_envelope,
+    Budget,
+    parse_budget,
+    resolve_budget,
 )
 
 __all__ = [
@@ -59,6 +62,9 @@ __all__ = [
     "check_sweep_size",
     "Envelope",
     "validity_envelope",
+    "Budget",
+    "parse_budget",
+    "resolve_budget",
     "height_wavelength",
     "texel_length",
     "terminator_factor",

@@ -200,6 +200,7 @@ class _SurfaceSource:
             raise InputError("the LOW mesh has no UV coordinates, which the bump path's height or normal map "
                              "needs: unwrap it first (`relief unwrap LOW -o LOW_uv.obj`) and compare LOW_uv.obj")
         self._displaced = None
+        self._last: tuple[float, Surfaces] | None = None
         self.settings = settings
 
     @property
@@ -217,6 +218,15 @@ class _SurfaceSource:
         return (tex.height, tex.width)
 
     def surfaces(self, amplitude: float) -> Surfaces:
+        """The two paths' meshes at ``amplitude``; the same objects again for the same amplitude (so that a
+        render's :class:`~reliefkit.render.GeometryCache` recognises them)."""
+        if self._last is not None and self._last[0] == amplitude:
+            return self._last[1]
+        surfaces = self._surfaces(amplitude)
+        self._last = (amplitude, surfaces)
+        return surfaces
+
+    def _surfaces(self, amplitude: float) -> Surfaces:
         if self.high is not None:
             disp = self.high
         else:
@@ -238,8 +248,16 @@ class _SurfaceSource:
         return Surfaces(low=self.low, disp=disp, height=self.height, normal_map=self.normal_map)
 
 
-def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *, scene, metrics) -> ComparisonResult:
-    from ..render import render
+def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *, scene, metrics,
+               cache=None) -> ComparisonResult:
+    from ..render import GeometryCache
+    from ..render import render as render_scene
+
+    # the points of a sweep that share an amplitude share their meshes: their ray-casting index is built once
+    cache = GeometryCache() if cache is None else cache
+
+    def render(scene_, **kw):
+        return render_scene(scene_, cache=cache, **kw)
 
     s = settings.with_point(point)
     t0 = time.perf_counter()
@@ -290,6 +308,7 @@ def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *
                                                           "size": bump_scene.ground.size,
                                                           "normal": list(bump_scene.ground.normal)},
         "bump_path": {"shading": bump_scene.objects[0].material.shading, "faces": surfaces.low.n_faces},
+        "bbox_diagonal": float(surfaces.low.diagonal()),  # mesh units: amplitudes as a share of the object's size
         "disp_path": {"shading": "geometric", "faces": surfaces.disp.n_faces,
                       "source": "given mesh" if source.high is not None else "displaced LOW"},
         "texture_shape": list(source.texture_shape()),
@@ -383,9 +402,12 @@ def compare_sweep(
         raise InputError(f"key_light {settings.key_light} is out of range: without a scene template the only "
                          "light is the key light, index 0; give --scene with several [[lights]] or leave it out")
     out = []
+    from ..render import GeometryCache
+
+    cache = GeometryCache()
     for i, point in enumerate(points):
         report(progress, i, len(points), point_label(point))
-        out.append(_run_point(source, settings, point, scene=scene, metrics=metrics))
+        out.append(_run_point(source, settings, point, scene=scene, metrics=metrics, cache=cache))
     report(progress, len(points), len(points), "done")
     return out
 

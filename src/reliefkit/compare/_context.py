@@ -156,6 +156,12 @@ class MetricContext:
         return (np.asarray(self.bump.object_id) == -2) & (np.asarray(self.disp.object_id) == -2)
 
     @cached_property
+    def object_region(self) -> np.ndarray:
+        """Pixels of the object in either render and of its cast shadow in either: where bump mapping's
+        errors are, whatever the size of the ground around them."""
+        return self.obj_b | self.obj_d | self.shadow_ground_b | self.shadow_ground_d
+
+    @cached_property
     def region(self) -> np.ndarray:
         """Pixels the image metrics average over: covered in either render."""
         return np.asarray(self.bump.coverage, bool) | np.asarray(self.disp.coverage, bool) | self.obj_b | self.obj_d

@@ -161,8 +161,15 @@ def perimeter(mask: np.ndarray) -> float:
     return contour_length(mask_contours(mask))
 
 
-def curve_distance(ca: list[np.ndarray], cb: list[np.ndarray]) -> tuple[float, float]:
+def curve_distance(ca: list[np.ndarray], cb: list[np.ndarray], *, off_px: float | None = None):
     """Symmetric mean and Hausdorff distance between two sets of contours (:func:`mask_contours`), pixels.
+
+    Parameters
+    ----------
+    ca, cb : list of ndarray
+    off_px : float, optional
+        Also return the share of both contours' length lying farther than
+        this from the other contour.
 
     Returns
     -------
@@ -171,15 +178,23 @@ def curve_distance(ca: list[np.ndarray], cb: list[np.ndarray]) -> tuple[float, f
         A's contours to the nearest of B's, and back); ``hausdorff`` = the
         largest of all those distances. Both 0 when both sets are empty, NaN
         when exactly one is.
+    off : float
+        With ``off_px``: the fraction (0 to 1) of the points of both contours
+        (taken every 0.1 px) farther than ``off_px`` from the other (1 when
+        exactly one set is empty).
     """
     pa, pb = contour_points(ca), contour_points(cb)
     if len(pa) == 0 and len(pb) == 0:
-        return 0.0, 0.0
-    if len(pa) == 0 or len(pb) == 0:
-        return float("nan"), float("nan")
-    dab, _ = cKDTree(pb).query(pa)
-    dba, _ = cKDTree(pa).query(pb)
-    return float(0.5 * (dab.mean() + dba.mean())), float(max(dab.max(), dba.max()))
+        found = (0.0, 0.0, 0.0)
+    elif len(pa) == 0 or len(pb) == 0:
+        found = (float("nan"), float("nan"), 1.0)
+    else:
+        dab, _ = cKDTree(pb).query(pa)
+        dba, _ = cKDTree(pa).query(pb)
+        off = 0.0 if off_px is None else float(np.count_nonzero(dab > off_px) + np.count_nonzero(dba > off_px)) \
+            / (len(dab) + len(dba))
+        found = (float(0.5 * (dab.mean() + dba.mean())), float(max(dab.max(), dba.max())), off)
+    return found if off_px is not None else found[:2]
 
 
 def contour_distance(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:

@@ -34,14 +34,16 @@ def mask_overlap(b: np.ndarray, d: np.ndarray, *, contours: tuple[list, list] | 
     dict
         ``pixels`` (|B xor D|), ``one_minus_iou`` (|B xor D| / |B or D|, 0 when
         both are empty), ``area_bump_px``, ``area_disp_px``, ``contour_mean_px``,
-        ``contour_hausdorff_px`` (see :func:`contour_distance`).
+        ``contour_hausdorff_px`` (see :func:`contour_distance`), ``contour_off_percent`` (the share of
+        both outlines' length more than 1 px from the other, %) and ``below_resolution``
+        (``contour_hausdorff_px`` under 1 px).
     """
     b = np.asarray(b, bool)
     d = np.asarray(d, bool)
     sym = int(np.count_nonzero(b ^ d))
     union = int(np.count_nonzero(b | d))
     cb, cd = contours if contours is not None else (mask_contours(b), mask_contours(d))
-    mean, haus = curve_distance(cb, cd)
+    mean, haus, off = curve_distance(cb, cd, off_px=1.0)
     return {
         "pixels": sym,
         "one_minus_iou": _ratio(sym, union),
@@ -49,12 +51,15 @@ def mask_overlap(b: np.ndarray, d: np.ndarray, *, contours: tuple[list, list] | 
         "area_disp_px": int(np.count_nonzero(d)),
         "contour_mean_px": mean,
         "contour_hausdorff_px": haus,
+        "contour_off_percent": 100.0 * off,
+        # the outlines differ by less than a pixel everywhere: a number would claim more than the render shows
+        "below_resolution": bool(haus < 1.0) if np.isfinite(haus) else False,
     }
 
 
 @register_metric("silhouette", keys=(
-    "pixels", "one_minus_iou", "contour_mean_px", "contour_hausdorff_px", "share", "area_bump_px",
-    "area_disp_px",
+    "pixels", "one_minus_iou", "contour_mean_px", "contour_hausdorff_px", "contour_off_percent", "share",
+    "area_bump_px", "area_disp_px",
 ))
 def silhouette_metric(ctx: MetricContext) -> dict:
     """Coverage masks of the object in B and D: symmetric difference, 1 - IoU, contour distances.
@@ -67,7 +72,7 @@ def silhouette_metric(ctx: MetricContext) -> dict:
 
 
 @register_metric("cast_shadow", keys=(
-    "pixels", "one_minus_iou", "contour_mean_px", "contour_hausdorff_px", "border_roughness",
+    "pixels", "one_minus_iou", "area_error_percent", "contour_mean_px", "contour_off_percent", "contour_hausdorff_px", "border_roughness",
     "roughness_excess", "roughness_bump", "roughness_disp", "area_bump_px", "area_disp_px", "perimeter_bump_px",
     "perimeter_disp_px",
 ))
@@ -97,5 +102,7 @@ def cast_shadow_metric(ctx: MetricContext) -> dict:
         roughness_disp=rd,
         border_roughness=rough,
         roughness_excess=rough - 1.0,
+        # the shadow's error as a share of the true shadow's area (100 when only B has a shadow)
+        area_error_percent=100.0 * _ratio(out["pixels"], out["area_disp_px"], empty=0.0 if not out["pixels"] else 1.0),
     )
     return out

@@ -24,8 +24,8 @@ _MAX_PARALLAX_ANGLE = 80.0
 
 
 @register_metric("image", keys=(
-    "rmse", "psnr_db", "ssim", "dssim", "flip_mean", "flip_mean_image", "max_abs_error",
-    "region_pixels",
+    "rmse", "psnr_db", "ssim", "dssim", "flip_mean", "flip_mean_image", "flip_object", "rmse_object",
+    "max_abs_error", "region_pixels", "object_pixels",
 ))
 def image_metric(ctx: MetricContext) -> dict:
     """RMSE, PSNR, SSIM and mean FLIP of B against D over the covered region.
@@ -34,8 +34,12 @@ def image_metric(ctx: MetricContext) -> dict:
     images (None in metrics.json). ``ssim`` is the mean of scikit-image's SSIM map over
     the region (None for images under 7 px). ``flip_mean`` averages the FLIP
     map over the region, ``flip_mean_image`` is FLIP's mean over the whole image.
+    ``flip_object`` and ``rmse_object`` are measured on the object and its cast
+    shadow only (``object_pixels``; :attr:`MetricContext.object_region`), so a
+    small object on a large ground plane is judged by its own pixels.
     """
     region = ctx.region
+    obj = ctx.object_region
     sq = ctx.sq_error[region]
     mse = float(sq.mean()) if sq.size else 0.0
     rmse = math.sqrt(mse)
@@ -55,6 +59,9 @@ def image_metric(ctx: MetricContext) -> dict:
         "dssim": None if ssim is None else (1.0 - ssim) / 2.0,
         "flip_mean": float(fmap[region].mean()) if region.any() else 0.0,
         "flip_mean_image": fmean,
+        "flip_object": float(fmap[obj].mean()) if obj.any() else 0.0,
+        "rmse_object": float(np.sqrt(ctx.sq_error[obj].mean())) if obj.any() else 0.0,
+        "object_pixels": int(np.count_nonzero(obj)),
         "max_abs_error": float(np.abs(ctx.enc_b - ctx.enc_d).max()),
         "region_pixels": int(np.count_nonzero(region)),
     }

@@ -25,6 +25,9 @@ import numpy as np
 from ..errors import InputError, check_choice
 from ..mesh import Mesh
 
+#: Degrees between the camera's azimuth and the default key light's (CompareSettings.light_azimuth).
+KEY_LIGHT_OFFSET = 45.0
+
 # what the bump path's shadow rays meet (CompareSettings.bump_shadows)
 BUMP_SHADOWS = ("coarse", "none", "displaced")
 
@@ -61,7 +64,10 @@ class CompareSettings:
     margin : float
         Framing margin (>= 1) around the displaced mesh's bounding sphere.
     light_azimuth, light_elevation : float
-        Direction towards the key light (a directional light), degrees.
+        Direction towards the key light (a directional light), degrees. The
+        azimuth defaults to the camera's plus ``KEY_LIGHT_OFFSET`` (45 degrees):
+        the light falls on the side the camera sees, from far enough aside that
+        the relief shades.
     light_intensity : float
     ambient : float
         Ambient term, a fraction of the albedo.
@@ -120,13 +126,13 @@ class CompareSettings:
 
     amplitude: float = 0.02
     midlevel: float = 0.5
-    width: int = 192
-    height_px: int = 192
+    width: int = 512
+    height_px: int = 512
     fov: float = 35.0
     camera_azimuth: float = 30.0
     camera_elevation: float = 25.0
     margin: float = 1.1
-    light_azimuth: float = 120.0
+    light_azimuth: float | None = None
     light_elevation: float = 35.0
     light_intensity: float = 1.0
     ambient: float = 0.05
@@ -149,6 +155,8 @@ class CompareSettings:
     max_edge: float | str | None = "auto"
 
     def __post_init__(self) -> None:
+        if self.light_azimuth is None and isinstance(self.camera_azimuth, (int, float)):
+            object.__setattr__(self, "light_azimuth", float(self.camera_azimuth) + KEY_LIGHT_OFFSET)
         for name in ("amplitude", "midlevel", "fov", "camera_azimuth", "camera_elevation", "light_azimuth",
                      "light_elevation", "light_intensity", "ambient", "grazing_angle", "margin"):
             value = getattr(self, name)
@@ -342,6 +350,19 @@ def _bounds(*meshes: Mesh) -> np.ndarray:
     return np.stack([b[:, 0].min(axis=0), b[:, 1].max(axis=0)])
 
 
+# vertices the framing fits (a subsample of a large mesh: the margin covers what it misses)
+_FRAMING_POINTS = 200_000
+
+
+def _framing_points(surfaces: Surfaces) -> np.ndarray:
+    """LOW's and the displaced mesh's vertices, which the camera frames tightly."""
+    parts = []
+    for mesh in (surfaces.low, surfaces.disp):
+        v = mesh.vertices
+        parts.append(v[:: max(1, len(v) // _FRAMING_POINTS)])
+    return np.concatenate(parts)
+
+
 def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, keep_camera: bool = True,
                  keep_lights: bool = True, terminator_fix: bool = False, bump_shadows: str | None = None):
     """The bump-path and displacement-path scenes.
@@ -380,7 +401,8 @@ def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, k
         width = scene.camera.width if scene is not None else settings.width
         height = scene.camera.height if scene is not None else settings.height_px
         camera = frame_object(bounds, azimuth=settings.camera_azimuth, elevation=settings.camera_elevation,
-                              fov=fov, width=width, height=height, margin=settings.margin, up=tuple(up))
+                              fov=fov, width=width, height=height, margin=settings.margin, up=tuple(up),
+                              points=_framing_points(surfaces))
     if scene is not None and scene.lights:
         lights = list(scene.lights)
         if not keep_lights:

@@ -30,6 +30,11 @@ __all__ = [
     "Envelope",
     "validity_envelope",
     "metric_value",
+    "Budget",
+    "BUDGETS",
+    "parse_budget",
+    "resolve_budget",
+    "DEFAULT_BUDGET",
 ]
 
 #: Parameters a sweep may vary, with their meaning and unit.
@@ -47,6 +52,120 @@ ENVELOPE_ANGLES = ("view_angle", "light_elevation", "light_azimuth", "camera_azi
 #: Most renders one comparison may make over all its sweep points and paths (a second or more each at
 #: the default size: 10,000 is hours of work); a larger sweep is refused before the first render.
 MAX_RENDERS = 10_000
+
+#: Error budgets in the terms a user thinks in: name -> (metric, unit, factor from the unit to the metric's
+#: value, description). ``--budget outline=1px`` bounds the outline's largest offset to 1 pixel.
+BUDGETS = {
+    "outline": ("silhouette.contour_hausdorff_px", "px", 1.0, "the outline off by at most {value:g} px"),
+    "shadow": ("cast_shadow.area_error_percent", "%", 1.0, "the cast shadow's area off by at most {value:g}%"),
+    "self-shadow": ("self_shadow.rate", "%", 0.01, "at most {value:g}% of lit pixels missing their self-shadow"),
+    "flip": ("image.flip_object", "", 1.0, "mean FLIP on the object and its shadow at most {value:g}"),
+}
+
+#: The budget of an envelope when none is given.
+DEFAULT_BUDGET = "flip=0.05"
+
+
+@dataclass(frozen=True, kw_only=True)
+class Budget:
+    """An error budget: the envelope keeps the points where ``metric`` <= ``threshold``.
+
+    Attributes
+    ----------
+    name : str
+        A key of :data:`BUDGETS`, or ``"metric"`` for a ``group.key`` given as such.
+    metric : str
+        ``group.key`` of docs/metrics.md.
+    threshold : float
+        In the metric's own units (a % budget on a rate is divided by 100).
+    value : float
+        As the user gave it, in ``unit``.
+    unit : str
+        ``px``, ``%`` or empty.
+    label : str
+        The budget in words ("the outline off by at most 1 px").
+    """
+
+    name: str
+    metric: str
+    threshold: float
+    value: float
+    unit: str
+    label: str
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "metric": self.metric, "threshold": self.threshold, "value": self.value,
+                "unit": self.unit, "label": self.label}
+
+
+def parse_budget(text: str) -> Budget:
+    """``NAME=VALUE[UNIT]`` (``outline=1px``, ``shadow=5%``, ``self-shadow=2%``, ``flip=0.05``) as a :class:`Budget`.
+
+    Raises
+    ------
+    InputError
+        An unknown name, a unit that is not the budget's, or a value that is
+        not a finite number >= 0.
+    """
+    name, sep, raw = str(text).partition("=")
+    name = name.strip().lower()
+    if not sep or name not in BUDGETS:
+        raise InputError(f"budget {text!r}: use NAME=VALUE with NAME one of {', '.join(BUDGETS)} "
+                         "(e.g. outline=1px, shadow=5%, self-shadow=2%, flip=0.05)")
+    metric, unit, factor, words = BUDGETS[name]
+    number = raw.strip()
+    if unit and number.lower().endswith(unit):
+        number = number[: -len(unit)].strip()
+    try:
+        value = float(number)
+    except ValueError:
+        raise InputError(f"budget {text!r}: {name} takes a number{' in ' + unit if unit else ''}, "
+                         f"e.g. {name}=1{unit}") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise InputError(f"budget {text!r}: the value must be a finite number >= 0")
+    return Budget(name=name, metric=metric, threshold=value * factor, value=value, unit=unit,
+                  label=words.format(value=value))
+
+
+def resolve_budget(budget: "str | Budget | None" = None, metric: str | None = None,
+                   threshold: float | None = None, *, metrics=None) -> Budget:
+    """The envelope's budget from what the caller gave: a budget, or a metric and threshold, or neither.
+
+    Parameters
+    ----------
+    budget : str or Budget, optional
+        ``NAME=VALUE`` (:func:`parse_budget`).
+    metric, threshold : optional
+        The general form: any error ``group.key`` of docs/metrics.md and its
+        bound (default 0.05), checked by :func:`check_envelope_metric`.
+    metrics : list of str, optional
+        The metrics being computed (a metric key must be among them).
+
+    Returns
+    -------
+    Budget
+        :data:`DEFAULT_BUDGET` when nothing is given.
+
+    Raises
+    ------
+    InputError
+        Both a budget and a metric or threshold, or what the parsers refuse.
+    """
+    from ._registry import check_envelope_metric
+
+    if budget is not None and (metric is not None or threshold is not None):
+        raise InputError("give the envelope's budget once: either a budget (NAME=VALUE, e.g. outline=1px) or "
+                         "an envelope metric and threshold")
+    if metric is None and threshold is None:
+        chosen = budget if isinstance(budget, Budget) else parse_budget(budget or DEFAULT_BUDGET)
+        check_envelope_metric(chosen.metric, metrics, threshold=chosen.threshold)
+        return chosen
+    metric = metric or parse_budget(DEFAULT_BUDGET).metric
+    bound = 0.05 if threshold is None else threshold
+    check_envelope_metric(metric, metrics, threshold=bound)
+    return Budget(name="metric", metric=metric, threshold=float(bound), value=float(bound), unit="",
+                  label=f"{metric} at most {float(bound):g}")
+
 
 _HOW_TO_REDUCE = "use fewer points per axis (COUNT in NAME=START:STOP:COUNT, or fewer values) or fewer axes"
 
@@ -251,6 +370,13 @@ class Envelope:
         ``values <= threshold``: valid at every point of the other axes.
     reduced_over : tuple of str
         The other swept axes that ``values`` is the worst case over (empty for two axes).
+    amplitudes : tuple of float
+        The swept amplitudes (columns), mesh units per unit of height.
+    max_valid_amplitude : tuple of float or None
+        Per angle row: the largest amplitude up to which every cell of the row
+        is valid (None when the smallest already is not).
+    budget : Budget or None
+        The budget in words, when it was given as one.
     """
 
     ratio: tuple[float, ...]
@@ -261,12 +387,17 @@ class Envelope:
     values: tuple[tuple[float | None, ...], ...]
     valid: tuple[tuple[bool, ...], ...]
     reduced_over: tuple[str, ...] = ()
+    amplitudes: tuple[float, ...] = ()
+    max_valid_amplitude: tuple[float | None, ...] = ()
+    budget: Budget | None = None
 
     def to_dict(self) -> dict:
         return {"ratio": list(self.ratio), "angle_name": self.angle_name, "angles": list(self.angles),
                 "metric": self.metric, "threshold": self.threshold,
                 "values": [list(r) for r in self.values], "valid": [list(r) for r in self.valid],
-                "reduced_over": list(self.reduced_over)}
+                "reduced_over": list(self.reduced_over), "amplitudes": list(self.amplitudes),
+                "max_valid_amplitude": list(self.max_valid_amplitude),
+                "budget": None if self.budget is None else self.budget.to_dict()}
 
 
 def metric_value(record: dict, metric: str) -> float | None:
@@ -281,8 +412,9 @@ def validity_envelope(
     *,
     peak_to_peak: float,
     wavelength: float,
-    metric: str = "image.flip_mean",
+    metric: str = "image.flip_object",
     threshold: float = 0.05,
+    budget: Budget | None = None,
 ) -> Envelope | None:
     """Build the envelope from sweep records over ``amplitude`` and one angle axis.
 
@@ -299,6 +431,8 @@ def validity_envelope(
         ``"group.key"`` of the error, e.g. ``"image.flip_mean"`` or ``"silhouette.pixels"``.
     threshold : float
         Largest acceptable value of ``metric``.
+    budget : Budget, optional
+        Replaces ``metric`` and ``threshold`` (:func:`parse_budget`).
 
     Returns
     -------
@@ -307,6 +441,8 @@ def validity_envelope(
         angle axis of :data:`ENVELOPE_ANGLES` that is swept gives the rows; any
         other swept axis is reduced to its worst case (see :class:`Envelope`).
     """
+    if budget is not None:
+        metric, threshold = budget.metric, budget.threshold
     if not records:
         return None
     swept = records[0]["params"].get("sweep", {})
@@ -327,5 +463,12 @@ def validity_envelope(
     valid = tuple(tuple(v is not None and v <= threshold for v in row) for row in values)
     ratio = tuple(m * peak_to_peak / wavelength if math.isfinite(wavelength) and wavelength > 0 else 0.0
                   for m in amps)
+    limits = []
+    for row in valid:
+        ok = 0
+        while ok < len(row) and row[ok]:
+            ok += 1
+        limits.append(float(amps[ok - 1]) if ok else None)
     return Envelope(ratio=ratio, angle_name=angle_name, angles=tuple(angles), metric=metric,
-                    threshold=float(threshold), values=values, valid=valid, reduced_over=others)
+                    threshold=float(threshold), values=values, valid=valid, reduced_over=others,
+                    amplitudes=tuple(float(a) for a in amps), max_valid_amplitude=tuple(limits), budget=budget)

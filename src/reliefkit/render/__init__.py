@@ -17,10 +17,11 @@ from ._lights import DirectionalLight, PointLight
 from ._material import BLEND_MODES, SHADING_MODES, TEXTURE_FILTERS, Layer, Material
 from ._options import SCENE_SUFFIXES, UP_AXES, check_render_options
 from ._output import save_aovs, save_image
-from ._render import BACKGROUND_ID, GROUND_ID, RenderResult, render
+from ._render import BACKGROUND_ID, GROUND_ID, GeometryCache, RenderResult, render
 from ._scene import GroundPlane, Scene, SceneObject, load_scene, save_scene
 
 __all__ = [
+    "GeometryCache",
     "sidecar_path",
     "Camera",
     "frame_object",

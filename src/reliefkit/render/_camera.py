@@ -223,6 +223,7 @@ def frame_object(
     height: int = 512,
     margin: float = 1.1,
     up=(0.0, 0.0, 1.0),
+    points=None,
 ) -> Camera:
     """A camera that sees the whole object from a direction.
 
@@ -230,6 +231,11 @@ def frame_object(
     ----------
     mesh_or_bounds : Mesh or array_like of shape (2, 3)
         The object (or its axis-aligned bounds, min and max corner).
+    points : array_like of shape (n, 3), optional
+        Points the image must contain (e.g. the object's vertices): the camera
+        then moves in until the nearest one to a border leaves ``margin`` of
+        room, instead of fitting the bounding sphere, so an elongated object
+        fills the frame. Aimed at the bounds' centre either way.
     azimuth, elevation : float
         Direction from the object's centre towards the eye, degrees about ``up``
         (see the module notes).
@@ -266,5 +272,25 @@ def frame_object(
     cam_up = np.asarray(_unit(up, "up"))
     if abs(d.dot(cam_up)) > 0.999:  # looking straight down or up: roll by the reference axis
         cam_up = _basis(up)[1]
+    if points is not None:
+        dist = _fitting_distance(np.asarray(points, float) - centre, d, cam_up, half_h, half_v, margin, radius)
     return Camera(eye=tuple(centre + dist * d), target=tuple(centre), up=tuple(cam_up), fov=fov,
                   width=width, height=height)
+
+
+def _fitting_distance(offsets: np.ndarray, toward_eye: np.ndarray, up: np.ndarray, half_h: float, half_v: float,
+                      margin: float, radius: float) -> float:
+    """The eye's distance from the centre at which every point (offsets from the centre) is in the frame.
+
+    A point at depth z towards the eye and lateral offsets x (right), y (up)
+    is seen at tan-angle |x| / (D - z); it fits when D >= z + margin |x| / tan(half_h),
+    and likewise for y. The points' convex hull then fits too (a perspective
+    projection keeps convex hulls), so a mesh's vertices frame the mesh. Never
+    closer than just outside the bounding sphere.
+    """
+    right = np.cross(-toward_eye, up)
+    right /= np.linalg.norm(right)
+    true_up = np.cross(right, -toward_eye)
+    z, x, y = offsets @ toward_eye, offsets @ right, offsets @ true_up
+    need = np.maximum(z + margin * np.abs(x) / math.tan(half_h), z + margin * np.abs(y) / math.tan(half_v))
+    return float(max(need.max(), 1.05 * radius))

@@ -41,7 +41,7 @@ from ._scene import Scene
 from ._shading import (PreparedMesh, barycentric_steps, prepare_mesh, reflection_differentials, shading_normals,
                        surface_at, uv_footprints)
 
-__all__ = ["RenderResult", "render", "GROUND_ID", "BACKGROUND_ID"]
+__all__ = ["RenderResult", "render", "GeometryCache", "GROUND_ID", "BACKGROUND_ID"]
 
 BACKGROUND_ID = -1
 # shadow and reflection rays start this many float32 ulps of the hit point's magnitude off its face (see above)
@@ -86,12 +86,14 @@ class RenderResult:
         With ``render(refine_outlines=True)``: where the outline of the object
         mask (``object_id >= 0``) crosses the segment between two neighbouring
         pixel centres, as the fraction of the way from the first to the second
-        (along a row, then along a column), found by bisection with sub-pixel
-        rays to 1/1024 of a pixel; NaN where both centres agree. Contours through
+        (along a row, then along a column), found with sub-pixel rays to
+        1/1331 of a pixel; NaN where both centres agree. Contours through
         these points follow the true outline instead of the staircase between
         pixel centres (``reliefkit.compare`` measures outlines with them).
     shadow_crossings : (ndarray (H, W-1, L), ndarray (H-1, W, L)) float32, or None
-        The same for each light's shadow mask (``shadow[..., l]``).
+        The same for each light's shadow mask (``shadow[..., l]``) where it
+        falls on the ground plane (both pixels see the ground): the cast
+        shadows' outlines; NaN elsewhere.
     """
 
     image: np.ndarray
@@ -129,52 +131,106 @@ class RenderResult:
         return save_aovs(self, folder, exposure=exposure)
 
 
+class GeometryCache:
+    """The ray-casting index and per-mesh arrays of recent renders, reused by renders of the same geometry.
+
+    Building Embree's index of a mesh is most of a render's cost on a
+    detailed mesh (0.3-0.6 s for a million triangles here): the points of a
+    sweep over view or light angles render the same meshes again and again.
+    Given to :func:`render`, a cache reuses what an earlier render built when
+    the scene has the very same :class:`~reliefkit.mesh.Mesh` objects (by
+    identity: change a mesh and it is a new object) with the same visibility,
+    normals and tangent needs, and the same ground plane; the camera, the
+    lights and the materials may differ. It keeps the ``size`` most recent
+    geometries (and holds their meshes while it does).
+    """
+
+    def __init__(self, size: int = 4) -> None:
+        self.size = int(size)
+        self._items: dict[tuple, dict] = {}
+
+    def get(self, key: tuple) -> dict | None:
+        item = self._items.pop(key, None)
+        if item is not None:
+            self._items[key] = item  # most recent last
+        return item
+
+    def put(self, key: tuple, item: dict) -> None:
+        self._items[key] = item
+        while len(self._items) > self.size:
+            self._items.pop(next(iter(self._items)))
+
+
+def _geometry_key(scene: Scene) -> tuple:
+    """What the ray-casting index and the prepared meshes of ``scene`` depend on (see `GeometryCache`)."""
+    objects = tuple((id(o.mesh), o.visible, o.casts_shadows, o.receives_shadows, o.normals,
+                     o.material.shading == "normal_map") for o in scene.objects)
+    g = scene.ground
+    ground = None if g is None else (g.height, g.size, tuple(g.normal))
+    return objects, ground
+
+
 class _World:
     """The ray-casting scene and what each geometry id means."""
 
-    def __init__(self, scene: Scene) -> None:
+    def __init__(self, scene: Scene, cache: GeometryCache | None = None) -> None:
+        self.scene = scene
+        key = _geometry_key(scene) if cache is not None else None
+        built = cache.get(key) if cache is not None else None
+        if built is None:
+            built = self._build(scene)
+            if cache is not None:
+                cache.put(key, built)
+        self.o3d, self.rc, self.shadow_rc = built["o3d"], built["rc"], built["shadow_rc"]
+        self.diagonal, self.gid_to_entry, self.receives = built["diagonal"], built["gid_to_entry"], built["receives"]
+        # the materials are this scene's: only the geometry came from the cache
+        materials = [o.material for o in scene.objects]
+        ground = scene.ground.material if scene.ground is not None else None
+        self.entries: list[tuple[int, PreparedMesh, object]] = [  # (object id, mesh, material)
+            (oid, pm, ground if oid == GROUND_ID else materials[oid]) for oid, pm in built["prepared"]]
+
+    @staticmethod
+    def _build(scene: Scene) -> dict:
         import open3d as o3d
 
-        self.o3d = o3d
-        self.rc = o3d.t.geometry.RaycastingScene()
+        def triangles(rc, mesh) -> int:
+            return rc.add_triangles(o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, dtype=np.float32)),
+                                    o3d.core.Tensor(np.ascontiguousarray(mesh.faces, dtype=np.uint32)))
+
+        rc = o3d.t.geometry.RaycastingScene()
         # shadow rays meet what casts shadows; a second scene only when that differs from what is seen
         split = any(not (o.visible and o.casts_shadows) for o in scene.objects)
-        self.shadow_rc = o3d.t.geometry.RaycastingScene() if split else self.rc
-        self.scene = scene
-        self.entries: list[tuple[int, PreparedMesh, object]] = []  # (object id, mesh, material)
+        shadow_rc = o3d.t.geometry.RaycastingScene() if split else rc
+        prepared: list[tuple[int, PreparedMesh]] = []
         receives = []  # per entry: its points test shadow rays
         gid_to_entry = []
+
+        def add(mesh, pm, object_id) -> None:
+            gid = triangles(rc, mesh)
+            while len(gid_to_entry) <= gid:
+                gid_to_entry.append(-1)
+            gid_to_entry[gid] = len(prepared)
+            prepared.append((object_id, pm))
+
         for index, obj in enumerate(scene.objects):
             if split and obj.casts_shadows:
-                self._triangles(self.shadow_rc, obj.mesh)
+                triangles(shadow_rc, obj.mesh)
             if not obj.visible:
                 continue
-            pm = prepare_mesh(obj.mesh, need_tangents=obj.material.shading == "normal_map",
-                              mesh_normals=obj.normals == "mesh")
-            self._add(obj.mesh, pm, index, obj.material, gid_to_entry)
+            add(obj.mesh, prepare_mesh(obj.mesh, need_tangents=obj.material.shading == "normal_map",
+                                       mesh_normals=obj.normals == "mesh"), index)
             receives.append(obj.receives_shadows)
         bounds = scene.bounds()
-        self.diagonal = float(np.linalg.norm(bounds[1] - bounds[0])) or 1.0
         if scene.ground is not None:
             gmesh = scene.ground.mesh(bounds)
-            self._add(gmesh, prepare_mesh(gmesh, flat=True), GROUND_ID, scene.ground.material, gid_to_entry)
+            add(gmesh, prepare_mesh(gmesh, flat=True), GROUND_ID)
             receives.append(True)
             if split:
-                self._triangles(self.shadow_rc, gmesh)
-        self.gid_to_entry = np.asarray(gid_to_entry, dtype=np.int64)
-        self.receives = np.asarray(receives, dtype=bool)
-
-    def _triangles(self, rc, mesh) -> int:
-        o3d = self.o3d
-        return rc.add_triangles(o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, dtype=np.float32)),
-                                o3d.core.Tensor(np.ascontiguousarray(mesh.faces, dtype=np.uint32)))
-
-    def _add(self, mesh, pm, object_id, material, gid_to_entry) -> None:
-        gid = self._triangles(self.rc, mesh)
-        while len(gid_to_entry) <= gid:
-            gid_to_entry.append(-1)
-        gid_to_entry[gid] = len(self.entries)
-        self.entries.append((object_id, pm, material))
+                triangles(shadow_rc, gmesh)
+        return {"o3d": o3d, "rc": rc, "shadow_rc": shadow_rc, "prepared": prepared,
+                "diagonal": float(np.linalg.norm(bounds[1] - bounds[0])) or 1.0,
+                "gid_to_entry": np.asarray(gid_to_entry, dtype=np.int64), "receives": np.asarray(receives, dtype=bool),
+                "meshes": [o.mesh for o in scene.objects]}  # held, so that their ids stay theirs
 
     @staticmethod
     def _rays(origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
@@ -405,7 +461,8 @@ def check_supersample(supersample, *, name: str = "supersample") -> int:
 
 
 def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | None = None,
-           require_hit: bool = True, viewpoint: str = "camera eye", refine_outlines: bool = False) -> RenderResult:
+           require_hit: bool = True, viewpoint: str = "camera eye", refine_outlines: bool = False,
+           cache: GeometryCache | None = None) -> RenderResult:
     """Render a scene by ray casting.
 
     Parameters
@@ -425,11 +482,14 @@ def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | N
         What the camera's eye is called in messages (``"envmap position"`` for
         the cameras of a cube map).
     refine_outlines : bool
-        Also locate, to 1/1024 of a pixel, where the object's outline and each
+        Also locate, to 1/1331 of a pixel, where the object's outline and each
         shadow's outline cross between neighbouring pixel centres
-        (``object_crossings``, ``shadow_crossings``): bisection with rays (and
-        shadow rays) between the two centres, about ten per crossing, so it
-        costs in proportion to the outlines' length, not the image's area.
+        (``object_crossings``, ``shadow_crossings``): 30 rays (and shadow rays)
+        between the two centres per crossing, in three rounds, so it costs in
+        proportion to the outlines' length, not the image's area.
+    cache : GeometryCache, optional
+        Reuse the ray-casting index of an earlier render of the same meshes
+        (see :class:`GeometryCache`); a sweep over angles builds it once.
 
     Returns
     -------
@@ -444,7 +504,7 @@ def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | N
         raise InputError(f"render needs a Scene, got {type(scene).__name__}")
     ss = check_supersample(supersample)
     t0 = time.perf_counter()
-    world = _World(scene)
+    world = _World(scene, cache)
     _check_view(world, scene, viewpoint)
     t_build = time.perf_counter() - t0
     cam = scene.camera
@@ -519,11 +579,14 @@ def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | N
     refined, refined_info = {}, {}
     if refine_outlines:
         t_refine = time.perf_counter()
-        refined["object_crossings"], n_obj = _crossings(
-            out["object_id"] >= 0, lambda r, c: _probe(world, rays, r, c)[0])
-        refined["shadow_crossings"], n_shadow = _crossings(
-            out["shadow"], lambda r, c: _probe(world, rays, r, c)[1])
-        refined_info = {"outline_crossings": n_obj + n_shadow,
+        # cast shadows' outlines lie on the ground; the relief's own self-shadow outlines (most of the
+        # shadow crossings on a bumpy object) are not measured as outlines, and are left out
+        (refined["object_crossings"],), n_obj = _crossings(
+            (out["object_id"] >= 0,), lambda r, c: (_sees_object(world, rays, r, c),))
+        (refined["shadow_crossings"],), n_shadow = _crossings(
+            (out["shadow"],), lambda r, c: (_probe(world, rays, r, c)[1],), where=out["object_id"] == GROUND_ID)
+        count = n_obj + n_shadow
+        refined_info = {"outline_crossings": count,
                         "seconds_outlines": round(time.perf_counter() - t_refine, 4)}
     info = {"width": W, "height": H, "supersample": ss, "lights": L, "objects": len(scene.objects),
             "triangles": int(sum(o.mesh.n_faces for o in scene.objects)), "object_pixels": n_hits,
@@ -532,8 +595,11 @@ def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | N
     return RenderResult(coverage=coverage, info=info, **out, **refined)
 
 
-# bisection steps of an outline crossing: 2^-10 of the one-pixel segment
-_CROSSING_STEPS = 10
+# an outline crossing is found in rounds of this many samples along its segment (or its bracket of the
+# round before): three rounds locate it to 1/1331 of a pixel with 30 rays, in three ray casts for every
+# crossing at once (a bisection took ten, each a call with its own fixed cost)
+_CROSSING_SAMPLES = 10
+_CROSSING_ROUNDS = 3
 
 
 def _probe(world: _World, rays, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -549,32 +615,96 @@ def _probe(world: _World, rays, rows: np.ndarray, cols: np.ndarray) -> tuple[np.
     return obj, shadow
 
 
-def _crossings(mask: np.ndarray, probe) -> tuple[tuple[np.ndarray, np.ndarray], int]:
-    """Where the outline of ``mask`` ((H, W) or (H, W, L), at pixel centres) crosses between neighbours.
+def _sees_object(world: _World, rays, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Whether the rays through sub-pixel points (see `_probe`) hit an object (not the ground), cast only."""
+    unit = rays(rows[:, None], cols[:, None])[0]
+    eye = np.asarray(world.scene.camera.eye, dtype=np.float32)
+    cast = world.cast(np.broadcast_to(eye, unit.shape), unit)
+    hit = np.isfinite(cast["t_hit"])
+    seen = np.zeros(len(unit), bool)
+    entry = world.gid_to_entry[cast["geometry_ids"][hit].astype(np.int64)]
+    ids = np.array([oid for oid, _, _ in world.entries], dtype=np.int64)
+    seen[hit] = ids[entry] >= 0
+    return seen
 
-    ``probe(rows, cols)`` evaluates the mask at sub-pixel points (same shape
-    as one pixel of ``mask``, per point). Returns the along-row and along-column
-    crossing tables (see ``RenderResult.object_crossings``) and their count.
+
+def _crossings(masks: tuple[np.ndarray, ...], probe, *, where: np.ndarray | None = None) -> tuple[tuple, int]:
+    """Where the outlines of ``masks`` cross between neighbouring pixel centres, all masks at once.
+
+    Parameters
+    ----------
+    masks : tuple of ndarray
+        Masks at pixel centres, each (H, W) or (H, W, L).
+    probe : callable
+        ``probe(rows, cols)`` evaluates every mask at sub-pixel points: a tuple
+        of one array per mask, (k,) or (k, L).
+    where : ndarray of shape (H, W), bool, optional
+        Only crossings between two pixels both in ``where`` (the rest stay NaN).
+
+    Returns
+    -------
+    tables : tuple
+        Per mask, its along-row and along-column crossing tables (see
+        ``RenderResult.object_crossings``), layered like the mask.
+    count : int
+        Crossings located.
+
+    Notes
+    -----
+    Each round samples every crossing's bracket at ``_CROSSING_SAMPLES``
+    points in one probe and keeps the sub-interval where the mask changes
+    first; the result is the middle of the last bracket. Thin features that
+    change twice inside one segment keep the first change.
     """
     f32 = np.float32
-    m = mask if mask.ndim == 3 else mask[..., None]
-    tables, count = [], 0
-    for axis in (1, 0):  # along a row (between columns c, c+1), then along a column
-        a = m[:, :-1] if axis == 1 else m[:-1, :]
-        b = m[:, 1:] if axis == 1 else m[1:, :]
-        table = np.full(a.shape, np.nan, f32)
-        r, c, layer = np.nonzero(a != b)
-        count += len(r)
-        lo, hi = np.zeros(len(r)), np.ones(len(r))
-        inside_at_lo = a[r, c, layer]
-        for _ in range(_CROSSING_STEPS):
-            mid = 0.5 * (lo + hi)
-            pr = r + 0.5 + (mid if axis == 0 else 0.0)
-            pc = c + 0.5 + (mid if axis == 1 else 0.0)
-            seen = np.asarray(probe(pr, pc))
-            at_mid = seen[np.arange(len(r)), layer] if seen.ndim == 2 else seen
-            same = at_mid == inside_at_lo
-            lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
-        table[r, c, layer] = 0.5 * (lo + hi)
-        tables.append(table if mask.ndim == 3 else table[..., 0])
-    return (tables[0], tables[1]), count
+    # every crossing: (mask index, axis, row, col, layer, value at the first centre)
+    found = []
+    tables: list[list[np.ndarray]] = []
+    for k, mask in enumerate(masks):
+        m = mask if mask.ndim == 3 else mask[..., None]
+        pair = []
+        for axis in (1, 0):  # along a row (between columns c, c+1), then along a column
+            a = m[:, :-1] if axis == 1 else m[:-1, :]
+            b = m[:, 1:] if axis == 1 else m[1:, :]
+            pair.append(np.full(a.shape, np.nan, f32))
+            change = a != b
+            if where is not None:
+                wa = where[:, :-1] if axis == 1 else where[:-1, :]
+                wb = where[:, 1:] if axis == 1 else where[1:, :]
+                change &= (wa & wb)[..., None]
+            r, c, layer = np.nonzero(change)
+            found.append((k, axis, r, c, layer, a[r, c, layer]))
+        tables.append(pair)
+    total = sum(len(f[2]) for f in found)
+    if total:
+        lo = [np.zeros(len(f[2])) for f in found]
+        width = 1.0
+        for _ in range(_CROSSING_ROUNDS):
+            t = (np.arange(1, _CROSSING_SAMPLES + 1) / (_CROSSING_SAMPLES + 1))  # interior samples of a bracket
+            step = width / (_CROSSING_SAMPLES + 1)
+            rows, cols = [], []
+            for (_, axis, r, c, _, _), start in zip(found, lo):
+                offset = start[:, None] + width * t[None, :]
+                along = (offset if axis == 0 else 0.0, offset if axis == 1 else 0.0)
+                rows.append(np.broadcast_to(r[:, None] + 0.5 + along[0], offset.shape).ravel())
+                cols.append(np.broadcast_to(c[:, None] + 0.5 + along[1], offset.shape).ravel())
+            seen = probe(np.concatenate(rows), np.concatenate(cols))
+            at = 0
+            for i, (k, axis, r, c, layer, first) in enumerate(found):
+                n = len(r) * _CROSSING_SAMPLES
+                values = np.asarray(seen[k])[at:at + n]
+                at += n
+                if values.ndim == 2:  # one column per light: each crossing reads its own
+                    values = values.reshape(len(r), _CROSSING_SAMPLES, values.shape[1])[np.arange(len(r)), :, layer]
+                else:
+                    values = values.reshape(len(r), _CROSSING_SAMPLES)
+                changed = values != first[:, None]
+                # the bracket ends at the first sample past the change (the segment's end when none is)
+                j = np.where(changed.any(axis=1), changed.argmax(axis=1), _CROSSING_SAMPLES)
+                lo[i] = lo[i] + j * step
+            width = step
+        for (k, axis, r, c, layer, _), start in zip(found, lo):
+            tables[k][0 if axis == 1 else 1][r, c, layer] = start + 0.5 * width
+    out = tuple((pair[0], pair[1]) if masks[k].ndim == 3 else (pair[0][..., 0], pair[1][..., 0])
+                for k, pair in enumerate(tables))
+    return out, total
