@@ -5,18 +5,19 @@
 Spot (tests/data, CC0) with scikit-image's brick photograph, and pymeshlab's
 bunny10k_textured with gravel: displacement vs the baked normal map under one light,
 then ``compare_files`` amplitude sweeps (strips of displaced | bump | |B-D| | FLIP |
-error masks at the largest amplitude, and every metric against amplitude), and the
+error masks at the largest amplitude, and every metric against amplitude), the top of
+spot's report (its verdict and five error panels) as headless Chromium shows it, and the
 validity envelope over amplitude x view angle.
 """
 
 from __future__ import annotations
 
 import shutil
+import subprocess
 import tempfile
 import warnings
 from pathlib import Path
 
-import numpy as np
 from PIL import Image
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,6 +32,21 @@ def strip(paths: list[Path], dest: Path) -> None:
         canvas.paste(im, (x, 0))
         x += im.width
     canvas.save(dest, optimize=True)
+
+
+def report_top(report: Path, dest: Path, *, size=(1280, 1000)) -> bool:
+    """Screenshot of the top of ``report`` (an HTML file) by headless Chromium; False without Chromium."""
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        print(f"chromium not found: {dest.name} not updated (apt-get install chromium)")
+        return False
+    with tempfile.TemporaryDirectory(prefix="reliefkit-chromium-") as profile:
+        subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                        "--disable-component-update", "--disable-sync", "--no-first-run", "--hide-scrollbars",
+                        f"--user-data-dir={profile}", f"--screenshot={dest}", f"--window-size={size[0]},{size[1]}",
+                        report.resolve().as_uri()], check=True, timeout=120, capture_output=True)
+    Image.open(dest).convert("RGB").save(dest, optimize=True)  # the screenshot's alpha channel is all opaque
+    return True
 
 
 def main() -> None:
@@ -72,6 +88,8 @@ def main() -> None:
                           light_azimuth=cam_az + 35.0, light_elevation=35.0)
         strip([folder / f"p04_{k}.png" for k in ("disp", "bump", "diff", "flip", "masks")], OUT / f"compare_{name}.png")
         shutil.copy(folder / "sweep_amplitude.png", OUT / f"sweep_{name}.png")
+        if name == "spot_brick":
+            report_top(folder / "report.html", OUT / "report_top.png")
     env = tmp / "envelope"
     compare_files(spot, env, height=brick, sweep=("amplitude=0:0.16:5", "view_angle=10:80:4"), up=(0.0, 1.0, 0.0),
                   width=128, height_px=128, camera_azimuth=35.0, light_azimuth=70.0, light_elevation=35.0,
