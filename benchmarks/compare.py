@@ -12,7 +12,7 @@ height maps with midlevel 0.5 and adaptive midpoint subdivision to one texel (``
 
 Usage::
 
-    python benchmarks/compare.py [--size 256] [--points 5] [--quick]
+    python benchmarks/compare.py [--size 256] [--points 5] [--quick] [--envelope 10]
 """
 
 from __future__ import annotations
@@ -88,6 +88,7 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=256, help="render width and height, pixels")
     ap.add_argument("--points", type=int, default=5, help="amplitude sweep points")
     ap.add_argument("--quick", action="store_true", help="skip the envelope grid")
+    ap.add_argument("--envelope", type=int, default=10, help="points per axis of the amplitude x view-angle envelope")
     args = ap.parse_args()
     inputs = _inputs(OUT / "inputs")
     results = {}
@@ -102,13 +103,17 @@ def main() -> None:
         print(json.dumps({name: results[name]}, indent=1), flush=True)
     if not args.quick:
         mesh, height, amp, cam_az, light_az = inputs["spot_brick"]
+        # the issue-sized envelope: 10 amplitudes x 10 view angles at --size, whole compare_files call timed
+        n = args.envelope
+        t0 = time.perf_counter()
         doc = compare_files(mesh, OUT / "spot_envelope", height=height,
-                            sweep=(f"amplitude=0:{2 * amp}:5", "view_angle=10:80:4"), up=(0.0, 1.0, 0.0),
-                            width=args.size // 2, height_px=args.size // 2, camera_azimuth=cam_az,
-                            light_azimuth=light_az, light_elevation=35.0, envelope_threshold=0.01)
+                            sweep=(f"amplitude=0:{2 * amp}:{n}", f"view_angle=0:80:{n}"), up=(0.0, 1.0, 0.0),
+                            width=args.size, height_px=args.size, camera_azimuth=cam_az,
+                            light_azimuth=light_az, light_elevation=35.0, budget="outline=1px")
         env = doc["envelope"]
-        results["spot_envelope"] = {"seconds": _timings(doc), "ratio": [round(r, 4) for r in env["ratio"]],
-                                    "angles": env["angles"], "valid": env["valid"]}
+        results["spot_envelope"] = {"grid": f"{n} x {n} at {args.size} px", "wall_s": round(time.perf_counter() - t0, 2),
+                                    "seconds": _timings(doc), "ratio": [round(r, 4) for r in env["ratio"]],
+                                    "angles": env["angles"], "max_valid_amplitude": env["max_valid_amplitude"]}
         print(json.dumps({"spot_envelope": results["spot_envelope"]}, indent=1), flush=True)
     print(json.dumps({"peak_rss_mb": round(_peak_rss_mb(), 1)}))
 
