@@ -55,13 +55,14 @@ ROOT = Path(__file__).resolve().parents[1]
 def _prepare(folder: Path, level: int) -> Path:
     import skimage.data
 
-    from reliefkit.displace import displace_files
+    from reliefkit.displace import DisplaceSettings, displace_files
     from reliefkit.textures import save_texture
 
     brick = folder / "brick.png"
     save_texture(skimage.data.brick().astype(np.float32) / 255.0, brick)
     high = folder / "spot_high.obj"
-    summary = displace_files(ROOT / "tests" / "data" / "spot.obj", high, height=brick, scale=0.02, level=level)
+    summary = displace_files(ROOT / "tests" / "data" / "spot.obj", high, height=brick,
+                             settings=DisplaceSettings(scale=0.02, level=level))
     print(f"HIGH: spot displaced, {summary['faces_out']:,} triangles")
     return high
 

@@ -55,7 +55,7 @@ def main() -> None:
 
     from reliefkit.bake import bake_files
     from reliefkit.compare import compare_files
-    from reliefkit.displace import displace_files
+    from reliefkit.displace import DisplaceSettings, displace_files
     from reliefkit.render import render_files
     from reliefkit.textures import save_texture
 
@@ -67,7 +67,7 @@ def main() -> None:
     gravel = save_texture(skimage.data.gravel(), tmp / "gravel.png")
 
     # displacement path vs bump path (baked normal map), same camera and light
-    displace_files(spot, tmp / "spot_d.ply", height=brick, scale=0.06, scheme="loop", level=4)
+    displace_files(spot, tmp / "spot_d.ply", height=brick, settings=DisplaceSettings(scale=0.06, scheme="loop", level=4))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # spot's UVs poke 0.4% outside [0, 1] (BakeWarning)
         bake_files(tmp / "spot_d.ply", spot, tmp / "bake", maps=("normal",), size=1024, front="1%", rear="1%")

@@ -29,14 +29,16 @@ def real_jobfile(real_assets, tmp_path_factory) -> Path:
     """Two displace and two bake jobs on real meshes; the bake HIGHs are displaced here."""
     import warnings
 
-    from reliefkit.displace import displace_files
+    from reliefkit.displace import DisplaceSettings, displace_files
 
     folder = tmp_path_factory.mktemp("real-jobs")
     highs = folder / "highs"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # bunny is not watertight; irrelevant here
-        displace_files(real_assets["spot"], highs / "spot.obj", height=real_assets["brick"], scale=0.02, level=1)
-        displace_files(real_assets["bunny"], highs / "bunny10k_textured.obj", height=real_assets["grass"], scale=0.002, level=1)
+        displace_files(real_assets["spot"], highs / "spot.obj", height=real_assets["brick"],
+                       settings=DisplaceSettings(scale=0.02, level=1))
+        displace_files(real_assets["bunny"], highs / "bunny10k_textured.obj", height=real_assets["grass"],
+                       settings=DisplaceSettings(scale=0.002, level=1))
     path = folder / "jobs.toml"
     path.write_text(f"""
 [defaults]

@@ -78,12 +78,13 @@ def test_run_batch_dask_failed_tile_blocks_stitch_and_rerun_redoes_it(cluster, t
 
 @pytest.fixture(scope="module")
 def bake_jobfile(real_assets, tmp_path_factory) -> Path:
-    from reliefkit.displace import displace_files
+    from reliefkit.displace import DisplaceSettings, displace_files
 
     folder = tmp_path_factory.mktemp("tiled-bake")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # spot's few out-of-square UVs; irrelevant here
-        displace_files(real_assets["spot"], folder / "spot_high.obj", height=real_assets["brick"], scale=0.02, level=1)
+        displace_files(real_assets["spot"], folder / "spot_high.obj", height=real_assets["brick"],
+                       settings=DisplaceSettings(scale=0.02, level=1))
     path = folder / "jobs.toml"
     path.write_text(f"""
 [defaults.bake]

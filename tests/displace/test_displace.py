@@ -158,8 +158,9 @@ def test_displace_too_many_faces_refused(spot, brick):
 
 def test_displace_vector_object_space(spot):
     rgb = np.zeros((4, 4, 3), np.float32) + np.array([0.5, 0.5, 1.0], np.float32)
+    # midlevel 0.5 given: a vector map's default is 0 (its values are offsets, as Blender's)
     r = displace(spot, vector=Texture(rgb), settings=DisplaceSettings(scheme="midpoint", level=1, scale=0.2,
-                                                                   vector_space="object"))
+                                                                   midlevel=0.5, vector_space="object"))
     np.testing.assert_allclose(r.mesh.vertices - r.base.vertices, np.tile([0, 0, 0.1], (r.mesh.n_vertices, 1)),
                                atol=1e-6)
 
@@ -174,7 +175,8 @@ def test_displace_settings_reject_bad_values(bad):
 def test_displace_vector_tangent_space_pure_normal_equals_scalar(spot):
     # (0.5, 0.5, 1) in tangent space is +N: the same as a scalar height of 1
     rgb = np.zeros((4, 4, 3), np.float32) + np.array([0.5, 0.5, 1.0], np.float32)
-    vec = displace(spot, vector=Texture(rgb), settings=DisplaceSettings(scheme="midpoint", level=1, scale=0.2))
+    vec = displace(spot, vector=Texture(rgb), settings=DisplaceSettings(scheme="midpoint", level=1, scale=0.2,
+                                                                     midlevel=0.5))
     sca = displace(spot, height=Texture(np.ones((4, 4), np.float32)),
                    settings=DisplaceSettings(scheme="midpoint", level=1, scale=0.2))
     np.testing.assert_allclose(vec.mesh.vertices, sca.mesh.vertices, atol=1e-9)
@@ -186,7 +188,8 @@ def test_displace_vector_tangent_space_follows_mikktspace_tangent(spot):
 
     # (1, 0.5, 0.5): move along +T only; at level 0 each vertex moves along its (mean) corner tangent
     rgb = np.zeros((4, 4, 3), np.float32) + np.array([1.0, 0.5, 0.5], np.float32)
-    r = displace(spot, vector=Texture(rgb), settings=DisplaceSettings(scheme="midpoint", level=0, scale=0.2))
+    r = displace(spot, vector=Texture(rgb), settings=DisplaceSettings(scheme="midpoint", level=0, scale=0.2,
+                                                                   midlevel=0.5))
     moved = r.mesh.vertices - spot.vertices
     t = tangents(spot)[:, :, :3].reshape(-1, 3)
     tv = np.zeros((spot.n_vertices, 3))
@@ -260,5 +263,5 @@ def test_displace_files_refuses_a_level_before_reading_the_maps(spot_path, tmp_p
 
     monkeypatch.setattr(files, "load_texture", no_read)
     with pytest.raises(InputError, match="level 9 would make 1,535,115,264 faces"):
-        displace_files(spot_path, tmp_path / "x.ply", height=tmp_path / "brick.png", level=9)
+        displace_files(spot_path, tmp_path / "x.ply", height=tmp_path / "brick.png", settings=DisplaceSettings(level=9))
     assert list(tmp_path.iterdir()) == []

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from ..errors import InputError
+from ._call import settings_class
 from ._tiles import TILE_OPTIONS, Tiling
 
 __all__ = ["JobType", "register_job", "get_job_type", "job_types", "check_value", "describe_type"]
@@ -269,6 +270,10 @@ def register_job(
     params = inspect.signature(func).parameters
     if settings is None and isinstance(options, type) and dataclasses.is_dataclass(options):
         settings = options
+    takes_settings = settings_class(func)  # the one stage pattern: func(paths..., *, settings=Settings())
+    if takes_settings is not None:
+        settings = settings or takes_settings
+        options = options if options is not None else takes_settings
     if options is None or callable(options):
         source = options
         hints = _hints(func)
@@ -276,6 +281,7 @@ def register_job(
             p.name: hints.get(p.name, Any)
             for p in params.values()
             if p.name not in _NOT_OPTIONS and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+            and not (p.name == "settings" and takes_settings is not None)
         }
         if dataclasses.is_dataclass(source):
             hints = _hints(source)
@@ -482,7 +488,7 @@ def _render_companions(args: Mapping[str, Any]) -> dict[str, str]:
 _REGISTRY.add_lazy(
     "displace", "reliefkit.displace", "displace_files",
     outputs={"out": "{name}/displaced.obj"}, aliases={"address": "address_mode", "preview": "preview_faces"},
-    settings="DisplaceSettings", companions="_displace_companions",
+    companions="_displace_companions",
 )
 _REGISTRY.add_lazy(
     "bake", "reliefkit.bake", "bake_files",

@@ -18,6 +18,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from ..errors import ReliefError
+from ._call import call_stage
 
 __all__ = ["execute_job", "execute_after", "run_in_pool", "init_pool_worker"]
 
@@ -48,7 +49,7 @@ def execute_job(func: Callable[..., Mapping[str, Any]], args: dict[str, Any]) ->
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            summary = func(**args)
+            summary = call_stage(func, args)
         except ReliefError as exc:
             outcome.update(status="failed", error=f"{type(exc).__name__}: {exc}")
         else:

@@ -38,7 +38,7 @@ def demo_command(
     """Displace Spot by a brick photograph, bake it back, render both paths and compare them."""
     import skimage.data
 
-    from ..displace import displace_files
+    from ..displace import DisplaceSettings, displace_files
     from ..textures import save_texture
 
     _check_options(out, level, size, image, quick)
@@ -49,11 +49,11 @@ def demo_command(
     low = DATA / "spot.obj"
     height = save_texture(skimage.data.brick(), out / "brick.png")
     with progress_bar("displace") as cb:
-        s = displace_files(low, out / "spot_displaced.ply", height=height, scale=SCALE, midlevel=0.5,
-                           scheme="loop", level=level, progress=cb)
+        s = displace_files(low, out / "spot_displaced.ply", height=height, progress=cb,
+                           settings=DisplaceSettings(scale=SCALE, midlevel=0.5, scheme="loop", level=level))
     _say(f"displace: spot.obj ({s['faces_in']:,} faces) + brick.png -> {s['outputs'][0]} "
          f"({s['faces_out']:,} faces, max displacement {s['max_displacement']:.4f}, "
-         f"watertight {'yes' if s['watertight'] else 'no'}, {s['seconds']['total']:.2f} s)")
+         f"watertight {'yes' if s['watertight'] else 'no'}, {s['timings']['total']:.2f} s)")
     if not quick:
         _bake_render_compare(out, low, height, SCALE, size, image)
     _say(f"demo outputs are in {out.resolve()}")

@@ -5,11 +5,42 @@ used by the CLI and batch), :class:`DisplaceSettings`, :class:`DisplaceResult`,
 and the subdivision building blocks :func:`subdivide`.
 """
 
-from ._displace import NORMAL_SOURCES, DisplaceResult, DisplaceSettings, corner_heights, displace, transport_normals
-from ._files import displace_files, preview_output
-from ._subdivide import MAX_FACES, SCHEMES, Refined, check_uniform_faces, refine_uniform
-from ._adaptive import refine_adaptive
-from ._api import subdivide
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # what the names below are, for type checkers and editors; loaded on first use
+    from ._adaptive import refine_adaptive
+    from ._api import subdivide
+    from ._displace import DisplaceResult, corner_heights, displace, transport_normals
+    from ._files import displace_files, preview_output
+    from ._settings import MAX_FACES, NORMAL_SOURCES, SCHEMES, DisplaceSettings, check_uniform_faces
+    from ._subdivide import Refined, refine_uniform
+
+# each public name and its module, imported on first access (PEP 562): the settings alone (what
+# `relief displace --help` needs) import no numpy
+_LAZY = {
+    "refine_adaptive": "_adaptive", "subdivide": "_api", "DisplaceResult": "_displace", "corner_heights": "_displace",
+    "displace": "_displace", "transport_normals": "_displace", "displace_files": "_files",
+    "preview_output": "_files", "MAX_FACES": "_settings", "NORMAL_SOURCES": "_settings", "SCHEMES": "_settings",
+    "DisplaceSettings": "_settings", "check_uniform_faces": "_settings", "Refined": "_subdivide",
+    "refine_uniform": "_subdivide",
+}
+
+
+def __getattr__(name: str):
+    """A public name of the package, imported from its module on first use."""
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+        globals()[name] = value  # later accesses are plain attribute lookups
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "preview_output",

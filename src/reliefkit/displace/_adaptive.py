@@ -20,40 +20,14 @@ from .._units import parse_length
 from ..errors import InputError, check_choice
 from ..mesh import Mesh, double_areas, signed_uv_areas
 from ._edges import corner_edges, number_edges, unique_edges
-from ._subdivide import MAX_FACES, SCHEMES, Refined, check_uniform_faces, refine_uniform
+from ._settings import MAX_FACES, SCHEMES, check_max_edge, check_smooth_levels, check_uniform_faces
+from ._subdivide import Refined, refine_uniform
 
 __all__ = ["refine_adaptive", "edge_lengths", "check_max_edge", "check_smooth_levels", "min_faces"]
 
 _MAX_PASSES = 40
 # the largest area of a triangle whose edges are all at most 1 long (equilateral)
 _MAX_UNIT_AREA = np.sqrt(3.0) / 4.0
-
-
-def check_smooth_levels(value) -> None:
-    """Refuse a ``smooth_levels`` that is not a whole number >= 0 (uniform Loop levels before bisection)."""
-    if int(value) != value or value < 0:
-        raise InputError(f"smooth_levels must be an integer >= 0, got {value}")
-
-
-def check_max_edge(value: float | str, *, name: str = "max_edge") -> None:
-    """Raise the one :class:`InputError` for an unusable edge bound (zero, negative, NaN, not a length).
-
-    Parameters
-    ----------
-    value : float or str
-        A length in mesh units (``0.01``) or a percentage of the diagonal (``'0.5%'``).
-    name : str
-        The option's name for the message.
-    """
-    try:
-        length = parse_length(value, 1.0, name=name)  # the sign and finiteness do not depend on the diagonal
-    except InputError:
-        length = None
-    if length is None or not length > 0:
-        raise InputError(
-            f"{name} must be a length > 0, in mesh units or N% of the bounding-box diagonal "
-            f"(e.g. 0.01 or 0.5%), got {value!r}"
-        )
 
 
 def min_faces(mesh: Mesh, *, metric: str, bound: float, texture_shape: tuple[int, int] | None) -> int:

@@ -7,8 +7,9 @@ import numpy as np
 from .._units import parse_length
 from ..errors import InputError
 from ..mesh import Mesh
-from ._adaptive import check_max_edge, refine_adaptive
-from ._subdivide import MAX_FACES, refine_uniform
+from ._adaptive import refine_adaptive
+from ._settings import MAX_FACES, check_max_edge
+from ._subdivide import refine_uniform
 
 __all__ = ["subdivide"]
 

@@ -21,10 +21,11 @@ or tangent space ``d = scale * (x T + y B + z N)`` with LOW's MikkTSpace frame.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Literal
+from typing import Annotated
 
 import numpy as np
 
@@ -33,110 +34,13 @@ from .._units import parse_length
 from ..errors import InputError, check_choice
 from ..mesh import Mesh, check_mesh, is_watertight, unit_rows, vertex_normals
 from ..mesh._checks import warn_misoriented
-from ..textures import Texture, TextureTransform, procedural, procedural_dims, sample
-from ._adaptive import check_max_edge, check_smooth_levels, refine_adaptive
-from ._subdivide import MAX_FACES, SCHEMES, Refined, check_uniform_faces, refine_uniform
+from ..textures import ADDRESS_MODES, FILTERS, Texture, TextureTransform, procedural, procedural_dims, sample
+from ._adaptive import refine_adaptive
+from ._settings import NORMAL_SOURCES, DisplaceSettings
+from ._subdivide import Refined, refine_uniform
 
 __all__ = ["DisplaceSettings", "DisplaceResult", "displace", "corner_heights", "transport_normals", "NORMAL_SOURCES"]
 
-NORMAL_SOURCES = ("low", "subdivided")
-VECTOR_SPACES = ("tangent", "object")
-
-
-@dataclass(frozen=True, kw_only=True)
-class DisplaceSettings:
-    """Options of :func:`displace`.
-
-    Parameters
-    ----------
-    scale : float
-        Displacement per unit of height above ``midlevel``, mesh units.
-    midlevel : float
-        Height value that does not move the surface (0.5, as Blender's Displacement
-        node). For a vector map give ``scale=1, midlevel=0`` (Blender's Vector
-        Displacement node), as ``displace_files`` and ``relief displace --vector`` do.
-    scheme : {'loop', 'midpoint'}
-        Subdivision scheme. Loop smooths the surface; midpoint keeps LOW's facets.
-    level : int or None
-        Uniform subdivision level (faces x 4**level). Mutually exclusive with ``max_edge``.
-    max_edge : 'auto', float, str or None
-        Adaptive subdivision: split until every edge is shorter than this. ``'auto'``
-        is one texel of the height map in UV space; a number or ``'0.5%'`` is a 3D
-        length in mesh units or a percentage of the bounding-box diagonal.
-        With ``scheme='loop'``, ``smooth_levels`` uniform Loop levels come first; a
-        percentage is always of LOW's diagonal (the mesh passed), as in :func:`subdivide`.
-    smooth_levels : int
-        Uniform Loop levels before adaptive refinement (``scheme='loop'`` only).
-    normals : {'low', 'subdivided'}
-        Direction field, see the module notes.
-    filter, address_mode : str
-        Height sampling (see :func:`reliefkit.textures.sample`).
-    transform : TextureTransform or None
-        M_T between the mesh's (u, v) and the texture's (s, t).
-    channel : int
-        Channel of a multi-channel height map (default: luminance).
-    vector_space : {'tangent', 'object'}
-        Space of a vector displacement map.
-    frequency : float
-        Spatial frequency of a solid texture (cycles per mesh unit).
-    max_faces : int
-        Refuse to produce more faces than this (memory guard; :data:`MAX_FACES`,
-        40M, by default), before the work starts (:meth:`check_face_count`).
-    """
-
-    scale: float = 0.05
-    midlevel: float = 0.5
-    scheme: Literal["loop", "midpoint"] = "loop"
-    level: int | None = None
-    max_edge: float | str | None = None
-    smooth_levels: int = 1
-    normals: Literal["low", "subdivided"] = "low"
-    filter: str = "bilinear"
-    address_mode: str = "wrap"
-    transform: TextureTransform | None = None
-    channel: int | None = None
-    vector_space: Literal["tangent", "object"] = "tangent"
-    frequency: float = 4.0
-    solid_params: dict = field(default_factory=dict)
-    max_faces: int = MAX_FACES
-
-    def __post_init__(self) -> None:
-        if not np.isfinite(self.scale):
-            raise InputError(f"scale must be finite, got {self.scale}")
-        if not np.isfinite(self.midlevel):
-            raise InputError(f"midlevel must be finite, got {self.midlevel}")
-        check_choice("scheme", self.scheme, SCHEMES)
-        check_choice("normals", self.normals, NORMAL_SOURCES)
-        check_choice("vector space", self.vector_space, VECTOR_SPACES)
-        if self.level is not None and self.max_edge is not None:
-            raise InputError("give either level (uniform) or max_edge (adaptive), not both")
-        if self.max_edge is not None and self.max_edge != "auto":
-            check_max_edge(self.max_edge)  # zero, negative and garbage: one message, before any work
-        if self.level is not None and not 0 <= int(self.level) <= 10:
-            raise InputError(f"level must be between 0 and 10, got {self.level}")
-        if not self.frequency > 0:
-            raise InputError(f"frequency must be > 0, got {self.frequency}")
-        check_smooth_levels(self.smooth_levels)
-
-    def check_face_count(self, n_faces: int) -> None:
-        """Refuse, before any work, a uniform subdivision of ``n_faces`` faces beyond ``max_faces``.
-
-        ``level`` (0 when neither bound is given) makes ``n_faces * 4**level``
-        faces (:func:`check_uniform_faces`); a ``max_edge`` bound is estimated
-        from the surface once the mesh is at hand (``refine_adaptive``).
-
-        Raises
-        ------
-        InputError
-            Naming the level, the face count and the limit.
-        """
-        if self.max_edge is None:
-            check_uniform_faces(n_faces, 0 if self.level is None else int(self.level), max_faces=self.max_faces)
-
-    def to_dict(self) -> dict:
-        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
-        d["transform"] = None if self.transform is None else self.transform.to_dict()
-        return d
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -158,8 +62,10 @@ class DisplaceResult:
         Largest offset length, mesh units.
     watertight : bool
         Whether the result is closed and consistently oriented.
-    seconds : dict
-        ``{"subdivide": s, "displace": s}``.
+    timings : dict
+        Seconds: ``{"subdivide": s, "displace": s}``.
+    settings : DisplaceSettings
+        The settings used, with the source's defaults filled in.
     """
 
     mesh: Mesh
@@ -170,7 +76,13 @@ class DisplaceResult:
     faces_out: int
     max_displacement: float
     watertight: bool
-    seconds: dict
+    timings: dict
+    settings: DisplaceSettings = field(default_factory=DisplaceSettings)
+
+    @property
+    def seconds(self) -> dict:
+        """``timings`` (the name of earlier versions)."""
+        return self.timings
 
     @cached_property
     def base_normals(self) -> np.ndarray:
@@ -199,13 +111,14 @@ class DisplaceResult:
         return transport_normals(own, self.base_normals, self.directions)
 
     def summary(self) -> dict:
+        """Faces in and out, vertices out, the largest offset (mesh units), watertightness, timings (s)."""
         return {
             "faces_in": self.faces_in,
             "faces_out": self.faces_out,
             "vertices_out": self.mesh.n_vertices,
             "max_displacement": self.max_displacement,
             "watertight": self.watertight,
-            "seconds": self.seconds,
+            "timings": dict(self.timings),
         }
 
 
@@ -295,6 +208,9 @@ def displace(
     vector : Texture, optional
         RGB(A) vector displacement map (``settings.vector_space``).
     settings : DisplaceSettings
+        Unset ``scale``, ``midlevel``, ``level`` and ``max_edge`` take the
+        source's defaults (:meth:`DisplaceSettings.for_source`); the result's
+        ``settings`` holds the values used.
     progress : callable, optional
         ``progress(done, total, label)``.
 
@@ -320,6 +236,7 @@ def displace(
         raise InputError("give exactly one of a height map (--height), a solid texture (--solid) or a vector map (--vector)")
     if solid is not None:
         procedural_dims(solid)  # an unknown name fails here, not after the subdivision
+    settings = settings.for_source("height" if height is not None else "solid" if solid is not None else "vector")
     check_mesh(low)
     settings.check_face_count(low.n_faces)  # before the normals, tangent frames and splits
     # a face wound the wrong way flips its contribution to the smooth normals it
@@ -372,7 +289,8 @@ def displace(
         faces_out=displaced.n_faces,
         max_displacement=float(lengths.max(initial=0.0)),
         watertight=watertight,
-        seconds={"subdivide": t1 - t0, "displace": t2 - t1},
+        timings={"subdivide": t1 - t0, "displace": t2 - t1},
+        settings=settings,
     )
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 from .._atomic import atomic_paths, check_writable
 from .._outputs import check_output_file
 from .._progress import ProgressCallback
+from ..errors import InputError
 from ..mesh import MeshWarning, check_mesh_output, is_watertight, load_mesh, save_mesh, simplify
 from ..mesh._simplify import check_face_count
 from ..textures import load_texture
@@ -30,15 +31,7 @@ def displace_files(
     height: str | os.PathLike | None = None,
     solid: str | None = None,
     vector: str | os.PathLike | None = None,
-    scale: float | None = None,
-    midlevel: float | None = None,
-    scheme: str = "loop",
-    level: int | None = None,
-    max_edge: float | str | None = None,
-    normals: str = "low",
-    frequency: float = 4.0,
-    address_mode: str = "wrap",
-    vector_space: str = "tangent",
+    settings: DisplaceSettings | None = None,
     preview_faces: int | None = None,
     progress: ProgressCallback | None = None,
 ) -> dict:
@@ -53,15 +46,14 @@ def displace_files(
         preview, as one set: both or neither are replaced); never the input.
     height, solid, vector :
         Exactly one displacement source (see :func:`reliefkit.displace.displace`).
+    settings : DisplaceSettings, optional
+        Every option of :func:`reliefkit.displace.displace` (default
+        ``DisplaceSettings()``; its source-dependent defaults are filled in,
+        :meth:`DisplaceSettings.for_source`).
     preview_faces : int, optional
         Also write ``<out stem>.preview<suffix>``, decimated to about this many faces
         (:func:`reliefkit.mesh.simplify`; UVs are not kept in the preview); at least 4.
         Neither output may be an input; missing parent folders are created.
-    scale, midlevel : float, optional
-        As :class:`DisplaceSettings`. Not given: 0.05 and 0.5 for a height map or
-        solid texture; 1 and 0 for a vector map, as Blender's Vector Displacement
-        node, so a float map's values are offsets in mesh units.
-    Other parameters as :class:`DisplaceSettings`.
 
     Returns
     -------
@@ -97,19 +89,11 @@ def displace_files(
             check_writable(path)  # a read-only folder is refused now, not after the work
     if preview_faces is not None:
         check_face_count(preview_faces)  # 0 too: before the work, not after the main output is written
-    if level is None and max_edge is None:
-        # a map is refined to its texels; a solid texture has none, so a fixed uniform level
-        if height is None and vector is None:
-            level = 3
-        else:
-            max_edge = "auto"
-    if scale is None:
-        scale = 1.0 if vector is not None else 0.05
-    if midlevel is None:
-        midlevel = 0.0 if vector is not None else 0.5
-    settings = DisplaceSettings(scale=scale, midlevel=midlevel, scheme=scheme, level=level, max_edge=max_edge,
-                                normals=normals, frequency=frequency, address_mode=address_mode,
-                                vector_space=vector_space)
+    sources = [name for name, given in (("height", height), ("solid", solid), ("vector", vector)) if given is not None]
+    if len(sources) != 1:
+        raise InputError("give exactly one of a height map (--height), a solid texture (--solid) or a vector map "
+                         "(--vector)")
+    settings = (DisplaceSettings() if settings is None else settings).for_source(sources[0])
     mesh = load_mesh(low_path)
     # the result keeps LOW's UVs; the preview has none (simplify drops them)
     check_mesh_output(out_path, uvs=mesh.has_uvs)
@@ -136,9 +120,9 @@ def displace_files(
             "non-manifold edges); the main output is: use it, or try another --preview count",
             MeshWarning, stacklevel=2,
         )
-    seconds = dict(result.seconds)
-    seconds["write"] = time.perf_counter() - t_write
-    seconds["total"] = time.perf_counter() - t0
+    timings = dict(result.timings)
+    timings["write"] = time.perf_counter() - t_write
+    timings["total"] = time.perf_counter() - t0
     summary = result.summary()
     summary.update({
         "input": str(low_path),
@@ -146,7 +130,7 @@ def displace_files(
         "solid": solid,
         "vector": None if vector is None else str(vector),
         "outputs": outputs,
-        "settings": settings.to_dict(),
-        "seconds": seconds,
+        "settings": result.settings.to_dict(),
+        "timings": timings,
     })
     return summary

@@ -29,44 +29,7 @@ from ._edges import unique_edges
 
 __all__ = ["Refined", "refine_uniform", "loop_positions", "check_uniform_faces", "SCHEMES", "MAX_FACES"]
 
-SCHEMES = ("loop", "midpoint")
-
-#: Most faces any subdivision may make, uniform or adaptive (about 5 GB of positions, UVs, domain
-#: attributes and the displaced copy): a larger result is refused before the work starts.
-MAX_FACES = 40_000_000
-
-
-def check_uniform_faces(n_faces: int, level: int, *, max_faces: int = MAX_FACES, name: str = "level",
-                        fix: str = "lower --level or use adaptive --max-edge") -> int:
-    """The face count of ``level`` uniform 1-to-4 splits of ``n_faces`` faces, refused above ``max_faces``.
-
-    Parameters
-    ----------
-    n_faces : int
-        Faces of the mesh to subdivide.
-    level : int
-        Uniform levels; each multiplies the faces by 4.
-    max_faces : int
-        The limit (:data:`MAX_FACES` by default).
-    name, fix : str
-        The option that set ``level`` and how to stay under the limit, for the message.
-
-    Returns
-    -------
-    int
-        ``n_faces * 4**level``.
-
-    Raises
-    ------
-    InputError
-        ``"level L would make N faces (F x 4^L), above the limit of M: FIX"``,
-        before anything is computed.
-    """
-    expected = int(n_faces) * 4 ** int(level)
-    if expected > max_faces:
-        raise InputError(f"{name} {level} would make {expected:,} faces ({int(n_faces):,} x 4^{level}), above the "
-                         f"limit of {max_faces:,}: {fix}")
-    return expected
+from ._settings import MAX_FACES, SCHEMES, check_uniform_faces  # noqa: E402 - declared with the settings
 
 
 @dataclass(frozen=True, eq=False)

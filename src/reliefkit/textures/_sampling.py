@@ -12,14 +12,12 @@ from typing import Literal
 
 import numpy as np
 
+from .._choices import ADDRESS_MODES, FILTERS
 from ..errors import InputError, check_choice
 from ._texture import Texture, as_texture
 from ._transform import TextureTransform
 
 __all__ = ["sample", "address", "uv_to_texel", "texel_centers", "FILTERS", "ADDRESS_MODES"]
-
-FILTERS = ("nearest", "bilinear", "bicubic")
-ADDRESS_MODES = ("wrap", "clamp", "mirror")
 
 Filter = Literal["nearest", "bilinear", "bicubic"]
 Address = Literal["wrap", "clamp", "mirror"]
