@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._units import parse_length
 from ..errors import InputError, check_choice
 from ..mesh import Mesh, double_areas, signed_uv_areas
 from ._edges import corner_edges, number_edges, unique_edges

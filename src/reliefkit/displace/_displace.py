@@ -21,20 +21,18 @@ or tangent space ``d = scale * (x T + y B + z N)`` with LOW's MikkTSpace frame.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Annotated
 
 import numpy as np
 
 from .._progress import ProgressCallback, report
 from .._units import parse_length
-from ..errors import InputError, check_choice
+from ..errors import InputError
 from ..mesh import Mesh, check_mesh, is_watertight, unit_rows, vertex_normals
 from ..mesh._checks import warn_misoriented
-from ..textures import ADDRESS_MODES, FILTERS, Texture, TextureTransform, procedural, procedural_dims, sample
+from ..textures import Texture, procedural, procedural_dims, sample
 from ._adaptive import refine_adaptive
 from ._settings import NORMAL_SOURCES, DisplaceSettings
 from ._subdivide import Refined, refine_uniform
