@@ -4,7 +4,7 @@ The core (``reliefkit.mesh``, ``reliefkit.textures``) knows no stage; the stages
 (``displace``, ``bake``, ``render``) use the core and not each other; ``compare``
 uses ``render``; ``batch`` runs stages; ``cli`` is a thin face over all of them.
 
-Conventions (CONVENTIONS.md): UV origin bottom-left, v up; image row 0 at the top;
+Conventions (docs/conventions.md): UV origin bottom-left, v up; image row 0 at the top;
 heights displace by ``scale * (h - midlevel)`` along the normal; MikkTSpace
 tangent frames; lengths in mesh units or ``"N%"`` of the bounding-box diagonal.
 """

@@ -1,6 +1,6 @@
 """Checks on output paths, made before any work: never overwrite an input, right kind of path.
 
-CONVENTIONS.md: inputs are never overwritten, and bad input (an output path that
+docs/conventions.md: inputs are never overwritten, and bad input (an output path that
 cannot be used is one) fails with one line before anything is written.
 """
 

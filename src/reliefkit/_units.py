@@ -1,6 +1,6 @@
 """Lengths given in mesh units or as a percentage of the bounding-box diagonal.
 
-CONVENTIONS.md: lengths are in mesh units unless a value carries ``%``, which
+docs/conventions.md: lengths are in mesh units unless a value carries ``%``, which
 makes it a fraction of the bounding-box diagonal of the reference mesh.
 """
 

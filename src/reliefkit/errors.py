@@ -1,7 +1,7 @@
 """Exceptions raised by reliefkit.
 
 Every message says what is wrong and how to fix it, in one line, so that the
-command-line interface can print it as it is (see CONVENTIONS.md, "Errors").
+command-line interface can print it as it is (see docs/conventions.md, "Errors").
 """
 
 from __future__ import annotations

@@ -75,7 +75,7 @@ def test_load_mesh_obj_quads_split_0_2(tmp_path):
     )
     mesh = load_mesh(path)
     assert mesh.n_faces == 4
-    # CONVENTIONS.md: quad (0, 1, 2, 3) -> triangles (0, 1, 2), (0, 2, 3): the diagonal joins corners 0 and 2
+    # docs/conventions.md: quad (0, 1, 2, 3) -> triangles (0, 1, 2), (0, 2, 3): the diagonal joins corners 0 and 2
     tris = {frozenset(f) for f in mesh.faces.tolist()}
     assert {frozenset({0, 1, 2}), frozenset({0, 2, 3})} <= tris
     # orientation is kept: all faces face +z, as the quad does

@@ -17,7 +17,7 @@ def test_vertex_normals_equal_igl_angle_weighted(spot):
 
 
 def test_vertex_normals_differ_from_igl_default_area_weighting(spot):
-    # CONVENTIONS.md: libigl's default (area) weighting differs by degrees; guard against using it
+    # docs/conventions.md: libigl's default (area) weighting differs by degrees; guard against using it
     area = igl.per_vertex_normals(spot.vertices, spot.faces, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_AREA)
     got = vertex_normals(spot.vertices, spot.faces)
     angle = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", got, area), -1, 1)))

@@ -1,8 +1,8 @@
 """Tests for the parametric primitives (reliefkit.mesh._primitives).
 
-The central one is the seed text's worked example: a texture on a quarter cylinder
+The central one is the classic worked example: a texture on a quarter cylinder
 of radius r and height h with M_T u = s pi/2, v = t h; from a ray-cast hit point
-(x, y, z) the seed recovers u = acos(x / r), v = z and s = 2u/pi, t = v/h.
+(x, y, z) one recovers u = acos(x / r), v = z and s = 2u/pi, t = v/h.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ CLOSED = ("sphere", "torus")
 
 
 def _barycentric_uv(mesh, prim_ids, bary):
-    """UV at a hit from Open3D's primitive_uvs: P = v0 (1 - a - b) + v1 a + v2 b (CONVENTIONS.md)."""
+    """UV at a hit from Open3D's primitive_uvs: P = v0 (1 - a - b) + v1 a + v2 b (docs/conventions.md)."""
     corner = mesh.corner_uvs()[prim_ids]
     a, b = bary[:, :1], bary[:, 1:2]
     return corner[:, 0] * (1 - a - b) + corner[:, 1] * a + corner[:, 2] * b
@@ -81,7 +81,7 @@ def test_quarter_cylinder_seed_example_by_ray_casting():
     points, prim, bary = _cast(mesh, origins, directions)
     mesh_st = _barycentric_uv(mesh, prim, bary)
 
-    # the seed's M_VP^-1 and M_T^-1
+    # the inverse maps M_VP^-1 and M_T^-1
     u = np.arccos(np.clip(points[:, 0] / r, -1, 1))
     v = points[:, 2]
     seed_st = np.stack([2 * u / math.pi, v / h], axis=1)
@@ -105,7 +105,7 @@ def test_quarter_cylinder_vertices_carry_exact_st():
     r, h = 1.5, 2.0
     surf = quarter_cylinder(radius=r, height=h)
     mesh = surf.tessellate(12, 5)
-    # at the vertices the seed's formulas are exact: u = acos(x/r), v = z, s = 2u/pi, t = v/h
+    # at the vertices the textbook formulas are exact: u = acos(x/r), v = z, s = 2u/pi, t = v/h
     p = mesh.vertices[mesh.faces].reshape(-1, 3)
     st = mesh.corner_uvs().reshape(-1, 2)
     seed_st = np.stack([2 * np.arccos(np.clip(p[:, 0] / r, -1, 1)) / math.pi, p[:, 2] / h], axis=1)
@@ -177,7 +177,7 @@ def test_sphere_area_and_volume_converge():
 
 @pytest.mark.parametrize("name", sorted(SURFACES))
 def test_normal_matches_tangent_cross_product(name):
-    """n = P_u x P_v / |P_u x P_v| by central differences (the seed's N = P_u x P_v)."""
+    """n = P_u x P_v / |P_u x P_v| by central differences (N = P_u x P_v)."""
     surf = SURFACES[name]
     rng = np.random.default_rng(4)
     (u0, u1), (v0, v1) = surf.domain

@@ -28,7 +28,7 @@ MISS = 4294967295  # Open3D's primitive id of a miss
 
 
 def _rasterise_uvs(mesh: Mesh, size: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per texel centre (CONVENTIONS.md): how many UV triangles cover it, and the first one's id."""
+    """Per texel centre (docs/conventions.md): how many UV triangles cover it, and the first one's id."""
     import open3d as o3d
 
     scene = o3d.t.geometry.RaycastingScene()

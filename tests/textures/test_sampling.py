@@ -1,7 +1,7 @@
 """Tests for texture sampling and M_T (reliefkit.textures._sampling, _transform).
 
 Texel (r, c) of an H x W image has its centre at u = (c + 0.5) / W,
-v = 1 - (r + 0.5) / H (CONVENTIONS.md); hand-computed values below follow from it.
+v = 1 - (r + 0.5) / H (docs/conventions.md); hand-computed values below follow from it.
 """
 
 from __future__ import annotations

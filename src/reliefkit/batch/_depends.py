@@ -97,7 +97,7 @@ def link_jobs(jobs: Sequence[Job], problems: list[str], *, index: OutputIndex | 
             for writer, param, written in index.writers(path):
                 if writer != job.name:
                     needs.add(writer)
-                elif written == path:  # outputs never overwrite inputs (CONVENTIONS.md)
+                elif written == path:  # outputs never overwrite inputs (docs/conventions.md)
                     problems.append(f"job {job.name!r}: key {param!r}: the output {path} is its own input, and inputs "
                                     "are never overwritten; write the output elsewhere")
                 else:

@@ -1,6 +1,6 @@
 """Displacement mapping: move the vertices of a refined mesh by a height or vector map.
 
-Scalar displacement (CONVENTIONS.md)::
+Scalar displacement (docs/conventions.md)::
 
     P' = P + scale * (h(u, v) - midlevel) * n
 
@@ -330,7 +330,7 @@ def _vector_offsets(mesh: Mesh, refined: Refined, vector: Texture, directions: n
     d = settings.scale * (rgb - settings.midlevel)
     if settings.vector_space == "tangent":
         # d = x T + y B + z N in LOW's frame at this UV, as a tangent-space normal map
-        # is decoded (CONVENTIONS.md): T interpolated and not renormalised, N the
+        # is decoded (docs/conventions.md): T interpolated and not renormalised, N the
         # displacement direction, B = sign * cross(N, T) per point (MikkTSpace)
         from ..mesh import bitangents
 

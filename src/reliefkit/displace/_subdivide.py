@@ -8,7 +8,7 @@ Besides positions, subdivision carries a *domain* attribute per welded vertex --
 the LOW mesh's position and smooth normal, interpolated linearly (midpoint rule).
 After L levels these are exactly LOW's barycentric interpolation at the new
 vertex, whichever scheme moved the positions; displacement uses them as the
-direction field the bump path shades with (CONVENTIONS.md, issue 2).
+direction field the bump path shades with (docs/conventions.md).
 
 Loop's stencils (Loop 1987; boundary rules as in Hoppe et al. 1994):
 odd (edge) vertices 3/8 (a + b) + 1/8 (c + d), 1/2 (a + b) on boundaries; even

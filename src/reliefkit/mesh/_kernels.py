@@ -26,7 +26,7 @@ numba.core.registry.cpu_target.target_context.refresh()
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def angle_weighted_normals(vertices, faces, out):
-    # libigl's PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE (CONVENTIONS.md): the unit face normal weighted
+    # libigl's PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE (docs/conventions.md): the unit face normal weighted
     # by the corner's angle, summed per vertex, normalised, into ``out`` (float32 or float64); float64
     # throughout, so it equals libigl's to ~1e-15 (tests/mesh/test_normals.py). A zero-area face has
     # no normal and adds nothing (libigl would spread NaN from it); a vertex of none gets (0, 0, 0).

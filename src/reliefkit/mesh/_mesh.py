@@ -1,6 +1,6 @@
 """The :class:`Mesh` type: welded geometry plus face-corner attributes.
 
-Conventions (CONVENTIONS.md):
+Conventions (docs/conventions.md):
 
 - ``vertices`` are *welded*: one row per distinct position, so that topology,
   normals and displacement never see a UV seam as a boundary.
@@ -9,11 +9,17 @@ Conventions (CONVENTIONS.md):
   position but several UVs.
 - Triangles are counter-clockwise seen from outside.
 - UV origin is bottom-left with v up (OBJ, glTF, Blender).
+
+A mesh is a value: its arrays are read-only views (changing one is a new mesh,
+``mesh.replace(vertices=...)``), so what is derived from them -- smooth
+normals, MikkTSpace tangents -- is computed once and kept on it
+(:attr:`Mesh.normals`, :attr:`Mesh.corner_tangents`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -47,6 +53,17 @@ class Mesh:
     corner_normals: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
+        self._set_arrays()
+        for name in ("vertices", "faces", "uvs", "uv_faces", "corner_normals"):
+            value = getattr(self, name)
+            if value is not None:
+                # a read-only view: the caller's own array stays writable, and this mesh cannot drift
+                # away from what was derived from it (normals, tangents)
+                view = value.view()
+                view.flags.writeable = False
+                object.__setattr__(self, name, view)
+
+    def _set_arrays(self) -> None:
         v = np.ascontiguousarray(self.vertices, dtype=np.float64)
         f = np.ascontiguousarray(self.faces, dtype=np.int64)
         if v.ndim != 2 or v.shape[1] != 3:
@@ -77,6 +94,33 @@ class Mesh:
             if cn.shape != (len(f), 3, 3):
                 raise InputError(f"corner_normals must have shape {(len(f), 3, 3)}, got {cn.shape}")
             object.__setattr__(self, "corner_normals", cn)
+
+    # -- derived data, computed once ----------------------------------------------
+    @cached_property
+    def normals(self) -> np.ndarray:
+        """Angle-weighted smooth vertex normals of the welded mesh, shape (n, 3), unit (read-only).
+
+        :func:`reliefkit.mesh.vertex_normals` of ``vertices`` and ``faces``,
+        computed on first use and kept.
+        """
+        from ._normals import vertex_normals
+
+        n = vertex_normals(self.vertices, self.faces)
+        n.flags.writeable = False
+        return n
+
+    @cached_property
+    def corner_tangents(self) -> np.ndarray:
+        """MikkTSpace tangents per face corner, shape (m, 3, 4): xyz and the bitangent sign (read-only).
+
+        :func:`reliefkit.mesh.tangents` of this mesh (needs UVs), computed on
+        first use and kept.
+        """
+        from ._tangents import tangents
+
+        t = np.asarray(tangents(self))
+        t.flags.writeable = False
+        return t
 
     # -- sizes ---------------------------------------------------------------
     @property

@@ -2,7 +2,7 @@
 
 Each primitive is a surface P(u, v) over a rectangular domain together with the
 seed text's texture-object transformation M_T, the affine map from texture
-coordinates (s, t) in [0, 1]^2 onto that domain. The seed's worked example is
+coordinates (s, t) in [0, 1]^2 onto that domain. The classic worked example is
 the quarter cylinder of radius r and height h::
 
     x = r cos u,  y = r sin u,  z = v          (u = theta in [0, pi/2], v in [0, h])
@@ -107,7 +107,7 @@ class ParametricSurface:
     def parameters(self, xyz: np.ndarray) -> np.ndarray:
         """Surface parameters (u, v) of points on (or near) the surface, shape (..., 2).
 
-        The inverse of :meth:`position` (the seed's M_VP^-1 part); points off the
+        The inverse of :meth:`position` (the part of the inverse viewing map M_VP^-1 that finds the surface parameters); points off the
         surface get the parameters of their radial / orthogonal projection.
         """
         raise NotImplementedError
@@ -215,7 +215,7 @@ class Plane(ParametricSurface):
 class Cylinder(ParametricSurface):
     """The mantle x = r cos u, y = r sin u, z = v, u in [0, angle], v in [0, height]; no caps.
 
-    M_T: u = angle s, v = height t (the seed's quarter cylinder has angle pi/2).
+    M_T: u = angle s, v = height t (the textbook quarter cylinder has angle pi/2).
     A full cylinder (angle 2 pi) wraps in u; its two ends stay open.
     """
 
@@ -242,7 +242,7 @@ class Cylinder(ParametricSurface):
         return np.stack([np.cos(u), np.sin(u), np.zeros_like(u)], axis=-1)
 
     def parameters(self, xyz: np.ndarray) -> np.ndarray:
-        """u = atan2(y, x) (equal to the seed's acos(x / r) on the quarter cylinder's surface), v = z."""
+        """u = atan2(y, x) (equal to the textbook acos(x / r) on the quarter cylinder's surface), v = z."""
         p = _points(xyz)
         return np.stack([_wrap_angle(np.arctan2(p[..., 1], p[..., 0]), self.angle), p[..., 2]], axis=-1)
 
@@ -281,7 +281,7 @@ class Sphere(ParametricSurface):
 
 @dataclass(frozen=True, kw_only=True)
 class Torus(ParametricSurface):
-    """The seed's donut: x = (R + r cos v) cos u, y = (R + r cos v) sin u, z = r sin v.
+    """The donut (torus): x = (R + r cos v) cos u, y = (R + r cos v) sin u, z = r sin v.
 
     u goes around the z axis, v around the tube (v = 0 on the outer equator),
     both in [0, 2 pi]; M_T: u = 2 pi s, v = 2 pi t. Requires r < R.
@@ -326,7 +326,7 @@ def cylinder(*, radius: float = 1.0, height: float = 1.0, angle: float = _TAU) -
 
 
 def quarter_cylinder(*, radius: float = 1.0, height: float = 1.0) -> Cylinder:
-    """The seed's quarter cylinder: u = s pi/2, v = t h; inverse s = 2u/pi, t = v/h.
+    """The textbook quarter cylinder: u = s pi/2, v = t h; inverse s = 2u/pi, t = v/h.
 
     Examples
     --------
@@ -346,5 +346,5 @@ def sphere(*, radius: float = 1.0) -> Sphere:
 
 
 def torus(*, major_radius: float = 1.0, minor_radius: float = 0.25) -> Torus:
-    """The seed's donut around the z axis (see :class:`Torus`)."""
+    """The donut around the z axis (see :class:`Torus`)."""
     return Torus(major_radius=major_radius, minor_radius=minor_radius)

@@ -103,7 +103,8 @@ def simplify(mesh: Mesh, *, faces: int, aggressiveness: float = 7.0, repair: boo
 
     def decimate(target: int) -> tuple[np.ndarray, np.ndarray]:
         points, triangles = fast_simplification.simplify(
-            mesh.vertices, mesh.faces.astype(np.int32), target_count=target, agg=float(aggressiveness)
+            # a copy: its binding takes writable arrays only, and a Mesh's are read-only
+            np.array(mesh.vertices), mesh.faces.astype(np.int32), target_count=target, agg=float(aggressiveness)
         )
         points, triangles = np.asarray(points, dtype=np.float64), np.asarray(triangles, dtype=np.int64)
         if not repair:

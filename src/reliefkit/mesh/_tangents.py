@@ -1,6 +1,6 @@
 """MikkTSpace tangent frames and the tangent-space normal transform.
 
-Conventions (CONVENTIONS.md, "Tangent space and normal maps"):
+Conventions (docs/conventions.md, "Tangent space and normal maps"):
 
 - Per face corner, a unit tangent ``T`` (the direction of increasing u on the
   surface, orthogonalised against the normal) and a sign ``s`` (+1 or -1, -1

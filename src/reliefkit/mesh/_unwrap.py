@@ -4,7 +4,7 @@ xatlas cuts the surface into charts, flattens and packs them, and returns a
 mesh split at the chart seams together with ``vmapping`` (new vertex -> input
 vertex). We keep only what a :class:`Mesh` needs: the welded positions and
 faces stay exactly as given, the new UVs become face-corner UVs
-(``uv_faces``), so seams split UVs and never positions (CONVENTIONS.md).
+(``uv_faces``), so seams split UVs and never positions (docs/conventions.md).
 
 xatlas checks a chart's flattening for flipped faces and for crossings of its
 boundary, but not for faces folded over one another inside the chart (LSCM

@@ -1,7 +1,7 @@
 """Texture filtering for anti-aliasing: mip-maps (trilinear) and summed-area tables.
 
 A pixel that sees a large patch of texture should show the patch's *average*,
-not the one texel under its centre (the seed text, "Anti-Aliasing for
+not the one texel under its centre ("Anti-Aliasing for
 Textures"). Two classic approximations are provided:
 
 - :class:`MipMap` pre-computes a pyramid of box-averaged copies and blends
@@ -10,7 +10,7 @@ Textures"). Two classic approximations are provided:
 - :class:`SummedAreaTable` stores the integral image, so the exact average over
   any axis-aligned box costs four lookups (Crow 1984).
 
-Coordinates follow CONVENTIONS.md: UV origin bottom-left, v up; texel (r, c) of
+Coordinates follow docs/conventions.md: UV origin bottom-left, v up; texel (r, c) of
 an H x W image covers u in [c/W, (c+1)/W] and v in [1-(r+1)/H, 1-r/H]. Footprints
 are measured in texels of the full-resolution image (level 0).
 

@@ -1,6 +1,6 @@
 """Sampling textures at texture coordinates: nearest, bilinear, bicubic; wrap, clamp, mirror.
 
-Addressing follows CONVENTIONS.md: texel (r, c) of an H x W image has its centre
+Addressing follows docs/conventions.md: texel (r, c) of an H x W image has its centre
 at u = (c + 0.5) / W, v = 1 - (r + 0.5) / H, so the continuous texel coordinates
 of (u, v) are x = u W - 0.5 (columns) and y = (1 - v) H - 0.5 (rows). Bilinear
 and bicubic interpolate between texel centres.

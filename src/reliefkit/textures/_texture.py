@@ -1,6 +1,6 @@
 """The :class:`Texture` type and image file I/O.
 
-Conventions (CONVENTIONS.md):
+Conventions (docs/conventions.md):
 
 - Pixel data is float32 of shape (H, W, C), C in {1, 2, 3, 4}; integer files are
   scaled to [0, 1]; float files (EXR, .npy, float TIFF) keep their values.

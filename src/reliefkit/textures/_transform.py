@@ -1,4 +1,4 @@
-"""The texture-object transformation M_T of the seed text.
+"""The texture-object transformation M_T: the surface's (u, v) from the texture's (s, t).
 
 A texture is addressed with (s, t); the surface with its own parameters (u, v).
 M_T is the affine map from texture to surface::
@@ -7,7 +7,7 @@ M_T is the affine map from texture to surface::
     v = a_v s + b_v t + c_v
 
 Sampling a texture at a surface point needs the inverse, (s, t) = M_T^-1 (u, v).
-The seed's quarter cylinder of height h (u = theta in [0, pi/2], v = z in [0, h])
+The textbook quarter cylinder of height h (u = theta in [0, pi/2], v = z in [0, h])
 uses ``TextureTransform.scale(pi / 2, h)``: u = s pi/2, v = t h, so
 s = 2u/pi, t = v/h.
 """
@@ -30,7 +30,7 @@ class TextureTransform:
     Parameters
     ----------
     a_u, b_u, c_u, a_v, b_v, c_v : float
-        Coefficients as in the seed text; the default is the identity.
+        Coefficients of u = a_u s + b_u t + c_u, v = a_v s + b_v t + c_v; the default is the identity.
     """
 
     a_u: float = 1.0
