@@ -15,7 +15,7 @@ from ._jobfile import BatchPlan, Job, JobFileError, load_jobfile, plan_jobs
 from ._manifest import Manifest, file_digest, job_key
 from ._registry import JobType, get_job_type, job_types, register_job
 from ._run import BatchResult, JobResult, check_plan, run_batch
-from ._tiles import Tiling
+from ._tiles import Tiling, tile_count_label
 
 __all__ = [
     "load_jobfile",
@@ -27,6 +27,7 @@ __all__ = [
     "job_types",
     "JobType",
     "Tiling",
+    "tile_count_label",
     "Job",
     "BatchPlan",
     "BatchResult",

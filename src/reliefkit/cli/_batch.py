@@ -13,8 +13,7 @@ from typing import Annotated, Optional
 import typer
 from rich.table import Table
 
-from ..batch import BatchPlan, JobResult, check_plan, load_jobfile, run_batch
-from ..batch._tiles import tile_count_label
+from ..batch import BatchPlan, JobResult, check_plan, load_jobfile, run_batch, tile_count_label
 from ..errors import ProcessingError
 from ._progress import console, progress_bar
 

@@ -12,7 +12,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..displace._settings import DisplaceSettings
+from ..displace import DisplaceSettings  # the package loads its heavy modules on first use only
 from ._progress import console, progress_bar
 from ._settings_options import with_settings
 from ._warnings import advice_warnings

@@ -56,7 +56,7 @@ def unwrap_command(
 ) -> None:
     """New UVs with xatlas; positions and faces stay as they are (seams split only UVs)."""
     from ..mesh import MeshWarning, load_mesh, save_mesh, unwrap
-    from ..mesh._unwrap import check_unwrap_options
+    from ..mesh import check_unwrap_options
 
     start = time.perf_counter()
     check_unwrap_options(resolution=resolution, padding=padding)
@@ -78,8 +78,8 @@ def lowpoly_command(
 ) -> None:
     """Decimate HIGH (fast-simplification) and unwrap the result (xatlas): a LOW for `relief bake`."""
     from ..mesh import MeshWarning, load_mesh, lowpoly, save_mesh
-    from ..mesh._simplify import check_face_count
-    from ..mesh._unwrap import check_unwrap_options
+    from ..mesh import check_face_count
+    from ..mesh import check_unwrap_options
 
     start = time.perf_counter()
     check_face_count(faces)

@@ -30,8 +30,7 @@ import numpy as np
 from .._progress import ProgressCallback, report
 from .._units import parse_length
 from ..errors import InputError
-from ..mesh import Mesh, check_mesh, is_watertight, unit_rows, vertex_normals
-from ..mesh._checks import warn_misoriented
+from ..mesh import Mesh, check_mesh, is_watertight, unit_rows, vertex_normals, warn_misoriented
 from ..textures import Texture, procedural, procedural_dims, sample
 from ._adaptive import refine_adaptive
 from ._settings import NORMAL_SOURCES, DisplaceSettings

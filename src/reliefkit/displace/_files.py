@@ -11,8 +11,7 @@ from .._atomic import atomic_paths, check_writable
 from .._outputs import check_output_file
 from .._progress import ProgressCallback
 from ..errors import InputError
-from ..mesh import MeshWarning, check_mesh_output, is_watertight, load_mesh, save_mesh, simplify
-from ..mesh._simplify import check_face_count
+from ..mesh import MeshWarning, check_face_count, check_mesh_output, is_watertight, load_mesh, save_mesh, simplify
 from ..textures import load_texture
 from ._displace import DisplaceSettings, displace
 

@@ -6,15 +6,18 @@ Knows nothing of any stage (displace, bake, render, compare).
 from ._io import MESH_SUFFIXES, UV_SUFFIXES, check_mesh_output, load_mesh, save_mesh, weld
 from ._mesh import Mesh
 from ._normals import corner_angles, double_areas, face_normals, unit_rows, vertex_normals
-from ._checks import MeshWarning, check_float32_range, check_mesh, is_watertight, MeshReport
+from ._checks import MeshWarning, check_float32_range, check_mesh, is_watertight, MeshReport, warn_misoriented
 from ._tangents import bitangents, tangent_to_world, tangents, world_to_tangent
-from ._unwrap import UVSummary, signed_uv_areas, unwrap, uv_summary
-from ._simplify import lowpoly, simplify
+from ._unwrap import UVSummary, check_unwrap_options, signed_uv_areas, unwrap, uv_summary
+from ._simplify import check_face_count, lowpoly, simplify
 from ._primitives import (
     Cylinder, ParametricSurface, Plane, Sphere, Torus, cylinder, plane, quarter_cylinder, sphere, torus,
 )
 
 __all__ = [
+    "warn_misoriented",
+    "check_unwrap_options",
+    "check_face_count",
     "Mesh",
     "load_mesh",
     "save_mesh",
