@@ -265,3 +265,17 @@ def test_displace_files_refuses_a_level_before_reading_the_maps(spot_path, tmp_p
     with pytest.raises(InputError, match="level 9 would make 1,535,115,264 faces"):
         displace_files(spot_path, tmp_path / "x.ply", height=tmp_path / "brick.png", settings=DisplaceSettings(level=9))
     assert list(tmp_path.iterdir()) == []
+
+
+def test_displace_solid_warns_when_its_frequency_aliases_on_a_large_mesh(spot):
+    from reliefkit.mesh import MeshWarning
+
+    big = spot.replace(vertices=spot.vertices * 300.0)  # ~650 units across, as a scan in millimetres
+    with pytest.warns(MeshWarning, match=r"aliasing\); use --frequency [0-9.e-]+ or less"):
+        displace(big.without_uvs(), solid="marble", settings=DisplaceSettings(level=1, scheme="midpoint"))
+    # the default frequency on spot itself (2.6 units across) reads as a pattern: no warning
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        displace(spot.without_uvs(), solid="marble", settings=DisplaceSettings(level=1, scheme="midpoint"))

@@ -22,6 +22,7 @@ or tangent space ``d = scale * (x T + y B + z N)`` with LOW's MikkTSpace frame.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -30,7 +31,7 @@ import numpy as np
 from .._progress import ProgressCallback, report
 from .._units import parse_length
 from ..errors import InputError
-from ..mesh import Mesh, check_mesh, is_watertight, unit_rows, vertex_normals, warn_misoriented
+from ..mesh import Mesh, MeshWarning, check_mesh, is_watertight, unit_rows, vertex_normals, warn_misoriented
 from ..textures import Texture, procedural, procedural_dims, sample
 from ._adaptive import refine_adaptive
 from ._settings import NORMAL_SOURCES, DisplaceSettings
@@ -265,6 +266,7 @@ def displace(
         offsets = (settings.scale * (h - settings.midlevel))[:, None] * directions
     elif solid is not None:
         params = {"frequency": settings.frequency, **settings.solid_params}
+        _warn_if_aliased(mesh, settings.frequency, low.diagonal())
         h = procedural(solid, mesh.vertices, **params).astype(np.float64)
         offsets = (settings.scale * (h - settings.midlevel))[:, None] * directions
     else:
@@ -289,6 +291,26 @@ def displace(
         timings={"subdivide": t1 - t0, "displace": t2 - t1},
         settings=settings,
     )
+
+
+def _warn_if_aliased(mesh: Mesh, frequency: float, diagonal: float) -> None:
+    """Warn when a solid texture's period is shorter than two of the refined mesh's edges (Nyquist).
+
+    Its frequency is in cycles per mesh unit, whatever the mesh's size: 4 cycles per
+    unit on a mesh 658 units across puts ~2600 cycles along it, which the vertices
+    sample as noise. The warning says what frequency would fit.
+    """
+    corners = mesh.vertices[mesh.faces]
+    edge = float(np.median(np.linalg.norm(corners[:, 1] - corners[:, 0], axis=1)))
+    period = 1.0 / frequency
+    if edge > 0 and period < 2.0 * edge:
+        fit = 1.0 / (8.0 * edge)  # 4 edges per half period: the pattern still reads
+        warnings.warn(
+            f"the solid texture repeats every {period:.3g} mesh units but the refined mesh's edges are {edge:.3g} "
+            f"long ({diagonal:.3g} across): its vertices sample it as noise (aliasing); use --frequency "
+            f"{fit:.3g} or less (cycles per mesh unit), or subdivide more (--level)",
+            MeshWarning, stacklevel=3,
+        )
 
 
 def _refine(low: Mesh, domain: np.ndarray, texture: Texture | None, settings: DisplaceSettings,
