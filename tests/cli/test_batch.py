@@ -136,7 +136,7 @@ def test_batch_killed_then_rerun_runs_only_unfinished_jobs(jobfile):
     assert _temporaries(out) == []
 
     # corrupt one output by hand: only that job runs again
-    victim = out / "spot-0" / "displaced.obj"
+    victim = out / "spot-0" / "displaced.ply"
     good = victim.read_bytes()
     victim.write_bytes(good[: len(good) // 2])
     again = _relief(str(jobfile))
@@ -166,7 +166,7 @@ def test_batch_chained_displace_then_bake_in_one_file(jobfile, spot_path, capsys
 [[jobs]]
 type = "bake"
 name = "bake-spot"
-high = "out/displace-spot/displaced.obj"
+high = "out/displace-spot/displaced.ply"
 low = "{spot_path}"
 size = 64
 padding = 2
@@ -293,7 +293,7 @@ def test_batch_ctrl_c_stops_everything_at_once_at_any_stage(jobfile, finished, d
         # no queued job ran after the interrupt: the done ones are recorded, and only jobs that had started
         # wrote anything (one may have finished its write as the interrupt reached the batch)
         assert set(json.loads((out / "manifest.json").read_text())["jobs"]) == done
-        assert {p.name for p in out.iterdir() if p.is_dir() and (p / "displaced.obj").exists()} <= started
+        assert {p.name for p in out.iterdir() if p.is_dir() and (p / "displaced.ply").exists()} <= started
         if finished is not None:
             assert len(done) < len(SCALES) and "not run" in statuses.values(), statuses
     # and the next run finishes the rest
@@ -315,7 +315,7 @@ level = 3
 [[jobs]]
 type = "bake"
 name = "bake"
-high = "{{output}}/fine/displaced.obj"
+high = "{{output}}/fine/displaced.ply"
 low = "{spot_path}"
 size = 2048
 [[jobs]]

@@ -37,12 +37,12 @@ writing one (see ``reliefkit.batch._depends``)::
     type = "displace"
     name = "fine"
     low = "spot.obj"
-    height = "brick.png"      # writes out/fine/displaced.obj
+    height = "brick.png"      # writes out/fine/displaced.ply
 
     [[jobs]]
     type = "bake"
     name = "bake"
-    high = "{output}/fine/displaced.obj"  # the first job's output (also "out/fine/...")
+    high = "{output}/fine/displaced.ply"  # the first job's output (also "out/fine/...")
     low = "spot.obj"                  # writes out/bake/normal.png, ...
 
     [[jobs]]
