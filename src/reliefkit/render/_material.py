@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
@@ -29,10 +30,12 @@ from ._color import COLOR_SPACES, _rgb, decode_color_texture
 from ._lights import _colour
 from ._tables import check_field_keys as _check_keys
 from ._tables import number, table, tables
+from ._techniques import TECHNIQUES
 
 __all__ = ["Material", "Layer", "SHADING_MODES", "TEXTURE_FILTERS", "BLEND_MODES"]
 
-SHADING_MODES = ("geometric", "normal_map", "bump")
+# one per technique: a new shading mode is a new class in _techniques
+SHADING_MODES = tuple(TECHNIQUES)
 TEXTURE_FILTERS = ("nearest", "bilinear", "mipmap", "sat")
 LAYER_ADDRESS_MODES = ("wrap", "clamp", "mirror", "border")
 LAYER_KINDS = ("color", "bump")
@@ -205,6 +208,9 @@ class Layer:
         ``to_dict`` writes them).
     """
 
+    #: The fields that may be read from an image file (their paths are in ``sources``).
+    PATH_FIELDS: ClassVar[tuple[str, ...]] = ("texture", "mask")
+
     texture: object
     kind: str = "color"
     bump_scale: float = 1.0
@@ -323,7 +329,7 @@ class Layer:
             raise InputError("a layer needs a 'texture' (an image path; a colour layer may give a constant "
                              "[r, g, b] instead)")
         sources = {}
-        for key in ("texture", "mask"):
+        for key in cls.PATH_FIELDS:
             if isinstance(d.get(key), str):
                 sources[key] = d[key]
                 d[key], _ = _load(d[key], f"layer {key}", base_dir)
@@ -342,9 +348,6 @@ def _source(sources: dict, key: str, what: str) -> str:
     return sources[key]
 
 
-_MAP_FIELDS = ("base_color", "normal_map", "height_map", "bump_map")
-
-
 @dataclass(frozen=True, kw_only=True)
 class Material:
     """Surface appearance: Lambert + Blinn-Phong + mirror, and the shading-normal source.
@@ -361,7 +364,8 @@ class Material:
         In [0, 1]: share of the radiance taken from the mirror direction (one
         ray-traced bounce, or ``environment`` when given).
     shading : {'geometric', 'normal_map', 'bump'}
-        Where the shading normal comes from (see ``reliefkit.render._shading``).
+        The technique that shades it: where the shading normal comes from (see
+        ``reliefkit.render._techniques``).
     normal_map : Texture or path, optional
         Tangent-space normal map (MikkTSpace), rgb = (n + 1) / 2.
     normal_map_y : {'opengl', 'directx'}, optional
@@ -407,7 +411,18 @@ class Material:
     sources : dict
         File paths of the texture fields given as paths (filled in on creation;
         ``to_dict`` writes them).
+
+    Notes
+    -----
+    A field given as a path is read when the material is made (so that a bad
+    file fails at once, where it is named) and its path kept in ``sources``:
+    :data:`PATH_FIELDS` (and ``Layer.PATH_FIELDS``) name those fields once for
+    writing the material back, for rebasing a saved scene's paths and, through
+    :meth:`paths`, for listing the files a render reads.
     """
+
+    #: The fields that may be read from an image file (their paths are in ``sources``).
+    PATH_FIELDS: ClassVar[tuple[str, ...]] = ("base_color", "normal_map", "height_map", "bump_map")
 
     base_color: object = (0.8, 0.8, 0.8)
     diffuse: float = 1.0
@@ -457,7 +472,7 @@ class Material:
         number(self.bump_scale, "material bump_scale")
         number(self.midlevel, "material midlevel")
         sources = dict(self.sources)
-        for name in _MAP_FIELDS:
+        for name in self.PATH_FIELDS:
             value = getattr(self, name)
             if name == "base_color" and isinstance(value, (tuple, list)):
                 object.__setattr__(self, name, _colour(value, "base_color"))
@@ -481,12 +496,7 @@ class Material:
         if not all(isinstance(layer, Layer) for layer in layers):
             raise InputError("material layers must be Layer objects (or dicts in a scene file)")
         object.__setattr__(self, "layers", layers)
-        if self.shading == "normal_map" and self.normal_map is None:
-            raise InputError("shading 'normal_map' needs a normal_map (a tangent-space image from `relief bake`)")
-        if (self.shading == "bump" and self.height_map is None and self.bump_map is None
-                and not any(layer.kind == "bump" for layer in self.layers)):
-            raise InputError("shading 'bump' needs a height_map, a bump_map (derivatives from `relief bake`) "
-                             "or a bump layer")
+        TECHNIQUES[self.shading].check(self)
         if self.bump_map is not None and self.bump_map.channels < 2:
             raise InputError(f"bump_map needs two channels (b_u, b_v), got {self.bump_map.channels}")
 
@@ -494,7 +504,7 @@ class Material:
     @property
     def uv_needs(self) -> list[str]:
         """Names of the inputs that read textures through the mesh's UVs."""
-        needs = [n for n in _MAP_FIELDS if isinstance(getattr(self, n), Texture)]
+        needs = [n for n in self.PATH_FIELDS if isinstance(getattr(self, n), Texture)]
         if self.shading == "geometric":
             needs = [n for n in needs if n == "base_color"]
         return needs + ["layers"] * any(layer.uses_uvs for layer in self.layers)
@@ -535,6 +545,19 @@ class Material:
                                               self.height_map.height)
 
     # -- serialisation ---------------------------------------------------------
+    def paths(self) -> list[str]:
+        """The image files this material's textures were read from, as given (relative to where they were read).
+
+        Its own :data:`PATH_FIELDS` in that order, then each layer's
+        ``Layer.PATH_FIELDS``; textures given in memory have none. The
+        environment map is not a texture of the material and is not listed (its
+        ``source`` may be a cube map's folder).
+        """
+        found = [self.sources[name] for name in self.PATH_FIELDS if name in self.sources]
+        for layer in self.layers:
+            found.extend(layer.sources[name] for name in layer.PATH_FIELDS if name in layer.sources)
+        return found
+
     def to_dict(self) -> dict:
         d: dict = {}
         for name in ("diffuse", "specular", "shininess", "mirror", "shading", "normal_map_y", "bump_scale",
@@ -542,7 +565,7 @@ class Material:
             value = getattr(self, name)
             if value is not None:
                 d[name] = value
-        for name in _MAP_FIELDS:
+        for name in self.PATH_FIELDS:
             value = getattr(self, name)
             if isinstance(value, Texture):
                 d[name] = _source(self.sources, name, f"material {name}")
@@ -563,7 +586,7 @@ class Material:
         d = table(d, "material")
         _check_keys(cls, d, "material")
         sources = {}
-        for name in _MAP_FIELDS:
+        for name in cls.PATH_FIELDS:
             if isinstance(d.get(name), str):
                 if name == "normal_map":
                     # the tags are read where the scene resolves the path (its folder), as the quick form

@@ -46,7 +46,7 @@ from ..mesh import Mesh, load_mesh
 from ._camera import Camera, _basis, _unit, frame_object
 from ._envmap import ENV_FILTERS, CubeMap, EquirectMap, envmap_from_dict
 from ._lights import DirectionalLight, PointLight, _colour, light_from_dict
-from ._material import Material
+from ._material import Layer, Material
 from .._documents import check_nesting, nested_too_deeply
 from ._tables import check_field_keys, check_keys, number, table, tables
 
@@ -475,16 +475,13 @@ def load_scene(path: str | os.PathLike) -> Scene:
     return Scene.from_dict(d, base_dir=path.parent)
 
 
-_MATERIAL_PATH_KEYS = ("base_color", "normal_map", "height_map", "bump_map")
-
-
 def _rebase_material(m: dict, rebase) -> None:
     """Rebase, in place, the file paths of a material's dict (maps, layers, environment)."""
-    for key in _MATERIAL_PATH_KEYS:
+    for key in Material.PATH_FIELDS:
         if isinstance(m.get(key), str):
             m[key] = rebase(m[key])
     for layer in m.get("layers", ()):
-        for key in ("texture", "mask"):
+        for key in Layer.PATH_FIELDS:
             if isinstance(layer.get(key), str):
                 layer[key] = rebase(layer[key])
     if isinstance(m.get("environment"), dict):

@@ -1,4 +1,4 @@
-"""Surface attributes at ray hits and the three shading-normal modes.
+"""Surface attributes at ray hits and the shading-normal math of the techniques (``_techniques``).
 
 Open3D's ``cast_rays`` gives, per ray, the triangle (``primitive_ids``) and the
 barycentrics (u, v) with P = v0 (1 - u - v) + v1 u + v2 v (CONVENTIONS.md);
@@ -28,8 +28,8 @@ import numpy as np
 from ..mesh import Mesh, face_normals, vertex_normals
 from ..mesh import tangents as mikk_tangents
 
-__all__ = ["PreparedMesh", "prepare_mesh", "surface_at", "shading_normals", "uv_footprints",
-           "barycentric_steps", "reflection_differentials"]
+__all__ = ["PreparedMesh", "Surface", "prepare_mesh", "surface_at", "shading_normals", "uv_footprints",
+           "barycentric_steps", "reflection_differentials", "normal_map_normals", "bump_normals"]
 
 
 def _normalize(a: np.ndarray) -> np.ndarray:
@@ -103,7 +103,7 @@ class Surface:
     normal_raw: np.ndarray  # (k, 3) interpolated, unnormalised
     face_normal: np.ndarray  # (k, 3) unit
     uv: np.ndarray | None  # (k, 2)
-    # (k,) sum over the corners of |weight| * max |coordinate|: the scale of the float32 rounding in ``position``
+    # (k,) the hit triangle's largest absolute coordinate: the scale of the float32 rounding at the hit
     position_scale: np.ndarray
 
 
@@ -115,7 +115,9 @@ def surface_at(pm: PreparedMesh, prim: np.ndarray, bary: np.ndarray, face_normal
     w[:, 0] = 1.0 - b[:, 0] - b[:, 1]
     tri = pm.faces[prim]
     pos = _interp_vertices(pm.vertices32, tri, w)
-    scale = _interp_vertices(pm.vertex_magnitude[:, None], tri, np.abs(w))[:, 0]
+    # the triangle's largest coordinate, not the barycentric blend of its corners': Embree's test of a
+    # spawned ray reads every corner, so a hit on a vertex at the origin still gets its triangle's rounding
+    scale = pm.vertex_magnitude[tri].max(axis=1)
     if pm.corner_normals is not None:
         n_raw = _interp(pm.corner_normals[prim], w)
     else:
@@ -210,8 +212,9 @@ def reflection_differentials(pm: PreparedMesh, s: Surface, material, shading: np
     difference of the two reflections is the differential. A bump or normal map that varies within a pixel makes it as
     wide as the reflections really spread -- the quantity an environment
     lookup must average over. Where the neighbour misses the plane, only the
-    ray's own change is kept (the normal is taken as constant). ``steps`` as
-    :func:`uv_footprints`.
+    ray's own change is kept (the normal is taken as constant). ``material``:
+    a Material or a technique, whose ``shade_normal`` makes the neighbours'
+    normals (:func:`shading_normals`); ``steps`` as :func:`uv_footprints`.
     """
     n0 = np.asarray(shading, dtype=np.float64)
     d0 = np.asarray(directions, dtype=np.float64)
@@ -255,21 +258,30 @@ def _map_derivatives(material, st_uv: np.ndarray) -> np.ndarray:
 
 
 def shading_normals(pm: PreparedMesh, s: Surface, material) -> np.ndarray:
-    """Unit shading normals (k, 3) float32 for the material's shading mode."""
-    if material.shading == "geometric":
-        return s.normal
-    return _mapped_normals(pm, s, material).astype(np.float32)
+    """Unit shading normals (k, 3) float32 at ``s``, on the mesh's outward side.
+
+    ``material`` is a :class:`~reliefkit.render.Material` (its shading mode's
+    technique makes the normals) or a technique itself
+    (``reliefkit.render._techniques``).
+    """
+    from ._techniques import Technique, technique_for
+
+    technique = material if isinstance(material, Technique) else technique_for(material)
+    return technique.shade_normal(pm, s)
 
 
-def _mapped_normals(pm: PreparedMesh, s: Surface, material) -> np.ndarray:
-    if material.shading == "normal_map":
-        rgb = material.read_map("normal_map", s.uv)[:, :3].astype(np.float64)
-        nt = 2.0 * rgb - 1.0
-        if material.normal_map_y == "directx":
-            nt[:, 1] = -nt[:, 1]
-        tan = _interp(pm.tangents[s.faces], s.weights)
-        return decode_tangent_space(nt, tan, s.normal_raw)
-    # bump
+def normal_map_normals(pm: PreparedMesh, s: Surface, material) -> np.ndarray:
+    """Unit normals (k, 3) float64 decoded from ``material.normal_map`` in the mesh's tangent frames."""
+    rgb = material.read_map("normal_map", s.uv)[:, :3].astype(np.float64)
+    nt = 2.0 * rgb - 1.0
+    if material.normal_map_y == "directx":
+        nt[:, 1] = -nt[:, 1]
+    tan = _interp(pm.tangents[s.faces], s.weights)
+    return decode_tangent_space(nt, tan, s.normal_raw)
+
+
+def bump_normals(pm: PreparedMesh, s: Surface, material) -> np.ndarray:
+    """Unit Blinn-bumped normals (k, 3) float64 from ``material``'s height or bump map and bump layers."""
     b = _height_derivatives(material, s.uv)
     pu, pv, valid = position_derivatives(pm, s.faces)
     n = s.normal
