@@ -212,7 +212,7 @@ def main() -> None:
         bare_cast.append(t2 - t1)
 
     ours_s, bare_s, cast_s = min(ours), min(bare), min(bare_cast)
-    build_s = result.info["seconds_build"]
+    build_s = result.timings["build"]
     summary = {
         "triangles": mesh.n_faces, "pixels": args.size ** 2, "hits": int(result.coverage.sum()),
         "ours_seconds": round(ours_s, 3), "ours_build_seconds": round(build_s, 3),

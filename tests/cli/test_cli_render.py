@@ -63,6 +63,13 @@ def test_cli_render_bad_options_exit_2(assets, tmp_path, capsys, argv, message, 
     assert message in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("up", ["y", "-y", "0,1,0"])
+def test_cli_render_up_is_an_axis_or_three_numbers(assets, tmp_path, up):
+    main(["render", str(assets / "ball.obj"), "--up", up, "--width", "8", "-o", str(tmp_path / "u.png")])
+    scene = json.loads((tmp_path / "u.json").read_text())["scene"]
+    assert scene["up"] == [0.0, -1.0 if up == "-y" else 1.0, 0.0]
+
+
 def test_cli_render_scene_rejects_quick_options(assets, tmp_path, relief_exit):
     assert relief_exit(["render", str(assets / "scene.toml"), "--normal-map", str(assets / "n.png"),
                  "-o", str(tmp_path / "x.png")]) == 2

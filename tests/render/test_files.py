@@ -9,8 +9,8 @@ import pytest
 
 from reliefkit.errors import InputError
 from reliefkit.mesh import save_mesh, sphere
-from reliefkit.render import (Camera, CubeMap, DirectionalLight, Scene, SceneObject, envmap_files, envmap_from_dict,
-                              render, render_files, save_image)
+from reliefkit.render import (Camera, CubeMap, DirectionalLight, RenderSettings, Scene, SceneObject, envmap_files,
+                              envmap_from_dict, render, render_files, save_image)
 from reliefkit.textures import load_texture, save_texture
 
 
@@ -23,8 +23,8 @@ def ball(tmp_path_factory):
 
 
 def test_render_files_quick_form_writes_png_and_aovs(ball, tmp_path):
-    summary = render_files(ball / "ball.obj", tmp_path / "out.png", aov_dir=tmp_path / "aov", width=40,
-                           normal_map=ball / "n.png", lights=((30, 45), (200, 20)))
+    summary = render_files(ball / "ball.obj", tmp_path / "out.png", aov_dir=tmp_path / "aov",
+                           normal_map=ball / "n.png", settings=RenderSettings(width=40, lights=((30, 45), (200, 20))))
     img = load_texture(tmp_path / "out.png")
     assert img.shape == (40, 40, 3) and img.bit_depth == 8
     index = json.loads((tmp_path / "aov" / "aovs.json").read_text())
@@ -87,10 +87,10 @@ def test_render_files_env_filter_override(ball, tmp_path):
         'environment = {type = "equirect", path = "sky.exr", filter = "bilinear"}\n')
     default = render_files(tmp_path / "scene.toml", tmp_path / "a.exr")
     assert default["env_filters"] == {"background": "mipmap", "objects": {"ball": "bilinear"}}
-    plain = render_files(tmp_path / "scene.toml", tmp_path / "b.exr", env_filter="bilinear")
+    plain = render_files(tmp_path / "scene.toml", tmp_path / "b.exr", settings=RenderSettings(env_filter="bilinear"))
     assert plain["env_filters"] == {"background": "bilinear", "objects": {"ball": "bilinear"}}
     a, b = load_texture(tmp_path / "a.exr").data, load_texture(tmp_path / "b.exr").data
     assert not np.array_equal(a, b)  # 100 degrees over 24 pixels of a 256-texel-wide sky: ~3 texels a pixel
     with pytest.raises(InputError, match="unknown environment filter"):
-        render_files(tmp_path / "scene.toml", tmp_path / "c.exr", env_filter="sat")
+        render_files(tmp_path / "scene.toml", tmp_path / "c.exr", settings=RenderSettings(env_filter="sat"))
     assert not (tmp_path / "c.exr").exists()

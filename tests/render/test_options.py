@@ -1,4 +1,5 @@
-"""check_render_options: render's option values refused before any work, by render itself and by batch dry runs."""
+"""RenderSettings and check_render_options: render's option values refused before any work, by render itself
+and by batch dry runs."""
 
 from __future__ import annotations
 
@@ -8,11 +9,11 @@ import pytest
 
 from reliefkit.batch import JobFileError, load_jobfile
 from reliefkit.errors import InputError
-from reliefkit.render import check_render_options, quick_scene, render_files
+from reliefkit.render import RenderSettings, check_render_options, quick_scene, render_files
 
 # (options, a fragment of the one-line refusal): every value quick_scene or render_files refuses
 BAD = [
-    ({"up": "y"}, "up must be three numbers (x, y, z), got 'y': write [0.0, 1.0, 0.0] for 'y'"),
+    ({"up": "w"}, "up must be three finite numbers x,y,z or an axis (x, y, z, -x, -y, -z); got 'w'"),
     ({"up": [0, 0, 0]}, "up must not be the zero vector"),
     ({"up": [0, 1]}, "up must be three finite numbers"),
     ({"fov": 200}, "camera fov is the vertical angle in degrees, in (0, 180); got 200"),
@@ -58,21 +59,35 @@ def test_check_render_options_accepts_the_defaults_and_good_values():
                               base_color="albedo.jpg", supersample=4, exposure=1.5, env_filter="bilinear"))
     # width/height re-frame a scene too: they are not quick-form options
     check_render_options(dict(scene_or_mesh="s.json", width=64, height=64, supersample=2))
+    # an up axis is a direction, as everywhere: an axis name, text or three numbers
+    for up in ("y", "-y", "0,1,0", [0, 2, 0]):
+        check_render_options(dict(scene_or_mesh="spot.obj", up=up))
+    assert RenderSettings(up="-y").up == (0.0, -1.0, 0.0) and RenderSettings(up="0,0,2").up == (0.0, 0.0, 1.0)
+
+
+_MAPS = ("normal_map", "height_map", "bump_map")
+
+
+def _call_form(options: dict) -> tuple[dict, dict]:
+    """The maps (data arguments) and the settings fields among flat options."""
+    return ({k: v for k, v in options.items() if k in _MAPS}, {k: v for k, v in options.items() if k not in _MAPS})
 
 
 @pytest.mark.parametrize("options, message", [b for b in BAD if not {"out", "scene_or_mesh", "supersample",
                                                                        "exposure", "env_filter"} & set(b[0])])
 def test_quick_scene_refuses_the_same_values_before_reading_the_mesh(tmp_path, options, message):
     # the mesh does not exist: a refusal of the value shows that the check ran first
+    maps, fields = _call_form(options)
     with pytest.raises(InputError) as info:
-        quick_scene(tmp_path / "missing.obj", **options)
+        quick_scene(tmp_path / "missing.obj", **maps, settings=RenderSettings(**fields))
     assert message in str(info.value)
 
 
 @pytest.mark.parametrize("options, message", [b for b in BAD if not {"out", "scene_or_mesh"} & set(b[0])])
 def test_render_files_refuses_the_same_values_before_any_work(spot_path, tmp_path, options, message):
+    maps, fields = _call_form(options)
     with pytest.raises(InputError) as info:
-        render_files(spot_path, tmp_path / "r.png", **options)
+        render_files(spot_path, tmp_path / "r.png", **maps, settings=RenderSettings(**fields))
     assert message in str(info.value)
     assert list(tmp_path.iterdir()) == []
 
@@ -89,7 +104,7 @@ def test_batch_dry_run_refuses_bad_render_values_naming_job_and_key(tmp_path, sp
 type = "render"
 name = "upright"
 mesh = "{spot}"
-up = "y"
+up = "w"
 
 [[jobs]]
 type = "render"
@@ -119,7 +134,7 @@ env_filter = "box"
         load_jobfile(path)
     problems = info.value.problems
     assert len(problems) == 5, problems
-    for job, fragment in [("upright", "up must be three numbers (x, y, z), got 'y'"),
+    for job, fragment in [("upright", "up must be three finite numbers x,y,z or an axis"),
                           ("wide", "camera fov is the vertical angle"),
                           ("fine", "supersample must be a whole number in 1..64"),
                           ("lit", "lights entry 0 must be [azimuth, elevation]"),
@@ -157,3 +172,27 @@ ground = true
 """)
     (job,) = load_jobfile(path).jobs
     assert job.name == "good" and job.args["up"] == [0, 1, 0] and job.args["supersample"] == 2
+
+
+def test_quick_form_settings_and_maps_with_a_scene_are_refused_naming_them(tmp_path, spot_path):
+    (tmp_path / "scene.toml").write_text(f'[[objects]]\nmesh = "{spot_path.as_posix()}"\n[[lights]]\n')
+    with pytest.raises(InputError, match=r"options \['fov', 'ground'\] apply to the quick form"):
+        render_files(tmp_path / "scene.toml", tmp_path / "r.png", settings=RenderSettings(fov=30, ground=True))
+    with pytest.raises(InputError, match=r"options \['normal_map'\] apply to the quick form"):
+        render_files(tmp_path / "scene.toml", tmp_path / "r.png", normal_map="n.png")
+    # the defaults, and the options every render takes, are no quick-form options
+    assert RenderSettings(fov=40.0, up="z", supersample=2, width=8).quick_options() == []
+    assert not (tmp_path / "r.png").exists()
+
+
+def test_envmap_files_refuses_settings_a_cube_map_does_not_use(tmp_path):
+    from reliefkit.render import envmap_files
+
+    with pytest.raises(InputError, match=r"options \['width'\] do not apply to a cube map"):
+        envmap_files(tmp_path / "missing.toml", tmp_path / "cube", settings=RenderSettings(width=64))
+
+
+def test_batch_dry_run_takes_an_up_axis_by_name(tmp_path, spot_path):
+    path = _jobfile(tmp_path, spot_path, '[[jobs]]\ntype = "render"\nname = "y"\nmesh = "{spot}"\nup = "y"\n')
+    (job,) = load_jobfile(path).jobs
+    assert job.args["up"] == "y"

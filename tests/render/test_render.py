@@ -34,6 +34,22 @@ def test_render_sphere_coverage_matches_projected_area(unit_sphere):
     assert result.depth[result.coverage].min() == pytest.approx(4.0, abs=1e-3)
 
 
+def test_render_result_follows_the_stage_result_pattern(unit_sphere):
+    # render() takes a Scene and keyword options, no settings object: timings and summary() as every stage
+    import json
+
+    cam = Camera(eye=(0, -5, 0), target=(0, 0, 0), fov=40, width=24, height=16)
+    result = render(_scene(unit_sphere, cam, lights=(DirectionalLight.from_angles(0, 45),)), refine_outlines=True)
+    timings = result.timings
+    assert set(timings) == {"build", "render", "outlines", "total"}
+    assert all(isinstance(t, float) and t >= 0 for t in timings.values())
+    assert timings["total"] == result.info["seconds"] and timings["build"] == result.info["seconds_build"]
+    summary = json.loads(json.dumps(result.summary()))
+    assert summary["timings"] == timings and summary["coverage"] == pytest.approx(float(result.coverage.mean()))
+    assert (summary["width"], summary["height"], summary["lights"]) == (24, 16, 1)
+    assert not any(k.startswith("seconds") for k in summary)
+
+
 def test_render_sphere_shadow_matches_analytic_ellipse(unit_sphere):
     # A sphere of radius R under a sun at elevation e casts an ellipse with semi-axes R and R / sin(e) (the
     # cylinder of light rays cut by the ground at angle e), area pi R^2 / sin(e). The camera looks straight

@@ -200,11 +200,12 @@ def ball_dir(tmp_path):
 
 
 def test_a_new_size_frames_a_framed_camera_again(ball_dir):
-    from reliefkit.render import render_files
+    from reliefkit.render import RenderSettings, render_files
 
     (ball_dir / "s.toml").write_text('[camera.frame]\nwidth = 8\nheight = 8\n[[objects]]\nmesh = "ball.obj"\n')
     (ball_dir / "wide.toml").write_text('[camera.frame]\nwidth = 16\nheight = 4\n[[objects]]\nmesh = "ball.obj"\n')
-    resized = render_files(ball_dir / "s.toml", ball_dir / "r.png", width=16, height=4)["camera"]
+    resized = render_files(ball_dir / "s.toml", ball_dir / "r.png",
+                           settings=RenderSettings(width=16, height=4))["camera"]
     assert resized == load_scene(ball_dir / "wide.toml").camera.to_dict()
     # a camera given by eye and target keeps its view
     scene = load_scene(ball_dir / "s.toml")

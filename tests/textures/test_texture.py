@@ -165,6 +165,23 @@ def test_load_normal_map_refuses_a_grey_image_naming_it(tmp_path):
         load_normal_map(path)
 
 
+def test_load_normal_map_gives_the_tagged_convention_and_refuses_other_kinds(tmp_path):
+    # one reader for every stage: a bump map or an object-space map given as a normal map is refused by all
+    from reliefkit.textures import load_normal_map
+
+    def tagged(name, **tags):
+        return save_texture(np.full((4, 4, 3), 0.5, np.float32), tmp_path / name, bit_depth=16,
+                            metadata={f"reliefkit:{k}": v for k, v in tags.items()})
+
+    texture, convention = load_normal_map(tagged("n.png", map="normal", normal_space="tangent", y="directx"))
+    assert texture.shape == (4, 4, 3) and convention == "directx"
+    assert load_normal_map(tagged("plain.png"))[1] == "opengl"
+    with pytest.raises(InputError, match=r"--normal-map .*bump\.png is a baked bump map \(its reliefkit:map tag\)"):
+        load_normal_map(tagged("bump.png", map="bump"), what="--normal-map")
+    with pytest.raises(InputError, match="is an object-space normal map"):
+        load_normal_map(tagged("object.png", map="normal", normal_space="object"))
+
+
 def test_check_normal_map_passes_rgb_rgba_and_none():
     from reliefkit.textures import check_normal_map
 

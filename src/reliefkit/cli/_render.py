@@ -1,4 +1,11 @@
-"""``relief render`` (a scene file or a mesh, quick form) and ``relief envmap`` (six cube faces)."""
+"""``relief render`` (a scene file or a mesh, quick form) and ``relief envmap`` (six cube faces).
+
+Their options beyond the inputs and outputs are the fields of
+:class:`reliefkit.render.RenderSettings`, with the help, ranges, defaults and
+help panels declared there. ``--light`` (repeatable), ``--view`` (the azimuth
+and elevation as one pair) and ``--up`` are the command's own, folded into the
+settings, so that their messages name the flag as typed.
+"""
 
 from __future__ import annotations
 
@@ -7,66 +14,71 @@ from typing import Annotated, Optional
 
 import typer
 
+from .._settings import field_specs, parse_direction
 from ..errors import InputError
+from ..render._settings import QUICK_PANEL, SCENE_SUFFIXES, RenderSettings
 from ._options import parse_numbers
 from ._progress import console, progress_bar
+from ._settings_options import with_settings
+
+_FILES = "Inputs and outputs"
+_SPECS = {s.name: s for s in field_specs(RenderSettings)}
+_VIEW = f"{_SPECS['azimuth'].default:g},{_SPECS['elevation'].default:g}"
+# the command's own quick-form parameters and their flags, in the order a refusal lists them
+_OWN_QUICK = {"normal_map": "--normal-map", "height_map": "--height", "bump_map": "--bump-map", "light": "--light",
+              "view": "--view", "up": "--up"}
+# what relief envmap takes of the settings: the rest are the quick form's or the image's
+_ENVMAP_FIELDS = ("supersample", "env_filter")
 
 
+def _quick_with_scene(kwargs: dict, given: dict) -> None:
+    """Refuse quick-form options with a scene file, even at their default values: the scene sets them."""
+    if kwargs["scene"].suffix.lower() not in SCENE_SUFFIXES:
+        return
+    flags = [flag for name, flag in _OWN_QUICK.items() if kwargs.get(name)]
+    for name, value in given.items():
+        spec = _SPECS[name]
+        if spec.rule.panel == QUICK_PANEL:
+            flags.append(f"--no-{spec.flag[2:]}" if value is False else spec.flag)
+    if flags:
+        raise InputError(f"{', '.join(flags)} {'is' if len(flags) == 1 else 'are'} for the quick form (a mesh); "
+                         "put maps, lights, camera and ground in the scene file")
+
+
+def _quick_values(kwargs: dict) -> dict:
+    """The settings of ``--light``, ``--view`` and ``--up``, as given (the others keep their defaults)."""
+    values: dict = {}
+    if kwargs.get("light"):
+        values["lights"] = tuple(parse_numbers(x, 2, "--light") for x in kwargs["light"])
+    if kwargs.get("view") is not None:
+        values["azimuth"], values["elevation"] = parse_numbers(kwargs["view"], 2, "--view")
+    if kwargs.get("up") is not None:
+        values["up"] = parse_direction(kwargs["up"], "--up")
+    return values
+
+
+@with_settings(RenderSettings, skip=("lights", "azimuth", "elevation", "up"), fixed=_quick_values,
+               precheck=_quick_with_scene)
 def render_command(
     scene: Annotated[Path, typer.Argument(help="Scene (.toml/.json) or a mesh for the quick form.")],
-    out: Annotated[Path, typer.Option("-o", "--out", help="Image: .png (display, sRGB) or .exr (linear radiance); a JSON summary OUT.json is written beside it.")],
-    aov: Annotated[Optional[Path], typer.Option("--aov", help="Folder for every per-pixel buffer (NPY + PNG/EXR views).")] = None,
-    supersample: Annotated[int, typer.Option("--supersample", help="N x N samples per pixel (ground truth for filters).")] = 1,
-    exposure: Annotated[float, typer.Option("--exposure", help="Radiance scale before display encoding.")] = 1.0,
-    width: Annotated[Optional[int], typer.Option("--width", help="Image width, pixels (overrides the scene).")] = None,
-    height_px: Annotated[Optional[int], typer.Option("--height-px", help="Image height, pixels (overrides the scene).")] = None,
-    env_filter: Annotated[Optional[str], typer.Option("--env-filter", help="Filter of every environment map: mipmap (anti-aliased reflections, the default) or bilinear (one point per ray); overrides the scene's.")] = None,
-    normal_map: Annotated[Optional[Path], typer.Option("--normal-map", help="Quick form: tangent-space normal map.")] = None,
-    height: Annotated[Optional[Path], typer.Option("--height", help="Quick form: height map for bump shading.")] = None,
-    bump_map: Annotated[Optional[Path], typer.Option("--bump-map", help="Quick form: baked (b_u, b_v) derivative map.")] = None,
-    bump_scale: Annotated[Optional[float], typer.Option("--bump-scale", help="Quick form: height per map unit, mesh units (default 1).")] = None,
-    normal_map_y: Annotated[Optional[str], typer.Option("--normal-map-y", help="Quick form: green channel of the normal map, opengl or directx (default: the map's reliefkit:y tag from `relief bake`, else opengl).")] = None,
-    texture: Annotated[Optional[Path], typer.Option("--texture", help="Quick form: base-colour image (8-bit = sRGB).")] = None,
-    light: Annotated[Optional[list[str]], typer.Option("--light", help="Quick form: directional light AZ,EL degrees (repeatable).")] = None,
-    view: Annotated[Optional[str], typer.Option("--view", help="Quick form: camera AZ,EL degrees about --up (default 30,20).")] = None,
-    fov: Annotated[Optional[float], typer.Option("--fov", help="Quick form: vertical field of view, degrees (default 40).")] = None,
-    up: Annotated[Optional[str], typer.Option("--up", help="Quick form: up axis of the mesh (x, y, z, -x, ...; default z); OBJ files are usually y.")] = None,
-    ground: Annotated[Optional[bool], typer.Option("--ground/--no-ground", help="Quick form: a floor that receives shadows (default: none).")] = None,
+    out: Annotated[Path, typer.Option("-o", "--out", rich_help_panel=_FILES, help="Image: .png (display, sRGB) or .exr (linear radiance); a JSON summary OUT.json is written beside it.")],
+    aov: Annotated[Optional[Path], typer.Option("--aov", rich_help_panel=_FILES, help="Folder for every per-pixel buffer (NPY + PNG/EXR views).")] = None,
+    normal_map: Annotated[Optional[Path], typer.Option("--normal-map", rich_help_panel=QUICK_PANEL, help="Tangent-space normal map (the normal.png of relief bake).")] = None,
+    height_map: Annotated[Optional[Path], typer.Option("--height", rich_help_panel=QUICK_PANEL, help="Height map for bump shading.")] = None,
+    bump_map: Annotated[Optional[Path], typer.Option("--bump-map", rich_help_panel=QUICK_PANEL, help="Baked (b_u, b_v) derivative map (the bump.png of relief bake).")] = None,
+    light: Annotated[Optional[list[str]], typer.Option("--light", rich_help_panel=QUICK_PANEL, help=_SPECS["lights"].help())] = None,
+    view: Annotated[Optional[str], typer.Option("--view", rich_help_panel=QUICK_PANEL, help=f"Camera AZ,EL about the up axis; degrees (default: {_VIEW})")] = None,
+    up: Annotated[Optional[str], typer.Option("--up", rich_help_panel=QUICK_PANEL, help=_SPECS["up"].help())] = None,
+    *,
+    settings: RenderSettings,
 ) -> None:
     """Ray-cast a scene (or a mesh with a normal or height map) to an image."""
     # the renderer (numpy, Open3D) is imported here, not with the module, so that `relief render --help` stays fast
-    from ..render import SCENE_SUFFIXES, UP_AXES, render_files
+    from ..render import render_files
 
-    quick = {}
-    # the quick-form options default to None so that an option given with a scene file is seen and refused
-    # (the scene sets these), even when its value equals the quick form's default
-    quick_only = {"--normal-map": normal_map, "--height": height, "--bump-map": bump_map, "--texture": texture,
-                  "--light": light or None, "--view": view, "--fov": fov, "--up": up,
-                  "--ground" if ground else "--no-ground": ground,
-                  "--bump-scale": bump_scale, "--normal-map-y": normal_map_y}
-    if scene.suffix.lower() not in SCENE_SUFFIXES:
-        up = "z" if up is None else up
-        if up not in UP_AXES:
-            raise InputError(f"--up must be one of {', '.join(UP_AXES)}, got {up!r}")
-        lights = tuple(parse_numbers(x, 2, "--light") for x in (light or ["30,45"]))
-        azimuth, elevation = parse_numbers("30,20" if view is None else view, 2, "--view")
-        quick = dict(
-            normal_map=normal_map, height_map=height, bump_map=bump_map,
-            bump_scale=1.0 if bump_scale is None else bump_scale,
-            # None: the Material reads the map's reliefkit:y tag (and refuses a map tagged as another kind)
-            normal_map_y=normal_map_y,
-            base_color=texture if texture is not None else (0.8, 0.8, 0.8),
-            lights=lights, azimuth=azimuth, elevation=elevation, fov=40.0 if fov is None else fov, up=UP_AXES[up],
-            ground=bool(ground),
-        )
-    else:
-        given = [name for name, value in quick_only.items() if value is not None]
-        if given:
-            raise InputError(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for the quick form (a mesh); "
-                             "put maps, lights, camera and ground in the scene file")
     with progress_bar("render") as cb:
-        summary = render_files(scene, out, aov_dir=aov, supersample=supersample, exposure=exposure, width=width,
-                               height=height_px, env_filter=env_filter, progress=cb, **quick)
+        summary = render_files(scene, out, normal_map=normal_map, height_map=height_map, bump_map=bump_map,
+                               aov_dir=aov, settings=settings, progress=cb)
     info = summary["render"]
     console.print(
         f"{scene.name}: {info['width']}x{info['height']} px, {info['triangles']:,} triangles, "
@@ -76,14 +88,16 @@ def render_command(
     )
 
 
+@with_settings(RenderSettings, skip=[name for name in _SPECS if name not in _ENVMAP_FIELDS])
 def envmap_command(
     scene: Annotated[Path, typer.Argument(help="Scene (.toml/.json).")],
-    out: Annotated[Path, typer.Option("-o", "--out", help="Folder for the faces px, nx, py, ny, pz, nz and envmap.json.")],
+    out: Annotated[Path, typer.Option("-o", "--out", rich_help_panel=_FILES, help="Folder for the faces px, nx, py, ny, pz, nz and envmap.json.")],
     position: Annotated[Optional[str], typer.Option("--position", help="X,Y,Z of the map's centre (default: the objects' centre).")] = None,
     size: Annotated[int, typer.Option("--size", help="Face size, pixels.")] = 256,
     hide: Annotated[Optional[list[str]], typer.Option("--hide", help="Object name to leave out (repeatable), e.g. the mirror.")] = None,
-    fmt: Annotated[str, typer.Option("--format", help="exr (linear) or png (display).")] = "exr",
-    supersample: Annotated[int, typer.Option("--supersample", help="N x N samples per pixel.")] = 1,
+    fmt: Annotated[str, typer.Option("--format", rich_help_panel=_FILES, help="exr (linear) or png (display).")] = "exr",
+    *,
+    settings: RenderSettings,
 ) -> None:
     """Render a cube environment map of a scene from one point (six 90-degree faces)."""
     from ..render import envmap_files
@@ -92,8 +106,8 @@ def envmap_command(
         raise InputError(f"--format must be exr or png, got {fmt!r}")
     pos = parse_numbers(position, 3, "--position") if position else None
     with progress_bar("envmap") as cb:
-        summary = envmap_files(scene, out, position=pos, size=size, supersample=supersample, suffix="." + fmt,
-                               hide=tuple(hide or ()), progress=cb)
+        summary = envmap_files(scene, out, position=pos, size=size, suffix="." + fmt, hide=tuple(hide or ()),
+                               settings=settings, progress=cb)
     console.print(f"{scene.name}: cube map {size}x{size} x 6 from {tuple(round(p, 4) for p in summary['position'])}, "
                   f"{summary['seconds']:.2f} s -> {summary['output']} (summary {summary['summary']})", highlight=False)
 

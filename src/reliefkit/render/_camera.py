@@ -25,6 +25,7 @@ import numpy as np
 
 from ..errors import InputError
 from ._tables import check_field_keys, number
+from ._settings import check_fov, check_pixels
 
 __all__ = ["Camera", "frame_object", "direction_from_angles", "angles_from_direction"]
 
@@ -38,22 +39,6 @@ def _vec3(value, name: str, parts: str = "x, y, z") -> tuple[float, float, float
     if a.shape != (3,) or not np.isfinite(a).all():
         raise InputError(f"{name} must be three finite numbers ({parts}), got {value!r}")
     return (float(a[0]), float(a[1]), float(a[2]))
-
-
-def _fov(value, name: str = "camera fov") -> float:
-    """A vertical field of view in degrees, in (0, 180)."""
-    fov = number(value, name)
-    if not 0.0 < fov < 180.0:
-        raise InputError(f"{name} is the vertical angle in degrees, in (0, 180); got {fov:g}")
-    return fov
-
-
-def _pixels(value, name: str) -> int:
-    """An image size: a whole number of pixels in 1..32768."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not np.isfinite(value) or int(value) != value or not 1 <= int(value) <= 32768:
-        raise InputError(f"{name} must be a whole number of pixels in 1..32768, got {value!r}")
-    return int(value)
 
 
 # a vector whose computed length is this close to 1 is a unit vector already: dividing once by the norm
@@ -152,9 +137,9 @@ class Camera:
         object.__setattr__(self, "eye", _vec3(self.eye, "camera eye"))
         object.__setattr__(self, "target", _vec3(self.target, "camera target"))
         object.__setattr__(self, "up", _vec3(self.up, "camera up"))
-        object.__setattr__(self, "fov", _fov(self.fov))
+        object.__setattr__(self, "fov", check_fov(self.fov))
         for name in ("width", "height"):
-            object.__setattr__(self, name, _pixels(getattr(self, name), f"camera {name}"))
+            object.__setattr__(self, name, check_pixels(getattr(self, name), f"camera {name}"))
         f = np.subtract(self.target, self.eye)
         if np.linalg.norm(f) == 0:
             raise InputError("camera eye and target coincide: move the target in front of the eye")
@@ -255,8 +240,8 @@ def frame_object(
     """
     # checked before the distance is computed from them: a bad fov would otherwise surface as a
     # ZeroDivisionError or as a NaN "camera eye"
-    fov = _fov(fov)
-    width, height = _pixels(width, "camera width"), _pixels(height, "camera height")
+    fov = check_fov(fov)
+    width, height = check_pixels(width, "camera width"), check_pixels(height, "camera height")
     margin = number(margin, "camera margin")
     bounds = mesh_or_bounds.bounds() if hasattr(mesh_or_bounds, "bounds") else np.asarray(mesh_or_bounds, float)
     if bounds.shape != (2, 3) or not np.isfinite(bounds).all():

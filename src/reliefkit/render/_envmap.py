@@ -53,10 +53,10 @@ from ..textures import MipMap, Texture, footprint_texels, load_texture, sample
 from ._camera import _basis, _vec3
 from ._color import _rgb, decode_color_texture
 from ._tables import check_keys, number, table
+from ._settings import ENV_FILTERS  # declared with the settings, which need no numpy
 
 __all__ = ["EquirectMap", "CubeMap", "CUBE_FACES", "ENV_FILTERS", "cube_face_cameras", "envmap_from_dict"]
 
-ENV_FILTERS = ("bilinear", "mipmap")
 # a footprint standing in for "the whole map" where a differential leaves a cube face's half-space
 _HUGE_FOOTPRINT = 1e30
 

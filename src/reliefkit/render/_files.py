@@ -13,68 +13,83 @@ from .._progress import ProgressCallback
 from .._outputs import check_output_file, check_output_folder
 from ..errors import InputError
 from ..mesh import Mesh, load_mesh
-from ..textures import Texture
+from ..textures import Texture, load_normal_map
 from ._camera import _vec3, frame_object
 from ._envmap import CUBE_FACES, FACE_STEMS, CubeMap, EquirectMap, cube_face_cameras
 from ._lights import DirectionalLight
 from ._material import Material
-from ._options import SCENE_SUFFIXES, check_render_options
+from ._options import check_render_inputs
 from ._output import aov_files, save_aovs, save_image
-from ._render import check_supersample, render
+from ._render import render
 from ._scene import GroundPlane, Scene, SceneObject, load_scene
+from ._settings import SCENE_SUFFIXES, RenderSettings
 
 __all__ = ["quick_scene", "render_files", "render_cube_map", "envmap_files", "sidecar_path"]
+
+# the quick form's image size where the settings give none, pixels
+_QUICK_SIZE = 512
+# what a cube map takes of the render settings (the face size is its own)
+_ENVMAP_SETTINGS = ("supersample", "env_filter")
 
 
 def quick_scene(
     mesh: "Mesh | str | os.PathLike",
     *,
-    normal_map=None,
-    height_map=None,
-    bump_map=None,
-    bump_scale: float = 1.0,
-    normal_map_y: str | None = None,
-    base_color=(0.8, 0.8, 0.8),
-    lights=((30.0, 45.0),),
-    azimuth: float = 30.0,
-    elevation: float = 20.0,
-    width: int = 512,
-    height: int = 512,
-    fov: float = 40.0,
-    up=(0.0, 0.0, 1.0),
-    ground: bool = False,
-    ambient: float = 0.05,
+    normal_map: "Texture | str | os.PathLike | None" = None,
+    height_map: "Texture | str | os.PathLike | None" = None,
+    bump_map: "Texture | str | os.PathLike | None" = None,
+    settings: RenderSettings | None = None,
 ) -> Scene:
     """A one-object scene: framed camera, directional lights at (azimuth, elevation) degrees about ``up``.
 
-    The shading mode follows the maps given: ``normal_map`` -> normal_map,
-    ``height_map`` or ``bump_map`` -> bump, neither -> geometric.
-    ``normal_map_y`` None reads the map's ``reliefkit:y`` tag (see
-    :class:`Material`), as a scene file does.
+    Parameters
+    ----------
+    mesh : Mesh or path
+    normal_map, height_map, bump_map : Texture, array or path, optional
+        The shading mode follows the map given: ``normal_map`` -> normal_map,
+        ``height_map`` or ``bump_map`` -> bump, none -> geometric. A normal map
+        given as a path is read with :func:`reliefkit.textures.load_normal_map`
+        (its ``reliefkit:y`` tag gives the convention unless
+        ``settings.normal_map_y`` is set; a map tagged as another kind or as
+        object space, or a grey image, is refused), as a scene file's.
+    settings : RenderSettings, optional
+        The quick form's fields (view, lights, up, ...), ``width`` (default 512)
+        and ``height`` (default: the width).
 
     Raises
     ------
     InputError
-        A bad option value (:func:`check_render_options`, before the mesh is
+        A bad map argument (:func:`check_render_inputs`, before the mesh is
         read), a missing or unreadable mesh or map.
     """
-    check_render_options(dict(normal_map=normal_map, height_map=height_map, bump_map=bump_map,
-                              bump_scale=bump_scale, normal_map_y=normal_map_y, base_color=base_color,
-                              lights=lights, azimuth=azimuth, elevation=elevation, width=width, height=height,
-                              fov=fov, up=up, ground=ground, ambient=ambient))
+    settings = RenderSettings() if settings is None else settings
+    check_render_inputs(normal_map=normal_map, height_map=height_map, bump_map=bump_map)
     source = None
     if isinstance(mesh, (str, os.PathLike)):
         source = str(mesh)
         mesh = load_mesh(mesh)
     shading = "normal_map" if normal_map is not None else (
         "bump" if height_map is not None or bump_map is not None else "geometric")
-    material = Material(base_color=base_color, shading=shading, normal_map=normal_map, height_map=height_map,
-                        bump_map=bump_map, bump_scale=bump_scale, normal_map_y=normal_map_y)
-    camera = frame_object(mesh, azimuth=azimuth, elevation=elevation, fov=fov, width=width, height=height, up=up)
-    lights = tuple(DirectionalLight.from_angles(az, el, up=up) for az, el in lights)
+    normal_map_y, sources = settings.normal_map_y, {}
+    if isinstance(normal_map, (str, os.PathLike)):
+        # the one reader of normal maps (tags checked, grey images refused); the file is remembered so that
+        # the summary's scene names it
+        sources["normal_map"] = str(normal_map)
+        normal_map, tagged = load_normal_map(normal_map)
+        normal_map_y = normal_map_y or tagged
+    material = Material(base_color=settings.base_color, shading=shading, normal_map=normal_map,
+                        height_map=height_map, bump_map=bump_map, bump_scale=settings.bump_scale,
+                        normal_map_y=normal_map_y, sources=sources)
+    # square unless both sides are given (the settings refuse a size of 0, so 'or' means "not given")
+    width = settings.width or settings.height or _QUICK_SIZE
+    height = settings.height or width
+    up = settings.up
+    camera = frame_object(mesh, azimuth=settings.azimuth, elevation=settings.elevation, fov=settings.fov,
+                          width=width, height=height, up=up)
+    lights = tuple(DirectionalLight.from_angles(az, el, up=up) for az, el in settings.lights)
     return Scene(objects=(SceneObject(mesh=mesh, material=material, name="object", source=source),),
-                 camera=camera, lights=lights, ground=GroundPlane(normal=up) if ground else None,
-                 ambient=ambient, up=up)
+                 camera=camera, lights=lights, ground=GroundPlane(normal=up) if settings.ground else None,
+                 ambient=settings.ambient, up=up)
 
 
 def _check_writable(path: Path) -> None:
@@ -181,14 +196,12 @@ def render_files(
     scene_or_mesh: "Scene | str | os.PathLike",
     out: str | os.PathLike,
     *,
+    normal_map: "Texture | str | os.PathLike | None" = None,
+    height_map: "Texture | str | os.PathLike | None" = None,
+    bump_map: "Texture | str | os.PathLike | None" = None,
     aov_dir: str | os.PathLike | None = None,
-    supersample: int = 1,
-    exposure: float = 1.0,
-    width: int | None = None,
-    height: int | None = None,
-    env_filter: str | None = None,
+    settings: RenderSettings | None = None,
     progress: ProgressCallback | None = None,
-    **quick,
 ) -> dict:
     """Render a scene file, a :class:`Scene` or a mesh (quick form) to an image file.
 
@@ -196,60 +209,58 @@ def render_files(
     ----------
     scene_or_mesh : Scene or path
         A ``.toml``/``.json`` scene, or a mesh file rendered with
-        :func:`quick_scene` (``quick`` holds its options).
+        :func:`quick_scene`.
     out : path
         ``.png`` (display, sRGB) or ``.exr`` (linear); ``.tif``/``.npy`` too.
+    normal_map, height_map, bump_map : Texture or path, optional
+        Quick form: the shading map (see :func:`quick_scene`); refused with a scene.
     aov_dir : path, optional
         Folder for every per-pixel buffer (see ``reliefkit.render._output``).
-    supersample : int
-        Samples per pixel side.
-    exposure : float
-        Radiance scale before display encoding.
-    width, height : int, optional
-        Override the scene camera's resolution; a ``[camera.frame]`` camera is
-        framed again at the new size (:meth:`Scene.with_size`).
-    env_filter : {'mipmap', 'bilinear'}, optional
-        Override the filter of every environment map in the scene
-        (:meth:`Scene.with_env_filter`); default: each map's own.
+    settings : RenderSettings, optional
+        Every option (default ``RenderSettings()``). ``width``/``height``
+        re-frame a scene's ``[camera.frame]`` camera (:meth:`Scene.with_size`),
+        ``env_filter`` overrides every environment map's filter; with a scene,
+        the quick form's fields must keep their defaults.
     progress : callable, optional
 
     Returns
     -------
     dict
         Outputs, parameters and timings (JSON-serialisable): camera, lights,
-        exposure, environment filters, background and input files. It is also
-        written, atomically, as ``OUT.json`` beside the image
-        (:func:`sidecar_path`: ``render.png`` -> ``render.json``).
+        exposure, environment filters, background, input files, ``settings``,
+        ``render`` (the renderer's counts) and ``timings`` (seconds: ``load``,
+        ``build``, ``render``, ``write``, ``total``). It is also written,
+        atomically, as ``OUT.json`` beside the image (:func:`sidecar_path`:
+        ``render.png`` -> ``render.json``).
 
     Raises
     ------
     InputError
-        Before anything is rendered or written: a bad option or scene, or an
-        output (the image, its JSON, any AOV file) that is an input or cannot
-        be written.
+        Before anything is rendered or written: a bad input, scene or option
+        (one given with a scene that applies to the quick form included), or an
+        output (the image, its JSON, any AOV file) that is an input or cannot be
+        written.
     """
     t0 = time.perf_counter()
     out = Path(out)
-    # options first: they are cheap to check and a bad one must not cost a scene load or a render
-    check_render_options(dict(quick, scene_or_mesh=scene_or_mesh, out=out, supersample=supersample,
-                              exposure=exposure, width=width, height=height, env_filter=env_filter))
-    exposure, supersample = float(exposure), int(supersample)
+    settings = RenderSettings() if settings is None else settings
+    maps = dict(normal_map=normal_map, height_map=height_map, bump_map=bump_map)
+    # cheap checks first: a bad one must not cost a scene load or a render
+    check_render_inputs(scene_or_mesh, out, **maps, settings=settings)
+    width, height = settings.width, settings.height
     if isinstance(scene_or_mesh, Scene):
         scene, kind = scene_or_mesh, "scene"
     else:
         path = Path(scene_or_mesh)
         if path.suffix.lower() in SCENE_SUFFIXES:
             scene, kind = load_scene(path), "scene"
-        else:  # a mesh: check_render_options refused every other suffix
+        else:  # a mesh: check_render_inputs refused every other suffix
             if not path.is_file():
                 raise InputError(f"mesh file not found: {path}")
-            # 'is not None', not 'or': an explicit 0 must be refused, not replaced by the default
-            w = width if width is not None else height if height is not None else 512
-            h = height if height is not None else w
-            scene, kind = quick_scene(path, width=w, height=h, **quick), "mesh"
-            width = height = None
-    if env_filter is not None:
-        scene = scene.with_env_filter(env_filter)
+            scene, kind = quick_scene(path, **maps, settings=settings), "mesh"
+            width = height = None  # the quick scene is framed at the size already
+    if settings.env_filter is not None:
+        scene = scene.with_env_filter(settings.env_filter)
     # the folder the scene's relative paths were resolved against: a scene file's folder, the working
     # folder for the quick form (its maps are command-line paths) and for a Scene built in memory
     base = None if kind == "mesh" or scene.base_dir is None else Path(scene.base_dir)
@@ -270,21 +281,28 @@ def render_files(
     if width is not None or height is not None:
         # a framed camera is framed again at the new aspect (Scene.with_size), not cropped
         scene = scene.with_size(width, height)
-    result = render(scene, supersample=supersample, progress=progress)
+    t_load = time.perf_counter() - t0
+    result = render(scene, supersample=settings.supersample, progress=progress)
+    exposure = settings.exposure
     summary = {"output": str(out), "input": kind, "inputs": _existing(inputs),
-               "supersample": supersample, "exposure": exposure, "env_filters": _env_filters(scene),
+               "supersample": settings.supersample, "exposure": exposure, "env_filters": _env_filters(scene),
                "background": _describe_background(scene),
                "camera": scene.camera.to_dict(), "lights": [light.to_dict() for light in scene.lights],
-               "coverage": float(result.coverage.mean()), "render": result.info, **_describe_scene(scene)}
+               "coverage": float(result.coverage.mean()), "render": result.info, **_describe_scene(scene),
+               "settings": settings.to_dict()}
     # the image, its summary and the buffers are one set: all are renamed into place once all are
     # written, so an interrupted render leaves the previous render's files, never a mix
+    t_write = time.perf_counter()
     with atomic_paths() as group:
         save_image(result.image, group.path(out), exposure=exposure)
         if aov_dir is not None:
             summary["aovs"] = str(aov_dir)
             save_aovs(result, aov_dir, exposure=exposure, group=group)
         summary["summary"] = str(sidecar)
-        summary["seconds"] = round(time.perf_counter() - t0, 3)
+        end = time.perf_counter()
+        phases = {k: v for k, v in result.timings.items() if k != "total"}  # the renderer's part of the run
+        summary["timings"] = {"load": t_load, **phases, "write": end - t_write, "total": end - t0}
+        summary["seconds"] = round(end - t0, 3)
         _write_summary(group, sidecar, summary)
     return summary
 
@@ -357,36 +375,44 @@ def render_cube_map(scene: Scene, position, *, size: int = 256, supersample: int
 
 
 def envmap_files(
-    scene_path: "Scene | str | os.PathLike",
-    out_dir: str | os.PathLike,
+    scene: "Scene | str | os.PathLike",
+    out: str | os.PathLike,
     *,
     position=None,
     size: int = 256,
-    supersample: int = 1,
     suffix: str = ".exr",
     hide: tuple[str, ...] = (),
+    settings: RenderSettings | None = None,
     progress: ProgressCallback | None = None,
 ) -> dict:
-    """Render a cube map of a scene from ``position`` (default: the objects' centre) into ``out_dir``.
+    """Render a cube map of a scene from ``position`` (default: the objects' centre) into the folder ``out``.
 
     Files ``px, nx, py, ny, pz, nz`` + ``suffix`` (``.exr`` linear, ``.png``
     display-encoded; both load back with ``{type = "cube", path = DIR}``).
     ``hide`` names objects left out (usually the mirror object the map is for);
     hiding every object is allowed when the background is an environment map
-    (converting an equirect panorama to a cube map). The summary returned is
-    also written as ``envmap.json`` in ``out_dir``. Every output is checked
-    against every input (the scene, its meshes, textures and maps) before the
-    faces are rendered.
+    (converting an equirect panorama to a cube map). ``size`` is the face size,
+    pixels. Of ``settings`` a cube map takes ``supersample`` and ``env_filter``;
+    any other field given is refused. The summary returned is also written as
+    ``envmap.json`` in ``out``. Every output is checked against every input (the
+    scene, its meshes, textures and maps) before the faces are rendered.
     """
     t0 = time.perf_counter()
+    settings = RenderSettings() if settings is None else settings
+    unused = [name for name in settings.changed() if name not in _ENVMAP_SETTINGS]
+    if unused:
+        raise InputError(f"options {unused} do not apply to a cube map (it takes {', '.join(_ENVMAP_SETTINGS)}; "
+                         "the face size is size)")
     if suffix not in (".exr", ".png"):
         raise InputError(f"cube faces are written as .exr or .png, not {suffix!r}")
     if isinstance(size, bool) or int(size) != size or not 1 <= size <= 8192:
         raise InputError(f"cube face size must be 1..8192 pixels, got {size}")
-    check_supersample(supersample)
     if position is not None:
         position = _vec3(position, "envmap position")
+    scene_path = scene
     scene = scene_path if isinstance(scene_path, Scene) else load_scene(scene_path)
+    if settings.env_filter is not None:
+        scene = scene.with_env_filter(settings.env_filter)
     unknown = set(hide) - {o.name for o in scene.objects}
     if unknown:
         raise InputError(f"cannot hide {sorted(unknown)}: the scene's objects are {[o.name for o in scene.objects]}")
@@ -394,7 +420,7 @@ def envmap_files(
     if not kept and not isinstance(scene.background, (EquirectMap, CubeMap)):
         raise InputError("hiding every object leaves nothing to render: keep one, or give the scene an "
                          "environment-map background to convert")
-    out_dir = Path(out_dir)
+    out_dir = Path(out)
     base = None if scene.base_dir is None else Path(scene.base_dir)
     inputs = _scene_inputs(scene, base) + _background_inputs(scene, base)
     if not isinstance(scene_path, Scene):
@@ -411,16 +437,21 @@ def envmap_files(
     if scene.ground is not None:
         # keep the floor where the full scene has it, whichever objects are hidden
         view = view.replace(ground=scene.ground.placed(bounds))
-    cube = render_cube_map(view, position, size=size, supersample=supersample, progress=progress)
+    t_render = time.perf_counter()
+    cube = render_cube_map(view, position, size=size, supersample=settings.supersample, progress=progress)
     files = [str(f) for f in face_files]
     summary = {"output": str(out_dir), "files": files, "summary": str(sidecar), "inputs": _existing(inputs),
-               "position": [float(x) for x in position], "size": size, "supersample": supersample,
+               "position": [float(x) for x in position], "size": size, "supersample": settings.supersample,
                "format": suffix.lstrip("."), "hidden": list(hide), "background": _describe_background(scene),
                "env_filters": _env_filters(scene), "lights": [light.to_dict() for light in scene.lights]}
+    t_write = time.perf_counter()
     with atomic_paths() as group:  # the six faces and envmap.json: all or none
         for face, f in zip(cube.faces, face_files):
             save_image(face.data, group.path(f))
-        summary["seconds"] = round(time.perf_counter() - t0, 3)
+        end = time.perf_counter()
+        summary["timings"] = {"load": t_render - t0, "render": t_write - t_render, "write": end - t_write,
+                              "total": end - t0}
+        summary["seconds"] = round(end - t0, 3)
         _write_summary(group, sidecar, summary)
     return summary
 

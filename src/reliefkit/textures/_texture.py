@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .._atomic import atomic_path
+from .._choices import NORMAL_MAP_Y
 from ..errors import InputError
 
 __all__ = ["Texture", "load_texture", "load_normal_map", "check_normal_map", "save_texture", "as_texture", "png_text",
@@ -545,16 +546,40 @@ def check_normal_map(texture: Texture | None, source: str | os.PathLike | None =
                      "pass it as --height)")
 
 
-def load_normal_map(path: str | os.PathLike, *, max_pixels: int | None = None) -> Texture:
-    """:func:`load_texture` for a normal map: the same, plus :func:`check_normal_map` naming ``path``.
+def load_normal_map(path: str | os.PathLike, *, max_pixels: int | None = None,
+                    what: str = "normal_map") -> tuple[Texture, str]:
+    """Read a tangent-space normal map and its green-channel convention: the one reader every stage uses.
+
+    The tags are read first (:func:`normal_map_convention`, which refuses a map
+    tagged as another kind or as object space), then the pixels
+    (:func:`load_texture`, then :func:`check_normal_map`, which refuses a grey
+    image).
+
+    Parameters
+    ----------
+    path : path-like
+        The image (``normal.png`` of ``relief bake``, or any RGB image).
+    max_pixels : int, optional
+        As in :func:`load_texture`.
+    what : str
+        The option the map was given as, for the messages (``"--normal-map"``).
+
+    Returns
+    -------
+    texture : Texture
+        The map, 3 or 4 channels, linear (rgb = (n + 1) / 2).
+    convention : {'opengl', 'directx'}
+        Its ``reliefkit:y`` tag, else ``'opengl'``. An explicit option wins over
+        it; the caller decides.
 
     Raises
     ------
     InputError
-        Missing or unreadable file, an image above the pixel limit (``max_pixels``
-        as in :func:`load_texture`), or an image with fewer than 3 channels.
+        Missing or unreadable file, an image above the pixel limit, a map tagged
+        as another kind or as object space, or an image with fewer than 3 channels.
     """
-    return check_normal_map(load_texture(path, max_pixels=max_pixels), path)
+    convention = normal_map_convention(path, what=what)
+    return check_normal_map(load_texture(path, max_pixels=max_pixels), path), convention
 
 
 def _quantise(data: np.ndarray, bits: int) -> np.ndarray:
@@ -712,9 +737,43 @@ def png_text(path: str | os.PathLike) -> dict[str, str]:
     return text
 
 
-def normal_map_convention(path: str | os.PathLike | None) -> str:
-    """Green-channel convention of a normal map file: its ``reliefkit:y`` tag (``relief bake``), else ``'opengl'``."""
+def normal_map_convention(path: str | os.PathLike | None, *, what: str = "normal_map") -> str:
+    """Green-channel convention of a normal map file from its ``relief bake`` tags, which are checked.
+
+    A map tagged as another kind (``reliefkit:map`` other than ``normal``, e.g.
+    ``bump.png``) or as an object-space normal map (``reliefkit:normal_space``)
+    would be decoded as a tangent-space map and shade silently wrong, so it is
+    refused. Untagged images (from other tools) are accepted as they are. No
+    pixel is read (:func:`png_text`).
+
+    Parameters
+    ----------
+    path : path-like or None
+        The map; None (no map) gives ``'opengl'``.
+    what : str
+        The option the map was given as, for the messages.
+
+    Returns
+    -------
+    str
+        ``'opengl'`` or ``'directx'``: the ``reliefkit:y`` tag, else ``'opengl'``.
+
+    Raises
+    ------
+    InputError
+        ``"WHAT PATH is a baked bump map (its reliefkit:map tag), not a normal map: ..."``,
+        or ``"... is an object-space normal map ..."``.
+    """
     if path is None:
         return "opengl"
-    y = png_text(path).get("reliefkit:y", "opengl")
-    return y if y in ("opengl", "directx") else "opengl"
+    tags = png_text(path)
+    kind = tags.get("reliefkit:map")
+    if kind is not None and kind != "normal":
+        raise InputError(f"{what} {path} is a baked {kind} map (its reliefkit:map tag), not a normal map: "
+                         f"pass it as a {kind} map, or give the bake's normal.png")
+    space = tags.get("reliefkit:normal_space")
+    if space is not None and space != "tangent":
+        raise InputError(f"{what} {path} is an {space}-space normal map (its reliefkit:normal_space tag); the "
+                         "renderer reads tangent-space maps: bake with --normal-space tangent")
+    y = tags.get("reliefkit:y", "opengl")
+    return y if y in NORMAL_MAP_Y else "opengl"
