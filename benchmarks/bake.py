@@ -95,9 +95,9 @@ def main() -> None:
             warnings.simplefilter("ignore")  # spot's UVs reach slightly outside [0, 1]
             t0 = time.perf_counter()
             result = bake(high, low, settings=settings)
-            runs.append((time.perf_counter() - t0, result.stats))
+            runs.append((time.perf_counter() - t0, result.summary()))  # not the result: its maps are large
         del result
-    t_bake, stats = min(runs, key=lambda r: r[0])
+    t_bake, summary = min(runs, key=lambda r: r[0])
     rss_bake = _peak_rss_mb()
 
     # the floor: the very same rays as the bake casts, bare, on a fresh Embree scene of HIGH each time
@@ -126,7 +126,7 @@ def main() -> None:
         "high_faces": high.n_faces,
         "low_faces": low.n_faces,
         "size": args.size,
-        "rays": stats["rays"],
+        "rays": summary["stats"]["rays"],
         "bare_rays_cast": len(rays),
         "repeat": args.repeat,
         "import_reliefkit_bake_seconds": round(t_import, 3),
@@ -143,8 +143,8 @@ def main() -> None:
         "bare_cast_rays_seconds_in_bake_chunks": round(min(warm_chunked), 3),
         "bvh_build_seconds_estimate": round(t_rays_cold - t_rays, 3),
         "target_bake_over_bare_rays": 1.5,
-        "bake_phases": {k: round(v, 3) for k, v in stats["timings"].items()},
-        "miss_rate": stats["miss_rate"],
+        "bake_phases": {k: round(v, 3) for k, v in summary["timings"].items()},
+        "miss_rate": summary["stats"]["miss_rate"],
         "peak_rss_mb_before_bake": round(rss_before, 1),
         "peak_rss_mb_after_bake": round(rss_bake, 1),
     }

@@ -35,13 +35,14 @@ def _png_chunks(path):
 def test_bake_files_writes_maps_and_sidecar(field_paths, tmp_path):
     high, low = field_paths
     out = tmp_path / "out"
-    summary = bake_files(high, low, out, maps="normal,height,bump,ao", size=32, front=0.05, rear=0.05, ao_rays=4)
+    summary = bake_files(high, low, out, settings=BakeSettings(maps="normal,height,bump,ao", size=32, front=0.05,
+                                                                rear=0.05, ao_rays=4))
     names = sorted(p.name for p in out.iterdir())
     assert names == ["ao.png", "bake.json", "bump.png", "coverage.png", "height.exr", "normal.png"]
     sidecar = json.loads((out / "bake.json").read_text())
     assert sidecar == json.loads(json.dumps(summary))
     assert sidecar["settings"]["size"] == [32, 32] and sidecar["stats"]["miss_rate"] == 0.0
-    assert {"raster", "rays", "total", "write", "load"} <= set(sidecar["stats"]["timings"])
+    assert {"raster", "rays", "total", "write", "load"} <= set(sidecar["timings"])
     for name in ("normal.png", "bump.png", "ao.png"):
         chunks = _png_chunks(out / name)
         ihdr = chunks["IHDR"][0]
@@ -52,8 +53,8 @@ def test_bake_files_writes_maps_and_sidecar(field_paths, tmp_path):
 def test_bake_files_maps_decode_to_the_library_result(field_paths, flat_low, field_high, tmp_path):
     high, low = field_paths
     out = tmp_path / "out"
-    summary = bake_files(high, low, out, maps=("normal", "height", "bump"), size=32, front=0.05, rear=0.05,
-                         height_format="png")
+    summary = bake_files(high, low, out, settings=BakeSettings(maps=("normal", "height", "bump"), size=32, front=0.05,
+                                                                rear=0.05, height_format="png"))
     direct = bake(field_high, flat_low, settings=BakeSettings(maps=("normal", "height", "bump"), size=32,
                                                               front=0.05, rear=0.05))
     enc = summary["encodings"]
@@ -74,7 +75,7 @@ def test_bake_files_maps_decode_to_the_library_result(field_paths, flat_low, fie
 def test_bake_files_height_exr_round_trips_floats(field_paths, tmp_path):
     high, low = field_paths
     out = tmp_path / "out"
-    bake_files(high, low, out, maps="height", size=16, front=0.05, rear=0.05)
+    bake_files(high, low, out, settings=BakeSettings(maps="height", size=16, front=0.05, rear=0.05))
     exr = load_texture(out / "height.exr")
     assert exr.bit_depth == 32
     assert (out / "height.exr").read_bytes()[:4] == b"\x76\x2f\x31\x01"  # OpenEXR magic, not TIFF
@@ -87,7 +88,7 @@ def test_bake_files_gltf_loads_back_with_tangents(tmp_path, spot_path, spot):
     glb = tmp_path / "spot.glb"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # spot's UVs reach slightly outside [0, 1]
-        bake_files(spot_path, spot_path, tmp_path / "out", maps="normal", size=64, gltf=glb)
+        bake_files(spot_path, spot_path, tmp_path / "out", gltf=glb, settings=BakeSettings(maps="normal", size=64))
     raw = glb.read_bytes()
     n = struct.unpack_from("<I", raw, 12)[0]
     doc = json.loads(raw[20 : 20 + n])
@@ -104,7 +105,8 @@ def test_bake_files_gltf_loads_back_with_tangents(tmp_path, spot_path, spot):
 def test_bake_files_gltf_needs_tangent_normals(field_paths, tmp_path):
     high, low = field_paths
     with pytest.raises(InputError, match="tangent-space normal map"):
-        bake_files(high, low, tmp_path / "out", maps="normal", normal_space="object", gltf=tmp_path / "x.glb")
+        bake_files(high, low, tmp_path / "out", gltf=tmp_path / "x.glb",
+                   settings=BakeSettings(maps="normal", normal_space="object"))
     assert not (tmp_path / "out").exists()
 
 
@@ -112,11 +114,11 @@ def test_bake_files_writes_nothing_on_bad_input(field_paths, tmp_path, spot_path
     high, low = field_paths
     out = tmp_path / "out"
     with pytest.raises(InputError, match="unknown map"):
-        bake_files(high, low, out, maps="normal,gloss")
+        bake_files(high, low, out, settings=BakeSettings(maps="normal,gloss"))
     with pytest.raises(InputError, match="size must be between"):
-        bake_files(high, low, out, size=10**6)
+        bake_files(high, low, out, settings=BakeSettings(size=10**6))
     with pytest.raises(InputError, match="miss HIGH"):
-        bake_files(spot_path, low, out, size=16, front=0.001, rear=0.001)
+        bake_files(spot_path, low, out, settings=BakeSettings(size=16, front=0.001, rear=0.001))
     with pytest.raises(InputError, match="not found"):
         bake_files(tmp_path / "nope.obj", low, out)
     assert not out.exists() or not any(out.iterdir())
@@ -127,8 +129,9 @@ def test_bake_files_flat_bake_writes_mid_level_height_and_bump(spot_path, tmp_pa
     import imagecodecs
 
     with pytest.warns(BakeWarning, match="outside the"):
-        summary = bake_files(spot_path, spot_path, tmp_path / "out", maps="height,bump", size=32, hit="nearest",
-                             height_format="png", padding=2)
+        summary = bake_files(spot_path, spot_path, tmp_path / "out",
+                             settings=BakeSettings(maps="height,bump", size=32, hit="nearest", height_format="png",
+                                                   padding=2))
     for name, channels in (("height", 1), ("bump", 3)):
         png = imagecodecs.png_decode((tmp_path / "out" / f"{name}.png").read_bytes())
         assert png.dtype == np.uint16 and np.unique(png).tolist() == [32768], name  # 0.5 in 16 bits
@@ -143,8 +146,8 @@ def test_bake_files_flat_bake_writes_mid_level_height_and_bump(spot_path, tmp_pa
 
 def test_bake_files_real_relief_is_not_flat(field_paths, tmp_path):
     high, low = field_paths
-    summary = bake_files(high, low, tmp_path / "out", maps="height,bump", size=32, front=0.05, rear=0.05,
-                         height_format="png")
+    summary = bake_files(high, low, tmp_path / "out", settings=BakeSettings(maps="height,bump", size=32, front=0.05,
+                                                                             rear=0.05, height_format="png"))
     assert summary["encodings"]["height"]["flat"] is False and summary["encodings"]["bump"]["flat"] is False
     h = load_texture(tmp_path / "out" / "height.png").data
     assert h.max() - h.min() > 0.9  # the full range, as before
@@ -153,7 +156,8 @@ def test_bake_files_real_relief_is_not_flat(field_paths, tmp_path):
 def test_bake_files_records_absolute_input_paths(field_paths, tmp_path, monkeypatch):
     high, low = field_paths
     monkeypatch.chdir(high.parent)
-    summary = bake_files(high.name, low.name, tmp_path / "out", maps="height", size=16, front=0.05, rear=0.05)
+    summary = bake_files(high.name, low.name, tmp_path / "out",
+                         settings=BakeSettings(maps="height", size=16, front=0.05, rear=0.05))
     on_disk = json.loads((tmp_path / "out" / "bake.json").read_text())
     assert on_disk["inputs"] == summary["inputs"] == {"high": str(high), "low": str(low), "cage": None}
 
@@ -162,7 +166,8 @@ def test_bake_files_with_cage_records_the_cage_not_front(field_paths, tmp_path, 
     high, low = field_paths
     cage = tmp_path / "cage.obj"
     save_mesh(flat_low.replace(vertices=flat_low.vertices + [0.0, 0.0, 0.05]), cage)
-    summary = bake_files(high, low, tmp_path / "out", cage_path=cage, maps="height", size=16, rear=0.05)
+    summary = bake_files(high, low, tmp_path / "out", cage=cage,
+                         settings=BakeSettings(maps="height", size=16, rear=0.05))
     on_disk = json.loads((tmp_path / "out" / "bake.json").read_text())
     for doc in (summary, on_disk):
         assert doc["settings"]["front"] is None and doc["stats"]["front"] is None  # front was not used

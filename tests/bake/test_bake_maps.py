@@ -329,7 +329,7 @@ def test_finish_pads_the_fused_maps(rng, size):
     expected = _numpy_maps(reference, valid, settings, True)
     result = finish(acc, settings=settings, tangent=True)
     assert result.stats["ranges"] == _numpy_ranges(expected, valid)
-    assert {"maps", "padding"} <= set(result.stats["timings"])
+    assert {"maps", "padding"} <= set(result.timings)
     h, w = size
     mask = valid.reshape(h, w)
     dist = distance_transform_edt(~mask)

@@ -211,17 +211,18 @@ def test_bake_settings_default_size_is_the_cli_default():
     from reliefkit.cli._bake import bake_command
 
     assert BakeSettings().shape == (DEFAULT_SIZE, DEFAULT_SIZE) == (2048, 2048)
+    # each option is None unless typed (the settings' default then), and its help states that default
     params = inspect.signature(bake_command).parameters
-    assert int(params["size"].default) == DEFAULT_SIZE
-    assert tuple(params["maps"].default.split(",")) == BakeSettings().maps
+    options = {name: p.default for name, p in params.items() if name in {f.name for f in fields(BakeSettings)}}
+    assert all(o.default is None for o in options.values())
+    assert f"(default: {DEFAULT_SIZE})" in options["size"].help
+    assert f"(default: {','.join(BakeSettings().maps)})" in options["maps"].help
     for f in fields(BakeSettings):
         if f.name in params and f.name not in ("maps", "size", "front"):
-            assert params[f.name].default == f.default, f.name
+            assert f"(default: {f.default})" in options[f.name].help, f.name
     # --front is None on the command line (so that it can be refused with --cage) and then BakeSettings' default
-    import typing
-
-    front_help = typing.get_type_hints(bake_command, include_extras=True)["front"].__metadata__[0].help
-    assert params["front"].default is None and f"default: {BakeSettings().front}" in front_help
+    front_help = options["front"].help
+    assert options["front"].default is None and f"default: {BakeSettings().for_cage(False).front}" in front_help
 
 
 @pytest.mark.parametrize("options", [{"size": 64.5}, {"size": (64, 64.5)}, {"size": "64.5"}, {"samples": 2.5},

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -94,8 +95,8 @@ def test_bake_cli_default_size_is_the_documented_2048(plane_pair, tmp_path, monk
 
     seen = {}
 
-    def fake_bake_files(high, low, out, *, cage_path, gltf, progress, **options):
-        seen.update(options)
+    def fake_bake_files(high, low, out, *, cage, gltf, settings, progress):
+        seen.update({f.name: getattr(settings, f.name) for f in dataclasses.fields(settings)})
         raise InputError("stop here")
 
     # the command imports bake_files from reliefkit.bake when it runs (not with its module)
@@ -112,3 +113,19 @@ def test_bake_cli_front_with_cage_is_refused(plane_pair, tmp_path, relief, one_e
     assert code == 2
     one_error_line(err, "--front is not used with --cage")
     assert not (tmp_path / "b").exists()
+
+
+def test_bake_cli_options_are_the_settings_rules(plane_pair, tmp_path, capsys, relief_exit, monkeypatch):
+    # --size takes HEIGHT,WIDTH as the settings do; the options are listed in panels with units and defaults
+    out = tmp_path / "maps"
+    main(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"), "--maps", "height",
+          "--size", "16,32", "--front", "0.05", "--rear", "0.05", "-o", str(out)])
+    assert json.loads((out / "bake.json").read_text())["settings"]["size"] == [16, 32]
+    capsys.readouterr()
+    monkeypatch.setenv("COLUMNS", "200")  # one line per option
+    assert relief_exit(["bake", "--help"]) == 0
+    text = capsys.readouterr().out
+    for panel in ("Inputs and outputs", "Maps", "Rays", "Ambient occlusion"):
+        assert panel in text, panel
+    assert "texels; between 8 and 16384 (default: 2048)" in text
+    assert "(default: 1%; not with --cage)" in text

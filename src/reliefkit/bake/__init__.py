@@ -1,11 +1,14 @@
 """Baking: normal, height, bump, AO, position and curvature maps from HIGH onto LOW's UVs.
 
-``bake(high, low, settings=...)`` works on meshes and returns arrays;
-``bake_files(high_path, low_path, outdir, ...)`` reads, bakes and writes the maps
-with their ``bake.json`` sidecar (the CLI's and the batch runner's entry point);
-``bake_tile_files`` bakes a band of texel rows to a tile file and ``stitch_tiles``
-finishes the maps from the tiles, byte-identical to ``bake_files`` (``tile_rows``
-splits the rows).
+``bake(high, low, settings=BakeSettings(...))`` works on meshes and returns a
+:class:`BakeResult` (arrays, ``settings``, ``timings``, ``summary()``);
+``bake_files(high, low, outdir, *, cage, gltf, settings)`` reads, bakes and writes
+the maps with their ``bake.json`` sidecar (the CLI's and the batch runner's entry
+point); ``bake_tile_files(high, low, tile_path, rows=..., settings=...)`` bakes a
+band of texel rows to a tile file and ``stitch_tiles(tile_paths, low, outdir,
+settings=...)`` finishes the maps from the tiles, byte-identical to ``bake_files``
+(``tile_rows`` splits the rows). Every option is a field of :class:`BakeSettings`,
+whose rules the CLI, batch and the docs read.
 """
 
 from __future__ import annotations
@@ -17,14 +20,15 @@ if TYPE_CHECKING:  # what the names below are, for type checkers and editors; lo
     from ._bake import BakeWarning, bake
     from ._files import bake_files, write_maps
     from ._gltf import export_gltf
-    from ._settings import DEFAULT_SIZE, MAP_NAMES, BakeResult, BakeSettings
+    from ._result import BakeResult
+    from ._settings import DEFAULT_SIZE, MAP_NAMES, BakeSettings
     from ._tiles import bake_tile_files, stitch_tiles, tile_rows
 
 # each public name and its module, imported on first access (PEP 562): the baker's kernels load numba
 # and Open3D (seconds), which `relief bake --help` and BakeSettings alone do not need
 _LAZY = {
     "BakeWarning": "_bake", "bake": "_bake", "bake_files": "_files", "write_maps": "_files",
-    "export_gltf": "_gltf", "DEFAULT_SIZE": "_settings", "MAP_NAMES": "_settings", "BakeResult": "_settings",
+    "export_gltf": "_gltf", "DEFAULT_SIZE": "_settings", "MAP_NAMES": "_settings", "BakeResult": "_result",
     "BakeSettings": "_settings", "bake_tile_files": "_tiles", "stitch_tiles": "_tiles", "tile_rows": "_tiles",
 }
 

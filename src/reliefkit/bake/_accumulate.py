@@ -20,7 +20,8 @@ import numpy as np
 
 from ..errors import InputError, ProcessingError
 from ._maps import _row_run_end, _row_words, fill_from, height_gradient, pad_sources
-from ._settings import BakeResult, BakeSettings
+from ._result import BakeResult
+from ._settings import BakeSettings
 
 __all__ = ["Accumulation", "finish", "SUM_CHANNELS", "COUNTS"]
 
@@ -316,10 +317,14 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
     overlap = acc.overlap
     early = len(set(info.get("early_hits", ())))
     if early:
+        # front is None with a cage: then the cage is what reaches too far
+        start = (f"the front distance ({front:.4g} mesh units)" if front is not None
+                 else "the cage, where it lies that far from LOW,")
+        fix = "a smaller --front" if front is not None else "a cage closer to LOW"
         messages.append(f"{early} texels' first hit lies at the very start of the ray window, on the back of "
-                        f"HIGH: those rays started inside HIGH because the front distance ({front:.4g} mesh units) "
+                        f"HIGH: those rays started inside HIGH because {start} "
                         "reaches another part of the surface (a fold), so they read height ~ front and that "
-                        "part's normal: use --hit nearest or a smaller --front")
+                        f"part's normal: use --hit nearest or {fix}")
     if overlap:
         messages.append(f"LOW's UVs overlap on {overlap} texels ({100 * overlap / (h * w):.3f}% of the UV square): "
                         "overlapping texels hold one face's bake only; re-pack the UVs (`relief unwrap`)")
@@ -340,7 +345,6 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
         "uv_outside": info["uv_outside"],
         "ranges": ranges,
         "warnings": messages,
-        "timings": timings,
         "high": info["high"],
         "low": info["low"],
     }
@@ -350,6 +354,7 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
         coverage=np.divide(acc.n_hit, s.samples, dtype=np.float32).reshape(h, w),
         stats=stats,
         settings=s,
+        timings=timings,
     )
 
 

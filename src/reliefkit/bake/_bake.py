@@ -17,7 +17,7 @@ start of the window (the origin pushed out by front lies inside HIGH, behind ano
 part of it: e.g. spot's snout, 5 texels at 256^2) and warns, suggesting ``--hit
 nearest`` or a smaller ``--front`` (``stats["early_hit_texels"]``).
 
-Tangent space (CONVENTIONS.md): a renderer decodes n' = normalize(x T + y B + z N)
+Tangent space (docs/conventions.md): a renderer decodes n' = normalize(x T + y B + z N)
 with B = s cross(N, T) from the interpolated, unnormalised T and N; the baker stores
 its exact inverse, (x, y, z) = normalize([T B N]^-1 n_high), as Blender does.
 
@@ -36,6 +36,7 @@ is a few kernel calls per chunk around ``cast_rays``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -55,7 +56,8 @@ from ._maps import uv_charts
 from . import _kernels
 from ._raster import _INSIDE_EPS, _OVERLAP_EPS, _REACH, Fragments, Triangles, rasterize, texel_triangles
 from ._sampling import jitter_offsets
-from ._settings import BakeResult, BakeSettings
+from ._result import BakeResult
+from ._settings import BakeSettings
 
 __all__ = ["bake", "BakeWarning", "encode_tangent"]
 
@@ -280,13 +282,15 @@ def _prepare(high: Mesh, low: Mesh, settings: BakeSettings, cage: Mesh | None,
              rows: tuple[int, int] | None = None) -> _Prepared:
     """Check the inputs, build HIGH's scene and LOW's tables, run the probe (raises before any real work).
 
-    ``rows``: the rows :func:`_bake_rows` will bake (default all); their first band
-    is rasterised during the BVH build.
+    ``settings`` get their cage-dependent defaults here (:meth:`BakeSettings.for_cage`;
+    the context's ``settings`` are those). ``rows``: the rows :func:`_bake_rows`
+    will bake (default all); their first band is rasterised during the BVH build.
     """
+    s = settings.for_cage(cage is not None)  # a front given with a cage: refused before reading anything
     _check_inputs(high, low, cage)
-    s = settings
     diag = low.diagonal()
-    front = parse_length(s.front, diag, name="front")
+    # with a cage the rays start on it: no front part (the kernel does not read it then)
+    front = parse_length(s.front, diag, name="front") if s.front is not None else 0.0
     rear = parse_length(s.rear, diag, name="rear")
     ao_distance = parse_length(s.ao_distance, diag, name="ao_distance")
     if cage is None and front + rear <= 0:
@@ -474,7 +478,7 @@ def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback
     return acc
 
 
-def bake(high: Mesh, low: Mesh, *, settings: BakeSettings, cage: Mesh | None = None,
+def bake(high: Mesh, low: Mesh, *, settings: BakeSettings = BakeSettings(), cage: Mesh | None = None,
          progress: ProgressCallback | None = None) -> BakeResult:
     """Bake HIGH's detail into maps on LOW's UV layout.
 
@@ -486,22 +490,26 @@ def bake(high: Mesh, low: Mesh, *, settings: BakeSettings, cage: Mesh | None = N
         The coarse mesh with UVs; its triangulation is the one the tangent-space
         map is valid for.
     settings : BakeSettings
-        Maps, size, samples, ray window, padding, conventions.
+        Maps, size, samples, ray window, padding, conventions (default
+        ``BakeSettings()``: normal, height and bump at 2048^2).
     cage : Mesh, optional
         LOW with moved vertices: rays start on it and run towards LOW (then
-        ``settings.front`` is not used).
+        ``settings.front`` must be None).
     progress : callable, optional
         ``progress(done_rows, total_rows, label)``.
 
     Returns
     -------
     BakeResult
+        The maps, ``settings`` (with ``front`` filled in, or None with a cage),
+        ``timings`` (seconds per phase and ``total``) and :meth:`~BakeResult.summary`.
 
     Raises
     ------
     InputError
-        LOW without UVs, a cage of another topology, lengths that are not
-        lengths, HIGH out of reach of the rays (the message suggests a window).
+        LOW without UVs, a cage of another topology or with a ``front``, lengths
+        that are not lengths, HIGH out of reach of the rays (the message suggests
+        a window).
     ProcessingError
         More than half of the rays missed.
 
@@ -512,9 +520,8 @@ def bake(high: Mesh, low: Mesh, *, settings: BakeSettings, cage: Mesh | None = N
     """
     t_start = time.perf_counter()
     ctx = _prepare(high, low, settings, cage)
-    acc = _bake_rows(ctx, (0, settings.shape[0]), progress)
-    result = finish(acc, settings=settings, tangent=ctx.tangent)
+    acc = _bake_rows(ctx, (0, ctx.settings.shape[0]), progress)
+    result = finish(acc, settings=ctx.settings, tangent=ctx.tangent)
     for msg in result.stats["warnings"]:
         warnings.warn(msg, BakeWarning, stacklevel=2)
-    result.stats["timings"]["total"] = time.perf_counter() - t_start
-    return result
+    return dataclasses.replace(result, timings={**result.timings, "total": time.perf_counter() - t_start})

@@ -1,6 +1,6 @@
 """``bake_files``: read HIGH and LOW, bake, write the maps and ``bake.json`` (CLI and batch).
 
-Outputs (CONVENTIONS.md, "Outputs"), never sRGB-tagged, all linear data:
+Outputs (docs/conventions.md, "Outputs"), never sRGB-tagged, all linear data:
 
 - ``normal.png``: 16-bit RGB, ``rgb = (n + 1) / 2`` (tangent or object space, green per ``y``).
 - ``height.exr``: float32 signed distance from LOW to HIGH, mesh units; or
@@ -10,8 +10,9 @@ Outputs (CONVENTIONS.md, "Outputs"), never sRGB-tagged, all linear data:
   (mesh units per UV unit), blue 0.5.
 - ``ao.png``: 16-bit grey, unoccluded fraction. ``position.exr`` / ``curvature.exr``: float.
 - ``coverage.png``: 8-bit grey, fraction of each texel's samples whose ray hit HIGH.
-- ``bake.json``: every parameter, ranges, encodings, miss rate, timings; ``inputs`` as
-  absolute paths; with a cage ``settings.front`` and ``stats.front`` are null (not used)
+- ``bake.json``: :meth:`BakeResult.summary` (``stage``, ``settings``, ``stats``: ranges,
+  miss rate, ...; ``timings``) with ``inputs`` (absolute paths), ``outputs`` and
+  ``encodings``; with a cage ``settings.front`` and ``stats.front`` are null (not used)
   and ``stats.cage`` holds the cage's distances from LOW (``front_min/max/mean``).
 
 A height range below :data:`FLAT_FRACTION` of LOW's bounding-box diagonal is float
@@ -41,9 +42,10 @@ from ..errors import InputError
 from ..mesh import load_mesh, vertex_normals
 from ..textures import save_texture
 from ._bake import _corner_tangents, bake
-from ._settings import BakeResult, BakeSettings
+from ._result import BakeResult
+from ._settings import BakeSettings
 
-__all__ = ["bake_files", "write_maps", "write_outputs", "settings_from_options", "check_gltf", "input_paths"]
+__all__ = ["bake_files", "write_maps", "write_outputs", "check_gltf", "input_paths"]
 
 #: A height range below this fraction of LOW's bounding-box diagonal is float noise (a self-bake's
 #: hits land 1e-7 off), not relief: stretched to the full 16 bits it would look like real detail.
@@ -171,6 +173,11 @@ def write_maps(result: BakeResult, outdir: str | os.PathLike, *, extra: dict | N
         Write the maps into this set of outputs (`reliefkit._atomic.atomic_paths`),
         renamed with the rest of it, and leave ``bake.json`` to the caller; by
         default the maps and ``bake.json`` are a set of their own.
+
+    Returns
+    -------
+    dict
+        ``result.summary()`` with ``outputs`` and ``encodings`` (and ``extra``).
     """
     if group is None:
         with atomic_paths() as own:
@@ -179,16 +186,14 @@ def write_maps(result: BakeResult, outdir: str | os.PathLike, *, extra: dict | N
         return summary
     outdir = Path(outdir)
     files, encodings = _encode(result)
-    settings = result.settings.to_dict()
-    if result.stats.get("cage") is not None:
-        settings["front"] = None  # rays start on the cage: stats["cage"] has the distances used
+    own = result.summary()
     summary = {
-        "stage": "bake",
-        "settings": settings,
+        "stage": own.pop("stage"),
+        "settings": own.pop("settings"),  # front is None with a cage: stats["cage"] has the distances used
         **(extra or {}),
         "outputs": {name: str(outdir / f[0]) for name, f in files.items()} | {"json": str(outdir / "bake.json")},
         "encodings": encodings,
-        "stats": result.stats,
+        **own,  # stats, timings
     }
     for fname, data, bits, meta, encode in files.values():
         tmp = group.path(outdir / fname)
@@ -204,74 +209,68 @@ def _json(summary: dict) -> str:
 
 
 def bake_files(
-    high_path: str | os.PathLike,
-    low_path: str | os.PathLike,
+    high: str | os.PathLike,
+    low: str | os.PathLike,
     outdir: str | os.PathLike,
     *,
-    cage_path: str | os.PathLike | None = None,
+    cage: str | os.PathLike | None = None,
     gltf: str | os.PathLike | None = None,
+    settings: BakeSettings | None = None,
     progress: ProgressCallback | None = None,
-    **options,
 ) -> dict:
     """Bake HIGH onto LOW from files and write the maps to ``outdir``.
 
     Parameters
     ----------
-    high_path, low_path : path-like
+    high, low : path-like
         Meshes (OBJ, PLY, GLB, ...); LOW needs UVs.
     outdir : path-like
         Folder for ``normal.png``, ``height.exr`` ... and ``bake.json`` (created).
-    cage_path : path-like, optional
-        A cage mesh with LOW's topology (rays start on it).
+    cage : path-like, optional
+        A cage mesh with LOW's topology (rays start on it; ``settings.front`` must be None).
     gltf : path-like, optional
         Also write LOW with the baked normal map and its tangents as ``.glb``
         (needs ``normal`` in tangent space).
+    settings : BakeSettings, optional
+        Every option of :func:`reliefkit.bake.bake` (default ``BakeSettings()``).
     progress : callable, optional
         ``progress(done, total, label)``.
-    **options
-        Fields of :class:`BakeSettings` (``maps``, ``size``, ``samples``,
-        ``front``, ``rear``, ``padding``, ``normal_space``, ``y``, ...).
 
     Returns
     -------
     dict
-        The content of ``bake.json``: settings, outputs, encodings, stats.
+        The content of ``bake.json``: ``stage``, ``settings`` (defaults filled
+        in), ``inputs``, ``outputs``, ``encodings``, ``stats``, ``timings``
+        (seconds, with ``load``, ``write`` and ``total``).
 
     Raises
     ------
     InputError
-        Unreadable meshes, bad options, LOW without UVs, HIGH out of reach;
-        nothing is written then.
+        Unreadable meshes, bad settings, a front with a cage, LOW without UVs,
+        HIGH out of reach; nothing is written then.
     """
     t0 = time.perf_counter()
-    settings = settings_from_options(options)
+    settings = (BakeSettings() if settings is None else settings).for_cage(cage is not None)
     check_gltf(settings, gltf)
-    check_output_folder(outdir, high_path, low_path, cage_path)
+    check_output_folder(outdir, high, low, cage)
     check_writable(Path(outdir) / "bake.json")  # a read-only folder is refused now, not after the bake
     if gltf is not None:
-        check_output_file(gltf, high_path, low_path, cage_path)
+        check_output_file(gltf, high, low, cage)
         check_writable(gltf)
-    high = load_mesh(high_path)
-    low = load_mesh(low_path)
-    cage_mesh = load_mesh(cage_path) if cage_path is not None else None
+    high_mesh = load_mesh(high)
+    low_mesh = load_mesh(low)
+    cage_mesh = load_mesh(cage) if cage is not None else None
     t_load = time.perf_counter() - t0
-    result = bake(high, low, settings=settings, cage=cage_mesh, progress=progress)
-    extra = {"inputs": input_paths(high_path, low_path, cage_path)}
-    return write_outputs(result, low, outdir, gltf=gltf, extra=extra, t_load=t_load)
+    result = bake(high_mesh, low_mesh, settings=settings, cage=cage_mesh, progress=progress)
+    extra = {"inputs": input_paths(high, low, cage)}
+    return write_outputs(result, low_mesh, outdir, gltf=gltf, extra=extra, t_load=t_load,
+                         total=time.perf_counter() - t0)
 
 
-def input_paths(high_path, low_path, cage_path=None) -> dict:
+def input_paths(high, low, cage=None) -> dict:
     """bake.json's ``inputs``: absolute paths (a relative one would mean nothing from another folder)."""
-    return {"high": os.path.abspath(high_path), "low": os.path.abspath(low_path),
-            "cage": os.path.abspath(cage_path) if cage_path is not None else None}
-
-
-def settings_from_options(options: dict) -> BakeSettings:
-    """:class:`BakeSettings` from ``bake_files``-style options (``maps`` may be ``"normal,height"``)."""
-    options = dict(options)
-    if isinstance(options.get("maps"), str):
-        options["maps"] = tuple(options["maps"].split(","))
-    return BakeSettings.from_dict(options)
+    return {"high": os.path.abspath(high), "low": os.path.abspath(low),
+            "cage": os.path.abspath(cage) if cage is not None else None}
 
 
 def check_gltf(settings: BakeSettings, gltf) -> None:
@@ -285,8 +284,13 @@ def check_gltf(settings: BakeSettings, gltf) -> None:
         raise InputError(f"--gltf writes a binary glTF: give a .glb path, got {gltf}")
 
 
-def write_outputs(result: BakeResult, low, outdir, *, gltf, extra: dict, t_load: float) -> dict:
-    """Write the maps, the optional .glb and bake.json as one set (all or none); return bake.json's content."""
+def write_outputs(result: BakeResult, low, outdir, *, gltf, extra: dict, t_load: float, total: float) -> dict:
+    """Write the maps, the optional .glb and bake.json as one set (all or none); return bake.json's content.
+
+    ``t_load`` and ``total`` (seconds: reading the inputs, and everything before
+    writing) go to ``timings`` with the writing's own ``write``; ``total`` then
+    includes it.
+    """
     t1 = time.perf_counter()
     with atomic_paths() as group:
         if gltf is not None:
@@ -299,9 +303,9 @@ def write_outputs(result: BakeResult, low, outdir, *, gltf, extra: dict, t_load:
             frames = _corner_tangents(low, vertex_normals(low.vertices, low.faces))
             export_gltf(low, normal, frames, group.path(gltf))
         summary = write_maps(result, outdir, extra=extra, group=group)
-        result.stats["timings"]["load"] = t_load
         # bake.json last, so that it holds the time the other files took (its own write is not in it)
-        result.stats["timings"]["write"] = time.perf_counter() - t1
+        write = time.perf_counter() - t1
+        summary["timings"].update(load=t_load, write=write, total=total + write)
         if gltf is not None:
             summary["outputs"]["gltf"] = str(gltf)
         group.write_text(Path(outdir) / "bake.json", _json(summary))

@@ -2,7 +2,7 @@
 
 Open3D's :class:`~open3d.t.geometry.RaycastingScene` (Embree) does the geometry in
 float32; HIGH is translated to its bounding-box centre first so float32 keeps
-~1e-7 of the diagonal everywhere. Barycentrics follow Open3D (CONVENTIONS.md):
+~1e-7 of the diagonal everywhere. Barycentrics follow Open3D (docs/conventions.md):
 ``primitive_uvs`` (u, v) give P = v0 (1 - u - v) + v1 u + v2 v.
 
 HIGH's normal at a hit is its *smooth* normal (angle-weighted vertex normals of the

@@ -1,6 +1,6 @@
 """Per-image post-processing of baked maps: UV charts, bump from height, edge padding.
 
-Bump (CONVENTIONS.md): (b_u, b_v) = partial derivatives of the height with respect
+Bump (docs/conventions.md): (b_u, b_v) = partial derivatives of the height with respect
 to u and v, in height units (mesh units) per UV unit. They are finite differences of
 the baked height map itself, so the two maps are consistent by construction:
 central differences where both neighbours belong to the same UV chart, one-sided

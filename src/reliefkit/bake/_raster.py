@@ -1,6 +1,6 @@
 """Rasterising LOW's triangles in UV space: which face and barycentrics each texel sample sees.
 
-Texel addressing (CONVENTIONS.md): texel (r, c) of an H x W map has its centre at
+Texel addressing (docs/conventions.md): texel (r, c) of an H x W map has its centre at
 u = (c + 0.5) / W, v = 1 - (r + 0.5) / H, i.e. at the integer point (x, y) = (c, r)
 of the continuous texel coordinates x = u W - 0.5, y = (1 - v) H - 0.5 that this
 module works in. A sample is the texel centre plus an optional sub-texel offset

@@ -1,21 +1,25 @@
-"""Bake settings and results.
+"""The settings of baking, with their rules (read by ``bake``, ``relief bake``, batch bake jobs, the docs).
 
 Every length is in mesh units, or a string with a ``%`` suffix for a fraction of
-the bounding-box diagonal of LOW (resolved by :func:`reliefkit._units.parse_length`
-when the bake starts, so a settings object can be written to JSON/TOML as given).
+the bounding-box diagonal of LOW (resolved when the bake starts, so a settings
+object can be written to JSON/TOML as given).
+
+Imports nothing heavy (no numpy), so that ``relief bake --help`` stays fast.
 """
 
 from __future__ import annotations
 
-import numbers
-from dataclasses import asdict, dataclass, field, fields
+import dataclasses
+from dataclasses import asdict, dataclass, fields
+from typing import Annotated
 
-import numpy as np
-
+from .._choices import NORMAL_MAP_Y
+from .._settings import Rule, check_settings, field_specs
 from .._units import Length
 from ..errors import InputError
 
-__all__ = ["BakeSettings", "BakeResult", "MAP_NAMES", "MAX_SIZE", "DEFAULT_SIZE"]
+__all__ = ["BakeSettings", "MAP_NAMES", "MAX_SIZE", "DEFAULT_SIZE", "DEFAULT_FRONT", "NORMAL_SPACES",
+           "MISS_MODES", "HIT_MODES", "HEIGHT_FORMATS"]
 
 #: Maps :func:`reliefkit.bake.bake` knows, in the order they are written.
 MAP_NAMES = ("normal", "height", "bump", "ao", "position", "curvature")
@@ -26,49 +30,47 @@ MAX_SIZE = 16384
 #: Default texture side, texels: the one default of the library, ``relief bake`` and batch bake jobs.
 DEFAULT_SIZE = 2048
 
-_NORMAL_SPACES = ("tangent", "object")
-_Y_CONVENTIONS = ("opengl", "directx")
-_MISS_MODES = ("closest", "mark")
-_HEIGHT_FORMATS = ("exr", "png")
-_HIT_MODES = ("first", "nearest")
+#: How far in front of LOW rays start without a cage (with one they start on it).
+DEFAULT_FRONT = "1%"
 
+NORMAL_SPACES = ("tangent", "object")
+MISS_MODES = ("closest", "mark")
+HIT_MODES = ("first", "nearest")
+HEIGHT_FORMATS = ("exr", "png")
 
-def _whole(name: str, value: object, example: str) -> int:
-    """``value`` as an int, or InputError if it is not a whole number (64.5 must not become 64 silently)."""
-    if isinstance(value, bool):  # an int subclass, but never a count
-        raise InputError(f"{name} must be a whole number, got {value!r}: use e.g. {example}")
-    if isinstance(value, numbers.Integral):
-        return int(value)
-    if isinstance(value, numbers.Real) and float(value).is_integer():
-        return int(value)  # 2048.0 (from JSON or TOML) is a whole number
-    if isinstance(value, str) and value.strip().lstrip("+-").isdigit():
-        return int(value)
-    raise InputError(f"{name} must be a whole number, got {value!r}: use e.g. {example}")
+# "coverage.png" is always written: naming it among the maps is accepted and changes nothing
+_ALWAYS = "coverage"
 
 
 @dataclass(frozen=True, kw_only=True)
 class BakeSettings:
-    """How to bake HIGH onto LOW's UV layout.
+    """How to bake HIGH onto LOW's UV layout: options of :func:`bake` and :func:`bake_files`.
+
+    Each field's rule (range, choices, unit, help, ``--help`` panel) is declared
+    on it and read by the library, ``relief bake``, batch bake jobs and the docs.
 
     Parameters
     ----------
     maps : tuple of str
-        Any of :data:`MAP_NAMES` (``"coverage"`` is accepted and ignored: the
-        coverage mask is always made), or one comma-separated string. Default
-        ``("normal", "height", "bump")``; none at all is an error.
+        Any of :data:`MAP_NAMES`, as a sequence or one comma-separated string
+        (``"coverage"`` is accepted and ignored: the coverage mask is always
+        made). Default ``("normal", "height", "bump")``; none at all is an error.
     size : int or (int, int)
-        Texture size in texels: ``2048`` (:data:`DEFAULT_SIZE`, the default, as
-        ``relief bake --size``) or ``(height, width)``; whole numbers from 8 to
-        :data:`MAX_SIZE` (``64.5`` is refused, not truncated).
+        Texture size in texels: ``2048`` (:data:`DEFAULT_SIZE`, the default) or
+        ``(height, width)`` (text ``"512,1024"`` too); whole numbers from 8 to
+        :data:`MAX_SIZE` (``64.5`` is refused, not truncated). Stored as
+        ``(height, width)``.
     samples : int
-        Rays per texel (stratified jitter inside the texel; 1 = texel centre only).
-    front : float or str
-        How far in front of LOW (along its smooth normal) rays start; mesh units or ``"2%"``.
+        Rays per texel (stratified jitter inside the texel; 1 = texel centre only), 1 to 64.
+    front : float, str or None
+        How far in front of LOW (along its smooth normal) rays start; mesh units
+        or ``"2%"`` of LOW's diagonal. None: :data:`DEFAULT_FRONT` without a cage;
+        with a cage rays start on it, and a front is an error (:meth:`for_cage`).
     rear : float or str
         How far behind LOW rays still look for HIGH.
     padding : int
         Edge padding (dilation) in texels around every UV island, so mip-mapped
-        lookups do not bleed background across seams.
+        lookups do not bleed background across seams; 0 to 256.
     normal_space : {'tangent', 'object'}
         Tangent space (MikkTSpace, the default) or object space normals.
     y : {'opengl', 'directx'}
@@ -83,7 +85,7 @@ class BakeSettings:
         origin already lies inside HIGH (concave regions); ``"nearest"`` lists
         every intersection along the ray, so it costs more.
     ao_rays : int
-        Hemisphere rays per sample for the ``ao`` map.
+        Hemisphere rays per sample for the ``ao`` map, 1 to 1024.
     ao_distance : float or str
         Occluders further than this from the surface do not count.
     height_format : {'exr', 'png'}
@@ -93,70 +95,88 @@ class BakeSettings:
         Texels rasterised at once, rounded down to whole rows (bounds the
         working memory: about 60 bytes per texel of a tile, besides the maps).
     seed : int
-        Seed of the jitter and AO directions. Every random number is hashed from
-        the seed and the texel sample it serves, so a bake is reproducible and the
-        same however its rows are split (bands, or tiles baked apart and stitched).
+        Seed (>= 0) of the jitter and AO directions. Every random number is hashed
+        from ``seed`` and the texel sample it serves, so a bake is reproducible and
+        the same however its rows are split (bands, or tiles baked apart and stitched).
     """
 
-    maps: tuple[str, ...] = ("normal", "height", "bump")
-    size: int | tuple[int, int] = DEFAULT_SIZE
-    samples: int = 1
-    front: Length = "1%"
-    rear: Length = "1%"
-    padding: int = 8
-    normal_space: str = "tangent"
-    y: str = "opengl"
-    miss: str = "closest"
-    hit: str = "first"
-    ao_rays: int = 16
-    ao_distance: Length = "10%"
-    height_format: str = "exr"
-    tile: int = 1 << 22
-    seed: int = 0
+    maps: Annotated[tuple[str, ...], Rule(help="Maps to bake (coverage.png is always written)", kind="names",
+                                          choices=MAP_NAMES, item="map", panel="Maps")] = ("normal", "height", "bump")
+    size: Annotated[int | tuple[int, int], Rule(help="Map size: N (square) or HEIGHT,WIDTH", unit="texels", lo=8,
+                                                hi=MAX_SIZE, panel="Maps")] = DEFAULT_SIZE
+    samples: Annotated[int, Rule(help="Rays per texel (stratified jitter; 1 is the texel centre)", lo=1, hi=64,
+                                 panel="Rays")] = 1
+    front: Annotated[Length | None, Rule(help="How far in front of LOW rays start, along its smooth normal",
+                                         kind="length", lo=0, default_help=f"{DEFAULT_FRONT}; not with --cage",
+                                         panel="Rays")] = None
+    rear: Annotated[Length, Rule(help="How far behind LOW rays still look for HIGH", kind="length", lo=0,
+                                 panel="Rays")] = "1%"
+    hit: Annotated[str, Rule(help="Which HIGH surface a ray takes: the first from the ray start (as Blender), "
+                                  "or the nearest to LOW (no spikes in concave regions)", choices=HIT_MODES,
+                             panel="Rays")] = "first"
+    miss: Annotated[str, Rule(help="A ray that finds no HIGH takes the closest point of HIGH, or is marked "
+                                   "(left for padding to fill)", choices=MISS_MODES, panel="Rays")] = "closest"
+    seed: Annotated[int, Rule(help="Seed of the jitter and AO directions", lo=0, panel="Rays")] = 0
+    padding: Annotated[int, Rule(help="Edge padding around every UV island", unit="texels", lo=0, hi=256,
+                                 panel="Maps")] = 8
+    normal_space: Annotated[str, Rule(help="Normal map space (tangent: MikkTSpace)",
+                                      choices=NORMAL_SPACES, panel="Maps")] = "tangent"
+    y: Annotated[str, Rule(help="Normal map green channel: +Y up (opengl: glTF, Blender) or flipped (directx)",
+                           choices=NORMAL_MAP_Y, panel="Maps")] = "opengl"
+    height_format: Annotated[str, Rule(help="Height map file: float EXR in mesh units, or 16-bit PNG (its scale "
+                                            "in bake.json)", choices=HEIGHT_FORMATS, panel="Maps")] = "exr"
+    ao_rays: Annotated[int, Rule(help="Hemisphere rays per sample for the ao map", lo=1, hi=1024,
+                                 panel="Ambient occlusion")] = 16
+    ao_distance: Annotated[Length, Rule(help="Occluders further than this from the surface do not count (ao)",
+                                        kind="length", lo=0, panel="Ambient occlusion")] = "10%"
+    # working memory, not a result: the same maps whatever it is (batch jobs and the library may set it)
+    tile: Annotated[int, Rule(help="Texels rasterised at once, in whole rows (about 60 bytes each)",
+                              unit="texels", lo=1024, hi=1 << 26, cli=False)] = 1 << 22
 
     def __post_init__(self) -> None:
-        # "normal,height" (an option's text) is the list it spells
-        maps = tuple(self.maps.split(",")) if isinstance(self.maps, str) else tuple(self.maps)
-        # coverage.png is always written; naming it among the maps is harmless
-        maps = tuple(m.strip().lower() for m in maps if m.strip() and m.strip().lower() != "coverage")
-        if not maps:
-            raise InputError(f"no maps given: choose from {', '.join(MAP_NAMES)} (e.g. --maps normal,height)")
-        unknown = [m for m in maps if m not in MAP_NAMES]
-        if unknown:
-            raise InputError(f"unknown map(s) {unknown!r}: choose from {', '.join(MAP_NAMES)}")
-        object.__setattr__(self, "maps", tuple(dict.fromkeys(maps)))
+        maps = self.maps
+        if isinstance(maps, (str, tuple, list)):
+            # bake's own spelling of the names: any case, and the coverage mask (always made) ignored
+            parts = maps.split(",") if isinstance(maps, str) else maps
+            maps = tuple(p.strip().lower() if isinstance(p, str) else p for p in parts)
+            maps = tuple(p for p in maps if p != "" and p != _ALWAYS)
+            if not maps:
+                raise InputError(f"no maps given: choose from {', '.join(MAP_NAMES)} (e.g. --maps normal,height)")
+            object.__setattr__(self, "maps", maps)
+        _check_choices(self)
+        check_settings(self)
         size = self.size
-        if isinstance(size, (list, tuple)):
-            if len(size) != 2:
-                raise InputError(f"size must be N or (height, width), got {size!r}")
-            h, w = (_whole("size", s, "--size 2048") for s in size)
-        else:
-            h = w = _whole("size", size, "--size 2048")
-        if not (8 <= h <= MAX_SIZE and 8 <= w <= MAX_SIZE):
-            raise InputError(f"size must be between 8 and {MAX_SIZE} texels per side, got {size!r}: use e.g. --size 2048")
-        object.__setattr__(self, "size", (h, w))
-        # counts are whole numbers: stored as int, so 4.5 samples is an error rather than 4
-        for name, example in (("samples", "--samples 4"), ("padding", "--padding 8"), ("ao_rays", "--ao-rays 16"),
-                              ("tile", "tile=4194304"), ("seed", "--seed 0")):
-            object.__setattr__(self, name, _whole(name, getattr(self, name), example))
-        if not 1 <= self.samples <= 64:
-            raise InputError(f"samples must be 1..64 rays per texel, got {self.samples!r}")
-        if not 0 <= self.padding <= 256:
-            raise InputError(f"padding must be 0..256 texels, got {self.padding!r}")
-        if not 1 <= self.ao_rays <= 1024:
-            raise InputError(f"ao_rays must be 1..1024, got {self.ao_rays!r}")
-        if not 1024 <= self.tile <= 1 << 26:
-            raise InputError(f"tile must be 1024..{1 << 26} texels, got {self.tile!r}")
-        for name, allowed in (("normal_space", _NORMAL_SPACES), ("y", _Y_CONVENTIONS), ("miss", _MISS_MODES),
-                              ("hit", _HIT_MODES),
-                              ("height_format", _HEIGHT_FORMATS)):
-            if getattr(self, name) not in allowed:
-                raise InputError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
+        object.__setattr__(self, "size", size if isinstance(size, tuple) else (size, size))
 
     @property
     def shape(self) -> tuple[int, int]:
         """(height, width) of every map, texels."""
         return self.size  # type: ignore[return-value]
+
+    def for_cage(self, cage: bool) -> "BakeSettings":
+        """These settings with the defaults that depend on a cage filled in.
+
+        Parameters
+        ----------
+        cage : bool
+            Whether the bake has a cage (rays start on it, so there is no front).
+
+        Returns
+        -------
+        BakeSettings
+            Without a cage, ``front`` given (:data:`DEFAULT_FRONT` if it was None);
+            with one, ``front`` None.
+
+        Raises
+        ------
+        InputError
+            A ``front`` given with a cage: it would silently not be used.
+        """
+        if cage:
+            if self.front is not None:
+                raise InputError("--front is not used with --cage (rays start on the cage): give one of them")
+            return self
+        return self if self.front is not None else dataclasses.replace(self, front=DEFAULT_FRONT)
 
     def to_dict(self) -> dict:
         """JSON/TOML-ready dict (lengths kept as given, e.g. ``"1%"``)."""
@@ -172,42 +192,16 @@ class BakeSettings:
         unknown = sorted(set(data) - names)
         if unknown:
             raise InputError(f"unknown bake setting(s) {', '.join(unknown)}: known are {', '.join(sorted(names))}")
-        d = dict(data)
-        if "maps" in d and not isinstance(d["maps"], str):
-            d["maps"] = tuple(d["maps"])
-        if "size" in d and isinstance(d["size"], list):
-            d["size"] = tuple(d["size"])
-        return cls(**d)
+        return cls(**data)
 
 
-@dataclass(frozen=True, kw_only=True)
-class BakeResult:
-    """The baked maps and what happened.
+def _check_choices(settings: BakeSettings) -> None:
+    """The fields with choices, in bake's wording: ``hit must be one of first, nearest, got 'last'``.
 
-    Every map is float32 of shape (H, W, C), row 0 at the top (CONVENTIONS.md),
-    already padded by ``settings.padding`` texels.
-
-    Attributes
-    ----------
-    maps : dict of str to ndarray
-        ``normal`` (H, W, 3) colour-encoded in [0, 1] (``rgb = (n + 1) / 2``,
-        green per ``settings.y``); ``height`` (H, W, 1) signed distance from LOW
-        to HIGH along LOW's normal, mesh units (0 where nothing was baked);
-        ``bump`` (H, W, 2) (b_u, b_v) = dh/du, dh/dv, mesh units per UV unit;
-        ``ao`` (H, W, 1) unoccluded fraction in [0, 1]; ``position`` (H, W, 3)
-        object-space point on HIGH, mesh units; ``curvature`` (H, W, 1) mean
-        curvature of HIGH, 1 / mesh units (positive where convex).
-    uv_coverage : ndarray of shape (H, W), float32
-        Fraction of each texel's samples that fall on LOW's UV layout.
-    coverage : ndarray of shape (H, W), float32
-        Fraction of each texel's samples whose ray hit HIGH inside the window.
-    stats : dict
-        JSON-ready numbers: miss rate, ranges, UV overlap, timings (seconds).
-    settings : BakeSettings
+    Scripts and job files have matched these messages since bake first had them;
+    the choices themselves are the rules' (:func:`check_settings` checks them again).
     """
-
-    maps: dict = field(repr=False)
-    uv_coverage: np.ndarray = field(repr=False)
-    coverage: np.ndarray = field(repr=False)
-    stats: dict
-    settings: BakeSettings
+    for spec in field_specs(type(settings)):
+        value = getattr(settings, spec.name)
+        if spec.rule.choices is not None and spec.rule.kind is None and value not in spec.rule.choices:
+            raise InputError(f"{spec.name} must be one of {', '.join(spec.rule.choices)}, got {value!r}")

@@ -19,6 +19,7 @@ tile's rows (row-major, ``(r1 - r0) * W`` texels).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -36,7 +37,7 @@ from ..errors import InputError
 from ..mesh import Mesh, load_mesh
 from ._accumulate import COUNTS, Accumulation, finish
 from ._bake import BakeWarning, _bake_rows, _prepare
-from ._files import check_gltf, input_paths, settings_from_options, write_outputs
+from ._files import check_gltf, input_paths, write_outputs
 from ._settings import BakeSettings
 
 __all__ = ["bake_tile_files", "stitch_tiles", "tile_rows"]
@@ -96,44 +97,44 @@ def _check_rows(rows, height: int) -> tuple[int, int]:
 
 
 def bake_tile_files(
-    high_path: str | os.PathLike,
-    low_path: str | os.PathLike,
+    high: str | os.PathLike,
+    low: str | os.PathLike,
     tile_path: str | os.PathLike,
     *,
     rows: tuple[int, int],
-    cage_path: str | os.PathLike | None = None,
+    cage: str | os.PathLike | None = None,
+    settings: BakeSettings | None = None,
     progress: ProgressCallback | None = None,
-    **options,
 ) -> dict:
     """Bake texel rows ``[r0, r1)`` of the full map and write them to one tile file.
 
     Parameters
     ----------
-    high_path, low_path : path-like
+    high, low : path-like
         Meshes, as for :func:`~reliefkit.bake.bake_files`.
     tile_path : path-like
         The ``.npz`` tile to write (atomically; its folder is created).
     rows : (int, int)
         Half-open range of texel rows of the ``size`` map (row 0 at the top).
-    cage_path : path-like, optional
+    cage : path-like, optional
         A cage mesh with LOW's topology.
+    settings : BakeSettings, optional
+        As for ``bake_files`` (default ``BakeSettings()``); every tile of one map
+        must be baked with the same ones.
     progress : callable, optional
         ``progress(done_rows, tile_rows, label)``.
-    **options
-        The same :class:`~reliefkit.bake.BakeSettings` fields as ``bake_files``;
-        every tile of one map must be baked with the same ones.
 
     Returns
     -------
     dict
         JSON-ready summary: ``rows``, ``tile`` (path), ``rays`` (samples on
         LOW's UVs), ``misses``, ``covered_texels``, ``timings`` (seconds),
-        ``settings``.
+        ``settings`` (defaults filled in).
 
     Raises
     ------
     InputError
-        Bad options or rows, unreadable meshes, LOW without UVs, HIGH out of
+        Bad settings or rows, unreadable meshes, LOW without UVs, HIGH out of
         reach (the same checks as a whole bake); nothing is written then.
 
     Notes
@@ -142,14 +143,14 @@ def bake_tile_files(
     needs every row, so :func:`stitch_tiles` makes it.
     """
     t0 = time.perf_counter()
-    settings = settings_from_options(options)
+    settings = (BakeSettings() if settings is None else settings).for_cage(cage is not None)
     r0, r1 = _check_rows(rows, settings.shape[0])
-    check_output_file(tile_path, high_path, low_path, cage_path)  # as bake_files checks its outputs
-    high = load_mesh(high_path)
-    low = load_mesh(low_path)
-    cage = load_mesh(cage_path) if cage_path is not None else None
+    check_output_file(tile_path, high, low, cage)  # as bake_files checks its outputs
+    high_mesh = load_mesh(high)
+    low_mesh = load_mesh(low)
+    cage_mesh = load_mesh(cage) if cage is not None else None
     t_load = time.perf_counter() - t0
-    ctx = _prepare(high, low, settings, cage, rows=(r0, r1))
+    ctx = _prepare(high_mesh, low_mesh, settings, cage_mesh, rows=(r0, r1))
     acc = _bake_rows(ctx, (r0, r1), progress)
     acc.info["timings"]["load"] = t_load
     acc.info["timings"]["total"] = time.perf_counter() - t0
@@ -160,8 +161,8 @@ def bake_tile_files(
         "settings": settings.to_dict(),
         "tangent": ctx.tangent,
         "overlap": acc.overlap,
-        "low_digest": _low_digest(low),
-        "inputs": input_paths(high_path, low_path, cage_path),
+        "low_digest": _low_digest(low_mesh),
+        "inputs": input_paths(high, low, cage),
         "info": acc.info,
     }
     atomic_write_bytes(tile_path, acc.to_npz_bytes(meta))
@@ -213,14 +214,23 @@ def _check_cover(metas: list[dict], paths: list, height: int) -> list[int]:
     return order
 
 
+def _tile_settings(meta: dict) -> BakeSettings:
+    """The settings a tile was baked with (``front`` None with a cage, as :meth:`BakeSettings.for_cage` gives)."""
+    settings = BakeSettings.from_dict(meta["settings"])
+    if meta["inputs"].get("cage") is not None and settings.front is not None:
+        # tiles of earlier versions recorded the unused default front of a bake with a cage
+        settings = dataclasses.replace(settings, front=None)
+    return settings
+
+
 def stitch_tiles(
     tile_paths: list,
-    low_path: str | os.PathLike,
+    low: str | os.PathLike,
     outdir: str | os.PathLike,
     *,
     gltf: str | os.PathLike | None = None,
+    settings: BakeSettings | None = None,
     progress: ProgressCallback | None = None,
-    **options,
 ) -> dict:
     """Finish the maps from tiles and write them as :func:`~reliefkit.bake.bake_files` does.
 
@@ -229,17 +239,17 @@ def stitch_tiles(
     tile_paths : list of path-like
         Tiles from :func:`bake_tile_files`, in any order, covering every row of
         the map exactly once.
-    low_path : path-like
+    low : path-like
         The LOW the tiles were baked on (checked by content).
     outdir : path-like
         Folder for the maps and ``bake.json`` (same names as ``bake_files``).
     gltf : path-like, optional
         Also write LOW with the baked normal map as ``.glb``.
+    settings : BakeSettings, optional
+        None: the tiles' own. Given, they must equal the tiles' (a mismatch is
+        an error rather than silently another bake).
     progress : callable, optional
         ``progress(done_tiles, n_tiles, label)``.
-    **options
-        Bake settings; optional, but those given must equal the tiles' (a
-        mismatch is an error rather than silently another bake).
 
     Returns
     -------
@@ -250,7 +260,7 @@ def stitch_tiles(
     ------
     InputError
         No tiles, unreadable tiles, rows left out or repeated (the message
-        names them), tiles of different settings or of another LOW, options
+        names them), tiles of different settings or of another LOW, settings
         that contradict the tiles; nothing is written then.
     ProcessingError
         More than half of the map's rays missed HIGH.
@@ -269,25 +279,27 @@ def stitch_tiles(
                              "bake every tile of a map with the same options")
         if meta["inputs"]["high"] != first["inputs"]["high"] or meta["info"]["high"] != first["info"]["high"]:
             raise InputError(f"tile {path} was baked from another HIGH than {paths[0]}: bake every tile from one HIGH")
-    settings = BakeSettings.from_dict(first["settings"])
-    if options:
-        asked = settings_from_options(settings.to_dict() | dict(options))
-        diff = sorted(k for k, v in asked.to_dict().items() if v != settings.to_dict()[k])
+    tiles_settings = _tile_settings(first)
+    if settings is not None:
+        baked = tiles_settings.to_dict()
+        asked = settings.for_cage(first["inputs"].get("cage") is not None).to_dict()
+        diff = sorted(k for k, v in asked.items() if v != baked[k])
         if diff:
             raise InputError(f"options {', '.join(diff)} differ from those the tiles were baked with "
-                             f"({', '.join(f'{k}={settings.to_dict()[k]!r}' for k in diff)}): "
+                             f"({', '.join(f'{k}={baked[k]!r}' for k in diff)}): "
                              "stitch with the tiles' options or bake the tiles again")
+    settings = tiles_settings
     check_gltf(settings, gltf)
-    check_output_folder(outdir, low_path, *paths)
+    check_output_folder(outdir, low, *paths)
     if gltf is not None:
-        check_output_file(gltf, low_path, *paths)
+        check_output_file(gltf, low, *paths)
     h, w = settings.shape
     order = _check_cover(metas, paths, h)
-    low = load_mesh(low_path)
-    digest = _low_digest(low)
+    low_mesh = load_mesh(low)
+    digest = _low_digest(low_mesh)
     for path, meta in zip(paths, metas):
         if meta["low_digest"] != digest:
-            raise InputError(f"tile {path} was baked on another LOW than {low_path}: stitch with the LOW the "
+            raise InputError(f"tile {path} was baked on another LOW than {low}: stitch with the LOW the "
                              "tiles were baked on, or bake them again")
     t_load = time.perf_counter() - t0
 
@@ -317,8 +329,11 @@ def stitch_tiles(
     result = finish(acc, settings=settings, tangent=bool(first["tangent"]))
     for msg in result.stats["warnings"]:
         warnings.warn(msg, BakeWarning, stacklevel=2)
-    result.stats["timings"]["stitch"] = time.perf_counter() - t_stitch + t_load
-    result.stats["timings"]["total"] = timings.get("total", 0.0) + result.stats["timings"]["stitch"]
-    extra = {"inputs": {"high": first["inputs"]["high"], "low": os.path.abspath(low_path),
+    # the tiles' phases summed (their totals too), and the stitch (reading the tiles and LOW included)
+    stitch = time.perf_counter() - t_stitch + t_load
+    total = timings.get("total", 0.0) + stitch
+    result = dataclasses.replace(result, timings={**result.timings, "stitch": stitch, "total": total})
+    extra = {"inputs": {"high": first["inputs"]["high"], "low": os.path.abspath(low),
                         "cage": first["inputs"]["cage"]}}
-    return write_outputs(result, low, outdir, gltf=gltf, extra=extra, t_load=timings.get("load", 0.0) + t_load)
+    return write_outputs(result, low_mesh, outdir, gltf=gltf, extra=extra, t_load=timings.get("load", 0.0) + t_load,
+                         total=total)

@@ -23,6 +23,7 @@ untiled bake of a job give the same bytes (the stage's guarantee).
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import os
 import shutil
@@ -32,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ._call import settings_class
 
 __all__ = ["Tiling", "TILE_DIR", "TILE_OPTIONS", "plan_tiles", "tile_folder", "tile_file", "tile_args", "stitch_args",
            "clear_tiles", "tile_count_label"]
@@ -68,8 +70,10 @@ class Tiling:
     Notes
     -----
     The tile and stitch functions get every option of the job that they name
-    as a parameter, or every option at all if they take ``**options``; path
-    parameters (inputs and outputs of the job type) only when they name them.
+    as a parameter or that is a field of their ``settings`` dataclass (folded
+    into ``settings=`` by `reliefkit.batch._call.call_stage`), or every option
+    at all if they take ``**options``; path parameters (inputs and outputs of
+    the job type) only when they name them.
     """
 
     split: Callable[[int, int], Sequence[tuple[int, int]]]
@@ -139,7 +143,10 @@ def tile_file(folder: Path, rows: tuple[int, int], tiling: Tiling) -> str:
 def _call_args(func: Callable, args: Mapping[str, Any], paths: set[str]) -> dict[str, Any]:
     params = inspect.signature(func).parameters
     takes_any = any(p.kind is p.VAR_KEYWORD for p in params.values())
-    return {k: v for k, v in args.items() if k in params or (takes_any and k not in paths)}
+    # a function taking settings=Settings() gets the job's flat settings fields too (`call_stage` folds them)
+    cls = settings_class(func)
+    fields = {f.name for f in dataclasses.fields(cls) if f.init} if cls is not None else set()
+    return {k: v for k, v in args.items() if k in params or k in fields or (takes_any and k not in paths)}
 
 
 def tile_args(tiling: Tiling, args: Mapping[str, Any], paths: set[str], rows: tuple[int, int], path: str) -> dict[str, Any]:
