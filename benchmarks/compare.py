@@ -71,18 +71,18 @@ def _summary(doc: dict) -> dict:
 
 
 def _timings(doc: dict) -> dict:
-    secs = [r["seconds"] for r in doc["records"]]
+    secs = [r["timings"] for r in doc["records"]]
     return {
-        "total": round(doc["seconds"]["total"], 2),
+        "total": round(doc["timings"]["total"], 2),
         "per_point_surfaces": round(float(np.mean([s["surfaces"] for s in secs])), 3),
         "per_point_render": round(float(np.mean([s["render"] for s in secs])), 3),
         "per_point_metrics": round(float(np.mean([s["metrics"] for s in secs])), 3),
-        "pictures_and_report": round(doc["seconds"]["total"] - sum(sum(s.values()) for s in secs), 2),
+        "pictures_and_report": round(doc["timings"]["total"] - sum(sum(s.values()) for s in secs), 2),
     }
 
 
 def main() -> None:
-    from reliefkit.compare import compare_files
+    from reliefkit.compare import CompareSettings, compare_files
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", type=int, default=256, help="render width and height, pixels")
@@ -95,9 +95,10 @@ def main() -> None:
     for name, (mesh, height, amp, cam_az, light_az) in inputs.items():
         t0 = time.perf_counter()
         doc = compare_files(mesh, OUT / name, height=height, sweep=(f"amplitude=0:{amp}:{args.points}",),
-                            up=(0.0, 1.0, 0.0), width=args.size, height_px=args.size, camera_azimuth=cam_az,
-                            camera_elevation=20.0, light_azimuth=light_az, light_elevation=35.0,
-                            terminator_fix=True)
+                            settings=CompareSettings(up="y", width=args.size, height_px=args.size,
+                                                     camera_azimuth=cam_az, camera_elevation=20.0,
+                                                     light_azimuth=light_az, light_elevation=35.0,
+                                                     terminator_fix=True))
         results[name] = {"seconds": _timings(doc), "wall": round(time.perf_counter() - t0, 2),
                          "at_max_amplitude": _summary(doc), "report": str(OUT / name / "report.html")}
         print(json.dumps({name: results[name]}, indent=1), flush=True)
@@ -107,9 +108,11 @@ def main() -> None:
         n = args.envelope
         t0 = time.perf_counter()
         doc = compare_files(mesh, OUT / "spot_envelope", height=height,
-                            sweep=(f"amplitude=0:{2 * amp}:{n}", f"view_angle=0:80:{n}"), up=(0.0, 1.0, 0.0),
-                            width=args.size, height_px=args.size, camera_azimuth=cam_az,
-                            light_azimuth=light_az, light_elevation=35.0, budget="outline=1px")
+                            sweep=(f"amplitude=0:{2 * amp}:{n}", f"view_angle=0:80:{n}"),
+                            settings=CompareSettings(up="y", width=args.size, height_px=args.size,
+                                                     camera_azimuth=cam_az, light_azimuth=light_az,
+                                                     light_elevation=35.0),
+                            budget="outline=1px")
         env = doc["envelope"]
         results["spot_envelope"] = {"grid": f"{n} x {n} at {args.size} px", "wall_s": round(time.perf_counter() - t0, 2),
                                     "seconds": _timings(doc), "ratio": [round(r, 4) for r in env["ratio"]],

@@ -10,7 +10,7 @@ from _compare_shapes import grid_plane
 from skimage.transform import resize
 
 from reliefkit import save_mesh
-from reliefkit.compare import compare, compare_sweep, parse_sweep
+from reliefkit.compare import CompareSettings, compare, compare_sweep, parse_sweep
 from reliefkit.errors import InputError
 from reliefkit.mesh import Mesh
 
@@ -34,7 +34,7 @@ def brick_height(brick) -> np.ndarray:
 
 
 def test_compare_zero_amplitude_gives_zero_on_every_metric(brick_height):
-    res = compare(grid_plane(8), brick_height, scale=0.0, **SMALL)
+    res = compare(grid_plane(8), brick_height, settings=CompareSettings(amplitude=0.0, **SMALL))
     for group, keys in ERROR_KEYS.items():
         for key in keys:
             # uv shifts carry float32 interpolation noise of ~1e-5 texels; outline crossings are located to
@@ -48,7 +48,8 @@ def test_compare_zero_amplitude_gives_zero_on_every_metric(brick_height):
 
 
 def test_compare_nonzero_amplitude_gives_errors(brick_height):
-    res = compare(grid_plane(8), brick_height, scale=0.15, light_elevation=25.0, light_azimuth=120.0, **SMALL)
+    res = compare(grid_plane(8), brick_height,
+                  settings=CompareSettings(amplitude=0.15, light_elevation=25.0, light_azimuth=120.0, **SMALL))
     m = res.metrics
     assert m["silhouette"]["pixels"] > 0 and m["image"]["rmse"] > 0 and m["self_shadow"]["pixels"] > 0
     assert 0 < m["image"]["ssim"] < 1
@@ -61,7 +62,8 @@ def test_grazing_metric_uv_shift_matches_parallax_prediction():
     # h tan(theta) (Kaneko et al. 2001); the median ratio measured / predicted is 1 within 10%
     r, c = np.mgrid[0:64, 0:64]
     h = (0.5 + 0.5 * np.sin(2 * np.pi * 4 * c / 64) * np.sin(2 * np.pi * 4 * r / 64)).astype(np.float32)
-    res = compare(grid_plane(16), h, scale=0.1, camera_elevation=25.0, **{**SMALL, "level": 3})
+    res = compare(grid_plane(16), h,
+                  settings=CompareSettings(amplitude=0.1, camera_elevation=25.0, **{**SMALL, "level": 3}))
     g = res.metrics["grazing"]
     assert g["uv_shift_median_texels"] > 0.5
     assert g["parallax_ratio"] == pytest.approx(1.0, abs=0.1)
@@ -70,7 +72,7 @@ def test_grazing_metric_uv_shift_matches_parallax_prediction():
 
 def test_compare_sweep_one_result_per_point(brick_height):
     results = compare_sweep(grid_plane(8), brick_height, sweep=[parse_sweep("amplitude=0:0.1:3")],
-                            metrics=["silhouette", "image"], **SMALL)
+                            metrics=["silhouette", "image"], settings=CompareSettings(**SMALL))
     assert [r.params["sweep"]["amplitude"] for r in results] == [0.0, 0.05, 0.1]
     rmse = [r.metrics["image"]["rmse"] for r in results]
     assert rmse[0] == 0 and rmse[0] < rmse[1] < rmse[2]
@@ -85,33 +87,34 @@ def test_compare_given_high_mesh_equals_displacing_low(tmp_path, brick_height):
 
     high = displace(low, height=as_texture(brick_height), settings=DisplaceSettings(scale=0.1, scheme="midpoint", level=2)).mesh
     save_mesh(high, tmp_path / "high.obj")
-    a = compare(low, brick_height, scale=0.1, metrics=["silhouette"], **SMALL).metrics["silhouette"]
-    b = compare(low, brick_height, high=tmp_path / "high.obj", scale=0.1, metrics=["silhouette"],
-                **SMALL).metrics["silhouette"]
+    a = compare(low, brick_height, metrics=["silhouette"],
+                settings=CompareSettings(amplitude=0.1, **SMALL)).metrics["silhouette"]
+    b = compare(low, brick_height, high=tmp_path / "high.obj", metrics=["silhouette"],
+                settings=CompareSettings(amplitude=0.1, **SMALL)).metrics["silhouette"]
     assert abs(a["pixels"] - b["pixels"]) <= 2
 
 
 def test_compare_missing_maps_raises():
     with pytest.raises(InputError, match="height map"):
-        compare(grid_plane(4), **SMALL)
+        compare(grid_plane(4), settings=CompareSettings(**SMALL))
 
 
 def test_compare_missing_height_file_raises(tmp_path):
     with pytest.raises(InputError, match="does not exist"):
-        compare(grid_plane(4), tmp_path / "nope.png", **SMALL)
+        compare(grid_plane(4), tmp_path / "nope.png", settings=CompareSettings(**SMALL))
 
 
 def test_compare_mesh_without_uvs_raises(brick_height):
     p = grid_plane(4)
     with pytest.raises(InputError, match="no UV coordinates") as info:
-        compare(Mesh(p.vertices, p.faces), brick_height, **SMALL)
+        compare(Mesh(p.vertices, p.faces), brick_height, settings=CompareSettings(**SMALL))
     # the fix compare can use: it has no --solid
     assert "relief unwrap" in str(info.value) and "--solid" not in str(info.value)
 
 
 def test_compare_unknown_option_raises(brick_height):
     with pytest.raises(InputError, match="unknown compare options"):
-        compare(grid_plane(4), brick_height, wobble=3)
+        compare(grid_plane(4), brick_height, settings=CompareSettings.from_dict({"wobble": 3}))
 
 
 def test_compare_camera_sees_nothing_raises(tmp_path, brick_height):
@@ -123,7 +126,7 @@ def test_compare_camera_sees_nothing_raises(tmp_path, brick_height):
     )
     save_mesh(grid_plane(4), tmp_path / "unused.obj")
     with pytest.raises(InputError, match="sees nothing|sees neither"):
-        compare(grid_plane(4), brick_height, scene=scene, level=2, max_edge=None)
+        compare(grid_plane(4), brick_height, scene=scene, settings=CompareSettings(level=2, max_edge=None))
 
 
 def test_compare_scene_template_camera_and_lights_are_used(tmp_path, brick_height):
@@ -134,7 +137,8 @@ def test_compare_scene_template_camera_and_lights_are_used(tmp_path, brick_heigh
         "[[objects]]\nmesh = 'unused.obj'\n[objects.material]\nbase_color = [0.5, 0.6, 0.7]\n"
     )
     save_mesh(grid_plane(4), tmp_path / "unused.obj")
-    res = compare(grid_plane(4), brick_height, scene=scene, scale=0.05, level=1, max_edge=None)
+    res = compare(grid_plane(4), brick_height, scene=scene,
+                  settings=CompareSettings(amplitude=0.05, level=1, max_edge=None))
     assert res.bump.image.shape == (40, 48, 3)
     assert res.params["camera"]["eye"] == [0.0, -3.0, 3.0]
     assert len(res.params["lights"]) == 1
@@ -150,8 +154,8 @@ def test_compare_scene_template_terminator_fix_is_not_inherited(tmp_path, brick_
     save_mesh(grid_plane(4), tmp_path / "unused.obj")
 
     def run(name, **kw):
-        return compare(grid_plane(4), brick_height, scene=tmp_path / name, scale=0.1, level=1, max_edge=None,
-                       metrics=["averted"], **kw)
+        return compare(grid_plane(4), brick_height, scene=tmp_path / name, metrics=["averted"],
+                       settings=CompareSettings(amplitude=0.1, level=1, max_edge=None, **kw))
 
     plain, asks = run("plain.toml"), run("asks.toml")
     assert np.array_equal(asks.bump.image, plain.bump.image)
@@ -169,7 +173,7 @@ def test_compare_flat_normal_map_against_same_plane_gives_zero(tmp_path):
     flat[...] = (0.5, 0.5, 1.0)
     low = grid_plane(4)
     save_mesh(low, tmp_path / "low.obj")
-    res = compare(low, normal_map=flat, high=tmp_path / "low.obj", width=48, height_px=48,
+    res = compare(low, normal_map=flat, high=tmp_path / "low.obj", settings=CompareSettings(width=48, height_px=48),
                   metrics=["silhouette", "image", "averted"])
     assert res.params["bump_path"]["shading"] == "normal_map"
     assert res.metrics["silhouette"]["pixels"] == 0
@@ -194,7 +198,7 @@ def test_compare_sweep_with_scene_keeps_unswept_light_azimuth(tmp_path, brick_he
     )
     save_mesh(grid_plane(4), tmp_path / "unused.obj")
     res = compare_sweep(grid_plane(4), brick_height, scene=scene, sweep=[parse_sweep("light_elevation=20,50")],
-                        level=1, max_edge=None, metrics=["image"])
+                        settings=CompareSettings(level=1, max_edge=None), metrics=["image"])
     for r, el in zip(res, (20.0, 50.0)):
         assert r.params["settings"]["light_azimuth"] == pytest.approx(75.0)
         d = np.asarray(r.params["lights"][0]["direction_to_light"])
@@ -204,10 +208,11 @@ def test_compare_sweep_with_scene_keeps_unswept_light_azimuth(tmp_path, brick_he
 def test_compare_zero_amplitude_on_curved_mesh_gives_zero_with_relief_normals(spot, brick_height):
     # the displacement path shades with relief normals over LOW's smooth field, so the
     # refined base's facets are not counted as bump-mapping error (docs/metrics.md)
-    res = compare(spot, brick_height, scale=0.0, up=(0.0, 1.0, 0.0), **SMALL)
+    res = compare(spot, brick_height, settings=CompareSettings(amplitude=0.0, up=(0.0, 1.0, 0.0), **SMALL))
     assert res.metrics["image"]["rmse"] == pytest.approx(0.0, abs=1e-4)
     assert res.metrics["silhouette"]["pixels"] == 0
-    geo = compare(spot, brick_height, scale=0.0, up=(0.0, 1.0, 0.0), disp_normals="geometric", **SMALL)
+    geo = compare(spot, brick_height,
+                  settings=CompareSettings(amplitude=0.0, up=(0.0, 1.0, 0.0), disp_normals="geometric", **SMALL))
     assert geo.metrics["image"]["rmse"] > 10 * max(res.metrics["image"]["rmse"], 1e-6)
 
 
@@ -228,8 +233,8 @@ def test_compare_baked_normal_map_path_beats_a_flat_map(spot, brick_height):
     normal = baked.maps["normal"]  # colour-encoded, rgb = (n + 1) / 2
     flat = np.zeros_like(normal) + np.array([0.5, 0.5, 1.0], np.float32)
     opts = dict(up=(0.0, 1.0, 0.0), width=96, height_px=96)  # no scale: it has no effect in this form
-    with_map = compare(spot, normal_map=normal, high=high, **opts)
-    without = compare(spot, normal_map=flat, high=high, **opts)
+    with_map = compare(spot, normal_map=normal, high=high, settings=CompareSettings(**opts))
+    without = compare(spot, normal_map=flat, high=high, settings=CompareSettings(**opts))
     # per-pixel shading-normal angle between the paths where both see the object: the baked map
     # must recover most of the relief's normals (image RMSE is dominated by silhouettes and shadows)
     def median_angle(res):
@@ -245,10 +250,10 @@ def test_compare_baked_normal_map_path_beats_a_flat_map(spot, brick_height):
     assert with_map.metrics["silhouette"]["pixels"] == without.metrics["silhouette"]["pixels"]
 
 
-def test_reliefkit_compare_is_callable(brick_height):
+def test_reliefkit_compare_module_gives_compare(brick_height):
     import reliefkit
 
-    res = reliefkit.compare(grid_plane(8), brick_height, scale=0.0, **SMALL)
+    res = reliefkit.compare.compare(grid_plane(8), brick_height, settings=CompareSettings(amplitude=0.0, **SMALL))
     assert isinstance(res, reliefkit.compare.ComparisonResult)
     assert res.to_dict()["metrics"]["silhouette"]["pixels"] == 0
 
@@ -257,8 +262,8 @@ def test_every_declared_metric_key_is_returned_and_every_returned_scalar_declare
     # the declared keys are what --envelope-metric is checked against before any render
     from reliefkit.compare import metric_keys
 
-    res = compare(grid_plane(4), brick_height, scale=0.05, terminator_fix=True, width=32, height_px=32,
-                  level=1, max_edge=None)
+    res = compare(grid_plane(4), brick_height, settings=CompareSettings(amplitude=0.05, terminator_fix=True, width=32,
+                                                                       height_px=32, level=1, max_edge=None))
     returned = {f"{g}.{k}" for g, values in res.metrics.items() for k, v in values.items()
                 if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))}
     assert returned == set(metric_keys())
@@ -278,24 +283,25 @@ def test_scale_without_a_height_map_is_refused_and_not_recorded(tmp_path):
     flat = np.zeros((8, 8, 3), np.float32) + np.array([0.5, 0.5, 1.0], np.float32)
     save_mesh(grid_plane(4), tmp_path / "low.obj")
     with pytest.raises(InputError, match="--scale .* has no effect"):
-        compare(grid_plane(4), normal_map=flat, high=tmp_path / "low.obj", scale=0.3, width=32, height_px=32)
-    res = compare(grid_plane(4), normal_map=flat, high=tmp_path / "low.obj", width=32, height_px=32,
-                  metrics=["image"])
+        compare(grid_plane(4), normal_map=flat, high=tmp_path / "low.obj",
+                settings=CompareSettings(amplitude=0.3, width=32, height_px=32))
+    res = compare(grid_plane(4), normal_map=flat, high=tmp_path / "low.obj",
+                  settings=CompareSettings(width=32, height_px=32), metrics=["image"])
     assert res.params["settings"]["amplitude"] is None
 
 
 def test_key_light_other_than_0_without_scene_is_refused(brick_height):
     with pytest.raises(InputError, match="only light is the key light, index 0"):
-        compare(grid_plane(4), brick_height, key_light=1, **SMALL)
+        compare(grid_plane(4), brick_height, settings=CompareSettings(key_light=1, **SMALL))
 
 
 def test_zero_amplitude_is_exact_on_a_flat_mesh_and_geometrically_exact_on_spot(spot, brick_height):
     # docs/metrics.md, "The zero-amplitude baseline": exact where LOW's normals agree; on a curved
     # mesh only the renormalised normals at the added vertices differ, by a fraction of a degree
-    flat = compare(grid_plane(8), brick_height, scale=0.0, metrics=["image"], **SMALL)
+    flat = compare(grid_plane(8), brick_height, metrics=["image"], settings=CompareSettings(amplitude=0.0, **SMALL))
     assert flat.metrics["image"]["rmse"] == 0.0 and flat.metrics["image"]["psnr_db"] == math.inf
-    res = compare(spot, brick_height, scale=0.0, up=(0.0, 1.0, 0.0),
-                  metrics=["silhouette", "cast_shadow", "self_shadow", "averted", "image"], **SMALL)
+    res = compare(spot, brick_height, settings=CompareSettings(amplitude=0.0, up=(0.0, 1.0, 0.0), **SMALL),
+                  metrics=["silhouette", "cast_shadow", "self_shadow", "averted", "image"])
     for group in ("silhouette", "cast_shadow", "self_shadow", "averted"):
         assert res.metrics[group]["pixels"] == 0, group
     both = (res.bump.object_id >= 0) & (res.disp.object_id >= 0)

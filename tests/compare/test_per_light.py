@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from reliefkit.compare import compare, evaluate
+from reliefkit.compare import CompareSettings, compare, evaluate
 from reliefkit.render import Camera, DirectionalLight, GroundPlane, Scene, SceneObject
 
 # metrics computed per light, and their keys that depend only on that light's masks (shadow, N.L),
@@ -28,8 +28,8 @@ def runs(bumpy_sphere):
     def run(lights, key_light=0):
         scene = Scene(objects=(SceneObject(mesh=low),), camera=camera, lights=lights, ground=GroundPlane(),
                       ambient=0.05)
-        return compare(low, height, scene=scene, scale=0.08, level=1, max_edge=None, key_light=key_light,
-                       metrics=list(PER_LIGHT_MASK_KEYS))
+        return compare(low, height, scene=scene, metrics=list(PER_LIGHT_MASK_KEYS),
+                       settings=CompareSettings(amplitude=0.08, level=1, max_edge=None, key_light=key_light))
 
     return run(LIGHTS), run(LIGHTS[:1]), run(LIGHTS[1:])
 

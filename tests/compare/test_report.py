@@ -16,7 +16,7 @@ from _compare_shapes import grid_plane
 from skimage.transform import resize
 
 from reliefkit import save_mesh
-from reliefkit.compare import METRICS_SCHEMA_VERSION, compare_files
+from reliefkit.compare import METRICS_SCHEMA_VERSION, CompareSettings, compare_files
 from reliefkit.errors import InputError
 from reliefkit.textures import load_texture, save_texture
 
@@ -34,7 +34,7 @@ def report(tmp_path_factory, inputs):
     low, height = inputs
     out = tmp_path_factory.mktemp("report")
     doc = compare_files(low, out, height=height, sweep=("amplitude=0:0.1:2", "view_angle=30,60"),
-                        width=64, height_px=64, level=2, max_edge=None, terminator_fix=True,
+                        settings=CompareSettings(width=64, height_px=64, level=2, max_edge=None, terminator_fix=True),
                         envelope_threshold=0.02)
     return out, doc
 
@@ -143,13 +143,14 @@ TINY = dict(width=32, height_px=32, level=1, max_edge=None)
 def test_compare_files_removes_a_previous_runs_files_only(tmp_path, inputs):
     low, height = inputs
     out = tmp_path / "st"
-    first = compare_files(low, out, height=height, sweep=("amplitude=0:0.1:3",), metrics=["image"], **TINY)
+    first = compare_files(low, out, height=height, sweep=("amplitude=0:0.1:3",), metrics=["image"],
+                          settings=CompareSettings(**TINY))
     assert {"p02_bump.png", "sweep_amplitude.png"} <= set(first["outputs"])
     (out / "notes.txt").write_text("mine")
     (out / "p01_mine.png").write_bytes(b"mine")
     for looks_like_ours in ("p07_bump.png", "sweep_mine.png", "envelope.png"):  # never written by the first run
         (out / looks_like_ours).write_bytes(b"mine")
-    second = compare_files(low, out, height=height, scale=0.05, metrics=["image"], **TINY)
+    second = compare_files(low, out, height=height, metrics=["image"], settings=CompareSettings(amplitude=0.05, **TINY))
     # the folder holds this run's report and the user's own files, nothing left from the sweep
     mine = ["notes.txt", "p01_mine.png", "p07_bump.png", "sweep_mine.png", "envelope.png"]
     assert sorted(p.name for p in out.iterdir()) == sorted({*second["outputs"], *mine})
@@ -162,7 +163,7 @@ def test_compare_files_never_removes_files_without_a_compare_metrics_json(tmp_pa
     out = tmp_path / "other"
     out.mkdir()
     (out / "p05_bump.png").write_bytes(b"someone else's")
-    compare_files(low, out, height=height, metrics=["image"], **TINY)
+    compare_files(low, out, height=height, metrics=["image"], settings=CompareSettings(**TINY))
     assert (out / "p05_bump.png").read_bytes() == b"someone else's"
 
 
@@ -171,7 +172,7 @@ def test_compare_files_checks_the_envelope_metric_before_any_work(tmp_path, inpu
     calls = []
     with pytest.raises(InputError, match=r"unknown metric key 'image.flipmean'.*image\.flip_mean"):
         compare_files(low, tmp_path / "env", height=height, envelope_metric="image.flipmean",
-                      progress=lambda *a: calls.append(a), **TINY)
+                      progress=lambda *a: calls.append(a), settings=CompareSettings(**TINY))
     assert not calls and not (tmp_path / "env").exists()
 
 
@@ -181,7 +182,8 @@ def test_compare_files_unwritable_folder_is_an_input_error(tmp_path, inputs, whe
     calls = []
     out = height / "x" if where == "file" else "/proc/reliefkit-report"
     with pytest.raises(InputError, match="cannot write the report folder"):
-        compare_files(low, out, height=height, progress=lambda *a: calls.append(a), **TINY)
+        compare_files(low, out, height=height, progress=lambda *a: calls.append(a),
+                      settings=CompareSettings(**TINY))
     assert not calls
 
 
@@ -197,18 +199,21 @@ def test_compare_files_failed_run_removes_the_folder_it_made(tmp_path, inputs):
     low, height = inputs
     scene = _scene(tmp_path, "eye = [0, 0, 10]\ntarget = [0, 0, 20]\nup = [0, 1, 0]\nwidth = 16\nheight = 16\n")
     with pytest.raises(InputError, match="sees nothing|sees neither"):
-        compare_files(low, tmp_path / "a" / "b", height=height, scene=scene, level=1, max_edge=None)
+        compare_files(low, tmp_path / "a" / "b", height=height, scene=scene,
+                      settings=CompareSettings(level=1, max_edge=None))
     assert not (tmp_path / "a").exists()
 
 
 def test_report_header_shows_the_scene_size_and_no_unused_amplitude(tmp_path, inputs):
     low, height = inputs
     scene = _scene(tmp_path, "eye = [0, -3, 3]\ntarget = [0, 0, 0]\nwidth = 40\nheight = 24\n")
-    compare_files(low, tmp_path / "sc", height=height, scene=scene, metrics=["image"], level=1, max_edge=None)
+    compare_files(low, tmp_path / "sc", height=height, scene=scene, metrics=["image"],
+                  settings=CompareSettings(level=1, max_edge=None))
     assert "40x24 px from the scene template" in (tmp_path / "sc" / "report.html").read_text()
     flat = tmp_path / "flat.png"
     save_texture(np.zeros((8, 8, 3), np.float32) + np.array([0.5, 0.5, 1.0], np.float32), flat)
-    compare_files(low, tmp_path / "nm", normal_map=flat, high=low, metrics=["image"], **TINY)
+    compare_files(low, tmp_path / "nm", normal_map=flat, high=low, metrics=["image"],
+                  settings=CompareSettings(**TINY))
     text = (tmp_path / "nm" / "report.html").read_text()
     said = _verdict_text(text)
     assert said.startswith("For the normal map against the given displaced mesh, seen at a view angle of")
@@ -220,7 +225,8 @@ def test_report_header_shows_the_scene_size_and_no_unused_amplitude(tmp_path, in
 def test_compare_files_refuses_an_input_it_would_replace_or_remove(tmp_path, inputs, name):
     low, height = inputs
     out = tmp_path / "rep"
-    compare_files(low, out, height=height, sweep=("amplitude=0:0.1:2",), metrics=["image"], **TINY)
+    compare_files(low, out, height=height, sweep=("amplitude=0:0.1:2",), metrics=["image"],
+                  settings=CompareSettings(**TINY))
     if name == "sweep_height.png":  # a name the first report listed as its own
         doc = json.loads((out / "metrics.json").read_text())
         doc["outputs"].append(name)
@@ -229,7 +235,7 @@ def test_compare_files_refuses_an_input_it_would_replace_or_remove(tmp_path, inp
     moved.write_bytes(Path(height).read_bytes())
     before = moved.read_bytes()
     with pytest.raises(InputError, match="lies in the report folder"):
-        compare_files(low, out, height=moved, metrics=["image"], **TINY)
+        compare_files(low, out, height=moved, metrics=["image"], settings=CompareSettings(**TINY))
     assert moved.read_bytes() == before
 
 
@@ -242,7 +248,7 @@ def test_compare_files_reads_a_metrics_json_nested_too_deeply_as_not_its_own(tmp
     (out / "metrics.json").write_text('{"schema": "reliefkit.compare/1", "outputs": ' + "[" * 100_000
                                       + "]" * 100_000 + "}")
     (out / "p05_bump.png").write_bytes(b"someone else's")
-    doc = compare_files(low, out, height=height, metrics=["image"], **TINY)
+    doc = compare_files(low, out, height=height, metrics=["image"], settings=CompareSettings(**TINY))
     assert (out / "p05_bump.png").read_bytes() == b"someone else's"
     assert json.loads((out / "metrics.json").read_text())["outputs"] == doc["outputs"]
 

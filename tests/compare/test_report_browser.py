@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from skimage.transform import resize
 
-from reliefkit.compare import compare_files
+from reliefkit.compare import CompareSettings, compare_files
 from reliefkit.textures import load_texture, save_texture
 
 CHROMIUM = "/usr/bin/chromium"
@@ -64,7 +64,8 @@ def spot_report(tmp_path_factory, spot_path, brick):
                           bit_depth=16)
     out = d / "report"
     compare_files(spot_path, out, height=height, sweep=("amplitude=0:0.08:2", "view_angle=60,75"),
-                  up=(0.0, 1.0, 0.0), width=96, height_px=96, camera_azimuth=35.0, light_azimuth=70.0)
+                  settings=CompareSettings(up=(0.0, 1.0, 0.0), width=96, height_px=96, camera_azimuth=35.0,
+                                           light_azimuth=70.0))
     return out / "report.html"
 
 

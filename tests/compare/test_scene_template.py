@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from skimage.transform import resize
 
-from reliefkit.compare import compare, compare_sweep, parse_sweep
+from reliefkit.compare import CompareSettings, compare, compare_sweep, parse_sweep
 from reliefkit.errors import InputError
 
 FAST = dict(level=1, max_edge=None)
@@ -39,8 +39,8 @@ TWO_LIGHTS = ("[[lights]]\ntype = 'directional'\nazimuth = 30\nelevation = 40\n"
 
 def test_light_sweep_moves_the_key_light_about_the_scene_up(spot, height, scene_file):
     scene = scene_file(TWO_LIGHTS)
-    res = compare_sweep(spot, height, scene=scene, key_light=1, sweep=[parse_sweep("light_elevation=10,50")],
-                        metrics=["image"], **FAST)
+    res = compare_sweep(spot, height, scene=scene, sweep=[parse_sweep("light_elevation=10,50")],
+                        metrics=["image"], settings=CompareSettings(key_light=1, **FAST))
     for r, el in zip(res, (10.0, 50.0)):
         assert r.params["settings"]["up"] == [0.0, 1.0, 0.0]
         key = r.params["lights"][1]
@@ -54,7 +54,7 @@ def test_light_sweep_moves_the_key_light_about_the_scene_up(spot, height, scene_
 def test_light_sweep_moves_a_point_light_on_its_sphere(spot, height, scene_file):
     scene = scene_file("[[lights]]\ntype = 'point'\nposition = [2, 3, 2]\nintensity = 8\ncolor = [1, 0.9, 0.8]\n")
     res = compare_sweep(spot, height, scene=scene, sweep=[parse_sweep("light_elevation=10,40")],
-                        metrics=["image"], **FAST)
+                        metrics=["image"], settings=CompareSettings(**FAST))
     centre = spot.bounds().mean(axis=0)
     radius = np.linalg.norm(np.subtract((2, 3, 2), centre))
     for r, el in zip(res, (10.0, 40.0)):
@@ -68,11 +68,11 @@ def test_light_sweep_moves_a_point_light_on_its_sphere(spot, height, scene_file)
 
 def test_scene_without_lights_is_refused(spot, height, scene_file):
     with pytest.raises(InputError, match=r"no \[\[lights\]\]: add one"):
-        compare(spot, height, scene=scene_file(""), **FAST)
+        compare(spot, height, scene=scene_file(""), settings=CompareSettings(**FAST))
 
 
 def test_settings_record_what_the_template_decided(spot, height, scene_file):
-    res = compare(spot, height, scene=scene_file(TWO_LIGHTS), metrics=["image"], **FAST)
+    res = compare(spot, height, scene=scene_file(TWO_LIGHTS), metrics=["image"], settings=CompareSettings(**FAST))
     s = res.params["settings"]
     assert res.bump.image.shape == (24, 32, 3)
     assert (s["width"], s["height_px"], s["fov"], s["ambient"], s["ground"]) == (32, 24, 35.0, 0.07, False)
@@ -84,9 +84,9 @@ def test_settings_record_what_the_template_decided(spot, height, scene_file):
                                     dict(light_intensity=2.0), dict(fov=20.0)])
 def test_options_the_template_overrides_are_refused(spot, height, scene_file, option):
     with pytest.raises(InputError, match="cannot be combined with --scene"):
-        compare(spot, height, scene=scene_file(TWO_LIGHTS), **option, **FAST)
+        compare(spot, height, scene=scene_file(TWO_LIGHTS), settings=CompareSettings(**option, **FAST))
 
 
 def test_key_light_out_of_the_template_range_is_refused(spot, height, scene_file):
     with pytest.raises(InputError, match=r"key_light 2 is out of range: the scene has 2 light\(s\), use 0..1"):
-        compare(spot, height, scene=scene_file(TWO_LIGHTS), key_light=2, **FAST)
+        compare(spot, height, scene=scene_file(TWO_LIGHTS), settings=CompareSettings(key_light=2, **FAST))

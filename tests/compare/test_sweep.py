@@ -164,7 +164,7 @@ def test_check_sweep_size_counts_every_axis_and_path():
 
 
 def test_compare_sweep_refuses_too_many_renders_before_loading_anything(tmp_path):
-    from reliefkit.compare import compare_sweep
+    from reliefkit.compare import CompareSettings, compare_sweep
 
     axes = [parse_sweep("amplitude=0:0.1:2000"), parse_sweep("view_angle=0,30,60")]
     calls = []
@@ -174,7 +174,7 @@ def test_compare_sweep_refuses_too_many_renders_before_loading_anything(tmp_path
     # 4,000 points are 8,000 renders, under the limit; with the terminator-fixed bump path 12,000
     with pytest.raises(InputError, match=r"would make 12,000 renders \(2,000 amplitude x 2 view_angle points x 3 paths"):
         compare_sweep(tmp_path / "none.obj", tmp_path / "none.png", sweep=axes[:1] + [parse_sweep("view_angle=0,30")],
-                      terminator_fix=True)
+                      settings=CompareSettings(terminator_fix=True))
     assert calls == []
 
 

@@ -2,47 +2,83 @@
 
 Public API: :func:`compare` (one comparison), :func:`compare_sweep` (a grid of
 them), :func:`compare_files` (paths in, ``report.html`` + ``metrics.json`` out),
+:class:`CompareSettings` (every option, with its rule), :class:`ComparisonResult`,
 :func:`evaluate` (metrics from two existing renders), the metric registry
-(:func:`register_metric`, :func:`metric_names`) and the sweep helpers. Every
-metric is defined in docs/metrics.md.
+(:func:`register_metric`, :func:`metric_names`) and the sweep and budget helpers.
+Every metric is defined in docs/metrics.md.
 """
 
-# metric modules register in this order; attribution comes last because it
-# reads the masks of the others
-from . import _geometry_metrics, _shading_metrics, _terminator_metrics, _image_metrics  # noqa: F401  (registration)
-from ._compare import ComparisonResult, compare, compare_sweep, evaluate, json_safe, texel_length
-from ._context import MetricContext, luminance, srgb_encode
-from ._contours import contour_distance, perimeter
-from ._image_metrics import ATTRIBUTION_ORDER, attribution_labels
-from ._registry import (check_envelope_metric, check_metric_key, evaluate_metrics, get_metric, metric_keys,
-                        metric_names, per_light, register_metric)
-from ._report import METRICS_SCHEMA_VERSION, compare_files
-from ._scenes import CompareSettings, Surfaces, build_scenes
-from ._shading_metrics import terminator_factor
-from ._terminator_metrics import luminance_gradient, terminator_band
-from ._sweep import (
-    MAX_RENDERS,
-    SWEEP_PARAMETERS,
-    Envelope,
-    SweepAxis,
-    check_sweep_size,
-    count_renders,
-    height_wavelength,
-    parse_sweep,
-    sweep_points,
-    validity_envelope,
-    Budget,
-    parse_budget,
-    resolve_budget,
-)
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # what the names below are, for type checkers and editors; loaded on first use
+    from ._budget import BUDGETS, DEFAULT_BUDGET, Budget, parse_budget
+    from ._compare import ComparisonResult, check_sources, compare, compare_sweep, evaluate, json_safe, texel_length
+    from ._context import MetricContext, luminance, srgb_encode
+    from ._contours import contour_distance, perimeter
+    from ._image_metrics import ATTRIBUTION_ORDER, attribution_labels
+    from ._registry import (check_envelope_metric, check_metric_key, evaluate_metrics, get_metric, metric_keys,
+                            metric_names, per_light, register_metric)
+    from ._report import METRICS_SCHEMA_VERSION, compare_files
+    from ._scenes import Surfaces, build_scenes
+    from ._settings import (BUMP_SHADOWS, DEFAULT_AMPLITUDE, MIN_IMAGE_PX, SCENE_DEFAULTS, SCENE_OWNED,
+                            SWEEP_PARAMETERS, CompareSettings)
+    from ._shading_metrics import terminator_factor
+    from ._sweep import (MAX_RENDERS, Envelope, SweepAxis, check_sweep_size, count_renders, height_wavelength,
+                         parse_sweep, resolve_budget, sweep_points, validity_envelope)
+    from ._terminator_metrics import luminance_gradient, terminator_band
+
+# each public name and its module, imported on first access (PEP 562): the settings and budgets alone
+# (what `relief compare --help` needs) import no numpy and no renderer
+_LAZY = {
+    **dict.fromkeys(("BUDGETS", "DEFAULT_BUDGET", "Budget", "parse_budget"), "_budget"),
+    **dict.fromkeys(("ComparisonResult", "check_sources", "compare", "compare_sweep", "evaluate", "json_safe",
+                     "texel_length"), "_compare"),
+    **dict.fromkeys(("MetricContext", "luminance", "srgb_encode"), "_context"),
+    **dict.fromkeys(("contour_distance", "perimeter"), "_contours"),
+    **dict.fromkeys(("ATTRIBUTION_ORDER", "attribution_labels"), "_image_metrics"),
+    **dict.fromkeys(("check_envelope_metric", "check_metric_key", "evaluate_metrics", "get_metric", "metric_keys",
+                     "metric_names", "per_light", "register_metric"), "_registry"),
+    **dict.fromkeys(("METRICS_SCHEMA_VERSION", "compare_files"), "_report"),
+    **dict.fromkeys(("Surfaces", "build_scenes"), "_scenes"),
+    **dict.fromkeys(("BUMP_SHADOWS", "DEFAULT_AMPLITUDE", "MIN_IMAGE_PX", "SCENE_DEFAULTS", "SCENE_OWNED",
+                     "SWEEP_PARAMETERS", "CompareSettings"), "_settings"),
+    "terminator_factor": "_shading_metrics",
+    **dict.fromkeys(("MAX_RENDERS", "Envelope", "SweepAxis", "check_sweep_size", "count_renders",
+                     "height_wavelength", "parse_sweep", "resolve_budget", "sweep_points", "validity_envelope"),
+                    "_sweep"),
+    **dict.fromkeys(("luminance_gradient", "terminator_band"), "_terminator_metrics"),
+}
+
+
+def __getattr__(name: str):
+    """A public name of the package, imported from its module on first use."""
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+        globals()[name] = value  # later accesses are plain attribute lookups
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "compare",
     "compare_sweep",
     "compare_files",
     "evaluate",
+    "check_sources",
     "ComparisonResult",
     "CompareSettings",
+    "DEFAULT_AMPLITUDE",
+    "MIN_IMAGE_PX",
+    "SCENE_OWNED",
+    "SCENE_DEFAULTS",
+    "BUMP_SHADOWS",
     "Surfaces",
     "build_scenes",
     "MetricContext",
@@ -63,6 +99,8 @@ __all__ = [
     "Envelope",
     "validity_envelope",
     "Budget",
+    "BUDGETS",
+    "DEFAULT_BUDGET",
     "parse_budget",
     "resolve_budget",
     "height_wavelength",
@@ -80,17 +118,3 @@ __all__ = [
     "json_safe",
     "METRICS_SCHEMA_VERSION",
 ]
-
-
-class _CallableModule(__import__("types").ModuleType):
-    """Lets ``reliefkit.compare(...)`` be called as the issue's library API spells it.
-
-    ``reliefkit.compare(low, height, ...)`` is :func:`reliefkit.compare.compare`;
-    the subpackage keeps all its other names.
-    """
-
-    def __call__(self, *args, **kwargs) -> ComparisonResult:
-        return compare(*args, **kwargs)
-
-
-__import__("sys").modules[__name__].__class__ = _CallableModule

@@ -19,13 +19,14 @@ import numpy as np
 from .._progress import ProgressCallback, report
 from ..errors import InputError
 from ..mesh import Mesh, double_areas, load_mesh, signed_uv_areas
-from ..textures import Texture, as_texture, check_normal_map, load_texture
+from ..textures import Texture, as_texture, check_normal_map, load_normal_map, load_texture
 from ._context import MetricContext
 from ._registry import evaluate_metrics, get_metric
-from ._scenes import BUMP_SHADOWS, SCENE_OWNED, CompareSettings, Surfaces, build_scenes, settings_from_scene
+from ._scenes import Surfaces, build_scenes, settings_from_scene
+from ._settings import BUMP_SHADOWS, SCENE_OWNED, CompareSettings
 from ._sweep import SweepAxis, check_sweep_size, point_label, sweep_points
 
-__all__ = ["ComparisonResult", "evaluate", "compare", "compare_sweep", "json_safe", "texel_length"]
+__all__ = ["ComparisonResult", "evaluate", "compare", "compare_sweep", "check_sources", "json_safe", "texel_length"]
 
 
 def json_safe(value: Any) -> Any:
@@ -57,14 +58,25 @@ class ComparisonResult:
         Every parameter that produced it (settings, swept values, camera, lights, inputs).
     context : MetricContext
         The two renders and the error masks (for pictures; not serialised).
-    seconds : dict
-        Wall-clock time of the stages.
+    timings : dict
+        Seconds per phase: ``{"surfaces": s, "render": s, "metrics": s}`` (only
+        ``metrics`` from :func:`evaluate`).
+    settings : CompareSettings or None
+        The settings of this comparison, its defaults (or the scene template's
+        values) and its sweep point's values filled in; None from :func:`evaluate`,
+        which has none.
     """
 
     metrics: dict
     params: dict = field(default_factory=dict)
     context: MetricContext | None = field(default=None, repr=False)
-    seconds: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
+    settings: CompareSettings | None = None
+
+    @property
+    def seconds(self) -> dict:
+        """``timings`` (the name of earlier versions)."""
+        return self.timings
 
     @property
     def bump(self):
@@ -76,9 +88,13 @@ class ComparisonResult:
         """The displacement path's RenderResult."""
         return self.context.disp
 
+    def summary(self) -> dict:
+        """The record of metrics.json: ``params``, ``metrics``, ``timings`` (JSON-serialisable, NaN and inf as None)."""
+        return json_safe({"params": self.params, "metrics": self.metrics, "timings": self.timings})
+
     def to_dict(self) -> dict:
-        """JSON-serialisable record: ``params``, ``metrics``, ``seconds`` (NaN and inf as None)."""
-        return json_safe({"params": self.params, "metrics": self.metrics, "seconds": self.seconds})
+        """:meth:`summary`, the record ``metrics.json`` holds for this comparison."""
+        return self.summary()
 
 
 def evaluate(
@@ -130,7 +146,7 @@ def evaluate(
                         grazing_angle=grazing_angle, angle_bins=angle_bins, terminator_band=terminator_band)
     t0 = time.perf_counter()
     values = evaluate_metrics(ctx, metrics)
-    return ComparisonResult(metrics=values, context=ctx, seconds={"metrics": time.perf_counter() - t0})
+    return ComparisonResult(metrics=values, context=ctx, timings={"metrics": time.perf_counter() - t0})
 
 
 def _one_channel(height: Texture | None) -> Texture | None:
@@ -146,6 +162,18 @@ def _texture(value, what: str) -> Texture | None:
             raise InputError(f"{what} {os.fspath(value)!r} does not exist: check the path")
         return load_texture(value)
     return as_texture(value)
+
+
+def _normal_map(value) -> tuple[Texture | None, str | None]:
+    """A normal map and the green convention its file's tags give (None for an array): one reader for all stages."""
+    if value is None:
+        return None, None
+    if isinstance(value, (str, os.PathLike)):
+        if not os.path.isfile(value):
+            raise InputError(f"normal map {os.fspath(value)!r} does not exist: check the path")
+        # refuses what render refuses: a grey image, a map tagged as another kind (bake's bump.png) or object space
+        return load_normal_map(value)
+    return check_normal_map(as_texture(value), "normal map"), None
 
 
 def _mesh(value, what: str) -> Mesh:
@@ -191,8 +219,9 @@ class _SurfaceSource:
     def __init__(self, low, height, normal_map, high, settings: CompareSettings) -> None:
         self.low = _mesh(low, "LOW mesh")
         self.height = _one_channel(_texture(height, "height map"))
-        self.normal_map = check_normal_map(_texture(normal_map, "normal map"),
-                                           normal_map if isinstance(normal_map, (str, os.PathLike)) else "normal map")
+        self.normal_map, tagged = _normal_map(normal_map)
+        #: the normal map's green convention: the settings' if given, else its file's tag, else OpenGL's
+        self.normal_map_y = None if self.normal_map is None else settings.normal_map_y or tagged or "opengl"
         self.high = None if high is None else _mesh(high, "displaced (HIGH) mesh")
         check_sources(self.height, self.normal_map, self.high)
         if self.low.uvs is None:
@@ -234,10 +263,10 @@ class _SurfaceSource:
                 from ..displace import DisplaceSettings, displace
 
                 s = self.settings
-                level, max_edge = (s.level, None) if s.level is not None else (None, s.max_edge)
+                max_edge = "auto" if s.level is None and s.max_edge is None else s.max_edge  # as for_inputs fills
                 # displace once at unit scale: the offsets are linear in the scale
                 self._displaced = displace(self.low, height=self.height, settings=DisplaceSettings(
-                    scale=1.0, midlevel=s.midlevel, scheme=s.scheme, level=level, max_edge=max_edge))
+                    scale=1.0, midlevel=s.midlevel, scheme=s.scheme, level=s.level, max_edge=max_edge))
             res = self._displaced
             disp = res.mesh.replace(vertices=res.base.vertices + amplitude * res.offsets, corner_normals=None)
             if self.settings.disp_normals == "relief":
@@ -282,7 +311,9 @@ def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *
         fixed_scene, _ = build_scenes(surfaces, s, terminator_fix=True, **framing)
         fixed = render(fixed_scene, supersample=s.supersample).image
     t2 = time.perf_counter()
-    common = dict(height=surfaces.height, scale=s.amplitude, midlevel=s.midlevel, texture_shape=source.texture_shape(),
+    # no amplitude without a height map: it then has no effect (and scales no height)
+    scale = 0.0 if s.amplitude is None else s.amplitude
+    common = dict(height=surfaces.height, scale=scale, midlevel=s.midlevel, texture_shape=source.texture_shape(),
                   light=s.key_light, grazing_angle=s.grazing_angle, angle_bins=s.angle_bins,
                   terminator_band=s.terminator_band)
     result = evaluate(rb, rd, bump_image=fixed, metrics=metrics, **common)
@@ -296,11 +327,8 @@ def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *
             averted = evaluate(other, rd, metrics=["averted"], **common).metrics["averted"]
             by_policy[policy] = {k: averted[k] for k in ("leaked_energy", "missed_energy", "coarse_lit_pixels")}
         result.metrics["bump_shadows"] = {"used": s.bump_shadows, **by_policy}
-    recorded = s.to_dict()
-    if not source.amplitude_used:
-        recorded["amplitude"] = None  # no height map: the amplitude had no effect, so none is claimed
     params = {
-        "settings": recorded,
+        "settings": s.to_dict(),  # amplitude None without a height map: it had no effect, so none is claimed
         "sweep": dict(point),
         "camera": bump_scene.camera.to_dict(),
         "lights": [light.to_dict() for light in bump_scene.lights],
@@ -313,33 +341,25 @@ def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *
                       "source": "given mesh" if source.high is not None else "displaced LOW"},
         "texture_shape": list(source.texture_shape()),
     }
-    seconds = {"surfaces": t1 - t0, "render": t2 - t1, **result.seconds}
-    return dataclasses.replace(result, params=params, seconds=seconds)
+    timings = {"surfaces": t1 - t0, "render": t2 - t1, **result.timings}
+    return dataclasses.replace(result, params=params, timings=timings, settings=s)
 
 
-def _settings(settings: CompareSettings | None, options: dict) -> CompareSettings:
-    settings = CompareSettings() if settings is None else settings
-    if "scale" in options:
-        options = dict(options)
-        options["amplitude"] = options.pop("scale")
-    known = {f.name for f in dataclasses.fields(CompareSettings)}
-    unknown = set(options) - known
-    if unknown:
-        raise InputError(f"unknown compare options {sorted(unknown)}: use scale or {', '.join(sorted(known))}")
-    return dataclasses.replace(settings, **options)
-
-
-def _template_settings(settings: CompareSettings, scene, scene_path, low: Mesh, options: dict) -> CompareSettings:
-    """The settings of a comparison with a scene template: the template's, after refusing options it overrides."""
+def _refuse_scene_options(settings: CompareSettings, scene_path) -> None:
+    """Refuse settings a scene template decides (:data:`SCENE_OWNED`): with it they would be ignored."""
     # a Scene built in code has +Z unless its maker set up: there the caller's up (or the ground's normal) decides
-    owned = {k: flag for k, flag in SCENE_OWNED.items() if k != "up" or scene_path is not None}
-    clash = sorted({flag for k, flag in owned.items() if k in options})
+    given = [name for name in settings.scene_options() if name != "up" or scene_path is not None]
+    clash = sorted({SCENE_OWNED[name] for name in given})
     if clash:
         raise InputError(f"{', '.join(clash)} cannot be combined with --scene, whose camera, lights, ambient, "
                          "up, ground and material are used: change them in the scene file, or leave --scene out")
+
+
+def _template_settings(settings: CompareSettings, scene, scene_path, low: Mesh) -> CompareSettings:
+    """The settings of a comparison with a scene template: the template's values where it decides them."""
     if scene_path is not None:
         up = scene.up  # load_scene read and checked the file's up
-    elif "up" not in options and scene.ground is not None:
+    elif settings.up is None and scene.ground is not None:
         up = tuple(scene.ground.normal)
     else:
         up = settings.up
@@ -354,10 +374,9 @@ def compare_sweep(
     normal_map=None,
     high=None,
     scene=None,
-    settings: CompareSettings | None = None,
+    settings: CompareSettings = CompareSettings(),
     metrics: list[str] | None = None,
     progress: ProgressCallback | None = None,
-    **options,
 ) -> list[ComparisonResult]:
     """:func:`compare` at every point of a sweep (one point without sweep axes).
 
@@ -379,7 +398,10 @@ def compare_sweep(
         :data:`~reliefkit.compare.MAX_RENDERS` renders (2 per point, 3 with
         ``terminator_fix``), before anything is loaded or rendered.
     """
-    settings = _settings(settings, dict(options))
+    settings = CompareSettings() if settings is None else settings
+    if not isinstance(settings, CompareSettings):
+        raise InputError(f"settings must be a CompareSettings, got {type(settings).__name__}: "
+                         "CompareSettings(amplitude=..., ...) or CompareSettings.from_dict({...})")
     check_sweep_size(sweep, terminator_fix=settings.terminator_fix)  # the renders counted before any is made
     points = sweep_points(list(sweep))
     for name in metrics or ():
@@ -389,18 +411,23 @@ def compare_sweep(
         from ..render import load_scene
 
         scene_path, scene = scene, load_scene(scene)
+    if scene is not None:
+        _refuse_scene_options(settings, scene_path)  # before the meshes and maps are read
     source = _SurfaceSource(low, height, normal_map, high, settings)
     if source.amplitude_fixed and any(a.name == "amplitude" for a in sweep):
         raise InputError("an amplitude sweep needs a height map: with a normal map and a given HIGH mesh "
                          "the amplitude changes nothing")
-    if not source.amplitude_used and {"amplitude", "scale"} & set(options):
+    if not source.amplitude_used and settings.amplitude is not None:
         raise InputError("--scale (amplitude) has no effect here: the bump path is the normal map and the "
                          "displacement path the given HIGH mesh; leave --scale out (or add --height MAP)")
     if scene is not None:
-        settings = _template_settings(settings, scene, scene_path, source.low, options)
+        settings = _template_settings(settings, scene, scene_path, source.low)
     elif settings.key_light != 0:
         raise InputError(f"key_light {settings.key_light} is out of range: without a scene template the only "
                          "light is the key light, index 0; give --scene with several [[lights]] or leave it out")
+    settings = dataclasses.replace(settings.for_inputs(height=source.amplitude_used, scene=scene is not None),
+                                   normal_map_y=source.normal_map_y)
+    source.settings = settings
     out = []
     from ..render import GeometryCache
 
@@ -419,10 +446,9 @@ def compare(
     normal_map=None,
     high=None,
     scene=None,
-    settings: CompareSettings | None = None,
+    settings: CompareSettings = CompareSettings(),
     metrics: list[str] | None = None,
     progress: ProgressCallback | None = None,
-    **options,
 ) -> ComparisonResult:
     """Render the bump path and the displacement path of one input and measure bump mapping's errors.
 
@@ -435,24 +461,27 @@ def compare(
         given, what LOW is displaced by (scale ``amplitude``, ``midlevel``).
     normal_map : Texture, ndarray or path, optional
         Tangent-space normal map: the bump path uses it instead of the height map.
+        A file is read as every stage reads one (``reliefkit.textures.load_normal_map``:
+        its ``reliefkit:y`` tag is the default ``normal_map_y``; a grey image or a map
+        tagged as another kind, such as bake's ``bump.png``, is refused).
     high : Mesh or path, optional
         Already-displaced mesh for the displacement path.
     scene : Scene or path, optional
         Scene template (camera, lights, ground, background, ambient, material
-        and, for a file, its ``up``); it needs at least one light. The options
-        it decides (:data:`SCENE_OWNED`: size, fov, camera and light angles,
-        light intensity, ambient, up, ground, material) are refused with it,
-        and ``params["settings"]`` records the template's values. A light
-        sweep moves the template's key light (a point light on its sphere
-        around LOW's centre), keeping its intensity and colour.
-    settings : CompareSettings, optional
+        and, for a file, its ``up``); it needs at least one light. The settings
+        it decides (:data:`~reliefkit.compare.SCENE_OWNED`: size, fov, camera and
+        light angles, light intensity, ambient, up, ground, material) are refused
+        when given with it, and ``params["settings"]`` records the template's
+        values. A light sweep moves the template's key light (a point light on
+        its sphere around LOW's centre), keeping its intensity and colour.
+    settings : CompareSettings
+        Every option (:class:`CompareSettings`, whose fields declare their
+        ranges and defaults); the defaults that depend on the inputs are filled
+        in (:meth:`CompareSettings.for_inputs`) and recorded in the result.
     metrics : list of str, optional
         Registered metric names (default: all).
     progress : callable, optional
         ``progress(done, total, label)``.
-    **options
-        Fields of :class:`CompareSettings` overriding ``settings`` (``scale``
-        is an alias of ``amplitude``).
 
     Returns
     -------
@@ -461,9 +490,15 @@ def compare(
     Raises
     ------
     InputError
-        Missing maps or files, a mesh without UVs, unknown or out-of-range
-        options, options the template decides, a ``scale`` without a height
-        map to apply it to, a camera that sees neither object.
+        Missing maps or files, a mesh without UVs, settings the template decides,
+        an ``amplitude`` without a height map to apply it to, a camera that sees
+        neither object.
+
+    Examples
+    --------
+    >>> from reliefkit.compare import CompareSettings, compare  # doctest: +SKIP
+    >>> res = compare("spot.obj", "brick.png", settings=CompareSettings(amplitude=0.04, up="y"))  # doctest: +SKIP
+    >>> res.metrics["silhouette"]["pixels"], res.timings["render"]  # doctest: +SKIP
     """
     return compare_sweep(low, height, normal_map=normal_map, high=high, scene=scene, settings=settings,
-                         metrics=metrics, progress=progress, **options)[0]
+                         metrics=metrics, progress=progress)[0]

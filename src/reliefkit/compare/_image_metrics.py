@@ -11,6 +11,8 @@ import numpy as np
 from skimage.metrics import structural_similarity
 
 from ..textures import sample
+# registered first: attribution, registered here, reads the masks of those metrics and comes last
+from . import _geometry_metrics, _shading_metrics, _terminator_metrics  # noqa: F401  (registration)
 from ._context import MetricContext
 from ._registry import register_metric
 

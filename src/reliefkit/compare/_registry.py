@@ -48,6 +48,8 @@ def register_metric(name: str, *, keys: Iterable[str] = ()) -> Callable[[MetricF
         raise InputError(f"metric names are identifiers like 'silhouette', got {name!r}")
 
     def decorator(fn: MetricFunction) -> MetricFunction:
+        if not fn.__module__.startswith(f"{__package__}."):
+            _load_builtins()  # compare's own come first, and a name of theirs is taken
         if name in _METRICS and _METRICS[name] is not fn:
             raise InputError(f"a metric named {name!r} is already registered: choose another name")
         _METRICS[name] = fn
@@ -76,13 +78,20 @@ def per_light(fn: MetricFunction) -> MetricFunction:
     return metric
 
 
+def _load_builtins() -> None:
+    """Register compare's own metrics (importing their modules), whichever name of the package is used first."""
+    from . import _image_metrics  # noqa: F401  (it imports the other metric modules first: attribution comes last)
+
+
 def metric_names() -> tuple[str, ...]:
     """Registered metric names, in registration order (attribution last)."""
+    _load_builtins()
     return tuple(_METRICS)
 
 
 def metric_keys(names: Iterable[str] | None = None) -> tuple[str, ...]:
     """The ``"group.key"`` of every declared scalar of the metrics ``names`` (default: all), in order."""
+    _load_builtins()
     chosen = metric_names() if names is None else tuple(names)
     return tuple(f"{n}.{k}" for n in chosen for k in _KEYS.get(n, ()))
 
@@ -132,6 +141,7 @@ def check_envelope_metric(metric: str, names: Iterable[str] | None = None, *, th
 
 def get_metric(name: str) -> MetricFunction:
     """The metric registered as ``name``; an unknown name lists the known ones."""
+    _load_builtins()
     try:
         return _METRICS[name]
     except KeyError:

@@ -33,6 +33,7 @@ from .._atomic import atomic_paths
 from .._progress import ProgressCallback
 from ..errors import InputError
 from ._compare import _mesh, compare_sweep, json_safe, texel_length
+from ._settings import CompareSettings
 from ._pictures import (MASK_COLOURS, angle_plot, attribution_plot, comparison_pictures, envelope_plot,
                         error_zooms, sweep_plot)
 from ._sweep import (Budget, SweepAxis, check_sweep_size, height_wavelength, parse_sweep, point_label,
@@ -42,8 +43,9 @@ from ._verdict import (METRIC_GROUPS, NOISE_LEVEL, below_noise, describe_key, er
 
 __all__ = ["compare_files", "METRICS_SCHEMA_VERSION", "write_report"]
 
-#: ``schema`` of metrics.json; bumped when a documented key changes meaning.
-METRICS_SCHEMA_VERSION = "reliefkit.compare/1"
+#: ``schema`` of metrics.json; bumped when a documented key changes meaning (2: ``seconds`` became
+#: ``timings``, as in every stage's summary).
+METRICS_SCHEMA_VERSION = "reliefkit.compare/2"
 
 _PICTURES = (("bump", "bump path"), ("disp", "displacement path"), ("diff", "|B - D|"),
              ("flip", "FLIP"), ("masks", "error masks"))
@@ -60,15 +62,14 @@ def compare_files(
     height: str | os.PathLike | None = None,
     normal_map: str | os.PathLike | None = None,
     high: str | os.PathLike | None = None,
-    scale: float | None = None,
     scene: str | os.PathLike | None = None,
-    sweep: tuple = (),
+    settings: CompareSettings | None = None,
+    sweep: tuple[str | SweepAxis, ...] = (),
     budget: str | None = None,
     envelope_metric: str | None = None,
     envelope_threshold: float | None = None,
     metrics: list[str] | None = None,
     progress: ProgressCallback | None = None,
-    **options,
 ) -> dict:
     """Compare the bump path and the displacement path of files and write the report.
 
@@ -80,28 +81,30 @@ def compare_files(
         Output folder (created).
     height, normal_map, high : path, optional
         See :func:`reliefkit.compare.compare`.
-    scale : float, optional
-        Displacement scale (alias of ``amplitude``).
     scene : path, optional
         Scene template (TOML/JSON, ``reliefkit.render.load_scene``).
+    settings : CompareSettings, optional
+        Every option of the comparisons (default ``CompareSettings()``), as
+        :func:`reliefkit.compare.compare` takes them.
     sweep : sequence of str or SweepAxis
         E.g. ``("amplitude=0:0.05:11", "view_angle=0:80:5")``.
     budget : str, optional
         The validity envelope's error budget in words: ``outline=1px``,
-        ``shadow=5%``, ``self-shadow=2%`` or ``flip=0.05`` (the default;
-        :func:`reliefkit.compare.parse_budget`).
+        ``shadow=5%``, ``self-shadow=2%`` or ``flip=0.05``
+        (:func:`reliefkit.compare.parse_budget`; default
+        :data:`reliefkit.compare.DEFAULT_BUDGET`).
     envelope_metric, envelope_threshold :
         Instead of ``budget``: any error (``"group.key"``) and its bound.
     metrics : list of str, optional
         Registered metric names (default: all).
     progress : callable, optional
-    **options
-        Fields of :class:`reliefkit.compare.CompareSettings`.
 
     Returns
     -------
     dict
-        The content of ``metrics.json``.
+        The content of ``metrics.json`` (docs/metrics.md): inputs, sweep, the
+        envelope and its budget, one record per comparison (its settings, metrics
+        and timings), outputs, ``timings``.
 
     Raises
     ------
@@ -109,20 +112,19 @@ def compare_files(
         Bad input (before anything is written).
     """
     t0 = time.perf_counter()
+    settings = CompareSettings() if settings is None else settings
     check_output_folder(outdir, low, height, normal_map, high, scene)
     axes = tuple(a if isinstance(a, SweepAxis) else parse_sweep(a) for a in sweep)
-    check_sweep_size(axes, terminator_fix=bool(options.get("terminator_fix", False)))
+    check_sweep_size(axes, terminator_fix=settings.terminator_fix)
     chosen = resolve_budget(budget, envelope_metric, envelope_threshold, metrics=metrics)
-    if scale is not None:
-        options["amplitude"] = scale
     out = Path(outdir)
     previous = _previous_outputs(out)
     _check_inputs_not_replaced(out, previous, low=low, height=height, normal_map=normal_map, high=high, scene=scene)
     created = _make_output_folder(out)
     try:
         doc = _compare_and_write(low, out, height=height, normal_map=normal_map, high=high, scene=scene,
-                                        axes=axes, budget=chosen, metrics=metrics,
-                                        progress=progress, t0=t0, options=options, previous=previous)
+                                 axes=axes, budget=chosen, metrics=metrics, progress=progress, t0=t0,
+                                 settings=settings, previous=previous)
     except BaseException:
         for folder in reversed(created):  # a failed run leaves no folder it made
             try:
@@ -209,8 +211,8 @@ def _make_output_folder(out: Path) -> list[Path]:
 
 
 def _compare_and_write(low, out: Path, *, height, normal_map, high, scene, axes, budget: Budget,
-                       metrics, progress, t0: float,
-                       options: dict, previous: set[str] = frozenset()) -> dict:
+                       metrics, progress, t0: float, settings: CompareSettings,
+                       previous: set[str] = frozenset()) -> dict:
     """Run the comparisons and write every file of the report; return the metrics.json content.
 
     ``previous``: the files of an earlier report in ``out``; those this one does
@@ -218,7 +220,7 @@ def _compare_and_write(low, out: Path, *, height, normal_map, high, scene, axes,
     """
     mesh = _mesh(low, "LOW mesh")  # loaded once: the comparisons and the texel length read it
     results = compare_sweep(mesh, height, sweep=axes, normal_map=normal_map, high=high, scene=scene,
-                            metrics=metrics, progress=progress, **options)
+                            settings=settings, metrics=metrics, progress=progress)
     records = [r.to_dict() for r in results]
     inputs = {"low": _path_or_none(low), "height": _path_or_none(height), "normal_map": _path_or_none(normal_map),
               "high": _path_or_none(high), "scene": _path_or_none(scene)}
@@ -255,7 +257,7 @@ def _compare_and_write(low, out: Path, *, height, normal_map, high, scene, axes,
         "records": records,
         "envelope": None if envelope is None else envelope.to_dict(),
         "outputs": sorted(["report.html", "metrics.json", *files]),
-        "seconds": {"total": time.perf_counter() - t0},
+        "timings": {"total": time.perf_counter() - t0},
     }
     doc = json_safe(doc)
     with atomic_paths() as group:

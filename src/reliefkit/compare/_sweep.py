@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ._budget import BUDGETS, DEFAULT_BUDGET, Budget, default_budget, parse_budget
+from ._settings import SWEEP_PARAMETERS
 
 __all__ = [
     "SWEEP_PARAMETERS",
@@ -37,94 +39,12 @@ __all__ = [
     "DEFAULT_BUDGET",
 ]
 
-#: Parameters a sweep may vary, with their meaning and unit.
-SWEEP_PARAMETERS = {
-    "amplitude": "displacement scale: mesh units per unit of height (the --scale)",
-    "light_elevation": "key light elevation above the ground plane, degrees",
-    "light_azimuth": "key light azimuth about +Z, degrees",
-    "view_angle": "camera zenith angle = 90 - camera elevation, degrees (0 = looking straight down)",
-    "camera_azimuth": "camera azimuth about +Z, degrees",
-}
-
 #: The angle axes an envelope can be drawn over.
 ENVELOPE_ANGLES = ("view_angle", "light_elevation", "light_azimuth", "camera_azimuth")
 
 #: Most renders one comparison may make over all its sweep points and paths (a second or more each at
 #: the default size: 10,000 is hours of work); a larger sweep is refused before the first render.
 MAX_RENDERS = 10_000
-
-#: Error budgets in the terms a user thinks in: name -> (metric, unit, factor from the unit to the metric's
-#: value, description). ``--budget outline=1px`` bounds the outline's largest offset to 1 pixel.
-BUDGETS = {
-    "outline": ("silhouette.contour_hausdorff_px", "px", 1.0, "the outline off by at most {value:g} px"),
-    "shadow": ("cast_shadow.area_error_percent", "%", 1.0, "the cast shadow's area off by at most {value:g}%"),
-    "self-shadow": ("self_shadow.rate", "%", 0.01, "at most {value:g}% of lit pixels missing their self-shadow"),
-    "flip": ("image.flip_object", "", 1.0, "mean FLIP on the object and its shadow at most {value:g}"),
-}
-
-#: The budget of an envelope when none is given.
-DEFAULT_BUDGET = "flip=0.05"
-
-
-@dataclass(frozen=True, kw_only=True)
-class Budget:
-    """An error budget: the envelope keeps the points where ``metric`` <= ``threshold``.
-
-    Attributes
-    ----------
-    name : str
-        A key of :data:`BUDGETS`, or ``"metric"`` for a ``group.key`` given as such.
-    metric : str
-        ``group.key`` of docs/metrics.md.
-    threshold : float
-        In the metric's own units (a % budget on a rate is divided by 100).
-    value : float
-        As the user gave it, in ``unit``.
-    unit : str
-        ``px``, ``%`` or empty.
-    label : str
-        The budget in words ("the outline off by at most 1 px").
-    """
-
-    name: str
-    metric: str
-    threshold: float
-    value: float
-    unit: str
-    label: str
-
-    def to_dict(self) -> dict:
-        return {"name": self.name, "metric": self.metric, "threshold": self.threshold, "value": self.value,
-                "unit": self.unit, "label": self.label}
-
-
-def parse_budget(text: str) -> Budget:
-    """``NAME=VALUE[UNIT]`` (``outline=1px``, ``shadow=5%``, ``self-shadow=2%``, ``flip=0.05``) as a :class:`Budget`.
-
-    Raises
-    ------
-    InputError
-        An unknown name, a unit that is not the budget's, or a value that is
-        not a finite number >= 0.
-    """
-    name, sep, raw = str(text).partition("=")
-    name = name.strip().lower()
-    if not sep or name not in BUDGETS:
-        raise InputError(f"budget {text!r}: use NAME=VALUE with NAME one of {', '.join(BUDGETS)} "
-                         "(e.g. outline=1px, shadow=5%, self-shadow=2%, flip=0.05)")
-    metric, unit, factor, words = BUDGETS[name]
-    number = raw.strip()
-    if unit and number.lower().endswith(unit):
-        number = number[: -len(unit)].strip()
-    try:
-        value = float(number)
-    except ValueError:
-        raise InputError(f"budget {text!r}: {name} takes a number{' in ' + unit if unit else ''}, "
-                         f"e.g. {name}=1{unit}") from None
-    if not (math.isfinite(value) and value >= 0):
-        raise InputError(f"budget {text!r}: the value must be a finite number >= 0")
-    return Budget(name=name, metric=metric, threshold=value * factor, value=value, unit=unit,
-                  label=words.format(value=value))
 
 
 def resolve_budget(budget: "str | Budget | None" = None, metric: str | None = None,
@@ -137,7 +57,8 @@ def resolve_budget(budget: "str | Budget | None" = None, metric: str | None = No
         ``NAME=VALUE`` (:func:`parse_budget`).
     metric, threshold : optional
         The general form: any error ``group.key`` of docs/metrics.md and its
-        bound (default 0.05), checked by :func:`check_envelope_metric`.
+        bound (default: :data:`DEFAULT_BUDGET`'s metric and threshold), checked by
+        :func:`check_envelope_metric`.
     metrics : list of str, optional
         The metrics being computed (a metric key must be among them).
 
@@ -160,8 +81,8 @@ def resolve_budget(budget: "str | Budget | None" = None, metric: str | None = No
         chosen = budget if isinstance(budget, Budget) else parse_budget(budget or DEFAULT_BUDGET)
         check_envelope_metric(chosen.metric, metrics, threshold=chosen.threshold)
         return chosen
-    metric = metric or parse_budget(DEFAULT_BUDGET).metric
-    bound = 0.05 if threshold is None else threshold
+    metric = metric or default_budget().metric
+    bound = default_budget().threshold if threshold is None else threshold
     check_envelope_metric(metric, metrics, threshold=bound)
     return Budget(name="metric", metric=metric, threshold=float(bound), value=float(bound), unit="",
                   label=f"{metric} at most {float(bound):g}")
@@ -412,8 +333,8 @@ def validity_envelope(
     *,
     peak_to_peak: float,
     wavelength: float,
-    metric: str = "image.flip_object",
-    threshold: float = 0.05,
+    metric: str | None = None,
+    threshold: float | None = None,
     budget: Budget | None = None,
 ) -> Envelope | None:
     """Build the envelope from sweep records over ``amplitude`` and one angle axis.
@@ -427,10 +348,11 @@ def validity_envelope(
         relief height in mesh units.
     wavelength : float
         Dominant wavelength of the relief, mesh units (:func:`height_wavelength`).
-    metric : str
-        ``"group.key"`` of the error, e.g. ``"image.flip_mean"`` or ``"silhouette.pixels"``.
-    threshold : float
-        Largest acceptable value of ``metric``.
+    metric : str, optional
+        ``"group.key"`` of the error, e.g. ``"image.flip_mean"`` or ``"silhouette.pixels"``
+        (default: :data:`DEFAULT_BUDGET`'s).
+    threshold : float, optional
+        Largest acceptable value of ``metric`` (default: :data:`DEFAULT_BUDGET`'s).
     budget : Budget, optional
         Replaces ``metric`` and ``threshold`` (:func:`parse_budget`).
 
@@ -443,6 +365,8 @@ def validity_envelope(
     """
     if budget is not None:
         metric, threshold = budget.metric, budget.threshold
+    metric = default_budget().metric if metric is None else metric
+    threshold = default_budget().threshold if threshold is None else threshold
     if not records:
         return None
     swept = records[0]["params"].get("sweep", {})

@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ._budget import default_budget
+
 __all__ = ["ERRORS", "ErrorFinding", "NOISE_LEVEL", "below_noise", "budget_sentence", "describe_key",
            "error_findings", "fmt", "key_group", "main_index", "METRIC_GROUPS", "verdict", "verdict_parts"]
 
@@ -400,8 +402,9 @@ def _budget(doc: dict) -> tuple[str, str, float]:
     """(label, metric, threshold) of the envelope's budget, with or without a worded budget."""
     env = doc.get("envelope") or {}
     settings = doc.get("envelope_settings") or {}
-    metric = env.get("metric") or settings.get("metric") or "image.flip_mean"
-    threshold = env.get("threshold", settings.get("threshold", 0.05))
+    default = default_budget()  # a document that names no budget had the default one
+    metric = env.get("metric") or settings.get("metric") or default.metric
+    threshold = env.get("threshold", settings.get("threshold", default.threshold))
     for source in (env.get("budget"), settings.get("budget")):
         if isinstance(source, str) and source:
             return source, metric, threshold
