@@ -146,7 +146,7 @@ def _tiled_benchmark(folder: Path, high: Path, size: int, tile_counts: list[int]
             else:
                 line += f"   (the bake's own {result.seconds:.2f} s)"
             print(line, flush=True)
-            timings = ((result.summary or {}).get("stats") or {}).get("timings") or {}
+            timings = (result.summary or {}).get("timings") or {}
             phases = {k: v for k, v in timings.items() if k != "total" and v >= 0.2}
             if phases:  # where the time goes: rays parallelise over tiles, finishing the maps does not
                 print("           bake.json timings (s, summed over tiles): "

@@ -53,10 +53,10 @@ def main() -> None:
     import pymeshlab
     import skimage.data
 
-    from reliefkit.bake import bake_files
-    from reliefkit.compare import compare_files
+    from reliefkit.bake import BakeSettings, bake_files
+    from reliefkit.compare import CompareSettings, compare_files
     from reliefkit.displace import DisplaceSettings, displace_files
-    from reliefkit.render import render_files
+    from reliefkit.render import RenderSettings, render_files
     from reliefkit.textures import save_texture
 
     OUT.mkdir(parents=True, exist_ok=True)
@@ -70,11 +70,12 @@ def main() -> None:
     displace_files(spot, tmp / "spot_d.ply", height=brick, settings=DisplaceSettings(scale=0.06, scheme="loop", level=4))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # spot's UVs poke 0.4% outside [0, 1] (BakeWarning)
-        bake_files(tmp / "spot_d.ply", spot, tmp / "bake", maps=("normal",), size=1024, front="1%", rear="1%")
-    view = dict(lights=((60.0, 35.0),), azimuth=35.0, elevation=15.0, width=512, height=512, up=(0.0, 1.0, 0.0),
-                ground=True)
-    render_files(tmp / "spot_d.ply", tmp / "disp.png", **view)
-    render_files(spot, tmp / "nmap.png", normal_map=tmp / "bake" / "normal.png", **view)
+        bake_files(tmp / "spot_d.ply", spot, tmp / "bake",
+                   settings=BakeSettings(maps=("normal",), size=1024, front="1%", rear="1%"))
+    view = RenderSettings(lights=((60.0, 35.0),), azimuth=35.0, elevation=15.0, width=512, height=512, up="y",
+                          ground=True)
+    render_files(tmp / "spot_d.ply", tmp / "disp.png", settings=view)
+    render_files(spot, tmp / "nmap.png", normal_map=tmp / "bake" / "normal.png", settings=view)
     strip([tmp / "disp.png", tmp / "nmap.png"], OUT / "render_spot_displaced_vs_normal_map.png")
 
     # compare sweeps: camera and key light from the same side, so the relief is lit
@@ -83,16 +84,18 @@ def main() -> None:
         folder = tmp / name
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            compare_files(mesh, folder, height=height, sweep=(f"amplitude=0:{amp}:5",), up=(0.0, 1.0, 0.0),
-                          width=256, height_px=256, camera_azimuth=cam_az, camera_elevation=15.0,
-                          light_azimuth=cam_az + 35.0, light_elevation=35.0)
+            compare_files(mesh, folder, height=height, sweep=(f"amplitude=0:{amp}:5",),
+                          settings=CompareSettings(up="y", width=256, height_px=256, camera_azimuth=cam_az,
+                                                   camera_elevation=15.0, light_azimuth=cam_az + 35.0,
+                                                   light_elevation=35.0))
         strip([folder / f"p04_{k}.png" for k in ("disp", "bump", "diff", "flip", "masks")], OUT / f"compare_{name}.png")
         shutil.copy(folder / "sweep_amplitude.png", OUT / f"sweep_{name}.png")
         if name == "spot_brick":
             report_top(folder / "report.html", OUT / "report_top.png")
     env = tmp / "envelope"
-    compare_files(spot, env, height=brick, sweep=("amplitude=0:0.16:5", "view_angle=10:80:4"), up=(0.0, 1.0, 0.0),
-                  width=128, height_px=128, camera_azimuth=35.0, light_azimuth=70.0, light_elevation=35.0,
+    compare_files(spot, env, height=brick, sweep=("amplitude=0:0.16:5", "view_angle=10:80:4"),
+                  settings=CompareSettings(up="y", width=128, height_px=128, camera_azimuth=35.0, light_azimuth=70.0,
+                                           light_elevation=35.0),
                   envelope_threshold=0.01)
     shutil.copy(env / "envelope.png", OUT / "envelope_spot.png")
     shutil.rmtree(tmp, ignore_errors=True)

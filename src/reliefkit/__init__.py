@@ -37,7 +37,7 @@ _LAZY = {
 def __getattr__(name: str):
     """Load a core name or a stage on first use (``reliefkit.load_mesh``, ``reliefkit.compare``)."""
     # the stages load on first use too (Open3D, matplotlib, dask are heavy), so that
-    # ``import reliefkit; reliefkit.compare(...)`` works without importing them all
+    # ``import reliefkit; reliefkit.compare.compare(...)`` works without importing them all
     if name in _LAZY:
         value = getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
         globals()[name] = value  # later accesses are plain attribute lookups

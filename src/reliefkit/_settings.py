@@ -25,17 +25,29 @@ so that one declaration gives:
 Kinds of values beyond plain numbers and text: ``length`` (mesh units, or a
 percentage of the bounding-box diagonal written ``"N%"``), ``direction``
 (an axis name ``x``, ``-y``, ... or three numbers), ``pair`` (two numbers such as
-``AZIMUTH,ELEVATION``).
+``AZIMUTH,ELEVATION``), ``names`` (several of ``choices``, as a list or as text
+``"normal,height"``; kept in the order given, without repeats, as a tuple).
+
+A field typed with a tuple of numbers among its members, such as ``int | tuple[int, int]``
+(a map size ``N`` or ``(H, W)``), takes one value or that many, as a sequence or as
+text ``"512,1024"``; each is checked by the field's rule.
+
+Fields whose rules name the same ``flag`` are one CLI option, whose value is
+theirs separated by commas in declaration order: ``light_azimuth`` and
+``light_elevation`` with ``flag="--light"`` are ``--light AZIMUTH,ELEVATION``
+(:func:`shared_flags`); each part is checked by its own field's rule.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import math
+import numbers
 import types
 import typing
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -51,10 +63,12 @@ __all__ = [
     "from_options",
     "settings_table",
     "parse_direction",
+    "shared_flags",
+    "shared_flag_parameter",
 ]
 
 
-_KINDS = (None, "length", "direction", "pair", "numbers")
+_KINDS = (None, "length", "direction", "pair", "numbers", "names")
 
 
 @dataclass(frozen=True)
@@ -70,9 +84,12 @@ class Rule:
     lo, hi : float, optional
         Inclusive bounds; ``lo_open`` / ``hi_open`` make them exclusive.
     choices : tuple of str, optional
-        The values a text field may take.
-    kind : {None, 'length', 'direction', 'pair', 'numbers'}
+        The values a text field may take (each of its names, for ``kind='names'``).
+    kind : {None, 'length', 'direction', 'pair', 'numbers', 'names'}
         See the module notes; ``numbers`` takes ``count`` numbers.
+    item : str, optional
+        What one of a ``names`` field's names is, for its message (``"map"``:
+        ``unknown map(s) ['gloss']: choose from ...``); default: the field's name.
     count : int
         Numbers in a ``numbers`` field.
     extra : tuple of str
@@ -86,6 +103,14 @@ class Rule:
         The ``--help`` panel the option is listed in.
     cli : bool
         Whether the CLI offers it.
+    check : callable, optional
+        ``check(value) -> value``: the field's own check and conversion, for
+        what bounds, choices and kinds cannot say (a colour or an image path, a
+        list of pairs), or where the field's message names it as users know it
+        (``"image width must be ..."``). It runs on every value but None, before
+        the generic conversion (which then sees what it returned), and raises
+        ``InputError``. The bounds and choices above stay the declaration that
+        ``--help`` and the docs show.
     """
 
     help: str = ""
@@ -97,11 +122,13 @@ class Rule:
     choices: tuple[str, ...] | None = None
     kind: str | None = None
     count: int = 3
+    item: str | None = None
     extra: tuple[str, ...] = ()
     default_help: str | None = None
     flag: str | None = None
     panel: str | None = None
     cli: bool = True
+    check: Callable[[Any], Any] | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in _KINDS:
@@ -136,11 +163,22 @@ class FieldSpec:
 
     def help(self) -> str:
         """The rule's help with its unit, range, choices and default."""
+        # in parentheses: square brackets are markup to rich, which would swallow them in --help
+        return f"{self.describe()} (default: {self.default_text()})"
+
+    def default_text(self) -> str:
+        """The default as ``--help`` shows it (the rule's ``default_help``, else the value)."""
+        return self.rule.default_help if self.rule.default_help is not None else _shown(self.default)
+
+    def describe(self) -> str:
+        """The rule's help with its unit, range and choices, without the default."""
         r = self.rule
         parts = [r.help.rstrip(".")] if r.help else []
         if r.unit:
             parts.append(r.unit)
-        if r.choices:
+        if r.choices and r.kind == "names":
+            parts.append("any of " + ", ".join(r.choices) + ", separated by commas")
+        elif r.choices:
             parts.append("one of " + ", ".join(r.choices))
         if r.bounds():
             parts.append(r.bounds())
@@ -149,10 +187,7 @@ class FieldSpec:
                          + (f", or {' or '.join(r.extra)}" if r.extra else ""))
         if r.kind == "direction":
             parts.append("an axis (x, y, z, -x, ...) or three numbers x,y,z")
-        text = "; ".join(parts)
-        shown = r.default_help if r.default_help is not None else _shown(self.default)
-        # in parentheses: square brackets are markup to rich, which would swallow them in --help
-        return f"{text} (default: {shown})"
+        return "; ".join(parts)
 
 
 def _shown(value: Any) -> str:
@@ -167,7 +202,10 @@ def _shown(value: Any) -> str:
     return str(value)
 
 
+@functools.lru_cache(maxsize=None)
 def _hints(cls) -> dict[str, Any]:
+    # once per class: evaluating the annotations (and the rules in them) costs about a millisecond, and
+    # every settings instance (a sweep makes one per point) is checked with them
     return typing.get_type_hints(cls, include_extras=True)
 
 
@@ -219,9 +257,11 @@ def parse_direction(value: Any, name: str = "direction") -> tuple[float, float, 
         v = tuple(float(p) for p in parts)
     except (TypeError, ValueError):
         v = ()
-    if len(v) != 3 or not all(math.isfinite(x) for x in v) or not any(v):
-        raise InputError(f"{name} must be an axis ({', '.join(AXES)}) or three numbers x,y,z, not all zero; "
-                         f"got {value!r}")
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise InputError(f"{name} must be three finite numbers x,y,z or an axis ({', '.join(AXES)}); got {value!r}")
+    if not any(v):
+        raise InputError(f"{name} must not be the zero vector: give three numbers x,y,z, not all zero, or an axis "
+                         f"({', '.join(AXES)}); got {value!r}")
     n = math.sqrt(sum(x * x for x in v))
     return tuple(float(x / n) for x in v)  # type: ignore[return-value]
 
@@ -235,6 +275,25 @@ def _numbers(value: Any, count: int, name: str, what: str) -> tuple[float, ...]:
     if len(v) != count or not all(math.isfinite(x) for x in v):
         raise InputError(f"{name} must be {what}; got {value!r}")
     return v
+
+
+def _names(name: str, value: Any, rule: Rule) -> tuple[str, ...]:
+    """A ``names`` field's value (text ``"a,b"`` or a sequence) as a tuple of known names, in order, once each."""
+    parts = value.split(",") if isinstance(value, str) else list(value) if isinstance(value, (tuple, list)) else None
+    if parts is None or not all(isinstance(p, str) for p in parts):
+        raise InputError(f"{name} must be names separated by commas or a list of names, got {value!r}")
+    names = tuple(dict.fromkeys(p.strip() for p in parts if p.strip()))
+    unknown = [n for n in names if n not in (rule.choices or ())]
+    if unknown:
+        what = f"{rule.item}(s)" if rule.item else name
+        raise InputError(f"unknown {what} {unknown!r}: choose from {', '.join(rule.choices or ())}")
+    return names
+
+
+def _tuple_member(members: tuple) -> Any:
+    """The tuple of numbers among a field type's members (``tuple[int, int]`` in ``int | tuple[int, int]``), or None."""
+    return next((m for m in members if typing.get_origin(m) is tuple and typing.get_args(m)
+                 and all(a in (int, float, Ellipsis) for a in typing.get_args(m))), None)
 
 
 def _check_range(name: str, value: float, rule: Rule) -> None:
@@ -252,6 +311,19 @@ def _convert(name: str, value: Any, tp: Any, rule: Rule) -> Any:
         if allows_none:
             return None
         raise InputError(f"{name} must be given (it has no 'none')")
+    if rule.check is not None:
+        value = rule.check(value)
+    if rule.kind == "names":
+        return _names(name, value, rule)
+    many = _tuple_member(members)
+    if many is not None and (isinstance(value, (tuple, list)) or (isinstance(value, str) and "," in value)):
+        parts = value.split(",") if isinstance(value, str) else list(value)
+        types_ = typing.get_args(many)
+        if types_[-1:] == (Ellipsis,):
+            types_ = types_[:1] * len(parts)
+        if len(parts) != len(types_):
+            raise InputError(f"{name} must be one value or {len(types_)} separated by commas, got {value!r}")
+        return tuple(_convert(name, p.strip() if isinstance(p, str) else p, t, rule) for p, t in zip(parts, types_))
     if rule.choices is not None:
         check_choice(name, value, rule.choices)
         return value
@@ -280,8 +352,9 @@ def _convert(name: str, value: Any, tp: Any, rule: Rule) -> Any:
         if isinstance(value, bool):
             return value
         raise InputError(f"{name} must be true or false, got {value!r}")
+    # numbers.Real: numpy scalars (an np.int64 read from an array) are numbers too
     if int in members and float not in members:
-        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        if isinstance(value, bool) or not isinstance(value, (numbers.Real, str)):
             raise InputError(f"{name} must be a whole number, got {value!r}")
         try:
             number = float(value)
@@ -292,7 +365,7 @@ def _convert(name: str, value: Any, tp: Any, rule: Rule) -> Any:
         _check_range(name, number, rule)
         return int(number)
     if float in members:
-        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        if isinstance(value, bool) or not isinstance(value, (numbers.Real, str)):
             raise InputError(f"{name} must be a number, got {value!r}")
         try:
             number = float(value)
@@ -322,23 +395,85 @@ def check_settings(obj: Any) -> None:
             object.__setattr__(obj, f.name, converted)
 
 
+def shared_flags(cls) -> dict[str, list[FieldSpec]]:
+    """The CLI fields of ``cls`` that share one flag, by flag (``{"--light": [light_azimuth, light_elevation]}``).
+
+    Such a flag is one option taking the fields' values separated by commas, in
+    declaration order; its parameter is named after it (:func:`shared_flag_parameter`).
+    """
+    by_flag: dict[str, list[FieldSpec]] = {}
+    for spec in field_specs(cls):
+        if spec.rule.cli:
+            by_flag.setdefault(spec.flag, []).append(spec)
+    return {flag: group for flag, group in by_flag.items() if len(group) > 1}
+
+
+def shared_flag_parameter(flag: str) -> str:
+    """The keyword a shared flag's value comes in: ``"--light"`` -> ``"light"``."""
+    return flag.lstrip("-").replace("-", "_")
+
+
+def _metavar(group: list[FieldSpec]) -> str:
+    """``AZIMUTH,ELEVATION`` for light_azimuth, light_elevation: the names less their common words, in capitals."""
+    names = [s.name for s in group]
+    prefix = names[0]
+    for name in names[1:]:
+        while not name.startswith(prefix):
+            prefix = prefix[:-1]
+    prefix = prefix[: prefix.rfind("_") + 1]  # whole words only
+    return ",".join(name[len(prefix):].upper() for name in names)
+
+
+def _shared_help(group: list[FieldSpec]) -> str:
+    """One shared flag's help: what each of its values is, and their defaults."""
+    shown = [s.default_text() for s in group]
+    plain = not any(" " in d or "," in d for d in shown)
+    default = ",".join(shown) if plain else "; ".join(f"{s.name}: {d}" for s, d in zip(group, shown))
+    return ". ".join(s.describe() for s in group) + f" (default: {default})"
+
+
+def _split_shared(flag: str, group: list[FieldSpec], value: Any) -> dict[str, Any]:
+    """A shared flag's text as ``{field: part}``, each part for its field's own rule to check."""
+    parts = value.split(",") if isinstance(value, str) else list(value) if isinstance(value, (tuple, list)) else [value]
+    if len(parts) != len(group):
+        units = {s.rule.unit for s in group}
+        unit = f" in {units.pop()}" if len(units) == 1 and "" not in units else ""
+        raise InputError(f"{flag} must be {_metavar(group)}, {len(group)} numbers separated by commas{unit}; "
+                         f"got {value!r}")
+    return {s.name: p.strip() if isinstance(p, str) else p for s, p in zip(group, parts)}
+
+
 def cli_parameters(cls, *, skip: Iterable[str] = (), panel: str | None = None) -> list[inspect.Parameter]:
     """Keyword parameters for a typer command, one per CLI field of ``cls`` (not in ``skip``).
 
     Each option defaults to None, which means "the settings' default" (shown
     in the help), so that :func:`from_options` passes only what was typed.
     Texts of the special kinds (lengths, directions, pairs) are parsed by the
-    settings' own check.
+    settings' own check. Fields sharing a flag (:func:`shared_flags`) are one
+    text option, where the first of them is declared.
     """
     import typer
 
     skip = set(skip)
+    groups = shared_flags(cls)
+    shared = {s.name: flag for flag, group in groups.items() for s in group}
     params = []
     for spec in field_specs(cls):
         if spec.name in skip or not spec.rule.cli:
             continue
+        if spec.name in shared:
+            flag = shared[spec.name]
+            group = groups[flag]
+            if spec.name == group[0].name:
+                option = typer.Option(None, flag, metavar=_metavar(group), help=_shared_help(group),
+                                      rich_help_panel=group[0].rule.panel or panel, show_default=False)
+                params.append(inspect.Parameter(shared_flag_parameter(flag), inspect.Parameter.KEYWORD_ONLY,
+                                                default=option, annotation=typing.Optional[str]))
+            continue
         _, members = _optional(spec.type)
-        if spec.rule.kind is not None or spec.rule.choices is not None:
+        # text for what typer cannot parse alone ("2%", "z", "normal,height", a size "512,1024"): the
+        # settings' check converts it, with its own one-line message
+        if spec.rule.kind is not None or spec.rule.choices is not None or _tuple_member(members) is not None:
             annotation: Any = typing.Optional[str]
         elif bool in members:
             annotation = typing.Optional[bool]
@@ -358,9 +493,21 @@ def cli_parameters(cls, *, skip: Iterable[str] = (), panel: str | None = None) -
 
 
 def from_options(cls, options: Mapping[str, Any], **fixed: Any):
-    """``cls(**...)`` from CLI values: the fields that were given (not None), then ``fixed``."""
+    """``cls(**...)`` from CLI values: the fields that were given (not None), then ``fixed``.
+
+    A shared flag's value (under :func:`shared_flag_parameter`'s name) gives its fields, one part each.
+
+    Raises
+    ------
+    InputError
+        A shared flag without one part per field (``--light 45``), or what the settings refuse.
+    """
     names = {s.name for s in field_specs(cls)}
     given = {k: v for k, v in options.items() if k in names and v is not None}
+    for flag, group in shared_flags(cls).items():
+        value = options.get(shared_flag_parameter(flag))
+        if value is not None:
+            given.update(_split_shared(flag, group, value))
     return cls(**{**given, **fixed})
 
 

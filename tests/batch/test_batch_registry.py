@@ -56,11 +56,11 @@ def test_get_job_type_displace_from_its_signature():
 
 def test_get_job_type_bake_takes_bake_settings_fields():
     job_type = get_job_type("bake")
-    # bake_files passes **options to BakeSettings: its fields are the options
+    # bake_files takes settings=BakeSettings(...): its fields are the options, beside its own (high, low, cage)
     from reliefkit.bake import BakeSettings
 
     assert set(BakeSettings.__dataclass_fields__) <= set(job_type.options)
-    assert job_type.aliases["high"] == "high_path"
+    assert {"high", "low", "cage"} <= set(job_type.options)
     assert job_type.is_folder_output("outdir")
 
 

@@ -162,7 +162,8 @@ def test_run_batch_interrupt_right_after_recording_a_job_reports_it_done(plan, m
     statuses = {j["name"]: j["status"] for j in json.loads((plan.output / "batch.json").read_text())["jobs"]}
     assert len(recorded) == 1
     assert {n for n, s in statuses.items() if s == "done"} == recorded
-    assert sorted(statuses.values()) == ["done", "interrupted", "interrupted"]
+    # the other two: started by the one worker (interrupted) or not yet (not run); never failed
+    assert sorted(statuses.values())[0] == "done" and set(sorted(statuses.values())[1:]) <= {"interrupted", "not run"}
     monkeypatch.undo()
     batch = run_batch(plan, processes=2)
     assert {r.name for r in batch.results if r.status == "skipped"} == recorded

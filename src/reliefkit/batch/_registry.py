@@ -500,15 +500,18 @@ _REGISTRY.add_lazy(
 
 
 def _check_render_options(options: Mapping[str, Any]) -> None:
-    """render's own `check_render_options`, imported when a render job is planned (not with this module)."""
+    """What ``render_files`` refuses beyond `RenderSettings`' rules (the output's and the source's kind, the maps,
+    quick-form options with a scene), by render's own `check_render_options`, imported when a render job is
+    planned (not with this module)."""
     from ..render import check_render_options
 
     check_render_options(options)
 
 
+# its options are RenderSettings' fields, read from render_files' `settings` annotation
 _REGISTRY.add_lazy(
     "render", "reliefkit.render", "render_files",
-    outputs={"out": "{name}/render.png", "aov_dir": None}, options="quick_scene",
+    outputs={"out": "{name}/render.png", "aov_dir": None},
     inputs=("scene_or_mesh", "normal_map", "height_map", "bump_map"), aliases={"scene": "scene_or_mesh", "mesh": "scene_or_mesh"},
     precheck=_check_render_options,
     companions="_render_companions",
@@ -522,8 +525,7 @@ def _check_compare_options(options: Mapping[str, Any]) -> None:
     envelope's budget (`resolve_budget`) and the maps each path needs
     (`check_sources`, spelled as job-file keys) are compare's own checks.
     """
-    from ..compare import check_sweep_size, get_metric, parse_sweep, resolve_budget
-    from ..compare._compare import check_sources
+    from ..compare import check_sources, check_sweep_size, get_metric, parse_sweep, resolve_budget
 
     axes = [parse_sweep(axis) for axis in options.get("sweep", ()) if isinstance(axis, str)]
     check_sweep_size(axes, terminator_fix=bool(options.get("terminator_fix", False)))
@@ -536,5 +538,7 @@ def _check_compare_options(options: Mapping[str, Any]) -> None:
                   spelling={"height": "height = MAP", "normal_map": "normal_map = MAP", "high": "high = MESH"})
 
 
-_REGISTRY.add_lazy("compare", "reliefkit.compare", "compare_files", outputs={"outdir": "{name}"}, options="CompareSettings",
-                   precheck=_check_compare_options)
+# its options are CompareSettings' fields, read from compare_files' `settings` annotation; `scale` is the CLI's
+# name (--scale) of the amplitude
+_REGISTRY.add_lazy("compare", "reliefkit.compare", "compare_files", outputs={"outdir": "{name}"},
+                   aliases={"scale": "amplitude"}, precheck=_check_compare_options)

@@ -21,7 +21,6 @@ from ._progress import console, progress_bar
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 SCALE = 0.06  # displacement of the brick photograph, mesh units (Spot is about 2 units tall)
-_MIN_COMPARE_PX = 7  # CompareSettings' smallest width and height
 
 
 def _say(text: str) -> None:
@@ -82,7 +81,7 @@ def _check_options(out: Path, level: int, size: int, image: int, quick: bool) ->
     if quick:  # nothing is baked, rendered or compared
         return
     from ..bake import BakeSettings
-    from ..compare import CompareSettings
+    from ..compare import MIN_IMAGE_PX, CompareSettings
 
     try:
         BakeSettings(size=size)
@@ -92,46 +91,47 @@ def _check_options(out: Path, level: int, size: int, image: int, quick: bool) ->
         CompareSettings(width=image // 2, height_px=image // 2)
     except InputError as exc:
         # too small or too large: say the bound that was crossed
-        fix = f"use --image {2 * _MIN_COMPARE_PX} or more" if image < 2 * _MIN_COMPARE_PX else "use a smaller --image"
+        fix = f"use --image {2 * MIN_IMAGE_PX} or more" if image < 2 * MIN_IMAGE_PX else "use a smaller --image"
         raise InputError(f"--image {image}: the comparison renders at half of it, and {exc}; {fix}") from None
 
 
 def _bake_render_compare(out: Path, low: Path, height: Path, scale: float, size: int, image: int) -> None:
-    from ..bake import BakeWarning, bake_files
+    from ..bake import BakeSettings, BakeWarning, bake_files
     from ._warnings import advice_warnings
-    from ..compare import compare_files
-    from ..render import render_files
+    from ..compare import CompareSettings, compare_files
+    from ..render import RenderSettings, render_files
 
     displaced = out / "spot_displaced.ply"
     # nearest, not first: at 1% front a few of spot's rays start behind another part (the snout) and would
     # read its back face (BakeWarning); the nearest hit to LOW is the relief above each texel
     with advice_warnings(BakeWarning), progress_bar("bake") as cb:
-        b = bake_files(displaced, low, out / "bake", maps=("normal", "height", "bump"), size=size,
-                       front="1%", rear="1%", hit="nearest", padding=8, gltf=out / "spot_normal_mapped.glb",
+        b = bake_files(displaced, low, out / "bake", gltf=out / "spot_normal_mapped.glb",
+                       settings=BakeSettings(maps=("normal", "height", "bump"), size=size, front="1%", rear="1%",
+                                             hit="nearest", padding=8),
                        progress=cb)
     _say(f"bake: {displaced.name} onto spot.obj at {size}x{size} -> {out / 'bake'} "
          f"(normal, height, bump; miss rate {b['stats']['miss_rate']:.2%}) and {out / 'spot_normal_mapped.glb'}")
-    view = dict(lights=((60.0, 35.0),), azimuth=35.0, elevation=15.0, width=image, height=image, up=(0.0, 1.0, 0.0),
-                ground=True)
+    view = RenderSettings(lights=((60.0, 35.0),), azimuth=35.0, elevation=15.0, width=image, height=image, up="y",
+                          ground=True)
     with progress_bar("render") as cb:
-        render_files(displaced, out / "render_displaced.png", progress=cb, **view)
-        render_files(low, out / "render_normal_map.png", normal_map=out / "bake" / "normal.png", progress=cb,
-                     **view)
+        render_files(displaced, out / "render_displaced.png", settings=view, progress=cb)
+        render_files(low, out / "render_normal_map.png", normal_map=out / "bake" / "normal.png", settings=view,
+                     progress=cb)
     _say(f"render: {out / 'render_displaced.png'} (true displacement) and {out / 'render_normal_map.png'} "
          "(coarse Spot with the baked normal map), same camera and light")
+    # camera and key light from the same side, so that the relief is lit
+    looks = dict(up="y", width=image // 2, height_px=image // 2, camera_azimuth=35.0, camera_elevation=15.0,
+                 light_azimuth=70.0, light_elevation=35.0)
     with progress_bar("compare") as cb:
-        # camera and key light from the same side, so that the relief is lit
-        c = compare_files(low, out / "compare", height=height, scale=scale, up=(0.0, 1.0, 0.0),
-                          width=image // 2, height_px=image // 2, sweep=("amplitude=0:0.08:3",), camera_azimuth=35.0,
-                          camera_elevation=15.0, light_azimuth=70.0, light_elevation=35.0, progress=cb)
+        c = compare_files(low, out / "compare", height=height, settings=CompareSettings(amplitude=scale, **looks),
+                          sweep=("amplitude=0:0.08:3",), progress=cb)
     _say(f"compare: bump vs displacement report -> {out / 'compare' / 'report.html'} "
          f"({len(c.get('records', []))} sweep points, metrics.json beside it)")
     with progress_bar("compare the baked map") as cb:
         # what the demo baked, judged against what it displaced: the normal-mapped coarse Spot
         # versus the demo's displaced mesh (not a fresh displacement of the height map)
         n = compare_files(low, out / "compare_normal_map", normal_map=out / "bake" / "normal.png", high=displaced,
-                          up=(0.0, 1.0, 0.0), width=image // 2, height_px=image // 2, camera_azimuth=35.0,
-                          camera_elevation=15.0, light_azimuth=70.0, light_elevation=35.0, progress=cb)
+                          settings=CompareSettings(**looks), progress=cb)
     flip = (n.get("records") or [{}])[0].get("metrics", {}).get("image", {}).get("flip_mean")
     _say(f"compare: baked normal map vs displaced mesh -> {out / 'compare_normal_map' / 'report.html'}"
          + (f" (mean FLIP {flip:.3f})" if isinstance(flip, float) else ""))

@@ -13,13 +13,14 @@ import functools
 import inspect
 from collections.abc import Callable, Iterable
 
-from .._settings import cli_parameters, field_specs, from_options
+from .._settings import cli_parameters, field_specs, from_options, shared_flag_parameter, shared_flags
 
 __all__ = ["with_settings"]
 
 
 def with_settings(settings_cls, *, skip: Iterable[str] = (), panel: str = "Options",
-                  fixed: Callable[[dict], dict] | None = None):
+                  fixed: Callable[[dict], dict] | None = None,
+                  precheck: Callable[[dict, dict], None] | None = None):
     """Decorator of a command taking ``settings`` (keyword) and its own parameters.
 
     Parameters
@@ -33,8 +34,14 @@ def with_settings(settings_cls, *, skip: Iterable[str] = (), panel: str = "Optio
     fixed : callable, optional
         ``fixed(kwargs) -> dict``: settings computed from the command's own
         parameters (e.g. ``up`` from a scene), merged over the options.
+    precheck : callable, optional
+        ``precheck(kwargs, given)``: runs first, with the command's own
+        parameters and the settings options that were typed (``{name: value}``,
+        unset ones left out), to refuse combinations before any value is
+        checked (e.g. options that a scene file sets instead).
     """
-    names = [s.name for s in field_specs(settings_cls)]
+    # the fields, and the flags several fields share (--light AZIMUTH,ELEVATION), come in as options
+    names = [s.name for s in field_specs(settings_cls)] + [shared_flag_parameter(f) for f in shared_flags(settings_cls)]
 
     def wrap(func):
         sig = inspect.signature(func, eval_str=True)  # typer reads the annotations of __signature__ as they are
@@ -44,6 +51,8 @@ def with_settings(settings_cls, *, skip: Iterable[str] = (), panel: str = "Optio
         @functools.wraps(func)
         def command(**kwargs):
             options = {k: kwargs.pop(k) for k in list(kwargs) if k in names and k not in sig.parameters}
+            if precheck is not None:
+                precheck(kwargs, {k: v for k, v in options.items() if v is not None})
             more = fixed(kwargs) if fixed is not None else {}
             return func(settings=from_options(settings_cls, options, **more), **kwargs)
 
