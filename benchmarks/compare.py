@@ -104,7 +104,7 @@ def main() -> None:
         print(json.dumps({name: results[name]}, indent=1), flush=True)
     if not args.quick:
         mesh, height, amp, cam_az, light_az = inputs["spot_brick"]
-        # the issue-sized envelope: 10 amplitudes x 10 view angles at --size, whole compare_files call timed
+        # the target envelope: 10 amplitudes x 10 view angles at --size, whole compare_files call timed
         n = args.envelope
         t0 = time.perf_counter()
         doc = compare_files(mesh, OUT / "spot_envelope", height=height,

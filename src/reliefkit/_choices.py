@@ -7,7 +7,7 @@ nothing heavy.
 
 from __future__ import annotations
 
-__all__ = ["FILTERS", "ADDRESS_MODES", "NORMAL_MAP_Y", "AXES"]
+__all__ = ["FILTERS", "ADDRESS_MODES", "NORMAL_MAP_Y", "AXES", "TEXTURE_SUFFIXES"]
 
 #: Texture sampling filters (``reliefkit.textures.sample``).
 FILTERS = ("nearest", "bilinear", "bicubic")
@@ -21,3 +21,6 @@ NORMAL_MAP_Y = ("opengl", "directx")
 #: Axis names a direction may be given as (``--up y``), as unit vectors.
 AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
         "-x": (-1.0, 0.0, 0.0), "-y": (0.0, -1.0, 0.0), "-z": (0.0, 0.0, -1.0)}
+
+#: Image and data-map files reliefkit reads (``reliefkit.textures.load_texture``).
+TEXTURE_SUFFIXES = (".png", ".tif", ".tiff", ".exr", ".npy", ".jpg", ".jpeg", ".bmp")

@@ -94,6 +94,8 @@ class Rule:
         Numbers in a ``numbers`` field.
     extra : tuple of str
         Words a ``length`` also accepts (``"auto"``).
+    signed : bool
+        A ``length`` that may be negative (an amplitude: ``-2%`` inverts the relief).
     default_help : str, optional
         What ``--help`` says the default is, where it is not a single value
         (it depends on other inputs: "0.05; 1 with a vector map").
@@ -121,6 +123,7 @@ class Rule:
     hi_open: bool = False
     choices: tuple[str, ...] | None = None
     kind: str | None = None
+    signed: bool = False
     count: int = 3
     item: str | None = None
     extra: tuple[str, ...] = ()
@@ -339,15 +342,19 @@ def _convert(name: str, value: Any, tp: Any, rule: Rule) -> Any:
         from ._units import parse_length
 
         percent = isinstance(value, str) and value.strip().endswith("%")
+        negative = rule.signed and (value.strip().startswith("-") if isinstance(value, str) else
+                                    isinstance(value, numbers.Real) and value < 0)
+        magnitude = (value.strip()[1:] if isinstance(value, str) else -value) if negative else value
         try:
-            parsed = parse_length(value, 1.0, name=name)  # refuses garbage, negatives, NaN
+            parsed = parse_length(magnitude, 1.0, name=name)  # refuses garbage, negatives, NaN
+            parsed = -parsed if negative else parsed
             _check_range(name, parsed * (100.0 if percent else 1.0), rule)
         except InputError:  # one message for every way a length can be wrong, with what it may be
             bounds = f" {rule.bounds()}" if rule.bounds() else ""
             extra = f", or {' or '.join(rule.extra)}" if rule.extra else ""
             raise InputError(f"{name} must be a length{bounds}, in mesh units or N% of the bounding-box diagonal "
                              f"(e.g. 0.01 or 0.5%){extra}; got {value!r}") from None
-        return value.strip() if percent else parsed
+        return value.strip() if percent else float(parsed)
     if bool in members:
         if isinstance(value, bool):
             return value

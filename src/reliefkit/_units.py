@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from .errors import InputError
 
-__all__ = ["parse_length", "Length"]
+__all__ = ["parse_length", "parse_signed_length", "Length"]
 
 Length = float | str
 
@@ -40,3 +40,12 @@ def parse_length(value: Length, diagonal: float, *, name: str = "length") -> flo
     if not out == out or out in (float("inf"), float("-inf")) or out < 0:
         raise InputError(f"{name} must be a finite length >= 0, got {value!r}")
     return out
+
+
+def parse_signed_length(value: Length, diagonal: float, *, name: str = "length") -> float:
+    """:func:`parse_length` of a length that may be negative (``"-2%"``, ``-0.01``): an amplitude."""
+    if isinstance(value, str) and value.strip().startswith("-"):
+        return -parse_length(value.strip()[1:], diagonal, name=name)
+    if not isinstance(value, str) and float(value) < 0:
+        return -parse_length(-float(value), diagonal, name=name)
+    return parse_length(value, diagonal, name=name)

@@ -4,7 +4,7 @@ Reference: tests/data/blender/bake_bunny_blender_normal.png, made by
 tests/data/blender/bake_make_fixture.py (HIGH pymeshlab's bunny.obj, LOW
 bake_bunny_low.obj, 256^2, cage_extrusion 0.02 = our front, max_ray_distance
 0.04 = front + rear, 1 sample, no denoising, margin 0). Its alpha marks the
-texels Blender baked (pixel centres inside a UV triangle); the issue asks for a
+texels Blender baked (pixel centres inside a UV triangle); the target is a
 median angle below 1 degree and a 95th percentile below 5 degrees over the
 texels both cover.
 """

@@ -245,3 +245,10 @@ def test_output_folder_that_is_an_existing_file_is_a_problem(tmp_path, toy_type,
     with pytest.raises(JobFileError, match="the output folder .*taken.png is an existing file"):
         load_jobs(tmp_path, 'output = "taken.png"\n[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\n')
     assert taken.read_bytes() == b"not a folder"
+
+
+def test_load_jobfile_amplitudes_as_a_share_of_the_diagonal(tmp_path, spot_path):
+    # lengths and amplitudes take N% everywhere: a displace scale and a compare amplitude in a job file
+    plan = load_jobs(tmp_path, f'[[jobs]]\ntype = "displace"\nname = "d"\nlow = "{spot_path}"\nsolid = "marble"\n'
+                               'scale = "0.5%"\nlevel = 1\n')
+    assert plan.jobs[0].args["scale"] == "0.5%"

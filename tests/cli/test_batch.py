@@ -335,3 +335,14 @@ solid = "noise"
     assert statuses["bake"] == "interrupted" and statuses["after-bake"] == "not run", statuses
     assert "failed" not in statuses.values()
     assert _temporaries(out) == []
+
+
+def test_batch_list_types_names_every_key_with_its_default(relief_exit, capsys):
+    assert relief_exit(["batch", "--list-types"]) == 0
+    captured = capsys.readouterr()
+    out = " ".join((captured.out + captured.err).split())  # the table wraps its cells
+    for kind in ("displace", "bake", "render", "compare"):
+        assert f'type = "{kind}"' in out
+    # the CLI's names (not high_path), outputs with their default paths, options with their defaults
+    assert "high" in out and "high_path" not in out and "displaced.ply" in out
+    assert "2048)" in out and "(default: loop)" in out.replace("│ ", "")

@@ -25,7 +25,7 @@ def gaussian_pair():
     """Bump path: flat plane + Gaussian height map; displacement path: the plane really bumped."""
     n_tex = 256
     t = (np.arange(n_tex) + 0.5) / n_tex
-    # texel (r, c): u = (c + 0.5) / W, v = 1 - (r + 0.5) / H (CONVENTIONS.md)
+    # texel (r, c): u = (c + 0.5) / W, v = 1 - (r + 0.5) / H (docs/conventions.md)
     x = (t[None, :] - 0.5) * PLANE
     y = (0.5 - t[:, None]) * PLANE
     height = (_gauss(x, y) / H_BUMP).astype(np.float32)

@@ -279,3 +279,12 @@ def test_displace_solid_warns_when_its_frequency_aliases_on_a_large_mesh(spot):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         displace(spot.without_uvs(), solid="marble", settings=DisplaceSettings(level=1, scheme="midpoint"))
+
+
+def test_displace_scale_as_a_share_of_the_diagonal_and_negative(spot):
+    brick = Texture(np.full((8, 8, 1), 1.0, np.float32))  # h = 1 everywhere: every vertex moves by scale / 2
+    by_share = displace(spot, height=brick, settings=DisplaceSettings(scale="2%", scheme="midpoint", level=0))
+    assert by_share.settings.scale == pytest.approx(0.02 * spot.diagonal())
+    assert by_share.max_displacement == pytest.approx(0.5 * 0.02 * spot.diagonal(), rel=1e-6)
+    inverted = displace(spot, height=brick, settings=DisplaceSettings(scale="-2%", scheme="midpoint", level=0))
+    np.testing.assert_allclose(inverted.offsets, -by_share.offsets, atol=1e-12)

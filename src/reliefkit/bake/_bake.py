@@ -48,8 +48,7 @@ import numpy as np
 from .._progress import ProgressCallback, report
 from .._units import parse_length
 from ..errors import InputError
-from ..mesh import Mesh, check_float32_range, check_mesh, signed_uv_areas, tangents, vertex_normals
-from ..mesh._tangents import SINGULAR_FRAME
+from ..mesh import SINGULAR_FRAME, Mesh, check_float32_range, check_mesh, signed_uv_areas, tangents, vertex_normals
 from ._accumulate import Accumulation, finish
 from ._high import HighSurface
 from ._maps import uv_charts

@@ -129,12 +129,12 @@ def _write_png(data: np.ndarray, path: Path, bits: int, metadata: dict, encode=N
     """
     import imagecodecs
 
-    from ..textures._texture import _png_add_text
+    from ..textures import png_add_text
 
     # zlib level 1 with run-length strategy and the SUB filter (OpenCV's fast settings): measured 6x
     # faster than level 6 on 16-bit baked maps, and no larger, since their low bits are noise
     png = imagecodecs.png_encode(_quantise(data, bits, encode), level=1, strategy=3, filter=16)
-    path.write_bytes(_png_add_text(png, metadata) if metadata else png)
+    path.write_bytes(png_add_text(png, metadata) if metadata else png)
 
 
 def _bump_colour(bscale: float):

@@ -25,7 +25,7 @@ import numba
 import numpy as np
 
 # the core's kernel (importing it also loads numba's registries, see reliefkit.mesh._kernels)
-from ..mesh._kernels import angle_weighted_normals
+from ..mesh import angle_weighted_normals
 
 __all__ = ["raster_rows", "low_rays", "hit_normals", "encode_tangents", "shade_normals",
            "accumulate_hits", "ao_rays", "prefetch"]

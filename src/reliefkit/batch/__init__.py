@@ -13,7 +13,7 @@ file can displace, bake the result and render it.
 
 from ._jobfile import BatchPlan, Job, JobFileError, load_jobfile, plan_jobs
 from ._manifest import Manifest, file_digest, job_key
-from ._registry import JobType, get_job_type, job_types, register_job
+from ._registry import JobType, describe_job_type, get_job_type, job_types, register_job
 from ._run import BatchResult, JobResult, check_plan, run_batch
 from ._tiles import Tiling, tile_count_label
 
@@ -25,6 +25,7 @@ __all__ = [
     "register_job",
     "get_job_type",
     "job_types",
+    "describe_job_type",
     "JobType",
     "Tiling",
     "tile_count_label",

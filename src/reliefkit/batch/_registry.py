@@ -27,7 +27,7 @@ from ..errors import InputError
 from ._call import settings_class
 from ._tiles import TILE_OPTIONS, Tiling
 
-__all__ = ["JobType", "register_job", "get_job_type", "job_types", "check_value", "describe_type"]
+__all__ = ["JobType", "register_job", "get_job_type", "job_types", "check_value", "describe_type", "describe_job_type"]
 
 # options a job file can never set: the library's own progress callback
 _NOT_OPTIONS = frozenset({"progress"})
@@ -61,7 +61,7 @@ class JobType:
         Parameters without a default (the outputs get theirs from ``outputs``).
     aliases : dict of str to str
         Other names a job file may use for a parameter (the CLI's, e.g.
-        ``high`` for ``high_path``).
+        ``scale`` for compare's ``amplitude``).
     settings : type or None
         The stage's settings dataclass; `check` builds it from a job's options
         so that its own checks (ranges, known names) run before the batch does.
@@ -188,8 +188,8 @@ class _Registry:
                 f"job type {name!r} is not available: {module}.{func} cannot be imported ({exc}); "
                 "install or update reliefkit with that stage"
             ) from None
-        # the stages evolve: a built-in's declared names that its function no longer has are dropped
-        register_job(name, function, strict=False, **spec)
+        # strict: a built-in declaring a name its function no longer has is a bug to see, not to drop
+        register_job(name, function, **spec)
         return self._types[name]
 
 
@@ -246,7 +246,7 @@ def register_job(
         fields or defaulted parameters, for a ``func`` that passes
         ``**options`` on to it.
     aliases : mapping of str to str, optional
-        Other names for parameters in job files, e.g. ``{"high": "high_path"}``.
+        Other names for parameters in job files, e.g. ``{"scale": "amplitude"}``.
     settings : dataclass, optional
         Settings class checked at plan time (default: ``options`` if that is
         a dataclass), see `JobType.check`.
@@ -319,6 +319,42 @@ def register_job(
     )
     _REGISTRY.add(job_type)
     return job_type
+
+
+def describe_job_type(name: str) -> list[tuple[str, str, str]]:
+    """Every key a job of type ``name`` takes: ``(key, kind, meaning with its default)``, for ``--list-types``.
+
+    ``kind`` is ``input`` (a file, hashed into the job's key), ``output`` (with
+    its default path relative to the batch folder; a folder when it has no
+    suffix) or ``option``. Options that are settings fields read their rule's
+    help (units, range, default); the stage function's own keyword options read
+    its signature.
+    """
+    from .._settings import field_specs
+
+    job_type = get_job_type(name)
+    specs = {s.name: s for s in field_specs(job_type.settings)} if job_type.settings is not None else {}
+    params = inspect.signature(job_type.func).parameters
+    shown = {p: a for a, p in job_type.aliases.items()}
+    rows = []
+    for key in job_type.options:
+        label = shown.get(key, key)
+        if key in job_type.inputs:
+            rows.append((label, "input", "required" if key in job_type.required else "optional"))
+        elif key in job_type.outputs:
+            default = job_type.outputs[key]
+            what = "folder" if job_type.is_folder_output(key) else "file"
+            rows.append((label, "output", f"{what}, default {default!r}" if default else f"optional {what}"))
+        elif key in specs:
+            rows.append((label, "option", specs[key].help()))
+        elif key in TILE_OPTIONS:
+            rows.append((label, "option", "split the job into this many tile tasks and a stitch (or tile_rows = N)"))
+        else:
+            p = params.get(key)
+            default = "required" if p is not None and p.default is p.empty else \
+                f"default {p.default!r}" if p is not None else ""
+            rows.append((label, "option", f"{describe_type(job_type.options[key])}; {default}".rstrip("; ")))
+    return rows
 
 
 def get_job_type(name: str) -> JobType:

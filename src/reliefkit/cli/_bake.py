@@ -12,7 +12,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..bake._settings import BakeSettings
+from ..bake import BakeSettings  # the package loads its heavy modules on first use only
 from ._progress import console, progress_bar
 from ._settings_options import with_settings
 from ._warnings import advice_warnings

@@ -14,7 +14,7 @@ import typer
 from rich.table import Table
 
 from ..batch import BatchPlan, JobResult, check_plan, load_jobfile, run_batch, tile_count_label
-from ..errors import ProcessingError
+from ..errors import InputError, ProcessingError
 from ._progress import console, progress_bar
 
 class BatchInterrupted(ProcessingError):
@@ -79,8 +79,25 @@ def _print_plan(plan: BatchPlan) -> None:
             console.print(f"order {number}: {', '.join(names)}", highlight=False)
 
 
+def _print_types() -> None:
+    """Every job type's keys: inputs, outputs (with their default paths) and options (with their defaults)."""
+    from ..batch import describe_job_type, job_types
+
+    for name in job_types():
+        table = Table(title=f'type = "{name}"', show_lines=False, title_justify="left")
+        for column in ("key", "kind", "meaning"):
+            table.add_column(column, overflow="fold")
+        for key, kind, meaning in describe_job_type(name):
+            table.add_row(key, kind, meaning)
+        console.print(table)
+    console.print("Every job also takes type, name (a template of {stem} {filename} {dir} {type}) and after "
+                  "(a list of job names); [defaults] and [defaults.TYPE] tables set keys for many jobs.",
+                  highlight=False)
+
+
 def batch_command(
-    jobfile: Annotated[Path, typer.Argument(help="TOML job file: a 'defaults' table and a 'jobs' array of tables (see reliefkit.batch).", exists=True, dir_okay=False)],
+    jobfile: Annotated[Optional[Path], typer.Argument(help="TOML job file: a 'defaults' table and a 'jobs' array of tables (see reliefkit.batch).", exists=True, dir_okay=False)] = None,
+    list_types: Annotated[bool, typer.Option("--list-types", help="List every job type's keys (inputs, outputs, options with their defaults) and exit.")] = False,
     output: Annotated[Optional[Path], typer.Option("-o", "--output", help="Output folder (default: the file's 'output' key, else <stem>-out beside it).")] = None,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the expanded jobs and exit.")] = False,
     processes: Annotated[Optional[int], typer.Option("--processes", "-j", help="Local pool size (default: every core).")] = None,
@@ -109,6 +126,11 @@ def batch_command(
     finished jobs stay recorded, running ones are "interrupted", queued ones
     "not run", and a re-run (or --force) continues.
     """
+    if list_types:
+        _print_types()
+        return
+    if jobfile is None:
+        raise InputError("give a job file (relief batch JOBS.toml), or --list-types to see what a job may say")
     plan = load_jobfile(jobfile, output=output)
     if dry_run:
         check_plan(plan)  # what the run would refuse before starting, the dry run refuses too

@@ -18,7 +18,7 @@ from ._settings_options import with_settings
 from ._warnings import advice_warnings
 
 
-@with_settings(DisplaceSettings, skip=("max_faces",))
+@with_settings(DisplaceSettings)
 def displace_command(
     low: Annotated[Path, typer.Argument(help="Coarse mesh (OBJ, PLY, GLB, OFF, STL).")],
     out: Annotated[Path, typer.Option("-o", "--out", help="Output mesh; its suffix picks the format.",

@@ -16,7 +16,7 @@ import typer
 
 from .._settings import field_specs, parse_direction
 from ..errors import InputError
-from ..render._settings import QUICK_PANEL, SCENE_SUFFIXES, RenderSettings
+from ..render import QUICK_PANEL, SCENE_SUFFIXES, RenderSettings  # loaded lazily: no numpy for --help
 from ._options import parse_numbers
 from ._progress import console, progress_bar
 from ._settings_options import with_settings

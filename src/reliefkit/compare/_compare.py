@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from .._progress import ProgressCallback, report
+from .._units import parse_signed_length
 from ..errors import InputError
 from ..mesh import Mesh, double_areas, load_mesh, signed_uv_areas
 from ..textures import Texture, as_texture, check_normal_map, load_normal_map, load_texture
@@ -427,6 +428,9 @@ def compare_sweep(
                          "light is the key light, index 0; give --scene with several [[lights]] or leave it out")
     settings = dataclasses.replace(settings.for_inputs(height=source.amplitude_used, scene=scene is not None),
                                    normal_map_y=source.normal_map_y)
+    if isinstance(settings.amplitude, str):  # "1%" of LOW's diagonal: in mesh units from here on
+        settings = dataclasses.replace(settings, amplitude=parse_signed_length(settings.amplitude, source.low.diagonal(),
+                                                                               name="amplitude"))
     source.settings = settings
     out = []
     from ..render import GeometryCache

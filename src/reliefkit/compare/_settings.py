@@ -203,7 +203,7 @@ class CompareSettings:
         leaked and missed light under every policy (``metrics['bump_shadows']``).
     """
 
-    amplitude: Annotated[float | None, dataclasses.replace(
+    amplitude: Annotated[float | str | None, dataclasses.replace(
         _DISPLACE["scale"], flag="--scale", panel=_RELIEF,
         help="Relief amplitude: displacement per unit of height above the midlevel, and the bump path's bump scale",
         default_help=f"{DEFAULT_AMPLITUDE:g} with a height map, as relief displace's --scale")] = None

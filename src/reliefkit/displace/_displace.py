@@ -21,6 +21,7 @@ or tangent space ``d = scale * (x T + y B + z N)`` with LOW's MikkTSpace frame.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -29,7 +30,7 @@ from functools import cached_property
 import numpy as np
 
 from .._progress import ProgressCallback, report
-from .._units import parse_length
+from .._units import parse_length, parse_signed_length
 from ..errors import InputError
 from ..mesh import Mesh, MeshWarning, check_mesh, is_watertight, unit_rows, vertex_normals, warn_misoriented
 from ..textures import Texture, procedural, procedural_dims, sample
@@ -236,6 +237,8 @@ def displace(
         procedural_dims(solid)  # an unknown name fails here, not after the subdivision
     settings = settings.for_source("height" if height is not None else "solid" if solid is not None else "vector")
     check_mesh(low)
+    if isinstance(settings.scale, str):  # "2%" of LOW's diagonal: in mesh units from here on
+        settings = dataclasses.replace(settings, scale=parse_signed_length(settings.scale, low.diagonal(), name="scale"))
     settings.check_face_count(low.n_faces)  # before the normals, tangent frames and splits
     # a face wound the wrong way flips its contribution to the smooth normals it
     # shares, so the displacement direction is wrong around it: say so, with the fix

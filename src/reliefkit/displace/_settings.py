@@ -102,8 +102,9 @@ class DisplaceSettings:
 
     Parameters
     ----------
-    scale : float, optional
-        Displacement per unit of height above ``midlevel``, mesh units. None:
+    scale : float or str, optional
+        Displacement per unit of height above ``midlevel``, mesh units, or
+        ``"N%"`` of LOW's bounding-box diagonal (negative inverts the relief). None:
         0.05 for a height map or solid texture, 1 for a vector map (whose values
         are then offsets in mesh units, as Blender's Vector Displacement node).
     midlevel : float, optional
@@ -140,8 +141,9 @@ class DisplaceSettings:
         40M, by default), before the work starts (:meth:`check_face_count`).
     """
 
-    scale: Annotated[float | None, Rule(help="Displacement per unit of height above the midlevel", unit="mesh units",
-                                        default_help="0.05; 1 with a vector map")] = None
+    scale: Annotated[float | str | None, Rule(help="Displacement per unit of height above the midlevel", unit="mesh units",
+                                              kind="length", signed=True,
+                                              default_help="0.05; 1 with a vector map")] = None
     midlevel: Annotated[float | None, Rule(help="Height value that does not move the surface",
                                            default_help="0.5; 0 with a vector map, as Blender")] = None
     scheme: Annotated[str, Rule(help="Subdivision: loop (smooth) or midpoint (keeps LOW's facets)",
@@ -160,13 +162,15 @@ class DisplaceSettings:
     address_mode: Annotated[str, Rule(help="Texture addressing outside [0, 1]", choices=ADDRESS_MODES,
                                       flag="--address", panel="Sampling")] = "wrap"
     # a TextureTransform (reliefkit.textures); named loosely so that this module needs no numpy
-    transform: Annotated[object | None, Rule(cli=False)] = None
+    transform: Annotated[object | None, Rule(cli=False, help="Library only: the TextureTransform M_T from the "
+                                             "mesh's (u, v) to the texture's (s, t)", default_help="identity")] = None
     channel: Annotated[int | None, Rule(help="Channel of a multi-channel height map", lo=0, cli=False,
                                         default_help="luminance")] = None
     vector_space: Annotated[str, Rule(help="Space of a vector map's offsets", choices=VECTOR_SPACES)] = "tangent"
     frequency: Annotated[float, Rule(help="Solid texture frequency", unit="cycles per mesh unit", lo=0,
                                      lo_open=True)] = 4.0
-    solid_params: Annotated[dict, Rule(cli=False)] = field(default_factory=dict)
+    solid_params: Annotated[dict, Rule(cli=False, help="Library only: further parameters of the solid texture "
+                                       "(reliefkit.textures.procedural)", default_help="none")] = field(default_factory=dict)
     max_faces: Annotated[int, Rule(help="Refuse results with more faces", lo=1, panel="Limits")] = MAX_FACES
 
     def __post_init__(self) -> None:

@@ -7,7 +7,7 @@ from ._io import MESH_SUFFIXES, UV_SUFFIXES, check_mesh_output, load_mesh, save_
 from ._mesh import Mesh
 from ._normals import corner_angles, double_areas, face_normals, unit_rows, vertex_normals
 from ._checks import MeshWarning, check_float32_range, check_mesh, is_watertight, MeshReport, warn_misoriented
-from ._tangents import bitangents, tangent_to_world, tangents, world_to_tangent
+from ._tangents import SINGULAR_FRAME, bitangents, tangent_to_world, tangents, world_to_tangent
 from ._unwrap import UVSummary, check_unwrap_options, signed_uv_areas, unwrap, uv_summary
 from ._simplify import check_face_count, lowpoly, simplify
 from ._primitives import (
@@ -15,6 +15,8 @@ from ._primitives import (
 )
 
 __all__ = [
+    "SINGULAR_FRAME",
+    "angle_weighted_normals",
     "warn_misoriented",
     "check_unwrap_options",
     "check_face_count",
@@ -56,3 +58,12 @@ __all__ = [
     "sphere",
     "torus",
 ]
+
+
+def __getattr__(name: str):
+    # the compiled normals kernel (for other compiled kernels to call), imported on first use: numba loads then
+    if name == "angle_weighted_normals":
+        from ._kernels import angle_weighted_normals
+
+        return angle_weighted_normals
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -45,7 +45,7 @@ _LAZY = {
     "save_aovs": "_output", "save_image": "_output", "BACKGROUND_ID": "_render", "GROUND_ID": "_render",
     "GeometryCache": "_render", "RenderResult": "_render", "render": "_render", "GroundPlane": "_scene",
     "Scene": "_scene", "SceneObject": "_scene", "load_scene": "_scene", "save_scene": "_scene",
-    "ENV_FILTERS": "_settings", "SCENE_SUFFIXES": "_settings", "UP_AXES": "_settings", "RenderSettings": "_settings",
+    "ENV_FILTERS": "_settings", "QUICK_PANEL": "_settings", "SCENE_SUFFIXES": "_settings", "UP_AXES": "_settings", "RenderSettings": "_settings",
 }
 
 

@@ -3,7 +3,7 @@
 The renderer works in linear RGB. Colour textures read from 8-bit files are
 sRGB-encoded (photographs, paintings) and are decoded once when a material is
 built; data maps (normal, height, bump, masks) are always linear
-(CONVENTIONS.md). Float and 16-bit files are taken as linear.
+(docs/conventions.md). Float and 16-bit files are taken as linear.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Environment maps: equirectangular (polar coordinates) and cube maps.
 
-The seed's approximation: every surface point is taken to lie at the map's
+The classic approximation: every surface point is taken to lie at the map's
 centre, so the environment seen along a direction depends on the direction only.
 
 Equirectangular convention (Blender's, Cycles ``direction_to_equirectangular``,

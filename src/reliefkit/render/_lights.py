@@ -1,6 +1,6 @@
 """Directional and point lights.
 
-Radiometry is deliberately simple (the seed's local model): a directional light
+Radiometry is deliberately simple (the classic local model): a directional light
 of intensity I gives a white Lambert surface the radiance ``I max(0, N.L)`` --
 no 1/pi -- and a point light ``I max(0, N.L) / d^2`` at distance d.
 """

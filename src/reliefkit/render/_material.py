@@ -4,7 +4,7 @@ Texture fields accept a :class:`~reliefkit.textures.Texture` or a file path; a
 path is read when the material is made and remembered for ``to_dict``. Colour
 textures (base colour, layers) are decoded to linear RGB (``color_space``; 8-bit
 files are sRGB under ``auto``); data maps (normal, height, bump, masks) are
-linear, as CONVENTIONS.md requires.
+linear, as docs/conventions.md requires.
 
 Texture filters for colour textures (``texture_filter``):
 ``nearest`` and ``bilinear`` read one point per pixel sample; ``mipmap`` reads a
@@ -186,7 +186,7 @@ class Layer:
         The layer's colour (RGB, gray, or with alpha as the last of 2 or 4 channels);
         for a bump layer, its height map (first channel).
     kind : {'color', 'bump'}
-        ``bump`` layers are the seed's "bumps" among multi-texturing layers: each
+        ``bump`` layers are the bumps among multi-texturing layers: each
         adds the derivatives of ``bump_scale * opacity * mask * (h - midlevel)`` to
         the Blinn perturbation of a ``shading='bump'`` material, in layer order
         (derivatives add, so the order does not change the result).
@@ -249,7 +249,7 @@ class Layer:
                 raise InputError("a layer needs a texture (image or path) or a constant colour")
             if src:
                 sources["texture"] = src
-            # a bump layer's height is data: linear, never sRGB-decoded (CONVENTIONS.md)
+            # a bump layer's height is data: linear, never sRGB-decoded (docs/conventions.md)
             if self.kind == "bump":
                 object.__setattr__(self, "texture", tex.luminance() if tex.channels > 2 else tex)
                 self._samplers["texture"] = _Sampler(self.texture, self.address_mode)
@@ -386,7 +386,7 @@ class Material:
     bump_scale : float
         Height (or derivative) scale, mesh units per map unit.
     midlevel : float
-        Height map value of the undisplaced surface (CONVENTIONS.md); it shifts
+        Height map value of the undisplaced surface (docs/conventions.md); it shifts
         heights, so it does not change bump normals, and is kept for consistency
         with the displacement path.
     layers : tuple of Layer
@@ -401,7 +401,7 @@ class Material:
         Encoding of a base-colour texture.
     environment : EquirectMap or CubeMap, optional
         When given, the mirror term reads it along the reflection direction (the
-        seed's environment mapping) instead of tracing a ray.
+        classic environment mapping) instead of tracing a ray.
     terminator_fix : bool
         Scale each light's contribution by Chiang, Li & Burley's (2019)
         shadow-terminator term G = -g^3 + g^2 + g, g = min(1, (N_g.L) / ((N_s.L)

@@ -21,7 +21,7 @@ from functools import partial
 from pathlib import Path
 from typing import Annotated, Any
 
-from .._choices import AXES, NORMAL_MAP_Y
+from .._choices import AXES, NORMAL_MAP_Y, TEXTURE_SUFFIXES
 from .._settings import Rule, check_settings, field_specs
 from ..errors import InputError, check_choice
 from ._tables import number
@@ -114,7 +114,6 @@ def _in_memory_image(value) -> bool:
 
 def image_path(value, key: str) -> None:
     """Refuse a texture path whose suffix ``load_texture`` does not read (the file is not opened)."""
-    from ..textures._texture import TEXTURE_SUFFIXES  # only when a path is given: the textures need numpy
 
     suffix = Path(value).suffix.lower()
     if suffix not in TEXTURE_SUFFIXES:

@@ -1,7 +1,7 @@
 """Surface attributes at ray hits and the shading-normal math of the techniques (``_techniques``).
 
 Open3D's ``cast_rays`` gives, per ray, the triangle (``primitive_ids``) and the
-barycentrics (u, v) with P = v0 (1 - u - v) + v1 u + v2 v (CONVENTIONS.md);
+barycentrics (u, v) with P = v0 (1 - u - v) + v1 u + v2 v (docs/conventions.md);
 its ``primitive_normals`` are face normals. Smooth normals, UVs and tangents are
 interpolated here with the same weights.
 

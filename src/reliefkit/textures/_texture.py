@@ -36,14 +36,13 @@ from pathlib import Path
 import numpy as np
 
 from .._atomic import atomic_path
-from .._choices import NORMAL_MAP_Y
+from .._choices import NORMAL_MAP_Y, TEXTURE_SUFFIXES  # declared once, numpy-free; TEXTURE_SUFFIXES re-exported
 from ..errors import InputError
 
 __all__ = ["Texture", "load_texture", "load_normal_map", "check_normal_map", "save_texture", "as_texture", "png_text",
-           "normal_map_convention", "TEXTURE_SUFFIXES", "MAX_PIXELS", "MAX_PIXELS_ENV", "ImageSize", "image_size",
+           "png_add_text", "normal_map_convention", "TEXTURE_SUFFIXES", "MAX_PIXELS", "MAX_PIXELS_ENV", "ImageSize", "image_size",
            "pixel_limit"]
 
-TEXTURE_SUFFIXES = (".png", ".tif", ".tiff", ".exr", ".npy", ".jpg", ".jpeg", ".bmp")
 
 #: Most pixels :func:`load_texture` reads by default: 16384 x 16384 = 268,435,456 (as float32 RGBA, 4 GiB).
 MAX_PIXELS = 16384 * 16384
@@ -642,7 +641,7 @@ def save_texture(
             q = q[:, :, 0] if q.shape[2] == 1 else q
             png = imagecodecs.png_encode(q, level=6)
             if metadata:
-                png = _png_add_text(png, metadata)
+                png = png_add_text(png, metadata)
             tmp.write_bytes(png)
         elif suffix in (".tif", ".tiff"):
             import tifffile
@@ -665,7 +664,7 @@ def save_texture(
     return path
 
 
-def _png_add_text(png: bytes, metadata: dict) -> bytes:
+def png_add_text(png: bytes, metadata: dict) -> bytes:
     """Insert tEXt chunks after IHDR (imagecodecs writes none)."""
     import struct
     import zlib
