@@ -63,8 +63,12 @@ def main() -> None:
     parser.add_argument("--level", type=int, default=4)
     parser.add_argument("--front", type=float, default=0.02)
     parser.add_argument("--rear", type=float, default=0.02)
-    parser.add_argument("--repeat", type=int, default=3, help="best of N for our bake and for the floor "
-                        "(the machine is shared: the minimum is the least disturbed run)")
+    parser.add_argument(
+        "--repeat",
+        type=int,
+        default=3,
+        help="best of N for our bake and for the floor (the machine is shared: the minimum is the least disturbed run)",
+    )
     parser.add_argument("--blender", action="store_true", help="also time Blender's Cycles bake")
     parser.add_argument("--blender-timeout", type=float, default=900.0)
     args = parser.parse_args()
@@ -87,8 +91,9 @@ def main() -> None:
     high = displace(low, height=brick, settings=DisplaceSettings(scale=0.01, scheme="midpoint", level=args.level)).mesh
     t_displace = time.perf_counter() - t0
     rss_before = _peak_rss_mb()
-    settings = BakeSettings(maps=("normal", "height"), size=args.size, samples=1, front=args.front, rear=args.rear,
-                            padding=8)
+    settings = BakeSettings(
+        maps=("normal", "height"), size=args.size, samples=1, front=args.front, rear=args.rear, padding=8
+    )
     runs = []
     for _ in range(max(1, args.repeat)):
         with warnings.catch_warnings():

@@ -61,8 +61,9 @@ def _prepare(folder: Path, level: int) -> Path:
     brick = folder / "brick.png"
     save_texture(skimage.data.brick().astype(np.float32) / 255.0, brick)
     high = folder / "spot_high.obj"
-    summary = displace_files(ROOT / "tests" / "data" / "spot.obj", high, height=brick,
-                             settings=DisplaceSettings(scale=0.02, level=level))
+    summary = displace_files(
+        ROOT / "tests" / "data" / "spot.obj", high, height=brick, settings=DisplaceSettings(scale=0.02, level=level)
+    )
     print(f"HIGH: spot displaced, {summary['faces_out']:,} triangles")
     return high
 
@@ -73,7 +74,9 @@ def _jobfile(folder: Path, high: Path, size: int, jobs: int) -> Path:
         f'[[jobs]]\ntype = "bake"\nname = "bake-{i}"\nhigh = "{high}"\nlow = "{low}"\nseed = {i}\n' for i in range(jobs)
     )
     path = folder / "jobs.toml"
-    path.write_text(f'[defaults.bake]\nsize = {size}\nsamples = 1\npadding = 4\nmaps = ["normal", "height", "bump"]\n{body}')
+    path.write_text(
+        f'[defaults.bake]\nsize = {size}\nsamples = 1\npadding = 4\nmaps = ["normal", "height", "bump"]\n{body}'
+    )
     return path
 
 
@@ -112,9 +115,11 @@ def _tiled_benchmark(folder: Path, high: Path, size: int, tile_counts: list[int]
     from reliefkit.batch import load_jobfile, run_batch
 
     low = ROOT / "tests" / "data" / "spot.obj"
-    print(f"\ntiled bake: one {size}^2 bake (normal + height + bump) of the same HIGH, untiled and in "
-          f"{', '.join(map(str, tile_counts))} tiles, on a local Dask cluster of 2 workers; "
-          f"load average {os.getloadavg()[0]:.1f} (shared machine)")
+    print(
+        f"\ntiled bake: one {size}^2 bake (normal + height + bump) of the same HIGH, untiled and in "
+        f"{', '.join(map(str, tile_counts))} tiles, on a local Dask cluster of 2 workers; "
+        f"load average {os.getloadavg()[0]:.1f} (shared machine)"
+    )
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None)
     try:
         walls: dict[int, float] = {}
@@ -123,9 +128,11 @@ def _tiled_benchmark(folder: Path, high: Path, size: int, tile_counts: list[int]
         for tiles in ["warm-up", 1, *tile_counts]:
             n = 2 if tiles == "warm-up" else tiles
             path = folder / f"tiled-{tiles}.toml"
-            path.write_text(f'[[jobs]]\ntype = "bake"\nname = "bake-big"\nhigh = "{high}"\nlow = "{low}"\n'
-                            f'size = {64 if tiles == "warm-up" else size}\nsamples = 1\npadding = 4\n'
-                            f'maps = ["normal", "height", "bump"]\n' + (f"tiles = {n}\n" if n > 1 else ""))
+            path.write_text(
+                f'[[jobs]]\ntype = "bake"\nname = "bake-big"\nhigh = "{high}"\nlow = "{low}"\n'
+                f"size = {64 if tiles == 'warm-up' else size}\nsamples = 1\npadding = 4\n"
+                f'maps = ["normal", "height", "bump"]\n' + (f"tiles = {n}\n" if n > 1 else "")
+            )
             plan = load_jobfile(path, output=folder / f"out-tiled-{tiles}")
             if tiles == "warm-up":
                 run_batch(plan, scheduler=cluster.scheduler_address, force=True)
@@ -141,16 +148,21 @@ def _tiled_benchmark(folder: Path, high: Path, size: int, tile_counts: list[int]
             if result.tiles:
                 workers = len({t["worker"] for t in result.tiles})
                 per_tile = ", ".join(f"{t['seconds']:.1f}" for t in result.tiles)
-                line += (f"   tiles {per_tile} s on {workers} worker(s), stitch {result.stitch_seconds:.2f} s"
-                         f"   speed-up {walls[1] / walls[tiles]:.2f}x, parallel efficiency {walls[1] / (2 * walls[tiles]):.0%}")
+                line += (
+                    f"   tiles {per_tile} s on {workers} worker(s), stitch {result.stitch_seconds:.2f} s"
+                    f"   speed-up {walls[1] / walls[tiles]:.2f}x, parallel efficiency {walls[1] / (2 * walls[tiles]):.0%}"
+                )
             else:
                 line += f"   (the bake's own {result.seconds:.2f} s)"
             print(line, flush=True)
             timings = (result.summary or {}).get("timings") or {}
             phases = {k: v for k, v in timings.items() if k != "total" and v >= 0.2}
             if phases:  # where the time goes: rays parallelise over tiles, finishing the maps does not
-                print("           bake.json timings (s, summed over tiles): "
-                      + ", ".join(f"{k} {v:.1f}" for k, v in phases.items()), flush=True)
+                print(
+                    "           bake.json timings (s, summed over tiles): "
+                    + ", ".join(f"{k} {v:.1f}" for k, v in phases.items()),
+                    flush=True,
+                )
         same = {tiles: maps[tiles] == maps[1] for tiles in tile_counts}
         print(f"tiled maps byte-identical to the untiled bake's: {same}")
     finally:
@@ -187,8 +199,10 @@ def main() -> None:
         walls: dict[str, float] = {}
         outputs = []
         all_cpus = os.sched_getaffinity(0)
-        print(f"{args.jobs} bake jobs, {args.size}^2 texels, normal + height + bump; {os.cpu_count()} CPUs, "
-              f"load average {os.getloadavg()[0]:.1f} (shared machine)")
+        print(
+            f"{args.jobs} bake jobs, {args.size}^2 texels, normal + height + bump; {os.cpu_count()} CPUs, "
+            f"load average {os.getloadavg()[0]:.1f} (shared machine)"
+        )
         print(f"ceiling: two CPU-bound processes run {_machine_parallelism():.2f}x as fast as one on this machine now")
         for round_ in range(args.repeat):
             for label, executor in runs.items():
@@ -207,16 +221,23 @@ def main() -> None:
                 if failed:
                     raise SystemExit(f"{label}: jobs failed: {failed}")
                 job_seconds = sum(r.seconds for r in batch.results)
-                print(f"{label:32s} wall {wall:7.2f} s   sum of job times {job_seconds:7.2f} s   "
-                      f"worker CPU {_children_cpu() - cpu0:6.2f} s", flush=True)
+                print(
+                    f"{label:32s} wall {wall:7.2f} s   sum of job times {job_seconds:7.2f} s   "
+                    f"worker CPU {_children_cpu() - cpu0:6.2f} s",
+                    flush=True,
+                )
                 outputs.append(_maps(plan.output))
         differing = [i for i, o in enumerate(outputs) if o != outputs[0]]
-        print(f"outputs byte-identical across all {len(outputs)} runs: {not differing} ({len(outputs[0])} map files each)"
-              + (f"; runs {differing} differ from run 0 (was the bake code edited meanwhile?)" if differing else ""))
+        print(
+            f"outputs byte-identical across all {len(outputs)} runs: {not differing} ({len(outputs[0])} map files each)"
+            + (f"; runs {differing} differ from run 0 (was the bake code edited meanwhile?)" if differing else "")
+        )
         t1 = walls["1 core (local pool, 1 process)"]
         print(f"best of {args.repeat}: " + ", ".join(f"{k} {v:.2f} s" for k, v in walls.items()))
         for label in ("local pool, 2 processes", "local Dask cluster, 2 workers"):
-            print(f"parallel efficiency, {label}: {t1 / (2 * walls[label]):.0%} (speed-up {t1 / walls[label]:.2f}x on 2 cores)")
+            print(
+                f"parallel efficiency, {label}: {t1 / (2 * walls[label]):.0%} (speed-up {t1 / walls[label]:.2f}x on 2 cores)"
+            )
         print(f"ceiling again: {_machine_parallelism():.2f}x")
 
 

@@ -94,29 +94,58 @@ def main() -> None:
     results = {}
     for name, (mesh, height, amp, cam_az, light_az) in inputs.items():
         t0 = time.perf_counter()
-        doc = compare_files(mesh, OUT / name, height=height, sweep=(f"amplitude=0:{amp}:{args.points}",),
-                            settings=CompareSettings(up="y", width=args.size, height_px=args.size,
-                                                     camera_azimuth=cam_az, camera_elevation=20.0,
-                                                     light_azimuth=light_az, light_elevation=35.0,
-                                                     terminator_fix=True))
-        results[name] = {"seconds": _timings(doc), "wall": round(time.perf_counter() - t0, 2),
-                         "at_max_amplitude": _summary(doc), "report": str(OUT / name / "report.html")}
+        doc = compare_files(
+            mesh,
+            OUT / name,
+            height=height,
+            sweep=(f"amplitude=0:{amp}:{args.points}",),
+            settings=CompareSettings(
+                up="y",
+                width=args.size,
+                height_px=args.size,
+                camera_azimuth=cam_az,
+                camera_elevation=20.0,
+                light_azimuth=light_az,
+                light_elevation=35.0,
+                terminator_fix=True,
+            ),
+        )
+        results[name] = {
+            "seconds": _timings(doc),
+            "wall": round(time.perf_counter() - t0, 2),
+            "at_max_amplitude": _summary(doc),
+            "report": str(OUT / name / "report.html"),
+        }
         print(json.dumps({name: results[name]}, indent=1), flush=True)
     if not args.quick:
         mesh, height, amp, cam_az, light_az = inputs["spot_brick"]
         # the target envelope: 10 amplitudes x 10 view angles at --size, whole compare_files call timed
         n = args.envelope
         t0 = time.perf_counter()
-        doc = compare_files(mesh, OUT / "spot_envelope", height=height,
-                            sweep=(f"amplitude=0:{2 * amp}:{n}", f"view_angle=0:80:{n}"),
-                            settings=CompareSettings(up="y", width=args.size, height_px=args.size,
-                                                     camera_azimuth=cam_az, light_azimuth=light_az,
-                                                     light_elevation=35.0),
-                            budget="outline=1px")
+        doc = compare_files(
+            mesh,
+            OUT / "spot_envelope",
+            height=height,
+            sweep=(f"amplitude=0:{2 * amp}:{n}", f"view_angle=0:80:{n}"),
+            settings=CompareSettings(
+                up="y",
+                width=args.size,
+                height_px=args.size,
+                camera_azimuth=cam_az,
+                light_azimuth=light_az,
+                light_elevation=35.0,
+            ),
+            budget="outline=1px",
+        )
         env = doc["envelope"]
-        results["spot_envelope"] = {"grid": f"{n} x {n} at {args.size} px", "wall_s": round(time.perf_counter() - t0, 2),
-                                    "seconds": _timings(doc), "ratio": [round(r, 4) for r in env["ratio"]],
-                                    "angles": env["angles"], "max_valid_amplitude": env["max_valid_amplitude"]}
+        results["spot_envelope"] = {
+            "grid": f"{n} x {n} at {args.size} px",
+            "wall_s": round(time.perf_counter() - t0, 2),
+            "seconds": _timings(doc),
+            "ratio": [round(r, 4) for r in env["ratio"]],
+            "angles": env["angles"],
+            "max_valid_amplitude": env["max_valid_amplitude"],
+        }
         print(json.dumps({"spot_envelope": results["spot_envelope"]}, indent=1), flush=True)
     print(json.dumps({"peak_rss_mb": round(_peak_rss_mb(), 1)}))
 

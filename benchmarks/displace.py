@@ -65,10 +65,18 @@ def child(level: int, scheme: str) -> dict:
     igl.upsample(low.vertices, low.faces, level) if scheme == "midpoint" else igl.loop(low.vertices, low.faces, level)
     t5 = time.perf_counter()
     return {
-        "level": level, "scheme": scheme, "faces": int(m.n_faces), "vertices": int(len(displaced)),
-        "subdivide_s": t1 - t0, "displace_s": t2 - t1, "watertight_check_s": t3 - t2,
-        "rss_start_mb": rss0, "rss_after_subdivide_mb": rss1, "rss_peak_mb": rss2,
-        "igl_same_subdivision_s": t5 - t4, "watertight": bool(watertight),
+        "level": level,
+        "scheme": scheme,
+        "faces": int(m.n_faces),
+        "vertices": int(len(displaced)),
+        "subdivide_s": t1 - t0,
+        "displace_s": t2 - t1,
+        "watertight_check_s": t3 - t2,
+        "rss_start_mb": rss0,
+        "rss_after_subdivide_mb": rss1,
+        "rss_peak_mb": rss2,
+        "igl_same_subdivision_s": t5 - t4,
+        "watertight": bool(watertight),
     }
 
 
@@ -116,16 +124,24 @@ def main() -> None:
     if args.child:
         print(json.dumps(child(levels[0], args.scheme)))
         return
-    print(f"{'level':>5} {'scheme':>8} {'faces':>11} {'subdivide s':>12} {'displace s':>11} {'total s':>8} "
-          f"{'peak RSS MB':>12} {'igl same s':>11}")
+    print(
+        f"{'level':>5} {'scheme':>8} {'faces':>11} {'subdivide s':>12} {'displace s':>11} {'total s':>8} "
+        f"{'peak RSS MB':>12} {'igl same s':>11}"
+    )
     for level in levels:
-        for scheme in (["midpoint", "loop"] if args.scheme is None else [args.scheme]):
-            out = subprocess.run([sys.executable, __file__, "--child", "--level", str(level), "--scheme", scheme],
-                                 capture_output=True, text=True, check=True)
+        for scheme in ["midpoint", "loop"] if args.scheme is None else [args.scheme]:
+            out = subprocess.run(
+                [sys.executable, __file__, "--child", "--level", str(level), "--scheme", scheme],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
             r = json.loads(out.stdout.strip().splitlines()[-1])
-            print(f"{r['level']:>5} {r['scheme']:>8} {r['faces']:>11,} {r['subdivide_s']:>12.3f} "
-                  f"{r['displace_s']:>11.3f} {r['subdivide_s'] + r['displace_s']:>8.3f} {r['rss_peak_mb']:>12.0f} "
-                  f"{r['igl_same_subdivision_s']:>11.3f}")
+            print(
+                f"{r['level']:>5} {r['scheme']:>8} {r['faces']:>11,} {r['subdivide_s']:>12.3f} "
+                f"{r['displace_s']:>11.3f} {r['subdivide_s'] + r['displace_s']:>8.3f} {r['rss_peak_mb']:>12.0f} "
+                f"{r['igl_same_subdivision_s']:>11.3f}"
+            )
 
 
 if __name__ == "__main__":

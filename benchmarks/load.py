@@ -37,8 +37,9 @@ def make_high(path: Path) -> Path:
     from reliefkit.textures import as_texture
 
     low = rk.load_mesh(ROOT / "tests" / "data" / "spot.obj")
-    high = displace(low, height=as_texture(skimage.data.brick()),
-                    settings=DisplaceSettings(scheme="midpoint", level=4)).mesh
+    high = displace(
+        low, height=as_texture(skimage.data.brick()), settings=DisplaceSettings(scheme="midpoint", level=4)
+    ).mesh
     return rk.save_mesh(high, path)
 
 
@@ -51,9 +52,13 @@ def _seconds(fn, *args) -> tuple[float, object]:
 def _same(a, b) -> bool:
     import numpy as np
 
-    return (np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
-            and np.array_equal(a.corner_uvs(), b.corner_uvs()) and len(a.uvs) == len(b.uvs)
-            and np.array_equal(a.corner_normals, b.corner_normals))
+    return (
+        np.array_equal(a.vertices, b.vertices)
+        and np.array_equal(a.faces, b.faces)
+        and np.array_equal(a.corner_uvs(), b.corner_uvs())
+        and len(a.uvs) == len(b.uvs)
+        and np.array_equal(a.corner_normals, b.corner_normals)
+    )
 
 
 def run(path: Path, repeat: int, trimesh_repeat: int) -> None:
@@ -73,15 +78,19 @@ def run(path: Path, repeat: int, trimesh_repeat: int) -> None:
     print(f"{path.name}: {path.stat().st_size / 1e6:.1f} MB, {ours.n_faces:,} triangles, {ours.n_vertices:,} vertices")
     print(f"load_mesh  first in process {first:.3f} s, best of {repeat} {warm:.3f} s")
     if theirs is not None:
-        print(f"trimesh    best of {trimesh_repeat} {general:.3f} s ({general / warm:.1f}x ours); "
-              f"same arrays (UV table up to order): {_same(ours, theirs)}")
+        print(
+            f"trimesh    best of {trimesh_repeat} {general:.3f} s ({general / warm:.1f}x ours); "
+            f"same arrays (UV table up to order): {_same(ours, theirs)}"
+        )
 
 
 def cold(path: Path) -> None:
     """The first load_mesh of the file in a fresh process whose numba cache is empty."""
-    code = ("import time, reliefkit as rk; t = time.perf_counter(); rk.load_mesh(%r); "
-            "print(f'load_mesh  first with an empty numba cache {time.perf_counter() - t:.3f} s "
-            "(numba import, OBJ kernel compile, the load)')" % str(path))
+    code = (
+        "import time, reliefkit as rk; t = time.perf_counter(); rk.load_mesh(%r); "
+        "print(f'load_mesh  first with an empty numba cache {time.perf_counter() - t:.3f} s "
+        "(numba import, OBJ kernel compile, the load)')" % str(path)
+    )
     with tempfile.TemporaryDirectory() as cache:
         subprocess.run([sys.executable, "-c", code], check=True, env={**os.environ, "NUMBA_CACHE_DIR": cache})
 

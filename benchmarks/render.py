@@ -39,8 +39,16 @@ def demo(folder: Path, *, size: int = 512, scale: float = 0.03, level: int = 3) 
     from reliefkit.bake import BakeSettings, bake
     from reliefkit.displace import DisplaceSettings, displace
     from reliefkit.mesh import load_mesh
-    from reliefkit.render import (DirectionalLight, GroundPlane, Material, Scene, SceneObject, frame_object, render,
-                                  save_image)
+    from reliefkit.render import (
+        DirectionalLight,
+        GroundPlane,
+        Material,
+        Scene,
+        SceneObject,
+        frame_object,
+        render,
+        save_image,
+    )
     from reliefkit.textures import Texture
 
     t0 = time.perf_counter()
@@ -63,8 +71,14 @@ def demo(folder: Path, *, size: int = 512, scale: float = 0.03, level: int = 3) 
     folder.mkdir(parents=True, exist_ok=True)
     images = {}
     for name, (mesh, material) in variants.items():
-        scene = Scene(objects=(SceneObject(mesh=mesh, material=material),), camera=camera, lights=lights,
-                      ground=ground, ambient=0.08, background=(0.85, 0.88, 0.92))
+        scene = Scene(
+            objects=(SceneObject(mesh=mesh, material=material),),
+            camera=camera,
+            lights=lights,
+            ground=ground,
+            ambient=0.08,
+            background=(0.85, 0.88, 0.92),
+        )
         images[name] = render(scene).image
         save_image(images[name], folder / f"spot_brick_{name}.png")
     row = np.concatenate([images["displaced"], images["normal_map"]], axis=1)
@@ -72,34 +86,60 @@ def demo(folder: Path, *, size: int = 512, scale: float = 0.03, level: int = 3) 
     diff = np.abs(images["displaced"] - images["normal_map"]).mean(axis=2, keepdims=True)
     save_image(np.repeat(np.clip(diff * 4, 0, 1), 3, axis=2), folder / "spot_brick_difference_x4.png")
     _mirror_demo(folder)
-    return {"folder": str(folder), "high_faces": high.n_faces, "scale": scale,
-            "mean_abs_difference": float(diff.mean()), "seconds": round(time.perf_counter() - t0, 1)}
+    return {
+        "folder": str(folder),
+        "high_faces": high.n_faces,
+        "scale": scale,
+        "mean_abs_difference": float(diff.mean()),
+        "seconds": round(time.perf_counter() - t0, 1),
+    }
 
 
 def _mirror_demo(folder: Path) -> None:
     """A mirror ball on a checkerboard: ray-traced reflections beside cube-map environment mapping."""
     from reliefkit.mesh import sphere
-    from reliefkit.render import (Camera, DirectionalLight, GroundPlane, Material, Scene, SceneObject, envmap_files,
-                                  envmap_from_dict, render, save_image)
+    from reliefkit.render import (
+        Camera,
+        DirectionalLight,
+        GroundPlane,
+        Material,
+        Scene,
+        SceneObject,
+        envmap_files,
+        envmap_from_dict,
+        render,
+        save_image,
+    )
     from reliefkit.textures import Texture, TextureTransform
 
     ball = sphere(radius=1.0).tessellate(64, 32)
     n = 64
     checks = ((np.arange(n)[:, None] // 8 + np.arange(n)[None, :] // 8) % 2).astype(np.float32) * 0.7 + 0.2
-    floor = Material(base_color=Texture(np.repeat(checks[:, :, None], 3, axis=2)), color_space="linear",
-                     transform=TextureTransform.scale(0.1, 0.1))
+    floor = Material(
+        base_color=Texture(np.repeat(checks[:, :, None], 3, axis=2)),
+        color_space="linear",
+        transform=TextureTransform.scale(0.1, 0.1),
+    )
     mirror = dict(base_color=(0.9, 0.9, 0.9), mirror=0.8, specular=0.5, shininess=80)
-    red = SceneObject(mesh=ball.replace(vertices=ball.vertices + [2.5, 0.5, 0.0]),
-                      material=Material(base_color=(0.8, 0.2, 0.1), specular=0.4, shininess=40), name="red")
-    scene = Scene(objects=(SceneObject(mesh=ball, material=Material(**mirror), name="mirror"), red),
-                  camera=Camera(eye=(0, -7, 2.5), target=(1, 0, 0), width=480, height=360, fov=45),
-                  lights=(DirectionalLight.from_angles(-40, 50),), ground=GroundPlane(material=floor), ambient=0.1,
-                  background=(0.5, 0.6, 0.8))
+    red = SceneObject(
+        mesh=ball.replace(vertices=ball.vertices + [2.5, 0.5, 0.0]),
+        material=Material(base_color=(0.8, 0.2, 0.1), specular=0.4, shininess=40),
+        name="red",
+    )
+    scene = Scene(
+        objects=(SceneObject(mesh=ball, material=Material(**mirror), name="mirror"), red),
+        camera=Camera(eye=(0, -7, 2.5), target=(1, 0, 0), width=480, height=360, fov=45),
+        lights=(DirectionalLight.from_angles(-40, 50),),
+        ground=GroundPlane(material=floor),
+        ambient=0.1,
+        background=(0.5, 0.6, 0.8),
+    )
     traced = render(scene, supersample=2).image
     envmap_files(scene, folder / "mirror_cube", position=(0, 0, 0), size=128, hide=("mirror",))
     cube = envmap_from_dict({"type": "cube", "path": str(folder / "mirror_cube")})
-    mapped_scene = scene.replace(objects=(SceneObject(mesh=ball, material=Material(**mirror, environment=cube),
-                                                      name="mirror"), red))
+    mapped_scene = scene.replace(
+        objects=(SceneObject(mesh=ball, material=Material(**mirror, environment=cube), name="mirror"), red)
+    )
     mapped = render(mapped_scene, supersample=2).image
     save_image(np.concatenate([traced, mapped], axis=1), folder / "mirror_traced_vs_envmap.png")
 
@@ -122,13 +162,22 @@ def envmap_bench(*, size: int = 512, repeat: int = 2) -> dict:
         c = ((np.arange(h)[:, None] // 2 + np.arange(w)[None, :] // 2) % 2).astype(np.float32)
         return Texture(np.repeat(c[:, :, None], 3, axis=2))
 
-    maps = {"equirect": EquirectMap(texture=checker(512, 1024), up=(0.0, 1.0, 0.0)),
-            "cube": CubeMap(faces=tuple(checker(256, 256) for _ in range(6)))}
+    maps = {
+        "equirect": EquirectMap(texture=checker(512, 1024), up=(0.0, 1.0, 0.0)),
+        "cube": CubeMap(faces=tuple(checker(256, 256) for _ in range(6))),
+    }
     out = {"pixels": size * size}
     for name, env in maps.items():
+
         def scene(filter: str) -> Scene:
-            material = Material(mirror=1.0, diffuse=0.0, shading="bump", height_map=brick, bump_scale=0.01,
-                                environment=replace(env, filter=filter))
+            material = Material(
+                mirror=1.0,
+                diffuse=0.0,
+                shading="bump",
+                height_map=brick,
+                bump_scale=0.01,
+                environment=replace(env, filter=filter),
+            )
             return Scene(objects=(SceneObject(mesh=spot, material=material),), camera=camera)
 
         t0 = time.perf_counter()
@@ -153,8 +202,7 @@ def main() -> None:
     import open3d as o3d
 
     from reliefkit.mesh import Mesh, load_mesh
-    from reliefkit.render import (DirectionalLight, GroundPlane, Scene, SceneObject, frame_object, render,
-                                  save_image)
+    from reliefkit.render import DirectionalLight, GroundPlane, Scene, SceneObject, frame_object, render, save_image
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", type=int, default=1024)
@@ -177,7 +225,9 @@ def main() -> None:
     up = (0.0, 1.0, 0.0)
     camera = frame_object(mesh, azimuth=30, elevation=20, width=args.size, height=args.size, up=up)
     light = DirectionalLight.from_angles(60, 45, up=up)
-    scene = Scene(objects=(SceneObject(mesh=mesh),), camera=camera, lights=(light,), ground=GroundPlane(normal=up), ambient=0.05)
+    scene = Scene(
+        objects=(SceneObject(mesh=mesh),), camera=camera, lights=(light,), ground=GroundPlane(normal=up), ambient=0.05
+    )
 
     ours = []
     for _ in range(args.repeat):
@@ -204,8 +254,9 @@ def main() -> None:
         p = rays[hit, :3] + rays[hit, 3:] * t_hit[hit, None]
         n = ans["primitive_normals"].numpy()[hit]
         origin = p + 1e-4 * n
-        shadow_rays = np.concatenate([origin, np.broadcast_to(np.float32(light.direction_to_light), origin.shape)],
-                                     axis=1).astype(np.float32)
+        shadow_rays = np.concatenate(
+            [origin, np.broadcast_to(np.float32(light.direction_to_light), origin.shape)], axis=1
+        ).astype(np.float32)
         rc.test_occlusions(o3d.core.Tensor(shadow_rays)).numpy()
         t2 = time.perf_counter()
         bare.append(t2 - t0)
@@ -214,10 +265,15 @@ def main() -> None:
     ours_s, bare_s, cast_s = min(ours), min(bare), min(bare_cast)
     build_s = result.timings["build"]
     summary = {
-        "triangles": mesh.n_faces, "pixels": args.size ** 2, "hits": int(result.coverage.sum()),
-        "ours_seconds": round(ours_s, 3), "ours_build_seconds": round(build_s, 3),
-        "bare_seconds": round(bare_s, 3), "bare_cast_only_seconds": round(cast_s, 3),
-        "ratio": round(ours_s / bare_s, 2), "ratio_after_build": round((ours_s - build_s) / cast_s, 2),
+        "triangles": mesh.n_faces,
+        "pixels": args.size**2,
+        "hits": int(result.coverage.sum()),
+        "ours_seconds": round(ours_s, 3),
+        "ours_build_seconds": round(build_s, 3),
+        "bare_seconds": round(bare_s, 3),
+        "bare_cast_only_seconds": round(cast_s, 3),
+        "ratio": round(ours_s / bare_s, 2),
+        "ratio_after_build": round((ours_s - build_s) / cast_s, 2),
         "target_ratio": 2.0,
     }
     print(json.dumps(summary, indent=2))

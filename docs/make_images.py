@@ -41,10 +41,26 @@ def report_top(report: Path, dest: Path, *, size=(1280, 1000)) -> bool:
         print(f"chromium not found: {dest.name} not updated (apt-get install chromium)")
         return False
     with tempfile.TemporaryDirectory(prefix="reliefkit-chromium-") as profile:
-        subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                        "--disable-component-update", "--disable-sync", "--no-first-run", "--hide-scrollbars",
-                        f"--user-data-dir={profile}", f"--screenshot={dest}", f"--window-size={size[0]},{size[1]}",
-                        report.resolve().as_uri()], check=True, timeout=120, capture_output=True)
+        subprocess.run(
+            [
+                chromium,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--no-first-run",
+                "--hide-scrollbars",
+                f"--user-data-dir={profile}",
+                f"--screenshot={dest}",
+                f"--window-size={size[0]},{size[1]}",
+                report.resolve().as_uri(),
+            ],
+            check=True,
+            timeout=120,
+            capture_output=True,
+        )
     Image.open(dest).convert("RGB").save(dest, optimize=True)  # the screenshot's alpha channel is all opaque
     return True
 
@@ -67,13 +83,20 @@ def main() -> None:
     gravel = save_texture(skimage.data.gravel(), tmp / "gravel.png")
 
     # displacement path vs bump path (baked normal map), same camera and light
-    displace_files(spot, tmp / "spot_d.ply", height=brick, settings=DisplaceSettings(scale=0.06, scheme="loop", level=4))
+    displace_files(
+        spot, tmp / "spot_d.ply", height=brick, settings=DisplaceSettings(scale=0.06, scheme="loop", level=4)
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # spot's UVs poke 0.4% outside [0, 1] (BakeWarning)
-        bake_files(tmp / "spot_d.ply", spot, tmp / "bake",
-                   settings=BakeSettings(maps=("normal",), size=1024, front="1%", rear="1%"))
-    view = RenderSettings(lights=((60.0, 35.0),), azimuth=35.0, elevation=15.0, width=512, height=512, up="y",
-                          ground=True)
+        bake_files(
+            tmp / "spot_d.ply",
+            spot,
+            tmp / "bake",
+            settings=BakeSettings(maps=("normal",), size=1024, front="1%", rear="1%"),
+        )
+    view = RenderSettings(
+        lights=((60.0, 35.0),), azimuth=35.0, elevation=15.0, width=512, height=512, up="y", ground=True
+    )
     render_files(tmp / "spot_d.ply", tmp / "disp.png", settings=view)
     render_files(spot, tmp / "nmap.png", normal_map=tmp / "bake" / "normal.png", settings=view)
     strip([tmp / "disp.png", tmp / "nmap.png"], OUT / "render_spot_displaced_vs_normal_map.png")
@@ -84,19 +107,36 @@ def main() -> None:
         folder = tmp / name
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            compare_files(mesh, folder, height=height, sweep=(f"amplitude=0:{amp}:5",),
-                          settings=CompareSettings(up="y", width=256, height_px=256, camera_azimuth=cam_az,
-                                                   camera_elevation=15.0, light_azimuth=cam_az + 35.0,
-                                                   light_elevation=35.0))
+            compare_files(
+                mesh,
+                folder,
+                height=height,
+                sweep=(f"amplitude=0:{amp}:5",),
+                settings=CompareSettings(
+                    up="y",
+                    width=256,
+                    height_px=256,
+                    camera_azimuth=cam_az,
+                    camera_elevation=15.0,
+                    light_azimuth=cam_az + 35.0,
+                    light_elevation=35.0,
+                ),
+            )
         strip([folder / f"p04_{k}.png" for k in ("disp", "bump", "diff", "flip", "masks")], OUT / f"compare_{name}.png")
         shutil.copy(folder / "sweep_amplitude.png", OUT / f"sweep_{name}.png")
         if name == "spot_brick":
             report_top(folder / "report.html", OUT / "report_top.png")
     env = tmp / "envelope"
-    compare_files(spot, env, height=brick, sweep=("amplitude=0:0.16:5", "view_angle=10:80:4"),
-                  settings=CompareSettings(up="y", width=128, height_px=128, camera_azimuth=35.0, light_azimuth=70.0,
-                                           light_elevation=35.0),
-                  envelope_threshold=0.01)
+    compare_files(
+        spot,
+        env,
+        height=brick,
+        sweep=("amplitude=0:0.16:5", "view_angle=10:80:4"),
+        settings=CompareSettings(
+            up="y", width=128, height_px=128, camera_azimuth=35.0, light_azimuth=70.0, light_elevation=35.0
+        ),
+        envelope_threshold=0.01,
+    )
     shutil.copy(env / "envelope.png", OUT / "envelope_spot.png")
     shutil.rmtree(tmp, ignore_errors=True)
     print(f"wrote {', '.join(sorted(p.name for p in OUT.glob('*.png')))} to {OUT}")

@@ -28,8 +28,15 @@ _CORE = ("mesh", "textures")  # subpackages too: ``import reliefkit; reliefkit.m
 # the core's public names and the module each comes from: imported on first access (PEP 562),
 # because numpy, scipy and numba cost a second before ``relief --help`` or a Ctrl-C handler could run
 _LAZY = {
-    "Mesh": "mesh", "load_mesh": "mesh", "save_mesh": "mesh", "tangents": "mesh", "vertex_normals": "mesh",
-    "Texture": "textures", "TextureTransform": "textures", "load_texture": "textures", "sample": "textures",
+    "Mesh": "mesh",
+    "load_mesh": "mesh",
+    "save_mesh": "mesh",
+    "tangents": "mesh",
+    "vertex_normals": "mesh",
+    "Texture": "textures",
+    "TextureTransform": "textures",
+    "load_texture": "textures",
+    "sample": "textures",
     "save_texture": "textures",
 }
 

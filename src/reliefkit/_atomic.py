@@ -126,8 +126,9 @@ class AtomicGroup:
                 self._pending.append((tmp, out))
                 os.close(fd)
                 return tmp
-        raise ProcessingError(f"cannot write {_shown(out)}: no temporary name beside it could be created "
-                              "(check its folder, then re-run)")
+        raise ProcessingError(
+            f"cannot write {_shown(out)}: no temporary name beside it could be created (check its folder, then re-run)"
+        )
 
     def remove(self, path: str | os.PathLike) -> None:
         """Delete ``path`` (a file of the previous set that the new one does not have) with the renames.
@@ -156,8 +157,9 @@ class AtomicGroup:
                 folder.mkdir()
             except FileExistsError:
                 if not folder.is_dir():
-                    raise InputError(f"cannot write {out}: {folder} is a file, not a folder (choose another "
-                                     "output path)") from None
+                    raise InputError(
+                        f"cannot write {out}: {folder} is a file, not a folder (choose another output path)"
+                    ) from None
             except OSError as exc:
                 raise write_error(out, exc, folder=folder) from None
             else:
@@ -168,8 +170,10 @@ class AtomicGroup:
         _interrupt.stop_if_requested()
         for tmp, out in self._pending:
             if not tmp.exists() or tmp.stat().st_size == 0:
-                raise ProcessingError(f"writing {_shown(out)} produced no data (its writer failed without an "
-                                      "error): re-run, and report it if it happens again")
+                raise ProcessingError(
+                    f"writing {_shown(out)} produced no data (its writer failed without an "
+                    "error): re-run, and report it if it happens again"
+                )
         with held_signals():  # a rename set that an interrupt cut in two would mix old and new outputs
             while self._pending:
                 tmp, out = self._pending[0]
@@ -361,9 +365,11 @@ def write_error(out: str | os.PathLike, exc: OSError, *, folder: str | os.PathLi
         fix = f"disk quota exceeded in {where} (free some space or choose another output folder)"
     elif code == errno.EFBIG:
         limit = _size_limit()
-        fix = (f"file too large: the file-size limit ({'ulimit -f, ' if limit else ''}"
-               f"{_size(limit) if limit else 'of the file system'}) was reached (raise the limit, write a smaller "
-               "output or choose another file system)")
+        fix = (
+            f"file too large: the file-size limit ({'ulimit -f, ' if limit else ''}"
+            f"{_size(limit) if limit else 'of the file system'}) was reached (raise the limit, write a smaller "
+            "output or choose another file system)"
+        )
     else:
         fix = f"{reason} (check the output folder and its file system, then re-run)"
     message = f"cannot write {out}: {fix}"

@@ -19,8 +19,14 @@ ADDRESS_MODES = ("wrap", "clamp", "mirror")
 NORMAL_MAP_Y = ("opengl", "directx")
 
 #: Axis names a direction may be given as (``--up y``), as unit vectors.
-AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
-        "-x": (-1.0, 0.0, 0.0), "-y": (0.0, -1.0, 0.0), "-z": (0.0, 0.0, -1.0)}
+AXES = {
+    "x": (1.0, 0.0, 0.0),
+    "y": (0.0, 1.0, 0.0),
+    "z": (0.0, 0.0, 1.0),
+    "-x": (-1.0, 0.0, 0.0),
+    "-y": (0.0, -1.0, 0.0),
+    "-z": (0.0, 0.0, -1.0),
+}
 
 #: Image and data-map files reliefkit reads (``reliefkit.textures.load_texture``).
 TEXTURE_SUFFIXES = (".png", ".tif", ".tiff", ".exr", ".npy", ".jpg", ".jpeg", ".bmp")

@@ -55,5 +55,7 @@ def check_nesting(value, what: str, *, limit: int = MAX_NESTING) -> None:
 
 def nested_too_deeply(what: str, limit: int = MAX_NESTING) -> InputError:
     """The one message for a file nested beyond ``limit`` levels (by the parser's recursion, or after it)."""
-    return InputError(f"{what} is nested too deeply: more than {limit} levels of tables and lists "
-                      "(a scene or job file needs at most 7): is it the right file?")
+    return InputError(
+        f"{what} is nested too deeply: more than {limit} levels of tables and lists "
+        "(a scene or job file needs at most 7): is it the right file?"
+    )

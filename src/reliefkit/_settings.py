@@ -186,8 +186,10 @@ class FieldSpec:
         if r.bounds():
             parts.append(r.bounds())
         if r.kind == "length":
-            parts.append("a length in mesh units or N% of the bounding-box diagonal"
-                         + (f", or {' or '.join(r.extra)}" if r.extra else ""))
+            parts.append(
+                "a length in mesh units or N% of the bounding-box diagonal"
+                + (f", or {' or '.join(r.extra)}" if r.extra else "")
+            )
         if r.kind == "direction":
             parts.append("an axis (x, y, z, -x, ...) or three numbers x,y,z")
         return "; ".join(parts)
@@ -263,8 +265,10 @@ def parse_direction(value: Any, name: str = "direction") -> tuple[float, float, 
     if len(v) != 3 or not all(math.isfinite(x) for x in v):
         raise InputError(f"{name} must be three finite numbers x,y,z or an axis ({', '.join(AXES)}); got {value!r}")
     if not any(v):
-        raise InputError(f"{name} must not be the zero vector: give three numbers x,y,z, not all zero, or an axis "
-                         f"({', '.join(AXES)}); got {value!r}")
+        raise InputError(
+            f"{name} must not be the zero vector: give three numbers x,y,z, not all zero, or an axis "
+            f"({', '.join(AXES)}); got {value!r}"
+        )
     n = math.sqrt(sum(x * x for x in v))
     return tuple(float(x / n) for x in v)  # type: ignore[return-value]
 
@@ -295,8 +299,16 @@ def _names(name: str, value: Any, rule: Rule) -> tuple[str, ...]:
 
 def _tuple_member(members: tuple) -> Any:
     """The tuple of numbers among a field type's members (``tuple[int, int]`` in ``int | tuple[int, int]``), or None."""
-    return next((m for m in members if typing.get_origin(m) is tuple and typing.get_args(m)
-                 and all(a in (int, float, Ellipsis) for a in typing.get_args(m))), None)
+    return next(
+        (
+            m
+            for m in members
+            if typing.get_origin(m) is tuple
+            and typing.get_args(m)
+            and all(a in (int, float, Ellipsis) for a in typing.get_args(m))
+        ),
+        None,
+    )
 
 
 def _check_range(name: str, value: float, rule: Rule) -> None:
@@ -342,8 +354,9 @@ def _convert(name: str, value: Any, tp: Any, rule: Rule) -> Any:
         from ._units import parse_length
 
         percent = isinstance(value, str) and value.strip().endswith("%")
-        negative = rule.signed and (value.strip().startswith("-") if isinstance(value, str) else
-                                    isinstance(value, numbers.Real) and value < 0)
+        negative = rule.signed and (
+            value.strip().startswith("-") if isinstance(value, str) else isinstance(value, numbers.Real) and value < 0
+        )
         magnitude = (value.strip()[1:] if isinstance(value, str) else -value) if negative else value
         try:
             parsed = parse_length(magnitude, 1.0, name=name)  # refuses garbage, negatives, NaN
@@ -352,8 +365,10 @@ def _convert(name: str, value: Any, tp: Any, rule: Rule) -> Any:
         except InputError:  # one message for every way a length can be wrong, with what it may be
             bounds = f" {rule.bounds()}" if rule.bounds() else ""
             extra = f", or {' or '.join(rule.extra)}" if rule.extra else ""
-            raise InputError(f"{name} must be a length{bounds}, in mesh units or N% of the bounding-box diagonal "
-                             f"(e.g. 0.01 or 0.5%){extra}; got {value!r}") from None
+            raise InputError(
+                f"{name} must be a length{bounds}, in mesh units or N% of the bounding-box diagonal "
+                f"(e.g. 0.01 or 0.5%){extra}; got {value!r}"
+            ) from None
         return value.strip() if percent else float(parsed)
     if bool in members:
         if isinstance(value, bool):
@@ -428,7 +443,7 @@ def _metavar(group: list[FieldSpec]) -> str:
         while not name.startswith(prefix):
             prefix = prefix[:-1]
     prefix = prefix[: prefix.rfind("_") + 1]  # whole words only
-    return ",".join(name[len(prefix):].upper() for name in names)
+    return ",".join(name[len(prefix) :].upper() for name in names)
 
 
 def _shared_help(group: list[FieldSpec]) -> str:
@@ -445,8 +460,9 @@ def _split_shared(flag: str, group: list[FieldSpec], value: Any) -> dict[str, An
     if len(parts) != len(group):
         units = {s.rule.unit for s in group}
         unit = f" in {units.pop()}" if len(units) == 1 and "" not in units else ""
-        raise InputError(f"{flag} must be {_metavar(group)}, {len(group)} numbers separated by commas{unit}; "
-                         f"got {value!r}")
+        raise InputError(
+            f"{flag} must be {_metavar(group)}, {len(group)} numbers separated by commas{unit}; got {value!r}"
+        )
     return {s.name: p.strip() if isinstance(p, str) else p for s, p in zip(group, parts)}
 
 
@@ -472,10 +488,22 @@ def cli_parameters(cls, *, skip: Iterable[str] = (), panel: str | None = None) -
             flag = shared[spec.name]
             group = groups[flag]
             if spec.name == group[0].name:
-                option = typer.Option(None, flag, metavar=_metavar(group), help=_shared_help(group),
-                                      rich_help_panel=group[0].rule.panel or panel, show_default=False)
-                params.append(inspect.Parameter(shared_flag_parameter(flag), inspect.Parameter.KEYWORD_ONLY,
-                                                default=option, annotation=typing.Optional[str]))
+                option = typer.Option(
+                    None,
+                    flag,
+                    metavar=_metavar(group),
+                    help=_shared_help(group),
+                    rich_help_panel=group[0].rule.panel or panel,
+                    show_default=False,
+                )
+                params.append(
+                    inspect.Parameter(
+                        shared_flag_parameter(flag),
+                        inspect.Parameter.KEYWORD_ONLY,
+                        default=option,
+                        annotation=typing.Optional[str],
+                    )
+                )
             continue
         _, members = _optional(spec.type)
         # text for what typer cannot parse alone ("2%", "z", "normal,height", a size "512,1024"): the
@@ -492,10 +520,12 @@ def cli_parameters(cls, *, skip: Iterable[str] = (), panel: str | None = None) -
             annotation = typing.Optional[str]
         flag = spec.flag
         decls = [f"{flag}/--no-{flag[2:]}"] if bool in members and spec.rule.kind is None else [flag]
-        option = typer.Option(None, *decls, help=spec.help(), rich_help_panel=spec.rule.panel or panel,
-                              show_default=False)
-        params.append(inspect.Parameter(spec.name, inspect.Parameter.KEYWORD_ONLY, default=option,
-                                        annotation=annotation))
+        option = typer.Option(
+            None, *decls, help=spec.help(), rich_help_panel=spec.rule.panel or panel, show_default=False
+        )
+        params.append(
+            inspect.Parameter(spec.name, inspect.Parameter.KEYWORD_ONLY, default=option, annotation=annotation)
+        )
     return params
 
 

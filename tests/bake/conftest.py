@@ -38,7 +38,6 @@ def grid(n: int, z=None) -> Mesh:
     return Mesh(v, f, v[:, :2].copy(), f.copy())
 
 
-
 @pytest.fixture(scope="session")
 def field() -> SimpleNamespace:
     """The analytic height field: ``amplitude``, ``height(x, y)``, ``gradient(x, y)``, ``grid(n, z)``."""

@@ -32,8 +32,11 @@ def test_bake_tangent_normals_agree_with_blender_cycles(sample_mesh_path):
     reference = load_texture(BLENDER / "bake_bunny_blender_normal.png").data
     high = load_mesh(sample_mesh_path("bunny.obj"))
     low = load_mesh(BLENDER / "bake_bunny_low.obj")
-    result = bake(high, low, settings=BakeSettings(maps=("normal",), size=info["size"], front=info["front"],
-                                                    rear=info["rear"], padding=0))
+    result = bake(
+        high,
+        low,
+        settings=BakeSettings(maps=("normal",), size=info["size"], front=info["front"], rear=info["rear"], padding=0),
+    )
     both = (reference[..., 3] > 0.5) & (result.coverage == 1.0)
     assert both.sum() > 0.95 * (reference[..., 3] > 0.5).sum()
     ours = _unit(2.0 * result.maps["normal"][both] - 1.0)

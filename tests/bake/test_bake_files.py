@@ -35,8 +35,9 @@ def _png_chunks(path):
 def test_bake_files_writes_maps_and_sidecar(field_paths, tmp_path):
     high, low = field_paths
     out = tmp_path / "out"
-    summary = bake_files(high, low, out, settings=BakeSettings(maps="normal,height,bump,ao", size=32, front=0.05,
-                                                                rear=0.05, ao_rays=4))
+    summary = bake_files(
+        high, low, out, settings=BakeSettings(maps="normal,height,bump,ao", size=32, front=0.05, rear=0.05, ao_rays=4)
+    )
     names = sorted(p.name for p in out.iterdir())
     assert names == ["ao.png", "bake.json", "bump.png", "coverage.png", "height.exr", "normal.png"]
     sidecar = json.loads((out / "bake.json").read_text())
@@ -53,10 +54,15 @@ def test_bake_files_writes_maps_and_sidecar(field_paths, tmp_path):
 def test_bake_files_maps_decode_to_the_library_result(field_paths, flat_low, field_high, tmp_path):
     high, low = field_paths
     out = tmp_path / "out"
-    summary = bake_files(high, low, out, settings=BakeSettings(maps=("normal", "height", "bump"), size=32, front=0.05,
-                                                                rear=0.05, height_format="png"))
-    direct = bake(field_high, flat_low, settings=BakeSettings(maps=("normal", "height", "bump"), size=32,
-                                                              front=0.05, rear=0.05))
+    summary = bake_files(
+        high,
+        low,
+        out,
+        settings=BakeSettings(maps=("normal", "height", "bump"), size=32, front=0.05, rear=0.05, height_format="png"),
+    )
+    direct = bake(
+        field_high, flat_low, settings=BakeSettings(maps=("normal", "height", "bump"), size=32, front=0.05, rear=0.05)
+    )
     enc = summary["encodings"]
     h = load_texture(out / "height.png").data[..., 0]
     decoded = enc["height"]["scale"] * (h - enc["height"]["midlevel"])
@@ -105,8 +111,13 @@ def test_bake_files_gltf_loads_back_with_tangents(tmp_path, spot_path, spot):
 def test_bake_files_gltf_needs_tangent_normals(field_paths, tmp_path):
     high, low = field_paths
     with pytest.raises(InputError, match="tangent-space normal map"):
-        bake_files(high, low, tmp_path / "out", gltf=tmp_path / "x.glb",
-                   settings=BakeSettings(maps="normal", normal_space="object"))
+        bake_files(
+            high,
+            low,
+            tmp_path / "out",
+            gltf=tmp_path / "x.glb",
+            settings=BakeSettings(maps="normal", normal_space="object"),
+        )
     assert not (tmp_path / "out").exists()
 
 
@@ -129,9 +140,12 @@ def test_bake_files_flat_bake_writes_mid_level_height_and_bump(spot_path, tmp_pa
     import imagecodecs
 
     with pytest.warns(BakeWarning, match="outside the"):
-        summary = bake_files(spot_path, spot_path, tmp_path / "out",
-                             settings=BakeSettings(maps="height,bump", size=32, hit="nearest", height_format="png",
-                                                   padding=2))
+        summary = bake_files(
+            spot_path,
+            spot_path,
+            tmp_path / "out",
+            settings=BakeSettings(maps="height,bump", size=32, hit="nearest", height_format="png", padding=2),
+        )
     for name, channels in (("height", 1), ("bump", 3)):
         png = imagecodecs.png_decode((tmp_path / "out" / f"{name}.png").read_bytes())
         assert png.dtype == np.uint16 and np.unique(png).tolist() == [32768], name  # 0.5 in 16 bits
@@ -146,8 +160,12 @@ def test_bake_files_flat_bake_writes_mid_level_height_and_bump(spot_path, tmp_pa
 
 def test_bake_files_real_relief_is_not_flat(field_paths, tmp_path):
     high, low = field_paths
-    summary = bake_files(high, low, tmp_path / "out", settings=BakeSettings(maps="height,bump", size=32, front=0.05,
-                                                                             rear=0.05, height_format="png"))
+    summary = bake_files(
+        high,
+        low,
+        tmp_path / "out",
+        settings=BakeSettings(maps="height,bump", size=32, front=0.05, rear=0.05, height_format="png"),
+    )
     assert summary["encodings"]["height"]["flat"] is False and summary["encodings"]["bump"]["flat"] is False
     h = load_texture(tmp_path / "out" / "height.png").data
     assert h.max() - h.min() > 0.9  # the full range, as before
@@ -156,8 +174,9 @@ def test_bake_files_real_relief_is_not_flat(field_paths, tmp_path):
 def test_bake_files_records_absolute_input_paths(field_paths, tmp_path, monkeypatch):
     high, low = field_paths
     monkeypatch.chdir(high.parent)
-    summary = bake_files(high.name, low.name, tmp_path / "out",
-                         settings=BakeSettings(maps="height", size=16, front=0.05, rear=0.05))
+    summary = bake_files(
+        high.name, low.name, tmp_path / "out", settings=BakeSettings(maps="height", size=16, front=0.05, rear=0.05)
+    )
     on_disk = json.loads((tmp_path / "out" / "bake.json").read_text())
     assert on_disk["inputs"] == summary["inputs"] == {"high": str(high), "low": str(low), "cage": None}
 
@@ -166,8 +185,9 @@ def test_bake_files_with_cage_records_the_cage_not_front(field_paths, tmp_path, 
     high, low = field_paths
     cage = tmp_path / "cage.obj"
     save_mesh(flat_low.replace(vertices=flat_low.vertices + [0.0, 0.0, 0.05]), cage)
-    summary = bake_files(high, low, tmp_path / "out", cage=cage,
-                         settings=BakeSettings(maps="height", size=16, rear=0.05))
+    summary = bake_files(
+        high, low, tmp_path / "out", cage=cage, settings=BakeSettings(maps="height", size=16, rear=0.05)
+    )
     on_disk = json.loads((tmp_path / "out" / "bake.json").read_text())
     for doc in (summary, on_disk):
         assert doc["settings"]["front"] is None and doc["stats"]["front"] is None  # front was not used

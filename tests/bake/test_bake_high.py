@@ -30,8 +30,10 @@ def test_hit_normals_equal_barycentric_blend_of_vertex_normals(spot):
 
 def test_ranges_equal_masked_min_max():
     rng = np.random.default_rng(3)
-    maps = {"normal": rng.normal(size=(30, 40, 3)).astype(np.float32),
-            "height": rng.normal(size=(30, 40, 1)).astype(np.float32)}
+    maps = {
+        "normal": rng.normal(size=(30, 40, 3)).astype(np.float32),
+        "height": rng.normal(size=(30, 40, 1)).astype(np.float32),
+    }
     valid = rng.random(1200) < 0.3
     runs = _valid_runs_of(valid)
     for name, m in maps.items():

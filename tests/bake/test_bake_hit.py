@@ -24,8 +24,10 @@ def uv_sphere(m: int = 32, n: int = 16) -> Mesh:
     """Unit sphere, longitude x latitude grid, welded positions, equirectangular UVs with a seam."""
     lat = np.pi * np.arange(1, n) / n
     lon = 2 * np.pi * np.arange(m) / m
-    ring = np.stack([np.sin(lat)[:, None] * np.cos(lon), np.sin(lat)[:, None] * np.sin(lon),
-                     np.cos(lat)[:, None] * np.ones(m)], axis=-1).reshape(-1, 3)
+    ring = np.stack(
+        [np.sin(lat)[:, None] * np.cos(lon), np.sin(lat)[:, None] * np.sin(lon), np.cos(lat)[:, None] * np.ones(m)],
+        axis=-1,
+    ).reshape(-1, 3)
     v = np.concatenate([[[0.0, 0.0, 1.0]], ring, [[0.0, 0.0, -1.0]]])
     vid = np.empty((n + 1, m + 1), np.int64)
     vid[0], vid[n] = 0, len(v) - 1
@@ -47,8 +49,11 @@ def spot_bumpy(spot):
 
     u = (np.arange(64) + 0.5) / 64
     h = 0.5 + 0.5 * np.sin(2 * np.pi * 3 * u)[None, :] * np.cos(2 * np.pi * 3 * u)[:, None]
-    return displace(spot, height=Texture(h[..., None].astype(np.float32)),
-                    settings=DisplaceSettings(scale=2 * AMPLITUDE, midlevel=0.5, scheme="midpoint", level=2)).mesh
+    return displace(
+        spot,
+        height=Texture(h[..., None].astype(np.float32)),
+        settings=DisplaceSettings(scale=2 * AMPLITUDE, midlevel=0.5, scheme="midpoint", level=2),
+    ).mesh
 
 
 def test_bake_hit_nearest_removes_spikes_of_first_hit_in_concave_regions(spot, spot_bumpy):
@@ -73,8 +78,11 @@ def test_bake_hit_nearest_equals_first_on_a_convex_pair():
     from reliefkit.displace import DisplaceSettings, displace
 
     low = uv_sphere()
-    high = displace(low, height=Texture(np.ones((8, 8, 1), np.float32)),
-                    settings=DisplaceSettings(scale=0.01, midlevel=0.0, scheme="midpoint", level=2)).mesh
+    high = displace(
+        low,
+        height=Texture(np.ones((8, 8, 1), np.float32)),
+        settings=DisplaceSettings(scale=0.01, midlevel=0.0, scheme="midpoint", level=2),
+    ).mesh
     base = dict(maps=("normal", "height", "bump"), size=128, front="1%", rear="1%", padding=2)
     first = _quiet(bake, high, low, settings=BakeSettings(**base))
     nearest = _quiet(bake, high, low, settings=BakeSettings(**base, hit="nearest"))

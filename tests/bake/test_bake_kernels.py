@@ -40,8 +40,9 @@ def test_low_rays_equal_numpy_interpolation(spot, rng, with_cage):
     face[:10] = 0
     bary = rng.dirichlet([1, 1, 1], k).astype(np.float32)
     values, rays, reach = low.rays(face, bary, 0.03)
-    want_values, want_rays, want_reach = _numpy_rays(low.table, face, bary, 0.03,
-                                                     None if cage is None else low.cage.start)
+    want_values, want_rays, want_reach = _numpy_rays(
+        low.table, face, bary, 0.03, None if cage is None else low.cage.start
+    )
     assert values.dtype == rays.dtype == reach.dtype == np.float32
     assert np.allclose(values, want_values, atol=1e-6)
     assert np.allclose(rays, want_rays, atol=1e-5)
@@ -57,8 +58,10 @@ def test_shade_normals_equal_hit_normals_then_encoding(spot, rng):
     values[:, 9] = rng.choice([-1.0, 1.0], k)
     idx = rng.permutation(2 * k)[:k]
     n_high = surface.hit_normals(face, uv, unit=False)
-    for tangent_col, expected in ((6, encode_tangent(n_high, values[:, 6:10], values[:, 3:6])),
-                                  (-1, n_high / np.linalg.norm(n_high, axis=1, keepdims=True))):
+    for tangent_col, expected in (
+        (6, encode_tangent(n_high, values[:, 6:10], values[:, 3:6])),
+        (-1, n_high / np.linalg.norm(n_high, axis=1, keepdims=True)),
+    ):
         acc = np.full((2 * k, 3), 7.0, np.float32)
         _kernels.shade_normals(acc, idx, surface.faces, surface.normals, face, uv, values, tangent_col, 1e-6, True)
         assert np.allclose(acc[idx], expected, atol=1e-5)  # float32 throughout, frames far from orthogonal
@@ -104,8 +107,18 @@ def test_kernels_refuse_indices_out_of_range(spot):
         surface.hit_normals(miss, np.zeros((1, 2), np.float32))
     acc = np.zeros((4, 3), np.float32)
     with pytest.raises(IndexError, match="texel index out of range"):
-        _kernels.shade_normals(acc, np.array([4]), surface.faces, surface.normals, np.array([0], np.uint32),
-                               np.zeros((1, 2), np.float32), np.zeros((1, 10), np.float32), 6, 1e-6, True)
+        _kernels.shade_normals(
+            acc,
+            np.array([4]),
+            surface.faces,
+            surface.normals,
+            np.array([0], np.uint32),
+            np.zeros((1, 2), np.float32),
+            np.zeros((1, 10), np.float32),
+            6,
+            1e-6,
+            True,
+        )
     with pytest.raises(InputError, match="faces index vertices 0..9"):
         vertex_normals(spot.vertices[:10], spot.faces)
     low = _Low(spot, None, center=np.zeros(3), tangent=False)

@@ -124,8 +124,11 @@ def test_pad_valid_texels_on_the_border_and_corners():
 
 def test_pad_no_valid_all_valid_padding_zero_leave_images_alone(rng):
     image = rng.random((16, 24, 3)).astype(np.float32)
-    for valid, padding in ((np.zeros((16, 24), bool), 8), (np.ones((16, 24), bool), 8),
-                           (rng.random((16, 24)) < 0.3, 0)):
+    for valid, padding in (
+        (np.zeros((16, 24), bool), 8),
+        (np.ones((16, 24), bool), 8),
+        (rng.random((16, 24)) < 0.3, 0),
+    ):
         after = image.copy()
         pad([after], valid, padding)
         assert np.array_equal(after, image)
@@ -250,8 +253,10 @@ def _numpy_maps(acc: Accumulation, valid: np.ndarray, settings: BakeSettings, ta
 def _numpy_ranges(maps: dict, valid: np.ndarray) -> dict:
     if not valid.any():
         return {}
-    return {name: [float(m.reshape(len(valid), -1)[valid].min()), float(m.reshape(len(valid), -1)[valid].max())]
-            for name, m in maps.items()}
+    return {
+        name: [float(m.reshape(len(valid), -1)[valid].min()), float(m.reshape(len(valid), -1)[valid].max())]
+        for name, m in maps.items()
+    }
 
 
 def _random_accumulation(rng, settings: BakeSettings, *, empty: bool = False) -> Accumulation:
@@ -284,8 +289,9 @@ ALL_MAPS = tuple(SUM_CHANNELS) + ("bump",)
 @pytest.mark.parametrize("samples", [1, 4])
 @pytest.mark.parametrize("tangent,y", [(True, "opengl"), (True, "directx"), (False, "opengl")])
 def test_fused_maps_and_ranges_equal_the_numpy_formulation(rng, samples, tangent, y):
-    settings = BakeSettings(maps=ALL_MAPS, size=(37, 53), samples=samples, padding=0, y=y,
-                            normal_space="tangent" if tangent else "object")
+    settings = BakeSettings(
+        maps=ALL_MAPS, size=(37, 53), samples=samples, padding=0, y=y, normal_space="tangent" if tangent else "object"
+    )
     acc = _random_accumulation(rng, settings)
     reference = copy.deepcopy(acc)
     valid = acc.n_valid > 0
@@ -302,8 +308,7 @@ def test_fused_maps_and_ranges_equal_the_numpy_formulation(rng, samples, tangent
 
 
 def test_ranges_propagate_nan_of_valid_texels_only(rng):
-    maps = {"a": rng.normal(size=(12, 10, 3)).astype(np.float32),
-            "b": rng.normal(size=(12, 10, 1)).astype(np.float32)}
+    maps = {"a": rng.normal(size=(12, 10, 3)).astype(np.float32), "b": rng.normal(size=(12, 10, 1)).astype(np.float32)}
     valid = rng.random(120) < 0.5
     i_valid, i_invalid = np.flatnonzero(valid)[3], np.flatnonzero(~valid)[2]
     maps["a"].reshape(120, 3)[i_invalid, 1] = np.nan  # outside the coverage: ignored
@@ -314,8 +319,16 @@ def test_ranges_propagate_nan_of_valid_texels_only(rng):
 
 
 def _finish_info() -> dict:
-    return {"front": 0.1, "rear": 0.1, "ao_distance": 0.5, "uv_outside": 0, "high": {}, "low": {},
-            "timings": {}, "warnings": []}
+    return {
+        "front": 0.1,
+        "rear": 0.1,
+        "ao_distance": 0.5,
+        "uv_outside": 0,
+        "high": {},
+        "low": {},
+        "timings": {},
+        "warnings": [],
+    }
 
 
 @pytest.mark.parametrize("size", [(40, 56), (520, 512)])  # the larger map finds its pad sources on a thread

@@ -11,8 +11,10 @@ from reliefkit.textures import texel_centers
 
 def _inside(p, tri):
     """Reference point-in-triangle test by edge functions (either winding)."""
+
     def edge(a, b):
         return (b[0] - a[0]) * (p[..., 1] - a[1]) - (b[1] - a[1]) * (p[..., 0] - a[0])
+
     e = np.stack([edge(tri[0], tri[1]), edge(tri[1], tri[2]), edge(tri[2], tri[0])])
     return (e >= 0).all(0) | (e <= 0).all(0)
 

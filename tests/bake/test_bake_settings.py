@@ -26,39 +26,48 @@ def field_paths(tmp_path_factory, flat_low, field_high):
 
 def test_bake_settings_import_no_numpy():
     # `relief bake --help` builds its options from the settings: they must load nothing heavy
-    code = ("import sys\n"
-            "from reliefkit.bake import BakeSettings\n"
-            "BakeSettings(maps='normal,ao', size='64,128', front='2%').to_dict()\n"
-            "print('numpy' in sys.modules)\n")
+    code = (
+        "import sys\n"
+        "from reliefkit.bake import BakeSettings\n"
+        "BakeSettings(maps='normal,ao', size='64,128', front='2%').to_dict()\n"
+        "print('numpy' in sys.modules)\n"
+    )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "False"
 
 
-@pytest.mark.parametrize("maps, expected", [
-    ("normal,height", ("normal", "height")),
-    (" Normal , ao,normal,coverage", ("normal", "ao")),  # any case, once each, coverage always made
-    (["height", "bump"], ("height", "bump")),
-])
+@pytest.mark.parametrize(
+    "maps, expected",
+    [
+        ("normal,height", ("normal", "height")),
+        (" Normal , ao,normal,coverage", ("normal", "ao")),  # any case, once each, coverage always made
+        (["height", "bump"], ("height", "bump")),
+    ],
+)
 def test_bake_settings_maps_as_text_or_list(maps, expected):
     assert BakeSettings(maps=maps).maps == expected
 
 
-@pytest.mark.parametrize("size, shape", [(64, (64, 64)), ("64,128", (64, 128)), ([32, 16], (32, 16)),
-                                         (np.int64(48), (48, 48))])
+@pytest.mark.parametrize(
+    "size, shape", [(64, (64, 64)), ("64,128", (64, 128)), ([32, 16], (32, 16)), (np.int64(48), (48, 48))]
+)
 def test_bake_settings_size_is_n_or_height_width(size, shape):
     assert BakeSettings(size=size).shape == shape
 
 
-@pytest.mark.parametrize("options, message", [
-    ({"size": (8, 16, 32)}, "size must be one value or 2 separated by commas"),
-    ({"size": "64,x"}, "size must be a whole number, got 'x'"),
-    ({"size": 4}, "size must be between 8 and 16384"),
-    ({"seed": -1}, "seed must be >= 0"),
-    ({"rear": "-1%"}, "rear must be a length >= 0"),
-    ({"miss": "skip"}, "miss must be one of closest, mark, got 'skip'"),
-    ({"maps": (1,)}, "maps must be names separated by commas"),
-])
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"size": (8, 16, 32)}, "size must be one value or 2 separated by commas"),
+        ({"size": "64,x"}, "size must be a whole number, got 'x'"),
+        ({"size": 4}, "size must be between 8 and 16384"),
+        ({"seed": -1}, "seed must be >= 0"),
+        ({"rear": "-1%"}, "rear must be a length >= 0"),
+        ({"miss": "skip"}, "miss must be one of closest, mark, got 'skip'"),
+        ({"maps": (1,)}, "maps must be names separated by commas"),
+    ],
+)
 def test_bake_settings_refuse_naming_the_field(options, message):
     with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
         BakeSettings(**options)

@@ -51,8 +51,7 @@ def _tiles(pair, folder, bands, **options):
     paths = []
     for r0, r1 in bands:
         path = folder / f"tile-{r0}-{r1}.npz"
-        summary = _quiet(bake_tile_files, high, low, path, rows=(r0, r1),
-                         settings=BakeSettings(**(OPTIONS | options)))
+        summary = _quiet(bake_tile_files, high, low, path, rows=(r0, r1), settings=BakeSettings(**(OPTIONS | options)))
         assert summary["rows"] == [r0, r1] and path.is_file()
         json.dumps(summary)  # JSON-ready
         paths.append(path)
@@ -179,18 +178,23 @@ def test_stitch_tiles_hit_nearest_equals_whole_bake(pair, tmp_path):
     paths = _tiles(pair, tmp_path / "tiles", tile_rows(48, 2), **options)
     _quiet(stitch_tiles, paths, low, tmp_path / "stitched")
     assert (tmp_path / "stitched" / "normal.png").read_bytes() == (tmp_path / "whole" / "normal.png").read_bytes()
-    assert np.array_equal(load_texture(tmp_path / "stitched" / "height.exr").data,
-                          load_texture(tmp_path / "whole" / "height.exr").data)
+    assert np.array_equal(
+        load_texture(tmp_path / "stitched" / "height.exr").data, load_texture(tmp_path / "whole" / "height.exr").data
+    )
     with pytest.raises(InputError, match="hit"):
-        _quiet(stitch_tiles, paths, low, tmp_path / "other",
-               settings=BakeSettings(**(OPTIONS | options | {"hit": "first"})))
+        _quiet(
+            stitch_tiles,
+            paths,
+            low,
+            tmp_path / "other",
+            settings=BakeSettings(**(OPTIONS | options | {"hit": "first"})),
+        )
 
 
 def test_stitch_tiles_counts_early_hits_of_every_tile(spot_path, tmp_path):
     # each tile finds its own rays that start inside HIGH; the stitched bake reports them all, as a whole one
     options = dict(maps="height", size=256, padding=0, samples=1, front="1%", rear="1%")
-    whole = _quiet(bake_files, spot_path, spot_path, tmp_path / "whole",
-                   settings=BakeSettings(**(OPTIONS | options)))
+    whole = _quiet(bake_files, spot_path, spot_path, tmp_path / "whole", settings=BakeSettings(**(OPTIONS | options)))
     paths = _tiles((spot_path, spot_path), tmp_path / "tiles", tile_rows(256, 3), **options)
     stitched = _quiet(stitch_tiles, paths, spot_path, tmp_path / "stitched")
     assert stitched["stats"]["early_hit_texels"] == whole["stats"]["early_hit_texels"] == 5
@@ -203,8 +207,10 @@ def test_batch_tiled_bake_gets_the_jobs_flat_settings(pair, tmp_path):
     from reliefkit.batch import load_jobfile, run_batch
 
     high, low = pair
-    job = (f'type = "bake"\nhigh = "{high}"\nlow = "{low}"\nsize = 32\npadding = 2\nmaps = ["height", "bump"]\n'
-           'front = "2%"\nrear = "2%"\n')
+    job = (
+        f'type = "bake"\nhigh = "{high}"\nlow = "{low}"\nsize = 32\npadding = 2\nmaps = ["height", "bump"]\n'
+        'front = "2%"\nrear = "2%"\n'
+    )
     path = tmp_path / "jobs.toml"
     path.write_text(f'[[jobs]]\nname = "whole"\n{job}\n[[jobs]]\nname = "tiled"\ntiles = 2\n{job}')
     plan = load_jobfile(path, output=tmp_path / "out")

@@ -17,8 +17,9 @@ EIGHT_BIT = 1.0 / 255.0
 
 
 def _bake_field(flat_low, field_high, **kw):
-    settings = BakeSettings(**({"maps": ("normal", "height", "bump"), "size": 64, "front": 0.05, "rear": 0.05,
-                                "padding": 0} | kw))
+    settings = BakeSettings(
+        **({"maps": ("normal", "height", "bump"), "size": 64, "front": 0.05, "rear": 0.05, "padding": 0} | kw)
+    )
     return bake(field_high, flat_low, settings=settings)
 
 
@@ -73,8 +74,9 @@ def test_bake_object_space_normal_is_high_normal(flat_low, field_high):
 
 def test_bake_cage_equals_front_offset(flat_low, field_high):
     cage = flat_low.replace(vertices=flat_low.vertices + [0.0, 0.0, 0.05])
-    with_cage = bake(field_high, flat_low, cage=cage,
-                     settings=BakeSettings(maps=("height",), size=32, rear=0.05, padding=0)).maps["height"]
+    with_cage = bake(
+        field_high, flat_low, cage=cage, settings=BakeSettings(maps=("height",), size=32, rear=0.05, padding=0)
+    ).maps["height"]
     front = _bake_field(flat_low, field_high, maps=("height",), size=32).maps["height"]
     assert np.abs(with_cage - front).max() < 1e-6
 
@@ -90,8 +92,9 @@ def test_bake_supersampling_averages_inside_the_texel(flat_low, field_high, fiel
 
 def test_bake_low_onto_itself_gives_flat_tangent_normals(spot):
     with pytest.warns(BakeWarning, match="outside the \\[0, 1\\] UV square"):
-        result = bake(spot, spot, settings=BakeSettings(maps=("normal", "height"), size=128, front="0.3%",
-                                                         rear="0.3%", padding=2))
+        result = bake(
+            spot, spot, settings=BakeSettings(maps=("normal", "height"), size=128, front="0.3%", rear="0.3%", padding=2)
+        )
     covered = result.uv_coverage > 0
     assert covered.mean() > 0.45
     flat = np.abs(result.maps["normal"] - [0.5, 0.5, 1.0]).max(-1)
@@ -106,18 +109,20 @@ def test_bake_round_trip_displaced_height(spot):
 
     size, scale = 512, 0.02
     with pytest.warns(BakeWarning):
-        pos = bake(spot, spot, settings=BakeSettings(maps=("position",), size=size, front="0.2%", rear="0.2%",
-                                                     padding=8)).maps["position"]
+        pos = bake(
+            spot, spot, settings=BakeSettings(maps=("position",), size=size, front="0.2%", rear="0.2%", padding=8)
+        ).maps["position"]
     # a height defined on the surface (seam-consistent), written through spot's own UV layout
     p = pos.astype(np.float64)
-    h = 0.5 + 0.5 * np.sin(2 * np.pi * p[..., 0] / 0.8 + 0.3) * np.cos(2 * np.pi * p[..., 1] / 0.9) \
-        * np.cos(2 * np.pi * p[..., 2] / 1.1 + 1.0)
+    h = 0.5 + 0.5 * np.sin(2 * np.pi * p[..., 0] / 0.8 + 0.3) * np.cos(2 * np.pi * p[..., 1] / 0.9) * np.cos(
+        2 * np.pi * p[..., 2] / 1.1 + 1.0
+    )
     texture = Texture(h[..., None].astype(np.float32))
-    high = displace(spot, height=texture,
-                    settings=DisplaceSettings(scale=scale, midlevel=0.5, scheme="midpoint", level=3)).mesh
+    high = displace(
+        spot, height=texture, settings=DisplaceSettings(scale=scale, midlevel=0.5, scheme="midpoint", level=3)
+    ).mesh
     with pytest.warns(BakeWarning):
-        result = bake(high, spot, settings=BakeSettings(maps=("height",), size=256, front=0.015, rear=0.015,
-                                                        padding=0))
+        result = bake(high, spot, settings=BakeSettings(maps=("height",), size=256, front=0.015, rear=0.015, padding=0))
     covered = result.uv_coverage > 0
     expected = scale * (sample(texture, texel_centers(256, 256))[..., 0] - 0.5)
     amplitude = scale * 0.5
@@ -133,10 +138,15 @@ def test_bake_ao_open_plane_is_unoccluded(flat_low):
 
 def test_bake_ao_inside_a_box_is_occluded(flat_low):
     lid = flat_low.replace(vertices=flat_low.vertices * [3, 3, 1] + [-1, -1, 0.02], faces=flat_low.faces[:, ::-1])
-    both = Mesh(np.concatenate([flat_low.vertices, lid.vertices]),
-                np.concatenate([flat_low.faces, lid.faces + flat_low.n_vertices]))
-    result = bake(both, flat_low, settings=BakeSettings(maps=("ao",), size=16, ao_rays=16, front=0.005,
-                                                        rear=0.005, ao_distance=1.0))
+    both = Mesh(
+        np.concatenate([flat_low.vertices, lid.vertices]),
+        np.concatenate([flat_low.faces, lid.faces + flat_low.n_vertices]),
+    )
+    result = bake(
+        both,
+        flat_low,
+        settings=BakeSettings(maps=("ao",), size=16, ao_rays=16, front=0.005, rear=0.005, ao_distance=1.0),
+    )
     assert result.maps["ao"].max() < 0.2
 
 
@@ -158,19 +168,20 @@ def test_bake_curvature_matches_height_field(flat_low, field_high, field):
 
 def test_bake_miss_mark_leaves_texels_uncovered(flat_low, field_high):
     half = Mesh(field_high.vertices, field_high.faces[: len(field_high.faces) // 2 + 200])
-    result = bake(half, flat_low, settings=BakeSettings(maps=("height",), size=32, front=0.05, rear=0.05,
-                                                        miss="mark", padding=0))
+    result = bake(
+        half, flat_low, settings=BakeSettings(maps=("height",), size=32, front=0.05, rear=0.05, miss="mark", padding=0)
+    )
     assert 0.3 < result.stats["miss_rate"] < 0.5
     assert np.isclose(1 - result.coverage.mean(), result.stats["miss_rate"])
-    closest = bake(half, flat_low, settings=BakeSettings(maps=("height",), size=32, front=0.05, rear=0.05,
-                                                         padding=0))
+    closest = bake(half, flat_low, settings=BakeSettings(maps=("height",), size=32, front=0.05, rear=0.05, padding=0))
     assert np.array_equal(closest.coverage, result.coverage)
 
 
 def test_bake_padding_fills_around_islands(spot):
     with pytest.warns(BakeWarning):
-        result = bake(spot, spot, settings=BakeSettings(maps=("height", "normal"), size=64, padding=3,
-                                                        normal_space="object"))
+        result = bake(
+            spot, spot, settings=BakeSettings(maps=("height", "normal"), size=64, padding=3, normal_space="object")
+        )
     from scipy.ndimage import distance_transform_edt
 
     covered = result.uv_coverage > 0
@@ -196,8 +207,18 @@ def test_bake_rejects_cage_with_other_topology(spot, flat_low):
         bake(spot, spot, cage=flat_low, settings=BakeSettings(size=16))
 
 
-@pytest.mark.parametrize("options", [{"size": 0}, {"size": 100000}, {"samples": 0}, {"maps": ("shiny",)},
-                                     {"normal_space": "world"}, {"y": "up"}, {"padding": -1}])
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"size": 0},
+        {"size": 100000},
+        {"samples": 0},
+        {"maps": ("shiny",)},
+        {"normal_space": "world"},
+        {"y": "up"},
+        {"padding": -1},
+    ],
+)
 def test_bake_settings_reject_absurd_values(options):
     with pytest.raises(InputError):
         BakeSettings(**options)
@@ -225,8 +246,10 @@ def test_bake_settings_default_size_is_the_cli_default():
     assert options["front"].default is None and f"default: {BakeSettings().for_cage(False).front}" in front_help
 
 
-@pytest.mark.parametrize("options", [{"size": 64.5}, {"size": (64, 64.5)}, {"size": "64.5"}, {"samples": 2.5},
-                                     {"padding": 1.5}, {"size": True}])
+@pytest.mark.parametrize(
+    "options",
+    [{"size": 64.5}, {"size": (64, 64.5)}, {"size": "64.5"}, {"samples": 2.5}, {"padding": 1.5}, {"size": True}],
+)
 def test_bake_settings_refuse_non_integer_counts(options):
     # 64.5 was silently truncated to 64
     name = next(iter(options))
@@ -254,8 +277,9 @@ def test_bake_self_first_hit_warns_of_rays_starting_inside_high(spot):
     messages = [str(w.message) for w in record]
     spikes = int((np.abs(first.maps["height"]) > 0.5 * first.stats["front"]).sum())
     assert spikes == first.stats["early_hit_texels"] == 5
-    assert any(m.startswith("5 texels' first hit lies at the very start") and "--hit nearest" in m
-               for m in messages), messages
+    assert any(m.startswith("5 texels' first hit lies at the very start") and "--hit nearest" in m for m in messages), (
+        messages
+    )
     with pytest.warns(BakeWarning, match="outside the") as record:
         nearest = bake(spot, spot, settings=BakeSettings(maps=("height",), size=256, padding=0, hit="nearest"))
     assert not any("first hit" in str(w.message) for w in record)
@@ -272,9 +296,12 @@ def test_bake_settings_round_trip_dict():
 
 def test_bake_warns_on_overlapping_uvs(flat_low, field_high):
     uv = flat_low.uvs * 0.5 + 0.25
-    doubled = flat_low.replace(uvs=np.concatenate([uv, uv]),
-                               uv_faces=np.where(np.arange(flat_low.n_faces)[:, None] % 2 == 0, flat_low.uv_faces,
-                                                 flat_low.uv_faces + len(uv)))
+    doubled = flat_low.replace(
+        uvs=np.concatenate([uv, uv]),
+        uv_faces=np.where(
+            np.arange(flat_low.n_faces)[:, None] % 2 == 0, flat_low.uv_faces, flat_low.uv_faces + len(uv)
+        ),
+    )
     shifted = doubled.replace(uvs=np.concatenate([uv, uv + [0.1, 0.0]]))
     with pytest.warns(BakeWarning, match=r"overlap on \d+ texels \(\d+\.\d+% of the UV square\)"):
         bake(field_high, shifted, settings=BakeSettings(maps=("height",), size=32, front=0.05, rear=0.05))

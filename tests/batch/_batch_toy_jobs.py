@@ -58,8 +58,16 @@ def _row_lines(text: str, rows: range) -> list[str]:
     return [f"{r}: {text} {r * r}\n" for r in rows]
 
 
-def toy_rows_files(src: str | os.PathLike, outdir: str | os.PathLike, *, size: int = 12, sleep: float = 0.0,
-                   block: str | None = None, crash_once: str | None = None, progress=None) -> dict:
+def toy_rows_files(
+    src: str | os.PathLike,
+    outdir: str | os.PathLike,
+    *,
+    size: int = 12,
+    sleep: float = 0.0,
+    block: str | None = None,
+    crash_once: str | None = None,
+    progress=None,
+) -> dict:
     """The untiled toy: ``outdir/rows.txt``, one line per row of a ``size``-row map of ``src``'s text."""
     text = Path(src).read_text().strip()
     out = Path(outdir) / "rows.txt"
@@ -75,8 +83,16 @@ def toy_tile_rows(size: int, n_tiles: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
-def toy_tile_files(src: str | os.PathLike, tile_path: str | os.PathLike, *, rows: tuple[int, int], size: int = 12,
-                   sleep: float = 0.0, block: str | None = None, crash_once: str | None = None) -> dict:
+def toy_tile_files(
+    src: str | os.PathLike,
+    tile_path: str | os.PathLike,
+    *,
+    rows: tuple[int, int],
+    size: int = 12,
+    sleep: float = 0.0,
+    block: str | None = None,
+    crash_once: str | None = None,
+) -> dict:
     """Rows ``[r0, r1)`` of the toy map into ``tile_path`` (.npz, atomic).
 
     ``block`` names a file: while it exists, the tile holding row 0 fails with

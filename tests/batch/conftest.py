@@ -74,21 +74,52 @@ def cluster(tmp_path_factory):
     # the test modules by name
     here = str(Path(__file__).parent)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [here, os.environ.get("PYTHONPATH")]))}
-    procs = [subprocess.Popen(
-        [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
-         "--scheduler-file", str(sched_file), *common],
-        stdout=subprocess.DEVNULL, stderr=logs[0], env=env,
-    )]
+    procs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "distributed.cli.dask_scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                "0",
+                "--scheduler-file",
+                str(sched_file),
+                *common,
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=logs[0],
+            env=env,
+        )
+    ]
     try:
         deadline = time.monotonic() + 30
         while not sched_file.exists() and time.monotonic() < deadline:
             time.sleep(0.1)
         for i in range(2):
-            procs.append(subprocess.Popen(
-                [sys.executable, "-m", "distributed.cli.dask_worker", "--scheduler-file", str(sched_file),
-                 "--nthreads", "1", "--no-nanny", "--name", f"w{i}", "--host", "127.0.0.1", *common],
-                stdout=subprocess.DEVNULL, stderr=logs[1 + i], env=env,
-            ))
+            procs.append(
+                subprocess.Popen(
+                    [
+                        sys.executable,
+                        "-m",
+                        "distributed.cli.dask_worker",
+                        "--scheduler-file",
+                        str(sched_file),
+                        "--nthreads",
+                        "1",
+                        "--no-nanny",
+                        "--name",
+                        f"w{i}",
+                        "--host",
+                        "127.0.0.1",
+                        *common,
+                    ],
+                    stdout=subprocess.DEVNULL,
+                    stderr=logs[1 + i],
+                    env=env,
+                )
+            )
         address = json.loads(sched_file.read_text())["address"]
         client = distributed.Client(address, timeout="30s", set_as_default=False)
         client.wait_for_workers(2, timeout=60)

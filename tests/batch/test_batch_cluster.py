@@ -15,7 +15,11 @@ import os
 from pathlib import Path
 
 import pytest
-from _batch_outputs import kill_busy_worker_during, normalised_bytes, temporaries  # tests/batch is on sys.path (conftest.py)
+from _batch_outputs import (
+    kill_busy_worker_during,
+    normalised_bytes,
+    temporaries,
+)  # tests/batch is on sys.path (conftest.py)
 
 from reliefkit.batch import load_jobfile, run_batch
 
@@ -35,10 +39,18 @@ def real_jobfile(real_assets, tmp_path_factory) -> Path:
     highs = folder / "highs"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # bunny is not watertight; irrelevant here
-        displace_files(real_assets["spot"], highs / "spot.obj", height=real_assets["brick"],
-                       settings=DisplaceSettings(scale=0.02, level=1))
-        displace_files(real_assets["bunny"], highs / "bunny10k_textured.obj", height=real_assets["grass"],
-                       settings=DisplaceSettings(scale=0.002, level=1))
+        displace_files(
+            real_assets["spot"],
+            highs / "spot.obj",
+            height=real_assets["brick"],
+            settings=DisplaceSettings(scale=0.02, level=1),
+        )
+        displace_files(
+            real_assets["bunny"],
+            highs / "bunny10k_textured.obj",
+            height=real_assets["grass"],
+            settings=DisplaceSettings(scale=0.002, level=1),
+        )
     path = folder / "jobs.toml"
     path.write_text(f"""
 [defaults]
@@ -51,15 +63,15 @@ maps = ["normal", "height", "bump"]
 [[jobs]]
 type = "displace"
 name = "displace-spot"
-low = "{real_assets['spot']}"
-height = "{real_assets['brick']}"
+low = "{real_assets["spot"]}"
+height = "{real_assets["brick"]}"
 scale = 0.02
 
 [[jobs]]
 type = "displace"
 name = "displace-bunny"
-low = "{real_assets['bunny']}"
-height = "{real_assets['gravel']}"
+low = "{real_assets["bunny"]}"
+height = "{real_assets["gravel"]}"
 scale = 0.002
 
 [[jobs]]
@@ -143,7 +155,9 @@ def test_run_batch_dask_worker_killed_mid_job_loses_nothing(local_result, real_j
     plan_local, _ = local_result
     address, client, _ = cluster
     plan = load_jobfile(real_jobfile, output=tmp_path / "out-kill")
-    batch, killed_pid, lost_keys = kill_busy_worker_during(client, lambda: run_batch(plan, scheduler=address), busy=bool)
+    batch, killed_pid, lost_keys = kill_busy_worker_during(
+        client, lambda: run_batch(plan, scheduler=address), busy=bool
+    )
     assert lost_keys, "no worker was running a job: nothing was killed mid-job"
     assert [r.status for r in batch.results] == ["done"] * 4, [r.error for r in batch.results]
     lost = [r for r in batch.results if any(k.startswith(f"relief-{r.name}-") for k in lost_keys)]

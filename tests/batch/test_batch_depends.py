@@ -55,13 +55,17 @@ def test_plan_jobs_input_written_by_another_job_makes_it_wait(tmp_path, toy_type
     assert plan.waves() == [["first"], ["second"], ["third"]]
     assert plan.to_dict()["jobs"][0]["after"] == ["second"]
     # with the output folder elsewhere (relief batch -o), "{output}/..." still names first's output
-    moved = load_jobs(tmp_path, CHAIN.format(first="").replace('src = "out/', 'src = "{output}/'), output=tmp_path / "moved")
+    moved = load_jobs(
+        tmp_path, CHAIN.format(first="").replace('src = "out/', 'src = "{output}/'), output=tmp_path / "moved"
+    )
     assert {j.name: j.after for j in moved.jobs} == {j.name: j.after for j in plan.jobs}
     assert {j.name: j.inputs["src"] for j in moved.jobs}["second"] == str(tmp_path / "moved" / "first" / "out.txt")
 
 
 def test_plan_jobs_input_inside_an_output_folder_and_after_key(tmp_path, toy_type, toy_rows_type, toy_assets):
-    plan = load_jobs(tmp_path, """
+    plan = load_jobs(
+        tmp_path,
+        """
 output = "out"
 [[jobs]]
 type = "toy-rows"
@@ -76,7 +80,8 @@ type = "toy"
 name = "late-{stem}"
 src = "assets/c.txt"
 after = ["rows-a", "read", "rows-{stem}"]
-""")
+""",
+    )
     after = {j.name: j.after for j in plan.jobs}
     assert after["read"] == ("rows-b",)  # a file inside rows-b's outdir
     assert after["late-c"] == ("rows-a", "rows-c", "read")  # plan order, the template filled
@@ -87,25 +92,36 @@ after = ["rows-a", "read", "rows-{stem}"]
     ("body", "expected"),
     [
         # a <-> b, and c waiting on that cycle: one problem, naming the cycle's jobs in order
-        ('[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "out/b/out.txt"\n'
-         '[[jobs]]\ntype = "toy"\nname = "b"\nsrc = "out/a/out.txt"\n'
-         '[[jobs]]\ntype = "toy"\nname = "c"\nsrc = "out/b/out.txt"\n',
-         ["jobs 'a' -> 'b' -> 'a' form a cycle"]),
-        ('[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "assets/a.txt"\nafter = ["c"]\n'
-         '[[jobs]]\ntype = "toy"\nname = "b"\nsrc = "out/a/out.txt"\n'
-         '[[jobs]]\ntype = "toy"\nname = "c"\nsrc = "out/b/out.txt"\n',
-         ["jobs 'a' -> 'c' -> 'b' -> 'a' form a cycle"]),
-        ('[[jobs]]\ntype = "toy-rows"\nname = "r"\nsrc = "out/r/rows.txt"\n',
-         ["job 'r': key 'src': the input", "is inside its own output folder"]),
-        ('[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "assets/a.txt"\nafter = ["nobody"]\n',
-         ["job 'a': key 'after': no job is named 'nobody'"]),
-        ('[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "assets/a.txt"\nafter = ["a"]\n',
-         ["job 'a': key 'after': a job cannot wait for itself"]),
-        ('[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "assets/a.txt"\nafter = "b"\n',
-         ["job 1 ('a'): key 'after': expected a list of job names"]),
+        (
+            '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "out/b/out.txt"\n'
+            '[[jobs]]\ntype = "toy"\nname = "b"\nsrc = "out/a/out.txt"\n'
+            '[[jobs]]\ntype = "toy"\nname = "c"\nsrc = "out/b/out.txt"\n',
+            ["jobs 'a' -> 'b' -> 'a' form a cycle"],
+        ),
+        (
+            '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "assets/a.txt"\nafter = ["c"]\n'
+            '[[jobs]]\ntype = "toy"\nname = "b"\nsrc = "out/a/out.txt"\n'
+            '[[jobs]]\ntype = "toy"\nname = "c"\nsrc = "out/b/out.txt"\n',
+            ["jobs 'a' -> 'c' -> 'b' -> 'a' form a cycle"],
+        ),
+        (
+            '[[jobs]]\ntype = "toy-rows"\nname = "r"\nsrc = "out/r/rows.txt"\n',
+            ["job 'r': key 'src': the input", "is inside its own output folder"],
+        ),
+        (
+            '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "assets/a.txt"\nafter = ["nobody"]\n',
+            ["job 'a': key 'after': no job is named 'nobody'"],
+        ),
+        (
+            '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "assets/a.txt"\nafter = ["a"]\n',
+            ["job 'a': key 'after': a job cannot wait for itself"],
+        ),
+        (
+            '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "assets/a.txt"\nafter = "b"\n',
+            ["job 1 ('a'): key 'after': expected a list of job names"],
+        ),
         # a missing file that no job writes is still a problem (out/b is nobody's output)
-        ('[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "out/b/out.txt"\n',
-         ["job 1 ('a'): key 'src': file not found"]),
+        ('[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "out/b/out.txt"\n', ["job 1 ('a'): key 'src': file not found"]),
     ],
 )
 def test_plan_jobs_dependency_problems_before_running(tmp_path, toy_type, toy_rows_type, toy_assets, body, expected):
@@ -139,7 +155,9 @@ def test_run_batch_runs_prerequisites_first_and_skips_all_on_rerun(tmp_path, toy
         ('tags = ["v2"]', {"first", "second", "third"}),  # new bytes rerun everything downstream
     ],
 )
-def test_run_batch_upstream_change_reruns_downstream_only_if_its_bytes_changed(tmp_path, toy_type, toy_assets, first, reran):
+def test_run_batch_upstream_change_reruns_downstream_only_if_its_bytes_changed(
+    tmp_path, toy_type, toy_assets, first, reran
+):
     run_batch(_chain(tmp_path), processes=2)
     plan = _chain(tmp_path, first)
     batch = run_batch(plan, processes=2)
@@ -173,7 +191,11 @@ def test_run_batch_interrupt_in_a_wave_leaves_later_waves_not_run(tmp_path, toy_
         run_batch(plan, processes=1, on_result=stop)
     report = json.loads((plan.output / "batch.json").read_text())
     # never started: "not run", not "failed" or "interrupted"
-    assert {j["name"]: j["status"] for j in report["jobs"]} == {"third": "not run", "second": "not run", "first": "done"}
+    assert {j["name"]: j["status"] for j in report["jobs"]} == {
+        "third": "not run",
+        "second": "not run",
+        "first": "done",
+    }
     assert sorted(Manifest(plan.output).entries) == ["first"]
     assert _statuses(run_batch(plan, processes=2)) == {"third": "done", "second": "done", "first": "skipped"}
 
@@ -190,13 +212,20 @@ def test_run_batch_tiled_job_between_two_dependent_jobs(tmp_path, toy_type, toy_
     rows = (plan.output / "rows" / "rows.txt").read_text()
     assert rows == tiled_chain_rows(6)  # the stitched tiles of first's text
     assert _text(plan, "last") == rows + "scale=1.0 tags=\n"
-    assert _statuses(run_batch(plan, processes=2)) == {"last": "skipped", "rows": "skipped", "first": "skipped", "stray": "failed"}
+    assert _statuses(run_batch(plan, processes=2)) == {
+        "last": "skipped",
+        "rows": "skipped",
+        "first": "skipped",
+        "stray": "failed",
+    }
 
 
 def test_run_batch_hand_made_cycle_is_refused_before_running(tmp_path, toy_type, toy_assets):
     plan = _chain(tmp_path)
     first = next(j for j in plan.jobs if j.name == "first")
-    cyclic = dataclasses.replace(plan, jobs=tuple(dataclasses.replace(j, after=("third",)) if j is first else j for j in plan.jobs))
+    cyclic = dataclasses.replace(
+        plan, jobs=tuple(dataclasses.replace(j, after=("third",)) if j is first else j for j in plan.jobs)
+    )
     with pytest.raises(InputError, match="wait for each other in a cycle"):
         run_batch(cyclic, processes=1)
     assert not plan.output.exists()

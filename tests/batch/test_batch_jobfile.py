@@ -10,7 +10,9 @@ from reliefkit.errors import InputError
 
 
 def test_load_jobfile_defaults_overrides_and_globs(tmp_path, toy_type, toy_assets):
-    plan = load_jobs(tmp_path, """
+    plan = load_jobs(
+        tmp_path,
+        """
 output = "results"
 [defaults]
 repeat = 2
@@ -27,7 +29,8 @@ src = "assets/a.txt"
 repeat = 5
 mode = "copy"
 out = "single/a-copy.txt"
-""")
+""",
+    )
     assert plan.output == (tmp_path / "results").resolve()
     names = [j.name for j in plan.jobs]
     # sorted glob matches, then the explicit job with the default name "{type}-{stem}"
@@ -44,12 +47,16 @@ out = "single/a-copy.txt"
 
 def test_load_jobfile_glob_fields_name_other_inputs(tmp_path, toy_type, toy_assets):
     (toy_assets / "a.txt").rename(toy_assets / "a_high.txt")
-    plan = load_jobs(tmp_path, """
+    plan = load_jobs(
+        tmp_path,
+        """
 [[jobs]]
 type = "toy"
 src = "assets/*_high.txt"
 out = "{name}/{stem}.out.txt"
-""", output=tmp_path / "o")
+""",
+        output=tmp_path / "o",
+    )
     assert [j.name for j in plan.jobs] == ["toy-a_high"]
     assert plan.jobs[0].outputs["out"].endswith("toy-a_high/a_high.out.txt")
 
@@ -63,21 +70,44 @@ def test_load_jobfile_int_accepted_for_float(tmp_path, toy_type, toy_assets):
     ("body", "expected"),
     [
         ('[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\nrepaet = 2\n', ["job 1: unknown key 'repaet'"]),
-        ('[[jobs]]\ntype = "toy"\nname = "t"\nsrc = "assets/a.txt"\nrepeat = "two"\n',
-         ["job 1 ('t'): key 'repeat': expected an integer, got 'two' (str)"]),
-        ('[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\nrepeat = true\n', ["key 'repeat': expected an integer, got True (bool)"]),
-        ('[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\nmode = "lower"\n', ["key 'mode': expected one of 'copy', 'upper'"]),
+        (
+            '[[jobs]]\ntype = "toy"\nname = "t"\nsrc = "assets/a.txt"\nrepeat = "two"\n',
+            ["job 1 ('t'): key 'repeat': expected an integer, got 'two' (str)"],
+        ),
+        (
+            '[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\nrepeat = true\n',
+            ["key 'repeat': expected an integer, got True (bool)"],
+        ),
+        (
+            '[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\nmode = "lower"\n',
+            ["key 'mode': expected one of 'copy', 'upper'"],
+        ),
         ('[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\ntags = [1]\n', ["key 'tags': expected a list of strings"]),
-        ('[[jobs]]\ntype = "toy"\nsrc = "assets/*.png"\n', ["job 1: key 'src': the glob 'assets/*.png' matches no file"]),
+        (
+            '[[jobs]]\ntype = "toy"\nsrc = "assets/*.png"\n',
+            ["job 1: key 'src': the glob 'assets/*.png' matches no file"],
+        ),
         ('[[jobs]]\ntype = "toy"\nsrc = "assets/nope.txt"\n', ["job 1: key 'src': file not found"]),
         ('[[jobs]]\ntype = "toy"\n', ["job 1: missing key 'src'"]),
         ('[[jobs]]\ntype = "tyop"\nsrc = "assets/a.txt"\n', ["job 1: key 'type': unknown job type 'tyop'"]),
         ('[defaults]\nrepaet = 1\n[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\n', ["defaults: unknown key 'repaet'"]),
-        ('[defaults]\nrepeat = 1.5\n[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\n', ["defaults key 'repeat': expected an integer"]),
-        ('[defaults.toy]\nmood = "x"\n[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\n', ["defaults.toy: unknown key 'mood'"]),
-        ('[[jobs]]\ntype = "toy"\nname = "same"\nsrc = "assets/*.txt"\n', ["job 'same': key 'name': two jobs have this name"]),
+        (
+            '[defaults]\nrepeat = 1.5\n[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\n',
+            ["defaults key 'repeat': expected an integer"],
+        ),
+        (
+            '[defaults.toy]\nmood = "x"\n[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\n',
+            ["defaults.toy: unknown key 'mood'"],
+        ),
+        (
+            '[[jobs]]\ntype = "toy"\nname = "same"\nsrc = "assets/*.txt"\n',
+            ["job 'same': key 'name': two jobs have this name"],
+        ),
         ('jobz = []\n[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\n', ["top level: unknown key 'jobz'"]),
-        ('[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\nout = "{nmae}.txt"\n', ["job 1: key 'out': bad template '{nmae}.txt'"]),
+        (
+            '[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\nout = "{nmae}.txt"\n',
+            ["job 1: key 'out': bad template '{nmae}.txt'"],
+        ),
         ("[[jobs]\n", ["not valid TOML"]),
     ],
 )
@@ -93,7 +123,9 @@ def test_load_jobfile_bad_file_names_job_and_key(tmp_path, toy_type, toy_assets,
 
 def test_load_jobfile_collects_every_problem(tmp_path, toy_type, toy_assets):
     with pytest.raises(JobFileError) as info:
-        load_jobs(tmp_path, """
+        load_jobs(
+            tmp_path,
+            """
 [[jobs]]
 type = "toy"
 name = "one"
@@ -108,7 +140,8 @@ type = "toy"
 name = "three"
 src = "assets/b.txt"
 colour = "red"
-""")
+""",
+        )
     problems = info.value.problems
     assert len(problems) == 3
     assert "('one'): key 'repeat'" in problems[0]
@@ -119,7 +152,9 @@ colour = "red"
 
 def test_load_jobfile_same_output_twice(tmp_path, toy_type, toy_assets):
     with pytest.raises(JobFileError, match="also job 'x''s"):
-        load_jobs(tmp_path, """
+        load_jobs(
+            tmp_path,
+            """
 [[jobs]]
 type = "toy"
 name = "x"
@@ -130,12 +165,15 @@ type = "toy"
 name = "y"
 src = "assets/b.txt"
 out = "o.txt"
-""")
+""",
+        )
 
 
 def test_load_jobfile_output_over_an_input_is_a_problem_before_running(tmp_path, toy_type, toy_assets):
     with pytest.raises(JobFileError) as info:
-        load_jobs(tmp_path, """
+        load_jobs(
+            tmp_path,
+            """
 [[jobs]]
 type = "toy"
 name = "x"
@@ -151,7 +189,9 @@ type = "toy"
 name = "z"
 src = "assets/b.txt"
 out = "z.txt"
-""", output=tmp_path)
+""",
+            output=tmp_path,
+        )
     # y writing z's input is a dependency now (tests/batch/test_batch_depends.py), not a problem
     (problem,) = info.value.problems
     assert "job 'x': key 'out'" in problem and "is its own input" in problem
@@ -161,7 +201,14 @@ out = "z.txt"
 def test_plan_jobs_displace_options_from_its_signature(tmp_path, real_assets):
     spec = {
         "defaults": {"scale": 0.02, "level": 1},
-        "jobs": [{"type": "displace", "low": str(real_assets["spot"]), "height": str(real_assets["brick"]), "scheme": "midpoint"}],
+        "jobs": [
+            {
+                "type": "displace",
+                "low": str(real_assets["spot"]),
+                "height": str(real_assets["brick"]),
+                "scheme": "midpoint",
+            }
+        ],
     }
     plan = plan_jobs(spec, base=tmp_path, output=tmp_path / "out")
     (job,) = plan.jobs
@@ -194,8 +241,9 @@ def test_plan_jobs_stage_settings_checked_before_running(tmp_path, real_assets, 
 
 def test_typed_defaults_are_checked_without_a_job_of_that_type(tmp_path, toy_type, toy_rows_type, toy_assets):
     with pytest.raises(JobFileError) as info:
-        load_jobs(tmp_path, '[defaults.toy]\nmood = "x"\nrepeat = "two"\n'
-                            '[[jobs]]\ntype = "toy-rows"\nsrc = "assets/a.txt"\n')
+        load_jobs(
+            tmp_path, '[defaults.toy]\nmood = "x"\nrepeat = "two"\n[[jobs]]\ntype = "toy-rows"\nsrc = "assets/a.txt"\n'
+        )
     assert len(info.value.problems) == 2, info.value.problems
     assert "defaults.toy: unknown key 'mood' (toy takes" in info.value.problems[0]
     assert "defaults.toy key 'repeat': expected an integer, got 'two' (str)" in info.value.problems[1]
@@ -218,12 +266,16 @@ def test_list_types_are_named_in_the_plural():
         ("a/out.txt/inner", "overlaps job 'a''s output"),
     ],
 )
-def test_folder_output_overlapping_the_batch_or_another_job_is_a_problem(tmp_path, toy_type, toy_rows_type,
-                                                                          toy_assets, outdir, fragment):
+def test_folder_output_overlapping_the_batch_or_another_job_is_a_problem(
+    tmp_path, toy_type, toy_rows_type, toy_assets, outdir, fragment
+):
     with pytest.raises(JobFileError) as info:
-        load_jobs(tmp_path, 'output = "out"\n'
-                            '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "assets/a.txt"\n'
-                            f'[[jobs]]\ntype = "toy-rows"\nname = "r"\nsrc = "assets/b.txt"\noutdir = "{outdir}"\n')
+        load_jobs(
+            tmp_path,
+            'output = "out"\n'
+            '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "assets/a.txt"\n'
+            f'[[jobs]]\ntype = "toy-rows"\nname = "r"\nsrc = "assets/b.txt"\noutdir = "{outdir}"\n',
+        )
     # ('..' also holds job r's own input, a problem of its own)
     named = [p for p in info.value.problems if "'r'" in p.split(":")[0] and "key 'outdir'" in p]
     assert len(named) == 1 and fragment in named[0], info.value.problems
@@ -231,8 +283,11 @@ def test_folder_output_overlapping_the_batch_or_another_job_is_a_problem(tmp_pat
 
 def test_nested_folder_outputs_of_two_jobs_are_named_once(tmp_path, toy_rows_type, toy_assets):
     with pytest.raises(JobFileError) as info:
-        load_jobs(tmp_path, '[[jobs]]\ntype = "toy-rows"\nname = "r"\nsrc = "assets/a.txt"\n'
-                            '[[jobs]]\ntype = "toy-rows"\nname = "s"\nsrc = "assets/b.txt"\noutdir = "r/s"\n')
+        load_jobs(
+            tmp_path,
+            '[[jobs]]\ntype = "toy-rows"\nname = "r"\nsrc = "assets/a.txt"\n'
+            '[[jobs]]\ntype = "toy-rows"\nname = "s"\nsrc = "assets/b.txt"\noutdir = "r/s"\n',
+        )
     assert len(info.value.problems) == 1, info.value.problems
     assert "overlaps job 's''s output" in info.value.problems[0]
 
@@ -249,6 +304,8 @@ def test_output_folder_that_is_an_existing_file_is_a_problem(tmp_path, toy_type,
 
 def test_load_jobfile_amplitudes_as_a_share_of_the_diagonal(tmp_path, spot_path):
     # lengths and amplitudes take N% everywhere: a displace scale and a compare amplitude in a job file
-    plan = load_jobs(tmp_path, f'[[jobs]]\ntype = "displace"\nname = "d"\nlow = "{spot_path}"\nsolid = "marble"\n'
-                               'scale = "0.5%"\nlevel = 1\n')
+    plan = load_jobs(
+        tmp_path,
+        f'[[jobs]]\ntype = "displace"\nname = "d"\nlow = "{spot_path}"\nsolid = "marble"\nscale = "0.5%"\nlevel = 1\n',
+    )
     assert plan.jobs[0].args["scale"] == "0.5%"

@@ -51,7 +51,8 @@ def test_get_job_type_displace_from_its_signature():
     assert job_type.required == {"low"}
     assert "progress" not in job_type.options
     assert {"low", "height"} <= set(job_type.inputs) and "out" not in job_type.inputs
-    assert job_type.options["scale"] == float | None  # not given: per displacement source (displace_files)
+    # not given: per displacement source; a number of mesh units or a share of the diagonal ("0.5%")
+    assert job_type.options["scale"] == float | str | None
 
 
 def test_get_job_type_bake_takes_bake_settings_fields():
@@ -83,14 +84,16 @@ def test_register_job_rejects_unknown_output_parameter():
         ('height = "{brick}"\nsweep = ["amplitude=0:1"]\n', "sweep"),
         ('height = "{brick}"\nmetrics = ["imagee"]\n', "unknown metric 'imagee'"),
         ('height = "{brick}"\nenvelope_metric = "image.nope"\n', "unknown metric key 'image.nope'"),
-        ('scale = 0.01\n', "the bump path needs a height map (height = MAP) or a normal map"),
+        ("scale = 0.01\n", "the bump path needs a height map (height = MAP) or a normal map"),
         ('normal_map = "{brick}"\n', "the displacement path needs a height map (height = MAP) or a displaced mesh"),
     ],
 )
 def test_compare_jobs_are_checked_by_compares_own_checks_at_plan_time(tmp_path, spot_path, real_assets, keys, fragment):
     from reliefkit.batch import JobFileError, plan_jobs
 
-    text = f'[[jobs]]\ntype = "compare"\nname = "c"\nlow = "{spot_path}"\n' + keys.replace("{brick}", str(real_assets["brick"]))
+    text = f'[[jobs]]\ntype = "compare"\nname = "c"\nlow = "{spot_path}"\n' + keys.replace(
+        "{brick}", str(real_assets["brick"])
+    )
     with pytest.raises(JobFileError) as info:
         plan_jobs(tomllib.loads(text), base=tmp_path, output=tmp_path / "out")
     assert len(info.value.problems) == 1 and fragment in info.value.problems[0], info.value.problems
@@ -100,7 +103,9 @@ def test_compare_jobs_are_checked_by_compares_own_checks_at_plan_time(tmp_path, 
 def test_a_good_compare_job_passes_the_plan_time_checks(tmp_path, spot_path, real_assets):
     from reliefkit.batch import plan_jobs
 
-    text = (f'[[jobs]]\ntype = "compare"\nname = "c"\nlow = "{spot_path}"\nheight = "{real_assets["brick"]}"\n'
-            'sweep = ["amplitude=0:0.02:3"]\nmetrics = ["image"]\nenvelope_metric = "image.flip_mean"\n')
+    text = (
+        f'[[jobs]]\ntype = "compare"\nname = "c"\nlow = "{spot_path}"\nheight = "{real_assets["brick"]}"\n'
+        'sweep = ["amplitude=0:0.02:3"]\nmetrics = ["image"]\nenvelope_metric = "image.flip_mean"\n'
+    )
     (job,) = plan_jobs(tomllib.loads(text), base=tmp_path, output=tmp_path / "out").jobs
     assert job.args["sweep"] == ("amplitude=0:0.02:3",)

@@ -102,7 +102,9 @@ def test_run_batch_failure_does_not_stop_the_others(tmp_path, toy_type, toy_asse
 
 def test_run_batch_dead_worker_process_is_retried(tmp_path, toy_type, toy_assets):
     marker = tmp_path / "crashed.marker"
-    plan = load_jobs(tmp_path, JOBS + f'[[jobs]]\ntype = "toy"\nname = "crashy"\nsrc = "assets/a.txt"\ncrash_once = "{marker}"\n')
+    plan = load_jobs(
+        tmp_path, JOBS + f'[[jobs]]\ntype = "toy"\nname = "crashy"\nsrc = "assets/a.txt"\ncrash_once = "{marker}"\n'
+    )
     batch = run_batch(plan, processes=2, retries=2)
     assert marker.exists()  # its worker process really died once
     assert _statuses(batch) == {"a": "done", "b": "done", "c": "done", "crashy": "done"}
@@ -112,7 +114,9 @@ def test_run_batch_dead_worker_process_is_retried(tmp_path, toy_type, toy_assets
 
 def test_run_batch_retries_are_bounded(tmp_path, toy_type, toy_assets):
     marker = tmp_path / "crashed.marker"
-    plan = load_jobs(tmp_path, f'[[jobs]]\ntype = "toy"\nname = "crashy"\nsrc = "assets/a.txt"\ncrash_once = "{marker}"\n')
+    plan = load_jobs(
+        tmp_path, f'[[jobs]]\ntype = "toy"\nname = "crashy"\nsrc = "assets/a.txt"\ncrash_once = "{marker}"\n'
+    )
     batch = run_batch(plan, processes=1, retries=0)
     (failed,) = batch.failed
     assert failed.error == "its worker process died (killed, or out of memory) (1 attempts)"
@@ -179,16 +183,20 @@ def test_run_batch_stage_warnings_go_to_the_report(tmp_path, toy_type, toy_asset
 def test_run_batch_render_and_compare_jobs_plan_and_render_runs(tmp_path, real_assets):
     """The other two stages map onto job types as well; a small real render runs."""
     spot, brick = str(real_assets["spot"]), str(real_assets["brick"])
-    spec = {"jobs": [
-        {"type": "render", "mesh": spot, "height_map": brick, "width": 48, "height": 48},
-        {"type": "compare", "low": spot, "height": brick, "scale": 0.02, "width": 32, "height_px": 32},
-    ]}
+    spec = {
+        "jobs": [
+            {"type": "render", "mesh": spot, "height_map": brick, "width": 48, "height": 48},
+            {"type": "compare", "low": spot, "height": brick, "scale": 0.02, "width": 32, "height_px": 32},
+        ]
+    }
     plan = plan_jobs(spec, base=tmp_path, output=tmp_path / "out")
     render, compare = plan.jobs
     assert set(render.inputs) == {"scene_or_mesh", "height_map"}
     # the sidecar render_files writes beside the image is an output too
-    assert render.outputs == {"out": str(tmp_path / "out" / "render-spot" / "render.png"),
-                              "out.json": str(tmp_path / "out" / "render-spot" / "render.json")}
+    assert render.outputs == {
+        "out": str(tmp_path / "out" / "render-spot" / "render.png"),
+        "out.json": str(tmp_path / "out" / "render-spot" / "render.json"),
+    }
     assert set(compare.inputs) == {"low", "height"} and compare.args["height_px"] == 32
     batch = run_batch(dataclasses.replace(plan, jobs=(render,)), processes=1)
     (result,) = batch.results
@@ -212,12 +220,18 @@ def test_run_batch_refuses_to_overwrite_a_user_file_another_job_reads(tmp_path, 
     user = tmp_path / "out" / "user.txt"
     user.parent.mkdir()
     user.write_text("the user's own text\n")
-    plan = load_jobs(tmp_path, 'output = "out"\n'
-                     '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "{output}/user.txt"\n'
-                     '[[jobs]]\ntype = "toy"\nname = "b"\nsrc = "assets/b.txt"\nout = "user.txt"\n')
+    plan = load_jobs(
+        tmp_path,
+        'output = "out"\n'
+        '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "{output}/user.txt"\n'
+        '[[jobs]]\ntype = "toy"\nname = "b"\nsrc = "assets/b.txt"\nout = "user.txt"\n',
+    )
     assert plan.jobs[0].after == ("b",)
-    with pytest.raises(InputError, match=r"job 'b': key 'out': .*user\.txt exists and this batch did not write it, "
-                                         r"and job 'a' reads it"):
+    with pytest.raises(
+        InputError,
+        match=r"job 'b': key 'out': .*user\.txt exists and this batch did not write it, "
+        r"and job 'a' reads it",
+    ):
         run_batch(plan, processes=1)
     assert user.read_text() == "the user's own text\n"
     assert sorted(os.listdir(plan.output)) == ["user.txt"]  # not even a lock or manifest was written
@@ -225,23 +239,32 @@ def test_run_batch_refuses_to_overwrite_a_user_file_another_job_reads(tmp_path, 
 
 def test_run_batch_reads_a_file_it_wrote_itself_on_rerun(tmp_path, toy_type, toy_assets):
     # the same chain where the batch wrote the file (it is in the manifest as b's): no refusal
-    plan = load_jobs(tmp_path, 'output = "out"\n'
-                     '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "{output}/b/out.txt"\n'
-                     '[[jobs]]\ntype = "toy"\nname = "b"\nsrc = "assets/b.txt"\n')
+    plan = load_jobs(
+        tmp_path,
+        'output = "out"\n'
+        '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "{output}/b/out.txt"\n'
+        '[[jobs]]\ntype = "toy"\nname = "b"\nsrc = "assets/b.txt"\n',
+    )
     assert _statuses(run_batch(plan, processes=1)) == {"a": "done", "b": "done"}
     assert _statuses(run_batch(plan, processes=1)) == {"a": "skipped", "b": "skipped"}
 
 
-def test_collect_outputs_never_claims_the_batch_files_or_other_jobs_outputs(tmp_path, toy_type, toy_rows_type, toy_assets):
-    plan = load_jobs(tmp_path, 'output = "out"\n'
-                     '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "assets/a.txt"\n'
-                     '[[jobs]]\ntype = "toy-rows"\nname = "r"\nsrc = "assets/b.txt"\n')
+def test_collect_outputs_never_claims_the_batch_files_or_other_jobs_outputs(
+    tmp_path, toy_type, toy_rows_type, toy_assets
+):
+    plan = load_jobs(
+        tmp_path,
+        'output = "out"\n'
+        '[[jobs]]\ntype = "toy"\nname = "a"\nsrc = "assets/a.txt"\n'
+        '[[jobs]]\ntype = "toy-rows"\nname = "r"\nsrc = "assets/b.txt"\n',
+    )
     run_batch(plan, processes=1)
     manifest = Manifest(plan.output)
     # a folder output at the batch folder (which plan_jobs refuses) still must not claim what is there
     rows = dataclasses.replace(plan.jobs[1], outputs={"outdir": str(plan.output)})
-    files = collect_outputs(rows, {"outputs": [str(plan.output / "a" / "out.txt")]},
-                            exclude=manifest.not_outputs_of("r"))
+    files = collect_outputs(
+        rows, {"outputs": [str(plan.output / "a" / "out.txt")]}, exclude=manifest.not_outputs_of("r")
+    )
     assert files == [str(plan.output / "r" / "rows.txt")]
 
 

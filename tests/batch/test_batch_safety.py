@@ -25,8 +25,11 @@ TOY = '[[jobs]]\ntype = "toy"\nname = "{name}"\nsrc = "assets/{src}.txt"\n'
 
 def _tree(folder) -> dict[str, bytes]:
     """Every file under ``folder`` and its bytes (relative paths)."""
-    return {os.path.relpath(os.path.join(r, n), folder): Path(r, n).read_bytes()
-            for r, _, names in os.walk(folder) for n in names}
+    return {
+        os.path.relpath(os.path.join(r, n), folder): Path(r, n).read_bytes()
+        for r, _, names in os.walk(folder)
+        for n in names
+    }
 
 
 @pytest.mark.parametrize(
@@ -65,14 +68,26 @@ def test_an_output_through_a_link_leading_outside_is_refused(tmp_path, toy_type,
 
 
 def test_inputs_may_live_anywhere(tmp_path, toy_type, toy_assets):
-    plan = load_jobs(tmp_path / "assets", f'[[jobs]]\ntype = "toy"\nsrc = "{toy_assets / "a.txt"}"\n', output=tmp_path / "o")
+    plan = load_jobs(
+        tmp_path / "assets", f'[[jobs]]\ntype = "toy"\nsrc = "{toy_assets / "a.txt"}"\n', output=tmp_path / "o"
+    )
     assert run_batch(plan, processes=1).results[0].status == "done"
 
 
 @pytest.mark.parametrize(
     "template",
-    ["{stem.__class__.__mro__}", "{stem:>400000000}", "{stem:>5000}", "{stem!r}", "{stem[0]}", "{0}", "{}",
-     "{nosuch}", "x}", "{stem"],
+    [
+        "{stem.__class__.__mro__}",
+        "{stem:>400000000}",
+        "{stem:>5000}",
+        "{stem!r}",
+        "{stem[0]}",
+        "{0}",
+        "{}",
+        "{nosuch}",
+        "x}",
+        "{stem",
+    ],
 )
 def test_name_templates_allow_only_the_documented_fields(tmp_path, toy_type, toy_assets, template):
     with pytest.raises(JobFileError) as info:
@@ -84,8 +99,10 @@ def test_name_templates_allow_only_the_documented_fields(tmp_path, toy_type, toy
 def test_path_templates_allow_only_their_fields(tmp_path, toy_type, toy_assets):
     with pytest.raises(JobFileError, match=r"key 'out': bad template '\{name\.__len__\}/x.txt'"):
         load_jobs(tmp_path, '[[jobs]]\ntype = "toy"\nsrc = "assets/a.txt"\nout = "{name.__len__}/x.txt"\n')
-    plan = load_jobs(tmp_path, '[[jobs]]\ntype = "toy"\nname = "{stem}-{type}"\nsrc = "assets/*.txt"\n'
-                               'out = "{name}/{stem}{{1}}.txt"\n')
+    plan = load_jobs(
+        tmp_path,
+        '[[jobs]]\ntype = "toy"\nname = "{stem}-{type}"\nsrc = "assets/*.txt"\nout = "{name}/{stem}{{1}}.txt"\n',
+    )
     assert [j.name for j in plan.jobs] == ["a-toy", "b-toy", "c-toy"]
     assert plan.jobs[0].outputs["out"].endswith("a-toy/a{1}.txt")
 
@@ -142,11 +159,17 @@ def test_a_folder_output_into_a_users_folder_is_refused_and_nothing_touched(tmp_
     for name, text in (("normal.png", b"users map"), ("keep.txt", b"keep"), (".notes.tmp.txt", b"notes")):
         (folder / name).write_bytes(text)
     plan = load_jobs(tmp_path, 'output = "out"\n[[jobs]]\ntype = "toy-rows"\nsrc = "assets/a.txt"\noutdir = "mine"\n')
-    with pytest.raises(InputError, match=r"the folder .*mine holds files this batch did not write "
-                                         r"\(\.notes\.tmp\.txt, keep\.txt, normal\.png\)"):
+    with pytest.raises(
+        InputError,
+        match=r"the folder .*mine holds files this batch did not write "
+        r"\(\.notes\.tmp\.txt, keep\.txt, normal\.png\)",
+    ):
         run_batch(plan, processes=1)
-    assert _tree(tmp_path / "out") == {"mine/normal.png": b"users map", "mine/keep.txt": b"keep",
-                                       "mine/.notes.tmp.txt": b"notes"}
+    assert _tree(tmp_path / "out") == {
+        "mine/normal.png": b"users map",
+        "mine/keep.txt": b"keep",
+        "mine/.notes.tmp.txt": b"notes",
+    }
 
 
 @pytest.mark.parametrize("name", ["manifest.json", "batch.json"])
@@ -206,17 +229,22 @@ def test_a_second_batch_on_one_folder_is_refused_naming_the_first(tmp_path, toy_
 
 
 def test_a_preview_over_another_jobs_output_is_caught_at_plan_time(tmp_path, toy_type, toy_assets, spot_path):
-    text = ('output = "out"\n'
-            f'[[jobs]]\ntype = "displace"\nname = "d"\nlow = "{spot_path}"\nsolid = "marble"\nlevel = 1\n'
-            'out = "shared/m.obj"\npreview = 100\n'
-            '[[jobs]]\ntype = "toy"\nname = "t"\nsrc = "assets/a.txt"\nout = "shared/m.preview.obj"\n')
+    text = (
+        'output = "out"\n'
+        f'[[jobs]]\ntype = "displace"\nname = "d"\nlow = "{spot_path}"\nsolid = "marble"\nlevel = 1\n'
+        'out = "shared/m.obj"\npreview = 100\n'
+        '[[jobs]]\ntype = "toy"\nname = "t"\nsrc = "assets/a.txt"\nout = "shared/m.preview.obj"\n'
+    )
     with pytest.raises(JobFileError, match=r"job 't': its output .*m\.preview\.obj is also job 'd''s"):
         load_jobs(tmp_path, text)
 
 
 def test_a_render_jobs_sidecar_is_recorded_in_the_manifest(tmp_path, spot_path):
-    plan = load_jobs(tmp_path, f'output = "out"\n[[jobs]]\ntype = "render"\nname = "r"\nmesh = "{spot_path}"\n'
-                               'width = 32\nheight = 32\nup = [0.0, 1.0, 0.0]\n')
+    plan = load_jobs(
+        tmp_path,
+        f'output = "out"\n[[jobs]]\ntype = "render"\nname = "r"\nmesh = "{spot_path}"\n'
+        "width = 32\nheight = 32\nup = [0.0, 1.0, 0.0]\n",
+    )
     (result,) = run_batch(plan, processes=1).results
     assert result.status == "done", result.error
     recorded = {os.path.basename(p) for p in Manifest(plan.output).outputs_of("r")}

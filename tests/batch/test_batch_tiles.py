@@ -47,13 +47,16 @@ def _untiled_rows(tmp_path) -> bytes:
     return (plan.output / "a" / "rows.txt").read_bytes()
 
 
-@pytest.mark.parametrize(("extra", "bands"), [
-    ("tiles = 3", ((0, 3), (3, 7), (7, 10))),  # the type's own split (toy_tile_rows: rounded linspace)
-    ("tile_rows = 4", ((0, 4), (4, 8), (8, 10))),
-    ("tile_rows = [[0, 2], [2, 10]]", ((0, 2), (2, 10))),
-    ("tiles = 1", ()),  # one band: an ordinary job
-    ("tile_rows = 64", ()),
-])
+@pytest.mark.parametrize(
+    ("extra", "bands"),
+    [
+        ("tiles = 3", ((0, 3), (3, 7), (7, 10))),  # the type's own split (toy_tile_rows: rounded linspace)
+        ("tile_rows = 4", ((0, 4), (4, 8), (8, 10))),
+        ("tile_rows = [[0, 2], [2, 10]]", ((0, 2), (2, 10))),
+        ("tiles = 1", ()),  # one band: an ordinary job
+        ("tile_rows = 64", ()),
+    ],
+)
 def test_load_jobfile_tiles_become_row_bands(tmp_path, toy_rows_type, toy_assets, extra, bands):
     (job,) = _plan(tmp_path, extra).jobs
     assert job.tiles == bands
@@ -61,15 +64,21 @@ def test_load_jobfile_tiles_become_row_bands(tmp_path, toy_rows_type, toy_assets
     assert job.to_dict().get("tiles", []) == [list(b) for b in bands]
 
 
-@pytest.mark.parametrize(("extra", "message"), [
-    ("tiles = 0", "job 1 ('{stem}'): key 'tiles': expected 1 to 10 (the map's rows), got 0"),
-    ("tiles = 11", "key 'tiles': expected 1 to 10 (the map's rows), got 11"),
-    ('tiles = "4"', "key 'tiles': expected an integer, got '4' (str)"),
-    ("tiles = 2\ntile_rows = 5", "keys 'tiles' and 'tile_rows' both split the map: keep one"),
-    ("tile_rows = 0", "key 'tile_rows': expected at least 1 row per tile, got 0"),
-    ("tile_rows = [[0, 4], [5, 10]]", "key 'tile_rows': the bands [[0, 4], [5, 10]] must run in order from row 0 to 10"),
-    ("tile_rows = [[0, 4], [4, 9]]", "must run in order from row 0 to 10"),
-])
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ("tiles = 0", "job 1 ('{stem}'): key 'tiles': expected 1 to 10 (the map's rows), got 0"),
+        ("tiles = 11", "key 'tiles': expected 1 to 10 (the map's rows), got 11"),
+        ('tiles = "4"', "key 'tiles': expected an integer, got '4' (str)"),
+        ("tiles = 2\ntile_rows = 5", "keys 'tiles' and 'tile_rows' both split the map: keep one"),
+        ("tile_rows = 0", "key 'tile_rows': expected at least 1 row per tile, got 0"),
+        (
+            "tile_rows = [[0, 4], [5, 10]]",
+            "key 'tile_rows': the bands [[0, 4], [5, 10]] must run in order from row 0 to 10",
+        ),
+        ("tile_rows = [[0, 4], [4, 9]]", "must run in order from row 0 to 10"),
+    ],
+)
 def test_load_jobfile_bad_tiles_named_before_running(tmp_path, toy_rows_type, toy_assets, extra, message):
     from reliefkit.batch import JobFileError
 
@@ -221,7 +230,10 @@ def test_get_job_type_bake_is_tiled_by_the_bake_api():
 
     tiling = get_job_type("bake").tiling
     assert (tiling.split, tiling.tile, tiling.stitch) == (
-        reliefkit.bake.tile_rows, reliefkit.bake.bake_tile_files, reliefkit.bake.stitch_tiles)
+        reliefkit.bake.tile_rows,
+        reliefkit.bake.bake_tile_files,
+        reliefkit.bake.stitch_tiles,
+    )
     # the field's default, whatever bake makes it (BakeSettings normalises an instance's size to (h, w))
     default = next(f.default for f in dataclasses.fields(reliefkit.bake.BakeSettings) if f.name == "size")
     assert tiling.size_default == default

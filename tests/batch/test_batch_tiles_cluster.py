@@ -15,7 +15,14 @@ import warnings
 from pathlib import Path
 
 import pytest
-from _batch_outputs import TILED_CHAIN, kill_busy_worker_during, load_jobs, normalised_bytes, temporaries, tiled_chain_rows  # tests/batch is on sys.path (conftest.py)
+from _batch_outputs import (
+    TILED_CHAIN,
+    kill_busy_worker_during,
+    load_jobs,
+    normalised_bytes,
+    temporaries,
+    tiled_chain_rows,
+)  # tests/batch is on sys.path (conftest.py)
 
 from reliefkit.batch import load_jobfile, run_batch
 from reliefkit.batch._tiles import TILE_DIR
@@ -83,8 +90,12 @@ def bake_jobfile(real_assets, tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("tiled-bake")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # spot's few out-of-square UVs; irrelevant here
-        displace_files(real_assets["spot"], folder / "spot_high.obj", height=real_assets["brick"],
-                       settings=DisplaceSettings(scale=0.02, level=1))
+        displace_files(
+            real_assets["spot"],
+            folder / "spot_high.obj",
+            height=real_assets["brick"],
+            settings=DisplaceSettings(scale=0.02, level=1),
+        )
     path = folder / "jobs.toml"
     path.write_text(f"""
 [defaults.bake]
@@ -95,12 +106,12 @@ maps = ["normal", "height", "bump"]
 type = "bake"
 name = "whole"
 high = "spot_high.obj"
-low = "{real_assets['spot']}"
+low = "{real_assets["spot"]}"
 [[jobs]]
 type = "bake"
 name = "tiled"
 high = "spot_high.obj"
-low = "{real_assets['spot']}"
+low = "{real_assets["spot"]}"
 tiles = 4
 """)
     return path
@@ -149,7 +160,9 @@ def test_run_batch_dask_worker_killed_mid_tile_loses_nothing(cluster, tmp_path, 
     assert temporaries(plan.output) == [] and not (plan.output / "a" / TILE_DIR).exists()
 
 
-def test_run_batch_dask_runs_dependent_jobs_after_their_tiled_prerequisite(cluster, tmp_path, toy_type, toy_rows_type, toy_assets):
+def test_run_batch_dask_runs_dependent_jobs_after_their_tiled_prerequisite(
+    cluster, tmp_path, toy_type, toy_rows_type, toy_assets
+):
     """A toy job reading a tiled job's stitched output, itself reading a toy job's: in order, on the cluster."""
     address, _, _ = cluster
     plan = load_jobs(tmp_path, TILED_CHAIN.format(size=4, tiles=2))

@@ -35,7 +35,7 @@ def relief(capsys):
 
 def _one_error_line(err: str, pattern: str) -> None:
     lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1, err   # no progress bar before the error either
+    assert len(lines) == 1, err  # no progress bar before the error either
     assert lines[0].startswith("relief: error:") and pattern in lines[0], err
 
 

@@ -29,9 +29,29 @@ def plane_pair(tmp_path_factory):
 
 def test_bake_cli_writes_outputs(plane_pair, tmp_path, capsys):
     out = tmp_path / "maps"
-    main(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
-          "--maps", "normal,height,bump", "--size", "32", "--front", "0.05", "--rear", "0.05",
-          "--padding", "2", "--gltf", str(tmp_path / "low.glb"), "-o", str(out)])
+    main(
+        [
+            "bake",
+            "--high",
+            str(plane_pair / "high.obj"),
+            "--low",
+            str(plane_pair / "low.obj"),
+            "--maps",
+            "normal,height,bump",
+            "--size",
+            "32",
+            "--front",
+            "0.05",
+            "--rear",
+            "0.05",
+            "--padding",
+            "2",
+            "--gltf",
+            str(tmp_path / "low.glb"),
+            "-o",
+            str(out),
+        ]
+    )
     sidecar = json.loads((out / "bake.json").read_text())
     assert sidecar["settings"]["maps"] == ["normal", "height", "bump"]
     assert sidecar["settings"]["padding"] == 2
@@ -40,47 +60,134 @@ def test_bake_cli_writes_outputs(plane_pair, tmp_path, capsys):
 
 
 def test_bake_cli_low_without_uvs_exits_2_with_hint(plane_pair, tmp_path, capsys, relief_exit):
-    assert relief_exit(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "nouv.obj"),
-                        "--size", "32", "-o", str(tmp_path / "maps")]) == 2
+    assert (
+        relief_exit(
+            [
+                "bake",
+                "--high",
+                str(plane_pair / "high.obj"),
+                "--low",
+                str(plane_pair / "nouv.obj"),
+                "--size",
+                "32",
+                "-o",
+                str(tmp_path / "maps"),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert "relief unwrap" in err and "Traceback" not in err
     assert not (tmp_path / "maps").exists()
 
 
 def test_bake_cli_absurd_size_exits_2(plane_pair, tmp_path, capsys, relief_exit):
-    assert relief_exit(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
-                        "--size", "999999", "-o", str(tmp_path / "maps")]) == 2
+    assert (
+        relief_exit(
+            [
+                "bake",
+                "--high",
+                str(plane_pair / "high.obj"),
+                "--low",
+                str(plane_pair / "low.obj"),
+                "--size",
+                "999999",
+                "-o",
+                str(tmp_path / "maps"),
+            ]
+        )
+        == 2
+    )
     assert "size must be between" in capsys.readouterr().err
 
 
 def test_bake_cli_missing_high_exits_2(plane_pair, tmp_path, relief_exit):
-    assert relief_exit(["bake", "--high", str(tmp_path / "none.obj"), "--low", str(plane_pair / "low.obj"),
-                        "-o", str(tmp_path / "maps")]) == 2
+    assert (
+        relief_exit(
+            [
+                "bake",
+                "--high",
+                str(tmp_path / "none.obj"),
+                "--low",
+                str(plane_pair / "low.obj"),
+                "-o",
+                str(tmp_path / "maps"),
+            ]
+        )
+        == 2
+    )
     assert not (tmp_path / "maps").exists()
 
 
 def test_bake_cli_hit_nearest_is_recorded(plane_pair, tmp_path):
     out = tmp_path / "maps"
-    main(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
-          "--maps", "height", "--size", "16", "--front", "0.05", "--rear", "0.05", "--hit", "nearest",
-          "-o", str(out)])
+    main(
+        [
+            "bake",
+            "--high",
+            str(plane_pair / "high.obj"),
+            "--low",
+            str(plane_pair / "low.obj"),
+            "--maps",
+            "height",
+            "--size",
+            "16",
+            "--front",
+            "0.05",
+            "--rear",
+            "0.05",
+            "--hit",
+            "nearest",
+            "-o",
+            str(out),
+        ]
+    )
     assert json.loads((out / "bake.json").read_text())["settings"]["hit"] == "nearest"
 
 
 def test_bake_cli_unknown_hit_exits_2(plane_pair, tmp_path, capsys, relief_exit):
-    assert relief_exit(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
-                        "--size", "16", "--hit", "last", "-o", str(tmp_path / "maps")]) == 2
+    assert (
+        relief_exit(
+            [
+                "bake",
+                "--high",
+                str(plane_pair / "high.obj"),
+                "--low",
+                str(plane_pair / "low.obj"),
+                "--size",
+                "16",
+                "--hit",
+                "last",
+                "-o",
+                str(tmp_path / "maps"),
+            ]
+        )
+        == 2
+    )
     assert "hit must be one of first, nearest" in capsys.readouterr().err
     assert not (tmp_path / "maps").exists()
 
 
-@pytest.mark.parametrize("args, pattern", [
-    (["--size", "64.5"], "size must be a whole number, got '64.5'"),
-    (["--maps", ""], "no maps given: choose from normal, height"),
-])
+@pytest.mark.parametrize(
+    "args, pattern",
+    [
+        (["--size", "64.5"], "size must be a whole number, got '64.5'"),
+        (["--maps", ""], "no maps given: choose from normal, height"),
+    ],
+)
 def test_bake_cli_bad_size_or_no_maps_is_one_line(plane_pair, tmp_path, relief, one_error_line, args, pattern):
-    code, err = relief(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
-                        *args, "-o", str(tmp_path / "maps")])
+    code, err = relief(
+        [
+            "bake",
+            "--high",
+            str(plane_pair / "high.obj"),
+            "--low",
+            str(plane_pair / "low.obj"),
+            *args,
+            "-o",
+            str(tmp_path / "maps"),
+        ]
+    )
     assert code == 2
     one_error_line(err, pattern)
     assert not (tmp_path / "maps").exists()
@@ -101,15 +208,42 @@ def test_bake_cli_default_size_is_the_documented_2048(plane_pair, tmp_path, monk
 
     # the command imports bake_files from reliefkit.bake when it runs (not with its module)
     monkeypatch.setattr(reliefkit.bake, "bake_files", fake_bake_files)
-    assert relief_exit(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"),
-                        "-o", str(tmp_path / "maps")]) == 2
+    assert (
+        relief_exit(
+            [
+                "bake",
+                "--high",
+                str(plane_pair / "high.obj"),
+                "--low",
+                str(plane_pair / "low.obj"),
+                "-o",
+                str(tmp_path / "maps"),
+            ]
+        )
+        == 2
+    )
     assert BakeSettings(**seen).shape == BakeSettings().shape == (2048, 2048)
 
 
 def test_bake_cli_front_with_cage_is_refused(plane_pair, tmp_path, relief, one_error_line):
     high, low = plane_pair / "high.obj", plane_pair / "low.obj"
-    code, err = relief(["bake", "--high", str(high), "--low", str(low), "--cage", str(low), "--front", "2%",
-                        "--size", "16", "-o", str(tmp_path / "b")])
+    code, err = relief(
+        [
+            "bake",
+            "--high",
+            str(high),
+            "--low",
+            str(low),
+            "--cage",
+            str(low),
+            "--front",
+            "2%",
+            "--size",
+            "16",
+            "-o",
+            str(tmp_path / "b"),
+        ]
+    )
     assert code == 2
     one_error_line(err, "--front is not used with --cage")
     assert not (tmp_path / "b").exists()
@@ -118,8 +252,25 @@ def test_bake_cli_front_with_cage_is_refused(plane_pair, tmp_path, relief, one_e
 def test_bake_cli_options_are_the_settings_rules(plane_pair, tmp_path, capsys, relief_exit, monkeypatch):
     # --size takes HEIGHT,WIDTH as the settings do; the options are listed in panels with units and defaults
     out = tmp_path / "maps"
-    main(["bake", "--high", str(plane_pair / "high.obj"), "--low", str(plane_pair / "low.obj"), "--maps", "height",
-          "--size", "16,32", "--front", "0.05", "--rear", "0.05", "-o", str(out)])
+    main(
+        [
+            "bake",
+            "--high",
+            str(plane_pair / "high.obj"),
+            "--low",
+            str(plane_pair / "low.obj"),
+            "--maps",
+            "height",
+            "--size",
+            "16,32",
+            "--front",
+            "0.05",
+            "--rear",
+            "0.05",
+            "-o",
+            str(out),
+        ]
+    )
     assert json.loads((out / "bake.json").read_text())["settings"]["size"] == [16, 32]
     capsys.readouterr()
     monkeypatch.setenv("COLUMNS", "200")  # one line per option

@@ -32,7 +32,8 @@ def jobfile(tmp_path, spot_path) -> Path:
 
     save_texture(skimage.data.brick()[::8, ::8].astype(np.float32) / 255.0, tmp_path / "brick.png")
     jobs = "".join(
-        f'[[jobs]]\ntype = "displace"\nname = "spot-{i}"\nlow = "{spot_path}"\nscale = {s}\n' for i, s in enumerate(SCALES)
+        f'[[jobs]]\ntype = "displace"\nname = "spot-{i}"\nlow = "{spot_path}"\nscale = {s}\n'
+        for i, s in enumerate(SCALES)
     )
     path = tmp_path / "jobs.toml"
     path.write_text(f'output = "out"\n[defaults]\nheight = "brick.png"\nlevel = 1\n{jobs}')
@@ -42,7 +43,11 @@ def jobfile(tmp_path, spot_path) -> Path:
 def _relief(*args: str, **kw) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "reliefkit.cli", "batch", *args],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True, **kw,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        **kw,
     )
 
 
@@ -92,7 +97,7 @@ def test_batch_dry_run_prints_plan_and_writes_nothing(jobfile, capsys):
 
 def test_batch_bad_jobfile_names_each_job_and_key_before_running(jobfile, capsys, relief_exit):
     text = jobfile.read_text()
-    text = text.replace("scale = 0.01\n", "scale = \"big\"\n").replace("scale = 0.02\n", "scael = 0.02\n")
+    text = text.replace("scale = 0.01\n", 'scale = "big"\n').replace("scale = 0.02\n", "scael = 0.02\n")
     text += '[[jobs]]\ntype = "displace"\nname = "nothing"\nlow = "meshes/*.obj"\n'
     jobfile.write_text(text)
     assert relief_exit(["batch", str(jobfile)]) == 2
@@ -107,8 +112,10 @@ def test_batch_bad_jobfile_names_each_job_and_key_before_running(jobfile, capsys
 def test_batch_failing_job_does_not_stop_others_and_exits_1(jobfile, spot_path, capsys, relief_exit):
     broken = jobfile.parent / "broken.obj"
     broken.write_text("v 0 0 0\nf 1 2 3\n")  # a face naming vertices that do not exist
-    jobfile.write_text(jobfile.read_text().split("[[jobs]]")[0] + f'[[jobs]]\ntype = "displace"\nname = "ok"\nlow = "{spot_path}"\n'
-                       f'[[jobs]]\ntype = "displace"\nname = "broken"\nlow = "{broken}"\n')
+    jobfile.write_text(
+        jobfile.read_text().split("[[jobs]]")[0] + f'[[jobs]]\ntype = "displace"\nname = "ok"\nlow = "{spot_path}"\n'
+        f'[[jobs]]\ntype = "displace"\nname = "broken"\nlow = "{broken}"\n'
+    )
     assert relief_exit(["batch", str(jobfile), "-j", "2"]) == 1
     err = capsys.readouterr().err
     lines = [l for l in err.splitlines() if l.startswith("relief: job")]
@@ -228,7 +235,8 @@ def test_batch_refuses_to_replace_the_users_mesh_another_job_reads(tmp_path, spo
     (tmp_path / "jobs.toml").write_text(
         'output = "out"\n[defaults]\nsolid = "noise"\nlevel = 0\n'
         '[[jobs]]\ntype = "displace"\nname = "a"\nlow = "{output}/spot.obj"\n'
-        '[[jobs]]\ntype = "displace"\nname = "b"\nlow = "spot_keep.obj"\nout = "spot.obj"\n')
+        '[[jobs]]\ntype = "displace"\nname = "b"\nlow = "spot_keep.obj"\nout = "spot.obj"\n'
+    )
     for dry in ([], ["--dry-run"]):  # the dry run refuses what the run would
         code, err = relief(["batch", str(tmp_path / "jobs.toml"), *dry])
         assert code == 2
@@ -241,7 +249,8 @@ def test_batch_refuses_to_replace_the_users_mesh_another_job_reads(tmp_path, spo
 def test_batch_refuses_outputs_outside_its_folder(tmp_path, spot_path, relief):
     (tmp_path / "jobs.toml").write_text(
         f'output = "out"\n[[jobs]]\ntype = "displace"\nname = "b"\nlow = "{spot_path}"\nsolid = "noise"\n'
-        f'out = "{tmp_path / "spot.obj"}"\n')
+        f'out = "{tmp_path / "spot.obj"}"\n'
+    )
     for dry in ([], ["--dry-run"]):
         code, err = relief(["batch", str(tmp_path / "jobs.toml"), *dry])
         assert code == 2
@@ -250,7 +259,9 @@ def test_batch_refuses_outputs_outside_its_folder(tmp_path, spot_path, relief):
     assert sorted(os.listdir(tmp_path)) == ["jobs.toml"]
 
 
-def _interrupt_group(proc: subprocess.Popen, manifest: Path, *, finished: int | None, delay: float) -> tuple[float, str]:
+def _interrupt_group(
+    proc: subprocess.Popen, manifest: Path, *, finished: int | None, delay: float
+) -> tuple[float, str]:
     """SIGINT the batch's whole process group (as Ctrl-C in a terminal does) ``delay`` seconds after
     the start, or after the manifest lists ``finished`` jobs; return the seconds from the signal to
     its exit, and its stderr."""
@@ -270,9 +281,11 @@ def _interrupt_group(proc: subprocess.Popen, manifest: Path, *, finished: int | 
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("finished", "delay", "executor"),
-                         [(None, 0.3, "-j1"), (None, 1.5, "-j1"), (1, 0.0, "-j1"), (1, 0.3, "--workers=2")],
-                         ids=["starting", "workers-starting", "mid-run", "dask-mid-run"])
+@pytest.mark.parametrize(
+    ("finished", "delay", "executor"),
+    [(None, 0.3, "-j1"), (None, 1.5, "-j1"), (1, 0.0, "-j1"), (1, 0.3, "--workers=2")],
+    ids=["starting", "workers-starting", "mid-run", "dask-mid-run"],
+)
 def test_batch_ctrl_c_stops_everything_at_once_at_any_stage(jobfile, finished, delay, executor):
     out = jobfile.parent / "out"
     jobfile.write_text(jobfile.read_text().replace("level = 1", "level = 3"))  # ~0.5 s a job: some stay queued
@@ -280,8 +293,9 @@ def test_batch_ctrl_c_stops_everything_at_once_at_any_stage(jobfile, finished, d
     took, err = _interrupt_group(proc, out / "manifest.json", finished=finished, delay=delay)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
-    assert [ln for ln in err.splitlines() if ln.startswith("relief:")] == [ln for ln in err.splitlines()
-                                                                          if ln.startswith("relief: ")][:1]
+    assert [ln for ln in err.splitlines() if ln.startswith("relief:")] == [
+        ln for ln in err.splitlines() if ln.startswith("relief: ")
+    ][:1]
     assert took < 5.0, f"the batch took {took:.1f} s to stop"  # the promise is 2 s; slack for a busy CI machine
     assert _group_gone(proc.pid, timeout=5), "a worker outlived its batch"
     assert _temporaries(out) == [] if out.exists() else True
@@ -305,7 +319,8 @@ def test_batch_ctrl_c_stops_everything_at_once_at_any_stage(jobfile, finished, d
 
 @pytest.mark.slow
 def test_batch_ctrl_c_while_a_later_stage_runs(jobfile, spot_path):
-    jobfile.write_text(f"""output = "out"
+    jobfile.write_text(
+        f"""output = "out"
 [[jobs]]
 type = "displace"
 name = "fine"
@@ -323,7 +338,11 @@ type = "displace"
 name = "after-bake"
 low = "{{output}}/bake/height.exr"
 solid = "noise"
-""".replace('low = "{output}/bake/height.exr"\nsolid = "noise"', f'low = "{spot_path}"\nsolid = "noise"\nafter = ["bake"]'))
+""".replace(
+            'low = "{output}/bake/height.exr"\nsolid = "noise"',
+            f'low = "{spot_path}"\nsolid = "noise"\nafter = ["bake"]',
+        )
+    )
     out = jobfile.parent / "out"
     proc = _relief(str(jobfile), "-j", "2")
     took, err = _interrupt_group(proc, out / "manifest.json", finished=1, delay=1.0)  # the bake is running

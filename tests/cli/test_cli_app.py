@@ -15,7 +15,10 @@ from reliefkit.cli._progress import progress_bar
 @pytest.mark.parametrize(
     ("argv", "fragment"),
     [
-        (["bake", "--high", "nonexist.ply", "--low", "{spot}", "-o", "x"], "'--high': file 'nonexist.ply' does not exist"),
+        (
+            ["bake", "--high", "nonexist.ply", "--low", "{spot}", "-o", "x"],
+            "'--high': file 'nonexist.ply' does not exist",
+        ),
         (["demo", "--size", "abc"], "Invalid value for '--size'"),
         (["displace", "{spot}", "--level", "1.5", "-o", "x.ply"], "'--level'"),
         (["bake", "--high", "{spot}", "--low", "{spot}"], "Missing option '-o'"),
@@ -23,7 +26,9 @@ from reliefkit.cli._progress import progress_bar
         (["nosuchcommand"], "No such command 'nosuchcommand'"),
     ],
 )
-def test_usage_errors_are_one_line_naming_the_help(tmp_path, monkeypatch, spot_path, relief, one_error_line, argv, fragment):
+def test_usage_errors_are_one_line_naming_the_help(
+    tmp_path, monkeypatch, spot_path, relief, one_error_line, argv, fragment
+):
     monkeypatch.chdir(tmp_path)
     code, err = relief([a.replace("{spot}", str(spot_path)) for a in argv])
     assert code == 2
@@ -51,16 +56,19 @@ def test_progress_bar_prints_nothing_off_a_terminal(capsys):
 _HEAVY = ("scipy", "numba", "open3d", "trimesh", "matplotlib", "dask", "skimage", "imagecodecs", "OpenEXR")
 
 
-@pytest.mark.parametrize("command", ["", "displace", "demo", "bake", "unwrap", "lowpoly", "render", "envmap",
-                                     "compare", "batch"])
+@pytest.mark.parametrize(
+    "command", ["", "displace", "demo", "bake", "unwrap", "lowpoly", "render", "envmap", "compare", "batch"]
+)
 def test_help_imports_no_stage(command):
     # a fresh interpreter: this one has imported everything already
-    code = ("import contextlib, io, sys\n"
-            "from reliefkit.cli._entry import main\n"
-            "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
-            f"    assert main({[*command.split(), '--help']!r}) == 0\n"
-            "assert 'Usage' in out.getvalue()\n"
-            f"print(sorted(m for m in {_HEAVY!r} if m in sys.modules))\n")
+    code = (
+        "import contextlib, io, sys\n"
+        "from reliefkit.cli._entry import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
+        f"    assert main({[*command.split(), '--help']!r}) == 0\n"
+        "assert 'Usage' in out.getvalue()\n"
+        f"print(sorted(m for m in {_HEAVY!r} if m in sys.modules))\n"
+    )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]", f"relief {command} --help imported {done.stdout.strip()}"
@@ -93,8 +101,9 @@ def test_an_oserror_no_stage_caught_is_one_line(monkeypatch, tmp_path, relief):
     monkeypatch.setattr(_demo, "_check_options", fail)
     code, err = relief(["demo", "-o", str(tmp_path / "d")])
     assert code == 1
-    assert err.splitlines() == [f"relief: error: {tmp_path / 'x'}: input/output error (check this path and its "
-                                "file system, then re-run)"]
+    assert err.splitlines() == [
+        f"relief: error: {tmp_path / 'x'}: input/output error (check this path and its file system, then re-run)"
+    ]
 
 
 def test_a_mistyped_command_gets_the_close_names(relief, one_error_line):

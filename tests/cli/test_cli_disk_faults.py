@@ -53,8 +53,9 @@ def _unshare() -> list[str] | None:
         return None
     for cmd in (["unshare", "-rm"], ["unshare", "-m"]):
         try:
-            probe = subprocess.run([*cmd, "mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", "/mnt"],
-                                   capture_output=True, timeout=30)
+            probe = subprocess.run(
+                [*cmd, "mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", "/mnt"], capture_output=True, timeout=30
+            )
         except (OSError, subprocess.SubprocessError):
             continue
         if probe.returncode == 0:
@@ -65,12 +66,25 @@ def _unshare() -> list[str] | None:
 def _in_namespace(tmp_path: Path, *, setup, before, then, argv, folder) -> dict:
     cmd = _unshare()
     if cmd is None:
-        pytest.skip("needs a private mount namespace for a tmpfs or a read-only bind mount: neither "
-                    "'unshare -rm' nor (as root) 'unshare -m' works here")
+        pytest.skip(
+            "needs a private mount namespace for a tmpfs or a read-only bind mount: neither "
+            "'unshare -rm' nor (as root) 'unshare -m' works here"
+        )
     spec = tmp_path / "spec.json"
     result = tmp_path / "result.json"
-    spec.write_text(json.dumps({"setup": setup, "before": before, "then": then, "argv": argv,
-                                "folder": str(folder), "result": str(result)}, default=str))
+    spec.write_text(
+        json.dumps(
+            {
+                "setup": setup,
+                "before": before,
+                "then": then,
+                "argv": argv,
+                "folder": str(folder),
+                "result": str(result),
+            },
+            default=str,
+        )
+    )
     subprocess.run([*cmd, sys.executable, "-c", _INNER, str(spec)], check=True, timeout=600)
     return json.loads(result.read_text())
 
@@ -84,24 +98,50 @@ def inputs(tmp_path_factory, spot_path) -> dict[str, Path]:
     from reliefkit.textures import save_texture
 
     folder = tmp_path_factory.mktemp("disk-inputs")
-    return {"spot": spot_path,
-            "brick": save_texture(skimage.data.brick().astype(np.float32) / 255.0, folder / "brick.png"),
-            "low": save_mesh(lowpoly(load_mesh(spot_path), faces=1500), folder / "low.obj")}
+    return {
+        "spot": spot_path,
+        "brick": save_texture(skimage.data.brick().astype(np.float32) / 255.0, folder / "brick.png"),
+        "low": save_mesh(lowpoly(load_mesh(spot_path), faces=1500), folder / "low.obj"),
+    }
 
 
 def _displace(i, out: Path, big: bool) -> list[str]:
-    return relief_argv("displace", i["spot"], "--height", i["brick"], "--level", "2" if big else "1",
-                       "--preview", "300", "-o", out / "m.ply")
+    return relief_argv(
+        "displace",
+        i["spot"],
+        "--height",
+        i["brick"],
+        "--level",
+        "2" if big else "1",
+        "--preview",
+        "300",
+        "-o",
+        out / "m.ply",
+    )
 
 
 def _bake(i, out: Path, big: bool, maps: str = "normal,height,bump") -> list[str]:
-    return relief_argv("bake", "--high", i["spot"], "--low", i["low"], "--size", "1024" if big else "64",
-                       "--hit", "nearest", "--maps", maps, "-o", out / "maps")
+    return relief_argv(
+        "bake",
+        "--high",
+        i["spot"],
+        "--low",
+        i["low"],
+        "--size",
+        "1024" if big else "64",
+        "--hit",
+        "nearest",
+        "--maps",
+        maps,
+        "-o",
+        out / "maps",
+    )
 
 
 def _render(i, out: Path, big: bool) -> list[str]:
-    return relief_argv("render", i["spot"], "--up", "y", "--width", "256" if big else "32", "--aov", out / "aov",
-                       "-o", out / "img.exr")
+    return relief_argv(
+        "render", i["spot"], "--up", "y", "--width", "256" if big else "32", "--aov", out / "aov", "-o", out / "img.exr"
+    )
 
 
 COMMANDS = {"displace": _displace, "bake": _bake, "render": _render}
@@ -121,9 +161,14 @@ def test_read_only_output_folder_is_refused_with_exit_2_before_any_work(command,
     out = tmp_path / "out"
     out.mkdir()
     argv = COMMANDS[command]
-    got = _in_namespace(tmp_path, setup=[], before=[argv(inputs, out, big=False)],
-                        then=[["mount", "--bind", out, out], ["mount", "-o", "remount,bind,ro", out]],
-                        argv=argv(inputs, out, big=True), folder=out)
+    got = _in_namespace(
+        tmp_path,
+        setup=[],
+        before=[argv(inputs, out, big=False)],
+        then=[["mount", "--bind", out, out], ["mount", "-o", "remount,bind,ro", out]],
+        argv=argv(inputs, out, big=True),
+        folder=out,
+    )
     assert got["rc"] == 2, got["stderr"]
     line = _one_error(got["stderr"])
     assert "read-only file system" in line.lower() and "choose another output folder" in line
@@ -138,8 +183,14 @@ def test_full_disk_is_one_line_exit_1_and_leaves_the_earlier_outputs(command, in
     # room for the small earlier run, not for the new one (a 5 MB mesh, 1024^2 maps, 256^2 buffers)
     size = {"displace": "3m", "bake": "2m", "render": "1m"}[command]
     argv = COMMANDS[command]
-    got = _in_namespace(tmp_path, setup=[["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", out]],
-                        before=[argv(inputs, out, big=False)], then=[], argv=argv(inputs, out, big=True), folder=out)
+    got = _in_namespace(
+        tmp_path,
+        setup=[["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", out]],
+        before=[argv(inputs, out, big=False)],
+        then=[],
+        argv=argv(inputs, out, big=True),
+        folder=out,
+    )
     assert got["rc"] == 1, got["stderr"]
     _one_error(got["stderr"], "no space left", "free some space or choose another output folder")
     assert got["left"] == got["old"] and got["old"]  # every earlier output whole, nothing added
@@ -148,6 +199,7 @@ def test_full_disk_is_one_line_exit_1_and_leaves_the_earlier_outputs(command, in
 def _limited(limit: int):
     def preexec() -> None:
         resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
     return preexec
 
 
@@ -163,10 +215,10 @@ def test_file_size_limit_is_one_line_exit_1_and_leaves_the_earlier_outputs(comma
     old = files_under(out)
     limit = {"displace": 2_000_000, "bake": 100_000, "render": 100_000}[command]
     assert max(len(data) for data in old.values()) < limit  # the earlier outputs fit; the new ones do not
-    got = subprocess.run(argv(inputs, out, big=True), capture_output=True, text=True, timeout=300,
-                         preexec_fn=_limited(limit))
+    got = subprocess.run(
+        argv(inputs, out, big=True), capture_output=True, text=True, timeout=300, preexec_fn=_limited(limit)
+    )
     assert got.returncode == 1, got.stderr
     _one_error(got.stderr, "file too large", "ulimit -f")
     assert temporaries_under(out) == []
     assert files_under(out) == old
-

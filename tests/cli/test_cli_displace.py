@@ -17,8 +17,22 @@ def brick_png(tmp_path, brick):
 
 def test_displace_cli_writes_watertight_mesh_and_summary(tmp_path, spot_path, brick_png, relief):
     out = tmp_path / "out" / "spot_d.obj"
-    code, err = relief(["displace", str(spot_path), "--height", str(brick_png), "--level", "2", "--scale", "0.02",
-                        "--scheme", "midpoint", "-o", str(out)])
+    code, err = relief(
+        [
+            "displace",
+            str(spot_path),
+            "--height",
+            str(brick_png),
+            "--level",
+            "2",
+            "--scale",
+            "0.02",
+            "--scheme",
+            "midpoint",
+            "-o",
+            str(out),
+        ]
+    )
     assert code == 0
     assert "23,424" in err.replace("\n", " ") or "93,696" in err.replace("\n", " ")
     assert "watertight yes" in " ".join(err.split())
@@ -100,15 +114,25 @@ def test_demo_writes_displaced_mesh(tmp_path, relief):
     m = load_mesh(tmp_path / "demo" / "spot_displaced.ply")
     assert m.n_faces == 5856 * 16 and is_watertight(m.faces)
     assert "demo outputs" in err
-    for name in ("bake/normal.png", "bake/height.exr", "bake/bump.png", "bake/bake.json", "spot_normal_mapped.glb",
-                 "render_displaced.png", "render_normal_map.png", "compare/report.html", "compare/metrics.json"):
+    for name in (
+        "bake/normal.png",
+        "bake/height.exr",
+        "bake/bump.png",
+        "bake/bake.json",
+        "spot_normal_mapped.glb",
+        "render_displaced.png",
+        "render_normal_map.png",
+        "compare/report.html",
+        "compare/metrics.json",
+    ):
         assert (tmp_path / "demo" / name).is_file(), name
 
 
 def test_displace_cli_preview_is_decimated(tmp_path, spot_path, brick_png, relief):
     out = tmp_path / "d.ply"
-    code, _ = relief(["displace", str(spot_path), "--height", str(brick_png), "--level", "2", "--preview", "2000",
-                      "-o", str(out)])
+    code, _ = relief(
+        ["displace", str(spot_path), "--height", str(brick_png), "--level", "2", "--preview", "2000", "-o", str(out)]
+    )
     assert code == 0
     preview = load_mesh(tmp_path / "d.preview.ply")
     assert 1000 < preview.n_faces <= 2500 < load_mesh(out).n_faces
@@ -120,8 +144,22 @@ def test_displace_cli_solid_texture_without_uvs(tmp_path, relief):
     src = tmp_path / "ball.obj"
     trimesh.creation.icosphere(2).export(src)
     out = tmp_path / "ball_d.obj"
-    code, err = relief(["displace", str(src), "--solid", "marble", "--frequency", "2", "--level", "1",
-                        "--scale", "0.05", "-o", str(out)])
+    code, err = relief(
+        [
+            "displace",
+            str(src),
+            "--solid",
+            "marble",
+            "--frequency",
+            "2",
+            "--level",
+            "1",
+            "--scale",
+            "0.05",
+            "-o",
+            str(out),
+        ]
+    )
     assert code == 0 and "watertight yes" in " ".join(err.split())
     assert load_mesh(out).n_faces == 320 * 4
 
@@ -141,16 +179,18 @@ def test_displace_cli_refuses_preview_path_that_is_an_input(tmp_path, spot_path,
     src.chmod(0o444)
     before = src.read_bytes()
     out = tmp_path / "a.obj"
-    code, err = relief(["displace", str(src), "--height", str(brick_png), "--level", "1", "--preview", "500",
-                        "-o", str(out)])
+    code, err = relief(
+        ["displace", str(src), "--height", str(brick_png), "--level", "1", "--preview", "500", "-o", str(out)]
+    )
     _assert_clean_failure(code, err, out, "is an input")
     assert src.read_bytes() == before
 
 
 def test_displace_cli_preview_zero_is_refused(tmp_path, spot_path, brick_png, relief):
     out = tmp_path / "a.obj"
-    code, err = relief(["displace", str(spot_path), "--height", str(brick_png), "--level", "1", "--preview", "0",
-                        "-o", str(out)])
+    code, err = relief(
+        ["displace", str(spot_path), "--height", str(brick_png), "--level", "1", "--preview", "0", "-o", str(out)]
+    )
     _assert_clean_failure(code, err, out, "faces must be an integer of at least 4")
 
 
@@ -187,15 +227,15 @@ def test_displace_cli_ply_is_welded_as_the_summary_says(tmp_path, spot_path, bri
 @pytest.mark.parametrize("value", ["0", "-1"])
 def test_displace_cli_max_edge_zero_and_negative_one_message(tmp_path, spot_path, brick_png, relief, value):
     out = tmp_path / "a.obj"
-    code, err = relief(["displace", str(spot_path), "--height", str(brick_png), f"--max-edge={value}",
-                        "-o", str(out)])
+    code, err = relief(["displace", str(spot_path), "--height", str(brick_png), f"--max-edge={value}", "-o", str(out)])
     _assert_clean_failure(code, err, out, "max_edge must be a length > 0")
 
 
 def test_displace_cli_max_edge_too_fine_is_refused_with_an_estimate(tmp_path, spot_path, brick_png, relief):
     out = tmp_path / "a.obj"
-    code, err = relief(["displace", str(spot_path), "--height", str(brick_png), "--max-edge", "0.0001%",
-                        "-o", str(out)])
+    code, err = relief(
+        ["displace", str(spot_path), "--height", str(brick_png), "--max-edge", "0.0001%", "-o", str(out)]
+    )
     _assert_clean_failure(code, err, out, "it makes at least")
 
 
@@ -217,8 +257,9 @@ def test_displace_cli_says_when_the_preview_is_not_watertight(tmp_path, spot_pat
     # fast-simplification pinches 2 edges of this result at 2,000 faces; the summary's "watertight yes"
     # is the main output's, and the preview's defect is said, not hidden
     out = tmp_path / "d.ply"
-    code, err = relief(["displace", str(spot_path), "--height", str(brick_png), "--level", "2", "--preview", "2000",
-                        "-o", str(out)])
+    code, err = relief(
+        ["displace", str(spot_path), "--height", str(brick_png), "--level", "2", "--preview", "2000", "-o", str(out)]
+    )
     assert code == 0
     assert not is_watertight(load_mesh(tmp_path / "d.preview.ply").faces)
     assert "relief: warning: the preview d.preview.ply (2,000 faces) is not watertight" in " ".join(err.split())
@@ -234,8 +275,18 @@ def test_displace_cli_vector_map_is_in_mesh_units_by_default(tmp_path, spot_path
     up[..., 2] = 0.01  # tangent space: 0.01 mesh units along the normal
     save_texture(up, tmp_path / "up.exr")
     for name, expected in (("zero", 0.0), ("up", 0.01)):
-        code, err = relief(["displace", str(spot_path), "--vector", str(tmp_path / f"{name}.exr"), "--level", "0",
-                            "-o", str(tmp_path / f"{name}.obj")])
+        code, err = relief(
+            [
+                "displace",
+                str(spot_path),
+                "--vector",
+                str(tmp_path / f"{name}.exr"),
+                "--level",
+                "0",
+                "-o",
+                str(tmp_path / f"{name}.obj"),
+            ]
+        )
         assert code == 0, err
         moved = load_mesh(tmp_path / f"{name}.obj").vertices - load_mesh(spot_path).vertices
         assert np.abs(np.linalg.norm(moved, axis=1) - expected).max() < 1e-6
@@ -244,8 +295,9 @@ def test_displace_cli_vector_map_is_in_mesh_units_by_default(tmp_path, spot_path
     assert np.allclose((moved * n).sum(axis=1), 0.01, atol=1e-6)  # along the normal
 
 
-def test_displace_cli_refuses_an_image_above_the_pixel_limit_in_one_line(tmp_path, spot_path, brick_png, relief,
-                                                                        one_error_line, monkeypatch):
+def test_displace_cli_refuses_an_image_above_the_pixel_limit_in_one_line(
+    tmp_path, spot_path, brick_png, relief, one_error_line, monkeypatch
+):
     import sys
     from pathlib import Path
 
@@ -258,8 +310,11 @@ def test_displace_cli_refuses_an_image_above_the_pixel_limit_in_one_line(tmp_pat
     out = tmp_path / "x.ply"
     code, err = relief(["displace", str(spot_path), "--height", str(big), "-o", str(out)])
     assert code == 2
-    one_error_line(err, f"image {big} is 30000 x 30000 = 900.0 Mpx, above the limit of 268.4 Mpx; "
-                        "set RELIEFKIT_MAX_PIXELS=900000000 to allow it")
+    one_error_line(
+        err,
+        f"image {big} is 30000 x 30000 = 900.0 Mpx, above the limit of 268.4 Mpx; "
+        "set RELIEFKIT_MAX_PIXELS=900000000 to allow it",
+    )
     # the environment sets the limit of every command: brick (512 x 512) under a limit of 1,000 pixels
     monkeypatch.setenv("RELIEFKIT_MAX_PIXELS", "1000")
     code, err = relief(["displace", str(spot_path), "--height", str(brick_png), "--level", "1", "-o", str(out)])

@@ -21,8 +21,11 @@ def bad_meshes(spot, tmp_path_factory):
     }
 
 
-MESSAGES = {"huge": "beyond 1e+15: float32", "huge_ply": "beyond 1e+15: float32",
-            "far": "only 2.59 across: float32 cannot resolve it; move it near the origin"}
+MESSAGES = {
+    "huge": "beyond 1e+15: float32",
+    "huge_ply": "beyond 1e+15: float32",
+    "far": "only 2.59 across: float32 cannot resolve it; move it near the origin",
+}
 
 
 @pytest.mark.parametrize("name", ["huge", "huge_ply", "far"])
@@ -37,8 +40,9 @@ def test_unwrap_refuses_out_of_float32_range(bad_meshes, tmp_path, relief, one_e
 @pytest.mark.parametrize("role", ["--high", "--low"])
 def test_bake_refuses_out_of_float32_range(bad_meshes, spot_path, tmp_path, relief, one_error_line, name, role):
     meshes = {"--high": str(spot_path), "--low": str(spot_path), role: str(bad_meshes[name])}
-    code, err = relief(["bake", "--high", meshes["--high"], "--low", meshes["--low"], "--size", "64",
-                        "-o", str(tmp_path / "maps")])
+    code, err = relief(
+        ["bake", "--high", meshes["--high"], "--low", meshes["--low"], "--size", "64", "-o", str(tmp_path / "maps")]
+    )
     assert code == 2
     one_error_line(err, MESSAGES[name])
     assert not (tmp_path / "maps").exists()

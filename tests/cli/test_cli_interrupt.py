@@ -66,13 +66,36 @@ def _displace(i: dict, out: Path, new: bool) -> list:
 
 
 def _bake(i: dict, out: Path, new: bool) -> list:
-    return ["bake", "--high", i["spot"], "--low", i["low"], "--size", "256" if new else "128", "--hit", "nearest",
-            "--gltf", out / "low.glb", "-o", out / "maps"]
+    return [
+        "bake",
+        "--high",
+        i["spot"],
+        "--low",
+        i["low"],
+        "--size",
+        "256" if new else "128",
+        "--hit",
+        "nearest",
+        "--gltf",
+        out / "low.glb",
+        "-o",
+        out / "maps",
+    ]
 
 
 def _render(i: dict, out: Path, new: bool) -> list:
-    return ["render", i["spot"], "--up", "y", "--width", "96" if new else "64", "--aov", out / "aov",
-            "-o", out / "img.png"]
+    return [
+        "render",
+        i["spot"],
+        "--up",
+        "y",
+        "--width",
+        "96" if new else "64",
+        "--aov",
+        out / "aov",
+        "-o",
+        out / "img.png",
+    ]
 
 
 # each: the argv of an "old" run (other options) and of the "new" one that is interrupted
@@ -148,8 +171,20 @@ def _other_commands(i: dict, out: Path) -> list[list]:
         ["lowpoly", i["spot"], "--faces", "1000", "-o", out / "lowpoly.obj"],
         ["unwrap", i["low"], "-o", out / "unwrap.obj"],
         ["envmap", i["scene"], "--position", "0,0,3", "--size", "16", "--format", "png", "-o", out / "cube"],
-        ["compare", i["spot"], "--height", i["brick"], "--width", "24", "--height-px", "24", "--level", "1",
-         "-o", out / "report"],
+        [
+            "compare",
+            i["spot"],
+            "--height",
+            i["brick"],
+            "--width",
+            "24",
+            "--height-px",
+            "24",
+            "--level",
+            "1",
+            "-o",
+            out / "report",
+        ],
     ]
 
 

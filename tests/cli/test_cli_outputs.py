@@ -54,16 +54,30 @@ def test_compare_output_folder_that_is_a_file(tmp_path, spot_copy, brick, relief
 
 
 def test_displace_bad_input_prints_no_progress_bar(tmp_path, spot_copy, relief, one_error_line):
-    code, err = relief(["displace", str(spot_copy), "--height", str(tmp_path / "missing.png"), "-o",
-                     str(tmp_path / "o.ply")])
+    code, err = relief(
+        ["displace", str(spot_copy), "--height", str(tmp_path / "missing.png"), "-o", str(tmp_path / "o.ply")]
+    )
     assert code == 2
     one_error_line(err, "not found")
 
 
 def test_bake_gltf_never_overwrites_low(tmp_path, spot_copy, relief, one_error_line):
     before = spot_copy.read_bytes()
-    code, err = relief(["bake", "--high", str(spot_copy), "--low", str(spot_copy), "--size", "32",
-                     "--gltf", str(spot_copy), "-o", str(tmp_path / "bk")])
+    code, err = relief(
+        [
+            "bake",
+            "--high",
+            str(spot_copy),
+            "--low",
+            str(spot_copy),
+            "--size",
+            "32",
+            "--gltf",
+            str(spot_copy),
+            "-o",
+            str(tmp_path / "bk"),
+        ]
+    )
     assert code == 2
     one_error_line(err, ".glb")  # the suffix check comes first for an .obj
     glb_low = tmp_path / "low.glb"
@@ -71,15 +85,29 @@ def test_bake_gltf_never_overwrites_low(tmp_path, spot_copy, relief, one_error_l
 
     save_mesh(load_mesh(spot_copy), glb_low)
     before = glb_low.read_bytes()
-    code, err = relief(["bake", "--high", str(spot_copy), "--low", str(glb_low), "--size", "32",
-                     "--gltf", str(glb_low), "-o", str(tmp_path / "bk")])
+    code, err = relief(
+        [
+            "bake",
+            "--high",
+            str(spot_copy),
+            "--low",
+            str(glb_low),
+            "--size",
+            "32",
+            "--gltf",
+            str(glb_low),
+            "-o",
+            str(tmp_path / "bk"),
+        ]
+    )
     assert code == 2
     one_error_line(err, "never overwritten")
     assert glb_low.read_bytes() == before and not (tmp_path / "bk").exists()
 
 
 def test_bake_output_folder_that_is_a_file(tmp_path, spot_copy, relief, one_error_line):
-    code, err = relief(["bake", "--high", str(spot_copy), "--low", str(spot_copy), "--size", "32",
-                     "-o", str(spot_copy)])
+    code, err = relief(
+        ["bake", "--high", str(spot_copy), "--low", str(spot_copy), "--size", "32", "-o", str(spot_copy)]
+    )
     assert code == 2
     one_error_line(err, "existing file")

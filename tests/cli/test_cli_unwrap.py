@@ -47,8 +47,9 @@ def test_lowpoly_command_writes_glb(spot_path, tmp_path, relief_exit):
         (["lowpoly", "{spot}", "--faces", "100", "-o", "{off}"], "cannot store the result's UVs"),
     ],
 )
-def test_unwrap_commands_bad_input_exit_2_without_output(spot_path, tmp_path, capsys, argv, message, relief_exit,
-                                                         one_error_line):
+def test_unwrap_commands_bad_input_exit_2_without_output(
+    spot_path, tmp_path, capsys, argv, message, relief_exit, one_error_line
+):
     paths = {
         "missing": tmp_path / "missing.obj",
         "out": tmp_path / "out.obj",
@@ -101,7 +102,6 @@ def test_lowpoly_command_to_too_few_faces_fails_in_one_line(spot_path, tmp_path,
     assert not out.exists()
 
 
-
 def test_lowpoly_of_bunny_scan_is_accepted_by_displace_loop(sample_mesh_path, brick, tmp_path, relief):
     # at 50 faces fast-simplification folds the scan onto itself (face pairs on edges shared by four
     # faces), which Loop subdivision refused as non-manifold
@@ -111,8 +111,20 @@ def test_lowpoly_of_bunny_scan_is_accepted_by_displace_loop(sample_mesh_path, br
     code, err = relief(["lowpoly", str(sample_mesh_path("bunny.obj")), "--faces", "50", "-o", str(low)])
     assert code == 0, err
     height = save_texture(brick, tmp_path / "brick.png")
-    code, err = relief(["displace", str(low), "--height", str(height), "--scheme", "loop", "--level", "1",
-                        "-o", str(tmp_path / "out.ply")])
+    code, err = relief(
+        [
+            "displace",
+            str(low),
+            "--height",
+            str(height),
+            "--scheme",
+            "loop",
+            "--level",
+            "1",
+            "-o",
+            str(tmp_path / "out.ply"),
+        ]
+    )
     assert code == 0, err
     assert load_mesh(tmp_path / "out.ply").n_faces == 4 * load_mesh(low).n_faces
 
@@ -132,8 +144,11 @@ def test_unwrap_commands_name_the_damaged_obj_line(spot_path, tmp_path, relief, 
 def test_unwrap_command_warns_in_one_line_of_a_cleanly_truncated_obj(spot_path, tmp_path, relief):
     text = spot_path.read_text()
     cut = tmp_path / "cut.obj"
-    cut.write_text(text[: text.index("\nf ") + 1] + "".join(ln + "\n" for ln in text.split("\n")
-                                                          if ln.startswith("f "))[:3000].rsplit("\n", 1)[0] + "\n")
+    cut.write_text(
+        text[: text.index("\nf ") + 1]
+        + "".join(ln + "\n" for ln in text.split("\n") if ln.startswith("f "))[:3000].rsplit("\n", 1)[0]
+        + "\n"
+    )
     code, err = relief(["unwrap", str(cut), "-o", str(tmp_path / "out.obj")])
     assert code == 0, err
     assert err.count("relief: warning:") == 1  # printed as one line (the console wraps it to its width)

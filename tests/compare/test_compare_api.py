@@ -48,8 +48,11 @@ def test_compare_zero_amplitude_gives_zero_on_every_metric(brick_height):
 
 
 def test_compare_nonzero_amplitude_gives_errors(brick_height):
-    res = compare(grid_plane(8), brick_height,
-                  settings=CompareSettings(amplitude=0.15, light_elevation=25.0, light_azimuth=120.0, **SMALL))
+    res = compare(
+        grid_plane(8),
+        brick_height,
+        settings=CompareSettings(amplitude=0.15, light_elevation=25.0, light_azimuth=120.0, **SMALL),
+    )
     m = res.metrics
     assert m["silhouette"]["pixels"] > 0 and m["image"]["rmse"] > 0 and m["self_shadow"]["pixels"] > 0
     assert 0 < m["image"]["ssim"] < 1
@@ -62,8 +65,9 @@ def test_grazing_metric_uv_shift_matches_parallax_prediction():
     # h tan(theta) (Kaneko et al. 2001); the median ratio measured / predicted is 1 within 10%
     r, c = np.mgrid[0:64, 0:64]
     h = (0.5 + 0.5 * np.sin(2 * np.pi * 4 * c / 64) * np.sin(2 * np.pi * 4 * r / 64)).astype(np.float32)
-    res = compare(grid_plane(16), h,
-                  settings=CompareSettings(amplitude=0.1, camera_elevation=25.0, **{**SMALL, "level": 3}))
+    res = compare(
+        grid_plane(16), h, settings=CompareSettings(amplitude=0.1, camera_elevation=25.0, **{**SMALL, "level": 3})
+    )
     g = res.metrics["grazing"]
     assert g["uv_shift_median_texels"] > 0.5
     assert g["parallax_ratio"] == pytest.approx(1.0, abs=0.1)
@@ -71,8 +75,13 @@ def test_grazing_metric_uv_shift_matches_parallax_prediction():
 
 
 def test_compare_sweep_one_result_per_point(brick_height):
-    results = compare_sweep(grid_plane(8), brick_height, sweep=[parse_sweep("amplitude=0:0.1:3")],
-                            metrics=["silhouette", "image"], settings=CompareSettings(**SMALL))
+    results = compare_sweep(
+        grid_plane(8),
+        brick_height,
+        sweep=[parse_sweep("amplitude=0:0.1:3")],
+        metrics=["silhouette", "image"],
+        settings=CompareSettings(**SMALL),
+    )
     assert [r.params["sweep"]["amplitude"] for r in results] == [0.0, 0.05, 0.1]
     rmse = [r.metrics["image"]["rmse"] for r in results]
     assert rmse[0] == 0 and rmse[0] < rmse[1] < rmse[2]
@@ -85,12 +94,20 @@ def test_compare_given_high_mesh_equals_displacing_low(tmp_path, brick_height):
     low = grid_plane(8)
     from reliefkit.textures import as_texture
 
-    high = displace(low, height=as_texture(brick_height), settings=DisplaceSettings(scale=0.1, scheme="midpoint", level=2)).mesh
+    high = displace(
+        low, height=as_texture(brick_height), settings=DisplaceSettings(scale=0.1, scheme="midpoint", level=2)
+    ).mesh
     save_mesh(high, tmp_path / "high.obj")
-    a = compare(low, brick_height, metrics=["silhouette"],
-                settings=CompareSettings(amplitude=0.1, **SMALL)).metrics["silhouette"]
-    b = compare(low, brick_height, high=tmp_path / "high.obj", metrics=["silhouette"],
-                settings=CompareSettings(amplitude=0.1, **SMALL)).metrics["silhouette"]
+    a = compare(low, brick_height, metrics=["silhouette"], settings=CompareSettings(amplitude=0.1, **SMALL)).metrics[
+        "silhouette"
+    ]
+    b = compare(
+        low,
+        brick_height,
+        high=tmp_path / "high.obj",
+        metrics=["silhouette"],
+        settings=CompareSettings(amplitude=0.1, **SMALL),
+    ).metrics["silhouette"]
     assert abs(a["pixels"] - b["pixels"]) <= 2
 
 
@@ -137,8 +154,9 @@ def test_compare_scene_template_camera_and_lights_are_used(tmp_path, brick_heigh
         "[[objects]]\nmesh = 'unused.obj'\n[objects.material]\nbase_color = [0.5, 0.6, 0.7]\n"
     )
     save_mesh(grid_plane(4), tmp_path / "unused.obj")
-    res = compare(grid_plane(4), brick_height, scene=scene,
-                  settings=CompareSettings(amplitude=0.05, level=1, max_edge=None))
+    res = compare(
+        grid_plane(4), brick_height, scene=scene, settings=CompareSettings(amplitude=0.05, level=1, max_edge=None)
+    )
     assert res.bump.image.shape == (40, 48, 3)
     assert res.params["camera"]["eye"] == [0.0, -3.0, 3.0]
     assert len(res.params["lights"]) == 1
@@ -147,15 +165,22 @@ def test_compare_scene_template_camera_and_lights_are_used(tmp_path, brick_heigh
 def test_compare_scene_template_terminator_fix_is_not_inherited(tmp_path, brick_height):
     # the fix is the comparison's setting: a template material asking for it changes neither path,
     # and --terminator-fix on such a template fixes the bump path once, not twice
-    scene = ("ambient = 0.1\n[camera]\neye = [0, -3, 3]\ntarget = [0, 0, 0]\nfov = 40\nwidth = 48\nheight = 40\n"
-             "[[lights]]\ntype = 'directional'\nazimuth = 90\nelevation = 10\n[[objects]]\nmesh = 'unused.obj'\n")
+    scene = (
+        "ambient = 0.1\n[camera]\neye = [0, -3, 3]\ntarget = [0, 0, 0]\nfov = 40\nwidth = 48\nheight = 40\n"
+        "[[lights]]\ntype = 'directional'\nazimuth = 90\nelevation = 10\n[[objects]]\nmesh = 'unused.obj'\n"
+    )
     (tmp_path / "plain.toml").write_text(scene)
     (tmp_path / "asks.toml").write_text(scene + "[objects.material]\nterminator_fix = true\n")
     save_mesh(grid_plane(4), tmp_path / "unused.obj")
 
     def run(name, **kw):
-        return compare(grid_plane(4), brick_height, scene=tmp_path / name, metrics=["averted"],
-                       settings=CompareSettings(amplitude=0.1, level=1, max_edge=None, **kw))
+        return compare(
+            grid_plane(4),
+            brick_height,
+            scene=tmp_path / name,
+            metrics=["averted"],
+            settings=CompareSettings(amplitude=0.1, level=1, max_edge=None, **kw),
+        )
 
     plain, asks = run("plain.toml"), run("asks.toml")
     assert np.array_equal(asks.bump.image, plain.bump.image)
@@ -173,8 +198,13 @@ def test_compare_flat_normal_map_against_same_plane_gives_zero(tmp_path):
     flat[...] = (0.5, 0.5, 1.0)
     low = grid_plane(4)
     save_mesh(low, tmp_path / "low.obj")
-    res = compare(low, normal_map=flat, high=tmp_path / "low.obj", settings=CompareSettings(width=48, height_px=48),
-                  metrics=["silhouette", "image", "averted"])
+    res = compare(
+        low,
+        normal_map=flat,
+        high=tmp_path / "low.obj",
+        settings=CompareSettings(width=48, height_px=48),
+        metrics=["silhouette", "image", "averted"],
+    )
     assert res.params["bump_path"]["shading"] == "normal_map"
     assert res.metrics["silhouette"]["pixels"] == 0
     assert res.metrics["image"]["rmse"] == pytest.approx(0.0, abs=2e-3)
@@ -185,8 +215,7 @@ def test_compare_amplitude_sweep_with_normal_map_and_high_raises(tmp_path):
     flat = np.full((8, 8, 3), 0.5, np.float32)
     save_mesh(grid_plane(4), tmp_path / "low.obj")
     with pytest.raises(InputError, match="amplitude sweep needs a height map"):
-        compare_sweep(grid_plane(4), normal_map=flat, high=tmp_path / "low.obj",
-                      sweep=[parse_sweep("amplitude=0:1:3")])
+        compare_sweep(grid_plane(4), normal_map=flat, high=tmp_path / "low.obj", sweep=[parse_sweep("amplitude=0:1:3")])
 
 
 def test_compare_sweep_with_scene_keeps_unswept_light_azimuth(tmp_path, brick_height):
@@ -197,8 +226,14 @@ def test_compare_sweep_with_scene_keeps_unswept_light_azimuth(tmp_path, brick_he
         "[[objects]]\nmesh = 'unused.obj'\n"
     )
     save_mesh(grid_plane(4), tmp_path / "unused.obj")
-    res = compare_sweep(grid_plane(4), brick_height, scene=scene, sweep=[parse_sweep("light_elevation=20,50")],
-                        settings=CompareSettings(level=1, max_edge=None), metrics=["image"])
+    res = compare_sweep(
+        grid_plane(4),
+        brick_height,
+        scene=scene,
+        sweep=[parse_sweep("light_elevation=20,50")],
+        settings=CompareSettings(level=1, max_edge=None),
+        metrics=["image"],
+    )
     for r, el in zip(res, (20.0, 50.0)):
         assert r.params["settings"]["light_azimuth"] == pytest.approx(75.0)
         d = np.asarray(r.params["lights"][0]["direction_to_light"])
@@ -211,8 +246,11 @@ def test_compare_zero_amplitude_on_curved_mesh_gives_zero_with_relief_normals(sp
     res = compare(spot, brick_height, settings=CompareSettings(amplitude=0.0, up=(0.0, 1.0, 0.0), **SMALL))
     assert res.metrics["image"]["rmse"] == pytest.approx(0.0, abs=1e-4)
     assert res.metrics["silhouette"]["pixels"] == 0
-    geo = compare(spot, brick_height,
-                  settings=CompareSettings(amplitude=0.0, up=(0.0, 1.0, 0.0), disp_normals="geometric", **SMALL))
+    geo = compare(
+        spot,
+        brick_height,
+        settings=CompareSettings(amplitude=0.0, up=(0.0, 1.0, 0.0), disp_normals="geometric", **SMALL),
+    )
     assert geo.metrics["image"]["rmse"] > 10 * max(res.metrics["image"]["rmse"], 1e-6)
 
 
@@ -226,7 +264,9 @@ def test_compare_baked_normal_map_path_beats_a_flat_map(spot, brick_height):
 
     from reliefkit.textures import Texture
 
-    high = displace(spot, height=Texture(brick_height), settings=DisplaceSettings(scheme="midpoint", level=3, scale=0.06)).mesh
+    high = displace(
+        spot, height=Texture(brick_height), settings=DisplaceSettings(scheme="midpoint", level=3, scale=0.06)
+    ).mesh
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # spot's UVs poke 0.4% outside [0, 1]: BakeWarning, expected
         baked = bake(high, spot, settings=BakeSettings(maps=("normal",), size=256, front="1%", rear="1%", padding=4))
@@ -235,6 +275,7 @@ def test_compare_baked_normal_map_path_beats_a_flat_map(spot, brick_height):
     opts = dict(up=(0.0, 1.0, 0.0), width=96, height_px=96)  # no scale: it has no effect in this form
     with_map = compare(spot, normal_map=normal, high=high, settings=CompareSettings(**opts))
     without = compare(spot, normal_map=flat, high=high, settings=CompareSettings(**opts))
+
     # per-pixel shading-normal angle between the paths where both see the object: the baked map
     # must recover most of the relief's normals (image RMSE is dominated by silhouettes and shadows)
     def median_angle(res):
@@ -262,10 +303,17 @@ def test_every_declared_metric_key_is_returned_and_every_returned_scalar_declare
     # the declared keys are what --envelope-metric is checked against before any render
     from reliefkit.compare import metric_keys
 
-    res = compare(grid_plane(4), brick_height, settings=CompareSettings(amplitude=0.05, terminator_fix=True, width=32,
-                                                                       height_px=32, level=1, max_edge=None))
-    returned = {f"{g}.{k}" for g, values in res.metrics.items() for k, v in values.items()
-                if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))}
+    res = compare(
+        grid_plane(4),
+        brick_height,
+        settings=CompareSettings(amplitude=0.05, terminator_fix=True, width=32, height_px=32, level=1, max_edge=None),
+    )
+    returned = {
+        f"{g}.{k}"
+        for g, values in res.metrics.items()
+        for k, v in values.items()
+        if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
+    }
     assert returned == set(metric_keys())
 
 
@@ -283,10 +331,19 @@ def test_scale_without_a_height_map_is_refused_and_not_recorded(tmp_path):
     flat = np.zeros((8, 8, 3), np.float32) + np.array([0.5, 0.5, 1.0], np.float32)
     save_mesh(grid_plane(4), tmp_path / "low.obj")
     with pytest.raises(InputError, match="--scale .* has no effect"):
-        compare(grid_plane(4), normal_map=flat, high=tmp_path / "low.obj",
-                settings=CompareSettings(amplitude=0.3, width=32, height_px=32))
-    res = compare(grid_plane(4), normal_map=flat, high=tmp_path / "low.obj",
-                  settings=CompareSettings(width=32, height_px=32), metrics=["image"])
+        compare(
+            grid_plane(4),
+            normal_map=flat,
+            high=tmp_path / "low.obj",
+            settings=CompareSettings(amplitude=0.3, width=32, height_px=32),
+        )
+    res = compare(
+        grid_plane(4),
+        normal_map=flat,
+        high=tmp_path / "low.obj",
+        settings=CompareSettings(width=32, height_px=32),
+        metrics=["image"],
+    )
     assert res.params["settings"]["amplitude"] is None
 
 
@@ -300,8 +357,12 @@ def test_zero_amplitude_is_exact_on_a_flat_mesh_and_geometrically_exact_on_spot(
     # mesh only the renormalised normals at the added vertices differ, by a fraction of a degree
     flat = compare(grid_plane(8), brick_height, metrics=["image"], settings=CompareSettings(amplitude=0.0, **SMALL))
     assert flat.metrics["image"]["rmse"] == 0.0 and flat.metrics["image"]["psnr_db"] == math.inf
-    res = compare(spot, brick_height, settings=CompareSettings(amplitude=0.0, up=(0.0, 1.0, 0.0), **SMALL),
-                  metrics=["silhouette", "cast_shadow", "self_shadow", "averted", "image"])
+    res = compare(
+        spot,
+        brick_height,
+        settings=CompareSettings(amplitude=0.0, up=(0.0, 1.0, 0.0), **SMALL),
+        metrics=["silhouette", "cast_shadow", "self_shadow", "averted", "image"],
+    )
     for group in ("silhouette", "cast_shadow", "self_shadow", "averted"):
         assert res.metrics[group]["pixels"] == 0, group
     both = (res.bump.object_id >= 0) & (res.disp.object_id >= 0)

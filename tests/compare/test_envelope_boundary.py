@@ -29,14 +29,26 @@ def test_envelope_boundary_matches_the_sine_planes_self_shadow_condition():
     n = 512
     s = (np.arange(n) + 0.5) / n
     height = np.tile((0.5 + 0.5 * np.sin(2 * np.pi * PERIODS * s))[None, :], (n, 1)).astype(np.float32)
-    settings = CompareSettings(width=96, height_px=96, light_azimuth=0.0, camera_azimuth=-90.0, camera_elevation=60.0,
-                               ground=False, max_edge=None, level=5)
-    axes = (parse_sweep("amplitude=" + ",".join(map(str, AMPLITUDES))),
-            parse_sweep("light_elevation=" + ",".join(map(str, ELEVATIONS))))
-    results = compare_sweep(Plane(width=2, height=2).tessellate(8, 8), height, sweep=axes, settings=settings,
-                            metrics=["self_shadow"])
-    envelope = validity_envelope([r.to_dict() for r in results], peak_to_peak=1.0, wavelength=WAVELENGTH,
-                                 budget=parse_budget("self-shadow=0%"))
+    settings = CompareSettings(
+        width=96,
+        height_px=96,
+        light_azimuth=0.0,
+        camera_azimuth=-90.0,
+        camera_elevation=60.0,
+        ground=False,
+        max_edge=None,
+        level=5,
+    )
+    axes = (
+        parse_sweep("amplitude=" + ",".join(map(str, AMPLITUDES))),
+        parse_sweep("light_elevation=" + ",".join(map(str, ELEVATIONS))),
+    )
+    results = compare_sweep(
+        Plane(width=2, height=2).tessellate(8, 8), height, sweep=axes, settings=settings, metrics=["self_shadow"]
+    )
+    envelope = validity_envelope(
+        [r.to_dict() for r in results], peak_to_peak=1.0, wavelength=WAVELENGTH, budget=parse_budget("self-shadow=0%")
+    )
     assert envelope.angle_name == "light_elevation" and list(envelope.angles) == list(ELEVATIONS)
     step = AMPLITUDES[1] - AMPLITUDES[0]
     for elevation, found in zip(envelope.angles, envelope.max_valid_amplitude):

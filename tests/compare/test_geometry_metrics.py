@@ -10,12 +10,12 @@ import pytest
 from reliefkit.compare import evaluate
 from reliefkit.render import Camera, DirectionalLight, GroundPlane, Scene, SceneObject, render
 
-R, A = 1.0, 0.2          # coarse radius and constant displacement
-CENTRE_Z = 4.0           # sphere centre above the ground z = 0
+R, A = 1.0, 0.2  # coarse radius and constant displacement
+CENTRE_Z = 4.0  # sphere centre above the ground z = 0
 EYE_Z = 20.0
 FOV = 20.0
 SIZE = 160
-LIGHT_ELEVATION = 35.0   # light from +x, azimuth 0
+LIGHT_ELEVATION = 35.0  # light from +x, azimuth 0
 
 
 def _scene(mesh, camera):
@@ -110,8 +110,9 @@ def test_cast_shadow_roughness_grows_with_real_border_detail(sphere_mesh, shadow
     v = base.vertices
     azimuth = np.arctan2(v[:, 1], v[:, 0])
     wavy = Mesh(v * (R + A + 0.08 * np.cos(24 * azimuth))[:, None] + np.array([0.0, 0.0, CENTRE_Z]), base.faces)
-    rough = evaluate(shadow_view[0], render(_scene(wavy, _shadow_camera()), refine_outlines=True),
-                     metrics=["cast_shadow"]).metrics["cast_shadow"]
+    rough = evaluate(
+        shadow_view[0], render(_scene(wavy, _shadow_camera()), refine_outlines=True), metrics=["cast_shadow"]
+    ).metrics["cast_shadow"]
     assert rough["roughness_bump"] == pytest.approx(1.0, abs=0.01)
     assert rough["border_roughness"] > 1.05 and rough["roughness_excess"] > 0.05
 

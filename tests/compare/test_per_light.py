@@ -10,8 +10,17 @@ from reliefkit.render import Camera, DirectionalLight, GroundPlane, Scene, Scene
 # metrics computed per light, and their keys that depend only on that light's masks (shadow, N.L),
 # not on the image, which every light brightens
 PER_LIGHT_MASK_KEYS = {
-    "cast_shadow": ("pixels", "one_minus_iou", "area_bump_px", "area_disp_px", "contour_mean_px",
-                    "contour_hausdorff_px", "perimeter_bump_px", "perimeter_disp_px", "border_roughness"),
+    "cast_shadow": (
+        "pixels",
+        "one_minus_iou",
+        "area_bump_px",
+        "area_disp_px",
+        "contour_mean_px",
+        "contour_hausdorff_px",
+        "perimeter_bump_px",
+        "perimeter_disp_px",
+        "border_roughness",
+    ),
     "self_shadow": ("pixels", "rate"),
     "averted": ("pixels", "rate", "coarse_pixels", "coarse_lit_pixels", "true_pixels", "max_beyond_terminator_deg"),
     "terminator": ("band_pixels", "available"),
@@ -26,10 +35,16 @@ def runs(bumpy_sphere):
     camera = Camera(eye=(2.5, -4.0, 3.0), target=(0.0, 0.0, 0.0), fov=45.0, width=64, height=64)
 
     def run(lights, key_light=0):
-        scene = Scene(objects=(SceneObject(mesh=low),), camera=camera, lights=lights, ground=GroundPlane(),
-                      ambient=0.05)
-        return compare(low, height, scene=scene, metrics=list(PER_LIGHT_MASK_KEYS),
-                       settings=CompareSettings(amplitude=0.08, level=1, max_edge=None, key_light=key_light))
+        scene = Scene(
+            objects=(SceneObject(mesh=low),), camera=camera, lights=lights, ground=GroundPlane(), ambient=0.05
+        )
+        return compare(
+            low,
+            height,
+            scene=scene,
+            metrics=list(PER_LIGHT_MASK_KEYS),
+            settings=CompareSettings(amplitude=0.08, level=1, max_edge=None, key_light=key_light),
+        )
 
     return run(LIGHTS), run(LIGHTS[:1]), run(LIGHTS[1:])
 
@@ -41,7 +56,8 @@ def test_per_light_one_record_per_light_key_light_first(runs):
         assert [r["light"] for r in m["per_light"]] == [0, 1]
         # the top-level keys stay the key light's (light 0), so older reports read the same
         assert {k: v for k, v in m["per_light"][0].items() if k != "light"} == {
-            k: v for k, v in m.items() if k != "per_light"}
+            k: v for k, v in m.items() if k != "per_light"
+        }
 
 
 @pytest.mark.parametrize("index", [0, 1])

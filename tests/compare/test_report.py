@@ -33,9 +33,14 @@ def inputs(tmp_path_factory, brick):
 def report(tmp_path_factory, inputs):
     low, height = inputs
     out = tmp_path_factory.mktemp("report")
-    doc = compare_files(low, out, height=height, sweep=("amplitude=0:0.1:2", "view_angle=30,60"),
-                        settings=CompareSettings(width=64, height_px=64, level=2, max_edge=None, terminator_fix=True),
-                        envelope_threshold=0.02)
+    doc = compare_files(
+        low,
+        out,
+        height=height,
+        sweep=("amplitude=0:0.1:2", "view_angle=30,60"),
+        settings=CompareSettings(width=64, height_px=64, level=2, max_edge=None, terminator_fix=True),
+        envelope_threshold=0.02,
+    )
     return out, doc
 
 
@@ -56,14 +61,25 @@ def test_compare_files_writes_report_metrics_and_pngs(report):
 def test_compare_files_one_record_per_sweep_point_with_all_parameters(report):
     _, doc = report
     assert [r["params"]["sweep"] for r in doc["records"]] == [
-        {"amplitude": 0.0, "view_angle": 30.0}, {"amplitude": 0.0, "view_angle": 60.0},
-        {"amplitude": 0.1, "view_angle": 30.0}, {"amplitude": 0.1, "view_angle": 60.0}]
+        {"amplitude": 0.0, "view_angle": 30.0},
+        {"amplitude": 0.0, "view_angle": 60.0},
+        {"amplitude": 0.1, "view_angle": 30.0},
+        {"amplitude": 0.1, "view_angle": 60.0},
+    ]
     rec = doc["records"][-1]
     assert rec["params"]["settings"]["amplitude"] == 0.1
     assert rec["params"]["settings"]["camera_elevation"] == pytest.approx(30.0)
     assert {"camera", "lights", "ground", "bump_path", "disp_path", "texture_shape"} <= set(rec["params"])
-    assert set(rec["metrics"]) == {"silhouette", "cast_shadow", "self_shadow", "averted", "terminator", "image",
-                                   "grazing", "attribution"}
+    assert set(rec["metrics"]) == {
+        "silhouette",
+        "cast_shadow",
+        "self_shadow",
+        "averted",
+        "terminator",
+        "image",
+        "grazing",
+        "attribution",
+    }
     assert "fix_removed_share" in rec["metrics"]["averted"]
     # the terminator keys are stable: present in every record, with or without a terminator in view
     assert rec["metrics"]["terminator"]["step_fixed"] is not None
@@ -122,8 +138,13 @@ def test_sweep_plot_leaves_keys_without_values_out_of_the_legend(monkeypatch):
 
     from reliefkit.compare import _pictures
 
-    records = [{"params": {"sweep": {"amplitude": a}}, "metrics": {"terminator": {"ratio_step": 1.0 + a, "ratio_step_fixed": None}}}
-               for a in (0.0, 0.04)]
+    records = [
+        {
+            "params": {"sweep": {"amplitude": a}},
+            "metrics": {"terminator": {"ratio_step": 1.0 + a, "ratio_step_fixed": None}},
+        }
+        for a in (0.0, 0.04)
+    ]
     labels = []
     legend = matplotlib.axes.Axes.legend
 
@@ -131,7 +152,9 @@ def test_sweep_plot_leaves_keys_without_values_out_of_the_legend(monkeypatch):
         labels.append(self.get_legend_handles_labels()[1])
         return legend(self, *args, **kwargs)
 
-    monkeypatch.setattr(_pictures, "SWEEP_PLOT_KEYS", (("terminator step", ("terminator.ratio_step", "terminator.ratio_step_fixed")),))
+    monkeypatch.setattr(
+        _pictures, "SWEEP_PLOT_KEYS", (("terminator step", ("terminator.ratio_step", "terminator.ratio_step_fixed")),)
+    )
     monkeypatch.setattr(matplotlib.axes.Axes, "legend", spy)
     assert _pictures.sweep_plot(records, "amplitude").startswith(b"\x89PNG")
     assert labels == [["ratio_step"]]
@@ -143,8 +166,9 @@ TINY = dict(width=32, height_px=32, level=1, max_edge=None)
 def test_compare_files_removes_a_previous_runs_files_only(tmp_path, inputs):
     low, height = inputs
     out = tmp_path / "st"
-    first = compare_files(low, out, height=height, sweep=("amplitude=0:0.1:3",), metrics=["image"],
-                          settings=CompareSettings(**TINY))
+    first = compare_files(
+        low, out, height=height, sweep=("amplitude=0:0.1:3",), metrics=["image"], settings=CompareSettings(**TINY)
+    )
     assert {"p02_bump.png", "sweep_amplitude.png"} <= set(first["outputs"])
     (out / "notes.txt").write_text("mine")
     (out / "p01_mine.png").write_bytes(b"mine")
@@ -171,8 +195,14 @@ def test_compare_files_checks_the_envelope_metric_before_any_work(tmp_path, inpu
     low, height = inputs
     calls = []
     with pytest.raises(InputError, match=r"unknown metric key 'image.flipmean'.*image\.flip_mean"):
-        compare_files(low, tmp_path / "env", height=height, envelope_metric="image.flipmean",
-                      progress=lambda *a: calls.append(a), settings=CompareSettings(**TINY))
+        compare_files(
+            low,
+            tmp_path / "env",
+            height=height,
+            envelope_metric="image.flipmean",
+            progress=lambda *a: calls.append(a),
+            settings=CompareSettings(**TINY),
+        )
     assert not calls and not (tmp_path / "env").exists()
 
 
@@ -182,8 +212,7 @@ def test_compare_files_unwritable_folder_is_an_input_error(tmp_path, inputs, whe
     calls = []
     out = height / "x" if where == "file" else "/proc/reliefkit-report"
     with pytest.raises(InputError, match="cannot write the report folder"):
-        compare_files(low, out, height=height, progress=lambda *a: calls.append(a),
-                      settings=CompareSettings(**TINY))
+        compare_files(low, out, height=height, progress=lambda *a: calls.append(a), settings=CompareSettings(**TINY))
     assert not calls
 
 
@@ -199,21 +228,27 @@ def test_compare_files_failed_run_removes_the_folder_it_made(tmp_path, inputs):
     low, height = inputs
     scene = _scene(tmp_path, "eye = [0, 0, 10]\ntarget = [0, 0, 20]\nup = [0, 1, 0]\nwidth = 16\nheight = 16\n")
     with pytest.raises(InputError, match="sees nothing|sees neither"):
-        compare_files(low, tmp_path / "a" / "b", height=height, scene=scene,
-                      settings=CompareSettings(level=1, max_edge=None))
+        compare_files(
+            low, tmp_path / "a" / "b", height=height, scene=scene, settings=CompareSettings(level=1, max_edge=None)
+        )
     assert not (tmp_path / "a").exists()
 
 
 def test_report_header_shows_the_scene_size_and_no_unused_amplitude(tmp_path, inputs):
     low, height = inputs
     scene = _scene(tmp_path, "eye = [0, -3, 3]\ntarget = [0, 0, 0]\nwidth = 40\nheight = 24\n")
-    compare_files(low, tmp_path / "sc", height=height, scene=scene, metrics=["image"],
-                  settings=CompareSettings(level=1, max_edge=None))
+    compare_files(
+        low,
+        tmp_path / "sc",
+        height=height,
+        scene=scene,
+        metrics=["image"],
+        settings=CompareSettings(level=1, max_edge=None),
+    )
     assert "40x24 px from the scene template" in (tmp_path / "sc" / "report.html").read_text()
     flat = tmp_path / "flat.png"
     save_texture(np.zeros((8, 8, 3), np.float32) + np.array([0.5, 0.5, 1.0], np.float32), flat)
-    compare_files(low, tmp_path / "nm", normal_map=flat, high=low, metrics=["image"],
-                  settings=CompareSettings(**TINY))
+    compare_files(low, tmp_path / "nm", normal_map=flat, high=low, metrics=["image"], settings=CompareSettings(**TINY))
     text = (tmp_path / "nm" / "report.html").read_text()
     said = _verdict_text(text)
     assert said.startswith("For the normal map against the given displaced mesh, seen at a view angle of")
@@ -225,8 +260,9 @@ def test_report_header_shows_the_scene_size_and_no_unused_amplitude(tmp_path, in
 def test_compare_files_refuses_an_input_it_would_replace_or_remove(tmp_path, inputs, name):
     low, height = inputs
     out = tmp_path / "rep"
-    compare_files(low, out, height=height, sweep=("amplitude=0:0.1:2",), metrics=["image"],
-                  settings=CompareSettings(**TINY))
+    compare_files(
+        low, out, height=height, sweep=("amplitude=0:0.1:2",), metrics=["image"], settings=CompareSettings(**TINY)
+    )
     if name == "sweep_height.png":  # a name the first report listed as its own
         doc = json.loads((out / "metrics.json").read_text())
         doc["outputs"].append(name)
@@ -245,8 +281,9 @@ def test_compare_files_reads_a_metrics_json_nested_too_deeply_as_not_its_own(tmp
     low, height = inputs
     out = tmp_path / "deep"
     out.mkdir()
-    (out / "metrics.json").write_text('{"schema": "reliefkit.compare/1", "outputs": ' + "[" * 100_000
-                                      + "]" * 100_000 + "}")
+    (out / "metrics.json").write_text(
+        '{"schema": "reliefkit.compare/1", "outputs": ' + "[" * 100_000 + "]" * 100_000 + "}"
+    )
     (out / "p05_bump.png").write_bytes(b"someone else's")
     doc = compare_files(low, out, height=height, metrics=["image"], settings=CompareSettings(**TINY))
     assert (out / "p05_bump.png").read_bytes() == b"someone else's"
@@ -271,8 +308,9 @@ def test_report_opens_with_the_verdict_in_units(report):
     start = page.index("id='verdict'")
     assert start < page.index("<h2") and start < page.index("<table") and start < page.index("<img")
     # the largest amplitude, in mesh units and as a share of the plane's diagonal (2 x 2: 2.83)
-    assert said.startswith("At amplitude 0.1 mesh units (3.5% of the mesh's bounding-box diagonal of 2.8 mesh "
-                           "units; relief ")
+    assert said.startswith(
+        "At amplitude 0.1 mesh units (3.5% of the mesh's bounding-box diagonal of 2.8 mesh units; relief "
+    )
     assert "seen at a view angle of 60° (from the up axis)" in said
     for unit in (" px", "%", " texels", "mesh units"):
         assert unit in said
@@ -302,9 +340,15 @@ def test_metric_table_is_grouped_by_error_with_a_unit_and_a_definition_per_row(r
     out, _ = report
     table = (out / "report.html").read_text().split("<table id='metrics'>")[1].split("</table>")[0]
     groups = [html.unescape(g).strip() for g in re.findall(r"<tr class='group'><th [^>]*>([^<]*)", table)]
-    assert groups == ["1 · Grazing-angle distortion", "2 · Silhouette", "3 · Cast shadow", "4 · Self-shadowing",
-                      "5 · Light-averted normals and the terminator", "Whole image",
-                      "Attribution of the error to the five masks"]
+    assert groups == [
+        "1 · Grazing-angle distortion",
+        "2 · Silhouette",
+        "3 · Cast shadow",
+        "4 · Self-shadowing",
+        "5 · Light-averted normals and the terminator",
+        "Whole image",
+        "Attribution of the error to the five masks",
+    ]
     rows = re.findall(r"<tr><td class='k'>([^<]*)</td><td class='u'>([^<]*)</td><td class='d'>([^<]*)</td>", table)
     assert len(rows) > 60
     # every key of the metrics compare computes has its unit and definition
@@ -325,31 +369,54 @@ _IMAGE = {"max_abs_error": 0.5, "flip_mean": 0.08}
 def test_verdict_says_below_resolution_instead_of_a_sub_pixel_distance():
     from reliefkit.compare._verdict import verdict
 
-    sil = {"pixels": 40, "one_minus_iou": 0.01, "contour_mean_px": 0.21, "contour_hausdorff_px": 0.43,
-           "below_resolution": True}
-    doc = {"inputs": {}, "sweep": [], "envelope": None, "records": [_record({"silhouette": sil, "image": _IMAGE})],
-           "envelope_settings": {"metric": "image.flip_mean", "threshold": 0.05}}
+    sil = {
+        "pixels": 40,
+        "one_minus_iou": 0.01,
+        "contour_mean_px": 0.21,
+        "contour_hausdorff_px": 0.43,
+        "below_resolution": True,
+    }
+    doc = {
+        "inputs": {},
+        "sweep": [],
+        "envelope": None,
+        "records": [_record({"silhouette": sil, "image": _IMAGE})],
+        "envelope_settings": {"metric": "image.flip_mean", "threshold": 0.05},
+    }
     said = verdict(doc, diagonal=2.0)
     assert "the outline differs by less than a pixel (below resolution" in said
     assert "0.43" not in said and "0.21" not in said
     assert said.startswith("At amplitude 0.05 mesh units (2.5% of the mesh's bounding-box diagonal of 2 mesh units)")
-    assert ("Here bump mapping is over your budget (image.flip_mean at most 0.05: image.flip_mean = 0.08); sweep "
-            "the amplitude (--sweep amplitude=0:0.1:5)") in said
+    assert (
+        "Here bump mapping is over your budget (image.flip_mean at most 0.05: image.flip_mean = 0.08); sweep "
+        "the amplitude (--sweep amplitude=0:0.1:5)"
+    ) in said
 
 
-_OLD_ENVELOPE = {"ratio": [0.0, 0.1, 0.2], "angle_name": "view_angle", "angles": [30.0, 60.0],
-                 "metric": "silhouette.contour_hausdorff_px", "threshold": 1.0,
-                 "values": [[0.0, 0.5, 2.0], [0.0, 1.5, 3.0]], "valid": [[True, True, False], [True, False, False]],
-                 "reduced_over": []}
+_OLD_ENVELOPE = {
+    "ratio": [0.0, 0.1, 0.2],
+    "angle_name": "view_angle",
+    "angles": [30.0, 60.0],
+    "metric": "silhouette.contour_hausdorff_px",
+    "threshold": 1.0,
+    "values": [[0.0, 0.5, 2.0], [0.0, 1.5, 3.0]],
+    "valid": [[True, True, False], [True, False, False]],
+    "reduced_over": [],
+}
 
 
 def _envelope_doc(envelope: dict) -> dict:
-    records = [_record({"image": _IMAGE}, amplitude=a, sweep={"amplitude": a, "view_angle": 60.0})
-               for a in (0.0, 0.02, 0.04)]
-    return {"inputs": {}, "sweep": [{"name": "amplitude", "values": [0.0, 0.02, 0.04]},
-                                    {"name": "view_angle", "values": [30.0, 60.0]}],
-            "envelope": envelope, "relief": {"peak_to_peak": 1.0, "wavelength": 0.2}, "records": records,
-            "envelope_settings": {"metric": envelope["metric"], "threshold": envelope["threshold"]}}
+    records = [
+        _record({"image": _IMAGE}, amplitude=a, sweep={"amplitude": a, "view_angle": 60.0}) for a in (0.0, 0.02, 0.04)
+    ]
+    return {
+        "inputs": {},
+        "sweep": [{"name": "amplitude", "values": [0.0, 0.02, 0.04]}, {"name": "view_angle", "values": [30.0, 60.0]}],
+        "envelope": envelope,
+        "relief": {"peak_to_peak": 1.0, "wavelength": 0.2},
+        "records": records,
+        "envelope_settings": {"metric": envelope["metric"], "threshold": envelope["threshold"]},
+    }
 
 
 def test_budget_sentence_reads_an_envelope_without_budget_words_or_limits():
@@ -358,38 +425,56 @@ def test_budget_sentence_reads_an_envelope_without_budget_words_or_limits():
     doc = _envelope_doc(_OLD_ENVELOPE)
     said = budget_sentence(doc, doc["records"][-1])
     # the threshold in the metric's unit, and each row's limit found from its valid cells
-    assert said == ("Bump mapping stays within your budget (silhouette.contour_hausdorff_px at most 1 px) up to "
-                    "amplitude 0.02 mesh units (relief 0.02 mesh units peak to peak), over from amplitude 0.04 mesh "
-                    "units on at view angle 30°; only without relief (amplitude 0; over from amplitude 0.02 mesh "
-                    "units on) at view angle 60°, at this light.")
+    assert said == (
+        "Bump mapping stays within your budget (silhouette.contour_hausdorff_px at most 1 px) up to "
+        "amplitude 0.02 mesh units (relief 0.02 mesh units peak to peak), over from amplitude 0.04 mesh "
+        "units on at view angle 30°; only without relief (amplitude 0; over from amplitude 0.02 mesh "
+        "units on) at view angle 60°, at this light."
+    )
 
 
-@pytest.mark.parametrize("budget", [{"label": "the outline off by at most 1 px", "unit": "px"},
-                                    "the outline off by at most 1 px"])
+@pytest.mark.parametrize(
+    "budget", [{"label": "the outline off by at most 1 px", "unit": "px"}, "the outline off by at most 1 px"]
+)
 def test_budget_sentence_reads_the_budget_words_and_limits_when_given(budget):
     from reliefkit.compare._verdict import budget_sentence
 
-    env = dict(_OLD_ENVELOPE, budget=budget, amplitudes=[0.0, 0.02, 0.04], max_valid_amplitude=[0.04, None],
-               reduced_over=["light_azimuth"])
+    env = dict(
+        _OLD_ENVELOPE,
+        budget=budget,
+        amplitudes=[0.0, 0.02, 0.04],
+        max_valid_amplitude=[0.04, None],
+        reduced_over=["light_azimuth"],
+    )
     doc = _envelope_doc(env)
     said = budget_sentence(doc, doc["records"][-1], diagonal=4.0)
-    assert said == ("Bump mapping stays within your budget (the outline off by at most 1 px) at every swept "
-                    "amplitude, up to at least amplitude 0.04 mesh units (1% of the mesh's bounding-box diagonal "
-                    "of 4 mesh units; relief 0.04 mesh units peak to peak) at view angle 30°; not even at the "
-                    "smallest swept amplitude (0 mesh units) at view angle 60°, in the worst case over light "
-                    "azimuth.")
+    assert said == (
+        "Bump mapping stays within your budget (the outline off by at most 1 px) at every swept "
+        "amplitude, up to at least amplitude 0.04 mesh units (1% of the mesh's bounding-box diagonal "
+        "of 4 mesh units; relief 0.04 mesh units peak to peak) at view angle 30°; not even at the "
+        "smallest swept amplitude (0 mesh units) at view angle 60°, in the worst case over light "
+        "azimuth."
+    )
 
 
 def test_budget_sentence_of_an_amplitude_sweep_without_an_angle():
     from reliefkit.compare._verdict import budget_sentence
 
-    records = [_record({"image": {"max_abs_error": 0.5, "flip_mean": f}}, amplitude=a, sweep={"amplitude": a})
-               for a, f in ((0.0, 0.0), (0.02, 0.01), (0.04, 0.2))]
-    doc = {"inputs": {}, "sweep": [{"name": "amplitude", "values": [0.0, 0.02, 0.04]}], "envelope": None,
-           "records": records, "envelope_settings": {"metric": "image.flip_mean", "threshold": 0.05}}
+    records = [
+        _record({"image": {"max_abs_error": 0.5, "flip_mean": f}}, amplitude=a, sweep={"amplitude": a})
+        for a, f in ((0.0, 0.0), (0.02, 0.01), (0.04, 0.2))
+    ]
+    doc = {
+        "inputs": {},
+        "sweep": [{"name": "amplitude", "values": [0.0, 0.02, 0.04]}],
+        "envelope": None,
+        "records": records,
+        "envelope_settings": {"metric": "image.flip_mean", "threshold": 0.05},
+    }
     assert budget_sentence(doc, records[-1]) == (
         "Bump mapping stays within your budget (image.flip_mean at most 0.05) up to amplitude 0.02 mesh units, "
-        "over from amplitude 0.04 mesh units on at this view and light.")
+        "over from amplitude 0.04 mesh units on at this view and light."
+    )
 
 
 def test_below_noise_is_less_than_one_8_bit_display_level():
@@ -400,8 +485,13 @@ def test_below_noise_is_less_than_one_8_bit_display_level():
     # without the image metric, only an attribution of exactly nothing is noise
     assert below_noise(_record({"attribution": {"total_squared_error": 0.0}}))
     assert not below_noise(_record({"attribution": {"total_squared_error": 1e-6}}))
-    doc = {"inputs": {}, "sweep": [], "envelope": None, "envelope_settings": {"metric": "image.rmse", "threshold": 0.1},
-           "records": [_record({"image": {"max_abs_error": 0.0, "rmse": 0.0}}, amplitude=0.0)]}
+    doc = {
+        "inputs": {},
+        "sweep": [],
+        "envelope": None,
+        "envelope_settings": {"metric": "image.rmse", "threshold": 0.1},
+        "records": [_record({"image": {"max_abs_error": 0.0, "rmse": 0.0}}, amplitude=0.0)],
+    }
     assert "bump mapping and displacement agree: no pixel differs by one 8-bit display level" in verdict(doc)
 
 
@@ -442,8 +532,14 @@ def test_every_plot_axis_names_its_unit(monkeypatch, report):
     _pictures.angle_plot(records)
     _pictures.attribution_plot(records)
     env = {k: v for k, v in doc["envelope"].items() if k in Envelope.__dataclass_fields__ and k != "budget"}
-    _pictures.envelope_plot(Envelope(**{k: tuple(map(tuple, v)) if k in ("values", "valid") else
-                                        (tuple(v) if isinstance(v, list) else v) for k, v in env.items()}))
+    _pictures.envelope_plot(
+        Envelope(
+            **{
+                k: tuple(map(tuple, v)) if k in ("values", "valid") else (tuple(v) if isinstance(v, list) else v)
+                for k, v in env.items()
+            }
+        )
+    )
     unit = re.compile(r"\(.+\)|%")
     checked = 0
     for fig in figures:
@@ -482,12 +578,21 @@ def test_error_zooms_crop_around_each_non_empty_mask():
     sil = empty.copy()
     sil[40:48, 70:78] = True
     grey = np.full((*shape, 3), 0.5, np.float32)
-    ctx = SimpleNamespace(shape=shape, enc_b=grey, enc_d=grey, sq_error=np.zeros(shape), grazing_mask=empty,
-                          silhouette_mask=sil, cast_shadow_mask=empty, self_shadow_mask=empty, averted_mask=empty)
+    ctx = SimpleNamespace(
+        shape=shape,
+        enc_b=grey,
+        enc_d=grey,
+        sq_error=np.zeros(shape),
+        grazing_mask=empty,
+        silhouette_mask=sil,
+        cast_shadow_mask=empty,
+        self_shadow_mask=empty,
+        averted_mask=empty,
+    )
     zooms = error_zooms(ctx)
     assert set(zooms) == {"silhouette"}  # no picture for an empty mask
     img = imagecodecs.png_decode(zooms["silhouette"])
     # a 16 px window (a quarter of 64), enlarged 8 times: bump | gap | displacement with the mask in red
     assert img.shape == (128, (16 + 1 + 16) * 8, 3)
     red = np.all(img == np.round(np.asarray(MASK_COLOURS["silhouette"]) * 0.8 * 255 + 0.5 * 0.2 * 255), axis=-1)
-    assert red[:, 17 * 8:].sum() == 8 * 8 * 64 and not red[:, :17 * 8].any()
+    assert red[:, 17 * 8 :].sum() == 8 * 8 * 64 and not red[:, : 17 * 8].any()

@@ -28,9 +28,10 @@ from reliefkit.textures import load_texture, save_texture
 CHROMIUM = "/usr/bin/chromium"
 
 # CI installs chromium (.ci/run), so there a missing browser is a failure, not a skip
-pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM) and not os.environ.get("CI"),
-                                reason=f"Debian's chromium is not installed at {CHROMIUM} "
-                                       "(apt-get install chromium)")
+pytestmark = pytest.mark.skipif(
+    not os.path.exists(CHROMIUM) and not os.environ.get("CI"),
+    reason=f"Debian's chromium is not installed at {CHROMIUM} (apt-get install chromium)",
+)
 
 WINDOW = (1280, 2000)
 
@@ -52,20 +53,35 @@ window.addEventListener('load', function () {
 
 
 def _chromium(profile: Path, *args: str) -> subprocess.CompletedProcess:
-    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-           "--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={profile}", *args]
+    cmd = [
+        CHROMIUM,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        f"--user-data-dir={profile}",
+        *args,
+    ]
     return subprocess.run(cmd, check=True, timeout=120, capture_output=True, text=True)
 
 
 @pytest.fixture(scope="module")
 def spot_report(tmp_path_factory, spot_path, brick):
     d = tmp_path_factory.mktemp("spot_report")
-    height = save_texture(resize(brick, (128, 128), anti_aliasing=True).astype(np.float32), d / "brick.png",
-                          bit_depth=16)
+    height = save_texture(
+        resize(brick, (128, 128), anti_aliasing=True).astype(np.float32), d / "brick.png", bit_depth=16
+    )
     out = d / "report"
-    compare_files(spot_path, out, height=height, sweep=("amplitude=0:0.08:2", "view_angle=60,75"),
-                  settings=CompareSettings(up=(0.0, 1.0, 0.0), width=96, height_px=96, camera_azimuth=35.0,
-                                           light_azimuth=70.0))
+    compare_files(
+        spot_path,
+        out,
+        height=height,
+        sweep=("amplitude=0:0.08:2", "view_angle=60,75"),
+        settings=CompareSettings(up=(0.0, 1.0, 0.0), width=96, height_px=96, camera_azimuth=35.0, light_azimuth=70.0),
+    )
     return out / "report.html"
 
 
@@ -74,8 +90,7 @@ def test_report_in_headless_chromium_loads_every_picture_and_says_the_verdict_fi
     shot = tmp_path / "report_top.png"  # kept: what the page looks like
     _chromium(profile, f"--screenshot={shot}", f"--window-size={WINDOW[0]},{WINDOW[1]}", spot_report.as_uri())
     checked = tmp_path / "report_checked.html"  # beside the screenshot, not in the report folder
-    checked.write_text(spot_report.read_text(encoding="utf-8").replace("</body>", CHECKS + "</body>"),
-                       encoding="utf-8")
+    checked.write_text(spot_report.read_text(encoding="utf-8").replace("</body>", CHECKS + "</body>"), encoding="utf-8")
     # the page's pictures are inlined (data: URIs), so the copy shows the same page from anywhere
     dom = _chromium(profile, f"--window-size={WINDOW[0]},{WINDOW[1]}", "--dump-dom", checked.as_uri()).stdout
     shutil.rmtree(profile, ignore_errors=True)

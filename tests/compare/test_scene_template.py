@@ -33,14 +33,22 @@ def scene_file(tmp_path, spot_path):
     return make
 
 
-TWO_LIGHTS = ("[[lights]]\ntype = 'directional'\nazimuth = 30\nelevation = 40\n"
-              "[[lights]]\ntype = 'directional'\nazimuth = 200\nelevation = 20\nintensity = 0.6\n")
+TWO_LIGHTS = (
+    "[[lights]]\ntype = 'directional'\nazimuth = 30\nelevation = 40\n"
+    "[[lights]]\ntype = 'directional'\nazimuth = 200\nelevation = 20\nintensity = 0.6\n"
+)
 
 
 def test_light_sweep_moves_the_key_light_about_the_scene_up(spot, height, scene_file):
     scene = scene_file(TWO_LIGHTS)
-    res = compare_sweep(spot, height, scene=scene, sweep=[parse_sweep("light_elevation=10,50")],
-                        metrics=["image"], settings=CompareSettings(key_light=1, **FAST))
+    res = compare_sweep(
+        spot,
+        height,
+        scene=scene,
+        sweep=[parse_sweep("light_elevation=10,50")],
+        metrics=["image"],
+        settings=CompareSettings(key_light=1, **FAST),
+    )
     for r, el in zip(res, (10.0, 50.0)):
         assert r.params["settings"]["up"] == [0.0, 1.0, 0.0]
         key = r.params["lights"][1]
@@ -53,8 +61,14 @@ def test_light_sweep_moves_the_key_light_about_the_scene_up(spot, height, scene_
 
 def test_light_sweep_moves_a_point_light_on_its_sphere(spot, height, scene_file):
     scene = scene_file("[[lights]]\ntype = 'point'\nposition = [2, 3, 2]\nintensity = 8\ncolor = [1, 0.9, 0.8]\n")
-    res = compare_sweep(spot, height, scene=scene, sweep=[parse_sweep("light_elevation=10,40")],
-                        metrics=["image"], settings=CompareSettings(**FAST))
+    res = compare_sweep(
+        spot,
+        height,
+        scene=scene,
+        sweep=[parse_sweep("light_elevation=10,40")],
+        metrics=["image"],
+        settings=CompareSettings(**FAST),
+    )
     centre = spot.bounds().mean(axis=0)
     radius = np.linalg.norm(np.subtract((2, 3, 2), centre))
     for r, el in zip(res, (10.0, 40.0)):
@@ -80,8 +94,17 @@ def test_settings_record_what_the_template_decided(spot, height, scene_file):
     assert (s["light_azimuth"], s["light_elevation"]) == (pytest.approx(30.0), pytest.approx(40.0))
 
 
-@pytest.mark.parametrize("option", [dict(width=64), dict(light_azimuth=10.0), dict(ambient=0.2), dict(up=(0, 0, 1)),
-                                    dict(light_intensity=2.0), dict(fov=20.0)])
+@pytest.mark.parametrize(
+    "option",
+    [
+        dict(width=64),
+        dict(light_azimuth=10.0),
+        dict(ambient=0.2),
+        dict(up=(0, 0, 1)),
+        dict(light_intensity=2.0),
+        dict(fov=20.0),
+    ],
+)
 def test_options_the_template_overrides_are_refused(spot, height, scene_file, option):
     with pytest.raises(InputError, match="cannot be combined with --scene"):
         compare(spot, height, scene=scene_file(TWO_LIGHTS), settings=CompareSettings(**option, **FAST))

@@ -11,9 +11,9 @@ from _compare_shapes import grid_plane
 from reliefkit.compare import CompareSettings, compare, evaluate, terminator_factor
 from reliefkit.render import Camera, DirectionalLight, Material, Scene, SceneObject, render
 
-H_BUMP, SIGMA = 0.5, 0.12      # Gaussian bump: height and width, mesh units
-PLANE = 3.0                     # side of the plane
-ELEVATION = 30.0                # light elevation, from +x
+H_BUMP, SIGMA = 0.5, 0.12  # Gaussian bump: height and width, mesh units
+PLANE = 3.0  # side of the plane
+ELEVATION = 30.0  # light elevation, from +x
 
 
 def _gauss(x, y):
@@ -71,9 +71,23 @@ def test_averted_metric_gaussian_bump_has_none_on_a_lit_plane(gaussian_pair):
 
 def test_averted_metric_bumpy_sphere_only_near_terminator(bumpy_sphere):
     low, height = bumpy_sphere
-    res = compare(low, height, settings=CompareSettings(
-        amplitude=0.08, width=112, height_px=112, camera_azimuth=-90.0, camera_elevation=0.0, light_azimuth=0.0,
-        light_elevation=0.0, ground=False, level=2, max_edge=None), metrics=["averted"])
+    res = compare(
+        low,
+        height,
+        settings=CompareSettings(
+            amplitude=0.08,
+            width=112,
+            height_px=112,
+            camera_azimuth=-90.0,
+            camera_elevation=0.0,
+            light_azimuth=0.0,
+            light_elevation=0.0,
+            ground=False,
+            level=2,
+            max_edge=None,
+        ),
+        metrics=["averted"],
+    )
     m = res.metrics["averted"]
     assert m["coarse_pixels"] > 0
     ctx = res.context
@@ -93,10 +107,21 @@ def test_averted_metric_bumpy_sphere_only_near_terminator(bumpy_sphere):
 
 def test_terminator_fix_removes_leaked_energy(bumpy_sphere):
     low, height = bumpy_sphere
-    kw = dict(amplitude=0.08, width=96, height_px=96, camera_azimuth=-90.0, camera_elevation=0.0, light_azimuth=0.0,
-              light_elevation=0.0, ground=False, level=2, max_edge=None)
-    fixed = compare(low, height, settings=CompareSettings(terminator_fix=True, **kw),
-                    metrics=["averted", "image"]).metrics["averted"]
+    kw = dict(
+        amplitude=0.08,
+        width=96,
+        height_px=96,
+        camera_azimuth=-90.0,
+        camera_elevation=0.0,
+        light_azimuth=0.0,
+        light_elevation=0.0,
+        ground=False,
+        level=2,
+        max_edge=None,
+    )
+    fixed = compare(
+        low, height, settings=CompareSettings(terminator_fix=True, **kw), metrics=["averted", "image"]
+    ).metrics["averted"]
     assert fixed["leaked_energy_unfixed"] > 0
     assert fixed["leaked_energy"] < fixed["leaked_energy_unfixed"]
     assert 0 < fixed["fix_removed_share"] <= 1

@@ -79,9 +79,18 @@ def _near_outline(mask: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("elevation", [10.0])
 def test_self_shadow_of_a_sine_plane_agrees_with_the_exact_answer(elevation):
     # max slope 2 pi A / lambda = 0.251 (14.1 degrees): lit at 10-12 degrees, the ridges shadow the troughs
-    settings = CompareSettings(amplitude=2 * A, width=256, height_px=256, light_elevation=elevation,
-                               light_azimuth=0.0, camera_azimuth=-90.0, camera_elevation=60.0, ground=False,
-                               max_edge=None, level=6)
+    settings = CompareSettings(
+        amplitude=2 * A,
+        width=256,
+        height_px=256,
+        light_elevation=elevation,
+        light_azimuth=0.0,
+        camera_azimuth=-90.0,
+        camera_elevation=60.0,
+        ground=False,
+        max_edge=None,
+        level=6,
+    )
     result = compare(Plane(width=2, height=2).tessellate(8, 8), _sine_height(), settings=settings)
     eye, d, shape = _pixel_rays(result)
     p = _hit_height_field(eye, d)
@@ -107,8 +116,18 @@ def test_no_light_reaches_past_the_terminator_of_a_fine_cylinder():
     n = 256
     s = (np.arange(n) + 0.5) / n
     height = np.tile((0.5 + 0.5 * np.sin(2 * np.pi * 16 * s))[None, :], (n, 1)).astype(np.float32)
-    settings = CompareSettings(amplitude=0.02, width=256, height_px=256, light_elevation=0.0, light_azimuth=0.0,
-                               camera_azimuth=90.0, camera_elevation=0.0, ground=False, max_edge=None, level=1)
+    settings = CompareSettings(
+        amplitude=0.02,
+        width=256,
+        height_px=256,
+        light_elevation=0.0,
+        light_azimuth=0.0,
+        camera_azimuth=90.0,
+        camera_elevation=0.0,
+        ground=False,
+        max_edge=None,
+        level=1,
+    )
     averted = compare(low, height, settings=settings).metrics["averted"]
     assert averted["coarse_pixels"] > 300  # the bump normals do face the light beyond the terminator ...
     assert averted["coarse_lit_pixels"] == 0  # ... but no shadow ray from there reaches it (was ~500)

@@ -22,18 +22,21 @@ def test_parse_sweep_list_and_single_point():
     assert parse_sweep("light_elevation=10:10:1").values == parse_sweep("light_elevation=10").values == (10.0,)
 
 
-@pytest.mark.parametrize("text, match", [
-    ("amplitude=0:0.05:0", "no points"),
-    ("amplitude=", "no points"),
-    ("amplitude=0:1", "not understood"),
-    ("amplitude=a:b:3", "not understood"),
-    ("amplitude=0:1:2.5", "not understood"),
-    ("amplitude", "not name=values"),
-    ("wobble=0:1:3", "cannot sweep 'wobble'"),
-    ("amplitude=0:0.1:1", "one point cannot include both ends"),
-    ("amplitude=0.1,0.1", "repeats 0.1"),
-    ("amplitude=nan,1", "not a finite number"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("amplitude=0:0.05:0", "no points"),
+        ("amplitude=", "no points"),
+        ("amplitude=0:1", "not understood"),
+        ("amplitude=a:b:3", "not understood"),
+        ("amplitude=0:1:2.5", "not understood"),
+        ("amplitude", "not name=values"),
+        ("wobble=0:1:3", "cannot sweep 'wobble'"),
+        ("amplitude=0:0.1:1", "one point cannot include both ends"),
+        ("amplitude=0.1,0.1", "repeats 0.1"),
+        ("amplitude=nan,1", "not a finite number"),
+    ],
+)
 def test_parse_sweep_bad_input_raises(text, match):
     with pytest.raises(InputError, match=match):
         parse_sweep(text)
@@ -65,8 +68,10 @@ def test_height_wavelength_constant_map_is_infinite():
 
 
 def _record(amplitude, angle, flip):
-    return {"params": {"sweep": {"amplitude": amplitude, "view_angle": angle}},
-            "metrics": {"image": {"flip_mean": flip}}}
+    return {
+        "params": {"sweep": {"amplitude": amplitude, "view_angle": angle}},
+        "metrics": {"image": {"flip_mean": flip}},
+    }
 
 
 def test_validity_envelope_marks_cells_below_threshold():
@@ -89,8 +94,10 @@ def test_validity_envelope_takes_the_worst_case_over_a_third_axis():
     # the error depends on the light azimuth too: a cell is valid only if it is valid at every azimuth,
     # whichever order the records come in
     def rec(a, v, az):
-        return {"params": {"sweep": {"amplitude": a, "view_angle": v, "light_azimuth": az}},
-                "metrics": {"image": {"flip_mean": a * (1 + v / 30) * (3.0 if az == 90.0 else 1.0)}}}
+        return {
+            "params": {"sweep": {"amplitude": a, "view_angle": v, "light_azimuth": az}},
+            "metrics": {"image": {"flip_mean": a * (1 + v / 30) * (3.0 if az == 90.0 else 1.0)}},
+        }
 
     records = [rec(a, v, az) for a in (0.0, 0.1) for v in (0.0, 60.0) for az in (90.0, 0.0)]
     env = validity_envelope(records, peak_to_peak=1.0, wavelength=1.0, metric="image.flip_mean", threshold=0.2)
@@ -130,7 +137,8 @@ def test_parse_sweep_refuses_an_axis_above_the_render_limit_before_computing_it(
     assert str(info.value) == (
         "sweep amplitude=0:0.1:100000 has 100,000 points, 200,000 renders (bump and displacement path each), above "
         "the limit of 10,000 renders per comparison: use fewer points per axis (COUNT in NAME=START:STOP:COUNT, or "
-        "fewer values) or fewer axes")
+        "fewer values) or fewer axes"
+    )
     tracemalloc.start()
     try:
         with pytest.raises(InputError, match="has 1,000,000,000,000 points"):
@@ -155,7 +163,8 @@ def test_check_sweep_size_counts_every_axis_and_path():
     assert str(info.value) == (
         "the sweep would make 180,000 renders (50 amplitude x 50 view_angle x 36 light_azimuth points x 2 paths), "
         "above the limit of 10,000 renders per comparison: use fewer points per axis (COUNT in "
-        "NAME=START:STOP:COUNT, or fewer values) or fewer axes")
+        "NAME=START:STOP:COUNT, or fewer values) or fewer axes"
+    )
     with pytest.raises(InputError, match=r"would make 10,002 renders \(3,334 amplitude points x 3 paths\)"):
         check_sweep_size([parse_sweep("amplitude=0:0.1:3334")], terminator_fix=True)
     # the grid is refused before it is built
@@ -172,9 +181,15 @@ def test_compare_sweep_refuses_too_many_renders_before_loading_anything(tmp_path
     with pytest.raises(InputError, match=r"would make 12,000 renders \(2,000 amplitude x 3 view_angle points x 2 "):
         compare_sweep(tmp_path / "none.obj", tmp_path / "none.png", sweep=axes, progress=lambda *a: calls.append(a))
     # 4,000 points are 8,000 renders, under the limit; with the terminator-fixed bump path 12,000
-    with pytest.raises(InputError, match=r"would make 12,000 renders \(2,000 amplitude x 2 view_angle points x 3 paths"):
-        compare_sweep(tmp_path / "none.obj", tmp_path / "none.png", sweep=axes[:1] + [parse_sweep("view_angle=0,30")],
-                      settings=CompareSettings(terminator_fix=True))
+    with pytest.raises(
+        InputError, match=r"would make 12,000 renders \(2,000 amplitude x 2 view_angle points x 3 paths"
+    ):
+        compare_sweep(
+            tmp_path / "none.obj",
+            tmp_path / "none.png",
+            sweep=axes[:1] + [parse_sweep("view_angle=0,30")],
+            settings=CompareSettings(terminator_fix=True),
+        )
     assert calls == []
 
 
@@ -189,7 +204,8 @@ def test_batch_dry_run_refuses_a_compare_sweep_above_the_render_limit(tmp_path, 
         f'[[jobs]]\ntype = "compare"\nname = "fixed"\nlow = "{spot_path.as_posix()}"\nheight = "brick.png"\n'
         'sweep = ["amplitude=0:0.1:4000"]\nterminator_fix = true\n'
         f'[[jobs]]\ntype = "compare"\nname = "fine"\nlow = "{spot_path.as_posix()}"\nheight = "brick.png"\n'
-        'sweep = ["amplitude=0:0.1:4000"]\n')
+        'sweep = ["amplitude=0:0.1:4000"]\n'
+    )
     with pytest.raises(JobFileError) as info:
         load_jobfile(tmp_path / "jobs.toml")
     problems = info.value.problems

@@ -12,8 +12,18 @@ from reliefkit.compare._terminator_metrics import terminator_distance, terminato
 
 # the sphere seen from -y, lit from +x at elevation 0: its coarse terminator is the vertical
 # great circle x = 0, seen face-on as a straight line through the middle of the disc
-SIDE_LIT = dict(width=96, height_px=96, camera_azimuth=-90.0, camera_elevation=0.0, light_azimuth=0.0,
-                light_elevation=0.0, ground=False, level=2, max_edge=None, terminator_fix=True)
+SIDE_LIT = dict(
+    width=96,
+    height_px=96,
+    camera_azimuth=-90.0,
+    camera_elevation=0.0,
+    light_azimuth=0.0,
+    light_elevation=0.0,
+    ground=False,
+    level=2,
+    max_edge=None,
+    terminator_fix=True,
+)
 ALBEDO = 0.8  # CompareSettings.base_color, grey: its luminance
 
 
@@ -81,8 +91,9 @@ def test_terminator_metric_smooth_sphere_equal_jumps_and_lambert_slope(bumpy_sph
 
 def test_terminator_metric_bumped_sphere_hard_terminator_and_fix_softens_it(bumpy_sphere):
     low, height = bumpy_sphere
-    m = compare(low, height, settings=CompareSettings(amplitude=0.08, **SIDE_LIT),
-                metrics=["terminator"]).metrics["terminator"]
+    m = compare(low, height, settings=CompareSettings(amplitude=0.08, **SIDE_LIT), metrics=["terminator"]).metrics[
+        "terminator"
+    ]
     # B's coarse surface shadows every bump normal past its terminator at once: a coherent step
     # along the line, where D's real relief fades out over several pixels (measured ratio 2.7)
     assert m["ratio_step"] > 1.5
@@ -94,10 +105,15 @@ def test_terminator_metric_bumped_sphere_hard_terminator_and_fix_softens_it(bump
 
 def test_terminator_metric_without_fix_keeps_the_fixed_keys_as_none(bumpy_sphere):
     low, height = bumpy_sphere
-    fixed = compare(low, height, settings=CompareSettings(amplitude=0.08, **SIDE_LIT),
-                    metrics=["terminator"]).metrics["terminator"]
-    plain = compare(low, height, settings=CompareSettings(amplitude=0.08, **{**SIDE_LIT, "terminator_fix": False}),
-                    metrics=["terminator"]).metrics["terminator"]
+    fixed = compare(low, height, settings=CompareSettings(amplitude=0.08, **SIDE_LIT), metrics=["terminator"]).metrics[
+        "terminator"
+    ]
+    plain = compare(
+        low,
+        height,
+        settings=CompareSettings(amplitude=0.08, **{**SIDE_LIT, "terminator_fix": False}),
+        metrics=["terminator"],
+    ).metrics["terminator"]
     assert plain.keys() == fixed.keys()
     assert all(plain[k] is None for k in plain if "fixed" in k or k.startswith("fix_"))
     # the unfixed jumps are those of the plain render, whether or not the fix is rendered too

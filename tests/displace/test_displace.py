@@ -30,15 +30,21 @@ def test_displace_zero_height_leaves_surface_unchanged(spot):
 
 def test_displace_constant_height_offsets_by_constant(spot):
     c, scale, mid = 0.8, 0.05, 0.5
-    r = displace(spot, height=Texture(np.full((4, 4), c, np.float32)),
-                 settings=DisplaceSettings(scheme="loop", level=2, scale=scale, midlevel=mid))
+    r = displace(
+        spot,
+        height=Texture(np.full((4, 4), c, np.float32)),
+        settings=DisplaceSettings(scheme="loop", level=2, scale=scale, midlevel=mid),
+    )
     moved = np.linalg.norm(r.mesh.vertices - r.base.vertices, axis=1)
     np.testing.assert_allclose(moved, scale * (c - mid), rtol=1e-6)
 
 
 def test_displace_constant_height_plane_is_offset_plane():
-    r = displace(unit_square(), height=Texture(np.full((4, 4), 0.9, np.float32)),
-                 settings=DisplaceSettings(scheme="midpoint", level=3, scale=0.5))
+    r = displace(
+        unit_square(),
+        height=Texture(np.full((4, 4), 0.9, np.float32)),
+        settings=DisplaceSettings(scheme="midpoint", level=3, scale=0.5),
+    )
     np.testing.assert_allclose(r.mesh.vertices[:, 2], 0.5 * 0.4, atol=1e-12)
 
 
@@ -46,26 +52,34 @@ def test_displace_height_matches_hand_computed_bilinear():
     # 2x2 image: rows top->bottom [[0, 1], [0.5, 0.25]]; texel centres at u = 0.25, 0.75 and
     # v = 0.75 (top row), 0.25 (bottom row). At uv (0.5, 0.5) bilinear = mean of all four.
     img = np.array([[0.0, 1.0], [0.5, 0.25]], np.float32)
-    r = displace(unit_square(), height=Texture(img), settings=DisplaceSettings(scheme="midpoint", level=2, scale=1.0,
-                                                                           midlevel=0.0, address_mode="clamp"))
+    r = displace(
+        unit_square(),
+        height=Texture(img),
+        settings=DisplaceSettings(scheme="midpoint", level=2, scale=1.0, midlevel=0.0, address_mode="clamp"),
+    )
     v = r.mesh.vertices
+
     def at(x, y):
         i = np.flatnonzero((np.abs(v[:, 0] - x) < 1e-12) & (np.abs(v[:, 1] - y) < 1e-12))
         assert len(i) == 1
         return v[i[0], 2]
+
     assert at(0.5, 0.5) == pytest.approx((0 + 1 + 0.5 + 0.25) / 4)
-    assert at(0.25, 0.75) == pytest.approx(0.0)      # top-left texel centre
-    assert at(0.75, 0.75) == pytest.approx(1.0)      # top-right
-    assert at(0.25, 0.25) == pytest.approx(0.5)      # bottom-left
-    assert at(0.75, 0.25) == pytest.approx(0.25)     # bottom-right
-    assert at(0.5, 0.75) == pytest.approx(0.5)       # between the top two
-    assert at(0.0, 0.0) == pytest.approx(0.5)        # clamp: corner texel
+    assert at(0.25, 0.75) == pytest.approx(0.0)  # top-left texel centre
+    assert at(0.75, 0.75) == pytest.approx(1.0)  # top-right
+    assert at(0.25, 0.25) == pytest.approx(0.5)  # bottom-left
+    assert at(0.75, 0.25) == pytest.approx(0.25)  # bottom-right
+    assert at(0.5, 0.75) == pytest.approx(0.5)  # between the top two
+    assert at(0.0, 0.0) == pytest.approx(0.5)  # clamp: corner texel
 
 
 def test_displace_wrap_addressing_at_border():
     img = np.array([[0.0, 1.0], [0.0, 1.0]], np.float32)
-    r = displace(unit_square(), height=Texture(img), settings=DisplaceSettings(scheme="midpoint", level=1, scale=1.0,
-                                                                           midlevel=0.0, address_mode="wrap"))
+    r = displace(
+        unit_square(),
+        height=Texture(img),
+        settings=DisplaceSettings(scheme="midpoint", level=1, scale=1.0, midlevel=0.0, address_mode="wrap"),
+    )
     v = r.mesh.vertices
     edge = np.abs(v[:, 0]) < 1e-12  # u = 0 lies midway between the last and the first column
     np.testing.assert_allclose(v[edge, 2], 0.5)
@@ -100,7 +114,9 @@ def test_displace_spot_brick_level4_matches_independent_formula(spot, brick):
 
     base = r.base.vertices
     scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(spot.vertices.astype(np.float32)), o3d.core.Tensor(spot.faces.astype(np.uint32)))
+    scene.add_triangles(
+        o3d.core.Tensor(spot.vertices.astype(np.float32)), o3d.core.Tensor(spot.faces.astype(np.uint32))
+    )
     q = scene.compute_closest_points(o3d.core.Tensor(base.astype(np.float32)))
     fid = q["primitive_ids"].numpy().astype(np.int64)
     bu, bv = q["primitive_uvs"].numpy().astype(np.float64).T
@@ -159,14 +175,26 @@ def test_displace_too_many_faces_refused(spot, brick):
 def test_displace_vector_object_space(spot):
     rgb = np.zeros((4, 4, 3), np.float32) + np.array([0.5, 0.5, 1.0], np.float32)
     # midlevel 0.5 given: a vector map's default is 0 (its values are offsets, as Blender's)
-    r = displace(spot, vector=Texture(rgb), settings=DisplaceSettings(scheme="midpoint", level=1, scale=0.2,
-                                                                   midlevel=0.5, vector_space="object"))
-    np.testing.assert_allclose(r.mesh.vertices - r.base.vertices, np.tile([0, 0, 0.1], (r.mesh.n_vertices, 1)),
-                               atol=1e-6)
+    r = displace(
+        spot,
+        vector=Texture(rgb),
+        settings=DisplaceSettings(scheme="midpoint", level=1, scale=0.2, midlevel=0.5, vector_space="object"),
+    )
+    np.testing.assert_allclose(
+        r.mesh.vertices - r.base.vertices, np.tile([0, 0, 0.1], (r.mesh.n_vertices, 1)), atol=1e-6
+    )
 
 
-@pytest.mark.parametrize("bad", [dict(scheme="catmull"), dict(normals="face"), dict(level=2, max_edge=0.1),
-                                 dict(scale=float("nan")), dict(level=-1)])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(scheme="catmull"),
+        dict(normals="face"),
+        dict(level=2, max_edge=0.1),
+        dict(scale=float("nan")),
+        dict(level=-1),
+    ],
+)
 def test_displace_settings_reject_bad_values(bad):
     with pytest.raises(InputError):
         DisplaceSettings(**bad)
@@ -175,10 +203,14 @@ def test_displace_settings_reject_bad_values(bad):
 def test_displace_vector_tangent_space_pure_normal_equals_scalar(spot):
     # (0.5, 0.5, 1) in tangent space is +N: the same as a scalar height of 1
     rgb = np.zeros((4, 4, 3), np.float32) + np.array([0.5, 0.5, 1.0], np.float32)
-    vec = displace(spot, vector=Texture(rgb), settings=DisplaceSettings(scheme="midpoint", level=1, scale=0.2,
-                                                                     midlevel=0.5))
-    sca = displace(spot, height=Texture(np.ones((4, 4), np.float32)),
-                   settings=DisplaceSettings(scheme="midpoint", level=1, scale=0.2))
+    vec = displace(
+        spot, vector=Texture(rgb), settings=DisplaceSettings(scheme="midpoint", level=1, scale=0.2, midlevel=0.5)
+    )
+    sca = displace(
+        spot,
+        height=Texture(np.ones((4, 4), np.float32)),
+        settings=DisplaceSettings(scheme="midpoint", level=1, scale=0.2),
+    )
     np.testing.assert_allclose(vec.mesh.vertices, sca.mesh.vertices, atol=1e-9)
     assert vec.watertight
 
@@ -188,8 +220,9 @@ def test_displace_vector_tangent_space_follows_mikktspace_tangent(spot):
 
     # (1, 0.5, 0.5): move along +T only; at level 0 each vertex moves along its (mean) corner tangent
     rgb = np.zeros((4, 4, 3), np.float32) + np.array([1.0, 0.5, 0.5], np.float32)
-    r = displace(spot, vector=Texture(rgb), settings=DisplaceSettings(scheme="midpoint", level=0, scale=0.2,
-                                                                   midlevel=0.5))
+    r = displace(
+        spot, vector=Texture(rgb), settings=DisplaceSettings(scheme="midpoint", level=0, scale=0.2, midlevel=0.5)
+    )
     moved = r.mesh.vertices - spot.vertices
     t = tangents(spot)[:, :, :3].reshape(-1, 3)
     tv = np.zeros((spot.n_vertices, 3))
@@ -200,8 +233,9 @@ def test_displace_vector_tangent_space_follows_mikktspace_tangent(spot):
 
 
 def test_displace_solid_texture_needs_no_uvs(spot):
-    r = displace(spot.without_uvs(), solid="marble",
-                 settings=DisplaceSettings(scheme="loop", level=2, scale=0.02, frequency=3.0))
+    r = displace(
+        spot.without_uvs(), solid="marble", settings=DisplaceSettings(scheme="loop", level=2, scale=0.02, frequency=3.0)
+    )
     assert r.watertight and r.max_displacement > 0
     assert r.max_displacement <= 0.02 * 0.5 + 1e-12
 
@@ -212,8 +246,9 @@ def test_displace_solid_adaptive_auto(spot, mesh_edge_lengths):
 
 
 def test_relief_normals_zero_height_are_low_smooth_normals(spot):
-    r = displace(spot, height=Texture(np.full((4, 4), 0.5, np.float32)),
-                 settings=DisplaceSettings(scheme="midpoint", level=2))
+    r = displace(
+        spot, height=Texture(np.full((4, 4), 0.5, np.float32)), settings=DisplaceSettings(scheme="midpoint", level=2)
+    )
     np.testing.assert_allclose(r.relief_normals(), r.directions, atol=1e-9)
 
 
@@ -229,8 +264,10 @@ def test_relief_normals_keep_the_relief_tilt(spot, brick):
 def test_transport_normals_rotates_a_onto_b(rng):
     from reliefkit.displace import transport_normals
 
-    a = rng.normal(size=(50, 3)); a /= np.linalg.norm(a, axis=1, keepdims=True)
-    b = rng.normal(size=(50, 3)); b /= np.linalg.norm(b, axis=1, keepdims=True)
+    a = rng.normal(size=(50, 3))
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b = rng.normal(size=(50, 3))
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
     np.testing.assert_allclose(transport_normals(a, a, b), b, atol=1e-12)
 
 
@@ -249,8 +286,7 @@ def test_displace_warns_about_inconsistently_oriented_faces(spot, brick):
 def test_displace_refuses_a_level_above_the_face_limit_before_any_work(spot, brick):
     calls = []
     with pytest.raises(InputError, match=r"level 8 would make 383,778,816 faces \(5,856 x 4\^8\), above the limit"):
-        displace(spot, height=Texture(brick), settings=DisplaceSettings(level=8),
-                 progress=lambda *a: calls.append(a))
+        displace(spot, height=Texture(brick), settings=DisplaceSettings(level=8), progress=lambda *a: calls.append(a))
     assert calls == []  # refused before the first stage reported (normals, tangent frames, splits)
 
 

@@ -44,9 +44,9 @@ def test_refine_uniform_corner_uvs_follow_positions(spot):
     r = refine_uniform(spot, spot.vertices.copy(), scheme="midpoint", level=2)
     np.testing.assert_allclose(r.domain, r.mesh.vertices, atol=1e-12)
     parent = np.repeat(np.arange(spot.n_faces), 16)  # _four keeps children contiguous per parent
-    p = spot.corners()[parent]          # (M, 3, 3) parent corner positions
-    t = spot.corner_uvs()[parent]       # (M, 3, 2)
-    uv = r.mesh.corner_uvs()            # (M, 3, 2)
+    p = spot.corners()[parent]  # (M, 3, 3) parent corner positions
+    t = spot.corner_uvs()[parent]  # (M, 3, 2)
+    uv = r.mesh.corner_uvs()  # (M, 3, 2)
     # barycentrics of each child corner's uv in the parent's uv triangle
     a = np.stack([t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]], axis=-1)  # (M, 2, 2)
     rhs = uv - t[:, :1]
@@ -129,14 +129,18 @@ def test_subdivide_refuses_a_level_above_the_face_limit_before_any_work(spot):
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert str(info.value) == (f"level 9 would make 1,535,115,264 faces (5,856 x 4^9), above the limit of "
-                               f"{MAX_FACES:,}: lower --level or use adaptive --max-edge")
+    assert str(info.value) == (
+        f"level 9 would make 1,535,115,264 faces (5,856 x 4^9), above the limit of "
+        f"{MAX_FACES:,}: lower --level or use adaptive --max-edge"
+    )
     assert peak < 1 << 20  # nothing was split: one level alone would allocate tens of MB
 
 
 def test_subdivide_max_faces_is_the_limit_for_level_and_smooth_levels(spot):
     assert subdivide(spot, level=2, max_faces=16 * spot.n_faces).n_faces == 16 * spot.n_faces
-    with pytest.raises(InputError, match=r"level 2 would make 93,696 faces \(5,856 x 4\^2\), above the limit of 93,695"):
+    with pytest.raises(
+        InputError, match=r"level 2 would make 93,696 faces \(5,856 x 4\^2\), above the limit of 93,695"
+    ):
         subdivide(spot, level=2, max_faces=16 * spot.n_faces - 1)
     with pytest.raises(InputError, match=r"smooth_levels 12 would make .* faces .*: lower smooth_levels"):
         subdivide(spot, max_edge="2%", smooth_levels=12)

@@ -67,8 +67,11 @@ def test_misoriented_edges_counts_a_flipped_face(spot):
     [
         (lambda v: v * 1e30, r"has coordinates up to 1\.\d+e\+30 in magnitude, beyond 1e\+15: float32"),
         (lambda v: v * 2e15, r"beyond 1e\+15"),
-        (lambda v: v + [1e6, 0, 0], r"at distance 1e\+06 from the origin is only 2\.59 across: float32 cannot "
-                                    r"resolve it; move it near the origin"),
+        (
+            lambda v: v + [1e6, 0, 0],
+            r"at distance 1e\+06 from the origin is only 2\.59 across: float32 cannot "
+            r"resolve it; move it near the origin",
+        ),
     ],
 )
 def test_check_float32_range_refuses_what_float32_cannot_hold(spot, transform, message):

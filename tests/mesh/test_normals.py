@@ -78,8 +78,9 @@ def test_corner_angles_accurate_at_extremes(angle_deg):
 def test_vertex_normals_equal_libigl_angle_weighting(spot):
     faces = spot.faces.copy()
     faces[:3] = faces[:3, [0, 0, 1]]  # three degenerate faces (a repeated corner) add nothing
-    expected = igl.per_vertex_normals(spot.vertices, faces[3:].astype(np.int64),
-                                      igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE)
+    expected = igl.per_vertex_normals(
+        spot.vertices, faces[3:].astype(np.int64), igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE
+    )
     got = vertex_normals(spot.vertices, faces)
     assert got.dtype == np.float64 and got.shape == spot.vertices.shape
     assert np.abs(got - expected).max() < 1e-12

@@ -63,8 +63,9 @@ def _interleaved_negative(spot_path: Path) -> str:
             if it not in seen_t:
                 out.append(vt[it - 1])
                 seen_t[it] = len(seen_t) + 1
-        out.append("f " + " ".join(f"{seen_v[iv] - len(seen_v) - 1}/{seen_t[it] - len(seen_t) - 1}"
-                                   for iv, it in corners))
+        out.append(
+            "f " + " ".join(f"{seen_v[iv] - len(seen_v) - 1}/{seen_t[it] - len(seen_t) - 1}" for iv, it in corners)
+        )
     return "\n".join(out) + "\n"
 
 
@@ -102,8 +103,10 @@ def test_obj_polygons_forms_and_skipped_statements(tmp_path):
     np.testing.assert_array_equal(mesh.corner_normals, np.broadcast_to([0, 0, 1], (6, 3, 3)))
 
 
-@pytest.mark.parametrize("corner, uvs, normals", [("{v}", False, False), ("{v}/{v}", True, False),
-                                                   ("{v}//{v}", False, True), ("{v}/{v}/{v}", True, True)])
+@pytest.mark.parametrize(
+    "corner, uvs, normals",
+    [("{v}", False, False), ("{v}/{v}", True, False), ("{v}//{v}", False, True), ("{v}/{v}/{v}", True, True)],
+)
 def test_obj_corner_forms(tmp_path, corner, uvs, normals):
     path = tmp_path / "tri.obj"
     face = " ".join(corner.format(v=i) for i in (1, 2, 3))
@@ -184,8 +187,9 @@ def test_obj_line_cut_in_half_mid_file(spot_path, tmp_path):
         load_mesh(path)
 
 
-@pytest.mark.parametrize("cut", ["f 5852/3221 2929/3224 2930/", "f 5852/3221 2929/3224 29", "f 5852/3221 29",
-                                 "v", "vt 0.1"])
+@pytest.mark.parametrize(
+    "cut", ["f 5852/3221 2929/3224 2930/", "f 5852/3221 2929/3224 29", "f 5852/3221 29", "v", "vt 0.1"]
+)
 def test_obj_incomplete_last_line_without_newline_is_truncated(spot_path, tmp_path, cut):
     text = spot_path.read_text().rstrip("\n")
     path = tmp_path / "cut.obj"
@@ -230,11 +234,15 @@ def test_obj_cleanly_truncated_file_warns_of_unused_vertices(spot_path, tmp_path
     end = [m.end() for m in re.finditer(r"^f .*\n", text, flags=re.MULTILINE)][368]
     path = tmp_path / "cut_at_line.obj"
     path.write_text(text[:end])
-    faces = np.array([[int(c.split("/")[0]) for c in ln.split()[1:]] for ln in text[:end].splitlines()
-                      if ln.startswith("f ")])
+    faces = np.array(
+        [[int(c.split("/")[0]) for c in ln.split()[1:]] for ln in text[:end].splitlines() if ln.startswith("f ")]
+    )
     unused = 2930 - len(np.unique(faces))
-    with pytest.warns(MeshWarning, match=rf"{unused:,} of its 2,930 vertices are used by no face: the file may be "
-                                         "truncated"):
+    with pytest.warns(
+        MeshWarning,
+        match=rf"{unused:,} of its 2,930 vertices are used by no face: the file may be "
+        "truncated",
+    ):
         mesh = load_mesh(path)
     assert mesh.n_faces == 369
 
@@ -245,8 +253,11 @@ def test_obj_uvs_on_only_some_faces_are_dropped_with_a_warning(spot_path, tmp_pa
     bare = " ".join(c.split("/")[0] for c in text.split("\n")[number].split()[1:])
     path = tmp_path / "some_uvs.obj"
     path.write_text(_edit_line(text, number, f"f {bare}"))
-    with pytest.warns(MeshWarning, match=rf"5,855 of its 5,856 faces have texture coordinates \(vt\) and the rest do "
-                                         rf"not \(first without: face 7, line {number + 1}\)"):
+    with pytest.warns(
+        MeshWarning,
+        match=rf"5,855 of its 5,856 faces have texture coordinates \(vt\) and the rest do "
+        rf"not \(first without: face 7, line {number + 1}\)",
+    ):
         mesh = load_mesh(path)
     assert mesh.n_faces == 5856 and mesh.uvs is None
 

@@ -38,9 +38,16 @@ def _ascii_copy(binary: Path, path: Path) -> Path:
     return path
 
 
-@pytest.mark.parametrize("uvs, ascii, layout",
-                         [(True, False, "vertex"), (False, False, "vertex"), (True, True, "vertex"),
-                          (True, False, "corner"), (False, False, "corner")])
+@pytest.mark.parametrize(
+    "uvs, ascii, layout",
+    [
+        (True, False, "vertex"),
+        (False, False, "vertex"),
+        (True, True, "vertex"),
+        (True, False, "corner"),
+        (False, False, "corner"),
+    ],
+)
 def test_load_mesh_ply_fast_path_equals_trimesh(spot, tmp_path, uvs, ascii, layout):
     mesh = spot if uvs else spot.replace(uvs=None, uv_faces=None)
     path = save_mesh(mesh, tmp_path / "spot.ply", ply_uvs=layout)

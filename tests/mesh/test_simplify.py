@@ -33,8 +33,9 @@ def rough_bunny(bunny):
 
 @pytest.fixture(scope="module")
 def marble_spot(spot):
-    return displace(spot.without_uvs(), solid="marble",
-                    settings=DisplaceSettings(scheme="loop", level=1, scale=0.05, frequency=3.0)).mesh
+    return displace(
+        spot.without_uvs(), solid="marble", settings=DisplaceSettings(scheme="loop", level=1, scale=0.05, frequency=3.0)
+    ).mesh
 
 
 def _assert_every_command_accepts(mesh: Mesh, source: Mesh) -> None:
@@ -56,8 +57,10 @@ def test_lowpoly_of_bunny_scan_is_accepted_by_displace(bunny, brick, faces):
     assert refined.mesh.n_faces == 4 * low.n_faces
 
 
-@pytest.mark.parametrize("name, faces", [("rough_bunny", 500), ("rough_bunny", 2000), ("rough_bunny", 5000),
-                                         ("marble_spot", 3000), ("marble_spot", 5000)])
+@pytest.mark.parametrize(
+    "name, faces",
+    [("rough_bunny", 500), ("rough_bunny", 2000), ("rough_bunny", 5000), ("marble_spot", 3000), ("marble_spot", 5000)],
+)
 def test_simplify_of_noisy_surfaces_is_manifold(request, name, faces):
     source = request.getfixturevalue(name)
     low = simplify(source, faces=faces, repair=True)
@@ -89,7 +92,10 @@ def test_repair_collapses_zero_area_faces(spot):
 
 def test_repair_says_in_one_line_what_it_cannot_remove(bunny, monkeypatch):
     monkeypatch.setattr(_simplify, "_REPAIR_ROUNDS", 0)  # no repair: fast-simplification's folds at 50 faces stay
-    with pytest.raises(ProcessingError, match=r"decimating to 50 faces left \d+ edges shared by more than two faces .*"
-                                              r"ask for more --faces") as info:
+    with pytest.raises(
+        ProcessingError,
+        match=r"decimating to 50 faces left \d+ edges shared by more than two faces .*"
+        r"ask for more --faces",
+    ) as info:
         simplify(bunny, faces=50, repair=True)
     assert "\n" not in str(info.value)

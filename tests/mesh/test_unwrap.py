@@ -117,7 +117,12 @@ def test_unwrap_progress_reaches_total(spot):
 
 @pytest.mark.parametrize(
     "options, match",
-    [({"resolution": 8}, "resolution"), ({"resolution": 100.5}, "resolution"), ({"padding": -1}, "padding"), ({"padding": True}, "padding")],
+    [
+        ({"resolution": 8}, "resolution"),
+        ({"resolution": 100.5}, "resolution"),
+        ({"padding": -1}, "padding"),
+        ({"padding": True}, "padding"),
+    ],
 )
 def test_unwrap_bad_options_raise(spot, options, match):
     with pytest.raises(InputError, match=match):
@@ -201,8 +206,9 @@ def test_lowpoly_of_displaced_spot_has_no_overlapping_uvs(spot):
     from reliefkit.bake._raster import rasterize, texel_triangles
     from reliefkit.displace import DisplaceSettings, displace
 
-    dense = displace(spot.without_uvs(), solid="marble",
-                     settings=DisplaceSettings(scheme="loop", level=1, scale=0.05, frequency=3.0)).mesh
+    dense = displace(
+        spot.without_uvs(), solid="marble", settings=DisplaceSettings(scheme="loop", level=1, scale=0.05, frequency=3.0)
+    ).mesh
     size = 2048
     for low in (lowpoly(dense, faces=3000), lowpoly(dense, faces=3000, resolution=1024)):
         summary = uv_summary(low)

@@ -28,10 +28,15 @@ def test_render_self_baked_maps_reproduce_low(spot, self_bake, shading):
     camera = frame_object(spot, azimuth=30, elevation=20, width=96, height=96, up=up)
     lights = (DirectionalLight.from_angles(60, 45, up=up),)
     geo = render(Scene(objects=(SceneObject(mesh=spot),), camera=camera, lights=lights))
-    maps = {"normal_map": {"normal_map": Texture(self_bake.maps["normal"])},
-            "bump": {"bump_map": Texture(self_bake.maps["bump"])}}[shading]
-    bumped = render(Scene(objects=(SceneObject(mesh=spot, material=Material(shading=shading, **maps)),),
-                          camera=camera, lights=lights))
+    maps = {
+        "normal_map": {"normal_map": Texture(self_bake.maps["normal"])},
+        "bump": {"bump_map": Texture(self_bake.maps["bump"])},
+    }[shading]
+    bumped = render(
+        Scene(
+            objects=(SceneObject(mesh=spot, material=Material(shading=shading, **maps)),), camera=camera, lights=lights
+        )
+    )
     cov = geo.coverage
     cosine = np.clip(np.sum(bumped.shading_normal[cov] * geo.shading_normal[cov], axis=1), -1, 1)
     angle = np.degrees(np.arccos(cosine))

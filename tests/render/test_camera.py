@@ -35,8 +35,9 @@ def test_direction_from_angles_elevation_is_angle_to_plane(up):
 
 def test_direction_from_angles_z_up_matches_spherical_formula():
     az, el = math.radians(30), math.radians(45)
-    np.testing.assert_allclose(direction_from_angles(30, 45),
-                               [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+    np.testing.assert_allclose(
+        direction_from_angles(30, 45), [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)]
+    )
 
 
 @pytest.mark.parametrize("up", [(0, 0, 1), (0, 1, 0), (1, 0, 0), (1, 2, -3)])
@@ -68,13 +69,16 @@ def test_frame_object_straight_down_has_valid_up(unit_sphere):
     assert np.isfinite(cam.frame()[1]).all()
 
 
-@pytest.mark.parametrize("kw, message", [
-    ({"eye": (0, 0, 0), "target": (0, 0, 0)}, "coincide"),
-    ({"eye": (0, 0, 0), "target": (0, 0, 1)}, "parallel"),
-    ({"eye": (0, 0, 0), "target": (1, 0, 0), "fov": 180}, "fov"),
-    ({"eye": (0, 0, 0), "target": (1, 0, 0), "width": 0}, "width"),
-    ({"eye": (0, 0), "target": (1, 0, 0)}, "three"),
-])
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        ({"eye": (0, 0, 0), "target": (0, 0, 0)}, "coincide"),
+        ({"eye": (0, 0, 0), "target": (0, 0, 1)}, "parallel"),
+        ({"eye": (0, 0, 0), "target": (1, 0, 0), "fov": 180}, "fov"),
+        ({"eye": (0, 0, 0), "target": (1, 0, 0), "width": 0}, "width"),
+        ({"eye": (0, 0), "target": (1, 0, 0)}, "three"),
+    ],
+)
 def test_camera_bad_input_raises(kw, message):
     with pytest.raises(InputError, match=message):
         Camera(**kw)

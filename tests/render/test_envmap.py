@@ -9,8 +9,17 @@ import numpy as np
 import pytest
 
 from reliefkit.errors import InputError
-from reliefkit.render import (CUBE_FACES, Camera, CubeMap, EquirectMap, Material, Scene, SceneObject, render,
-                              render_cube_map)
+from reliefkit.render import (
+    CUBE_FACES,
+    Camera,
+    CubeMap,
+    EquirectMap,
+    Material,
+    Scene,
+    SceneObject,
+    render,
+    render_cube_map,
+)
 from reliefkit.textures import Texture, sample
 
 
@@ -24,14 +33,17 @@ def equirect():
     return EquirectMap(texture=Texture(np.stack([uu, vv, np.zeros_like(uu)], axis=-1).astype(np.float32)))
 
 
-@pytest.mark.parametrize("direction, uv", [
-    ((1, 0, 0), (0.5, 0.5)),      # e1 = +x: the centre of the image
-    ((0, 1, 0), (0.25, 0.5)),     # azimuth +90 degrees: a quarter to the left (Blender's convention)
-    ((0, -1, 0), (0.75, 0.5)),
-    ((1, 0, 1), (0.5, 0.75)),     # latitude 45 degrees: half way up
-    ((0, 0, 1), (0.5, 1.0)),      # zenith: top row (longitude is arbitrary there)
-    ((-1, 0, -1), (0.0, 0.25)),
-])
+@pytest.mark.parametrize(
+    "direction, uv",
+    [
+        ((1, 0, 0), (0.5, 0.5)),  # e1 = +x: the centre of the image
+        ((0, 1, 0), (0.25, 0.5)),  # azimuth +90 degrees: a quarter to the left (Blender's convention)
+        ((0, -1, 0), (0.75, 0.5)),
+        ((1, 0, 1), (0.5, 0.75)),  # latitude 45 degrees: half way up
+        ((0, 0, 1), (0.5, 1.0)),  # zenith: top row (longitude is arbitrary there)
+        ((-1, 0, -1), (0.0, 0.25)),
+    ],
+)
 def test_equirect_direction_to_uv_hand_checked(equirect, direction, uv):
     got = equirect.direction_to_uv(np.array([direction], float))[0]
     np.testing.assert_allclose(got[1], uv[1], atol=1e-12)
@@ -56,15 +68,18 @@ def test_equirect_other_up_axis():
     assert m.direction_to_uv(np.array([[0.0, 1.0, 0.0]]))[0, 1] == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("direction, face, uv", [
-    ((1, 0, 0), "+x", (0.5, 0.5)),
-    ((1, 0, 0.5), "+x", (0.5, 0.75)),    # up on +x is +z
-    ((1, 0.5, 0), "+x", (0.25, 0.5)),    # looking along +x with +z up, +y is on the left
-    ((0, -2, 1), "-y", (0.5, 0.75)),
-    ((0.5, 0, 1), "+z", (0.75, 0.5)),    # +z face: up -y, right = z x (-y) = +x
-    ((0, 0.5, 1), "+z", (0.5, 0.25)),
-    ((0, 0.5, -1), "-z", (0.5, 0.75)),   # -z face: up +y
-])
+@pytest.mark.parametrize(
+    "direction, face, uv",
+    [
+        ((1, 0, 0), "+x", (0.5, 0.5)),
+        ((1, 0, 0.5), "+x", (0.5, 0.75)),  # up on +x is +z
+        ((1, 0.5, 0), "+x", (0.25, 0.5)),  # looking along +x with +z up, +y is on the left
+        ((0, -2, 1), "-y", (0.5, 0.75)),
+        ((0.5, 0, 1), "+z", (0.75, 0.5)),  # +z face: up -y, right = z x (-y) = +x
+        ((0, 0.5, 1), "+z", (0.5, 0.25)),
+        ((0, 0.5, -1), "-z", (0.5, 0.75)),  # -z face: up +y
+    ],
+)
 def test_cube_direction_to_face_uv_hand_checked(direction, face, uv):
     f, got = CubeMap.direction_to_face_uv(np.array([direction], float))
     assert CUBE_FACES[f[0]][0] == face
@@ -83,13 +98,16 @@ def room(unit_sphere):
     # a red ball far along +x and a green one far along -z: seen from the origin, nearly point-like directions
     red = unit_sphere.replace(vertices=unit_sphere.vertices * 6 + [20.0, 0.0, 0.0])
     green = unit_sphere.replace(vertices=unit_sphere.vertices * 6 + [0.0, 0.0, -20.0])
-    return (SceneObject(mesh=red, material=Material(base_color=(1, 0, 0)), name="red"),
-            SceneObject(mesh=green, material=Material(base_color=(0, 1, 0)), name="green"))
+    return (
+        SceneObject(mesh=red, material=Material(base_color=(1, 0, 0)), name="red"),
+        SceneObject(mesh=green, material=Material(base_color=(0, 1, 0)), name="green"),
+    )
 
 
 def test_render_cube_map_faces_see_the_scene(room):
-    scene = Scene(objects=room, camera=Camera(eye=(0, -1, 0), target=(0, 0, 0)), ambient=1.0,
-                  background=(0.1, 0.1, 0.1))
+    scene = Scene(
+        objects=room, camera=Camera(eye=(0, -1, 0), target=(0, 0, 0)), ambient=1.0, background=(0.1, 0.1, 0.1)
+    )
     cube = render_cube_map(scene, (0, 0, 0), size=32)
     np.testing.assert_allclose(cube.lookup(np.array([[1.0, 0.0, 0.0]]))[0], [1, 0, 0], atol=1e-6)
     np.testing.assert_allclose(cube.lookup(np.array([[0.0, 0.0, -1.0]]))[0], [0, 1, 0], atol=1e-6)
@@ -107,8 +125,9 @@ def test_render_envmap_reflection_matches_traced_reflection(room, unit_sphere):
     # texel (the default mip filter averages the ~9-degree spread of each pixel's reflections)
     cube = replace(render_cube_map(base, (0, 0, 0), size=64), filter="bilinear")
     traced = base.replace(objects=room + (SceneObject(mesh=unit_sphere, material=Material(mirror=1.0), name="ball"),))
-    mapped = base.replace(objects=room + (SceneObject(mesh=unit_sphere, material=Material(mirror=1.0, environment=cube),
-                                                      name="ball"),))
+    mapped = base.replace(
+        objects=room + (SceneObject(mesh=unit_sphere, material=Material(mirror=1.0, environment=cube), name="ball"),)
+    )
     a, b = render(traced), render(mapped)
     ball = a.object_id == 2
     close = np.abs(a.image[ball] - b.image[ball]).max(axis=1) < 0.05
@@ -118,8 +137,11 @@ def test_render_envmap_reflection_matches_traced_reflection(room, unit_sphere):
 
 
 def test_render_equirect_background_along_rays(equirect, unit_sphere):
-    scene = Scene(objects=(SceneObject(mesh=unit_sphere),), camera=Camera(eye=(0, -5, 0), target=(0, 0, 0), width=16,
-                                                                          height=16), background=equirect)
+    scene = Scene(
+        objects=(SceneObject(mesh=unit_sphere),),
+        camera=Camera(eye=(0, -5, 0), target=(0, 0, 0), width=16, height=16),
+        background=equirect,
+    )
     result = render(scene)
     miss = ~result.coverage
     dirs = -result.view_dir[miss]
@@ -143,6 +165,7 @@ def test_envmap_from_dict_equirect_file(tmp_path, unit_sphere):
 
 
 # -- filtered lookups -----------------------------------------------------------------------------------------------
+
 
 def _checker(h: int, w: int, k: int = 2) -> Texture:
     """Black and white squares of k x k texels: the finest pattern a map can hold, aliasing under one tap."""
@@ -198,9 +221,11 @@ def test_cube_bilinear_is_the_plain_face_read(rng):
 @pytest.mark.parametrize("kind", sorted(ENVMAPS))
 def test_envmap_zero_footprint_is_the_bilinear_lookup(kind, rng):
     # random maps, so that any interpolation difference shows (a checker is constant over most texels)
-    env = (EquirectMap(texture=Texture(rng.random((16, 32, 3)).astype(np.float32)), intensity=1.7) if kind == "equirect"
-           else CubeMap(faces=tuple(Texture(rng.random((8, 8, 3)).astype(np.float32)) for _ in range(6)),
-                        intensity=1.7))
+    env = (
+        EquirectMap(texture=Texture(rng.random((16, 32, 3)).astype(np.float32)), intensity=1.7)
+        if kind == "equirect"
+        else CubeMap(faces=tuple(Texture(rng.random((8, 8, 3)).astype(np.float32)) for _ in range(6)), intensity=1.7)
+    )
     d = _directions(rng)
     zero = np.zeros_like(d)
     assert env.filter == "mipmap"
@@ -238,10 +263,18 @@ def test_cube_footprint_hand_checked():
 def _bumpy_mirror_scene(uv_sphere, env, filter: str) -> Scene:
     rng = np.random.default_rng(7)
     bumps = Texture(rng.random((128, 256, 1)).astype(np.float32))  # ~2 bumps per pixel across the ball
-    material = Material(mirror=1.0, diffuse=0.0, shading="bump", height_map=bumps, bump_scale=0.02,
-                        environment=replace(env, filter=filter))
-    return Scene(objects=(SceneObject(mesh=uv_sphere, material=material),),
-                 camera=Camera(eye=(0, -4, 0.5), target=(0, 0, 0), width=48, height=48, fov=35))
+    material = Material(
+        mirror=1.0,
+        diffuse=0.0,
+        shading="bump",
+        height_map=bumps,
+        bump_scale=0.02,
+        environment=replace(env, filter=filter),
+    )
+    return Scene(
+        objects=(SceneObject(mesh=uv_sphere, material=material),),
+        camera=Camera(eye=(0, -4, 0.5), target=(0, 0, 0), width=48, height=48, fov=35),
+    )
 
 
 def test_render_mipmap_env_is_closer_to_supersampled_truth(uv_sphere, checker_env):
@@ -268,8 +301,11 @@ def test_envmap_filter_in_dicts(tmp_path, unit_sphere):
     assert env.to_dict()["filter"] == "bilinear"
     with pytest.raises(InputError, match="unknown environment filter 'sat'"):
         envmap_from_dict({"type": "equirect", "path": "sky.exr", "filter": "sat"}, base_dir=tmp_path)
-    scene = Scene(objects=(SceneObject(mesh=unit_sphere, material=Material(mirror=0.5, environment=env)),),
-                  camera=Camera(eye=(0, -5, 0), target=(0, 0, 0)), background=env)
+    scene = Scene(
+        objects=(SceneObject(mesh=unit_sphere, material=Material(mirror=0.5, environment=env)),),
+        camera=Camera(eye=(0, -5, 0), target=(0, 0, 0)),
+        background=env,
+    )
     mip = scene.with_env_filter("mipmap")
     assert mip.background.filter == mip.objects[0].material.environment.filter == "mipmap"
     assert scene.with_env_filter("bilinear").background is env
@@ -289,8 +325,12 @@ def _hits(mesh, eye, targets):
     ans = rc.cast_rays(o3d.core.Tensor(rays))
     assert np.isfinite(ans["t_hit"].numpy()).all()
     pm = prepare_mesh(mesh, need_tangents=False)
-    s = surface_at(pm, ans["primitive_ids"].numpy().astype(np.int64), ans["primitive_uvs"].numpy(),
-                   ans["primitive_normals"].numpy())
+    s = surface_at(
+        pm,
+        ans["primitive_ids"].numpy().astype(np.int64),
+        ans["primitive_uvs"].numpy(),
+        ans["primitive_normals"].numpy(),
+    )
     return pm, s, d
 
 
@@ -325,8 +365,9 @@ def test_reflection_differentials_spread_on_a_bumpy_sphere(uv_sphere, rng):
     targets = rng.uniform(-0.4, 0.4, size=(200, 3)) * [1, 0, 1]
     smooth = _reflection_spread(uv_sphere, Material(), eye, targets, 1e-3, rng)
     bumps = Texture(np.random.default_rng(7).random((128, 256, 1)).astype(np.float32))
-    bumpy = _reflection_spread(uv_sphere, Material(shading="bump", height_map=bumps, bump_scale=0.02), eye, targets,
-                               1e-3, rng)
+    bumpy = _reflection_spread(
+        uv_sphere, Material(shading="bump", height_map=bumps, bump_scale=0.02), eye, targets, 1e-3, rng
+    )
     step = np.linalg.norm(smooth[1], axis=1)
     spread_smooth = np.linalg.norm(smooth[3][0], axis=1)
     spread_bumpy = np.linalg.norm(bumpy[3][0], axis=1)
@@ -337,18 +378,20 @@ def test_reflection_differentials_spread_on_a_bumpy_sphere(uv_sphere, rng):
 
 # -- conventions and fixes found by QA --------------------------------------------------------------------------------
 
+
 def test_equirect_panorama_is_not_mirrored_from_inside():
     # left half red, right half blue: from the centre, looking at the image's centre (e1 = +x, up +z), the
     # image's right half must be on the right of the render, as in Blender
     h, w = 32, 64
     img = np.zeros((h, w, 3), np.float32)
     img[:, : w // 2, 0] = 1.0
-    img[:, w // 2:, 2] = 1.0
+    img[:, w // 2 :, 2] = 1.0
     env = EquirectMap(texture=Texture(img), filter="bilinear")
-    scene = Scene(objects=(), camera=Camera(eye=(0, 0, 0), target=(1, 0, 0), fov=60, width=16, height=8),
-                  background=env)
+    scene = Scene(
+        objects=(), camera=Camera(eye=(0, 0, 0), target=(1, 0, 0), fov=60, width=16, height=8), background=env
+    )
     image = render(scene).image
-    assert (image[:, :6, 0] > 0.99).all() and (image[:, :6, 2] < 0.01).all()    # left of the render: red
+    assert (image[:, :6, 0] > 0.99).all() and (image[:, :6, 2] < 0.01).all()  # left of the render: red
     assert (image[:, -6:, 2] > 0.99).all() and (image[:, -6:, 0] < 0.01).all()  # right of the render: blue
 
 
@@ -372,19 +415,28 @@ def test_traced_mirror_reflecting_the_background_is_mip_filtered(uv_sphere, chec
     def scene(filter: str) -> Scene:
         s = _bumpy_mirror_scene(uv_sphere, checker_env, filter)
         obj = s.objects[0]
-        return s.replace(objects=(replace(obj, material=replace(obj.material, environment=None)),),
-                         background=replace(checker_env, filter=filter))
+        return s.replace(
+            objects=(replace(obj, material=replace(obj.material, environment=None)),),
+            background=replace(checker_env, filter=filter),
+        )
 
     reference = render(scene("bilinear"), supersample=4)
     ball = reference.coverage
-    errors = {f: float(np.sqrt(((render(scene(f)).image[ball] - reference.image[ball]) ** 2).mean()))
-              for f in ("bilinear", "mipmap")}
+    errors = {
+        f: float(np.sqrt(((render(scene(f)).image[ball] - reference.image[ball]) ** 2).mean()))
+        for f in ("bilinear", "mipmap")
+    }
     print(f"{type(checker_env).__name__}: traced bounce to the background, RMSE vs 4x4 bilinear {errors}")
     assert errors["mipmap"] < 0.5 * errors["bilinear"], errors
 
 
-@pytest.mark.parametrize("cls, kw", [(EquirectMap, {"texture": Texture(np.zeros((4, 8, 3), np.float32))}),
-                                     (CubeMap, {"faces": (Texture(np.zeros((4, 4, 3), np.float32)),) * 6})])
+@pytest.mark.parametrize(
+    "cls, kw",
+    [
+        (EquirectMap, {"texture": Texture(np.zeros((4, 8, 3), np.float32))}),
+        (CubeMap, {"faces": (Texture(np.zeros((4, 4, 3), np.float32)),) * 6}),
+    ],
+)
 def test_envmap_negative_intensity_raises(cls, kw):
     with pytest.raises(InputError, match="environment intensity must be >= 0, got -2"):
         cls(**kw, intensity=-2)

@@ -9,8 +9,19 @@ import pytest
 
 from reliefkit.errors import InputError
 from reliefkit.mesh import save_mesh, sphere
-from reliefkit.render import (Camera, CubeMap, DirectionalLight, RenderSettings, Scene, SceneObject, envmap_files,
-                              envmap_from_dict, render, render_files, save_image)
+from reliefkit.render import (
+    Camera,
+    CubeMap,
+    DirectionalLight,
+    RenderSettings,
+    Scene,
+    SceneObject,
+    envmap_files,
+    envmap_from_dict,
+    render,
+    render_files,
+    save_image,
+)
 from reliefkit.textures import load_texture, save_texture
 
 
@@ -23,8 +34,13 @@ def ball(tmp_path_factory):
 
 
 def test_render_files_quick_form_writes_png_and_aovs(ball, tmp_path):
-    summary = render_files(ball / "ball.obj", tmp_path / "out.png", aov_dir=tmp_path / "aov",
-                           normal_map=ball / "n.png", settings=RenderSettings(width=40, lights=((30, 45), (200, 20))))
+    summary = render_files(
+        ball / "ball.obj",
+        tmp_path / "out.png",
+        aov_dir=tmp_path / "aov",
+        normal_map=ball / "n.png",
+        settings=RenderSettings(width=40, lights=((30, 45), (200, 20))),
+    )
     img = load_texture(tmp_path / "out.png")
     assert img.shape == (40, 40, 3) and img.bit_depth == 8
     index = json.loads((tmp_path / "aov" / "aovs.json").read_text())
@@ -62,11 +78,16 @@ def test_envmap_files_round_trip(ball, tmp_path):
 
     mesh = load_mesh(ball / "ball.obj")
     moved = mesh.replace(vertices=mesh.vertices + [5.0, 0.0, 0.0])
-    scene = Scene(objects=(SceneObject(mesh=moved, name="ball"),), camera=Camera(eye=(0, -5, 0), target=(0, 0, 0)),
-                  lights=(DirectionalLight.from_angles(0, 60),), background=(0.1, 0.2, 0.3))
+    scene = Scene(
+        objects=(SceneObject(mesh=moved, name="ball"),),
+        camera=Camera(eye=(0, -5, 0), target=(0, 0, 0)),
+        lights=(DirectionalLight.from_angles(0, 60),),
+        background=(0.1, 0.2, 0.3),
+    )
     summary = envmap_files(scene, tmp_path / "cube", position=(0, 0, 0), size=16)
     assert sorted(p.split("/")[-1] for p in summary["files"]) == sorted(
-        f"{s}.exr" for s in ("px", "nx", "py", "ny", "pz", "nz"))
+        f"{s}.exr" for s in ("px", "nx", "py", "ny", "pz", "nz")
+    )
     cube = envmap_from_dict({"type": "cube", "path": "cube"}, base_dir=tmp_path)
     assert isinstance(cube, CubeMap) and cube.size == 16
     np.testing.assert_allclose(cube.lookup(np.array([[0.0, 1.0, 0.0]]))[0], [0.1, 0.2, 0.3], atol=1e-6)
@@ -81,10 +102,11 @@ def test_render_files_env_filter_override(ball, tmp_path):
     save_texture(np.random.default_rng(3).random((128, 256, 3)).astype(np.float32), tmp_path / "sky.exr")
     (tmp_path / "scene.toml").write_text(
         f'background = {{type = "equirect", path = "sky.exr"}}\n'
-        f'[camera]\neye = [0, -5, 0]\ntarget = [0, 0, 0]\nfov = 100\nwidth = 24\nheight = 24\n'
+        f"[camera]\neye = [0, -5, 0]\ntarget = [0, 0, 0]\nfov = 100\nwidth = 24\nheight = 24\n"
         f'[[objects]]\nmesh = "{(ball / "ball.obj").as_posix()}"\nname = "ball"\n'
-        '[objects.material]\nmirror = 1.0\n'
-        'environment = {type = "equirect", path = "sky.exr", filter = "bilinear"}\n')
+        "[objects.material]\nmirror = 1.0\n"
+        'environment = {type = "equirect", path = "sky.exr", filter = "bilinear"}\n'
+    )
     default = render_files(tmp_path / "scene.toml", tmp_path / "a.exr")
     assert default["env_filters"] == {"background": "mipmap", "objects": {"ball": "bilinear"}}
     plain = render_files(tmp_path / "scene.toml", tmp_path / "b.exr", settings=RenderSettings(env_filter="bilinear"))

@@ -12,8 +12,11 @@ from reliefkit.textures import Texture, TextureTransform
 
 
 def _render(mesh, material, camera, supersample=1):
-    scene = Scene(objects=(SceneObject(mesh=mesh, material=material),), camera=camera,
-                  lights=(DirectionalLight(direction_to_light=(0, 0, 1), cast_shadows=False),))
+    scene = Scene(
+        objects=(SceneObject(mesh=mesh, material=material),),
+        camera=camera,
+        lights=(DirectionalLight(direction_to_light=(0, 0, 1), cast_shadows=False),),
+    )
     return render(scene, supersample=supersample)
 
 
@@ -36,8 +39,12 @@ def grazing_camera():
 
 
 def _checker_material(checker, texture_filter):
-    return Material(base_color=checker, texture_filter=texture_filter, color_space="linear",
-                    transform=TextureTransform.scale(1 / 8, 1 / 8))
+    return Material(
+        base_color=checker,
+        texture_filter=texture_filter,
+        color_space="linear",
+        transform=TextureTransform.scale(1 / 8, 1 / 8),
+    )
 
 
 def test_render_texture_filters_beat_point_sampling(checker_plane, checker, grazing_camera):
@@ -77,11 +84,18 @@ def _albedo(square, top, **material):
     return result.image[result.coverage]
 
 
-@pytest.mark.parametrize("blend, expected", [
-    ("mix", [0.5, 0.3, 0.1]), ("multiply", [0.25, 0.09, 0.01]), ("add", [1.0, 0.6, 0.2]),
-    ("subtract", [0.0, 0.0, 0.0]), ("screen", [0.75, 0.51, 0.19]), ("darken", [0.5, 0.3, 0.1]),
-    ("lighten", [0.5, 0.3, 0.1]),
-])
+@pytest.mark.parametrize(
+    "blend, expected",
+    [
+        ("mix", [0.5, 0.3, 0.1]),
+        ("multiply", [0.25, 0.09, 0.01]),
+        ("add", [1.0, 0.6, 0.2]),
+        ("subtract", [0.0, 0.0, 0.0]),
+        ("screen", [0.75, 0.51, 0.19]),
+        ("darken", [0.5, 0.3, 0.1]),
+        ("lighten", [0.5, 0.3, 0.1]),
+    ],
+)
 def test_layer_blend_modes_full_opacity(square, top, blend, expected):
     # base = layer = (0.5, 0.3, 0.1): the standard compositing formulas (e.g. screen 1 - (1 - a)(1 - b))
     got = _albedo(square, top, base_color=(0.5, 0.3, 0.1), layers=(Layer(texture=(0.5, 0.3, 0.1), blend=blend),))
@@ -90,17 +104,31 @@ def test_layer_blend_modes_full_opacity(square, top, blend, expected):
 
 def test_layer_opacity_and_mask_scale_coverage(square, top):
     mask = Texture(np.full((4, 4), 0.5, np.float32))
-    got = _albedo(square, top, base_color=(1.0, 1.0, 1.0),
-                  layers=(Layer(texture=(0.0, 0.0, 0.0), opacity=0.5, mask=mask),))
+    got = _albedo(
+        square, top, base_color=(1.0, 1.0, 1.0), layers=(Layer(texture=(0.0, 0.0, 0.0), opacity=0.5, mask=mask),)
+    )
     np.testing.assert_allclose(got, 0.75, atol=1e-6)
 
 
 def test_layer_decal_border_leaves_outside_untouched(square, top):
     # a red decal placed on the quarter u, v in [0, 0.5] by M_T (u = s / 2, v = t / 2)
     decal = Texture(np.tile(np.array([1.0, 0.0, 0.0, 1.0], np.float32), (4, 4, 1)))
-    result = _render(square, Material(base_color=(1, 1, 1), color_space="linear", layers=(
-        Layer(texture=decal, address_mode="border", transform=TextureTransform.scale(0.5, 0.5), color_space="linear"),)),
-        top)
+    result = _render(
+        square,
+        Material(
+            base_color=(1, 1, 1),
+            color_space="linear",
+            layers=(
+                Layer(
+                    texture=decal,
+                    address_mode="border",
+                    transform=TextureTransform.scale(0.5, 0.5),
+                    color_space="linear",
+                ),
+            ),
+        ),
+        top,
+    )
     uv = result.uv[result.coverage]
     img = result.image[result.coverage]
     inside = (uv < 0.49).all(axis=1)
@@ -129,14 +157,17 @@ def test_material_normal_map_on_mesh_without_uvs_raises(square):
         SceneObject(mesh=Mesh(square.vertices, square.faces), material=Material(shading="normal_map", normal_map=nmap))
 
 
-@pytest.mark.parametrize("kw, message", [
-    ({"shading": "normal_map"}, "needs a normal_map"),
-    ({"shading": "bump"}, "height_map, a bump_map"),
-    ({"shading": "phong"}, "unknown shading"),
-    ({"texture_filter": "anisotropic"}, "unknown texture filter"),
-    ({"mirror": 1.5}, "mirror"),
-    ({"bump_map": np.zeros((4, 4, 1), np.float32)}, "two channels"),
-])
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        ({"shading": "normal_map"}, "needs a normal_map"),
+        ({"shading": "bump"}, "height_map, a bump_map"),
+        ({"shading": "phong"}, "unknown shading"),
+        ({"texture_filter": "anisotropic"}, "unknown texture filter"),
+        ({"mirror": 1.5}, "mirror"),
+        ({"bump_map": np.zeros((4, 4, 1), np.float32)}, "two channels"),
+    ],
+)
 def test_material_bad_options_raise(kw, message):
     with pytest.raises(InputError, match=message):
         Material(**kw)
@@ -152,8 +183,9 @@ def test_layer_textures_use_the_pixel_footprint(checker_plane, checker, grazing_
     # the checker as a 'mix' layer over a black base filters exactly like the checker as base colour
     as_base = _render(checker_plane, _checker_material(checker, texture_filter), grazing_camera).image
     layer = Layer(texture=checker, transform=TextureTransform.scale(1 / 8, 1 / 8), color_space="linear")
-    as_layer = _render(checker_plane, Material(base_color=(0, 0, 0), layers=(layer,), texture_filter=texture_filter),
-                       grazing_camera).image
+    as_layer = _render(
+        checker_plane, Material(base_color=(0, 0, 0), layers=(layer,), texture_filter=texture_filter), grazing_camera
+    ).image
     np.testing.assert_allclose(as_layer, as_base, atol=1e-6)
 
 
@@ -167,18 +199,28 @@ def test_bump_layer_equals_height_map_bump(brick):
     cam = Camera(eye=(0.5, -0.4, 1.2), target=(0.5, 0.5, 0), up=(0, 0, 1), fov=50, width=48, height=48)
     light = DirectionalLight.from_angles(30.0, 40.0)
     h = Texture(brick[:64, :64])
+
     def shade(material):
         return render(Scene(objects=(SceneObject(mesh=mesh, material=material),), camera=cam, lights=(light,)))
+
     ref = shade(Material(shading="bump", height_map=h, bump_scale=0.01))
     lay = shade(Material(shading="bump", layers=(Layer(texture=h, kind="bump", bump_scale=0.01),)))
     np.testing.assert_allclose(lay.shading_normal, ref.shading_normal, atol=1e-5)
     # two half layers add up to one
-    two = shade(Material(shading="bump", layers=(Layer(texture=h, kind="bump", bump_scale=0.005),
-                                                 Layer(texture=h, kind="bump", bump_scale=0.005))))
+    two = shade(
+        Material(
+            shading="bump",
+            layers=(Layer(texture=h, kind="bump", bump_scale=0.005), Layer(texture=h, kind="bump", bump_scale=0.005)),
+        )
+    )
     np.testing.assert_allclose(two.shading_normal, ref.shading_normal, atol=1e-5)
     # a zero mask removes the layer's bumps
-    none = shade(Material(shading="bump", layers=(Layer(texture=h, kind="bump", bump_scale=0.01,
-                                                        mask=Texture(np.zeros((4, 4), np.float32))),)))
+    none = shade(
+        Material(
+            shading="bump",
+            layers=(Layer(texture=h, kind="bump", bump_scale=0.01, mask=Texture(np.zeros((4, 4), np.float32))),),
+        )
+    )
     flat = shade(Material(shading="geometric"))
     np.testing.assert_allclose(none.shading_normal, flat.shading_normal, atol=1e-6)
 
@@ -196,8 +238,11 @@ def _flat_scene(material):
 
     mesh = plane().tessellate(4, 4)
     cam = Camera(eye=(0.5, -0.4, 1.2), target=(0.5, 0.5, 0), up=(0, 0, 1), fov=50, width=40, height=40)
-    return Scene(objects=(SceneObject(mesh=mesh, material=material),), camera=cam,
-                 lights=(DirectionalLight.from_angles(30.0, 40.0),))
+    return Scene(
+        objects=(SceneObject(mesh=mesh, material=material),),
+        camera=cam,
+        lights=(DirectionalLight.from_angles(30.0, 40.0),),
+    )
 
 
 def test_rgb_height_map_is_read_as_luminance(rng):
@@ -216,8 +261,11 @@ def test_bump_map_under_texture_transform_matches_height_map(rng):
     h = (0.3 * st[..., 0] + 0.7 * st[..., 1]).astype(np.float32)
     bump = np.zeros((32, 32, 2), np.float32) + np.array([0.3, 0.7], np.float32)
     mt = TextureTransform.scale(2.0, 2.0)  # (s, t) = (u, v) / 2 stays inside the ramp
-    a = render(_flat_scene(Material(shading="bump", height_map=Texture(h), bump_scale=0.05, transform=mt,
-                                    address_mode="clamp")))
+    a = render(
+        _flat_scene(
+            Material(shading="bump", height_map=Texture(h), bump_scale=0.05, transform=mt, address_mode="clamp")
+        )
+    )
     b = render(_flat_scene(Material(shading="bump", bump_map=Texture(bump), bump_scale=0.05, transform=mt)))
     inside = a.object_id >= 0
     np.testing.assert_allclose(a.shading_normal[inside], b.shading_normal[inside], atol=2e-3)
@@ -244,8 +292,10 @@ def test_copies_of_srgb_materials_and_layers_decode_once(rng):
     material = Material(base_color=texture, color_space="srgb", texture_filter="nearest")
     layer = Layer(texture=texture, color_space="srgb")
     # copying (as compare does with a scene template's material) must not decode sRGB again
-    for copy in (dataclasses.replace(material, specular=0.1), Material(**{
-            f.name: getattr(material, f.name) for f in dataclasses.fields(material) if f.init})):
+    for copy in (
+        dataclasses.replace(material, specular=0.1),
+        Material(**{f.name: getattr(material, f.name) for f in dataclasses.fields(material) if f.init}),
+    ):
         assert np.array_equal(copy.albedo(uv, None, None, len(uv)), material.albedo(uv, None, None, len(uv)))
     base = np.zeros((len(uv), 3), np.float32)
     again = dataclasses.replace(layer, opacity=1.0)
@@ -256,10 +306,13 @@ def test_copies_of_srgb_materials_and_layers_decode_once(rng):
     assert np.allclose(material.albedo(uv, None, None, len(uv)), expected, atol=1e-6)
 
 
-@pytest.mark.parametrize("cls, table, message", [
-    (Material, {"height": "h.png"}, "unknown material keys ['height']: use ["),
-    (Layer, {"heigt": 1.0}, "unknown layer keys ['heigt']: use ["),
-])
+@pytest.mark.parametrize(
+    "cls, table, message",
+    [
+        (Material, {"height": "h.png"}, "unknown material keys ['height']: use ["),
+        (Layer, {"heigt": 1.0}, "unknown layer keys ['heigt']: use ["),
+    ],
+)
 def test_scene_table_with_a_typo_names_the_keys_it_has(cls, table, message):
     with pytest.raises(InputError) as info:
         cls.from_dict(table)
@@ -275,6 +328,7 @@ def test_material_grey_normal_map_is_named_as_a_height_map_mistake():
 
 # -- QA pass 2: every field's type checked at construction, naming the key ---------------------------------------
 
+
 @pytest.fixture
 def brick_dir(tmp_path):
     from reliefkit.textures import save_texture
@@ -283,21 +337,30 @@ def brick_dir(tmp_path):
     return tmp_path
 
 
-@pytest.mark.parametrize("material, message", [
-    ({"terminator_fix": "yes"}, "material terminator_fix must be true or false, got 'yes'"),
-    ({"transform": {"scal": 2}}, "unknown material transform keys ['scal']"),
-    ({"transform": [1, 2]}, "material transform must be a table"),
-    ({"transform": {"a_u": "2"}}, "material transform a_u must be a number, got '2'"),
-    ({"shading": "bump", "layers": [{"kind": "bump", "texture": "brick.png", "transform": [1, 2]}]},
-     "layer transform must be a table"),
-    ({"layers": {"texture": "brick.png"}}, "layers must be a list of tables"),
-    ({"shading": "bump", "layers": [{"kind": "bump", "texture": "brick.png", "bump_scale": "0.01"}]},
-     "layer bump_scale must be a number, got '0.01'"),
-    ({"shading": "bump", "layers": [{"kind": "bump", "texture": "brick.png", "opacity": "0.5"}]},
-     "layer opacity must be a number, got '0.5'"),
-    ({"layers": [{"texture": "brick.png", "opacity": "1"}]}, "layer opacity must be a number, got '1'"),
-    ({"shading": "bump", "layers": [{"kind": "bump"}]}, "a layer needs a 'texture'"),
-])
+@pytest.mark.parametrize(
+    "material, message",
+    [
+        ({"terminator_fix": "yes"}, "material terminator_fix must be true or false, got 'yes'"),
+        ({"transform": {"scal": 2}}, "unknown material transform keys ['scal']"),
+        ({"transform": [1, 2]}, "material transform must be a table"),
+        ({"transform": {"a_u": "2"}}, "material transform a_u must be a number, got '2'"),
+        (
+            {"shading": "bump", "layers": [{"kind": "bump", "texture": "brick.png", "transform": [1, 2]}]},
+            "layer transform must be a table",
+        ),
+        ({"layers": {"texture": "brick.png"}}, "layers must be a list of tables"),
+        (
+            {"shading": "bump", "layers": [{"kind": "bump", "texture": "brick.png", "bump_scale": "0.01"}]},
+            "layer bump_scale must be a number, got '0.01'",
+        ),
+        (
+            {"shading": "bump", "layers": [{"kind": "bump", "texture": "brick.png", "opacity": "0.5"}]},
+            "layer opacity must be a number, got '0.5'",
+        ),
+        ({"layers": [{"texture": "brick.png", "opacity": "1"}]}, "layer opacity must be a number, got '1'"),
+        ({"shading": "bump", "layers": [{"kind": "bump"}]}, "a layer needs a 'texture'"),
+    ],
+)
 def test_material_from_dict_refuses_wrong_types_naming_the_key(brick_dir, material, message):
     with pytest.raises(InputError) as info:
         Material.from_dict(material, base_dir=brick_dir)
@@ -317,11 +380,16 @@ def test_material_and_layer_constructors_check_types():
 
 # -- the reliefkit tags of a normal map (relief bake) -------------------------------------------------------------
 
+
 def _tagged_normal_map(path, **tags):
     from reliefkit.textures import save_texture
 
-    save_texture(np.tile(np.array([0.5, 0.5, 1.0], np.float32), (4, 4, 1)), path, bit_depth=16,
-                 metadata={f"reliefkit:{k}": v for k, v in tags.items()})
+    save_texture(
+        np.tile(np.array([0.5, 0.5, 1.0], np.float32), (4, 4, 1)),
+        path,
+        bit_depth=16,
+        metadata={f"reliefkit:{k}": v for k, v in tags.items()},
+    )
     return path
 
 
@@ -329,16 +397,20 @@ def test_scene_material_reads_the_normal_maps_y_tag_and_an_explicit_value_wins(t
     _tagged_normal_map(tmp_path / "normal.png", map="normal", normal_space="tangent", y="directx")
     tagged = Material.from_dict({"shading": "normal_map", "normal_map": "normal.png"}, base_dir=tmp_path)
     assert tagged.normal_map_y == "directx"
-    explicit = Material.from_dict({"shading": "normal_map", "normal_map": "normal.png", "normal_map_y": "opengl"},
-                                  base_dir=tmp_path)
+    explicit = Material.from_dict(
+        {"shading": "normal_map", "normal_map": "normal.png", "normal_map_y": "opengl"}, base_dir=tmp_path
+    )
     assert explicit.normal_map_y == "opengl"
     assert Material.from_dict(tagged.to_dict(), base_dir=tmp_path).normal_map_y == "directx"
 
 
-@pytest.mark.parametrize("tags, message", [
-    ({"map": "bump"}, "is a baked bump map"),
-    ({"map": "normal", "normal_space": "object", "y": "opengl"}, "is an object-space normal map"),
-])
+@pytest.mark.parametrize(
+    "tags, message",
+    [
+        ({"map": "bump"}, "is a baked bump map"),
+        ({"map": "normal", "normal_space": "object", "y": "opengl"}, "is an object-space normal map"),
+    ],
+)
 def test_a_map_tagged_as_another_kind_is_refused_as_a_normal_map(tmp_path, tags, message):
     path = _tagged_normal_map(tmp_path / "m.png", **tags)
     with pytest.raises(InputError, match=message):
@@ -349,5 +421,6 @@ def test_a_map_tagged_as_another_kind_is_refused_as_a_normal_map(tmp_path, tags,
 
 def test_an_untagged_normal_map_is_accepted_as_opengl(tmp_path):
     _tagged_normal_map(tmp_path / "n.png")
-    assert Material.from_dict({"shading": "normal_map", "normal_map": "n.png"}, base_dir=tmp_path).normal_map_y \
-        == "opengl"
+    assert (
+        Material.from_dict({"shading": "normal_map", "normal_map": "n.png"}, base_dir=tmp_path).normal_map_y == "opengl"
+    )

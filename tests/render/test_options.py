@@ -40,7 +40,10 @@ BAD = [
     ({"env_filter": "box"}, "unknown environment filter 'box': use one of"),
     ({"out": "x.jpg"}, "output x.jpg must end in one of"),
     ({"scene_or_mesh": "a.txt"}, "a.txt is neither a scene (.toml, .json) nor a mesh"),
-    ({"scene_or_mesh": "s.toml", "fov": 30}, "options ['fov'] apply to the quick form (a mesh file), not to a scene file"),
+    (
+        {"scene_or_mesh": "s.toml", "fov": 30},
+        "options ['fov'] apply to the quick form (a mesh file), not to a scene file",
+    ),
 ]
 
 
@@ -53,10 +56,28 @@ def test_check_render_options_refuses_in_one_line(options, message):
 
 def test_check_render_options_accepts_the_defaults_and_good_values():
     check_render_options({})
-    check_render_options(dict(scene_or_mesh="spot.obj", out="r.png", up=[0, 1, 0], fov=30, width=64, height=48,
-                              azimuth=-20, elevation=85, lights=[[30, 45], (200, 10)], ambient=0, ground=True,
-                              bump_scale=0.02, normal_map_y="directx", normal_map="bake/normal.png",
-                              base_color="albedo.jpg", supersample=4, exposure=1.5, env_filter="bilinear"))
+    check_render_options(
+        dict(
+            scene_or_mesh="spot.obj",
+            out="r.png",
+            up=[0, 1, 0],
+            fov=30,
+            width=64,
+            height=48,
+            azimuth=-20,
+            elevation=85,
+            lights=[[30, 45], (200, 10)],
+            ambient=0,
+            ground=True,
+            bump_scale=0.02,
+            normal_map_y="directx",
+            normal_map="bake/normal.png",
+            base_color="albedo.jpg",
+            supersample=4,
+            exposure=1.5,
+            env_filter="bilinear",
+        )
+    )
     # width/height re-frame a scene too: they are not quick-form options
     check_render_options(dict(scene_or_mesh="s.json", width=64, height=64, supersample=2))
     # an up axis is a direction, as everywhere: an axis name, text or three numbers
@@ -73,8 +94,10 @@ def _call_form(options: dict) -> tuple[dict, dict]:
     return ({k: v for k, v in options.items() if k in _MAPS}, {k: v for k, v in options.items() if k not in _MAPS})
 
 
-@pytest.mark.parametrize("options, message", [b for b in BAD if not {"out", "scene_or_mesh", "supersample",
-                                                                       "exposure", "env_filter"} & set(b[0])])
+@pytest.mark.parametrize(
+    "options, message",
+    [b for b in BAD if not {"out", "scene_or_mesh", "supersample", "exposure", "env_filter"} & set(b[0])],
+)
 def test_quick_scene_refuses_the_same_values_before_reading_the_mesh(tmp_path, options, message):
     # the mesh does not exist: a refusal of the value shows that the check ran first
     maps, fields = _call_form(options)
@@ -99,7 +122,10 @@ def _jobfile(tmp_path, spot_path, jobs: str):
 
 
 def test_batch_dry_run_refuses_bad_render_values_naming_job_and_key(tmp_path, spot_path):
-    path = _jobfile(tmp_path, spot_path, """
+    path = _jobfile(
+        tmp_path,
+        spot_path,
+        """
 [[jobs]]
 type = "render"
 name = "upright"
@@ -129,24 +155,28 @@ type = "render"
 name = "sky"
 mesh = "{spot}"
 env_filter = "box"
-""")
+""",
+    )
     with pytest.raises(JobFileError) as info:
         load_jobfile(path)
     problems = info.value.problems
     assert len(problems) == 5, problems
-    for job, fragment in [("upright", "up must be three finite numbers x,y,z or an axis"),
-                          ("wide", "camera fov is the vertical angle"),
-                          ("fine", "supersample must be a whole number in 1..64"),
-                          ("lit", "lights entry 0 must be [azimuth, elevation]"),
-                          ("sky", "unknown environment filter 'box'")]:
+    for job, fragment in [
+        ("upright", "up must be three finite numbers x,y,z or an axis"),
+        ("wide", "camera fov is the vertical angle"),
+        ("fine", "supersample must be a whole number in 1..64"),
+        ("lit", "lights entry 0 must be [azimuth, elevation]"),
+        ("sky", "unknown environment filter 'box'"),
+    ]:
         assert any(f"'{job}'" in p and fragment in p for p in problems), (job, problems)
     assert not (tmp_path / "out").exists()
 
 
 def test_batch_dry_run_refuses_quick_options_for_a_scene_file(tmp_path, spot_path):
     (tmp_path / "scene.toml").write_text(f'[[objects]]\nmesh = "{spot_path.as_posix()}"\n[[lights]]\n')
-    path = _jobfile(tmp_path, spot_path, '[[jobs]]\ntype = "render"\nname = "s"\nscene = "scene.toml"\n'
-                                         'up = [0, 1, 0]\n')
+    path = _jobfile(
+        tmp_path, spot_path, '[[jobs]]\ntype = "render"\nname = "s"\nscene = "scene.toml"\nup = [0, 1, 0]\n'
+    )
     with pytest.raises(JobFileError) as info:
         load_jobfile(path)
     assert len(info.value.problems) == 1
@@ -154,7 +184,10 @@ def test_batch_dry_run_refuses_quick_options_for_a_scene_file(tmp_path, spot_pat
 
 
 def test_batch_dry_run_passes_good_render_values(tmp_path, spot_path):
-    path = _jobfile(tmp_path, spot_path, """
+    path = _jobfile(
+        tmp_path,
+        spot_path,
+        """
 [[jobs]]
 type = "render"
 name = "good"
@@ -169,7 +202,8 @@ supersample = 2
 exposure = 1.2
 env_filter = "bilinear"
 ground = true
-""")
+""",
+    )
     (job,) = load_jobfile(path).jobs
     assert job.name == "good" and job.args["up"] == [0, 1, 0] and job.args["supersample"] == 2
 

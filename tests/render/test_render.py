@@ -9,8 +9,17 @@ import pytest
 
 from reliefkit.errors import InputError
 from reliefkit.mesh import plane
-from reliefkit.render import (GROUND_ID, Camera, DirectionalLight, GroundPlane, Material, PointLight, Scene,
-                              SceneObject, render)
+from reliefkit.render import (
+    GROUND_ID,
+    Camera,
+    DirectionalLight,
+    GroundPlane,
+    Material,
+    PointLight,
+    Scene,
+    SceneObject,
+    render,
+)
 
 
 def _scene(mesh, camera, lights=(), **kw):
@@ -87,8 +96,7 @@ def test_render_lambert_sphere_equals_clamped_n_dot_l(unit_sphere):
     # and the interpolated normal of the tessellated sphere is the analytic one P / |P| to ~1e-3
     p = result.position[cov]
     np.testing.assert_allclose(n, p / np.linalg.norm(p, axis=1, keepdims=True), atol=2e-3)
-    np.testing.assert_allclose(result.n_dot_l_shading[cov][:, 0], n @ np.asarray(light.direction_to_light),
-                               atol=1e-6)
+    np.testing.assert_allclose(result.n_dot_l_shading[cov][:, 0], n @ np.asarray(light.direction_to_light), atol=1e-6)
     assert np.isnan(result.n_dot_l_geometric[~cov]).all()
 
 
@@ -100,7 +108,7 @@ def test_render_point_light_inverse_square(unit_sphere):
     result = render(_scene(mesh, cam, (light,)))
     cov = result.coverage
     d = np.linalg.norm(result.position[cov] - light.position, axis=1)
-    np.testing.assert_allclose(result.image[cov][:, 0], 4.0 * 2.0 / d ** 3, rtol=1e-4)
+    np.testing.assert_allclose(result.image[cov][:, 0], 4.0 * 2.0 / d**3, rtol=1e-4)
     assert not result.shadow.any()
 
 
@@ -109,8 +117,9 @@ def test_render_view_dir_points_to_eye(unit_sphere):
     result = render(_scene(unit_sphere, cam))
     cov = result.coverage
     towards = np.asarray(cam.eye) - result.position[cov]
-    np.testing.assert_allclose(result.view_dir[cov], towards / np.linalg.norm(towards, axis=1, keepdims=True),
-                               atol=1e-5)
+    np.testing.assert_allclose(
+        result.view_dir[cov], towards / np.linalg.norm(towards, axis=1, keepdims=True), atol=1e-5
+    )
     np.testing.assert_allclose(np.linalg.norm(result.view_dir, axis=2), 1.0, atol=1e-5)
 
 
@@ -120,8 +129,9 @@ def test_render_mirror_ground_reflects_background(unit_sphere):
     cam = Camera(eye=(0, -3, 2), target=(0, 0, 0), width=48, height=48)
     scene = _scene(mesh, cam, material=Material(base_color=(1, 1, 1), mirror=1.0), background=(0.2, 0.4, 0.6))
     result = render(scene)
-    np.testing.assert_allclose(result.image[result.coverage], np.broadcast_to([0.2, 0.4, 0.6], (int(result.coverage.sum()), 3)),
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        result.image[result.coverage], np.broadcast_to([0.2, 0.4, 0.6], (int(result.coverage.sum()), 3)), atol=1e-6
+    )
 
 
 def test_render_mirror_traces_one_bounce(unit_sphere):
@@ -130,9 +140,14 @@ def test_render_mirror_traces_one_bounce(unit_sphere):
     sphere = unit_sphere.replace(vertices=unit_sphere.vertices + [0.0, 0.0, 1.5])
     mesh = plane(width=8, height=8).tessellate(2, 2)
     cam = Camera(eye=(0, -6, 1.0), target=(0, 0, 0.5), width=64, height=64)
-    scene = Scene(objects=(SceneObject(mesh=sphere, material=Material(base_color=(1, 1, 1))),
-                           SceneObject(mesh=mesh, material=Material(base_color=(0, 0, 0), mirror=1.0))),
-                  camera=cam, ambient=0.7)
+    scene = Scene(
+        objects=(
+            SceneObject(mesh=sphere, material=Material(base_color=(1, 1, 1))),
+            SceneObject(mesh=mesh, material=Material(base_color=(0, 0, 0), mirror=1.0)),
+        ),
+        camera=cam,
+        ambient=0.7,
+    )
     result = render(scene)
     floor = result.image[result.object_id == 1][:, 0]
     assert np.isclose(floor, 0.7).sum() > 20
@@ -157,10 +172,20 @@ def test_render_result_buffers_have_contract_shapes(unit_sphere):
     cam = Camera(eye=(0, -4, 0), target=(0, 0, 0), width=20, height=10)
     lights = (DirectionalLight(), PointLight(position=(0, -3, 3)))
     r = render(_scene(unit_sphere, cam, lights))
-    shapes = {"image": (10, 20, 3), "coverage": (10, 20), "object_id": (10, 20), "depth": (10, 20),
-              "position": (10, 20, 3), "uv": (10, 20, 2), "geometric_normal": (10, 20, 3),
-              "shading_normal": (10, 20, 3), "view_dir": (10, 20, 3), "shadow": (10, 20, 2),
-              "n_dot_l_geometric": (10, 20, 2), "n_dot_l_shading": (10, 20, 2)}
+    shapes = {
+        "image": (10, 20, 3),
+        "coverage": (10, 20),
+        "object_id": (10, 20),
+        "depth": (10, 20),
+        "position": (10, 20, 3),
+        "uv": (10, 20, 2),
+        "geometric_normal": (10, 20, 3),
+        "shading_normal": (10, 20, 3),
+        "view_dir": (10, 20, 3),
+        "shadow": (10, 20, 2),
+        "n_dot_l_geometric": (10, 20, 2),
+        "n_dot_l_shading": (10, 20, 2),
+    }
     for name, shape in shapes.items():
         assert getattr(r, name).shape == shape, name
     assert r.image.dtype == np.float32 and r.object_id.dtype == np.int32 and r.shadow.dtype == bool
@@ -217,8 +242,14 @@ def test_render_mesh_normals_option_uses_corner_normals():
     up[..., 2] = 1.0
     cam = Camera(eye=(0, 0, 5), target=(0, 0, 0), up=(0, 1, 0), fov=30, width=64, height=64)
     light = DirectionalLight(direction_to_light=(0, 0, 1), cast_shadows=False)
-    res = render(Scene(objects=(SceneObject(mesh=m.replace(corner_normals=up), normals="mesh"),), camera=cam,
-                       lights=(light,), ambient=0.0))
+    res = render(
+        Scene(
+            objects=(SceneObject(mesh=m.replace(corner_normals=up), normals="mesh"),),
+            camera=cam,
+            lights=(light,),
+            ambient=0.0,
+        )
+    )
     obj = res.object_id >= 0
     np.testing.assert_allclose(res.shading_normal[obj], np.tile([0, 0, 1], (obj.sum(), 1)), atol=1e-6)
     smooth = render(Scene(objects=(SceneObject(mesh=m),), camera=cam, lights=(light,), ambient=0.0))
@@ -251,8 +282,11 @@ def test_render_an_object_that_receives_no_shadows_is_lit_wherever_it_faces_the_
     front = unit_sphere.replace(vertices=unit_sphere.vertices + [3.0, 0.0, 0.0])
     cam = Camera(eye=(0, -8, 0), target=(1.5, 0, 0), fov=50, width=96, height=96)
     for receives, expect_shadow in ((True, True), (False, False)):
-        scene = Scene(objects=(SceneObject(mesh=unit_sphere, receives_shadows=receives), SceneObject(mesh=front)),
-                      camera=cam, lights=(light,))
+        scene = Scene(
+            objects=(SceneObject(mesh=unit_sphere, receives_shadows=receives), SceneObject(mesh=front)),
+            camera=cam,
+            lights=(light,),
+        )
         result = render(scene)
         back = result.object_id == 0
         assert bool((result.shadow[:, :, 0] & back).any()) is expect_shadow

@@ -87,34 +87,42 @@ def test_scene_to_dict_is_json_serialisable(assets):
     json.dumps(load_scene(assets / "scene.toml").to_dict())
 
 
-@pytest.mark.parametrize("patch, message", [
-    ({"objects": []}, "no"),
-    ({"objects": [{"mesh": "missing.obj"}]}, "mesh file not found"),
-    ({"objects": [{"mesh": "ball.obj", "material": {"normal_map": "nothing.png", "shading": "normal_map"}}]},
-     "not found"),
-    ({"objects": [{"mesh": "ball.obj", "colour": 1}]}, r"unknown scene object 0 keys \['colour'\]"),
-    ({"lights": [{"type": "area"}]}, "unknown light type"),
-    ({"lights": [{"type": "point", "power": 3}]}, r"unknown point light keys \['power'\]: use \['cast_shadows'"),
-    ({"camera": {"eye": [0, 0, 5], "target": [0, 0, 0], "zoom": 2}}, r"unknown \[camera\] keys"),
-    # typos in every table name the valid keys instead of an __init__ TypeError
-    ({"lights": [{"azimuth": 30, "colour": [1, 1, 1]}]}, r"unknown directional light keys \['colour'\]: use .*'color'"),
-    ({"ground": {"hight": 0}}, r"unknown \[ground\] keys \['hight'\]: use \['height', 'material'"),
-    ({"camera": {"frame": {"azimut": 3}}}, r"unknown \[camera.frame\] keys \['azimut'\]: use \['azimuth'"),
-    # wrong types name the key
-    ({"camera": {"eye": [0, 0, 5]}}, r"\[camera\] needs target"),
-    ({"ambient": "x"}, "ambient must be a number, got 'x'"),
-    ({"lights": [{"azimuth": "a"}]}, "azimuth .* must be a number, got 'a'"),
-    ({"objects": 3}, "objects must be a list of tables"),
-    ({"lights": 5}, "lights must be a list of tables"),
-    ({"ground": 5}, r"\[ground\] must be a table"),
-    ({"camera": {"frame": {"fov": 0}}}, r"fov is the vertical angle in degrees, in \(0, 180\); got 0"),
-    ({"camera": {"frame": {"width": 0}}}, "camera width must be a whole number of pixels in 1..32768, got 0"),
-    ({"camera": {"eye": [0, 0, 5], "target": [0, 0, 0], "width": 0}}, "camera width must be a whole number"),
-    ({"background": [1, 2]}, r"background must be three finite numbers \(r, g, b\)"),
-    ({"background": {"path": "x.exr", "intensity": -2}}, "environment intensity must be >= 0"),
-    ({"fog": 1}, "unknown scene keys"),
-    ({"background": {"type": "sphere", "path": "x.exr"}}, "unknown environment map type"),
-])
+@pytest.mark.parametrize(
+    "patch, message",
+    [
+        ({"objects": []}, "no"),
+        ({"objects": [{"mesh": "missing.obj"}]}, "mesh file not found"),
+        (
+            {"objects": [{"mesh": "ball.obj", "material": {"normal_map": "nothing.png", "shading": "normal_map"}}]},
+            "not found",
+        ),
+        ({"objects": [{"mesh": "ball.obj", "colour": 1}]}, r"unknown scene object 0 keys \['colour'\]"),
+        ({"lights": [{"type": "area"}]}, "unknown light type"),
+        ({"lights": [{"type": "point", "power": 3}]}, r"unknown point light keys \['power'\]: use \['cast_shadows'"),
+        ({"camera": {"eye": [0, 0, 5], "target": [0, 0, 0], "zoom": 2}}, r"unknown \[camera\] keys"),
+        # typos in every table name the valid keys instead of an __init__ TypeError
+        (
+            {"lights": [{"azimuth": 30, "colour": [1, 1, 1]}]},
+            r"unknown directional light keys \['colour'\]: use .*'color'",
+        ),
+        ({"ground": {"hight": 0}}, r"unknown \[ground\] keys \['hight'\]: use \['height', 'material'"),
+        ({"camera": {"frame": {"azimut": 3}}}, r"unknown \[camera.frame\] keys \['azimut'\]: use \['azimuth'"),
+        # wrong types name the key
+        ({"camera": {"eye": [0, 0, 5]}}, r"\[camera\] needs target"),
+        ({"ambient": "x"}, "ambient must be a number, got 'x'"),
+        ({"lights": [{"azimuth": "a"}]}, "azimuth .* must be a number, got 'a'"),
+        ({"objects": 3}, "objects must be a list of tables"),
+        ({"lights": 5}, "lights must be a list of tables"),
+        ({"ground": 5}, r"\[ground\] must be a table"),
+        ({"camera": {"frame": {"fov": 0}}}, r"fov is the vertical angle in degrees, in \(0, 180\); got 0"),
+        ({"camera": {"frame": {"width": 0}}}, "camera width must be a whole number of pixels in 1..32768, got 0"),
+        ({"camera": {"eye": [0, 0, 5], "target": [0, 0, 0], "width": 0}}, "camera width must be a whole number"),
+        ({"background": [1, 2]}, r"background must be three finite numbers \(r, g, b\)"),
+        ({"background": {"path": "x.exr", "intensity": -2}}, "environment intensity must be >= 0"),
+        ({"fog": 1}, "unknown scene keys"),
+        ({"background": {"type": "sphere", "path": "x.exr"}}, "unknown environment map type"),
+    ],
+)
 def test_scene_from_dict_bad_input_raises(assets, patch, message):
     d = {"objects": [{"mesh": "ball.obj"}], "camera": {"frame": {}}}
     d.update(patch)
@@ -142,8 +150,13 @@ def test_scene_in_memory_mesh_cannot_be_written(uv_sphere, tmp_path):
 
 
 def test_scene_up_key_orients_frame_lights_and_ground(assets):
-    d = {"up": [0, 1, 0], "objects": [{"mesh": "ball.obj"}], "camera": {"frame": {"elevation": 30}},
-         "lights": [{"azimuth": 0, "elevation": 90}], "ground": {}}
+    d = {
+        "up": [0, 1, 0],
+        "objects": [{"mesh": "ball.obj"}],
+        "camera": {"frame": {"elevation": 30}},
+        "lights": [{"azimuth": 0, "elevation": 90}],
+        "ground": {},
+    }
     scene = Scene.from_dict(d, base_dir=assets)
     np.testing.assert_allclose(scene.lights[0].direction_to_light, [0, 1, 0], atol=1e-12)
     assert scene.ground.normal == (0.0, 1.0, 0.0)
@@ -191,6 +204,7 @@ def test_save_scene_elsewhere_rebases_relative_paths(assets, tmp_path):
 
 # -- QA pass 2: resizing a framed camera, repeated names, a cube map given as a file --------------------------------
 
+
 @pytest.fixture
 def ball_dir(tmp_path):
     from reliefkit.mesh import save_mesh, sphere
@@ -204,14 +218,20 @@ def test_a_new_size_frames_a_framed_camera_again(ball_dir):
 
     (ball_dir / "s.toml").write_text('[camera.frame]\nwidth = 8\nheight = 8\n[[objects]]\nmesh = "ball.obj"\n')
     (ball_dir / "wide.toml").write_text('[camera.frame]\nwidth = 16\nheight = 4\n[[objects]]\nmesh = "ball.obj"\n')
-    resized = render_files(ball_dir / "s.toml", ball_dir / "r.png",
-                           settings=RenderSettings(width=16, height=4))["camera"]
+    resized = render_files(ball_dir / "s.toml", ball_dir / "r.png", settings=RenderSettings(width=16, height=4))[
+        "camera"
+    ]
     assert resized == load_scene(ball_dir / "wide.toml").camera.to_dict()
     # a camera given by eye and target keeps its view
     scene = load_scene(ball_dir / "s.toml")
     fixed = scene.replace(frame=None).with_size(16, 4).camera
     assert (fixed.eye, fixed.target, fixed.fov, fixed.width, fixed.height) == (
-        scene.camera.eye, scene.camera.target, scene.camera.fov, 16, 4)
+        scene.camera.eye,
+        scene.camera.target,
+        scene.camera.fov,
+        16,
+        4,
+    )
 
 
 def test_repeated_object_names_in_a_scene_file_are_refused(ball_dir):
@@ -291,14 +311,18 @@ def test_save_scene_round_trips_every_float_exactly(assets, suffix):
     np.testing.assert_array_equal(render(again).image, render(scene).image)
 
 
-@pytest.mark.parametrize("suffix, text", [
-    (".json", "[" * 100_000 + "]" * 100_000),
-    (".toml", "objects = " + "[" * 100_000 + "]" * 100_000 + "\n"),
-    (".toml", "a = " + "{b = " * 100_000 + "1" + "}" * 100_000 + "\n"),
-    # deep enough to refuse, shallow enough that the parser copes: refused by the walk after parsing,
-    # before a message's repr or the table checks could recurse through it
-    (".json", '{"objects": ' + "[" * 500 + "]" * 500 + "}"),
-], ids=["json-100k-lists", "toml-100k-arrays", "toml-100k-inline-tables", "json-500-lists"])
+@pytest.mark.parametrize(
+    "suffix, text",
+    [
+        (".json", "[" * 100_000 + "]" * 100_000),
+        (".toml", "objects = " + "[" * 100_000 + "]" * 100_000 + "\n"),
+        (".toml", "a = " + "{b = " * 100_000 + "1" + "}" * 100_000 + "\n"),
+        # deep enough to refuse, shallow enough that the parser copes: refused by the walk after parsing,
+        # before a message's repr or the table checks could recurse through it
+        (".json", '{"objects": ' + "[" * 500 + "]" * 500 + "}"),
+    ],
+    ids=["json-100k-lists", "toml-100k-arrays", "toml-100k-inline-tables", "json-500-lists"],
+)
 def test_load_scene_refuses_a_file_nested_too_deeply_in_one_line(tmp_path, suffix, text):
     path = tmp_path / f"deep{suffix}"
     path.write_text(text)

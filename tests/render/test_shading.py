@@ -15,8 +15,9 @@ LIGHT = (DirectionalLight.from_angles(-60, 35),)
 
 
 def _render(mesh, material, camera):
-    return render(Scene(objects=(SceneObject(mesh=mesh, material=material),), camera=camera, lights=LIGHT,
-                        ambient=0.05))
+    return render(
+        Scene(objects=(SceneObject(mesh=mesh, material=material),), camera=camera, lights=LIGHT, ambient=0.05)
+    )
 
 
 @pytest.fixture(scope="module")
@@ -41,8 +42,10 @@ def test_render_flat_normal_map_equals_geometric(uv_sphere, sphere_camera, geome
 @pytest.mark.parametrize("source", ["height_map", "bump_map"])
 def test_render_flat_height_map_in_bump_mode_equals_geometric(uv_sphere, sphere_camera, geometric, source):
     # a constant height has zero derivatives, and N' = |P_u x P_v| n normalises back to n
-    maps = {"height_map": Texture(np.full((16, 16), 0.7, np.float32)),
-            "bump_map": Texture(np.zeros((16, 16, 2), np.float32))}
+    maps = {
+        "height_map": Texture(np.full((16, 16), 0.7, np.float32)),
+        "bump_map": Texture(np.zeros((16, 16, 2), np.float32)),
+    }
     result = _render(uv_sphere, Material(shading="bump", bump_scale=0.2, **{source: maps[source]}), sphere_camera)
     np.testing.assert_allclose(result.shading_normal, geometric.shading_normal, atol=1e-6, equal_nan=True)
     np.testing.assert_allclose(result.image, geometric.image, atol=1e-6)
@@ -66,12 +69,14 @@ def test_render_bump_ramp_matches_displaced_slope(square, top_camera):
     w = 64
     ramp = ((np.arange(w) + 0.5) / w).astype(np.float32)
     height = Texture(np.tile(ramp, (w, 1)))
-    result = _render(square, Material(shading="bump", height_map=height, bump_scale=a, address_mode="clamp"),
-                     top_camera)
+    result = _render(
+        square, Material(shading="bump", height_map=height, bump_scale=a, address_mode="clamp"), top_camera
+    )
     inside = result.coverage & (result.uv[:, :, 0] > 2 / w) & (result.uv[:, :, 0] < 1 - 2 / w)
     expected = np.array([-a / 2, 0.0, 1.0]) / math.hypot(a / 2, 1.0)
-    np.testing.assert_allclose(result.shading_normal[inside], np.broadcast_to(expected, (int(inside.sum()), 3)),
-                               atol=1e-5)
+    np.testing.assert_allclose(
+        result.shading_normal[inside], np.broadcast_to(expected, (int(inside.sum()), 3)), atol=1e-5
+    )
     # the geometric normal stays the coarse one
     np.testing.assert_allclose(result.geometric_normal[inside][:, 2], 1.0)
 
@@ -81,8 +86,11 @@ def test_render_bump_map_equals_height_map_derivatives(square, top_camera):
     a = 0.3
     w = 64
     ramp = ((np.arange(w) + 0.5) / w).astype(np.float32)
-    by_height = _render(square, Material(shading="bump", height_map=Texture(np.tile(ramp, (w, 1))), bump_scale=a,
-                                         address_mode="clamp"), top_camera)
+    by_height = _render(
+        square,
+        Material(shading="bump", height_map=Texture(np.tile(ramp, (w, 1))), bump_scale=a, address_mode="clamp"),
+        top_camera,
+    )
     bump = np.zeros((w, w, 2), np.float32)
     bump[:, :, 0] = 1.0
     by_bump = _render(square, Material(shading="bump", bump_map=Texture(bump), bump_scale=a), top_camera)
@@ -105,8 +113,9 @@ def test_render_tilted_normal_map_decodes_in_tangent_frame(square, top_camera, y
     nmap = Texture(np.tile(((nt + 1) / 2).astype(np.float32), (8, 8, 1)))
     result = _render(square, Material(shading="normal_map", normal_map=nmap, normal_map_y=y), top_camera)
     expected = np.array([nt[0], sign * nt[1], nt[2]])
-    np.testing.assert_allclose(result.shading_normal[result.coverage],
-                               np.broadcast_to(expected, (int(result.coverage.sum()), 3)), atol=1e-5)
+    np.testing.assert_allclose(
+        result.shading_normal[result.coverage], np.broadcast_to(expected, (int(result.coverage.sum()), 3)), atol=1e-5
+    )
     # the light term uses the shading normal, n_dot_l_geometric the coarse one
     L = np.asarray(LIGHT[0].direction_to_light)
     np.testing.assert_allclose(result.n_dot_l_shading[result.coverage][:, 0], expected @ L, atol=1e-5)
@@ -130,8 +139,9 @@ def test_render_terminator_fix_darkens_only_where_geometry_disagrees(uv_sphere, 
     rng = np.random.default_rng(5)
     height = Texture(rng.random((64, 64)).astype(np.float32))
     plain = _render(uv_sphere, Material(shading="bump", height_map=height, bump_scale=0.02), sphere_camera)
-    fixed = _render(uv_sphere, Material(shading="bump", height_map=height, bump_scale=0.02, terminator_fix=True),
-                    sphere_camera)
+    fixed = _render(
+        uv_sphere, Material(shading="bump", height_map=height, bump_scale=0.02, terminator_fix=True), sphere_camera
+    )
     assert (fixed.image <= plain.image + 1e-6).all()
     cov = plain.coverage
     darker = (fixed.image[..., 0] < plain.image[..., 0] - 1e-6) & cov

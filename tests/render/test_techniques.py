@@ -23,10 +23,15 @@ _EYE = np.array([0.0, 0.0, 3.0])
 
 
 def _scene(**top) -> Scene:
-    return Scene(objects=(SceneObject(mesh=_TOP, material=Material(**top), name="top"),
-                          SceneObject(mesh=_BOTTOM, material=Material(base_color=(0.2, 0.4, 0.6)), name="bottom")),
-                 camera=Camera(eye=tuple(_EYE), target=(0, 0, 0), up=(0, 1, 0), width=16, height=16, fov=30),
-                 lights=(DirectionalLight(direction_to_light=(0.0, 0.0, 1.0)),), ambient=0.1)
+    return Scene(
+        objects=(
+            SceneObject(mesh=_TOP, material=Material(**top), name="top"),
+            SceneObject(mesh=_BOTTOM, material=Material(base_color=(0.2, 0.4, 0.6)), name="bottom"),
+        ),
+        camera=Camera(eye=tuple(_EYE), target=(0, 0, 0), up=(0, 1, 0), width=16, height=16, fov=30),
+        lights=(DirectionalLight(direction_to_light=(0.0, 0.0, 1.0)),),
+        ambient=0.1,
+    )
 
 
 def _rays(n: int = 8) -> Rays:
@@ -83,8 +88,10 @@ def test_every_shading_mode_has_a_technique():
     assert tuple(TECHNIQUES) == SHADING_MODES
     for mode, cls in TECHNIQUES.items():
         assert cls.name == mode
-    assert technique_for(Material(shading="bump", height_map=Texture(np.zeros((4, 4, 1), np.float32)))).__class__ \
+    assert (
+        technique_for(Material(shading="bump", height_map=Texture(np.zeros((4, 4, 1), np.float32)))).__class__
         is BumpMapping
+    )
 
 
 def test_technique_lobes_are_named_from_the_material():
@@ -122,7 +129,7 @@ def test_a_discarded_hit_lets_its_ray_go_on_to_what_is_behind():
     behind = hits.object_id == 1
     assert behind.any() and (~behind).any()
     # the rays whose top hit had x > 0 meet the bottom square, one unit further down, at the distance from the eye
-    on_top = (hits.object_id == 0)
+    on_top = hits.object_id == 0
     assert (x[on_top] <= 0).all()
     np.testing.assert_allclose(hits.position[behind, 2], -1.0, atol=1e-6)
     np.testing.assert_allclose(hits.t[behind], np.linalg.norm(hits.position[behind] - _EYE, axis=1), rtol=1e-5)
@@ -185,8 +192,12 @@ def test_material_paths_list_the_texture_files_once(tmp_path):
     for name in ("albedo.png", "height.png", "decal.png", "mask.png"):
         save_texture(Texture(np.full((4, 4, 3), 0.5, np.float32)), tmp_path / name)
     layer = Layer(texture=str(tmp_path / "decal.png"), mask=str(tmp_path / "mask.png"))
-    material = Material(base_color=str(tmp_path / "albedo.png"), shading="bump",
-                        height_map=str(tmp_path / "height.png"), layers=(layer, Layer(texture=(1.0, 0.0, 0.0))))
+    material = Material(
+        base_color=str(tmp_path / "albedo.png"),
+        shading="bump",
+        height_map=str(tmp_path / "height.png"),
+        layers=(layer, Layer(texture=(1.0, 0.0, 0.0))),
+    )
     assert material.paths() == [str(tmp_path / n) for n in ("albedo.png", "height.png", "decal.png", "mask.png")]
     assert Material().paths() == []
     d = material.to_dict()

@@ -13,6 +13,7 @@ def big_png(width: int, height: int, rows_per_block: int = 100) -> bytes:
     it leaves no state behind and can be repeated byte for byte, then an empty final block and the
     Adler-32 of all the zeros (a = 1, b = n mod 65521). 30000 x 30000 is 878 KB, made in 0.05 s.
     """
+
     def chunk(kind: bytes, body: bytes) -> bytes:
         return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body) & 0xFFFFFFFF)
 
@@ -20,7 +21,8 @@ def big_png(width: int, height: int, rows_per_block: int = 100) -> bytes:
     c = zlib.compressobj(9)
     first = c.compress(bytes((1 + width) * rows_per_block)) + c.flush(zlib.Z_FULL_FLUSH)
     n = (1 + width) * height
-    stream = (first[:2] + first[2:] * (height // rows_per_block) + b"\x03\x00"
-              + struct.pack(">I", ((n % 65521) << 16) | 1))
+    stream = (
+        first[:2] + first[2:] * (height // rows_per_block) + b"\x03\x00" + struct.pack(">I", ((n % 65521) << 16) | 1)
+    )
     ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
     return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", stream) + chunk(b"IEND", b"")

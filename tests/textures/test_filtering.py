@@ -25,9 +25,11 @@ def _brute_box(img: np.ndarray, uv, half, mode: str) -> np.ndarray:
     wc = np.clip(np.minimum(cols + 1, x1) - np.maximum(cols, x0), 0, None)
     wr = np.clip(np.minimum(rows + 1, y1) - np.maximum(rows, y0), 0, None)
     if mode == "mirror":
+
         def fold(i, n):
             m = np.mod(i, 2 * n)
             return np.where(m < n, m, 2 * n - 1 - m)
+
         ri, ci = fold(rows, h), fold(cols, w)
     else:
         ri, ci = np.mod(rows, h), np.mod(cols, w)

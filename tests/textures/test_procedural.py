@@ -19,7 +19,17 @@ NAMES = procedural_names()
 # textures that jump by design: checker changes colour at its cell faces
 DISCONTINUOUS = {"checker"}
 EXPECTED = {
-    "perlin", "fbm", "marble", "wood", "bricks", "cobblestones", "worley", "checker", "sine", "bumps", "constant",
+    "perlin",
+    "fbm",
+    "marble",
+    "wood",
+    "bricks",
+    "cobblestones",
+    "worley",
+    "checker",
+    "sine",
+    "bumps",
+    "constant",
 }
 
 
@@ -104,8 +114,9 @@ def test_procedural_perlin_zero_at_lattice():
 
 def test_procedural_frequency_scales_space():
     p = _points(3, n=500)
-    np.testing.assert_allclose(procedural("fbm", p, frequency=2.0), procedural("fbm", p / 2.0, frequency=4.0),
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        procedural("fbm", p, frequency=2.0), procedural("fbm", p / 2.0, frequency=4.0), atol=1e-6
+    )
 
 
 def test_procedural_unknown_name_lists_known():

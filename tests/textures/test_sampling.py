@@ -89,8 +89,9 @@ def test_address_integer_indices():
 @pytest.mark.parametrize("filter", FILTERS)
 def test_sample_wrap_is_periodic(brick, rng, filter):
     uv = rng.random((200, 2))
-    np.testing.assert_allclose(sample(brick, uv + [3.0, -2.0], filter=filter), sample(brick, uv, filter=filter),
-                               atol=1e-5)
+    np.testing.assert_allclose(
+        sample(brick, uv + [3.0, -2.0], filter=filter), sample(brick, uv, filter=filter), atol=1e-5
+    )
 
 
 @pytest.mark.parametrize("filter", ["bilinear", "bicubic"])

@@ -161,7 +161,9 @@ def test_load_normal_map_refuses_a_grey_image_naming_it(tmp_path):
     from reliefkit.textures import load_normal_map
 
     path = save_texture(np.full((6, 5), 0.5, np.float32), tmp_path / "brick.png", bit_depth=8)
-    with pytest.raises(InputError, match=r"brick\.png: normal map has 1 channel; a normal map needs RGB \(3 channels\)"):
+    with pytest.raises(
+        InputError, match=r"brick\.png: normal map has 1 channel; a normal map needs RGB \(3 channels\)"
+    ):
         load_normal_map(path)
 
 
@@ -170,8 +172,12 @@ def test_load_normal_map_gives_the_tagged_convention_and_refuses_other_kinds(tmp
     from reliefkit.textures import load_normal_map
 
     def tagged(name, **tags):
-        return save_texture(np.full((4, 4, 3), 0.5, np.float32), tmp_path / name, bit_depth=16,
-                            metadata={f"reliefkit:{k}": v for k, v in tags.items()})
+        return save_texture(
+            np.full((4, 4, 3), 0.5, np.float32),
+            tmp_path / name,
+            bit_depth=16,
+            metadata={f"reliefkit:{k}": v for k, v in tags.items()},
+        )
 
     texture, convention = load_normal_map(tagged("n.png", map="normal", normal_space="tangent", y="directx"))
     assert texture.shape == (4, 4, 3) and convention == "directx"
@@ -207,8 +213,24 @@ def test_load_texture_truncated_exr_is_one_error_line(tmp_path, spot_path):
     cut = tmp_path / "cut.exr"
     cut.write_bytes(raw[: len(raw) * 2 // 3])  # into the pixel data: the header and chunk table are intact
     out = tmp_path / "d.ply"
-    proc = subprocess.run([sys.executable, "-m", "reliefkit.cli", "displace", str(spot_path), "--height", str(cut),
-                           "--level", "1", "-o", str(out)], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "reliefkit.cli",
+            "displace",
+            str(spot_path),
+            "--height",
+            str(cut),
+            "--level",
+            "1",
+            "-o",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert proc.stdout == ""
     lines = proc.stderr.splitlines()
@@ -254,8 +276,10 @@ def test_load_texture_refuses_a_png_declaring_30000_squared_before_decoding(tmp_
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert str(info.value) == (f"image {path} is 30000 x 30000 = 900.0 Mpx, above the limit of 268.4 Mpx; "
-                               "set RELIEFKIT_MAX_PIXELS=900000000 to allow it")
+    assert str(info.value) == (
+        f"image {path} is 30000 x 30000 = 900.0 Mpx, above the limit of 268.4 Mpx; "
+        "set RELIEFKIT_MAX_PIXELS=900000000 to allow it"
+    )
     assert peak < 1 << 20  # decoding would take 900 MB for the pixels and 3.35 GiB for the float32 copy
 
 
@@ -272,23 +296,22 @@ def _declare_size(path, width: int, height: int) -> None:
         data[18:26] = struct.pack("<ii", width, height)
     elif suffix == ".jpg":  # SOF0 marker FFC0: length (2), precision (1), then height, width
         at = data.index(b"\xff\xc0")
-        data[at + 5:at + 9] = struct.pack(">HH", height, width)
+        data[at + 5 : at + 9] = struct.pack(">HH", height, width)
     elif suffix == ".tif":  # the first IFD's tags 256 (ImageWidth) and 257 (ImageLength), SHORT or LONG
         (ifd,) = struct.unpack("<I", data[4:8])
-        (count,) = struct.unpack("<H", data[ifd:ifd + 2])
+        (count,) = struct.unpack("<H", data[ifd : ifd + 2])
         for i in range(count):
             at = ifd + 2 + 12 * i
-            tag, kind = struct.unpack("<HH", data[at:at + 4])
+            tag, kind = struct.unpack("<HH", data[at : at + 4])
             if tag in (256, 257):
                 value = width if tag == 256 else height
-                data[at + 8:at + 12] = struct.pack("<HH", value, 0) if kind == 3 else struct.pack("<I", value)
+                data[at + 8 : at + 12] = struct.pack("<HH", value, 0) if kind == 3 else struct.pack("<I", value)
     elif suffix == ".exr":  # attribute dataWindow, type box2i, size 16: xMin, yMin, xMax, yMax
         at = data.index(b"dataWindow\0box2i\0") + len(b"dataWindow\0box2i\0") + 4
-        data[at:at + 16] = struct.pack("<iiii", 0, 0, width - 1, height - 1)
+        data[at : at + 16] = struct.pack("<iiii", 0, 0, width - 1, height - 1)
     elif suffix == ".npy":  # a header alone, as a file cut after it
         fh = io.BytesIO()
-        np.lib.format.write_array_header_1_0(fh, {"descr": "<f4", "fortran_order": False,
-                                                  "shape": (height, width, 3)})
+        np.lib.format.write_array_header_1_0(fh, {"descr": "<f4", "fortran_order": False, "shape": (height, width, 3)})
         data = bytearray(fh.getvalue())
     path.write_bytes(bytes(data))
 
@@ -320,8 +343,11 @@ def test_image_size_reads_every_format_from_its_header(tmp_path, brick, suffix, 
     assert load_texture(path).shape == (30, 40, 3)
     _declare_size(path, 30000, 30000)
     assert (image_size(path).width, image_size(path).height) == (30000, 30000)
-    with pytest.raises(InputError, match=r"is 30000 x 30000 = 900\.0 Mpx, above the limit of 268\.4 Mpx; "
-                                         r"set RELIEFKIT_MAX_PIXELS=900000000 to allow it$"):
+    with pytest.raises(
+        InputError,
+        match=r"is 30000 x 30000 = 900\.0 Mpx, above the limit of 268\.4 Mpx; "
+        r"set RELIEFKIT_MAX_PIXELS=900000000 to allow it$",
+    ):
         load_texture(path)
 
 
@@ -329,8 +355,11 @@ def test_image_size_reads_every_format_from_its_header(tmp_path, brick, suffix, 
 def test_max_pixels_keyword_and_environment_set_the_limit(tmp_path, brick, suffix, monkeypatch):
     path = _small_image(tmp_path, suffix, brick)  # 40 x 30 = 1,200 pixels
     monkeypatch.setenv("RELIEFKIT_MAX_PIXELS", "1199")
-    with pytest.raises(InputError, match=r"is 40 x 30 = 1,200 px, above the limit of 1,199 px; "
-                                         r"set RELIEFKIT_MAX_PIXELS=1200 to allow it"):
+    with pytest.raises(
+        InputError,
+        match=r"is 40 x 30 = 1,200 px, above the limit of 1,199 px; "
+        r"set RELIEFKIT_MAX_PIXELS=1200 to allow it",
+    ):
         load_texture(path)
     monkeypatch.setenv("RELIEFKIT_MAX_PIXELS", "1200")
     assert load_texture(path).shape == (30, 40, 3)
@@ -402,6 +431,6 @@ def test_readme_states_the_pixel_limit_and_how_to_raise_it():
 
     readme = (Path(__file__).parents[2] / "README.md").read_text(encoding="utf-8")
     conventions = readme.split("## Conventions")[1].split("\n## ")[0]
-    side = int(MAX_PIXELS ** 0.5)
+    side = int(MAX_PIXELS**0.5)
     assert f"{side} x {side} pixels ({MAX_PIXELS:,})" in conventions
     assert f"`{MAX_PIXELS_ENV}=N`" in conventions and "max_pixels=N" in conventions

@@ -27,9 +27,18 @@ if TYPE_CHECKING:  # what the names below are, for type checkers and editors; lo
 # each public name and its module, imported on first access (PEP 562): the baker's kernels load numba
 # and Open3D (seconds), which `relief bake --help` and BakeSettings alone do not need
 _LAZY = {
-    "BakeWarning": "_bake", "bake": "_bake", "bake_files": "_files", "write_maps": "_files",
-    "export_gltf": "_gltf", "DEFAULT_SIZE": "_settings", "MAP_NAMES": "_settings", "BakeResult": "_result",
-    "BakeSettings": "_settings", "bake_tile_files": "_tiles", "stitch_tiles": "_tiles", "tile_rows": "_tiles",
+    "BakeWarning": "_bake",
+    "bake": "_bake",
+    "bake_files": "_files",
+    "write_maps": "_files",
+    "export_gltf": "_gltf",
+    "DEFAULT_SIZE": "_settings",
+    "MAP_NAMES": "_settings",
+    "BakeResult": "_result",
+    "BakeSettings": "_settings",
+    "bake_tile_files": "_tiles",
+    "stitch_tiles": "_tiles",
+    "tile_rows": "_tiles",
 }
 
 
@@ -46,5 +55,17 @@ def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_LAZY))
 
 
-__all__ = ["bake", "bake_files", "write_maps", "export_gltf", "bake_tile_files", "stitch_tiles", "tile_rows",
-           "BakeSettings", "BakeResult", "BakeWarning", "MAP_NAMES", "DEFAULT_SIZE"]
+__all__ = [
+    "bake",
+    "bake_files",
+    "write_maps",
+    "export_gltf",
+    "bake_tile_files",
+    "stitch_tiles",
+    "tile_rows",
+    "BakeSettings",
+    "BakeResult",
+    "BakeWarning",
+    "MAP_NAMES",
+    "DEFAULT_SIZE",
+]

@@ -71,8 +71,15 @@ class Accumulation:
         n = (rows[1] - rows[0]) * settings.shape[1]
         want = {"height"} | set(settings.maps)
         sums = {name: np.zeros((n, c) if c > 1 else n, np.float32) for name, c in SUM_CHANNELS.items() if name in want}
-        return cls(rows=tuple(rows), sums=sums, n_valid=np.zeros(n, np.uint8), n_hit=np.zeros(n, np.uint8),
-                   n_cov=np.zeros(n, np.uint8), chart=np.full(n, -1, np.int32), width=settings.shape[1])
+        return cls(
+            rows=tuple(rows),
+            sums=sums,
+            n_valid=np.zeros(n, np.uint8),
+            n_hit=np.zeros(n, np.uint8),
+            n_cov=np.zeros(n, np.uint8),
+            chart=np.full(n, -1, np.int32),
+            width=settings.shape[1],
+        )
 
     def to_npz_bytes(self, meta: dict) -> bytes:
         """The arrays and ``meta`` (JSON) as an uncompressed .npz."""
@@ -129,9 +136,9 @@ def _fill_periodic(seg, pat):
     p = pat.shape[0]
     j = 0
     while j + p <= n:
-        seg[j:j + p] = pat
+        seg[j : j + p] = pat
         j += p
-    seg[j:] = pat[:n - j]
+    seg[j:] = pat[: n - j]
 
 
 @_jit
@@ -145,7 +152,7 @@ def _encode_and_reduce(seg, encode, lo, hi, nan):
     n = seg.shape[0]
     m = n - n % nl
     for j in range(0, m, nl):
-        chunk = seg[j:j + nl]
+        chunk = seg[j : j + nl]
         if encode:
             for k in range(nl):
                 chunk[k] = (chunk[k] + one) * half
@@ -187,9 +194,9 @@ def _finish_map(flat, nch, runs, n_valid, normalise, divide, flip, encode, fill,
         s = runs[q]
         e = runs[q + 1]
         if fill:
-            _fill_periodic(flat[prev * nch:s * nch], background)
+            _fill_periodic(flat[prev * nch : s * nch], background)
         prev = e
-        seg = flat[s * nch:e * nch]
+        seg = flat[s * nch : e * nch]
         if normalise:
             # float32 throughout, as numpy's einsum then divide: sqrt((x^2 + y^2) + z^2)
             for i in range(e - s):
@@ -212,7 +219,7 @@ def _finish_map(flat, nch, runs, n_valid, normalise, divide, flip, encode, fill,
                 seg[3 * i + 1] = -seg[3 * i + 1]
         _encode_and_reduce(seg, encode, lo, hi, nan)
     if fill:
-        _fill_periodic(flat[prev * nch:], background)
+        _fill_periodic(flat[prev * nch :], background)
     a = lo[0]
     b = hi[0]
     bad = False
@@ -241,16 +248,26 @@ def _kernel_ready(a: np.ndarray) -> bool:
     return a.dtype == np.float32 and a.flags.c_contiguous
 
 
-def _build(flat: np.ndarray, nch: int, runs: np.ndarray, n_valid: np.ndarray = _NO_COUNTS, *,
-           normalise: bool = False, divide: bool = False, flip: bool = False, encode: bool = False,
-           background: tuple | None = None) -> list[float] | None:
+def _build(
+    flat: np.ndarray,
+    nch: int,
+    runs: np.ndarray,
+    n_valid: np.ndarray = _NO_COUNTS,
+    *,
+    normalise: bool = False,
+    divide: bool = False,
+    flip: bool = False,
+    encode: bool = False,
+    background: tuple | None = None,
+) -> list[float] | None:
     """Run :func:`_finish_map` on ``flat`` (float32, C-contiguous) and return its [min, max].
 
     None when no texel is valid; [nan, nan] when a valid texel is NaN (as numpy's min / max).
     """
     pattern = np.tile(np.asarray(background if background is not None else (0.0,) * nch, np.float32), _LANES)
-    lo, hi, bad = _finish_map(flat.reshape(-1), int(nch), runs, n_valid, normalise, divide, flip, encode,
-                              background is not None, pattern)
+    lo, hi, bad = _finish_map(
+        flat.reshape(-1), int(nch), runs, n_valid, normalise, divide, flip, encode, background is not None, pattern
+    )
     if bad:
         return [float("nan"), float("nan")]
     if not len(runs):
@@ -283,8 +300,11 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
         raise InputError("LOW's UVs cover no texel of the map: check that the UVs lie in [0, 1] (`relief unwrap`)")
     miss_rate = 1.0 - hit_samples / covered_samples
     if miss_rate > 0.5:
-        widen = (f"--front {2 * front:.3g} --rear {2 * rear:.3g}" if front is not None
-                 else f"a cage pushed out further, --rear {2 * rear:.3g}")  # front is None with a cage
+        widen = (
+            f"--front {2 * front:.3g} --rear {2 * rear:.3g}"
+            if front is not None
+            else f"a cage pushed out further, --rear {2 * rear:.3g}"
+        )  # front is None with a cage
         raise ProcessingError(f"{100 * miss_rate:.1f}% of the rays missed HIGH: widen the window (e.g. {widen})")
     timings = dict(info.get("timings", {}))
     t0 = time.perf_counter()
@@ -318,16 +338,23 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
     early = len(set(info.get("early_hits", ())))
     if early:
         # front is None with a cage: then the cage is what reaches too far
-        start = (f"the front distance ({front:.4g} mesh units)" if front is not None
-                 else "the cage, where it lies that far from LOW,")
+        start = (
+            f"the front distance ({front:.4g} mesh units)"
+            if front is not None
+            else "the cage, where it lies that far from LOW,"
+        )
         fix = "a smaller --front" if front is not None else "a cage closer to LOW"
-        messages.append(f"{early} texels' first hit lies at the very start of the ray window, on the back of "
-                        f"HIGH: those rays started inside HIGH because {start} "
-                        "reaches another part of the surface (a fold), so they read height ~ front and that "
-                        f"part's normal: use --hit nearest or {fix}")
+        messages.append(
+            f"{early} texels' first hit lies at the very start of the ray window, on the back of "
+            f"HIGH: those rays started inside HIGH because {start} "
+            "reaches another part of the surface (a fold), so they read height ~ front and that "
+            f"part's normal: use --hit nearest or {fix}"
+        )
     if overlap:
-        messages.append(f"LOW's UVs overlap on {overlap} texels ({100 * overlap / (h * w):.3f}% of the UV square): "
-                        "overlapping texels hold one face's bake only; re-pack the UVs (`relief unwrap`)")
+        messages.append(
+            f"LOW's UVs overlap on {overlap} texels ({100 * overlap / (h * w):.3f}% of the UV square): "
+            "overlapping texels hold one face's bake only; re-pack the UVs (`relief unwrap`)"
+        )
     stats = {
         "size": [h, w],
         "front": front,
@@ -364,8 +391,9 @@ def _sum_array(sums: dict, name: str) -> np.ndarray:
     return a if _kernel_ready(a) else np.ascontiguousarray(a, dtype=np.float32)
 
 
-def _maps_and_ranges(acc: Accumulation, runs: np.ndarray, *, settings: BakeSettings,
-                     tangent: bool) -> tuple[dict[str, np.ndarray], dict[str, list]]:
+def _maps_and_ranges(
+    acc: Accumulation, runs: np.ndarray, *, settings: BakeSettings, tangent: bool
+) -> tuple[dict[str, np.ndarray], dict[str, list]]:
     """Sample sums to maps (H, W, C) in place, and each map's [min, max] over the valid texels.
 
     Parameters
@@ -394,8 +422,11 @@ def _maps_and_ranges(acc: Accumulation, runs: np.ndarray, *, settings: BakeSetti
     # with one sample a sum is its value and every normal already unit: x / 1 is x, skip those steps
     single = s.samples == 1
     sums = acc.sums
-    n_valid = acc.n_valid if acc.n_valid.dtype == np.uint8 and acc.n_valid.flags.c_contiguous \
+    n_valid = (
+        acc.n_valid
+        if acc.n_valid.dtype == np.uint8 and acc.n_valid.flags.c_contiguous
         else np.ascontiguousarray(acc.n_valid, dtype=np.uint8)
+    )
     maps: dict[str, np.ndarray] = {}
     ranges: dict[str, list | None] = {}
     height = _sum_array(sums, "height")
@@ -415,8 +446,9 @@ def _maps_and_ranges(acc: Accumulation, runs: np.ndarray, *, settings: BakeSetti
             background[1] *= -1.0
         background += 1.0
         background *= 0.5
-        ranges["normal"] = _build(nrm, 3, runs, normalise=not single, flip=s.y == "directx", encode=True,
-                                  background=tuple(background))
+        ranges["normal"] = _build(
+            nrm, 3, runs, normalise=not single, flip=s.y == "directx", encode=True, background=tuple(background)
+        )
         maps["normal"] = nrm.reshape(h, w, 3)
     if "ao" in want:
         ao = _sum_array(sums, "ao")

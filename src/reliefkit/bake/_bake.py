@@ -179,8 +179,10 @@ class _Prepared:
 
 def _check_inputs(high: Mesh, low: Mesh, cage: Mesh | None) -> None:
     if low.uvs is None:
-        raise InputError("LOW has no UV coordinates, which baking needs: unwrap it first with "
-                         "`relief unwrap LOW -o LOW_uv.obj` (xatlas)")
+        raise InputError(
+            "LOW has no UV coordinates, which baking needs: unwrap it first with "
+            "`relief unwrap LOW -o LOW_uv.obj` (xatlas)"
+        )
     check_mesh(low, allow_degenerate=True)
     # HIGH can have millions of faces: only what ray casting needs (check_mesh's edge sort takes seconds)
     if high.n_faces == 0:
@@ -188,11 +190,16 @@ def _check_inputs(high: Mesh, low: Mesh, cage: Mesh | None) -> None:
     if not np.isfinite(high.vertices).all():
         raise InputError("HIGH has NaN or infinite vertex coordinates: fix or remove them")
     check_float32_range(high, "HIGH")  # a mesh built in memory did not pass load_mesh's check
-    if cage is not None and (cage.n_vertices != low.n_vertices or cage.faces.shape != low.faces.shape
-                             or not np.array_equal(cage.faces, low.faces)):
-        raise InputError(f"the cage must have LOW's topology ({low.n_vertices} vertices, {low.n_faces} faces "
-                         f"in the same order), got {cage.n_vertices} vertices, {cage.n_faces} faces: "
-                         "make it by moving LOW's vertices only")
+    if cage is not None and (
+        cage.n_vertices != low.n_vertices
+        or cage.faces.shape != low.faces.shape
+        or not np.array_equal(cage.faces, low.faces)
+    ):
+        raise InputError(
+            f"the cage must have LOW's topology ({low.n_vertices} vertices, {low.n_faces} faces "
+            f"in the same order), got {cage.n_vertices} vertices, {cage.n_faces} faces: "
+            "make it by moving LOW's vertices only"
+        )
 
 
 def _uv_outside(low: Mesh) -> tuple[dict, list[str]]:
@@ -204,8 +211,10 @@ def _uv_outside(low: Mesh) -> tuple[dict, list[str]]:
     stats = {"faces": int(bad.sum()), "area_fraction": fraction}
     msgs = []
     if bad.any():
-        msgs.append(f"{int(bad.sum())} of {low.n_faces} LOW faces ({100 * fraction:.2f}% of the UV area) reach "
-                    "outside the [0, 1] UV square; texels outside it are not baked: re-pack the UVs (`relief unwrap`)")
+        msgs.append(
+            f"{int(bad.sum())} of {low.n_faces} LOW faces ({100 * fraction:.2f}% of the UV area) reach "
+            "outside the [0, 1] UV square; texels outside it are not baked: re-pack the UVs (`relief unwrap`)"
+        )
     return stats, msgs
 
 
@@ -246,8 +255,14 @@ class _Prefetch(threading.Thread):
     returns once the kernel runs (before that it still needs the GIL).
     """
 
-    def __init__(self, surface: HighSurface, triangles: Triangles, shape: tuple[int, int], rows: tuple[int, int],
-                 offsets: np.ndarray | None) -> None:
+    def __init__(
+        self,
+        surface: HighSurface,
+        triangles: Triangles,
+        shape: tuple[int, int],
+        rows: tuple[int, int],
+        offsets: np.ndarray | None,
+    ) -> None:
         super().__init__(name="reliefkit-bake-prefetch", daemon=True)
         self.args = (surface.mesh.vertices, surface.faces, triangles, shape, rows, offsets)
         self.normals = np.empty((surface.mesh.n_vertices, 3), np.float32)
@@ -259,8 +274,19 @@ class _Prefetch(threading.Thread):
         vertices, faces, triangles, shape, rows, offsets = self.args
         try:
             index, face, bary, inside, overlap = _kernels.prefetch(
-                self.started, vertices, faces, self.normals, *triangles.arrays, rows, shape[1], offsets,
-                _REACH, _INSIDE_EPS, _OVERLAP_EPS, True)
+                self.started,
+                vertices,
+                faces,
+                self.normals,
+                *triangles.arrays,
+                rows,
+                shape[1],
+                offsets,
+                _REACH,
+                _INSIDE_EPS,
+                _OVERLAP_EPS,
+                True,
+            )
             self.fragments = Fragments(index=index, face=face, bary=bary, inside=inside, overlap=int(overlap))
         except BaseException as exc:  # re-raised in the caller's thread by result()
             self.error = exc
@@ -277,8 +303,9 @@ class _Prefetch(threading.Thread):
         return self.normals, self.fragments
 
 
-def _prepare(high: Mesh, low: Mesh, settings: BakeSettings, cage: Mesh | None,
-             rows: tuple[int, int] | None = None) -> _Prepared:
+def _prepare(
+    high: Mesh, low: Mesh, settings: BakeSettings, cage: Mesh | None, rows: tuple[int, int] | None = None
+) -> _Prepared:
     """Check the inputs, build HIGH's scene and LOW's tables, run the probe (raises before any real work).
 
     ``settings`` get their cage-dependent defaults here (:meth:`BakeSettings.for_cage`;
@@ -298,15 +325,19 @@ def _prepare(high: Mesh, low: Mesh, settings: BakeSettings, cage: Mesh | None,
     h, w = s.shape
     r0, r1 = (0, h) if rows is None else rows
     k = math.ceil(math.sqrt(s.samples))
-    cells = tuple(int(c) for c in np.random.default_rng(s.seed).permutation(k * k)[: s.samples]) \
-        if s.samples > 1 else (0,)
+    cells = (
+        tuple(int(c) for c in np.random.default_rng(s.seed).permutation(k * k)[: s.samples]) if s.samples > 1 else (0,)
+    )
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     surface = HighSurface(high, normals=False)
     triangles = Triangles(texel_triangles(low.corner_uvs(), s.shape))
     first_band = (r0, min(r1, r0 + _band_rows(s)))
-    offsets = (jitter_offsets(s.seed, first_band, w, sample=0, samples=s.samples, cell=cells[0], k=k)
-               if s.samples > 1 else None)
+    offsets = (
+        jitter_offsets(s.seed, first_band, w, sample=0, samples=s.samples, cell=cells[0], k=k)
+        if s.samples > 1
+        else None
+    )
     prefetch = _Prefetch(surface, triangles, s.shape, first_band, offsets)
     prefetch.start_and_wait()
     timings["scene"] = time.perf_counter() - t0
@@ -330,20 +361,39 @@ def _prepare(high: Mesh, low: Mesh, settings: BakeSettings, cage: Mesh | None,
             raise InputError(
                 f"{100 * miss_probe:.1f}% of LOW's rays miss HIGH between the cage and --rear {rear:.4g} mesh units "
                 f"behind LOW: HIGH lies up to {need:.4g} from LOW (99th percentile), so push the cage out "
-                f"further or try --rear {suggestion:.3g} (are the meshes in the same place and units?)")
+                f"further or try --rear {suggestion:.3g} (are the meshes in the same place and units?)"
+            )
         raise InputError(
             f"{100 * miss_probe:.1f}% of LOW's rays miss HIGH inside the window (front {front:.4g}, rear {rear:.4g} "
             f"mesh units): HIGH lies up to {need:.4g} from LOW (99th percentile), so try "
-            f"--front {suggestion:.3g} --rear {suggestion:.3g} (are both meshes in the same place and units?)")
-    info = {"front": front if cage is None else None, "rear": rear, "ao_distance": ao_distance,
-            "cage": _cage_distances(low, cage), "uv_outside": uv_outside,
-            "warnings": messages, "timings": timings,
-            "high": {"vertices": high.n_vertices, "faces": high.n_faces},
-            "low": {"vertices": low.n_vertices, "faces": low.n_faces, "diagonal": diag}}
-    return _Prepared(settings=s, surface=surface, low=table, triangles=triangles,
-                     face_chart=uv_charts(low.uv_faces, len(low.uvs)), front=front, rear=rear,
-                     ao_distance=ao_distance, tangent=tangent, cells=cells, k=k, info=info,
-                     prefetched={(first_band, 0): fragments})
+            f"--front {suggestion:.3g} --rear {suggestion:.3g} (are both meshes in the same place and units?)"
+        )
+    info = {
+        "front": front if cage is None else None,
+        "rear": rear,
+        "ao_distance": ao_distance,
+        "cage": _cage_distances(low, cage),
+        "uv_outside": uv_outside,
+        "warnings": messages,
+        "timings": timings,
+        "high": {"vertices": high.n_vertices, "faces": high.n_faces},
+        "low": {"vertices": low.n_vertices, "faces": low.n_faces, "diagonal": diag},
+    }
+    return _Prepared(
+        settings=s,
+        surface=surface,
+        low=table,
+        triangles=triangles,
+        face_chart=uv_charts(low.uv_faces, len(low.uvs)),
+        front=front,
+        rear=rear,
+        ao_distance=ao_distance,
+        tangent=tangent,
+        cells=cells,
+        k=k,
+        info=info,
+        prefetched={(first_band, 0): fragments},
+    )
 
 
 def _band_rows(settings: BakeSettings) -> int:
@@ -352,8 +402,15 @@ def _band_rows(settings: BakeSettings) -> int:
     return max(1, min(h, settings.tile // w))
 
 
-def _note_early_hits(surface: HighSurface, acc: Accumulation, idx: np.ndarray, t: np.ndarray, hface: np.ndarray,
-                     rays: np.ndarray, reach: np.ndarray) -> None:
+def _note_early_hits(
+    surface: HighSurface,
+    acc: Accumulation,
+    idx: np.ndarray,
+    t: np.ndarray,
+    hface: np.ndarray,
+    rays: np.ndarray,
+    reach: np.ndarray,
+) -> None:
     """Add to ``acc.early`` the texels (global flat indices) whose ray started inside HIGH.
 
     Such a first hit lies at the very start of the window (``t < _EARLY_HIT * reach``; a miss
@@ -371,8 +428,17 @@ def _note_early_hits(surface: HighSurface, acc: Accumulation, idx: np.ndarray, t
     acc.early.extend((idx[early[inside]] + acc.rows[0] * acc.width).tolist())
 
 
-def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray, bary: np.ndarray,
-           keys: np.ndarray | None, timings: dict, *, first: bool = False) -> None:
+def _shade(
+    ctx: _Prepared,
+    acc: Accumulation,
+    idx: np.ndarray,
+    face: np.ndarray,
+    bary: np.ndarray,
+    keys: np.ndarray | None,
+    timings: dict,
+    *,
+    first: bool = False,
+) -> None:
     """Interpolate, cast, shade and accumulate one chunk of fragments (``idx`` into ``acc``'s rows).
 
     ``keys``: each sample's global identity (for AO's random numbers; None without AO).
@@ -389,8 +455,7 @@ def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray,
     else:
         t, hface, huv = surface.cast(rays)
     t2 = time.perf_counter()
-    hit, misses = _kernels.accumulate_hits(idx, t, hface, reach, ctx.rear, acc.sums["height"], acc.n_hit,
-                                           acc.n_valid)
+    hit, misses = _kernels.accumulate_hits(idx, t, hface, reach, ctx.rear, acc.sums["height"], acc.n_hit, acc.n_valid)
     if s.hit == "first":
         _note_early_hits(surface, acc, idx, t, hface, rays, reach)
     point = None
@@ -414,8 +479,18 @@ def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray,
         keys = keys[sel] if keys is not None else None
         point = point[sel] if point is not None else None
     if "normal" in want:
-        _kernels.shade_normals(acc.sums["normal"], idx, surface.faces, surface.normals, hface, huv, values,
-                               ctx.low.tangent.start if ctx.tangent else -1, SINGULAR_FRAME, first)
+        _kernels.shade_normals(
+            acc.sums["normal"],
+            idx,
+            surface.faces,
+            surface.normals,
+            hface,
+            huv,
+            values,
+            ctx.low.tangent.start if ctx.tangent else -1,
+            SINGULAR_FRAME,
+            first,
+        )
     if "position" in want:
         _add_rows(acc.sums["position"], idx, (point + surface.center).astype(np.float32))
     if "curvature" in want:
@@ -426,8 +501,9 @@ def _shade(ctx: _Prepared, acc: Accumulation, idx: np.ndarray, face: np.ndarray,
     timings["rays"] += t2 - t1
     if "ao" in want:
         n_high = surface.hit_normals(hface, huv, unit=True)
-        acc.sums["ao"][idx] += surface.unoccluded(point, n_high, n_rays=s.ao_rays, distance=ctx.ao_distance,
-                                                  seed=s.seed, keys=keys)
+        acc.sums["ao"][idx] += surface.unoccluded(
+            point, n_high, n_rays=s.ao_rays, distance=ctx.ao_distance, seed=s.seed, keys=keys
+        )
         timings["ao"] += time.perf_counter() - t3
 
 
@@ -453,8 +529,11 @@ def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback
             t0 = time.perf_counter()
             frags = ctx.prefetched.pop(((b0, b1), si), None)
             if frags is None:
-                offsets = (jitter_offsets(s.seed, (b0, b1), w, sample=si, samples=s.samples, cell=cell, k=ctx.k)
-                           if s.samples > 1 else None)
+                offsets = (
+                    jitter_offsets(s.seed, (b0, b1), w, sample=si, samples=s.samples, cell=cell, k=ctx.k)
+                    if s.samples > 1
+                    else None
+                )
                 frags = rasterize(ctx.triangles, (h, w), (b0, b1), offsets=offsets, count_overlap=si == 0)
             acc.overlap += frags.overlap
             idx = frags.index + (b0 - r0) * w
@@ -465,11 +544,20 @@ def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback
             timings["raster"] += time.perf_counter() - t0
             for c0 in range(0, len(idx), _CHUNK):
                 c = slice(c0, c0 + _CHUNK)
-                _shade(ctx, acc, idx[c], frags.face[c], frags.bary[c], None if keys is None else keys[c], timings,
-                       first=si == 0)
+                _shade(
+                    ctx,
+                    acc,
+                    idx[c],
+                    frags.face[c],
+                    frags.bary[c],
+                    None if keys is None else keys[c],
+                    timings,
+                    first=si == 0,
+                )
                 # in rows x samples, so that a bake of one band still moves the bar
-                done = ((b0 - r0) * n_samples + si * (b1 - b0)
-                        + (b1 - b0) * min(len(idx), c0 + _CHUNK) / max(len(idx), 1))
+                done = (
+                    (b0 - r0) * n_samples + si * (b1 - b0) + (b1 - b0) * min(len(idx), c0 + _CHUNK) / max(len(idx), 1)
+                )
                 report(progress, done, (r1 - r0) * n_samples, "baking")
             del frags
         report(progress, (b1 - r0) * n_samples, (r1 - r0) * n_samples, "baking")
@@ -477,8 +565,14 @@ def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback
     return acc
 
 
-def bake(high: Mesh, low: Mesh, *, settings: BakeSettings = BakeSettings(), cage: Mesh | None = None,
-         progress: ProgressCallback | None = None) -> BakeResult:
+def bake(
+    high: Mesh,
+    low: Mesh,
+    *,
+    settings: BakeSettings = BakeSettings(),
+    cage: Mesh | None = None,
+    progress: ProgressCallback | None = None,
+) -> BakeResult:
     """Bake HIGH's detail into maps on LOW's UV layout.
 
     Parameters

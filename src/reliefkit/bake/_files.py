@@ -72,14 +72,25 @@ def _encode(result: BakeResult) -> tuple[dict[str, tuple], dict]:
             scale = 2.0 * max(amp, flat)
             meta.update({"reliefkit:scale": repr(scale), "reliefkit:midlevel": "0.5"})
             out[name] = ("height.png", data, 16, meta, _flat_colour(1) if is_flat else _height_colour(scale))
-            enc[name] = {"file": "height.png", "scale": scale, "midlevel": 0.5, "units": "mesh units",
-                         "decode": "h = scale * (value - midlevel)", "flat": is_flat,
-                         "range": [float(data.min()), float(data.max())]}
+            enc[name] = {
+                "file": "height.png",
+                "scale": scale,
+                "midlevel": 0.5,
+                "units": "mesh units",
+                "decode": "h = scale * (value - midlevel)",
+                "flat": is_flat,
+                "range": [float(data.min()), float(data.max())],
+            }
         elif name == "height":
             meta.update({"reliefkit:units": "mesh units"})
             out[name] = ("height.exr", data, 32, meta, None)
-            enc[name] = {"file": "height.exr", "scale": 1.0, "midlevel": 0.0, "units": "mesh units",
-                         "decode": "h = value"}
+            enc[name] = {
+                "file": "height.exr",
+                "scale": 1.0,
+                "midlevel": 0.0,
+                "units": "mesh units",
+                "decode": "h = value",
+            }
         elif name == "bump":
             bscale = max(-float(data.min()), float(data.max()), 1e-12)
             # the same floor per texel: a slope whose height change across one texel is below `flat`
@@ -89,9 +100,14 @@ def _encode(result: BakeResult) -> tuple[dict[str, tuple], dict]:
             bscale = max(bscale, bflat)
             meta.update({"reliefkit:bump_scale": repr(bscale)})
             out[name] = ("bump.png", data, 16, meta, _flat_colour(3) if is_flat else _bump_colour(bscale))
-            enc[name] = {"file": "bump.png", "bump_scale": bscale, "units": "mesh units per UV unit",
-                         "decode": "(b_u, b_v) = (rgb[:2] - 0.5) * 2 * bump_scale", "flat": is_flat,
-                         "range": [float(data.min()), float(data.max())]}
+            enc[name] = {
+                "file": "bump.png",
+                "bump_scale": bscale,
+                "units": "mesh units per UV unit",
+                "decode": "(b_u, b_v) = (rgb[:2] - 0.5) * 2 * bump_scale",
+                "flat": is_flat,
+                "range": [float(data.min()), float(data.max())],
+            }
         elif name == "ao":
             out[name] = ("ao.png", data, 16, meta, None)
             enc[name] = {"file": "ao.png", "decode": "unoccluded fraction = value"}
@@ -142,24 +158,29 @@ def _bump_colour(bscale: float):
         rgb = np.full(band.shape[:2] + (3,), 0.5, np.float32)
         rgb[..., :2] += band / np.float32(2.0 * bscale)
         return rgb
+
     return encode
 
 
 def _flat_colour(channels: int):
     """Encoder of a flat map: mid-level 0.5 everywhere (no slope, no height), whatever the noise."""
+
     def encode(band: np.ndarray) -> np.ndarray:
         return np.full(band.shape[:2] + (channels,), 0.5, np.float32)
+
     return encode
 
 
 def _height_colour(scale: float):
     def encode(band: np.ndarray) -> np.ndarray:
         return 0.5 + band / np.float32(scale)
+
     return encode
 
 
-def write_maps(result: BakeResult, outdir: str | os.PathLike, *, extra: dict | None = None,
-               group: AtomicGroup | None = None) -> dict:
+def write_maps(
+    result: BakeResult, outdir: str | os.PathLike, *, extra: dict | None = None, group: AtomicGroup | None = None
+) -> dict:
     """Write a :class:`BakeResult` to ``outdir`` (all files or none) and return the bake.json content.
 
     Parameters
@@ -263,14 +284,18 @@ def bake_files(
     t_load = time.perf_counter() - t0
     result = bake(high_mesh, low_mesh, settings=settings, cage=cage_mesh, progress=progress)
     extra = {"inputs": input_paths(high, low, cage)}
-    return write_outputs(result, low_mesh, outdir, gltf=gltf, extra=extra, t_load=t_load,
-                         total=time.perf_counter() - t0)
+    return write_outputs(
+        result, low_mesh, outdir, gltf=gltf, extra=extra, t_load=t_load, total=time.perf_counter() - t0
+    )
 
 
 def input_paths(high, low, cage=None) -> dict:
     """bake.json's ``inputs``: absolute paths (a relative one would mean nothing from another folder)."""
-    return {"high": os.path.abspath(high), "low": os.path.abspath(low),
-            "cage": os.path.abspath(cage) if cage is not None else None}
+    return {
+        "high": os.path.abspath(high),
+        "low": os.path.abspath(low),
+        "cage": os.path.abspath(cage) if cage is not None else None,
+    }
 
 
 def check_gltf(settings: BakeSettings, gltf) -> None:
@@ -278,8 +303,9 @@ def check_gltf(settings: BakeSettings, gltf) -> None:
     if gltf is None:
         return
     if "normal" not in settings.maps or settings.normal_space != "tangent":
-        raise InputError("--gltf needs a tangent-space normal map: add normal to --maps and keep "
-                         "--normal-space tangent")
+        raise InputError(
+            "--gltf needs a tangent-space normal map: add normal to --maps and keep --normal-space tangent"
+        )
     if Path(gltf).suffix.lower() != ".glb":
         raise InputError(f"--gltf writes a binary glTF: give a .glb path, got {gltf}")
 

@@ -67,19 +67,24 @@ def export_gltf(low: Mesh, normal_map: np.ndarray, corner_tangents: np.ndarray, 
     normal_map = check_normal_map(Texture(normal_map), "the .glb's normal map").data[..., :3]
     normals = vertex_normals(low.vertices, low.faces)
     m = low.n_faces
-    corners = np.concatenate([
-        low.faces.reshape(-1, 1).astype(np.float64),
-        low.uv_faces.reshape(-1, 1).astype(np.float64),
-        corner_tangents.reshape(-1, 4).astype(np.float32).astype(np.float64),
-    ], axis=1)
+    corners = np.concatenate(
+        [
+            low.faces.reshape(-1, 1).astype(np.float64),
+            low.uv_faces.reshape(-1, 1).astype(np.float64),
+            corner_tangents.reshape(-1, 4).astype(np.float32).astype(np.float64),
+        ],
+        axis=1,
+    )
     uniq, inverse = weld(corners)
     vi, ti = uniq[:, 0].astype(np.int64), uniq[:, 1].astype(np.int64)
     image = Image.fromarray(np.round(np.clip(normal_map, 0, 1) * 255).astype(np.uint8), mode="RGB")
     material = trimesh.visual.material.PBRMaterial(
-        name="baked", baseColorFactor=[200, 200, 200, 255], metallicFactor=0.0, roughnessFactor=0.6, normalTexture=image)
+        name="baked", baseColorFactor=[200, 200, 200, 255], metallicFactor=0.0, roughnessFactor=0.6, normalTexture=image
+    )
     visual = trimesh.visual.TextureVisuals(uv=low.uvs[ti], material=material)
-    tm = trimesh.Trimesh(low.vertices[vi], inverse.reshape(m, 3), vertex_normals=normals[vi], visual=visual,
-                         process=False)
+    tm = trimesh.Trimesh(
+        low.vertices[vi], inverse.reshape(m, 3), vertex_normals=normals[vi], visual=visual, process=False
+    )
     tm.vertex_attributes["_TANGENT"] = uniq[:, 2:6].astype(np.float32)
     glb = tm.export(file_type="glb", include_normals=True)
     path = Path(path)

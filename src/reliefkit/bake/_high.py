@@ -40,8 +40,9 @@ class HighSurface:
         self.center = (lo + hi) / 2.0
         # int32 corners: half the gather traffic of int64 when looking up hit faces
         self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int32)
-        self._normals: np.ndarray | None = (vertex_normals(mesh.vertices, self.faces).astype(np.float32)
-                                            if normals else None)
+        self._normals: np.ndarray | None = (
+            vertex_normals(mesh.vertices, self.faces).astype(np.float32) if normals else None
+        )
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(
             o3d.core.Tensor.from_numpy(np.ascontiguousarray(mesh.vertices - self.center, dtype=np.float32)),
@@ -78,8 +79,9 @@ class HighSurface:
         out = self.scene.cast_rays(o3d.core.Tensor.from_numpy(rays))
         return out["t_hit"].numpy(), out["primitive_ids"].numpy(), out["primitive_uvs"].numpy()
 
-    def cast_nearest(self, rays: np.ndarray, target: np.ndarray | float,
-                     limit: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def cast_nearest(
+        self, rays: np.ndarray, target: np.ndarray | float, limit: np.ndarray | float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Of all hits with ``t <= limit``, the one whose ``t`` is closest to ``target`` (per ray).
 
         Same arguments and results as :meth:`cast` (``target`` and ``limit`` are
@@ -153,8 +155,7 @@ class HighSurface:
     def interpolate(self, values: np.ndarray, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
         """Barycentric interpolation of per-vertex ``values`` (n, C) at (face, bary)."""
         f = self.mesh.faces[face]
-        return (values[f[:, 0]] * bary[:, :1] + values[f[:, 1]] * bary[:, 1:2]
-                + values[f[:, 2]] * bary[:, 2:3])
+        return values[f[:, 0]] * bary[:, :1] + values[f[:, 1]] * bary[:, 1:2] + values[f[:, 2]] * bary[:, 2:3]
 
     def curvature(self, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
         """Mean curvature of HIGH at (face, bary), 1 / mesh units, positive where convex.
@@ -175,8 +176,17 @@ class HighSurface:
             self._curvature = np.einsum("ij,ij->i", hn, self.normals)[:, None]
         return self.interpolate(self._curvature, face, bary)[:, 0]
 
-    def unoccluded(self, points: np.ndarray, normals: np.ndarray, *, n_rays: int, distance: float,
-                   seed: int, keys: np.ndarray, batch: int = 1 << 20) -> np.ndarray:
+    def unoccluded(
+        self,
+        points: np.ndarray,
+        normals: np.ndarray,
+        *,
+        n_rays: int,
+        distance: float,
+        seed: int,
+        keys: np.ndarray,
+        batch: int = 1 << 20,
+    ) -> np.ndarray:
         """Ambient occlusion: fraction of cosine-weighted hemisphere rays that escape.
 
         Parameters
@@ -227,9 +237,17 @@ class HighSurface:
         per = max(1, batch // n_rays)
         for s in range(0, k, per):
             key = keys[s : s + per]
-            rays = _kernels.ao_rays(points[s : s + per], normals[s : s + per], uniform(seed, AO, key),
-                                    uniform(seed, AO, key + np.uint64(1)), base_u, base_v, eps)
-            blocked = self.scene.test_occlusions(o3d.core.Tensor.from_numpy(rays), tnear=0.0,
-                                                 tfar=float(distance)).numpy()
+            rays = _kernels.ao_rays(
+                points[s : s + per],
+                normals[s : s + per],
+                uniform(seed, AO, key),
+                uniform(seed, AO, key + np.uint64(1)),
+                base_u,
+                base_v,
+                eps,
+            )
+            blocked = self.scene.test_occlusions(
+                o3d.core.Tensor.from_numpy(rays), tnear=0.0, tfar=float(distance)
+            ).numpy()
             out[s : s + per] = 1.0 - blocked.reshape(len(key), n_rays).mean(axis=1)
         return out

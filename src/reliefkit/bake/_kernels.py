@@ -27,14 +27,21 @@ import numpy as np
 # the core's kernel (importing it also loads numba's registries, see reliefkit.mesh._kernels)
 from ..mesh import angle_weighted_normals
 
-__all__ = ["raster_rows", "low_rays", "hit_normals", "encode_tangents", "shade_normals",
-           "accumulate_hits", "ao_rays", "prefetch"]
+__all__ = [
+    "raster_rows",
+    "low_rays",
+    "hit_normals",
+    "encode_tangents",
+    "shade_normals",
+    "accumulate_hits",
+    "ao_rays",
+    "prefetch",
+]
 
 _NO_FACE = np.int32(np.iinfo(np.int32).max)
 MISS = np.uint32(4294967295)  # Open3D's primitive id of a miss
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
-
 
 
 def _check_index(index: np.ndarray, n: int, what: str) -> np.ndarray:
@@ -51,8 +58,9 @@ def _offsets(offsets: np.ndarray | None, rows, w: int) -> tuple[np.ndarray, bool
         return np.zeros((1, 1, 2), np.float32), False
     off = np.ascontiguousarray(offsets, np.float32)
     if off.shape != (int(rows[1]) - int(rows[0]), int(w), 2):
-        raise ValueError(f"offsets must have shape (rows, W, 2) = ({int(rows[1]) - int(rows[0])}, {int(w)}, 2), "
-                         f"got {off.shape}")
+        raise ValueError(
+            f"offsets must have shape (rows, W, 2) = ({int(rows[1]) - int(rows[0])}, {int(w)}, 2), got {off.shape}"
+        )
     return off, True
 
 
@@ -69,8 +77,7 @@ def _segment(px, py, ax, ay, bx, by):
 
 
 @_jit
-def _raster_rows(tri, inverse, altitude, ok, r0, r1, w, offsets, jitter, reach, inside_eps, overlap_eps,
-                 count_overlap):
+def _raster_rows(tri, inverse, altitude, ok, r0, r1, w, offsets, jitter, reach, inside_eps, overlap_eps, count_overlap):
     n = (r1 - r0) * w
     owner = np.full(n, _NO_FACE, np.int32)
     kind = np.zeros(n, np.uint8)  # 0 nothing, 1 within reach of a face, 2 inside a face
@@ -157,8 +164,21 @@ def raster_rows(tri, inverse, altitude, ok, rows, w, offsets, reach, inside_eps,
     ``offsets`` is (rows, W, 2) float32 or None (texel centres).
     """
     off, jitter = _offsets(offsets, rows, w)
-    return _raster_rows(tri, inverse, altitude, ok, int(rows[0]), int(rows[1]), int(w), off, jitter,
-                        float(reach), float(inside_eps), float(overlap_eps), bool(count_overlap))
+    return _raster_rows(
+        tri,
+        inverse,
+        altitude,
+        ok,
+        int(rows[0]),
+        int(rows[1]),
+        int(w),
+        off,
+        jitter,
+        float(reach),
+        float(inside_eps),
+        float(overlap_eps),
+        bool(count_overlap),
+    )
 
 
 @_jit
@@ -195,15 +215,21 @@ def _low_rays(table, face, bary, front, cage):
     return values, rays, reach
 
 
-def low_rays(table: np.ndarray, face: np.ndarray, bary: np.ndarray, front: float,
-             cage: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def low_rays(
+    table: np.ndarray, face: np.ndarray, bary: np.ndarray, front: float, cage: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """LOW interpolated at fragments, and the ray of each (see ``_bake._Low`` and ``_bake._rays``).
 
     Returns ``values`` (k, C), ``rays`` (k, 6) and each ray's front part ``reach`` (k,),
     all float32; ``cage`` is the first column of the cage's position, or -1.
     """
-    return _low_rays(table, _check_index(face, len(table), "LOW face"), np.ascontiguousarray(bary, np.float32),
-                     np.float32(front), int(cage))
+    return _low_rays(
+        table,
+        _check_index(face, len(table), "LOW face"),
+        np.ascontiguousarray(bary, np.float32),
+        np.float32(front),
+        int(cage),
+    )
 
 
 @_jit
@@ -211,9 +237,11 @@ def _hit_normal(faces, normals, f, u, v):
     # the bare barycentric blend of HIGH's unit vertex normals at Open3D's (u, v)
     w0 = 1.0 - u - v
     i, j, k = faces[f, 0], faces[f, 1], faces[f, 2]
-    return (w0 * normals[i, 0] + u * normals[j, 0] + v * normals[k, 0],
-            w0 * normals[i, 1] + u * normals[j, 1] + v * normals[k, 1],
-            w0 * normals[i, 2] + u * normals[j, 2] + v * normals[k, 2])
+    return (
+        w0 * normals[i, 0] + u * normals[j, 0] + v * normals[k, 0],
+        w0 * normals[i, 1] + u * normals[j, 1] + v * normals[k, 1],
+        w0 * normals[i, 2] + u * normals[j, 2] + v * normals[k, 2],
+    )
 
 
 @_jit
@@ -251,11 +279,11 @@ def _hit_normals(faces, normals, face, uv, unit):
     return out
 
 
-def hit_normals(faces: np.ndarray, normals: np.ndarray, face: np.ndarray, uv: np.ndarray,
-                unit: bool) -> np.ndarray:
+def hit_normals(faces: np.ndarray, normals: np.ndarray, face: np.ndarray, uv: np.ndarray, unit: bool) -> np.ndarray:
     """HIGH's smooth normals at hits (see ``_high.HighSurface.hit_normals``), shape (k, 3), float32."""
-    return _hit_normals(faces, normals, _check_index(face, len(faces), "HIGH face"), np.ascontiguousarray(uv, np.float32),
-                        bool(unit))
+    return _hit_normals(
+        faces, normals, _check_index(face, len(faces), "HIGH face"), np.ascontiguousarray(uv, np.float32), bool(unit)
+    )
 
 
 @_jit
@@ -263,15 +291,20 @@ def _encode_tangents(n, t, m, singular):
     k = n.shape[0]
     out = np.empty((k, 3), np.float32)
     for i in range(k):
-        out[i, 0], out[i, 1], out[i, 2] = _encode(n[i, 0], n[i, 1], n[i, 2], t[i, 0], t[i, 1], t[i, 2], t[i, 3],
-                                                  m[i, 0], m[i, 1], m[i, 2], singular)
+        out[i, 0], out[i, 1], out[i, 2] = _encode(
+            n[i, 0], n[i, 1], n[i, 2], t[i, 0], t[i, 1], t[i, 2], t[i, 3], m[i, 0], m[i, 1], m[i, 2], singular
+        )
     return out
 
 
 def encode_tangents(n: np.ndarray, t: np.ndarray, m: np.ndarray, singular: float) -> np.ndarray:
     """Per row, :func:`._bake.encode_tangent` of world normal ``n``, tangent+sign ``t``, normal ``m``."""
-    return _encode_tangents(np.ascontiguousarray(n, np.float32), np.ascontiguousarray(t, np.float32),
-                            np.ascontiguousarray(m, np.float32), np.float32(singular))
+    return _encode_tangents(
+        np.ascontiguousarray(n, np.float32),
+        np.ascontiguousarray(t, np.float32),
+        np.ascontiguousarray(m, np.float32),
+        np.float32(singular),
+    )
 
 
 @_jit
@@ -282,8 +315,19 @@ def _shade_normals(acc, idx, faces, normals, face, uv, values, tangent_col, sing
         x, y, z = _hit_normal(faces, normals, face[i], uv[i, 0], uv[i, 1])
         if tangent_col >= 0:
             c = tangent_col
-            x, y, z = _encode(x, y, z, values[i, c], values[i, c + 1], values[i, c + 2], values[i, c + 3],
-                              values[i, 3], values[i, 4], values[i, 5], singular)
+            x, y, z = _encode(
+                x,
+                y,
+                z,
+                values[i, c],
+                values[i, c + 1],
+                values[i, c + 2],
+                values[i, c + 3],
+                values[i, 3],
+                values[i, 4],
+                values[i, 5],
+                singular,
+            )
         else:
             length = math.sqrt(x * x + y * y + z * z)
             if length > 0:
@@ -297,12 +341,31 @@ def _shade_normals(acc, idx, faces, normals, face, uv, values, tangent_col, sing
             acc[r, 2] += z
 
 
-def shade_normals(acc: np.ndarray, idx: np.ndarray, faces: np.ndarray, normals: np.ndarray, face: np.ndarray,
-                  uv: np.ndarray, values: np.ndarray, tangent_col: int, singular: float, first: bool) -> None:
+def shade_normals(
+    acc: np.ndarray,
+    idx: np.ndarray,
+    faces: np.ndarray,
+    normals: np.ndarray,
+    face: np.ndarray,
+    uv: np.ndarray,
+    values: np.ndarray,
+    tangent_col: int,
+    singular: float,
+    first: bool,
+) -> None:
     """Add (or with ``first`` store) each hit's encoded normal into rows ``idx`` of ``acc`` (n, 3) float32."""
-    _shade_normals(acc, _check_index(idx, len(acc), "texel"), faces, normals, _check_index(face, len(faces), "HIGH face"),
-                   np.ascontiguousarray(uv, np.float32), np.ascontiguousarray(values, np.float32), int(tangent_col),
-                   np.float32(singular), bool(first))
+    _shade_normals(
+        acc,
+        _check_index(idx, len(acc), "texel"),
+        faces,
+        normals,
+        _check_index(face, len(faces), "HIGH face"),
+        np.ascontiguousarray(uv, np.float32),
+        np.ascontiguousarray(values, np.float32),
+        int(tangent_col),
+        np.float32(singular),
+        bool(first),
+    )
 
 
 @_jit
@@ -333,17 +396,30 @@ def _ao_rays(points, normals, u1, u2, base_u, base_v, eps):
     return rays
 
 
-def ao_rays(points: np.ndarray, normals: np.ndarray, u1: np.ndarray, u2: np.ndarray, base_u: np.ndarray,
-            base_v: np.ndarray, eps: float) -> np.ndarray:
+def ao_rays(
+    points: np.ndarray,
+    normals: np.ndarray,
+    u1: np.ndarray,
+    u2: np.ndarray,
+    base_u: np.ndarray,
+    base_v: np.ndarray,
+    eps: float,
+) -> np.ndarray:
     """Cosine-weighted hemisphere rays of each point, (k * n, 6) float32 (see ``_high.HighSurface.unoccluded``).
 
     Ray j of point i maps the Hammersley point (base_u[j], base_v[j]), rotated by
     (u1[i], u2[i]) modulo 1, to the hemisphere around unit normal i (float64
     inside); it starts ``eps`` above the point.
     """
-    return _ao_rays(np.ascontiguousarray(points, np.float32), np.ascontiguousarray(normals, np.float32),
-                    np.ascontiguousarray(u1, np.float64), np.ascontiguousarray(u2, np.float64),
-                    np.ascontiguousarray(base_u, np.float64), np.ascontiguousarray(base_v, np.float64), float(eps))
+    return _ao_rays(
+        np.ascontiguousarray(points, np.float32),
+        np.ascontiguousarray(normals, np.float32),
+        np.ascontiguousarray(u1, np.float64),
+        np.ascontiguousarray(u2, np.float64),
+        np.ascontiguousarray(base_u, np.float64),
+        np.ascontiguousarray(base_v, np.float64),
+        float(eps),
+    )
 
 
 @_jit
@@ -362,29 +438,71 @@ def _accumulate_hits(idx, t, face, reach, rear, height_sum, n_hit, n_valid, hit)
     return misses
 
 
-def accumulate_hits(idx: np.ndarray, t: np.ndarray, face: np.ndarray, reach: np.ndarray, rear: float,
-                    height_sum: np.ndarray, n_hit: np.ndarray, n_valid: np.ndarray) -> tuple[np.ndarray, int]:
+def accumulate_hits(
+    idx: np.ndarray,
+    t: np.ndarray,
+    face: np.ndarray,
+    reach: np.ndarray,
+    rear: float,
+    height_sum: np.ndarray,
+    n_hit: np.ndarray,
+    n_valid: np.ndarray,
+) -> tuple[np.ndarray, int]:
     """Count the rays that hit inside the window and add their heights (``reach - t``) at rows ``idx``.
 
     Returns the hit mask (k,) and the number of misses; a miss changes no sum.
     """
     hit = np.empty(len(face), np.bool_)
-    misses = _accumulate_hits(_check_index(idx, len(n_hit), "texel"), t, face, reach, np.float32(rear), height_sum,
-                              n_hit, n_valid, hit)
+    misses = _accumulate_hits(
+        _check_index(idx, len(n_hit), "texel"), t, face, reach, np.float32(rear), height_sum, n_hit, n_valid, hit
+    )
     return hit, int(misses)
 
 
 @_jit
-def _prefetch(started, vertices, faces, normals, tri, inverse, altitude, ok, r0, r1, w, offsets, jitter, reach,
-              inside_eps, overlap_eps, count_overlap):
+def _prefetch(
+    started,
+    vertices,
+    faces,
+    normals,
+    tri,
+    inverse,
+    altitude,
+    ok,
+    r0,
+    r1,
+    w,
+    offsets,
+    jitter,
+    reach,
+    inside_eps,
+    overlap_eps,
+    count_overlap,
+):
     started[0] = 1
     angle_weighted_normals(vertices, faces, normals)
-    return _raster_rows(tri, inverse, altitude, ok, r0, r1, w, offsets, jitter, reach, inside_eps, overlap_eps,
-                        count_overlap)
+    return _raster_rows(
+        tri, inverse, altitude, ok, r0, r1, w, offsets, jitter, reach, inside_eps, overlap_eps, count_overlap
+    )
 
 
-def prefetch(started, vertices, faces, normals, tri, inverse, altitude, ok, rows, w, offsets, reach, inside_eps,
-             overlap_eps, count_overlap):
+def prefetch(
+    started,
+    vertices,
+    faces,
+    normals,
+    tri,
+    inverse,
+    altitude,
+    ok,
+    rows,
+    w,
+    offsets,
+    reach,
+    inside_eps,
+    overlap_eps,
+    count_overlap,
+):
     """HIGH's vertex normals into ``normals`` and :func:`raster_rows`, in one call that holds no GIL.
 
     ``started[0]`` (a uint8 array) turns 1 once the kernel runs, i.e. once the
@@ -392,6 +510,22 @@ def prefetch(started, vertices, faces, normals, tri, inverse, altitude, ok, rows
     """
     off, jitter = _offsets(offsets, rows, w)
     # no index check here: HIGH's faces come from a Mesh, which checked them (10 ms saved before the build)
-    return _prefetch(started, np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int32),
-                     normals, tri, inverse, altitude, ok, int(rows[0]), int(rows[1]), int(w), off, jitter,
-                     float(reach), float(inside_eps), float(overlap_eps), bool(count_overlap))
+    return _prefetch(
+        started,
+        np.ascontiguousarray(vertices, np.float64),
+        np.ascontiguousarray(faces, np.int32),
+        normals,
+        tri,
+        inverse,
+        altitude,
+        ok,
+        int(rows[0]),
+        int(rows[1]),
+        int(w),
+        off,
+        jitter,
+        float(reach),
+        float(inside_eps),
+        float(overlap_eps),
+        bool(count_overlap),
+    )

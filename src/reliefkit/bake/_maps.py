@@ -119,7 +119,9 @@ def _row_run_end(words, c, w, cur):
             return w
         x = words[j] ^ pat
     k = 0
-    while (x & np.uint64(0xFF)) == 0:  # lowest differing byte: the first such texel (words are little-endian, see _row_words)
+    while (
+        x & np.uint64(0xFF)
+    ) == 0:  # lowest differing byte: the first such texel (words are little-endian, see _row_words)
         x >>= np.uint64(8)
         k += 1
     return min(w, max(c + 1, j * 8 + k))  # max: progress even on non-0/1 bool bytes
@@ -252,8 +254,7 @@ def _row_words(valid: np.ndarray) -> np.ndarray:
     padded copy (H * ceil(W / 8) * 8 bytes).
     """
     h, w = valid.shape
-    if (w % 8 == 0 and valid.dtype == np.bool_ and valid.flags.c_contiguous
-            and valid.ctypes.data % 8 == 0):
+    if w % 8 == 0 and valid.dtype == np.bool_ and valid.flags.c_contiguous and valid.ctypes.data % 8 == 0:
         words = valid.view(np.uint64)
     else:
         mask = np.zeros((h, -(-w // 8) * 8), np.bool_)

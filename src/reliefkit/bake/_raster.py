@@ -101,8 +101,12 @@ class Triangles:
     @property
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(tri, inverse, altitude, ok)`` as the raster kernel takes them (contiguous)."""
-        return (np.ascontiguousarray(self.tri), np.ascontiguousarray(self.inverse),
-                np.ascontiguousarray(self.altitude), np.ascontiguousarray(self.ok))
+        return (
+            np.ascontiguousarray(self.tri),
+            np.ascontiguousarray(self.inverse),
+            np.ascontiguousarray(self.altitude),
+            np.ascontiguousarray(self.ok),
+        )
 
 
 def rasterize(
@@ -139,5 +143,6 @@ def rasterize(
     """
     triangles = tri if isinstance(tri, Triangles) else Triangles(tri)
     index, face, bary, inside, overlap = _kernels.raster_rows(
-        *triangles.arrays, rows, shape[1], offsets, reach, _INSIDE_EPS, _OVERLAP_EPS, count_overlap)
+        *triangles.arrays, rows, shape[1], offsets, reach, _INSIDE_EPS, _OVERLAP_EPS, count_overlap
+    )
     return Fragments(index=index, face=face, bary=bary, inside=inside, overlap=int(overlap))

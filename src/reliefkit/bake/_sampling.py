@@ -65,8 +65,9 @@ def uniform(seed: int, stream: int, keys: np.ndarray) -> np.ndarray:
     return x.astype(np.float64) * (1.0 / (1 << 53))
 
 
-def jitter_offsets(seed: int, rows: tuple[int, int], width: int, *, sample: int, samples: int, cell: int,
-                   k: int) -> np.ndarray:
+def jitter_offsets(
+    seed: int, rows: tuple[int, int], width: int, *, sample: int, samples: int, cell: int, k: int
+) -> np.ndarray:
     """Sub-texel offsets of sample ``sample`` for texel rows ``[r0, r1)``, shape (r1 - r0, W, 2), float32.
 
     The sample lies in stratum ``cell`` of a k x k grid over the texel, uniformly

@@ -18,8 +18,17 @@ from .._settings import Rule, check_settings, field_specs
 from .._units import Length
 from ..errors import InputError
 
-__all__ = ["BakeSettings", "MAP_NAMES", "MAX_SIZE", "DEFAULT_SIZE", "DEFAULT_FRONT", "NORMAL_SPACES",
-           "MISS_MODES", "HIT_MODES", "HEIGHT_FORMATS"]
+__all__ = [
+    "BakeSettings",
+    "MAP_NAMES",
+    "MAX_SIZE",
+    "DEFAULT_SIZE",
+    "DEFAULT_FRONT",
+    "NORMAL_SPACES",
+    "MISS_MODES",
+    "HIT_MODES",
+    "HEIGHT_FORMATS",
+]
 
 #: Maps :func:`reliefkit.bake.bake` knows, in the order they are written.
 MAP_NAMES = ("normal", "height", "bump", "ao", "position", "curvature")
@@ -100,38 +109,99 @@ class BakeSettings:
         the same however its rows are split (bands, or tiles baked apart and stitched).
     """
 
-    maps: Annotated[tuple[str, ...], Rule(help="Maps to bake (coverage.png is always written)", kind="names",
-                                          choices=MAP_NAMES, item="map", panel="Maps")] = ("normal", "height", "bump")
-    size: Annotated[int | tuple[int, int], Rule(help="Map size: N (square) or HEIGHT,WIDTH", unit="texels", lo=8,
-                                                hi=MAX_SIZE, panel="Maps")] = DEFAULT_SIZE
-    samples: Annotated[int, Rule(help="Rays per texel (stratified jitter; 1 is the texel centre)", lo=1, hi=64,
-                                 panel="Rays")] = 1
-    front: Annotated[Length | None, Rule(help="How far in front of LOW rays start, along its smooth normal",
-                                         kind="length", lo=0, default_help=f"{DEFAULT_FRONT}; not with --cage",
-                                         panel="Rays")] = None
-    rear: Annotated[Length, Rule(help="How far behind LOW rays still look for HIGH", kind="length", lo=0,
-                                 panel="Rays")] = "1%"
-    hit: Annotated[str, Rule(help="Which HIGH surface a ray takes: the first from the ray start (as Blender), "
-                                  "or the nearest to LOW (no spikes in concave regions)", choices=HIT_MODES,
-                             panel="Rays")] = "first"
-    miss: Annotated[str, Rule(help="A ray that finds no HIGH takes the closest point of HIGH, or is marked "
-                                   "(left for padding to fill)", choices=MISS_MODES, panel="Rays")] = "closest"
+    maps: Annotated[
+        tuple[str, ...],
+        Rule(
+            help="Maps to bake (coverage.png is always written)",
+            kind="names",
+            choices=MAP_NAMES,
+            item="map",
+            panel="Maps",
+        ),
+    ] = ("normal", "height", "bump")
+    size: Annotated[
+        int | tuple[int, int],
+        Rule(help="Map size: N (square) or HEIGHT,WIDTH", unit="texels", lo=8, hi=MAX_SIZE, panel="Maps"),
+    ] = DEFAULT_SIZE
+    samples: Annotated[
+        int, Rule(help="Rays per texel (stratified jitter; 1 is the texel centre)", lo=1, hi=64, panel="Rays")
+    ] = 1
+    front: Annotated[
+        Length | None,
+        Rule(
+            help="How far in front of LOW rays start, along its smooth normal",
+            kind="length",
+            lo=0,
+            default_help=f"{DEFAULT_FRONT}; not with --cage",
+            panel="Rays",
+        ),
+    ] = None
+    rear: Annotated[
+        Length, Rule(help="How far behind LOW rays still look for HIGH", kind="length", lo=0, panel="Rays")
+    ] = "1%"
+    hit: Annotated[
+        str,
+        Rule(
+            help="Which HIGH surface a ray takes: the first from the ray start (as Blender), "
+            "or the nearest to LOW (no spikes in concave regions)",
+            choices=HIT_MODES,
+            panel="Rays",
+        ),
+    ] = "first"
+    miss: Annotated[
+        str,
+        Rule(
+            help="A ray that finds no HIGH takes the closest point of HIGH, or is marked (left for padding to fill)",
+            choices=MISS_MODES,
+            panel="Rays",
+        ),
+    ] = "closest"
     seed: Annotated[int, Rule(help="Seed of the jitter and AO directions", lo=0, panel="Rays")] = 0
-    padding: Annotated[int, Rule(help="Edge padding around every UV island", unit="texels", lo=0, hi=256,
-                                 panel="Maps")] = 8
-    normal_space: Annotated[str, Rule(help="Normal map space (tangent: MikkTSpace)",
-                                      choices=NORMAL_SPACES, panel="Maps")] = "tangent"
-    y: Annotated[str, Rule(help="Normal map green channel: +Y up (opengl: glTF, Blender) or flipped (directx)",
-                           choices=NORMAL_MAP_Y, panel="Maps")] = "opengl"
-    height_format: Annotated[str, Rule(help="Height map file: float EXR in mesh units, or 16-bit PNG (its scale "
-                                            "in bake.json)", choices=HEIGHT_FORMATS, panel="Maps")] = "exr"
-    ao_rays: Annotated[int, Rule(help="Hemisphere rays per sample for the ao map", lo=1, hi=1024,
-                                 panel="Ambient occlusion")] = 16
-    ao_distance: Annotated[Length, Rule(help="Occluders further than this from the surface do not count (ao)",
-                                        kind="length", lo=0, panel="Ambient occlusion")] = "10%"
+    padding: Annotated[
+        int, Rule(help="Edge padding around every UV island", unit="texels", lo=0, hi=256, panel="Maps")
+    ] = 8
+    normal_space: Annotated[
+        str, Rule(help="Normal map space (tangent: MikkTSpace)", choices=NORMAL_SPACES, panel="Maps")
+    ] = "tangent"
+    y: Annotated[
+        str,
+        Rule(
+            help="Normal map green channel: +Y up (opengl: glTF, Blender) or flipped (directx)",
+            choices=NORMAL_MAP_Y,
+            panel="Maps",
+        ),
+    ] = "opengl"
+    height_format: Annotated[
+        str,
+        Rule(
+            help="Height map file: float EXR in mesh units, or 16-bit PNG (its scale in bake.json)",
+            choices=HEIGHT_FORMATS,
+            panel="Maps",
+        ),
+    ] = "exr"
+    ao_rays: Annotated[
+        int, Rule(help="Hemisphere rays per sample for the ao map", lo=1, hi=1024, panel="Ambient occlusion")
+    ] = 16
+    ao_distance: Annotated[
+        Length,
+        Rule(
+            help="Occluders further than this from the surface do not count (ao)",
+            kind="length",
+            lo=0,
+            panel="Ambient occlusion",
+        ),
+    ] = "10%"
     # working memory, not a result: the same maps whatever it is (batch jobs and the library may set it)
-    tile: Annotated[int, Rule(help="Texels rasterised at once, in whole rows (about 60 bytes each)",
-                              unit="texels", lo=1024, hi=1 << 26, cli=False)] = 1 << 22
+    tile: Annotated[
+        int,
+        Rule(
+            help="Texels rasterised at once, in whole rows (about 60 bytes each)",
+            unit="texels",
+            lo=1024,
+            hi=1 << 26,
+            cli=False,
+        ),
+    ] = 1 << 22
 
     def __post_init__(self) -> None:
         maps = self.maps

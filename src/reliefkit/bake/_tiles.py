@@ -91,8 +91,10 @@ def _check_rows(rows, height: int) -> tuple[int, int]:
     except (TypeError, ValueError):
         raise InputError(f"rows must be (r0, r1), two integers, got {rows!r}") from None
     if not 0 <= r0 < r1 <= height:
-        raise InputError(f"rows must satisfy 0 <= r0 < r1 <= {height} (the map's height), got ({r0}, {r1}): "
-                         "use reliefkit.bake.tile_rows(size, n_tiles)")
+        raise InputError(
+            f"rows must satisfy 0 <= r0 < r1 <= {height} (the map's height), got ({r0}, {r1}): "
+            "use reliefkit.bake.tile_rows(size, n_tiles)"
+        )
     return r0, r1
 
 
@@ -186,11 +188,13 @@ def _read_tile(path) -> tuple[dict, np.lib.npyio.NpzFile]:
     except FileNotFoundError:
         raise InputError(f"tile {path} not found: bake it with bake_tile_files") from None
     except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
-        raise InputError(f"{path} is not a readable bake tile ({type(exc).__name__}): bake it again "
-                         "with bake_tile_files") from None
+        raise InputError(
+            f"{path} is not a readable bake tile ({type(exc).__name__}): bake it again with bake_tile_files"
+        ) from None
     if meta.get("format") != _FORMAT or meta.get("version") != _VERSION:
-        raise InputError(f"{path} is not a reliefkit bake tile of version {_VERSION}: bake it again "
-                         "with bake_tile_files")
+        raise InputError(
+            f"{path} is not a reliefkit bake tile of version {_VERSION}: bake it again with bake_tile_files"
+        )
     return meta, data
 
 
@@ -202,15 +206,21 @@ def _check_cover(metas: list[dict], paths: list, height: int) -> list[int]:
     for i in order:
         r0, r1 = metas[i]["rows"]
         if r0 > row:
-            raise InputError(f"rows [{row}, {r0}) of the {height}-row map are in no tile: bake them with "
-                             f"bake_tile_files(..., rows=({row}, {r0}))")
+            raise InputError(
+                f"rows [{row}, {r0}) of the {height}-row map are in no tile: bake them with "
+                f"bake_tile_files(..., rows=({row}, {r0}))"
+            )
         if r0 < row:
-            raise InputError(f"rows [{r0}, {min(row, r1)}) are in two tiles, {paths[prev]} and {paths[i]}: "
-                             "give each row in exactly one tile")
+            raise InputError(
+                f"rows [{r0}, {min(row, r1)}) are in two tiles, {paths[prev]} and {paths[i]}: "
+                "give each row in exactly one tile"
+            )
         row, prev = r1, i
     if row != height:
-        raise InputError(f"rows [{row}, {height}) of the {height}-row map are in no tile: bake them with "
-                         f"bake_tile_files(..., rows=({row}, {height}))")
+        raise InputError(
+            f"rows [{row}, {height}) of the {height}-row map are in no tile: bake them with "
+            f"bake_tile_files(..., rows=({row}, {height}))"
+        )
     return order
 
 
@@ -275,8 +285,10 @@ def stitch_tiles(
     for path, meta in zip(paths[1:], metas[1:]):
         diff = sorted(k for k in first["settings"] if meta["settings"].get(k) != first["settings"][k])
         if diff:
-            raise InputError(f"tile {path} was baked with other settings than {paths[0]} ({', '.join(diff)}): "
-                             "bake every tile of a map with the same options")
+            raise InputError(
+                f"tile {path} was baked with other settings than {paths[0]} ({', '.join(diff)}): "
+                "bake every tile of a map with the same options"
+            )
         if meta["inputs"]["high"] != first["inputs"]["high"] or meta["info"]["high"] != first["info"]["high"]:
             raise InputError(f"tile {path} was baked from another HIGH than {paths[0]}: bake every tile from one HIGH")
     tiles_settings = _tile_settings(first)
@@ -285,9 +297,11 @@ def stitch_tiles(
         asked = settings.for_cage(first["inputs"].get("cage") is not None).to_dict()
         diff = sorted(k for k, v in asked.items() if v != baked[k])
         if diff:
-            raise InputError(f"options {', '.join(diff)} differ from those the tiles were baked with "
-                             f"({', '.join(f'{k}={baked[k]!r}' for k in diff)}): "
-                             "stitch with the tiles' options or bake the tiles again")
+            raise InputError(
+                f"options {', '.join(diff)} differ from those the tiles were baked with "
+                f"({', '.join(f'{k}={baked[k]!r}' for k in diff)}): "
+                "stitch with the tiles' options or bake the tiles again"
+            )
     settings = tiles_settings
     check_gltf(settings, gltf)
     check_output_folder(outdir, low, *paths)
@@ -299,8 +313,10 @@ def stitch_tiles(
     digest = _low_digest(low_mesh)
     for path, meta in zip(paths, metas):
         if meta["low_digest"] != digest:
-            raise InputError(f"tile {path} was baked on another LOW than {low}: stitch with the LOW the "
-                             "tiles were baked on, or bake them again")
+            raise InputError(
+                f"tile {path} was baked on another LOW than {low}: stitch with the LOW the "
+                "tiles were baked on, or bake them again"
+            )
     t_load = time.perf_counter() - t0
 
     acc = Accumulation.zeros(settings, (0, h))
@@ -315,8 +331,10 @@ def stitch_tiles(
             for name in COUNTS + ("chart",):
                 getattr(acc, name)[sl] = data[name]
         except (KeyError, ValueError, OSError, zipfile.BadZipFile) as exc:
-            raise InputError(f"tile {paths[i]} is damaged or incomplete ({type(exc).__name__}: {exc}): "
-                             "bake it again with bake_tile_files") from None
+            raise InputError(
+                f"tile {paths[i]} is damaged or incomplete ({type(exc).__name__}: {exc}): "
+                "bake it again with bake_tile_files"
+            ) from None
         data.close()
         acc.overlap += int(meta["overlap"])
         for key, value in meta["info"]["timings"].items():
@@ -333,7 +351,7 @@ def stitch_tiles(
     stitch = time.perf_counter() - t_stitch + t_load
     total = timings.get("total", 0.0) + stitch
     result = dataclasses.replace(result, timings={**result.timings, "stitch": stitch, "total": total})
-    extra = {"inputs": {"high": first["inputs"]["high"], "low": os.path.abspath(low),
-                        "cage": first["inputs"]["cage"]}}
-    return write_outputs(result, low_mesh, outdir, gltf=gltf, extra=extra, t_load=timings.get("load", 0.0) + t_load,
-                         total=total)
+    extra = {"inputs": {"high": first["inputs"]["high"], "low": os.path.abspath(low), "cage": first["inputs"]["cage"]}}
+    return write_outputs(
+        result, low_mesh, outdir, gltf=gltf, extra=extra, t_load=timings.get("load", 0.0) + t_load, total=total
+    )

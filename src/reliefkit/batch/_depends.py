@@ -89,8 +89,10 @@ def link_jobs(jobs: Sequence[Job], problems: list[str], *, index: OutputIndex | 
             if name == job.name:
                 problems.append(f"job {job.name!r}: key 'after': a job cannot wait for itself; remove {name!r}")
             elif name not in order:
-                problems.append(f"job {job.name!r}: key 'after': no job is named {name!r}; name a job of this "
-                                "file (relief batch --dry-run lists them)")
+                problems.append(
+                    f"job {job.name!r}: key 'after': no job is named {name!r}; name a job of this "
+                    "file (relief batch --dry-run lists them)"
+                )
             else:
                 needs.add(name)
         for key, path in job.inputs.items():
@@ -98,12 +100,16 @@ def link_jobs(jobs: Sequence[Job], problems: list[str], *, index: OutputIndex | 
                 if writer != job.name:
                     needs.add(writer)
                 elif written == path:  # outputs never overwrite inputs (docs/conventions.md)
-                    problems.append(f"job {job.name!r}: key {param!r}: the output {path} is its own input, and inputs "
-                                    "are never overwritten; write the output elsewhere")
+                    problems.append(
+                        f"job {job.name!r}: key {param!r}: the output {path} is its own input, and inputs "
+                        "are never overwritten; write the output elsewhere"
+                    )
                 else:
-                    problems.append(f"job {job.name!r}: key {key!r}: the input {path} is inside its own output "
-                                    f"folder {written} (key {param!r}), and a job cannot read what it writes; "
-                                    "read it in another job")
+                    problems.append(
+                        f"job {job.name!r}: key {key!r}: the input {path} is inside its own output "
+                        f"folder {written} (key {param!r}), and a job cannot read what it writes; "
+                        "read it in another job"
+                    )
         linked.append(dataclasses.replace(job, after=tuple(sorted(needs, key=order.__getitem__))))
     problems.extend(_cycles(linked))
     return tuple(linked)
@@ -164,9 +170,11 @@ def _cycles(jobs: Sequence[Job]) -> list[str]:
             node = next(p for p in after[node] if p in left)
         if node in reported:  # it only waits on a cycle reported already
             continue
-        cycle = path[seen[node]:]
+        cycle = path[seen[node] :]
         reported.update(cycle)
         chain = " -> ".join(repr(n) for n in [*cycle, cycle[0]])
-        problems.append(f"jobs {chain} form a cycle (each reads the next one's output or waits for it in 'after'), "
-                        "so none of them can run; remove one of those inputs or 'after' entries")
+        problems.append(
+            f"jobs {chain} form a cycle (each reads the next one's output or waits for it in 'after'), "
+            "so none of them can run; remove one of those inputs or 'after' entries"
+        )
     return problems

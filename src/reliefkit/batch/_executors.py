@@ -258,7 +258,9 @@ class DaskExecutor:
             try:
                 self._client = Client(scheduler, timeout="10s", set_as_default=False)
             except (OSError, TimeoutError, ValueError) as exc:  # unreachable, refused, or a bad address
-                raise InputError(f"cannot reach the Dask scheduler at {scheduler} ({exc}); check --scheduler tcp://HOST:PORT") from None
+                raise InputError(
+                    f"cannot reach the Dask scheduler at {scheduler} ({exc}); check --scheduler tcp://HOST:PORT"
+                ) from None
             self.description = f"Dask scheduler {scheduler}"
         else:
             n = workers or os.cpu_count() or 1
@@ -268,7 +270,11 @@ class DaskExecutor:
             # Ctrl-C reaches only this process, which stops the cluster, not every worker with a traceback
             with dask.config.set({"distributed.scheduler.allowed-failures": retries}), _sigint_blocked():
                 self._cluster = LocalCluster(
-                    n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=None,
                     scheduler_kwargs={"dashboard": False, "dashboard_address": ":0"},
                     # its log lines (a worker restarted, a comm closed on shutdown) say nothing a job's
                     # outcome does not, and would break the one-line-per-event output
@@ -289,10 +295,19 @@ class DaskExecutor:
             if task.after:
                 deps = [by_id[d] for d in task.after]
                 future = self._client.submit(
-                    execute_after, task.func, task.args, list(task.after), *deps, key=key, pure=False, retries=self.retries
+                    execute_after,
+                    task.func,
+                    task.args,
+                    list(task.after),
+                    *deps,
+                    key=key,
+                    pure=False,
+                    retries=self.retries,
                 )
             else:
-                future = self._client.submit(execute_job, task.func, task.args, key=key, pure=False, retries=self.retries)
+                future = self._client.submit(
+                    execute_job, task.func, task.args, key=key, pure=False, retries=self.retries
+                )
             by_key[future.key] = task
             by_id[task.id] = future
             self._ids[future.key] = task.id

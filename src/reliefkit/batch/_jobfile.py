@@ -160,8 +160,12 @@ class BatchPlan:
         return waves(self.jobs)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"source": self.source, "output": str(self.output), "jobs": [j.to_dict() for j in self.jobs],
-                "waves": self.waves()}
+        return {
+            "source": self.source,
+            "output": str(self.output),
+            "jobs": [j.to_dict() for j in self.jobs],
+            "waves": self.waves(),
+        }
 
 
 def load_jobfile(path: str | os.PathLike, *, output: str | os.PathLike | None = None) -> BatchPlan:
@@ -209,7 +213,9 @@ def load_jobfile(path: str | os.PathLike, *, output: str | os.PathLike | None = 
     return plan_jobs(spec, base=base, output=Path(output).resolve(), source=str(path))
 
 
-def plan_jobs(spec: Mapping[str, Any], *, base: str | os.PathLike, output: str | os.PathLike, source: str = "<jobs>") -> BatchPlan:
+def plan_jobs(
+    spec: Mapping[str, Any], *, base: str | os.PathLike, output: str | os.PathLike, source: str = "<jobs>"
+) -> BatchPlan:
     """Expand a parsed job file (a dict as TOML gives it) into jobs.
 
     Parameters
@@ -232,7 +238,9 @@ def plan_jobs(spec: Mapping[str, Any], *, base: str | os.PathLike, output: str |
     problems: list[str] = []
     for key in spec:
         if key not in _TOP_KEYS:
-            problems.append(f"top level: unknown key {key!r} (a job file has {', '.join(_TOP_KEYS)}; job options go in [defaults] or [[jobs]])")
+            problems.append(
+                f"top level: unknown key {key!r} (a job file has {', '.join(_TOP_KEYS)}; job options go in [defaults] or [[jobs]])"
+            )
     if "output" in spec and not isinstance(spec["output"], str):
         problems.append(f"top level: key 'output': expected a path (string), got {_show(spec['output'])}")
     defaults, typed_defaults = _split_defaults(spec.get("defaults", {}), problems)
@@ -255,24 +263,32 @@ def plan_jobs(spec: Mapping[str, Any], *, base: str | os.PathLike, output: str |
     for kind in sorted(set(typed_defaults) - kinds):
         _check_typed_defaults(kind, typed_defaults[kind], problems)
     if output.exists() and not output.is_dir():
-        problems.append(f"top level: the output folder {output} is an existing file; choose a folder (relief batch -o DIR)")
+        problems.append(
+            f"top level: the output folder {output} is an existing file; choose a folder (relief batch -o DIR)"
+        )
 
     seen_names: dict[str, int] = {}
     seen_outputs: dict[str, str] = {}
     for job in jobs:
         seen_names[job.name] = seen_names.get(job.name, 0) + 1
         if seen_names[job.name] == 2:
-            problems.append(f"job {job.name!r}: key 'name': two jobs have this name; set 'name' (e.g. \"{{stem}}-{job.type}\") so each is unique")
+            problems.append(
+                f"job {job.name!r}: key 'name': two jobs have this name; set 'name' (e.g. \"{{stem}}-{job.type}\") so each is unique"
+            )
         for value in job.outputs.values():
             if value in seen_outputs and seen_outputs[value] != job.name:
-                problems.append(f"job {job.name!r}: its output {value} is also job {seen_outputs[value]!r}'s; give one of them another output")
+                problems.append(
+                    f"job {job.name!r}: its output {value} is also job {seen_outputs[value]!r}'s; give one of them another output"
+                )
             seen_outputs[value] = job.name
     problems.extend(_folder_clashes(jobs, output))
     # an input another job writes is a dependency, and need not exist yet; any other must
     outputs_index = OutputIndex(jobs)
     for label, key, path in missing:
         if not outputs_index.writers(path):
-            problems.append(f"{label}: key {key!r}: file not found: {path} (check the path, or name another job's output)")
+            problems.append(
+                f"{label}: key {key!r}: file not found: {path} (check the path, or name another job's output)"
+            )
     if not any(seen > 1 for seen in seen_names.values()):  # names must be unique to link jobs by them
         jobs = list(link_jobs(jobs, problems, index=outputs_index))
     if problems:
@@ -295,8 +311,9 @@ def _check_typed_defaults(kind: str, table: dict[str, Any], problems: list[str])
         if param not in job_type.options:
             problems.append(f"defaults.{kind}: unknown key {key!r} ({kind} takes {takes})")
         elif not check_value(value, job_type.options[param])[0]:
-            problems.append(f"defaults.{kind} key {key!r}: expected {describe_type(job_type.options[param])}, "
-                            f"got {_show(value)}")
+            problems.append(
+                f"defaults.{kind} key {key!r}: expected {describe_type(job_type.options[param])}, got {_show(value)}"
+            )
 
 
 def _folder_clashes(jobs: list[Job], output: Path) -> list[str]:
@@ -317,9 +334,11 @@ def _folder_clashes(jobs: list[Job], output: Path) -> list[str]:
                 continue
             folder = Path(path)
             if folder == output or folder in output.parents:
-                problems.append(f"job {job.name!r}: key {param!r}: the output folder {folder} is or holds the batch "
-                                f"output folder {output}, so it would claim every job's files; use a subfolder "
-                                f"(the default is \"{{name}}\")")
+                problems.append(
+                    f"job {job.name!r}: key {param!r}: the output folder {folder} is or holds the batch "
+                    f"output folder {output}, so it would claim every job's files; use a subfolder "
+                    f'(the default is "{{name}}")'
+                )
                 continue
             for other, other_param, other_path in outputs:
                 # the same path twice is the duplicate-output problem, named already; a pair of
@@ -328,9 +347,11 @@ def _folder_clashes(jobs: list[Job], output: Path) -> list[str]:
                     continue
                 if folder in other_path.parents or other_path in folder.parents:
                     reported.add(frozenset((job.name, other.name)))
-                    problems.append(f"job {job.name!r}: key {param!r}: the output folder {folder} overlaps job "
-                                    f"{other.name!r}'s output {other_path} (key {other_param!r}); give each job "
-                                    "its own folder")
+                    problems.append(
+                        f"job {job.name!r}: key {param!r}: the output folder {folder} overlaps job "
+                        f"{other.name!r}'s output {other_path} (key {other_param!r}); give each job "
+                        "its own folder"
+                    )
     return problems
 
 
@@ -404,8 +425,12 @@ def _expand(
         if key not in job_type.options:
             continue
         ok, converted = check_value(value, job_type.options[key])
+        if key in job_type.length_options and isinstance(value, str) and not _is_length_text(value):
+            ok = False  # a length's text is a number or N%: any other word is a typo, named as a number's would be
         if not ok:
-            problems.append(f"{label}: {where}: expected {describe_type(job_type.options[key])}, got {_show(value)}")
+            expected = "a number" if key in job_type.length_options else describe_type(job_type.options[key])
+            more = "; a length may also be N% of the bounding-box diagonal" if key in job_type.length_options else ""
+            problems.append(f"{label}: {where}: expected {expected}, got {_show(value)}{more}")
         checked[key] = converted
     if len(problems) == before:
         try:
@@ -443,7 +468,9 @@ def _instantiate(
 ) -> list[Job]:
     globbed = [k for k in job_type.inputs if isinstance(values.get(k), str) and is_glob(values[k])]
     if len(globbed) > 1:
-        problems.append(f"{label}: keys {globbed} are all globs; glob one input and name the others with {{stem}}, {{dir}} or {{filename}}")
+        problems.append(
+            f"{label}: keys {globbed} are all globs; glob one input and name the others with {{stem}}, {{dir}} or {{filename}}"
+        )
         return []
     if globbed:
         key = globbed[0]
@@ -453,7 +480,9 @@ def _instantiate(
             problems.append(f"{label}: key {key!r}: {exc}")
             return []
         if not matches:
-            problems.append(f"{label}: key {key!r}: the glob {values[key]!r} matches no file under {base}; check the pattern")
+            problems.append(
+                f"{label}: key {key!r}: the glob {values[key]!r} matches no file under {base}; check the pattern"
+            )
             return []
     else:
         first = next((k for k in job_type.inputs if isinstance(values.get(k), str)), None)
@@ -461,7 +490,12 @@ def _instantiate(
 
     jobs = []
     for match in matches:
-        fields = {"stem": Path(match).stem, "filename": Path(match).name, "dir": str(Path(match).parent), "type": job_type.name}
+        fields = {
+            "stem": Path(match).stem,
+            "filename": Path(match).name,
+            "dir": str(Path(match).parent),
+            "type": job_type.name,
+        }
         name = _fill(name_template or _DEFAULT_NAME, fields, label, "name", problems)
         if name is None:
             return jobs
@@ -512,8 +546,17 @@ def _instantiate(
             if filled is None:
                 return jobs
             waits.append(filled)
-        jobs.append(Job(name=name, type=job_type.name, args=args, inputs=inputs, outputs=outputs, tiles=tiles,
-                        after=tuple(dict.fromkeys(waits))))
+        jobs.append(
+            Job(
+                name=name,
+                type=job_type.name,
+                args=args,
+                inputs=inputs,
+                outputs=outputs,
+                tiles=tiles,
+                after=tuple(dict.fromkeys(waits)),
+            )
+        )
     return jobs
 
 
@@ -523,6 +566,16 @@ def _fill(template: str, fields: dict[str, str], label: str, key: str, problems:
     except TemplateError as exc:
         problems.append(f"{label}: key {key!r}: bad template {template!r}: {exc}")
         return None
+
+
+def _is_length_text(text: str) -> bool:
+    """Whether ``text`` reads as a length: a number, ``N%``, or a word its rule allows (``auto``)."""
+    t = text.strip().rstrip("%").lstrip("-")
+    try:
+        float(t)
+        return True
+    except ValueError:
+        return text.strip() == "auto"
 
 
 def _show(value: Any) -> str:

@@ -47,8 +47,10 @@ def batch_lock(folder: str | os.PathLike) -> Iterator[None]:
         except BlockingIOError:
             holder = _holder(path)
             os.close(fd)
-            raise FolderBusy(f"the output folder {folder} is in use by another relief batch ({holder}); wait for it "
-                             "to finish or choose another folder (-o)") from None
+            raise FolderBusy(
+                f"the output folder {folder} is in use by another relief batch ({holder}); wait for it "
+                "to finish or choose another folder (-o)"
+            ) from None
         # the holder before us may have removed the file between our open and our lock: then
         # our lock is on a file nobody else sees, and a third batch could lock a new one
         try:
@@ -59,8 +61,12 @@ def batch_lock(folder: str | os.PathLike) -> Iterator[None]:
             break
         os.close(fd)
     try:
-        info = {"pid": os.getpid(), "host": socket.gethostname(),
-                "started": datetime.now(timezone.utc).isoformat(timespec="seconds"), "command": sys.argv}
+        info = {
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "command": sys.argv,
+        }
         os.ftruncate(fd, 0)
         os.write(fd, (json.dumps(info) + "\n").encode())
         yield

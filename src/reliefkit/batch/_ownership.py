@@ -70,8 +70,11 @@ class Claims:
         except (OSError, ValueError):
             data = None
         if isinstance(data, dict) and data.get("version") == _VERSION and isinstance(data.get("jobs"), dict):
-            self.jobs = {name: {kind: [str(p) for p in entry.get(kind, [])] for kind in ("files", "folders")}
-                         for name, entry in data["jobs"].items() if isinstance(entry, dict)}
+            self.jobs = {
+                name: {kind: [str(p) for p in entry.get(kind, [])] for kind in ("files", "folders")}
+                for name, entry in data["jobs"].items()
+                if isinstance(entry, dict)
+            }
             self.found = True
         self._index()
 
@@ -141,8 +144,10 @@ def check_ownership(jobs: Sequence[Job], folder: Path, manifest: Manifest, claim
                 elif target.is_dir() and not claims.owns(path):
                     foreign = [p for p in _files_under(target) if not ours(p)]
                     if foreign:
-                        problems.append(f"job {job.name!r}: key {param!r}: the folder {path} holds files this batch "
-                                        f"did not write ({_show(foreign, target)})")
+                        problems.append(
+                            f"job {job.name!r}: key {param!r}: the folder {path} holds files this batch "
+                            f"did not write ({_show(foreign, target)})"
+                        )
             elif target.is_dir():
                 problems.append(f"job {job.name!r}: key {param!r}: {path} is an existing folder, not a file")
             elif target.exists() and not ours(path):
@@ -150,8 +155,10 @@ def check_ownership(jobs: Sequence[Job], folder: Path, manifest: Manifest, claim
                 problems.append(f"job {job.name!r}: key {param!r}: {path} exists and this batch did not write it{read}")
     if problems:
         more = f" (and {len(problems) - _SHOWN} more)" if len(problems) > _SHOWN else ""
-        raise InputError(f"{'; '.join(problems[:_SHOWN])}{more}: relief batch never overwrites or writes into files "
-                         "it did not write; choose another output (or -o folder), or move those files")
+        raise InputError(
+            f"{'; '.join(problems[:_SHOWN])}{more}: relief batch never overwrites or writes into files "
+            "it did not write; choose another output (or -o folder), or move those files"
+        )
 
 
 def _readers(jobs: Sequence[Job]) -> dict[str, str]:
@@ -174,4 +181,3 @@ def _files_under(folder: Path) -> list[str]:
 def _show(paths: list[str], folder: Path) -> str:
     names = [os.path.relpath(p, folder) for p in paths[:_SHOWN]]
     return ", ".join(names) + (f" and {len(paths) - _SHOWN} more" if len(paths) > _SHOWN else "")
-

@@ -86,8 +86,10 @@ def fill_template(template: str, fields: Mapping[str, str]) -> str:
             continue
         if field not in fields or spec or conversion:
             shown = "{" + field + (f"!{conversion}" if conversion else "") + (f":{spec}" if spec else "") + "}"
-            raise TemplateError(f"{shown} is not a field: use {', '.join('{' + f + '}' for f in fields)} as they are, "
-                                "with no format, attribute or index")
+            raise TemplateError(
+                f"{shown} is not a field: use {', '.join('{' + f + '}' for f in fields)} as they are, "
+                "with no format, attribute or index"
+            )
         out.append(fields[field])
     return "".join(out)
 
@@ -102,7 +104,9 @@ def check_name(name: str) -> str | None:
     if bad:
         return f"it contains {', '.join(repr(c) for c in bad)}; a job name is one file name (no folders)"
     if len(name.encode("utf-8", "surrogateescape")) > NAME_MAX_BYTES:
-        return f"it is {len(name.encode('utf-8', 'surrogateescape'))} bytes long; file names hold at most {NAME_MAX_BYTES}"
+        return (
+            f"it is {len(name.encode('utf-8', 'surrogateescape'))} bytes long; file names hold at most {NAME_MAX_BYTES}"
+        )
     return None
 
 
@@ -127,8 +131,9 @@ def is_glob(value: str) -> bool:
     return bool(_GLOB_CHARS & set(value))
 
 
-def glob_files(pattern: str, base: Path, *, max_entries: int = MAX_GLOB_ENTRIES,
-               max_matches: int = MAX_GLOB_MATCHES) -> list[str]:
+def glob_files(
+    pattern: str, base: Path, *, max_entries: int = MAX_GLOB_ENTRIES, max_matches: int = MAX_GLOB_MATCHES
+) -> list[str]:
     """The files ``pattern`` matches, sorted, as `glob.glob` with ``recursive=True`` would, but bounded.
 
     Parameters
@@ -188,15 +193,19 @@ class _Walk:
             return []
         self.entries += len(children)
         if self.entries > self.max_entries:
-            raise GlobError(f"the glob {self.pattern!r} looked at more than {self.max_entries:,} files and folders "
-                            "without finishing; start it in a narrower folder or use fewer '**'")
+            raise GlobError(
+                f"the glob {self.pattern!r} looked at more than {self.max_entries:,} files and folders "
+                "without finishing; start it in a narrower folder or use fewer '**'"
+            )
         return children
 
     def _add(self, path: str) -> None:
         self.found.add(path)
         if len(self.found) > self.max_matches:
-            raise GlobError(f"the glob {self.pattern!r} matches more than {self.max_matches:,} files (one job each); "
-                            "narrow it or split the job file")
+            raise GlobError(
+                f"the glob {self.pattern!r} matches more than {self.max_matches:,} files (one job each); "
+                "narrow it or split the job file"
+            )
 
     def match(self, folder: Path, rest: tuple[str, ...]) -> None:
         head, tail = rest[0], rest[1:]

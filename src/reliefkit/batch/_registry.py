@@ -103,10 +103,23 @@ class JobType:
         if bad_alias:
             raise InputError(f"job type {self.name!r}: aliases {bad_alias} must map new names to parameters")
         if not self.outputs:
-            raise InputError(f"job type {self.name!r} declares no output parameter: pass outputs={{'out': '{{name}}/file.ext'}}")
+            raise InputError(
+                f"job type {self.name!r} declares no output parameter: pass outputs={{'out': '{{name}}/file.ext'}}"
+            )
         if self.tiling is not None and self.tile_folder_param is None:
-            raise InputError(f"job type {self.name!r} is tiled but has no folder output for its tiles: "
-                             "give it one, e.g. outputs={'outdir': '{name}'}")
+            raise InputError(
+                f"job type {self.name!r} is tiled but has no folder output for its tiles: "
+                "give it one, e.g. outputs={'outdir': '{name}'}"
+            )
+
+    @property
+    def length_options(self) -> frozenset[str]:
+        """Options that are lengths of the settings (a number of mesh units or ``N%`` of the diagonal)."""
+        if self.settings is None:
+            return frozenset()
+        from .._settings import field_specs
+
+        return frozenset(s.name for s in field_specs(self.settings) if s.rule.kind == "length")
 
     @property
     def tile_folder_param(self) -> str | None:
@@ -280,7 +293,8 @@ def register_job(
         options = {
             p.name: hints.get(p.name, Any)
             for p in params.values()
-            if p.name not in _NOT_OPTIONS and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+            if p.name not in _NOT_OPTIONS
+            and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
             and not (p.name == "settings" and takes_settings is not None)
         }
         if dataclasses.is_dataclass(source):
@@ -297,8 +311,10 @@ def register_job(
     if tiling is not None:
         clash = sorted(set(TILE_OPTIONS) & set(options))
         if clash:
-            raise InputError(f"job type {name!r}: {clash} are parameters of {_qualname(func)} and tiling options; "
-                             "rename the parameters or register it without tiling")
+            raise InputError(
+                f"job type {name!r}: {clash} are parameters of {_qualname(func)} and tiling options; "
+                "rename the parameters or register it without tiling"
+            )
         options.update(TILE_OPTIONS)
     outputs = dict(outputs)
     aliases = dict(aliases or {})
@@ -309,13 +325,20 @@ def register_job(
     if inputs is None:
         inputs = tuple(p for p, t in options.items() if p not in outputs and _is_path_type(t))
     required = frozenset(
-        p.name
-        for p in params.values()
-        if p.default is p.empty and p.name in options and p.name not in outputs
+        p.name for p in params.values() if p.default is p.empty and p.name in options and p.name not in outputs
     )
     job_type = JobType(
-        name=name, func=func, outputs=outputs, inputs=tuple(inputs), options=options, required=required,
-        aliases=aliases, settings=settings, tiling=tiling, precheck=precheck, companion_files=companions,
+        name=name,
+        func=func,
+        outputs=outputs,
+        inputs=tuple(inputs),
+        options=options,
+        required=required,
+        aliases=aliases,
+        settings=settings,
+        tiling=tiling,
+        precheck=precheck,
+        companion_files=companions,
     )
     _REGISTRY.add(job_type)
     return job_type
@@ -351,8 +374,13 @@ def describe_job_type(name: str) -> list[tuple[str, str, str]]:
             rows.append((label, "option", "split the job into this many tile tasks and a stitch (or tile_rows = N)"))
         else:
             p = params.get(key)
-            default = "required" if p is not None and p.default is p.empty else \
-                f"default {p.default!r}" if p is not None else ""
+            default = (
+                "required"
+                if p is not None and p.default is p.empty
+                else f"default {p.default!r}"
+                if p is not None
+                else ""
+            )
             rows.append((label, "option", f"{describe_type(job_type.options[key])}; {default}".rstrip("; ")))
     return rows
 
@@ -522,15 +550,21 @@ def _render_companions(args: Mapping[str, Any]) -> dict[str, str]:
 
 
 _REGISTRY.add_lazy(
-    "displace", "reliefkit.displace", "displace_files",
+    "displace",
+    "reliefkit.displace",
+    "displace_files",
     # binary PLY: welded, with per-corner UVs, 1/4 of an OBJ's size and read 2x faster by our reader
-    outputs={"out": "{name}/displaced.ply"}, aliases={"address": "address_mode", "preview": "preview_faces"},
+    outputs={"out": "{name}/displaced.ply"},
+    aliases={"address": "address_mode", "preview": "preview_faces"},
     companions="_displace_companions",
 )
 _REGISTRY.add_lazy(
-    "bake", "reliefkit.bake", "bake_files",
+    "bake",
+    "reliefkit.bake",
+    "bake_files",
     # settings named here too: the tiling reads its size default before bake_files' signature is looked at
-    outputs={"outdir": "{name}", "gltf": None}, settings="BakeSettings",
+    outputs={"outdir": "{name}", "gltf": None},
+    settings="BakeSettings",
     tiling={"split": "tile_rows", "tile": "bake_tile_files", "stitch": "stitch_tiles"},
 )
 
@@ -546,9 +580,12 @@ def _check_render_options(options: Mapping[str, Any]) -> None:
 
 # its options are RenderSettings' fields, read from render_files' `settings` annotation
 _REGISTRY.add_lazy(
-    "render", "reliefkit.render", "render_files",
+    "render",
+    "reliefkit.render",
+    "render_files",
     outputs={"out": "{name}/render.png", "aov_dir": None},
-    inputs=("scene_or_mesh", "normal_map", "height_map", "bump_map"), aliases={"scene": "scene_or_mesh", "mesh": "scene_or_mesh"},
+    inputs=("scene_or_mesh", "normal_map", "height_map", "bump_map"),
+    aliases={"scene": "scene_or_mesh", "mesh": "scene_or_mesh"},
     precheck=_check_render_options,
     companions="_render_companions",
 )
@@ -568,13 +605,24 @@ def _check_compare_options(options: Mapping[str, Any]) -> None:
     metrics = options.get("metrics")
     for name in metrics or ():
         get_metric(name)
-    resolve_budget(options.get("budget"), options.get("envelope_metric"), options.get("envelope_threshold"),
-                   metrics=metrics)
-    check_sources(options.get("height"), options.get("normal_map"), options.get("high"),
-                  spelling={"height": "height = MAP", "normal_map": "normal_map = MAP", "high": "high = MESH"})
+    resolve_budget(
+        options.get("budget"), options.get("envelope_metric"), options.get("envelope_threshold"), metrics=metrics
+    )
+    check_sources(
+        options.get("height"),
+        options.get("normal_map"),
+        options.get("high"),
+        spelling={"height": "height = MAP", "normal_map": "normal_map = MAP", "high": "high = MESH"},
+    )
 
 
 # its options are CompareSettings' fields, read from compare_files' `settings` annotation; `scale` is the CLI's
 # name (--scale) of the amplitude
-_REGISTRY.add_lazy("compare", "reliefkit.compare", "compare_files", outputs={"outdir": "{name}"},
-                   aliases={"scale": "amplitude"}, precheck=_check_compare_options)
+_REGISTRY.add_lazy(
+    "compare",
+    "reliefkit.compare",
+    "compare_files",
+    outputs={"outdir": "{name}"},
+    aliases={"scale": "amplitude"},
+    precheck=_check_compare_options,
+)

@@ -178,7 +178,9 @@ def run_batch(
         raise InputError("give either workers (a local Dask cluster) or scheduler (a running one), not both")
     if processes is not None and (workers is not None or scheduler is not None):
         # the pool size means nothing to a Dask cluster: refuse rather than silently drop one
-        raise InputError("give either processes (a local pool, -j) or a Dask cluster (--workers or --scheduler), not both")
+        raise InputError(
+            "give either processes (a local pool, -j) or a Dask cluster (--workers or --scheduler), not both"
+        )
     if scheduler is not None:
         check_scheduler_address(scheduler)
     for name, value, least in (("processes", processes, 1), ("workers", workers, 1), ("retries", retries, 0)):
@@ -197,15 +199,25 @@ def run_batch(
         Claims(output).claim(plan.jobs)  # before any job writes: what it writes stays recognisably ours
         # left by a batch killed while writing its own files
         remove_stale_temporaries(*(output / n for n in ("manifest.json", BATCH_JSON, CLAIMS_NAME)))
-        return _Run(plan, manifest, started=started, clock=clock, force=force, progress=progress,
-                    on_result=on_result).run(processes=processes, workers=workers, scheduler=scheduler, retries=retries)
+        return _Run(
+            plan, manifest, started=started, clock=clock, force=force, progress=progress, on_result=on_result
+        ).run(processes=processes, workers=workers, scheduler=scheduler, retries=retries)
 
 
 class _Run:
     """One run of a plan under its folder's lock: settle, dispatch and record each wave, report each job."""
 
-    def __init__(self, plan: BatchPlan, manifest: Manifest, *, started: str, clock: float, force: bool,
-                 progress: ProgressCallback | None, on_result: Callable[[JobResult], None] | None) -> None:
+    def __init__(
+        self,
+        plan: BatchPlan,
+        manifest: Manifest,
+        *,
+        started: str,
+        clock: float,
+        force: bool,
+        progress: ProgressCallback | None,
+        on_result: Callable[[JobResult], None] | None,
+    ) -> None:
         self.plan, self.manifest, self.started, self.clock, self.force = plan, manifest, started, clock, force
         self.progress, self.on_result = progress, on_result
         self.notes = ["manifest.json was unreadable; every job was rerun"] if manifest.was_unreadable else []
@@ -228,13 +240,20 @@ class _Run:
             if started is None:
                 return JobResult(name=job.name, type=job.type, status="pending")
             if job.name in started:
-                return JobResult(name=job.name, type=job.type, status="interrupted", error="interrupted before it finished")
+                return JobResult(
+                    name=job.name, type=job.type, status="interrupted", error="interrupted before it finished"
+                )
             return JobResult(name=job.name, type=job.type, status="not run", error="not run: the batch was interrupted")
 
         ordered = tuple(self.results.get(j.name) or unfinished(j) for j in self.plan.jobs)
-        return BatchResult(output=str(self.plan.output), executor=self.description,
-                           seconds=time.perf_counter() - self.clock, results=ordered, started=self.started,
-                           notes=tuple(self.notes))
+        return BatchResult(
+            output=str(self.plan.output),
+            executor=self.description,
+            seconds=time.perf_counter() - self.clock,
+            results=ordered,
+            started=self.started,
+            notes=tuple(self.notes),
+        )
 
     def write_report(self, started: set[str] | None = None) -> BatchResult:
         batch = self.snapshot(started)
@@ -251,8 +270,9 @@ class _Run:
         try:
             # in waves: a job is hashed, and skipped or run, once its prerequisites ended, so its key
             # covers what they wrote; one executor serves every wave
-            while wave := _settle_ready(pending, set(by_name), self.results, keys, self.digests, manifest,
-                                        force=self.force, finish=self.finish):
+            while wave := _settle_ready(
+                pending, set(by_name), self.results, keys, self.digests, manifest, force=self.force, finish=self.finish
+            ):
                 if executor is None:
                     # connect first: an unreachable scheduler must leave the manifest as it was
                     if scheduler is not None or workers is not None:
@@ -305,8 +325,10 @@ def check_scheduler_address(address: str) -> None:
     """
     match = _ADDRESS.fullmatch(address)
     if match is None or not 0 < int(match["port"]) < 65536:
-        raise InputError(f"scheduler address {address!r} is not of the form tcp://HOST:PORT "
-                         "(e.g. tcp://127.0.0.1:8786); give the address the Dask scheduler prints")
+        raise InputError(
+            f"scheduler address {address!r} is not of the form tcp://HOST:PORT "
+            "(e.g. tcp://127.0.0.1:8786); give the address the Dask scheduler prints"
+        )
 
 
 def check_plan(plan: BatchPlan) -> Manifest:
@@ -368,7 +390,9 @@ def _settle_ready(
         keys[job.name] = job_key(job, digests=digests)
         if not force and manifest.is_current(job.name, keys[job.name]):
             _clear_tiles_of(job)
-            finish(JobResult(name=job.name, type=job.type, status="skipped", outputs=tuple(manifest.outputs_of(job.name))))
+            finish(
+                JobResult(name=job.name, type=job.type, status="skipped", outputs=tuple(manifest.outputs_of(job.name)))
+            )
         else:
             wave.append(job)
     pending[:] = waiting
@@ -389,7 +413,10 @@ def _adopt_recorded(jobs: list[Job], keys: dict[str, str], manifest: Manifest, r
         entry = manifest.entries.get(job.name) or {}
         if job.name not in results and entry.get("outputs") and entry.get("key") == keys.get(job.name):
             results[job.name] = JobResult(
-                name=job.name, type=job.type, status="done", outputs=tuple(manifest.outputs_of(job.name)),
+                name=job.name,
+                type=job.type,
+                status="done",
+                outputs=tuple(manifest.outputs_of(job.name)),
                 seconds=float(entry.get("seconds", 0.0)),
             )
     manifest.save()
@@ -406,8 +433,13 @@ def _clear_tiles_of(job: Job) -> None:
 def _record(job: Job, outcome: dict[str, Any], key: str, manifest: Manifest) -> JobResult:
     stitch = outcome.get("stitch_seconds")
     common = dict(
-        name=job.name, type=job.type, seconds=float(outcome.get("seconds", 0.0)), attempts=int(outcome.get("attempts", 1)),
-        worker=worker_of(outcome), warnings=tuple(outcome.get("warnings", ())), tiles=tuple(outcome.get("tiles", ())),
+        name=job.name,
+        type=job.type,
+        seconds=float(outcome.get("seconds", 0.0)),
+        attempts=int(outcome.get("attempts", 1)),
+        worker=worker_of(outcome),
+        warnings=tuple(outcome.get("warnings", ())),
+        tiles=tuple(outcome.get("tiles", ())),
         stitch_seconds=None if stitch is None else float(stitch),
     )
     # a worker killed mid-write (then retried elsewhere) left its temporary file: nothing writes there now
@@ -419,9 +451,13 @@ def _record(job: Job, outcome: dict[str, Any], key: str, manifest: Manifest) -> 
     files = collect_outputs(job, summary, exclude=manifest.not_outputs_of(job.name))
     if not files:
         where = ", ".join(job.outputs.values())
-        return JobResult(status="failed", error=f"the stage returned but wrote no output file in {where}", summary=summary, **common)
+        return JobResult(
+            status="failed", error=f"the stage returned but wrote no output file in {where}", summary=summary, **common
+        )
     manifest.record(job.name, key, files, seconds=common["seconds"])
-    return JobResult(status="done", outputs=tuple(files), summary=summary if isinstance(summary, dict) else None, **common)
+    return JobResult(
+        status="done", outputs=tuple(files), summary=summary if isinstance(summary, dict) else None, **common
+    )
 
 
 def _dumps(data: dict[str, Any]) -> str:

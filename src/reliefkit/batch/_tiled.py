@@ -52,7 +52,14 @@ class TiledJobs:
         self.manifest.keep_tiles(job.name, key, set(kept))
         self._keys[job.name] = key
         self._tiles[job.name] = {
-            rows: {"rows": list(rows), "status": "skipped", "seconds": 0.0, "worker": None, "attempts": 0, "error": None}
+            rows: {
+                "rows": list(rows),
+                "status": "skipped",
+                "seconds": 0.0,
+                "worker": None,
+                "attempts": 0,
+                "error": None,
+            }
             for rows in kept
         }
         tasks, ids = [], []
@@ -63,7 +70,9 @@ class TiledJobs:
             args = tile_args(tiling, job.args, job_type.path_params, rows, paths[rows])
             tasks.append(Task(id=ids[-1], job=job, func=tiling.tile, args=args, part="tile", rows=rows))
         args = stitch_args(tiling, job.args, job_type.path_params, [paths[rows] for rows in job.tiles])
-        tasks.append(Task(id=f"{job.name}@stitch", job=job, func=tiling.stitch, args=args, after=tuple(ids), part="stitch"))
+        tasks.append(
+            Task(id=f"{job.name}@stitch", job=job, func=tiling.stitch, args=args, after=tuple(ids), part="stitch")
+        )
         self._waiting[job.name] = len(tasks)
         return tasks
 
@@ -88,8 +97,12 @@ class TiledJobs:
             else:
                 status, error = "failed", f"the tile function returned but wrote no {path}"
         return {
-            "rows": list(task.rows), "status": status, "seconds": round(float(outcome.get("seconds", 0.0)), 3),
-            "worker": worker_of(outcome), "attempts": int(outcome.get("attempts", 1)), "error": error,
+            "rows": list(task.rows),
+            "status": status,
+            "seconds": round(float(outcome.get("seconds", 0.0)), 3),
+            "worker": worker_of(outcome),
+            "attempts": int(outcome.get("attempts", 1)),
+            "error": error,
         }
 
     def _combined(self, job: Job) -> dict[str, Any]:

@@ -35,8 +35,18 @@ from typing import Any
 from ..errors import InputError
 from ._call import settings_class
 
-__all__ = ["Tiling", "TILE_DIR", "TILE_OPTIONS", "plan_tiles", "tile_folder", "tile_file", "tile_args", "stitch_args",
-           "clear_tiles", "tile_count_label"]
+__all__ = [
+    "Tiling",
+    "TILE_DIR",
+    "TILE_OPTIONS",
+    "plan_tiles",
+    "tile_folder",
+    "tile_file",
+    "tile_args",
+    "stitch_args",
+    "clear_tiles",
+    "tile_count_label",
+]
 
 #: The hidden folder, inside a tiled job's output folder, that holds its tile files.
 TILE_DIR = ".tiles"
@@ -149,7 +159,9 @@ def _call_args(func: Callable, args: Mapping[str, Any], paths: set[str]) -> dict
     return {k: v for k, v in args.items() if k in params or k in fields or (takes_any and k not in paths)}
 
 
-def tile_args(tiling: Tiling, args: Mapping[str, Any], paths: set[str], rows: tuple[int, int], path: str) -> dict[str, Any]:
+def tile_args(
+    tiling: Tiling, args: Mapping[str, Any], paths: set[str], rows: tuple[int, int], path: str
+) -> dict[str, Any]:
     """Keyword arguments of the tile task of ``rows`` (``paths``: the job type's path parameters)."""
     return {**_call_args(tiling.tile, args, paths), "tile_path": path, "rows": tuple(rows)}
 

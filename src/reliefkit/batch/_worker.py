@@ -70,8 +70,14 @@ def execute_after(
     """
     failed = [n for n, o in zip(names, outcomes) if o.get("status") != "done"]
     if failed:
-        return {"status": "failed", "error": f"not run: {', '.join(failed)} failed", "seconds": 0.0, "blocked": True,
-                "pid": os.getpid(), "host": os.uname().nodename}
+        return {
+            "status": "failed",
+            "error": f"not run: {', '.join(failed)} failed",
+            "seconds": 0.0,
+            "blocked": True,
+            "pid": os.getpid(),
+            "host": os.uname().nodename,
+        }
     return execute_job(func, args)
 
 

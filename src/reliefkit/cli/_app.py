@@ -31,8 +31,15 @@ from ._entry import INTERRUPTED, INTERRUPTED_EXIT
 
 # command name -> the module whose register(app) defines it, in the order `relief --help` lists them
 _COMMANDS = {
-    "displace": "_displace", "demo": "_demo", "bake": "_bake", "unwrap": "_unwrap", "lowpoly": "_unwrap",
-    "render": "_render", "envmap": "_render", "compare": "_compare", "batch": "_batch",
+    "displace": "_displace",
+    "demo": "_demo",
+    "bake": "_bake",
+    "unwrap": "_unwrap",
+    "lowpoly": "_unwrap",
+    "render": "_render",
+    "envmap": "_render",
+    "compare": "_compare",
+    "batch": "_batch",
 }
 _LISTING = "reliefkit.listing"  # ctx.meta key: set while the root's help lists the commands
 # commands that catch KeyboardInterrupt themselves and write their records after it (see reliefkit._interrupt)
@@ -109,10 +116,17 @@ def _docstrings(module: str) -> dict[str, str]:
     found = {}
     register = functions.get("register")
     for node in ast.walk(register) if register is not None else ():
-        if (isinstance(node, ast.Call) and len(node.args) == 1 and isinstance(node.args[0], ast.Name)
-                and isinstance(node.func, ast.Call) and isinstance(node.func.func, ast.Attribute)
-                and node.func.func.attr == "command" and len(node.func.args) == 1
-                and isinstance(node.func.args[0], ast.Constant) and isinstance(node.func.args[0].value, str)):
+        if (
+            isinstance(node, ast.Call)
+            and len(node.args) == 1
+            and isinstance(node.args[0], ast.Name)
+            and isinstance(node.func, ast.Call)
+            and isinstance(node.func.func, ast.Attribute)
+            and node.func.func.attr == "command"
+            and len(node.func.args) == 1
+            and isinstance(node.func.args[0], ast.Constant)
+            and isinstance(node.func.args[0].value, str)
+        ):
             function = functions.get(node.args[0].id)
             doc = ast.get_docstring(function) if function is not None else None
             if doc:
@@ -170,8 +184,10 @@ def run(argv: list[str] | None = None) -> tuple[int, str | None]:
             # unusable (read-only, permission denied, not a folder), 1 otherwise, as for outputs
             where = f"{exc.filename}: " if exc.filename is not None else ""
             reason = (exc.strerror or str(exc)).lower()
-            return (2 if exc.errno in _LOCATION_ERRNOS else 1,
-                    f"relief: error: {where}{reason} (check this path and its file system, then re-run)")
+            return (
+                2 if exc.errno in _LOCATION_ERRNOS else 1,
+                f"relief: error: {where}{reason} (check this path and its file system, then re-run)",
+            )
         raise
     if rc == INTERRUPTED_EXIT:
         return INTERRUPTED_EXIT, INTERRUPTED

@@ -22,11 +22,43 @@ _FILES = "Inputs and outputs"
 
 @with_settings(BakeSettings)
 def bake_command(
-    high: Annotated[Path, typer.Option("--high", exists=True, dir_okay=False, rich_help_panel=_FILES, help="Detailed mesh (e.g. the output of relief displace, or a scan).")],
-    low: Annotated[Path, typer.Option("--low", exists=True, dir_okay=False, rich_help_panel=_FILES, help="Coarse mesh with UVs (relief unwrap makes them).")],
-    out: Annotated[Path, typer.Option("-o", "--out", rich_help_panel=_FILES, help="Output folder for the maps and bake.json.")],
-    cage: Annotated[Optional[Path], typer.Option("--cage", exists=True, dir_okay=False, rich_help_panel=_FILES, help="Cage mesh with LOW's topology: rays start on it (instead of --front).")] = None,
-    gltf: Annotated[Optional[Path], typer.Option("--gltf", rich_help_panel=_FILES, help="Also write LOW with the normal map as a .glb.")] = None,
+    high: Annotated[
+        Path,
+        typer.Option(
+            "--high",
+            exists=True,
+            dir_okay=False,
+            rich_help_panel=_FILES,
+            help="Detailed mesh (e.g. the output of relief displace, or a scan).",
+        ),
+    ],
+    low: Annotated[
+        Path,
+        typer.Option(
+            "--low",
+            exists=True,
+            dir_okay=False,
+            rich_help_panel=_FILES,
+            help="Coarse mesh with UVs (relief unwrap makes them).",
+        ),
+    ],
+    out: Annotated[
+        Path, typer.Option("-o", "--out", rich_help_panel=_FILES, help="Output folder for the maps and bake.json.")
+    ],
+    cage: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--cage",
+            exists=True,
+            dir_okay=False,
+            rich_help_panel=_FILES,
+            help="Cage mesh with LOW's topology: rays start on it (instead of --front).",
+        ),
+    ] = None,
+    gltf: Annotated[
+        Optional[Path],
+        typer.Option("--gltf", rich_help_panel=_FILES, help="Also write LOW with the normal map as a .glb."),
+    ] = None,
     *,
     settings: BakeSettings,
 ) -> None:

@@ -17,14 +17,21 @@ from ..batch import BatchPlan, JobResult, check_plan, load_jobfile, run_batch, t
 from ..errors import InputError, ProcessingError
 from ._progress import console, progress_bar
 
+
 class BatchInterrupted(ProcessingError):
     """Ctrl-C or SIGTERM stopped the batch (exit 130, as a shell reports SIGINT)."""
 
     exit_code = 130
 
 
-_STYLES = {"done": "green", "skipped": "dim", "failed": "bold red", "interrupted": "yellow", "not run": "yellow",
-           "pending": "dim"}
+_STYLES = {
+    "done": "green",
+    "skipped": "dim",
+    "failed": "bold red",
+    "interrupted": "yellow",
+    "not run": "yellow",
+    "pending": "dim",
+}
 
 
 @contextlib.contextmanager
@@ -54,7 +61,11 @@ def _print_plan(plan: BatchPlan) -> None:
     if tiled:
         title += f" ({tasks} tasks: {len(tiled)} job(s) in tiles, each stitched after its tiles)"
     table = Table(title=title, show_lines=False)
-    columns = ("job", "type", "inputs", "outputs", "options") + (("after",) if chained else ()) + (("tiles",) if tiled else ())
+    columns = (
+        ("job", "type", "inputs", "outputs", "options")
+        + (("after",) if chained else ())
+        + (("tiles",) if tiled else ())
+    )
     for column in columns:
         table.add_column(column, overflow="fold")
     for job in plan.jobs:
@@ -90,19 +101,44 @@ def _print_types() -> None:
         for key, kind, meaning in describe_job_type(name):
             table.add_row(key, kind, meaning)
         console.print(table)
-    console.print("Every job also takes type, name (a template of {stem} {filename} {dir} {type}) and after "
-                  "(a list of job names); [defaults] and [defaults.TYPE] tables set keys for many jobs.",
-                  highlight=False)
+    console.print(
+        "Every job also takes type, name (a template of {stem} {filename} {dir} {type}) and after "
+        "(a list of job names); [defaults] and [defaults.TYPE] tables set keys for many jobs.",
+        highlight=False,
+    )
 
 
 def batch_command(
-    jobfile: Annotated[Optional[Path], typer.Argument(help="TOML job file: a 'defaults' table and a 'jobs' array of tables (see reliefkit.batch).", exists=True, dir_okay=False)] = None,
-    list_types: Annotated[bool, typer.Option("--list-types", help="List every job type's keys (inputs, outputs, options with their defaults) and exit.")] = False,
-    output: Annotated[Optional[Path], typer.Option("-o", "--output", help="Output folder (default: the file's 'output' key, else <stem>-out beside it).")] = None,
+    jobfile: Annotated[
+        Optional[Path],
+        typer.Argument(
+            help="TOML job file: a 'defaults' table and a 'jobs' array of tables (see reliefkit.batch).",
+            exists=True,
+            dir_okay=False,
+        ),
+    ] = None,
+    list_types: Annotated[
+        bool,
+        typer.Option(
+            "--list-types", help="List every job type's keys (inputs, outputs, options with their defaults) and exit."
+        ),
+    ] = False,
+    output: Annotated[
+        Optional[Path],
+        typer.Option(
+            "-o", "--output", help="Output folder (default: the file's 'output' key, else <stem>-out beside it)."
+        ),
+    ] = None,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the expanded jobs and exit.")] = False,
-    processes: Annotated[Optional[int], typer.Option("--processes", "-j", help="Local pool size (default: every core).")] = None,
-    workers: Annotated[Optional[int], typer.Option("--workers", help="Start a local Dask cluster of N worker processes.")] = None,
-    scheduler: Annotated[Optional[str], typer.Option("--scheduler", help="Submit to a running Dask scheduler, tcp://HOST:PORT.")] = None,
+    processes: Annotated[
+        Optional[int], typer.Option("--processes", "-j", help="Local pool size (default: every core).")
+    ] = None,
+    workers: Annotated[
+        Optional[int], typer.Option("--workers", help="Start a local Dask cluster of N worker processes.")
+    ] = None,
+    scheduler: Annotated[
+        Optional[str], typer.Option("--scheduler", help="Submit to a running Dask scheduler, tcp://HOST:PORT.")
+    ] = None,
     force: Annotated[bool, typer.Option("--force", help="Redo every job, even complete and current ones.")] = False,
     retries: Annotated[int, typer.Option("--retries", help="Retries of a job whose worker died or crashed.")] = 2,
 ) -> None:
@@ -151,8 +187,14 @@ def batch_command(
     try:
         with _terminate_as_interrupt(), progress_bar(f"batch ({len(plan.jobs)} jobs)") as bar:
             batch = run_batch(
-                plan, processes=processes, workers=workers, scheduler=scheduler, force=force, retries=retries,
-                progress=bar, on_result=line,
+                plan,
+                processes=processes,
+                workers=workers,
+                scheduler=scheduler,
+                force=force,
+                retries=retries,
+                progress=bar,
+                on_result=line,
             )
     except KeyboardInterrupt:
         # typer turns a bare KeyboardInterrupt into a return value the entry point drops
@@ -175,7 +217,9 @@ def batch_command(
         for result in batch.failed:
             print(f"relief: job {result.name} ({result.type}) {result.status}: {result.error}", file=sys.stderr)
         names = ", ".join(r.name for r in batch.failed)
-        raise ProcessingError(f"{len(batch.failed)} of {len(batch.results)} job(s) did not finish ({names}); fix them and re-run: finished jobs are skipped")
+        raise ProcessingError(
+            f"{len(batch.failed)} of {len(batch.results)} job(s) did not finish ({names}); fix them and re-run: finished jobs are skipped"
+        )
 
 
 def register(app: typer.Typer) -> None:

@@ -48,11 +48,18 @@ def demo_command(
     low = DATA / "spot.obj"
     height = save_texture(skimage.data.brick(), out / "brick.png")
     with progress_bar("displace") as cb:
-        s = displace_files(low, out / "spot_displaced.ply", height=height, progress=cb,
-                           settings=DisplaceSettings(scale=SCALE, midlevel=0.5, scheme="loop", level=level))
-    _say(f"displace: spot.obj ({s['faces_in']:,} faces) + brick.png -> {s['outputs'][0]} "
-         f"({s['faces_out']:,} faces, max displacement {s['max_displacement']:.4f}, "
-         f"watertight {'yes' if s['watertight'] else 'no'}, {s['timings']['total']:.2f} s)")
+        s = displace_files(
+            low,
+            out / "spot_displaced.ply",
+            height=height,
+            progress=cb,
+            settings=DisplaceSettings(scale=SCALE, midlevel=0.5, scheme="loop", level=level),
+        )
+    _say(
+        f"displace: spot.obj ({s['faces_in']:,} faces) + brick.png -> {s['outputs'][0]} "
+        f"({s['faces_out']:,} faces, max displacement {s['max_displacement']:.4f}, "
+        f"watertight {'yes' if s['watertight'] else 'no'}, {s['timings']['total']:.2f} s)"
+    )
     if not quick:
         _bake_render_compare(out, low, height, SCALE, size, image)
     _say(f"demo outputs are in {out.resolve()}")
@@ -105,36 +112,71 @@ def _bake_render_compare(out: Path, low: Path, height: Path, scale: float, size:
     # nearest, not first: at 1% front a few of spot's rays start behind another part (the snout) and would
     # read its back face (BakeWarning); the nearest hit to LOW is the relief above each texel
     with advice_warnings(BakeWarning), progress_bar("bake") as cb:
-        b = bake_files(displaced, low, out / "bake", gltf=out / "spot_normal_mapped.glb",
-                       settings=BakeSettings(maps=("normal", "height", "bump"), size=size, front="1%", rear="1%",
-                                             hit="nearest", padding=8),
-                       progress=cb)
-    _say(f"bake: {displaced.name} onto spot.obj at {size}x{size} -> {out / 'bake'} "
-         f"(normal, height, bump; miss rate {b['stats']['miss_rate']:.2%}) and {out / 'spot_normal_mapped.glb'}")
-    view = RenderSettings(lights=((60.0, 35.0),), azimuth=35.0, elevation=15.0, width=image, height=image, up="y",
-                          ground=True)
+        b = bake_files(
+            displaced,
+            low,
+            out / "bake",
+            gltf=out / "spot_normal_mapped.glb",
+            settings=BakeSettings(
+                maps=("normal", "height", "bump"), size=size, front="1%", rear="1%", hit="nearest", padding=8
+            ),
+            progress=cb,
+        )
+    _say(
+        f"bake: {displaced.name} onto spot.obj at {size}x{size} -> {out / 'bake'} "
+        f"(normal, height, bump; miss rate {b['stats']['miss_rate']:.2%}) and {out / 'spot_normal_mapped.glb'}"
+    )
+    view = RenderSettings(
+        lights=((60.0, 35.0),), azimuth=35.0, elevation=15.0, width=image, height=image, up="y", ground=True
+    )
     with progress_bar("render") as cb:
         render_files(displaced, out / "render_displaced.png", settings=view, progress=cb)
-        render_files(low, out / "render_normal_map.png", normal_map=out / "bake" / "normal.png", settings=view,
-                     progress=cb)
-    _say(f"render: {out / 'render_displaced.png'} (true displacement) and {out / 'render_normal_map.png'} "
-         "(coarse Spot with the baked normal map), same camera and light")
+        render_files(
+            low, out / "render_normal_map.png", normal_map=out / "bake" / "normal.png", settings=view, progress=cb
+        )
+    _say(
+        f"render: {out / 'render_displaced.png'} (true displacement) and {out / 'render_normal_map.png'} "
+        "(coarse Spot with the baked normal map), same camera and light"
+    )
     # camera and key light from the same side, so that the relief is lit
-    looks = dict(up="y", width=image // 2, height_px=image // 2, camera_azimuth=35.0, camera_elevation=15.0,
-                 light_azimuth=70.0, light_elevation=35.0)
+    looks = dict(
+        up="y",
+        width=image // 2,
+        height_px=image // 2,
+        camera_azimuth=35.0,
+        camera_elevation=15.0,
+        light_azimuth=70.0,
+        light_elevation=35.0,
+    )
     with progress_bar("compare") as cb:
-        c = compare_files(low, out / "compare", height=height, settings=CompareSettings(amplitude=scale, **looks),
-                          sweep=("amplitude=0:0.08:3",), progress=cb)
-    _say(f"compare: bump vs displacement report -> {out / 'compare' / 'report.html'} "
-         f"({len(c.get('records', []))} sweep points, metrics.json beside it)")
+        c = compare_files(
+            low,
+            out / "compare",
+            height=height,
+            settings=CompareSettings(amplitude=scale, **looks),
+            sweep=("amplitude=0:0.08:3",),
+            progress=cb,
+        )
+    _say(
+        f"compare: bump vs displacement report -> {out / 'compare' / 'report.html'} "
+        f"({len(c.get('records', []))} sweep points, metrics.json beside it)"
+    )
     with progress_bar("compare the baked map") as cb:
         # what the demo baked, judged against what it displaced: the normal-mapped coarse Spot
         # versus the demo's displaced mesh (not a fresh displacement of the height map)
-        n = compare_files(low, out / "compare_normal_map", normal_map=out / "bake" / "normal.png", high=displaced,
-                          settings=CompareSettings(**looks), progress=cb)
+        n = compare_files(
+            low,
+            out / "compare_normal_map",
+            normal_map=out / "bake" / "normal.png",
+            high=displaced,
+            settings=CompareSettings(**looks),
+            progress=cb,
+        )
     flip = (n.get("records") or [{}])[0].get("metrics", {}).get("image", {}).get("flip_mean")
-    _say(f"compare: baked normal map vs displaced mesh -> {out / 'compare_normal_map' / 'report.html'}"
-         + (f" (mean FLIP {flip:.3f})" if isinstance(flip, float) else ""))
+    _say(
+        f"compare: baked normal map vs displaced mesh -> {out / 'compare_normal_map' / 'report.html'}"
+        + (f" (mean FLIP {flip:.3f})" if isinstance(flip, float) else "")
+    )
 
 
 def register(app: typer.Typer) -> None:

@@ -21,12 +21,40 @@ from ._warnings import advice_warnings
 @with_settings(DisplaceSettings)
 def displace_command(
     low: Annotated[Path, typer.Argument(help="Coarse mesh (OBJ, PLY, GLB, OFF, STL).")],
-    out: Annotated[Path, typer.Option("-o", "--out", help="Output mesh; its suffix picks the format.",
-                                      rich_help_panel="Inputs and outputs")],
-    height: Annotated[Optional[Path], typer.Option("--height", help="Height map (PNG/TIFF/EXR/NPY); the midlevel does not move.", rich_help_panel="Inputs and outputs")] = None,
-    solid: Annotated[Optional[str], typer.Option("--solid", help="Procedural solid texture by name (no UVs needed): bricks, checker, cobblestones, fbm, marble, perlin, sine, wood, worley, ...", rich_help_panel="Inputs and outputs")] = None,
-    vector: Annotated[Optional[Path], typer.Option("--vector", help="RGB vector displacement map.", rich_help_panel="Inputs and outputs")] = None,
-    preview: Annotated[Optional[int], typer.Option("--preview", help="Also write OUT.preview.* decimated to about this many faces (at least 4).", rich_help_panel="Inputs and outputs")] = None,
+    out: Annotated[
+        Path,
+        typer.Option(
+            "-o", "--out", help="Output mesh; its suffix picks the format.", rich_help_panel="Inputs and outputs"
+        ),
+    ],
+    height: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--height",
+            help="Height map (PNG/TIFF/EXR/NPY); the midlevel does not move.",
+            rich_help_panel="Inputs and outputs",
+        ),
+    ] = None,
+    solid: Annotated[
+        Optional[str],
+        typer.Option(
+            "--solid",
+            help="Procedural solid texture by name (no UVs needed): bricks, checker, cobblestones, fbm, marble, perlin, sine, wood, worley, ...",
+            rich_help_panel="Inputs and outputs",
+        ),
+    ] = None,
+    vector: Annotated[
+        Optional[Path],
+        typer.Option("--vector", help="RGB vector displacement map.", rich_help_panel="Inputs and outputs"),
+    ] = None,
+    preview: Annotated[
+        Optional[int],
+        typer.Option(
+            "--preview",
+            help="Also write OUT.preview.* decimated to about this many faces (at least 4).",
+            rich_help_panel="Inputs and outputs",
+        ),
+    ] = None,
     *,
     settings: DisplaceSettings,
 ) -> None:
@@ -36,8 +64,9 @@ def displace_command(
     from ..mesh import MeshWarning
 
     with advice_warnings(MeshWarning), progress_bar("displace") as cb:
-        summary = displace_files(low, out, height=height, solid=solid, vector=vector, settings=settings,
-                                 preview_faces=preview, progress=cb)
+        summary = displace_files(
+            low, out, height=height, solid=solid, vector=vector, settings=settings, preview_faces=preview, progress=cb
+        )
     s = summary["timings"]
     console.print(
         f"{low.name}: {summary['faces_in']:,} -> {summary['faces_out']:,} faces, "

@@ -25,8 +25,14 @@ _FILES = "Inputs and outputs"
 _SPECS = {s.name: s for s in field_specs(RenderSettings)}
 _VIEW = f"{_SPECS['azimuth'].default:g},{_SPECS['elevation'].default:g}"
 # the command's own quick-form parameters and their flags, in the order a refusal lists them
-_OWN_QUICK = {"normal_map": "--normal-map", "height_map": "--height", "bump_map": "--bump-map", "light": "--light",
-              "view": "--view", "up": "--up"}
+_OWN_QUICK = {
+    "normal_map": "--normal-map",
+    "height_map": "--height",
+    "bump_map": "--bump-map",
+    "light": "--light",
+    "view": "--view",
+    "up": "--up",
+}
 # what relief envmap takes of the settings: the rest are the quick form's or the image's
 _ENVMAP_FIELDS = ("supersample", "env_filter")
 
@@ -41,8 +47,10 @@ def _quick_with_scene(kwargs: dict, given: dict) -> None:
         if spec.rule.panel == QUICK_PANEL:
             flags.append(f"--no-{spec.flag[2:]}" if value is False else spec.flag)
     if flags:
-        raise InputError(f"{', '.join(flags)} {'is' if len(flags) == 1 else 'are'} for the quick form (a mesh); "
-                         "put maps, lights, camera and ground in the scene file")
+        raise InputError(
+            f"{', '.join(flags)} {'is' if len(flags) == 1 else 'are'} for the quick form (a mesh); "
+            "put maps, lights, camera and ground in the scene file"
+        )
 
 
 def _quick_values(kwargs: dict) -> dict:
@@ -57,17 +65,52 @@ def _quick_values(kwargs: dict) -> dict:
     return values
 
 
-@with_settings(RenderSettings, skip=("lights", "azimuth", "elevation", "up"), fixed=_quick_values,
-               precheck=_quick_with_scene)
+@with_settings(
+    RenderSettings, skip=("lights", "azimuth", "elevation", "up"), fixed=_quick_values, precheck=_quick_with_scene
+)
 def render_command(
     scene: Annotated[Path, typer.Argument(help="Scene (.toml/.json) or a mesh for the quick form.")],
-    out: Annotated[Path, typer.Option("-o", "--out", rich_help_panel=_FILES, help="Image: .png (display, sRGB) or .exr (linear radiance); a JSON summary OUT.json is written beside it.")],
-    aov: Annotated[Optional[Path], typer.Option("--aov", rich_help_panel=_FILES, help="Folder for every per-pixel buffer (NPY + PNG/EXR views).")] = None,
-    normal_map: Annotated[Optional[Path], typer.Option("--normal-map", rich_help_panel=QUICK_PANEL, help="Tangent-space normal map (the normal.png of relief bake).")] = None,
-    height_map: Annotated[Optional[Path], typer.Option("--height", rich_help_panel=QUICK_PANEL, help="Height map for bump shading.")] = None,
-    bump_map: Annotated[Optional[Path], typer.Option("--bump-map", rich_help_panel=QUICK_PANEL, help="Baked (b_u, b_v) derivative map (the bump.png of relief bake).")] = None,
-    light: Annotated[Optional[list[str]], typer.Option("--light", rich_help_panel=QUICK_PANEL, help=_SPECS["lights"].help())] = None,
-    view: Annotated[Optional[str], typer.Option("--view", rich_help_panel=QUICK_PANEL, help=f"Camera AZ,EL about the up axis; degrees (default: {_VIEW})")] = None,
+    out: Annotated[
+        Path,
+        typer.Option(
+            "-o",
+            "--out",
+            rich_help_panel=_FILES,
+            help="Image: .png (display, sRGB) or .exr (linear radiance); a JSON summary OUT.json is written beside it.",
+        ),
+    ],
+    aov: Annotated[
+        Optional[Path],
+        typer.Option("--aov", rich_help_panel=_FILES, help="Folder for every per-pixel buffer (NPY + PNG/EXR views)."),
+    ] = None,
+    normal_map: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--normal-map",
+            rich_help_panel=QUICK_PANEL,
+            help="Tangent-space normal map (the normal.png of relief bake).",
+        ),
+    ] = None,
+    height_map: Annotated[
+        Optional[Path], typer.Option("--height", rich_help_panel=QUICK_PANEL, help="Height map for bump shading.")
+    ] = None,
+    bump_map: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--bump-map",
+            rich_help_panel=QUICK_PANEL,
+            help="Baked (b_u, b_v) derivative map (the bump.png of relief bake).",
+        ),
+    ] = None,
+    light: Annotated[
+        Optional[list[str]], typer.Option("--light", rich_help_panel=QUICK_PANEL, help=_SPECS["lights"].help())
+    ] = None,
+    view: Annotated[
+        Optional[str],
+        typer.Option(
+            "--view", rich_help_panel=QUICK_PANEL, help=f"Camera AZ,EL about the up axis; degrees (default: {_VIEW})"
+        ),
+    ] = None,
     up: Annotated[Optional[str], typer.Option("--up", rich_help_panel=QUICK_PANEL, help=_SPECS["up"].help())] = None,
     *,
     settings: RenderSettings,
@@ -77,13 +120,22 @@ def render_command(
     from ..render import render_files
 
     with progress_bar("render") as cb:
-        summary = render_files(scene, out, normal_map=normal_map, height_map=height_map, bump_map=bump_map,
-                               aov_dir=aov, settings=settings, progress=cb)
+        summary = render_files(
+            scene,
+            out,
+            normal_map=normal_map,
+            height_map=height_map,
+            bump_map=bump_map,
+            aov_dir=aov,
+            settings=settings,
+            progress=cb,
+        )
     info = summary["render"]
     console.print(
         f"{scene.name}: {info['width']}x{info['height']} px, {info['triangles']:,} triangles, "
         f"{info['lights']} light(s), coverage {summary['coverage']:.1%}, {summary['seconds']:.2f} s -> {summary['output']}"
-        + (f" (+ buffers in {summary['aovs']})" if aov else "") + f", summary {summary['summary']}",
+        + (f" (+ buffers in {summary['aovs']})" if aov else "")
+        + f", summary {summary['summary']}",
         highlight=False,
     )
 
@@ -91,11 +143,22 @@ def render_command(
 @with_settings(RenderSettings, skip=[name for name in _SPECS if name not in _ENVMAP_FIELDS])
 def envmap_command(
     scene: Annotated[Path, typer.Argument(help="Scene (.toml/.json).")],
-    out: Annotated[Path, typer.Option("-o", "--out", rich_help_panel=_FILES, help="Folder for the faces px, nx, py, ny, pz, nz and envmap.json.")],
-    position: Annotated[Optional[str], typer.Option("--position", help="X,Y,Z of the map's centre (default: the objects' centre).")] = None,
+    out: Annotated[
+        Path,
+        typer.Option(
+            "-o", "--out", rich_help_panel=_FILES, help="Folder for the faces px, nx, py, ny, pz, nz and envmap.json."
+        ),
+    ],
+    position: Annotated[
+        Optional[str], typer.Option("--position", help="X,Y,Z of the map's centre (default: the objects' centre).")
+    ] = None,
     size: Annotated[int, typer.Option("--size", help="Face size, pixels.")] = 256,
-    hide: Annotated[Optional[list[str]], typer.Option("--hide", help="Object name to leave out (repeatable), e.g. the mirror.")] = None,
-    fmt: Annotated[str, typer.Option("--format", rich_help_panel=_FILES, help="exr (linear) or png (display).")] = "exr",
+    hide: Annotated[
+        Optional[list[str]], typer.Option("--hide", help="Object name to leave out (repeatable), e.g. the mirror.")
+    ] = None,
+    fmt: Annotated[
+        str, typer.Option("--format", rich_help_panel=_FILES, help="exr (linear) or png (display).")
+    ] = "exr",
     *,
     settings: RenderSettings,
 ) -> None:
@@ -106,10 +169,21 @@ def envmap_command(
         raise InputError(f"--format must be exr or png, got {fmt!r}")
     pos = parse_numbers(position, 3, "--position") if position else None
     with progress_bar("envmap") as cb:
-        summary = envmap_files(scene, out, position=pos, size=size, suffix="." + fmt, hide=tuple(hide or ()),
-                               settings=settings, progress=cb)
-    console.print(f"{scene.name}: cube map {size}x{size} x 6 from {tuple(round(p, 4) for p in summary['position'])}, "
-                  f"{summary['seconds']:.2f} s -> {summary['output']} (summary {summary['summary']})", highlight=False)
+        summary = envmap_files(
+            scene,
+            out,
+            position=pos,
+            size=size,
+            suffix="." + fmt,
+            hide=tuple(hide or ()),
+            settings=settings,
+            progress=cb,
+        )
+    console.print(
+        f"{scene.name}: cube map {size}x{size} x 6 from {tuple(round(p, 4) for p in summary['position'])}, "
+        f"{summary['seconds']:.2f} s -> {summary['output']} (summary {summary['summary']})",
+        highlight=False,
+    )
 
 
 def register(app: typer.Typer) -> None:

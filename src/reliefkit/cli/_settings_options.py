@@ -18,9 +18,14 @@ from .._settings import cli_parameters, field_specs, from_options, shared_flag_p
 __all__ = ["with_settings"]
 
 
-def with_settings(settings_cls, *, skip: Iterable[str] = (), panel: str = "Options",
-                  fixed: Callable[[dict], dict] | None = None,
-                  precheck: Callable[[dict, dict], None] | None = None):
+def with_settings(
+    settings_cls,
+    *,
+    skip: Iterable[str] = (),
+    panel: str = "Options",
+    fixed: Callable[[dict], dict] | None = None,
+    precheck: Callable[[dict, dict], None] | None = None,
+):
     """Decorator of a command taking ``settings`` (keyword) and its own parameters.
 
     Parameters

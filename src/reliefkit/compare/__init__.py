@@ -19,36 +19,96 @@ if TYPE_CHECKING:  # what the names below are, for type checkers and editors; lo
     from ._context import MetricContext, luminance, srgb_encode
     from ._contours import contour_distance, perimeter
     from ._image_metrics import ATTRIBUTION_ORDER, attribution_labels
-    from ._registry import (check_envelope_metric, check_metric_key, evaluate_metrics, get_metric, metric_keys,
-                            metric_names, per_light, register_metric)
+    from ._registry import (
+        check_envelope_metric,
+        check_metric_key,
+        evaluate_metrics,
+        get_metric,
+        metric_keys,
+        metric_names,
+        per_light,
+        register_metric,
+    )
     from ._report import METRICS_SCHEMA_VERSION, compare_files
     from ._scenes import Surfaces, build_scenes
-    from ._settings import (BUMP_SHADOWS, DEFAULT_AMPLITUDE, MIN_IMAGE_PX, SCENE_DEFAULTS, SCENE_OWNED,
-                            SWEEP_PARAMETERS, CompareSettings)
+    from ._settings import (
+        BUMP_SHADOWS,
+        DEFAULT_AMPLITUDE,
+        MIN_IMAGE_PX,
+        SCENE_DEFAULTS,
+        SCENE_OWNED,
+        SWEEP_PARAMETERS,
+        CompareSettings,
+    )
     from ._shading_metrics import terminator_factor
-    from ._sweep import (MAX_RENDERS, Envelope, SweepAxis, check_sweep_size, count_renders, height_wavelength,
-                         parse_sweep, resolve_budget, sweep_points, validity_envelope)
+    from ._sweep import (
+        MAX_RENDERS,
+        Envelope,
+        SweepAxis,
+        check_sweep_size,
+        count_renders,
+        height_wavelength,
+        parse_sweep,
+        resolve_budget,
+        sweep_points,
+        validity_envelope,
+    )
     from ._terminator_metrics import luminance_gradient, terminator_band
 
 # each public name and its module, imported on first access (PEP 562): the settings and budgets alone
 # (what `relief compare --help` needs) import no numpy and no renderer
 _LAZY = {
     **dict.fromkeys(("BUDGETS", "DEFAULT_BUDGET", "Budget", "parse_budget"), "_budget"),
-    **dict.fromkeys(("ComparisonResult", "check_sources", "compare", "compare_sweep", "evaluate", "json_safe",
-                     "texel_length"), "_compare"),
+    **dict.fromkeys(
+        ("ComparisonResult", "check_sources", "compare", "compare_sweep", "evaluate", "json_safe", "texel_length"),
+        "_compare",
+    ),
     **dict.fromkeys(("MetricContext", "luminance", "srgb_encode"), "_context"),
     **dict.fromkeys(("contour_distance", "perimeter"), "_contours"),
     **dict.fromkeys(("ATTRIBUTION_ORDER", "attribution_labels"), "_image_metrics"),
-    **dict.fromkeys(("check_envelope_metric", "check_metric_key", "evaluate_metrics", "get_metric", "metric_keys",
-                     "metric_names", "per_light", "register_metric"), "_registry"),
+    **dict.fromkeys(
+        (
+            "check_envelope_metric",
+            "check_metric_key",
+            "evaluate_metrics",
+            "get_metric",
+            "metric_keys",
+            "metric_names",
+            "per_light",
+            "register_metric",
+        ),
+        "_registry",
+    ),
     **dict.fromkeys(("METRICS_SCHEMA_VERSION", "compare_files"), "_report"),
     **dict.fromkeys(("Surfaces", "build_scenes"), "_scenes"),
-    **dict.fromkeys(("BUMP_SHADOWS", "DEFAULT_AMPLITUDE", "MIN_IMAGE_PX", "SCENE_DEFAULTS", "SCENE_OWNED",
-                     "SWEEP_PARAMETERS", "CompareSettings"), "_settings"),
+    **dict.fromkeys(
+        (
+            "BUMP_SHADOWS",
+            "DEFAULT_AMPLITUDE",
+            "MIN_IMAGE_PX",
+            "SCENE_DEFAULTS",
+            "SCENE_OWNED",
+            "SWEEP_PARAMETERS",
+            "CompareSettings",
+        ),
+        "_settings",
+    ),
     "terminator_factor": "_shading_metrics",
-    **dict.fromkeys(("MAX_RENDERS", "Envelope", "SweepAxis", "check_sweep_size", "count_renders",
-                     "height_wavelength", "parse_sweep", "resolve_budget", "sweep_points", "validity_envelope"),
-                    "_sweep"),
+    **dict.fromkeys(
+        (
+            "MAX_RENDERS",
+            "Envelope",
+            "SweepAxis",
+            "check_sweep_size",
+            "count_renders",
+            "height_wavelength",
+            "parse_sweep",
+            "resolve_budget",
+            "sweep_points",
+            "validity_envelope",
+        ),
+        "_sweep",
+    ),
     **dict.fromkeys(("luminance_gradient", "terminator_band"), "_terminator_metrics"),
 }
 

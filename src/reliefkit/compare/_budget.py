@@ -53,8 +53,14 @@ class Budget:
     label: str
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "metric": self.metric, "threshold": self.threshold, "value": self.value,
-                "unit": self.unit, "label": self.label}
+        return {
+            "name": self.name,
+            "metric": self.metric,
+            "threshold": self.threshold,
+            "value": self.value,
+            "unit": self.unit,
+            "label": self.label,
+        }
 
 
 def parse_budget(text: str) -> Budget:
@@ -69,8 +75,10 @@ def parse_budget(text: str) -> Budget:
     name, sep, raw = str(text).partition("=")
     name = name.strip().lower()
     if not sep or name not in BUDGETS:
-        raise InputError(f"budget {text!r}: use NAME=VALUE with NAME one of {', '.join(BUDGETS)} "
-                         "(e.g. outline=1px, shadow=5%, self-shadow=2%, flip=0.05)")
+        raise InputError(
+            f"budget {text!r}: use NAME=VALUE with NAME one of {', '.join(BUDGETS)} "
+            "(e.g. outline=1px, shadow=5%, self-shadow=2%, flip=0.05)"
+        )
     metric, unit, factor, words = BUDGETS[name]
     number = raw.strip()
     if unit and number.lower().endswith(unit):
@@ -78,12 +86,14 @@ def parse_budget(text: str) -> Budget:
     try:
         value = float(number)
     except ValueError:
-        raise InputError(f"budget {text!r}: {name} takes a number{' in ' + unit if unit else ''}, "
-                         f"e.g. {name}=1{unit}") from None
+        raise InputError(
+            f"budget {text!r}: {name} takes a number{' in ' + unit if unit else ''}, e.g. {name}=1{unit}"
+        ) from None
     if not (math.isfinite(value) and value >= 0):
         raise InputError(f"budget {text!r}: the value must be a finite number >= 0")
-    return Budget(name=name, metric=metric, threshold=value * factor, value=value, unit=unit,
-                  label=words.format(value=value))
+    return Budget(
+        name=name, metric=metric, threshold=value * factor, value=value, unit=unit, label=words.format(value=value)
+    )
 
 
 def default_budget() -> Budget:

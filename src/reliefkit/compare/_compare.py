@@ -142,9 +142,19 @@ def evaluate(
         Different image sizes or a bad light index.
     """
     h = _one_channel(None if height is None else as_texture(height))
-    ctx = MetricContext(bump=bump, disp=disp, bump_image=bump_image, height=None if h is None else h.data,
-                        scale=scale, midlevel=midlevel, texture_shape=texture_shape, light=light,
-                        grazing_angle=grazing_angle, angle_bins=angle_bins, terminator_band=terminator_band)
+    ctx = MetricContext(
+        bump=bump,
+        disp=disp,
+        bump_image=bump_image,
+        height=None if h is None else h.data,
+        scale=scale,
+        midlevel=midlevel,
+        texture_shape=texture_shape,
+        light=light,
+        grazing_angle=grazing_angle,
+        angle_bins=angle_bins,
+        terminator_band=terminator_band,
+    )
     t0 = time.perf_counter()
     values = evaluate_metrics(ctx, metrics)
     return ComparisonResult(metrics=values, context=ctx, timings={"metrics": time.perf_counter() - t0})
@@ -207,11 +217,13 @@ def check_sources(height, normal_map, high, *, spelling: dict[str, str] = _CLI_S
     ``spelling`` names each input in the message as the caller's user writes it.
     """
     if height is None and normal_map is None:
-        raise InputError(f"the bump path needs a height map ({spelling['height']}) or a normal map "
-                         f"({spelling['normal_map']})")
+        raise InputError(
+            f"the bump path needs a height map ({spelling['height']}) or a normal map ({spelling['normal_map']})"
+        )
     if high is None and height is None:
-        raise InputError(f"the displacement path needs a height map ({spelling['height']}) or a displaced mesh "
-                         f"({spelling['high']})")
+        raise InputError(
+            f"the displacement path needs a height map ({spelling['height']}) or a displaced mesh ({spelling['high']})"
+        )
 
 
 class _SurfaceSource:
@@ -227,8 +239,10 @@ class _SurfaceSource:
         check_sources(self.height, self.normal_map, self.high)
         if self.low.uvs is None:
             # Mesh.require_uvs also offers solid textures, which compare has no option for
-            raise InputError("the LOW mesh has no UV coordinates, which the bump path's height or normal map "
-                             "needs: unwrap it first (`relief unwrap LOW -o LOW_uv.obj`) and compare LOW_uv.obj")
+            raise InputError(
+                "the LOW mesh has no UV coordinates, which the bump path's height or normal map "
+                "needs: unwrap it first (`relief unwrap LOW -o LOW_uv.obj`) and compare LOW_uv.obj"
+            )
         self._displaced = None
         self._last: tuple[float, Surfaces] | None = None
         self.settings = settings
@@ -266,20 +280,27 @@ class _SurfaceSource:
                 s = self.settings
                 max_edge = "auto" if s.level is None and s.max_edge is None else s.max_edge  # as for_inputs fills
                 # displace once at unit scale: the offsets are linear in the scale
-                self._displaced = displace(self.low, height=self.height, settings=DisplaceSettings(
-                    scale=1.0, midlevel=s.midlevel, scheme=s.scheme, level=s.level, max_edge=max_edge))
+                self._displaced = displace(
+                    self.low,
+                    height=self.height,
+                    settings=DisplaceSettings(
+                        scale=1.0, midlevel=s.midlevel, scheme=s.scheme, level=s.level, max_edge=max_edge
+                    ),
+                )
             res = self._displaced
             disp = res.mesh.replace(vertices=res.base.vertices + amplitude * res.offsets, corner_normals=None)
             if self.settings.disp_normals == "relief":
                 relief = res.relief_normals(disp.vertices)
                 disp = disp.replace(corner_normals=relief[disp.faces])
-                return Surfaces(low=self.low, disp=disp, height=self.height, normal_map=self.normal_map,
-                                disp_normals="mesh")
+                return Surfaces(
+                    low=self.low, disp=disp, height=self.height, normal_map=self.normal_map, disp_normals="mesh"
+                )
         return Surfaces(low=self.low, disp=disp, height=self.height, normal_map=self.normal_map)
 
 
-def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *, scene, metrics,
-               cache=None) -> ComparisonResult:
+def _run_point(
+    source: _SurfaceSource, settings: CompareSettings, point: dict, *, scene, metrics, cache=None
+) -> ComparisonResult:
     from ..render import GeometryCache
     from ..render import render as render_scene
 
@@ -302,9 +323,11 @@ def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *
     rb = render(bump_scene, supersample=s.supersample, refine_outlines=True)
     rd = render(disp_scene, supersample=s.supersample, refine_outlines=True)
     if not (rb.object_id >= 0).any() and not (rd.object_id >= 0).any():
-        raise InputError(f"the camera (eye {tuple(round(c, 3) for c in bump_scene.camera.eye)}, target "
-                         f"{tuple(round(c, 3) for c in bump_scene.camera.target)}) sees neither mesh: aim it at the "
-                         "object, widen its fov, or leave the camera out of the scene file to frame the mesh")
+        raise InputError(
+            f"the camera (eye {tuple(round(c, 3) for c in bump_scene.camera.eye)}, target "
+            f"{tuple(round(c, 3) for c in bump_scene.camera.target)}) sees neither mesh: aim it at the "
+            "object, widen its fov, or leave the camera out of the scene file to frame the mesh"
+        )
     fixed = None
     if s.terminator_fix:
         # the renderer's own fix (G per light and per sample) in one more render; rb stays the plain
@@ -314,17 +337,27 @@ def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *
     t2 = time.perf_counter()
     # no amplitude without a height map: it then has no effect (and scales no height)
     scale = 0.0 if s.amplitude is None else s.amplitude
-    common = dict(height=surfaces.height, scale=scale, midlevel=s.midlevel, texture_shape=source.texture_shape(),
-                  light=s.key_light, grazing_angle=s.grazing_angle, angle_bins=s.angle_bins,
-                  terminator_band=s.terminator_band)
+    common = dict(
+        height=surfaces.height,
+        scale=scale,
+        midlevel=s.midlevel,
+        texture_shape=source.texture_shape(),
+        light=s.key_light,
+        grazing_angle=s.grazing_angle,
+        angle_bins=s.angle_bins,
+        terminator_band=s.terminator_band,
+    )
     result = evaluate(rb, rd, bump_image=fixed, metrics=metrics, **common)
     if not point and "averted" in result.metrics:
         # one comparison (not a sweep): the light leaked and missed under each shadow policy of the bump path,
         # each a bump render more
         by_policy = {}
         for policy in BUMP_SHADOWS:
-            other = rb if policy == s.bump_shadows else render(
-                build_scenes(surfaces, s, bump_shadows=policy, **framing)[0], supersample=s.supersample)
+            other = (
+                rb
+                if policy == s.bump_shadows
+                else render(build_scenes(surfaces, s, bump_shadows=policy, **framing)[0], supersample=s.supersample)
+            )
             averted = evaluate(other, rd, metrics=["averted"], **common).metrics["averted"]
             by_policy[policy] = {k: averted[k] for k in ("leaked_energy", "missed_energy", "coarse_lit_pixels")}
         result.metrics["bump_shadows"] = {"used": s.bump_shadows, **by_policy}
@@ -333,13 +366,20 @@ def _run_point(source: _SurfaceSource, settings: CompareSettings, point: dict, *
         "sweep": dict(point),
         "camera": bump_scene.camera.to_dict(),
         "lights": [light.to_dict() for light in bump_scene.lights],
-        "ground": None if bump_scene.ground is None else {"height": bump_scene.ground.height,
-                                                          "size": bump_scene.ground.size,
-                                                          "normal": list(bump_scene.ground.normal)},
+        "ground": None
+        if bump_scene.ground is None
+        else {
+            "height": bump_scene.ground.height,
+            "size": bump_scene.ground.size,
+            "normal": list(bump_scene.ground.normal),
+        },
         "bump_path": {"shading": bump_scene.objects[0].material.shading, "faces": surfaces.low.n_faces},
         "bbox_diagonal": float(surfaces.low.diagonal()),  # mesh units: amplitudes as a share of the object's size
-        "disp_path": {"shading": "geometric", "faces": surfaces.disp.n_faces,
-                      "source": "given mesh" if source.high is not None else "displaced LOW"},
+        "disp_path": {
+            "shading": "geometric",
+            "faces": surfaces.disp.n_faces,
+            "source": "given mesh" if source.high is not None else "displaced LOW",
+        },
         "texture_shape": list(source.texture_shape()),
     }
     timings = {"surfaces": t1 - t0, "render": t2 - t1, **result.timings}
@@ -352,8 +392,10 @@ def _refuse_scene_options(settings: CompareSettings, scene_path) -> None:
     given = [name for name in settings.scene_options() if name != "up" or scene_path is not None]
     clash = sorted({SCENE_OWNED[name] for name in given})
     if clash:
-        raise InputError(f"{', '.join(clash)} cannot be combined with --scene, whose camera, lights, ambient, "
-                         "up, ground and material are used: change them in the scene file, or leave --scene out")
+        raise InputError(
+            f"{', '.join(clash)} cannot be combined with --scene, whose camera, lights, ambient, "
+            "up, ground and material are used: change them in the scene file, or leave --scene out"
+        )
 
 
 def _template_settings(settings: CompareSettings, scene, scene_path, low: Mesh) -> CompareSettings:
@@ -401,8 +443,10 @@ def compare_sweep(
     """
     settings = CompareSettings() if settings is None else settings
     if not isinstance(settings, CompareSettings):
-        raise InputError(f"settings must be a CompareSettings, got {type(settings).__name__}: "
-                         "CompareSettings(amplitude=..., ...) or CompareSettings.from_dict({...})")
+        raise InputError(
+            f"settings must be a CompareSettings, got {type(settings).__name__}: "
+            "CompareSettings(amplitude=..., ...) or CompareSettings.from_dict({...})"
+        )
     check_sweep_size(sweep, terminator_fix=settings.terminator_fix)  # the renders counted before any is made
     points = sweep_points(list(sweep))
     for name in metrics or ():
@@ -416,21 +460,29 @@ def compare_sweep(
         _refuse_scene_options(settings, scene_path)  # before the meshes and maps are read
     source = _SurfaceSource(low, height, normal_map, high, settings)
     if source.amplitude_fixed and any(a.name == "amplitude" for a in sweep):
-        raise InputError("an amplitude sweep needs a height map: with a normal map and a given HIGH mesh "
-                         "the amplitude changes nothing")
+        raise InputError(
+            "an amplitude sweep needs a height map: with a normal map and a given HIGH mesh "
+            "the amplitude changes nothing"
+        )
     if not source.amplitude_used and settings.amplitude is not None:
-        raise InputError("--scale (amplitude) has no effect here: the bump path is the normal map and the "
-                         "displacement path the given HIGH mesh; leave --scale out (or add --height MAP)")
+        raise InputError(
+            "--scale (amplitude) has no effect here: the bump path is the normal map and the "
+            "displacement path the given HIGH mesh; leave --scale out (or add --height MAP)"
+        )
     if scene is not None:
         settings = _template_settings(settings, scene, scene_path, source.low)
     elif settings.key_light != 0:
-        raise InputError(f"key_light {settings.key_light} is out of range: without a scene template the only "
-                         "light is the key light, index 0; give --scene with several [[lights]] or leave it out")
-    settings = dataclasses.replace(settings.for_inputs(height=source.amplitude_used, scene=scene is not None),
-                                   normal_map_y=source.normal_map_y)
+        raise InputError(
+            f"key_light {settings.key_light} is out of range: without a scene template the only "
+            "light is the key light, index 0; give --scene with several [[lights]] or leave it out"
+        )
+    settings = dataclasses.replace(
+        settings.for_inputs(height=source.amplitude_used, scene=scene is not None), normal_map_y=source.normal_map_y
+    )
     if isinstance(settings.amplitude, str):  # "1%" of LOW's diagonal: in mesh units from here on
-        settings = dataclasses.replace(settings, amplitude=parse_signed_length(settings.amplitude, source.low.diagonal(),
-                                                                               name="amplitude"))
+        settings = dataclasses.replace(
+            settings, amplitude=parse_signed_length(settings.amplitude, source.low.diagonal(), name="amplitude")
+        )
     source.settings = settings
     out = []
     from ..render import GeometryCache
@@ -504,5 +556,13 @@ def compare(
     >>> res = compare("spot.obj", "brick.png", settings=CompareSettings(amplitude=0.04, up="y"))  # doctest: +SKIP
     >>> res.metrics["silhouette"]["pixels"], res.timings["render"]  # doctest: +SKIP
     """
-    return compare_sweep(low, height, normal_map=normal_map, high=high, scene=scene, settings=settings,
-                         metrics=metrics, progress=progress)[0]
+    return compare_sweep(
+        low,
+        height,
+        normal_map=normal_map,
+        high=high,
+        scene=scene,
+        settings=settings,
+        metrics=metrics,
+        progress=progress,
+    )[0]

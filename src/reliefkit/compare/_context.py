@@ -25,6 +25,7 @@ import numpy as np
 
 from ..errors import InputError
 from ._contours import mask_contours
+
 # the image metrics' display encoding is the renderer's (exported here as srgb_encode)
 from ..render import linear_to_srgb as srgb_encode
 
@@ -144,8 +145,10 @@ class MetricContext:
     def obj_contours(self) -> tuple[list, list]:
         """Contours of ``obj_b`` and ``obj_d`` (:func:`mask_contours`), through the true outline where the
         renders located it (``render(refine_outlines=True)``)."""
-        return (mask_contours(self.obj_b, self.bump.object_crossings),
-                mask_contours(self.obj_d, self.disp.object_crossings))
+        return (
+            mask_contours(self.obj_b, self.bump.object_crossings),
+            mask_contours(self.obj_d, self.disp.object_crossings),
+        )
 
     @cached_property
     def obj_both(self) -> np.ndarray:
@@ -230,8 +233,12 @@ class MetricContext:
             # FLIP of identical images is exactly zero; skip its filters
             return np.zeros(self.shape, np.float32), 0.0
         err, mean, _ = flip_evaluator.evaluate(
-            np.ascontiguousarray(self.enc_d), np.ascontiguousarray(self.enc_b), "LDR",
-            inputsRGB=True, applyMagma=False, computeMeanError=True,
+            np.ascontiguousarray(self.enc_d),
+            np.ascontiguousarray(self.enc_b),
+            "LDR",
+            inputsRGB=True,
+            applyMagma=False,
+            computeMeanError=True,
         )
         err = np.asarray(err, dtype=np.float32)
         if err.ndim == 3:
@@ -268,8 +275,10 @@ class MetricContext:
     def shadow_contours(self) -> tuple[list, list]:
         """Contours of ``shadow_ground_b`` and ``shadow_ground_d``, through the key light's shadow
         outlines where the renders located them (see ``obj_contours``)."""
-        return (mask_contours(self.shadow_ground_b, _light_crossings(self.bump.shadow_crossings, self.light)),
-                mask_contours(self.shadow_ground_d, _light_crossings(self.disp.shadow_crossings, self.light)))
+        return (
+            mask_contours(self.shadow_ground_b, _light_crossings(self.bump.shadow_crossings, self.light)),
+            mask_contours(self.shadow_ground_d, _light_crossings(self.disp.shadow_crossings, self.light)),
+        )
 
     @cached_property
     def cast_shadow_mask(self) -> np.ndarray:

@@ -19,8 +19,16 @@ import numpy as np
 from scipy.spatial import cKDTree
 from skimage.measure import find_contours
 
-__all__ = ["mask_contours", "contour_points", "contour_length", "curve_distance", "contour_distance", "perimeter",
-           "roughness", "ROUGHNESS_SIGMA_PX"]
+__all__ = [
+    "mask_contours",
+    "contour_points",
+    "contour_length",
+    "curve_distance",
+    "contour_distance",
+    "perimeter",
+    "roughness",
+    "ROUGHNESS_SIGMA_PX",
+]
 
 # contour vertices are at most ~0.7 px apart; resampling to this spacing keeps a point-to-point distance d
 # within sqrt(d^2 + spacing^2 / 4) - d of the point-to-curve distance (0.001 px at d = 1 px)
@@ -191,8 +199,11 @@ def curve_distance(ca: list[np.ndarray], cb: list[np.ndarray], *, off_px: float 
     else:
         dab, _ = cKDTree(pb).query(pa)
         dba, _ = cKDTree(pa).query(pb)
-        off = 0.0 if off_px is None else float(np.count_nonzero(dab > off_px) + np.count_nonzero(dba > off_px)) \
-            / (len(dab) + len(dba))
+        off = (
+            0.0
+            if off_px is None
+            else float(np.count_nonzero(dab > off_px) + np.count_nonzero(dba > off_px)) / (len(dab) + len(dba))
+        )
         found = (float(0.5 * (dab.mean() + dba.mean())), float(max(dab.max(), dba.max())), off)
     return found if off_px is not None else found[:2]
 

@@ -57,10 +57,19 @@ def mask_overlap(b: np.ndarray, d: np.ndarray, *, contours: tuple[list, list] | 
     }
 
 
-@register_metric("silhouette", keys=(
-    "pixels", "one_minus_iou", "contour_mean_px", "contour_hausdorff_px", "contour_off_percent", "share",
-    "area_bump_px", "area_disp_px",
-))
+@register_metric(
+    "silhouette",
+    keys=(
+        "pixels",
+        "one_minus_iou",
+        "contour_mean_px",
+        "contour_hausdorff_px",
+        "contour_off_percent",
+        "share",
+        "area_bump_px",
+        "area_disp_px",
+    ),
+)
 def silhouette_metric(ctx: MetricContext) -> dict:
     """Coverage masks of the object in B and D: symmetric difference, 1 - IoU, contour distances.
 
@@ -71,11 +80,25 @@ def silhouette_metric(ctx: MetricContext) -> dict:
     return out
 
 
-@register_metric("cast_shadow", keys=(
-    "pixels", "one_minus_iou", "area_error_percent", "contour_mean_px", "contour_off_percent", "contour_hausdorff_px", "border_roughness",
-    "roughness_excess", "roughness_bump", "roughness_disp", "area_bump_px", "area_disp_px", "perimeter_bump_px",
-    "perimeter_disp_px",
-))
+@register_metric(
+    "cast_shadow",
+    keys=(
+        "pixels",
+        "one_minus_iou",
+        "area_error_percent",
+        "contour_mean_px",
+        "contour_off_percent",
+        "contour_hausdorff_px",
+        "border_roughness",
+        "roughness_excess",
+        "roughness_bump",
+        "roughness_disp",
+        "area_bump_px",
+        "area_disp_px",
+        "perimeter_bump_px",
+        "perimeter_disp_px",
+    ),
+)
 @per_light
 def cast_shadow_metric(ctx: MetricContext) -> dict:
     """Key-light shadow masks on the ground, over ground pixels seen in both renders.

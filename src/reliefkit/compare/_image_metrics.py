@@ -11,6 +11,7 @@ import numpy as np
 from skimage.metrics import structural_similarity
 
 from ..textures import sample
+
 # registered first: attribution, registered here, reads the masks of those metrics and comes last
 from . import _geometry_metrics, _shading_metrics, _terminator_metrics  # noqa: F401  (registration)
 from ._context import MetricContext
@@ -25,10 +26,22 @@ ATTRIBUTION_ORDER = ("silhouette", "cast_shadow", "self_shadow", "averted", "gra
 _MAX_PARALLAX_ANGLE = 80.0
 
 
-@register_metric("image", keys=(
-    "rmse", "psnr_db", "ssim", "dssim", "flip_mean", "flip_mean_image", "flip_object", "rmse_object",
-    "max_abs_error", "region_pixels", "object_pixels",
-))
+@register_metric(
+    "image",
+    keys=(
+        "rmse",
+        "psnr_db",
+        "ssim",
+        "dssim",
+        "flip_mean",
+        "flip_mean_image",
+        "flip_object",
+        "rmse_object",
+        "max_abs_error",
+        "region_pixels",
+        "object_pixels",
+    ),
+)
 def image_metric(ctx: MetricContext) -> dict:
     """RMSE, PSNR, SSIM and mean FLIP of B against D over the covered region.
 
@@ -47,9 +60,7 @@ def image_metric(ctx: MetricContext) -> dict:
     rmse = math.sqrt(mse)
     psnr = 10.0 * math.log10(1.0 / mse) if mse > 0 else float("inf")
     if min(ctx.shape) >= 7:
-        _, smap = structural_similarity(
-            ctx.enc_d, ctx.enc_b, channel_axis=2, data_range=1.0, full=True
-        )
+        _, smap = structural_similarity(ctx.enc_d, ctx.enc_b, channel_axis=2, data_range=1.0, full=True)
         ssim = float(smap.mean(axis=-1)[region].mean()) if region.any() else 1.0
     else:
         ssim = None
@@ -83,10 +94,18 @@ def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(x)))
 
 
-@register_metric("grazing", keys=(
-    "curve_area_rmse", "uv_shift_mean_texels", "uv_shift_median_texels", "uv_shift_p95_texels",
-    "parallax_mean_texels", "parallax_median_texels", "parallax_ratio",
-))
+@register_metric(
+    "grazing",
+    keys=(
+        "curve_area_rmse",
+        "uv_shift_mean_texels",
+        "uv_shift_median_texels",
+        "uv_shift_p95_texels",
+        "parallax_mean_texels",
+        "parallax_median_texels",
+        "parallax_ratio",
+    ),
+)
 def grazing_metric(ctx: MetricContext) -> dict:
     """Error against the view angle to the coarse normal, and the uv shift against parallax.
 
@@ -116,8 +135,16 @@ def grazing_metric(ctx: MetricContext) -> dict:
         "curve_area_rmse": float(area),
     }
     same = m & (np.asarray(ctx.bump.object_id) == np.asarray(ctx.disp.object_id))
-    keys = ("uv_shift_mean_texels", "uv_shift_median_texels", "uv_shift_p95_texels", "uv_shift_by_angle",
-            "parallax_mean_texels", "parallax_median_texels", "parallax_by_angle", "parallax_ratio")
+    keys = (
+        "uv_shift_mean_texels",
+        "uv_shift_median_texels",
+        "uv_shift_p95_texels",
+        "uv_shift_by_angle",
+        "parallax_mean_texels",
+        "parallax_median_texels",
+        "parallax_by_angle",
+        "parallax_ratio",
+    )
     out.update(dict.fromkeys(keys))
     if ctx.texture_shape is None or not same.any():
         return out
@@ -157,8 +184,7 @@ def attribution_labels(ctx: MetricContext) -> np.ndarray:
     """
     labels = np.full(ctx.shape, -1, dtype=np.int8)
     todo = ctx.region | ctx.silhouette_mask
-    masks = (ctx.silhouette_mask, ctx.cast_shadow_mask, ctx.self_shadow_mask, ctx.averted_mask,
-             ctx.grazing_mask, todo)
+    masks = (ctx.silhouette_mask, ctx.cast_shadow_mask, ctx.self_shadow_mask, ctx.averted_mask, ctx.grazing_mask, todo)
     for k, mask in enumerate(masks):
         take = todo & mask
         labels[take] = k
@@ -166,9 +192,13 @@ def attribution_labels(ctx: MetricContext) -> np.ndarray:
     return labels
 
 
-@register_metric("attribution", keys=(
-    "total_squared_error", "total_flip",
-))
+@register_metric(
+    "attribution",
+    keys=(
+        "total_squared_error",
+        "total_flip",
+    ),
+)
 def attribution_metric(ctx: MetricContext) -> dict:
     """Split the total squared error and the total FLIP into the error masks plus the rest.
 

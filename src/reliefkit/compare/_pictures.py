@@ -15,8 +15,19 @@ from ._image_metrics import ATTRIBUTION_ORDER
 from ._sweep import Envelope, metric_value, point_label
 from ._verdict import below_noise, describe_key
 
-__all__ = ["png_bytes", "comparison_pictures", "error_zooms", "densest_window", "sweep_plot", "angle_plot",
-           "attribution_plot", "envelope_plot", "MASK_COLOURS", "SWEEP_PLOT_KEYS", "SWEEP_UNITS"]
+__all__ = [
+    "png_bytes",
+    "comparison_pictures",
+    "error_zooms",
+    "densest_window",
+    "sweep_plot",
+    "angle_plot",
+    "attribution_plot",
+    "envelope_plot",
+    "MASK_COLOURS",
+    "SWEEP_PLOT_KEYS",
+    "SWEEP_UNITS",
+]
 
 #: Overlay colour (sRGB) of each attribution mask in ``masks.png``.
 MASK_COLOURS = {
@@ -30,19 +41,23 @@ MASK_COLOURS = {
 #: (title, metric keys drawn on one panel, the y axis's label with its unit) of the sweep plots.
 SWEEP_PLOT_KEYS = (
     ("2 silhouette: pixels", ("silhouette.pixels",), "pixels differing (px)"),
-    ("2 silhouette: contour distance", ("silhouette.contour_mean_px", "silhouette.contour_hausdorff_px"),
-     "outline distance (px)"),
+    (
+        "2 silhouette: contour distance",
+        ("silhouette.contour_mean_px", "silhouette.contour_hausdorff_px"),
+        "outline distance (px)",
+    ),
     ("3 cast shadow: 1 - IoU", ("cast_shadow.one_minus_iou",), "1 - IoU (fraction, 0-1)"),
     ("3 cast shadow: border roughness", ("cast_shadow.border_roughness",), "true / bump roughness (ratio)"),
     ("4 self-shadowing: missed rate", ("self_shadow.rate",), "share of lit pixels (fraction, 0-1)"),
     ("5 light-averted normals", ("averted.rate", "averted.leaked_energy"), "share (fraction, 0-1)"),
-    ("5 terminator step: bump / disp", ("terminator.ratio_step", "terminator.ratio_step_fixed"),
-     "bump / disp (ratio)"),
-    ("image: RMSE and mean FLIP", ("image.rmse", "image.flip_mean", "image.flip_object"),
-     "display units / FLIP (0-1)"),
+    ("5 terminator step: bump / disp", ("terminator.ratio_step", "terminator.ratio_step_fixed"), "bump / disp (ratio)"),
+    ("image: RMSE and mean FLIP", ("image.rmse", "image.flip_mean", "image.flip_object"), "display units / FLIP (0-1)"),
     ("image: SSIM", ("image.ssim",), "SSIM (quality, 0-1)"),
-    ("1 uv shift vs parallax", ("grazing.uv_shift_median_texels", "grazing.parallax_median_texels"),
-     "median shift (texels)"),
+    (
+        "1 uv shift vs parallax",
+        ("grazing.uv_shift_median_texels", "grazing.parallax_median_texels"),
+        "median shift (texels)",
+    ),
 )
 
 #: The x axis's label, with its unit, of each swept parameter.
@@ -227,12 +242,23 @@ def angle_plot(records: list[dict]) -> bytes:
         for key, style in (("uv_shift_by_angle", "-"), ("parallax_by_angle", "--")):
             vals = g.get(key)
             if vals:
-                axes[1].plot(centres, [np.nan if v is None else v for v in vals], style, color=f"C{i}",
-                             label=f"{'measured' if key.startswith('uv') else 'h tan(theta)'} ({tag})")
-    axes[0].set(title="image RMSE by view angle", xlabel="angle between view ray and coarse normal (deg)",
-                ylabel="RMSE (display units, 0-1)")
-    axes[1].set(title="uv shift between paths (median)", xlabel="angle between view ray and coarse normal (deg)",
-                ylabel="uv shift (texels)")
+                axes[1].plot(
+                    centres,
+                    [np.nan if v is None else v for v in vals],
+                    style,
+                    color=f"C{i}",
+                    label=f"{'measured' if key.startswith('uv') else 'h tan(theta)'} ({tag})",
+                )
+    axes[0].set(
+        title="image RMSE by view angle",
+        xlabel="angle between view ray and coarse normal (deg)",
+        ylabel="RMSE (display units, 0-1)",
+    )
+    axes[1].set(
+        title="uv shift between paths (median)",
+        xlabel="angle between view ray and coarse normal (deg)",
+        ylabel="uv shift (texels)",
+    )
     for ax in axes:
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:  # without the grazing metric there is nothing to label
@@ -262,8 +288,12 @@ def attribution_plot(records: list[dict]) -> bytes | None:
         tilted = len(records) > 1
         ax.set_xticks(x, labels, rotation=30 if tilted else 0, ha="right" if tilted else "center", fontsize=7)
         what = "squared error" if share == "mse_share" else "FLIP"
-        ax.set(title=f"share of the {what} each error explains", ylim=(0, 100),
-               ylabel=f"% of the total {what}", xlabel="sweep point")
+        ax.set(
+            title=f"share of the {what} each error explains",
+            ylim=(0, 100),
+            ylabel=f"% of the total {what}",
+            xlabel="sweep point",
+        )
         ax.legend(fontsize=6)
     return _png(fig)
 
@@ -280,14 +310,23 @@ def envelope_plot(env: Envelope) -> bytes:
     fig.colorbar(mesh, ax=ax, label=f"{env.metric} ({unit})" if unit else env.metric)
     valid = np.asarray(env.valid, bool)
     yy, xx = np.meshgrid(y, x, indexing="ij")
-    ax.scatter(xx[valid], yy[valid], marker="o", facecolors="none", edgecolors="white", s=30,
-               label=f"bump valid ({env.metric} <= {env.threshold:g})")
+    ax.scatter(
+        xx[valid],
+        yy[valid],
+        marker="o",
+        facecolors="none",
+        edgecolors="white",
+        s=30,
+        label=f"bump valid ({env.metric} <= {env.threshold:g})",
+    )
     ax.scatter(xx[~valid], yy[~valid], marker="x", color="red", s=20, label="bump invalid")
     if values.shape[0] > 1 and values.shape[1] > 1 and np.isfinite(values).all():
         ax.contour(x, y, values, levels=[env.threshold], colors="white", linewidths=1.5)
-    ax.set(xlabel="relief height / wavelength (ratio of lengths, no unit)",
-           ylabel=SWEEP_UNITS.get(env.angle_name, f"{env.angle_name} (deg)"),
-           title="validity envelope of bump mapping")
+    ax.set(
+        xlabel="relief height / wavelength (ratio of lengths, no unit)",
+        ylabel=SWEEP_UNITS.get(env.angle_name, f"{env.angle_name} (deg)"),
+        title="validity envelope of bump mapping",
+    )
     amplitudes = np.asarray(getattr(env, "amplitudes", ()) or (), float)
     if amplitudes.size == x.size and x.size > 1 and x[-1] > 0 and np.all(np.diff(x) > 0):
         # the amplitudes are proportional to the ratio: a second scale reads them off in mesh units

@@ -17,8 +17,17 @@ import numpy as np
 from ..errors import InputError
 from ._context import MetricContext
 
-__all__ = ["register_metric", "per_light", "metric_names", "metric_keys", "check_metric_key", "check_envelope_metric",
-           "get_metric", "evaluate_metrics", "MetricFunction"]
+__all__ = [
+    "register_metric",
+    "per_light",
+    "metric_names",
+    "metric_keys",
+    "check_metric_key",
+    "check_envelope_metric",
+    "get_metric",
+    "evaluate_metrics",
+    "MetricFunction",
+]
 
 MetricFunction = Callable[[MetricContext], dict[str, Any]]
 
@@ -134,8 +143,10 @@ def check_envelope_metric(metric: str, names: Iterable[str] | None = None, *, th
             raise InputError(f"envelope_threshold must be a finite number >= 0 (an error bound), got {threshold!r}")
     check_metric_key(metric, names)
     if metric in _NOT_ERRORS:
-        raise InputError(f"envelope metric {metric!r} is not an error (larger is not worse): the envelope keeps "
-                         "points under a threshold, so use an error such as image.flip_mean, image.rmse or image.dssim")
+        raise InputError(
+            f"envelope metric {metric!r} is not an error (larger is not worse): the envelope keeps "
+            "points under a threshold, so use an error such as image.flip_mean, image.rmse or image.dssim"
+        )
     return metric
 
 

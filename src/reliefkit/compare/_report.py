@@ -34,12 +34,35 @@ from .._progress import ProgressCallback
 from ..errors import InputError
 from ._compare import _mesh, compare_sweep, json_safe, texel_length
 from ._settings import CompareSettings
-from ._pictures import (MASK_COLOURS, angle_plot, attribution_plot, comparison_pictures, envelope_plot,
-                        error_zooms, sweep_plot)
-from ._sweep import (Budget, SweepAxis, check_sweep_size, height_wavelength, parse_sweep, point_label,
-                     resolve_budget, validity_envelope)
-from ._verdict import (METRIC_GROUPS, NOISE_LEVEL, below_noise, describe_key, error_findings, key_group,
-                       main_index, verdict_parts)
+from ._pictures import (
+    MASK_COLOURS,
+    angle_plot,
+    attribution_plot,
+    comparison_pictures,
+    envelope_plot,
+    error_zooms,
+    sweep_plot,
+)
+from ._sweep import (
+    Budget,
+    SweepAxis,
+    check_sweep_size,
+    height_wavelength,
+    parse_sweep,
+    point_label,
+    resolve_budget,
+    validity_envelope,
+)
+from ._verdict import (
+    METRIC_GROUPS,
+    NOISE_LEVEL,
+    below_noise,
+    describe_key,
+    error_findings,
+    key_group,
+    main_index,
+    verdict_parts,
+)
 
 __all__ = ["compare_files", "METRICS_SCHEMA_VERSION", "write_report"]
 
@@ -47,8 +70,13 @@ __all__ = ["compare_files", "METRICS_SCHEMA_VERSION", "write_report"]
 #: ``timings``, as in every stage's summary).
 METRICS_SCHEMA_VERSION = "reliefkit.compare/2"
 
-_PICTURES = (("bump", "bump path"), ("disp", "displacement path"), ("diff", "|B - D|"),
-             ("flip", "FLIP"), ("masks", "error masks"))
+_PICTURES = (
+    ("bump", "bump path"),
+    ("disp", "displacement path"),
+    ("diff", "|B - D|"),
+    ("flip", "FLIP"),
+    ("masks", "error masks"),
+)
 
 
 def _path_or_none(p) -> str | None:
@@ -122,9 +150,21 @@ def compare_files(
     _check_inputs_not_replaced(out, previous, low=low, height=height, normal_map=normal_map, high=high, scene=scene)
     created = _make_output_folder(out)
     try:
-        doc = _compare_and_write(low, out, height=height, normal_map=normal_map, high=high, scene=scene,
-                                 axes=axes, budget=chosen, metrics=metrics, progress=progress, t0=t0,
-                                 settings=settings, previous=previous)
+        doc = _compare_and_write(
+            low,
+            out,
+            height=height,
+            normal_map=normal_map,
+            high=high,
+            scene=scene,
+            axes=axes,
+            budget=chosen,
+            metrics=metrics,
+            progress=progress,
+            t0=t0,
+            settings=settings,
+            previous=previous,
+        )
     except BaseException:
         for folder in reversed(created):  # a failed run leaves no folder it made
             try:
@@ -136,9 +176,11 @@ def compare_files(
 
 
 # names of the files compare writes (the module docstring's layout)
-_OUTPUT_NAME = re.compile(r"(report\.html|metrics\.json|p\d{2,}_(bump|disp|diff|flip|masks)\.png|"
-                          r"zoom_(grazing|silhouette|cast_shadow|self_shadow|averted)\.png|"
-                          r"sweep_[a-z_]+\.png|angles\.png|attribution\.png|envelope\.png)")
+_OUTPUT_NAME = re.compile(
+    r"(report\.html|metrics\.json|p\d{2,}_(bump|disp|diff|flip|masks)\.png|"
+    r"zoom_(grazing|silhouette|cast_shadow|self_shadow|averted)\.png|"
+    r"sweep_[a-z_]+\.png|angles\.png|attribution\.png|envelope\.png)"
+)
 
 
 def _previous_outputs(out: Path) -> set[str]:
@@ -153,8 +195,9 @@ def _previous_outputs(out: Path) -> set[str]:
         return set()
     if not isinstance(doc, dict) or not str(doc.get("schema", "")).startswith("reliefkit.compare/"):
         return set()
-    listed = {n for n in doc.get("outputs", ()) if isinstance(n, str) and Path(n).name == n
-              and _OUTPUT_NAME.fullmatch(n)}
+    listed = {
+        n for n in doc.get("outputs", ()) if isinstance(n, str) and Path(n).name == n and _OUTPUT_NAME.fullmatch(n)
+    }
     # only what that run said it wrote: a file of the user's that merely looks like ours (p07_bump.png) stays
     return {n for n in listed if (out / n).is_file() and not (out / n).is_symlink()}
 
@@ -174,8 +217,10 @@ def _check_inputs_not_replaced(out: Path, previous: set[str], **inputs) -> None:
             continue
         path = Path(value).resolve()
         if path.parent == folder and (_OUTPUT_NAME.fullmatch(path.name) or path.name in previous):
-            raise InputError(f"the {key} input {value} lies in the report folder {out} under a name the report "
-                             "writes or replaces: move it out of that folder, or give another -o")
+            raise InputError(
+                f"the {key} input {value} lies in the report folder {out} under a name the report "
+                "writes or replaces: move it out of that folder, or give another -o"
+            )
 
 
 def _make_output_folder(out: Path) -> list[Path]:
@@ -205,25 +250,54 @@ def _make_output_folder(out: Path) -> list[Path]:
         for folder in reversed(created):
             folder.rmdir()
         reason = exc.strerror or type(exc).__name__
-        raise InputError(f"cannot write the report folder {out}: {reason} ({exc.filename or out}); "
-                         "choose a folder you can write (-o DIR)") from None
+        raise InputError(
+            f"cannot write the report folder {out}: {reason} ({exc.filename or out}); "
+            "choose a folder you can write (-o DIR)"
+        ) from None
     return created
 
 
-def _compare_and_write(low, out: Path, *, height, normal_map, high, scene, axes, budget: Budget,
-                       metrics, progress, t0: float, settings: CompareSettings,
-                       previous: set[str] = frozenset()) -> dict:
+def _compare_and_write(
+    low,
+    out: Path,
+    *,
+    height,
+    normal_map,
+    high,
+    scene,
+    axes,
+    budget: Budget,
+    metrics,
+    progress,
+    t0: float,
+    settings: CompareSettings,
+    previous: set[str] = frozenset(),
+) -> dict:
     """Run the comparisons and write every file of the report; return the metrics.json content.
 
     ``previous``: the files of an earlier report in ``out``; those this one does
     not rewrite are removed when its files are renamed into place.
     """
     mesh = _mesh(low, "LOW mesh")  # loaded once: the comparisons and the texel length read it
-    results = compare_sweep(mesh, height, sweep=axes, normal_map=normal_map, high=high, scene=scene,
-                            settings=settings, metrics=metrics, progress=progress)
+    results = compare_sweep(
+        mesh,
+        height,
+        sweep=axes,
+        normal_map=normal_map,
+        high=high,
+        scene=scene,
+        settings=settings,
+        metrics=metrics,
+        progress=progress,
+    )
     records = [r.to_dict() for r in results]
-    inputs = {"low": _path_or_none(low), "height": _path_or_none(height), "normal_map": _path_or_none(normal_map),
-              "high": _path_or_none(high), "scene": _path_or_none(scene)}
+    inputs = {
+        "low": _path_or_none(low),
+        "height": _path_or_none(height),
+        "normal_map": _path_or_none(normal_map),
+        "high": _path_or_none(high),
+        "scene": _path_or_none(scene),
+    }
     relief, envelope = None, None
     ctx0 = results[0].context
     if ctx0.height is not None:
@@ -252,7 +326,11 @@ def _compare_and_write(low, out: Path, *, height, normal_map, high, scene, axes,
         "schema": METRICS_SCHEMA_VERSION,
         "inputs": inputs,
         "sweep": [a.to_dict() for a in axes],
-        "envelope_settings": {"metric": budget.metric, "threshold": float(budget.threshold), "budget": budget.to_dict()},
+        "envelope_settings": {
+            "metric": budget.metric,
+            "threshold": float(budget.threshold),
+            "budget": budget.to_dict(),
+        },
         "relief": relief,
         "records": records,
         "envelope": None if envelope is None else envelope.to_dict(),
@@ -302,7 +380,9 @@ tr.group span{font-weight:normal;color:#555;font-size:11px}
 
 def _img(files: dict[str, bytes], name: str, cls: str, alt: str) -> str:
     data = base64.b64encode(files[name]).decode("ascii")
-    return f'<img class="{cls}" alt="{html.escape(alt)}" title="{html.escape(name)}" src="data:image/png;base64,{data}">'
+    return (
+        f'<img class="{cls}" alt="{html.escape(alt)}" title="{html.escape(name)}" src="data:image/png;base64,{data}">'
+    )
 
 
 def _fmt(v) -> str:
@@ -328,8 +408,11 @@ def _metric_keys(values: dict, prefix: str) -> list[str]:
         elif k == "per_light" and len(v) > 1:
             # one light: its record repeats the top-level keys, so only several lights get rows
             for i, rec in enumerate(v):
-                keys.extend(f"{prefix}.per_light.{i}.{kk}" for kk, vv in rec.items()
-                            if kk != "light" and (isinstance(vv, (int, float)) or vv is None))
+                keys.extend(
+                    f"{prefix}.per_light.{i}.{kk}"
+                    for kk, vv in rec.items()
+                    if kk != "light" and (isinstance(vv, (int, float)) or vv is None)
+                )
     return keys
 
 
@@ -359,10 +442,12 @@ def _point_label(r: dict) -> str:
 def _where(r: dict) -> str:
     """The settings of a record in words, for headings: amplitude (when it applies), view and light."""
     s = r["params"]["settings"]
-    words = [f"amplitude {s['amplitude']:g} mesh units" if s.get("amplitude") is not None else "",
-             f"view angle {s['view_angle']:g}&deg;" if s.get("view_angle") is not None else "",
-             f"light elevation {s['light_elevation']:g}&deg;" if s.get("light_elevation") is not None else "",
-             f"light azimuth {s['light_azimuth']:g}&deg;" if s.get("light_azimuth") is not None else ""]
+    words = [
+        f"amplitude {s['amplitude']:g} mesh units" if s.get("amplitude") is not None else "",
+        f"view angle {s['view_angle']:g}&deg;" if s.get("view_angle") is not None else "",
+        f"light elevation {s['light_elevation']:g}&deg;" if s.get("light_elevation") is not None else "",
+        f"light azimuth {s['light_azimuth']:g}&deg;" if s.get("light_azimuth") is not None else "",
+    ]
     return ", ".join(w for w in words if w) or "this comparison"
 
 
@@ -379,11 +464,16 @@ def _panels(record: dict, files: dict[str, bytes]) -> list[str]:
     parts = ["<div class='row'>"]
     for f in error_findings(record):
         name = f"zoom_{f.name}.png"
-        picture = (_img(files, name, "zoom", f"{f.title}: bump path and displacement, zoomed")
-                   + "<div class='cap'>left: bump path; right: displacement, this error in colour</div>"
-                   if name in files else "<p class='none'>No such pixel in this view.</p>")
-        parts.append(f"<figure class='panel' id='error-{f.name}'><h3>{e(f.title)}</h3>{picture}"
-                     f"<div class='num'>{e(f.number)}</div><figcaption>{e(f.meaning)}</figcaption></figure>")
+        picture = (
+            _img(files, name, "zoom", f"{f.title}: bump path and displacement, zoomed")
+            + "<div class='cap'>left: bump path; right: displacement, this error in colour</div>"
+            if name in files
+            else "<p class='none'>No such pixel in this view.</p>"
+        )
+        parts.append(
+            f"<figure class='panel' id='error-{f.name}'><h3>{e(f.title)}</h3>{picture}"
+            f"<div class='num'>{e(f.number)}</div><figcaption>{e(f.meaning)}</figcaption></figure>"
+        )
     parts.append("</div>")
     return parts
 
@@ -395,8 +485,11 @@ def _metric_table(records: list[dict]) -> list[str]:
     order = sorted(range(len(rows)), key=lambda i: (key_group(rows[i][0]), i))
     titles = [*((t, section) for t, section, _ in METRIC_GROUPS), ("Other metrics", None)]
     width = 3 + len(records)
-    parts = ["<table id='metrics'><tr><th>metric</th><th>unit</th><th>definition</th>" +
-             "".join(f"<th>{e(_point_label(r))}</th>" for r in records) + "</tr>"]
+    parts = [
+        "<table id='metrics'><tr><th>metric</th><th>unit</th><th>definition</th>"
+        + "".join(f"<th>{e(_point_label(r))}</th>" for r in records)
+        + "</tr>"
+    ]
     group = None
     for i in order:
         key, vals = rows[i]
@@ -407,8 +500,11 @@ def _metric_table(records: list[dict]) -> list[str]:
             where = "" if section is None else f" <span>docs/metrics.md, section {e(section)}</span>"
             parts.append(f"<tr class='group'><th colspan='{width}' id='metrics-{g}'>{e(title)}{where}</th></tr>")
         unit, definition = describe_key(key)
-        parts.append(f"<tr><td class='k'>{e(key)}</td><td class='u'>{e(unit)}</td><td class='d'>{e(definition)}</td>"
-                     + "".join(f"<td>{_fmt(v)}</td>" for v in vals) + "</tr>")
+        parts.append(
+            f"<tr><td class='k'>{e(key)}</td><td class='u'>{e(unit)}</td><td class='d'>{e(definition)}</td>"
+            + "".join(f"<td>{_fmt(v)}</td>" for v in vals)
+            + "</tr>"
+        )
     parts.append("</table>")
     return parts
 
@@ -439,66 +535,100 @@ def write_report(doc: dict, files: dict[str, bytes], *, diagonal: float | None =
     e = html.escape
     s = shown["params"]["settings"]
     scene_note = " from the scene template" if doc["inputs"].get("scene") else ""
-    parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>reliefkit compare</title>"
-             f"<style>{_CSS}</style></head><body>",
-             "<h1>Bump mapping vs displacement</h1>",
-             _verdict_html(doc, diagonal),
-             "<p class='inputs'>Inputs: " + ", ".join(f"{k} = <code>{e(str(v))}</code>"
-                                                      for k, v in doc["inputs"].items() if v is not None)
-             + f"; renders of {s['width']}x{s['height_px']} px{scene_note}. Bump path (B): the coarse mesh with "
-             "bump-mapped normals; displacement path (D, the reference): the mesh really displaced. Each number's "
-             "unit and definition: the metric table below (docs/metrics.md has the full ones).</p>"]
-    if (any(r["params"]["settings"]["amplitude"] == 0 for r in records) and len(records) > 1
-            and shown["params"]["settings"].get("disp_normals") == "geometric"):
-        parts.append("<p>Records at amplitude 0 are the baseline: the same geometry in both paths, but the "
-                     "displaced mesh's normals come from its finer facets (docs/metrics.md, "
-                     "\"The zero-amplitude baseline\").</p>")
+    parts = [
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>reliefkit compare</title>"
+        f"<style>{_CSS}</style></head><body>",
+        "<h1>Bump mapping vs displacement</h1>",
+        _verdict_html(doc, diagonal),
+        "<p class='inputs'>Inputs: "
+        + ", ".join(f"{k} = <code>{e(str(v))}</code>" for k, v in doc["inputs"].items() if v is not None)
+        + f"; renders of {s['width']}x{s['height_px']} px{scene_note}. Bump path (B): the coarse mesh with "
+        "bump-mapped normals; displacement path (D, the reference): the mesh really displaced. Each number's "
+        "unit and definition: the metric table below (docs/metrics.md has the full ones).</p>",
+    ]
+    if (
+        any(r["params"]["settings"]["amplitude"] == 0 for r in records)
+        and len(records) > 1
+        and shown["params"]["settings"].get("disp_normals") == "geometric"
+    ):
+        parts.append(
+            "<p>Records at amplitude 0 are the baseline: the same geometry in both paths, but the "
+            "displaced mesh's normals come from its finer facets (docs/metrics.md, "
+            '"The zero-amplitude baseline").</p>'
+        )
     averted = shown["metrics"].get("averted", {})
     if "fix_removed_share" in averted:
         share = averted["fix_removed_share"]
-        parts.append("<p class='note'>Shadow-terminator fix (Chiang, Li &amp; Burley 2019) applied to the bump "
-                     f"path: it removes <b>{_fmt(100 * share if share is not None else None)}%</b> of the light "
-                     "wrongly received by light-averted bump normals (error 5): leaked light "
-                     f"{_fmt(averted.get('leaked_energy_unfixed'))} &rarr; {_fmt(averted.get('leaked_energy'))} "
-                     "of the true object's.</p>")
+        parts.append(
+            "<p class='note'>Shadow-terminator fix (Chiang, Li &amp; Burley 2019) applied to the bump "
+            f"path: it removes <b>{_fmt(100 * share if share is not None else None)}%</b> of the light "
+            "wrongly received by light-averted bump normals (error 5): leaked light "
+            f"{_fmt(averted.get('leaked_energy_unfixed'))} &rarr; {_fmt(averted.get('leaked_energy'))} "
+            "of the true object's.</p>"
+        )
     parts.append(f"<h2 id='errors'>The five errors of bump mapping at {_where(shown)}</h2>")
     parts.extend(_panels(shown, files))
     parts.append(f"<h2>Renders at {_where(shown)}</h2><div class='row'>")
     for key, title in _PICTURES:
-        parts.append(f"<figure>{_img(files, f'p{main:02d}_{key}.png', 'px', title)}<figcaption>{title}"
-                     "</figcaption></figure>")
-    parts.append("</div><p>Masks: " + "".join(
-        f"<span class='swatch' style='background:rgb({int(c[0]*255)},{int(c[1]*255)},{int(c[2]*255)})'></span>"
-        f"{n.replace('_', ' ')}" for n, c in MASK_COLOURS.items()) + "</p>")
+        parts.append(
+            f"<figure>{_img(files, f'p{main:02d}_{key}.png', 'px', title)}<figcaption>{title}</figcaption></figure>"
+        )
+    parts.append(
+        "</div><p>Masks: "
+        + "".join(
+            f"<span class='swatch' style='background:rgb({int(c[0] * 255)},{int(c[1] * 255)},{int(c[2] * 255)})'></span>"
+            f"{n.replace('_', ' ')}"
+            for n, c in MASK_COLOURS.items()
+        )
+        + "</p>"
+    )
     parts.append("<h2>Where the error comes from</h2>")
     if "attribution.png" in files:
         quiet = [_point_label(r) for r in records if below_noise(r)]
-        parts.append("<p>Each pixel's error counted for the first error mask that holds it (silhouette, cast "
-                     "shadow, self-shadow, light-averted, grazing), the rest as interior shading."
-                     + (f" No bar for {e('; '.join(quiet))}: below noise (no pixel differs by one 8-bit "
-                        "display level, 1/255)." if quiet else "") + "</p>"
-                     f"<p>{_img(files, 'attribution.png', 'plot', 'attribution of the error')}</p>")
+        parts.append(
+            "<p>Each pixel's error counted for the first error mask that holds it (silhouette, cast "
+            "shadow, self-shadow, light-averted, grazing), the rest as interior shading."
+            + (
+                f" No bar for {e('; '.join(quiet))}: below noise (no pixel differs by one 8-bit display level, 1/255)."
+                if quiet
+                else ""
+            )
+            + "</p>"
+            f"<p>{_img(files, 'attribution.png', 'plot', 'attribution of the error')}</p>"
+        )
     else:
-        parts.append(f"<p>Nothing to attribute: in every comparison no pixel differs by one 8-bit display level "
-                     f"({NOISE_LEVEL:.4f}), below noise.</p>")
+        parts.append(
+            f"<p>Nothing to attribute: in every comparison no pixel differs by one 8-bit display level "
+            f"({NOISE_LEVEL:.4f}), below noise.</p>"
+        )
     sweeps = sorted(n for n in files if n.startswith("sweep_"))
     if sweeps:
         parts.append("<h2>Every error along the sweep</h2>")
         parts.extend(f"<p>{_img(files, name, 'plot', name)}</p>" for name in sweeps)
     if "angles.png" in files:
-        parts.append("<h2>Error by view angle (error 1)</h2>"
-                     f"<p>{_img(files, 'angles.png', 'plot', 'error by view angle')}</p>")
+        parts.append(
+            f"<h2>Error by view angle (error 1)</h2><p>{_img(files, 'angles.png', 'plot', 'error by view angle')}</p>"
+        )
     if doc.get("envelope") is not None:
         env = doc["envelope"]
         budget = env.get("budget")
         label = budget.get("label") if isinstance(budget, dict) else budget
-        bound = f"{e(label)} ({e(env['metric'])} at most {env['threshold']:g})" if label else \
-            f"{e(env['metric'])} at or below {env['threshold']:g}"
-        parts.append(f"<h2>Validity envelope</h2><p>Where bump mapping keeps {bound}, over relief height / "
-                     f"wavelength and {e(env['angle_name'].replace('_', ' '))}"
-                     + (f"; each cell is the worst case (largest value) over {e(', '.join(env['reduced_over']))}"
-                        if env.get("reduced_over") else "") + ".</p>"
-                     f"<p>{_img(files, 'envelope.png', 'plot', 'validity envelope')}</p>")
+        bound = (
+            f"{e(label)} ({e(env['metric'])} at most {env['threshold']:g})"
+            if label
+            else f"{e(env['metric'])} at or below {env['threshold']:g}"
+        )
+        parts.append(
+            f"<h2>Validity envelope</h2><p>Where bump mapping keeps {bound}, over relief height / "
+            f"wavelength and {e(env['angle_name'].replace('_', ' '))}"
+            + (
+                f"; each cell is the worst case (largest value) over {e(', '.join(env['reduced_over']))}"
+                if env.get("reduced_over")
+                else ""
+            )
+            + ".</p>"
+            f"<p>{_img(files, 'envelope.png', 'plot', 'validity envelope')}</p>"
+        )
     parts.append("<h2>Metrics</h2>")
     parts.extend(_metric_table(records))
     if len(records) > 1:
@@ -506,8 +636,10 @@ def write_report(doc: dict, files: dict[str, bytes], *, diagonal: float | None =
         for i, r in enumerate(records):
             parts.append(f"<details><summary>{e(_point_label(r))}</summary><div class='row'>")
             for key, title in _PICTURES:
-                parts.append(f"<figure>{_img(files, f'p{i:02d}_{key}.png', 'px', title)}"
-                             f"<figcaption>{title}</figcaption></figure>")
+                parts.append(
+                    f"<figure>{_img(files, f'p{i:02d}_{key}.png', 'px', title)}"
+                    f"<figcaption>{title}</figcaption></figure>"
+                )
             parts.append("</div></details>")
     parts.append("</body></html>")
     return "\n".join(parts)

@@ -26,8 +26,15 @@ from ..errors import InputError, check_choice
 from ..mesh import Mesh
 from ._settings import BUMP_SHADOWS, SCENE_OWNED, CompareSettings
 
-__all__ = ["BUMP_SHADOWS", "CompareSettings", "Surfaces", "build_scenes", "SCENE_OWNED", "settings_from_scene",
-           "moved_light"]
+__all__ = [
+    "BUMP_SHADOWS",
+    "CompareSettings",
+    "Surfaces",
+    "build_scenes",
+    "SCENE_OWNED",
+    "settings_from_scene",
+    "moved_light",
+]
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -110,11 +117,15 @@ def settings_from_scene(settings: CompareSettings, scene, low: Mesh, *, up=None)
     from ..render import angles_from_direction
 
     if not scene.lights:
-        raise InputError("the scene template has no [[lights]]: add one (e.g. type = 'directional', azimuth = 30, "
-                         "elevation = 45); compare measures the shadows and shading of a key light")
+        raise InputError(
+            "the scene template has no [[lights]]: add one (e.g. type = 'directional', azimuth = 30, "
+            "elevation = 45); compare measures the shadows and shading of a key light"
+        )
     if settings.key_light >= len(scene.lights):
-        raise InputError(f"key_light {settings.key_light} is out of range: the scene has {len(scene.lights)} "
-                         f"light(s), use 0..{len(scene.lights) - 1}")
+        raise InputError(
+            f"key_light {settings.key_light} is out of range: the scene has {len(scene.lights)} "
+            f"light(s), use 0..{len(scene.lights) - 1}"
+        )
     # what the template leaves open (a material, when it has no objects) keeps the defaults without one
     settings = settings.for_inputs(height=False)
     up = settings.up if up is None else tuple(up)
@@ -122,10 +133,21 @@ def settings_from_scene(settings: CompareSettings, scene, low: Mesh, *, up=None)
     mat = _template_material(scene) or _material(None, settings)
     cam_az, cam_el = angles_from_direction(np.subtract(cam.eye, cam.target), up=up)
     light_az, light_el = _light_angles(key, up, _centre(low))
-    changes = dict(up=up, width=cam.width, height_px=cam.height, fov=cam.fov, camera_azimuth=cam_az,
-                   camera_elevation=cam_el, light_azimuth=light_az, light_elevation=light_el,
-                   light_intensity=key.intensity, ambient=float(scene.ambient), ground=scene.ground is not None,
-                   specular=float(mat.specular), shininess=float(mat.shininess))
+    changes = dict(
+        up=up,
+        width=cam.width,
+        height_px=cam.height,
+        fov=cam.fov,
+        camera_azimuth=cam_az,
+        camera_elevation=cam_el,
+        light_azimuth=light_az,
+        light_elevation=light_el,
+        light_intensity=key.intensity,
+        ambient=float(scene.ambient),
+        ground=scene.ground is not None,
+        specular=float(mat.specular),
+        shininess=float(mat.shininess),
+    )
     if isinstance(mat.base_color, (tuple, list)):
         changes["base_color"] = tuple(mat.base_color)  # a textured albedo keeps the default as a placeholder
     return dataclasses.replace(settings, **changes)
@@ -144,9 +166,23 @@ def _material(template, settings: CompareSettings, **shading):
     else:
         base = template
     # the surface's shading and the terminator fix are the comparison's, never the template's
-    keep = {f.name: getattr(base, f.name) for f in dataclasses.fields(base)
-            if f.init and f.name not in ("shading", "normal_map", "normal_map_y", "height_map", "bump_map", "bump_scale",
-                                         "midlevel", "terminator_fix", "sources")}
+    keep = {
+        f.name: getattr(base, f.name)
+        for f in dataclasses.fields(base)
+        if f.init
+        and f.name
+        not in (
+            "shading",
+            "normal_map",
+            "normal_map_y",
+            "height_map",
+            "bump_map",
+            "bump_scale",
+            "midlevel",
+            "terminator_fix",
+            "sources",
+        )
+    }
     return Material(**keep, **shading)
 
 
@@ -168,8 +204,16 @@ def _framing_points(surfaces: Surfaces) -> np.ndarray:
     return np.concatenate(parts)
 
 
-def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, keep_camera: bool = True,
-                 keep_lights: bool = True, terminator_fix: bool = False, bump_shadows: str | None = None):
+def build_scenes(
+    surfaces: Surfaces,
+    settings: CompareSettings,
+    *,
+    scene=None,
+    keep_camera: bool = True,
+    keep_lights: bool = True,
+    terminator_fix: bool = False,
+    bump_shadows: str | None = None,
+):
     """The bump-path and displacement-path scenes.
 
     Parameters
@@ -205,19 +249,34 @@ def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, k
         fov = scene.camera.fov if scene is not None else settings.fov
         width = scene.camera.width if scene is not None else settings.width
         height = scene.camera.height if scene is not None else settings.height_px
-        camera = frame_object(bounds, azimuth=settings.camera_azimuth, elevation=settings.camera_elevation,
-                              fov=fov, width=width, height=height, margin=settings.margin, up=tuple(up),
-                              points=_framing_points(surfaces))
+        camera = frame_object(
+            bounds,
+            azimuth=settings.camera_azimuth,
+            elevation=settings.camera_elevation,
+            fov=fov,
+            width=width,
+            height=height,
+            margin=settings.margin,
+            up=tuple(up),
+            points=_framing_points(surfaces),
+        )
     if scene is not None and scene.lights:
         lights = list(scene.lights)
         if not keep_lights:
             # a sweep moves the template's own key light: its kind, intensity and colour stay
-            lights[settings.key_light] = moved_light(lights[settings.key_light], settings.light_azimuth,
-                                                     settings.light_elevation, up=tuple(up),
-                                                     centre=_centre(surfaces.low))
+            lights[settings.key_light] = moved_light(
+                lights[settings.key_light],
+                settings.light_azimuth,
+                settings.light_elevation,
+                up=tuple(up),
+                centre=_centre(surfaces.low),
+            )
     else:
-        lights = [DirectionalLight.from_angles(settings.light_azimuth, settings.light_elevation, up=tuple(up),
-                                               intensity=settings.light_intensity)]
+        lights = [
+            DirectionalLight.from_angles(
+                settings.light_azimuth, settings.light_elevation, up=tuple(up), intensity=settings.light_intensity
+            )
+        ]
     if not 0 <= settings.key_light < len(lights):
         raise InputError(f"key_light {settings.key_light} is out of range: the scene has {len(lights)} light(s)")
     ground = None
@@ -226,27 +285,53 @@ def build_scenes(surfaces: Surfaces, settings: CompareSettings, *, scene=None, k
     elif settings.ground and scene is None:
         placed = GroundPlane(normal=tuple(up)).placed(bounds)
         # a hair below the lowest point, so a flat object never z-fights with the ground
-        ground = dataclasses.replace(placed, height=placed.height - 0.005 * float(np.linalg.norm(bounds[1] - bounds[0])))
+        ground = dataclasses.replace(
+            placed, height=placed.height - 0.005 * float(np.linalg.norm(bounds[1] - bounds[0]))
+        )
     template = _template_material(scene)
     if surfaces.normal_map is not None:
-        bump_mat = _material(template, settings, shading="normal_map", normal_map=surfaces.normal_map,
-                             normal_map_y=settings.normal_map_y, terminator_fix=terminator_fix)
+        bump_mat = _material(
+            template,
+            settings,
+            shading="normal_map",
+            normal_map=surfaces.normal_map,
+            normal_map_y=settings.normal_map_y,
+            terminator_fix=terminator_fix,
+        )
     else:
-        bump_mat = _material(template, settings, shading="bump", height_map=surfaces.height,
-                             bump_scale=settings.amplitude, midlevel=settings.midlevel,
-                             terminator_fix=terminator_fix)
+        bump_mat = _material(
+            template,
+            settings,
+            shading="bump",
+            height_map=surfaces.height,
+            bump_scale=settings.amplitude,
+            midlevel=settings.midlevel,
+            terminator_fix=terminator_fix,
+        )
     disp_mat = _material(template, settings, shading="geometric")
-    common = dict(camera=camera, lights=tuple(lights), ground=ground,
-                  background=scene.background if scene is not None else (0.0, 0.0, 0.0),
-                  ambient=scene.ambient if scene is not None else settings.ambient)
+    common = dict(
+        camera=camera,
+        lights=tuple(lights),
+        ground=ground,
+        background=scene.background if scene is not None else (0.0, 0.0, 0.0),
+        ambient=scene.ambient if scene is not None else settings.ambient,
+    )
     policy = settings.bump_shadows if bump_shadows is None else bump_shadows
     check_choice("bump_shadows", policy, BUMP_SHADOWS)
-    objects = [SceneObject(mesh=surfaces.low, material=bump_mat, name="bump", receives_shadows=policy != "none",
-                           casts_shadows=policy != "displaced")]
+    objects = [
+        SceneObject(
+            mesh=surfaces.low,
+            material=bump_mat,
+            name="bump",
+            receives_shadows=policy != "none",
+            casts_shadows=policy != "displaced",
+        )
+    ]
     if policy == "displaced":  # unseen, it shadows the bump path and the ground in LOW's place
         objects.append(SceneObject(mesh=surfaces.disp, name="shadow proxy", visible=False))
     bump = Scene(objects=tuple(objects), **common)
-    disp = Scene(objects=(SceneObject(mesh=surfaces.disp, material=disp_mat, name="displaced",
-                                      normals=surfaces.disp_normals),), **common)
+    disp = Scene(
+        objects=(SceneObject(mesh=surfaces.disp, material=disp_mat, name="displaced", normals=surfaces.disp_normals),),
+        **common,
+    )
     return bump, disp
-

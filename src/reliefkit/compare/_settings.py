@@ -21,8 +21,17 @@ from .._settings import Rule, check_settings, field_specs
 from ..displace import DisplaceSettings
 from ..errors import InputError
 
-__all__ = ["CompareSettings", "SCENE_OWNED", "SCENE_DEFAULTS", "BUMP_SHADOWS", "DISP_NORMALS", "KEY_LIGHT_OFFSET",
-           "SWEEP_PARAMETERS", "MIN_IMAGE_PX", "DEFAULT_AMPLITUDE"]
+__all__ = [
+    "CompareSettings",
+    "SCENE_OWNED",
+    "SCENE_DEFAULTS",
+    "BUMP_SHADOWS",
+    "DISP_NORMALS",
+    "KEY_LIGHT_OFFSET",
+    "SWEEP_PARAMETERS",
+    "MIN_IMAGE_PX",
+    "DEFAULT_AMPLITUDE",
+]
 
 #: Degrees between the camera's azimuth and the default key light's (CompareSettings.light_azimuth).
 KEY_LIGHT_OFFSET = 45.0
@@ -56,9 +65,19 @@ DEFAULT_AMPLITUDE: float = _HEIGHT_DEFAULTS.scale
 #: What the options a scene template decides are without one (the template's values otherwise);
 #: the key light's azimuth is the camera's plus :data:`KEY_LIGHT_OFFSET`.
 SCENE_DEFAULTS: dict[str, Any] = {
-    "width": 512, "height_px": 512, "fov": 35.0, "camera_azimuth": 30.0, "camera_elevation": 25.0,
-    "light_elevation": 35.0, "light_intensity": 1.0, "ambient": 0.05, "up": (0.0, 0.0, 1.0), "ground": True,
-    "base_color": (0.8, 0.8, 0.8), "specular": 0.0, "shininess": 32.0,
+    "width": 512,
+    "height_px": 512,
+    "fov": 35.0,
+    "camera_azimuth": 30.0,
+    "camera_elevation": 25.0,
+    "light_elevation": 35.0,
+    "light_intensity": 1.0,
+    "ambient": 0.05,
+    "up": (0.0, 0.0, 1.0),
+    "ground": True,
+    "base_color": (0.8, 0.8, 0.8),
+    "specular": 0.0,
+    "shininess": 32.0,
 }
 
 _RELIEF = "Relief"
@@ -104,10 +123,17 @@ def _worded(message: str, *, whole: bool = False, **rule: Any) -> Rule:
 
 
 def _pixels(name: str) -> Rule:
-    return _worded(f"{name} must be a whole number of pixels in {MIN_IMAGE_PX}..32768, got {{value}}", whole=True,
-                   help=f"Render {'width' if name == 'width' else 'height'} (from {MIN_IMAGE_PX}, not render's 1, so "
-                        "that the image metrics' 7 x 7 SSIM window fits)",
-                   unit="px", lo=MIN_IMAGE_PX, hi=32768, default_help=_default(name), panel=_CAMERA)
+    return _worded(
+        f"{name} must be a whole number of pixels in {MIN_IMAGE_PX}..32768, got {{value}}",
+        whole=True,
+        help=f"Render {'width' if name == 'width' else 'height'} (from {MIN_IMAGE_PX}, not render's 1, so "
+        "that the image metrics' 7 x 7 SSIM window fits)",
+        unit="px",
+        lo=MIN_IMAGE_PX,
+        hi=32768,
+        default_help=_default(name),
+        panel=_CAMERA,
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -203,87 +229,252 @@ class CompareSettings:
         leaked and missed light under every policy (``metrics['bump_shadows']``).
     """
 
-    amplitude: Annotated[float | str | None, dataclasses.replace(
-        _DISPLACE["scale"], flag="--scale", panel=_RELIEF,
-        help="Relief amplitude: displacement per unit of height above the midlevel, and the bump path's bump scale",
-        default_help=f"{DEFAULT_AMPLITUDE:g} with a height map, as relief displace's --scale")] = None
-    midlevel: Annotated[float, dataclasses.replace(_DISPLACE["midlevel"], panel=_RELIEF, default_help=None)] = \
+    amplitude: Annotated[
+        float | str | None,
+        dataclasses.replace(
+            _DISPLACE["scale"],
+            flag="--scale",
+            panel=_RELIEF,
+            help="Relief amplitude: displacement per unit of height above the midlevel, and the bump path's bump scale",
+            default_help=f"{DEFAULT_AMPLITUDE:g} with a height map, as relief displace's --scale",
+        ),
+    ] = None
+    midlevel: Annotated[float, dataclasses.replace(_DISPLACE["midlevel"], panel=_RELIEF, default_help=None)] = (
         _HEIGHT_DEFAULTS.midlevel
+    )
     width: Annotated[int | None, _pixels("width")] = None
     height_px: Annotated[int | None, _pixels("height_px")] = None
-    fov: Annotated[float | None, _worded(
-        "fov is the vertical field of view in degrees, in (0, 180); got {value}", help="Vertical field of view",
-        unit="degrees", lo=0, hi=180, lo_open=True, hi_open=True, default_help=_default("fov"), panel=_CAMERA)] = None
-    camera_azimuth: Annotated[float | None, Rule(
-        help="Camera azimuth about up, counter-clockwise from +X", unit="degrees", flag="--camera",
-        default_help=_default("camera_azimuth"), panel=_CAMERA)] = None
-    camera_elevation: Annotated[float | None, Rule(
-        help="Camera elevation above the plane orthogonal to up", unit="degrees", lo=-90, hi=90, flag="--camera",
-        default_help=_default("camera_elevation"), panel=_CAMERA)] = None
-    margin: Annotated[float, Rule(help="Framing margin: the meshes' bounding sphere times this fits the image "
-                                       "(1 = touching its border)", lo=1, panel=_RENDERING)] = 1.1
-    light_azimuth: Annotated[float | None, Rule(
-        help="Key light azimuth about up", unit="degrees", flag="--light",
-        default_help=f"the camera's + {KEY_LIGHT_OFFSET:g}", panel=_CAMERA)] = None
-    light_elevation: Annotated[float | None, Rule(
-        help="Key light elevation above the plane orthogonal to up", unit="degrees", lo=-90, hi=90, flag="--light",
-        default_help=_default("light_elevation"), panel=_CAMERA)] = None
-    light_intensity: Annotated[float | None, Rule(help="Key light intensity", lo=0,
-                                                  default_help=_default("light_intensity"), panel=_CAMERA)] = None
-    ambient: Annotated[float | None, Rule(help="Ambient term, a fraction of the albedo", lo=0,
-                                          default_help=_default("ambient"), panel=_CAMERA)] = None
-    up: Annotated[Sequence[float] | str | None, Rule(
-        help="World up: the axis of the angles and the ground plane's normal", kind="direction",
-        default_help=f"z ({_default('up')})", panel=_CAMERA)] = None
-    ground: Annotated[bool | None, Rule(help="Ground plane under both meshes that receives the cast shadows",
-                                        default_help=_default("ground"), panel=_CAMERA)] = None
-    base_color: Annotated[Sequence[float] | str | None, Rule(
-        help="Linear albedo r,g,b of the object", kind="numbers", count=3, default_help=_default("base_color"),
-        panel=_MATERIAL)] = None
-    specular: Annotated[float | None, Rule(help="Blinn-Phong specular weight of the object's material", lo=0,
-                                           default_help=_default("specular"), panel=_MATERIAL)] = None
-    shininess: Annotated[float | None, Rule(help="Blinn-Phong exponent of the object's material", lo=0,
-                                            lo_open=True, default_help=_default("shininess"), panel=_MATERIAL)] = None
-    supersample: Annotated[int, _worded(
-        "supersample must be a whole number in 1..64 (samples per pixel side), got {value}", whole=True,
-        help="Samples per pixel side (as relief render's)", lo=1, hi=64, panel=_RENDERING)] = 1
-    terminator_fix: Annotated[bool, Rule(
-        help="Also render the bump path with Chiang, Li & Burley's shadow-terminator term; the metrics use that "
-             "image", panel=_RENDERING)] = False
-    key_light: Annotated[int, _worded(
-        "key_light must be a light index, a whole number >= 0, got {value}", whole=True, lo=0,
-        help="Index of the key light among --scene's lights: the shadow and N.L metrics' top-level values (every "
-             "light also gets per_light values); 0 without --scene", panel=_METRICS)] = 0
-    terminator_band: Annotated[int, _worded(
-        "terminator_band must be a whole number of pixels in 0..64, got {value}", whole=True, lo=0, hi=64,
-        help="Half-width of the band around the coarse terminator where the terminator jump is measured",
-        unit="px", panel=_METRICS)] = 3
-    grazing_angle: Annotated[float, Rule(help="View angle from the coarse normal from which pixels count as grazing",
-                                         unit="degrees", lo=0, hi=90, lo_open=True, hi_open=True,
-                                         panel=_METRICS)] = 60.0
-    angle_bins: Annotated[int, _worded(
-        "angle_bins must be a whole number in 1..90, got {value}", whole=True, lo=1, hi=90,
-        help="Bins of the error-by-view-angle curve over 0..90 degrees", panel=_METRICS)] = 9
-    scheme: Annotated[str, dataclasses.replace(
-        _DISPLACE["scheme"], panel=_DISPLACEMENT,
-        help="Subdivision before displacement: midpoint (relief displace's default is loop) keeps LOW's facets, so "
-             "that at zero amplitude both paths see the same surface")] = "midpoint"
-    disp_normals: Annotated[str, Rule(
-        help="Displacement path shading: relief (its normals carried over LOW's smooth normals, so that the "
-             "refined facets are not counted as error) or geometric (the displaced mesh's own)",
-        choices=DISP_NORMALS, panel=_DISPLACEMENT)] = "relief"
-    bump_shadows: Annotated[str, Rule(
-        help="What the bump path's shadow rays meet: coarse (LOW), none (no shadows on the object, as a rasteriser) "
-             "or displaced (the displaced mesh as an unseen shadow proxy); the leak under each is reported too",
-        choices=BUMP_SHADOWS, panel=_RENDERING)] = "coarse"
-    normal_map_y: Annotated[str | None, Rule(
-        help="Green channel of --normal-map", choices=NORMAL_MAP_Y, panel=_RELIEF,
-        default_help="the map's reliefkit:y tag from relief bake, else opengl")] = None
-    level: Annotated[int | None, dataclasses.replace(_DISPLACE["level"], panel=_DISPLACEMENT,
-                                                     default_help="adaptive, --max-edge")] = None
-    max_edge: Annotated[float | str | None, dataclasses.replace(
-        _DISPLACE["max_edge"], panel=_DISPLACEMENT, default_help="auto (one texel of the height map) without "
-                                                                 "--level")] = None
+    fov: Annotated[
+        float | None,
+        _worded(
+            "fov is the vertical field of view in degrees, in (0, 180); got {value}",
+            help="Vertical field of view",
+            unit="degrees",
+            lo=0,
+            hi=180,
+            lo_open=True,
+            hi_open=True,
+            default_help=_default("fov"),
+            panel=_CAMERA,
+        ),
+    ] = None
+    camera_azimuth: Annotated[
+        float | None,
+        Rule(
+            help="Camera azimuth about up, counter-clockwise from +X",
+            unit="degrees",
+            flag="--camera",
+            default_help=_default("camera_azimuth"),
+            panel=_CAMERA,
+        ),
+    ] = None
+    camera_elevation: Annotated[
+        float | None,
+        Rule(
+            help="Camera elevation above the plane orthogonal to up",
+            unit="degrees",
+            lo=-90,
+            hi=90,
+            flag="--camera",
+            default_help=_default("camera_elevation"),
+            panel=_CAMERA,
+        ),
+    ] = None
+    margin: Annotated[
+        float,
+        Rule(
+            help="Framing margin: the meshes' bounding sphere times this fits the image (1 = touching its border)",
+            lo=1,
+            panel=_RENDERING,
+        ),
+    ] = 1.1
+    light_azimuth: Annotated[
+        float | None,
+        Rule(
+            help="Key light azimuth about up",
+            unit="degrees",
+            flag="--light",
+            default_help=f"the camera's + {KEY_LIGHT_OFFSET:g}",
+            panel=_CAMERA,
+        ),
+    ] = None
+    light_elevation: Annotated[
+        float | None,
+        Rule(
+            help="Key light elevation above the plane orthogonal to up",
+            unit="degrees",
+            lo=-90,
+            hi=90,
+            flag="--light",
+            default_help=_default("light_elevation"),
+            panel=_CAMERA,
+        ),
+    ] = None
+    light_intensity: Annotated[
+        float | None, Rule(help="Key light intensity", lo=0, default_help=_default("light_intensity"), panel=_CAMERA)
+    ] = None
+    ambient: Annotated[
+        float | None,
+        Rule(help="Ambient term, a fraction of the albedo", lo=0, default_help=_default("ambient"), panel=_CAMERA),
+    ] = None
+    up: Annotated[
+        Sequence[float] | str | None,
+        Rule(
+            help="World up: the axis of the angles and the ground plane's normal",
+            kind="direction",
+            default_help=f"z ({_default('up')})",
+            panel=_CAMERA,
+        ),
+    ] = None
+    ground: Annotated[
+        bool | None,
+        Rule(
+            help="Ground plane under both meshes that receives the cast shadows",
+            default_help=_default("ground"),
+            panel=_CAMERA,
+        ),
+    ] = None
+    base_color: Annotated[
+        Sequence[float] | str | None,
+        Rule(
+            help="Linear albedo r,g,b of the object",
+            kind="numbers",
+            count=3,
+            default_help=_default("base_color"),
+            panel=_MATERIAL,
+        ),
+    ] = None
+    specular: Annotated[
+        float | None,
+        Rule(
+            help="Blinn-Phong specular weight of the object's material",
+            lo=0,
+            default_help=_default("specular"),
+            panel=_MATERIAL,
+        ),
+    ] = None
+    shininess: Annotated[
+        float | None,
+        Rule(
+            help="Blinn-Phong exponent of the object's material",
+            lo=0,
+            lo_open=True,
+            default_help=_default("shininess"),
+            panel=_MATERIAL,
+        ),
+    ] = None
+    supersample: Annotated[
+        int,
+        _worded(
+            "supersample must be a whole number in 1..64 (samples per pixel side), got {value}",
+            whole=True,
+            help="Samples per pixel side (as relief render's)",
+            lo=1,
+            hi=64,
+            panel=_RENDERING,
+        ),
+    ] = 1
+    terminator_fix: Annotated[
+        bool,
+        Rule(
+            help="Also render the bump path with Chiang, Li & Burley's shadow-terminator term; the metrics use that "
+            "image",
+            panel=_RENDERING,
+        ),
+    ] = False
+    key_light: Annotated[
+        int,
+        _worded(
+            "key_light must be a light index, a whole number >= 0, got {value}",
+            whole=True,
+            lo=0,
+            help="Index of the key light among --scene's lights: the shadow and N.L metrics' top-level values (every "
+            "light also gets per_light values); 0 without --scene",
+            panel=_METRICS,
+        ),
+    ] = 0
+    terminator_band: Annotated[
+        int,
+        _worded(
+            "terminator_band must be a whole number of pixels in 0..64, got {value}",
+            whole=True,
+            lo=0,
+            hi=64,
+            help="Half-width of the band around the coarse terminator where the terminator jump is measured",
+            unit="px",
+            panel=_METRICS,
+        ),
+    ] = 3
+    grazing_angle: Annotated[
+        float,
+        Rule(
+            help="View angle from the coarse normal from which pixels count as grazing",
+            unit="degrees",
+            lo=0,
+            hi=90,
+            lo_open=True,
+            hi_open=True,
+            panel=_METRICS,
+        ),
+    ] = 60.0
+    angle_bins: Annotated[
+        int,
+        _worded(
+            "angle_bins must be a whole number in 1..90, got {value}",
+            whole=True,
+            lo=1,
+            hi=90,
+            help="Bins of the error-by-view-angle curve over 0..90 degrees",
+            panel=_METRICS,
+        ),
+    ] = 9
+    scheme: Annotated[
+        str,
+        dataclasses.replace(
+            _DISPLACE["scheme"],
+            panel=_DISPLACEMENT,
+            help="Subdivision before displacement: midpoint (relief displace's default is loop) keeps LOW's facets, so "
+            "that at zero amplitude both paths see the same surface",
+        ),
+    ] = "midpoint"
+    disp_normals: Annotated[
+        str,
+        Rule(
+            help="Displacement path shading: relief (its normals carried over LOW's smooth normals, so that the "
+            "refined facets are not counted as error) or geometric (the displaced mesh's own)",
+            choices=DISP_NORMALS,
+            panel=_DISPLACEMENT,
+        ),
+    ] = "relief"
+    bump_shadows: Annotated[
+        str,
+        Rule(
+            help="What the bump path's shadow rays meet: coarse (LOW), none (no shadows on the object, as a rasteriser) "
+            "or displaced (the displaced mesh as an unseen shadow proxy); the leak under each is reported too",
+            choices=BUMP_SHADOWS,
+            panel=_RENDERING,
+        ),
+    ] = "coarse"
+    normal_map_y: Annotated[
+        str | None,
+        Rule(
+            help="Green channel of --normal-map",
+            choices=NORMAL_MAP_Y,
+            panel=_RELIEF,
+            default_help="the map's reliefkit:y tag from relief bake, else opengl",
+        ),
+    ] = None
+    level: Annotated[
+        int | None, dataclasses.replace(_DISPLACE["level"], panel=_DISPLACEMENT, default_help="adaptive, --max-edge")
+    ] = None
+    max_edge: Annotated[
+        float | str | None,
+        dataclasses.replace(
+            _DISPLACE["max_edge"],
+            panel=_DISPLACEMENT,
+            default_help="auto (one texel of the height map) without --level",
+        ),
+    ] = None
 
     def __post_init__(self) -> None:
         # every range is checked here, when the settings are made, so that a bad option fails before
@@ -376,5 +567,8 @@ def _flag(spec) -> str:
 
 #: Settings a scene template decides, with the CLI option that would set them: given together with a
 #: template they would be ignored, so they are refused (``settings_from_scene`` records the template's).
-SCENE_OWNED: dict[str, str] = {spec.name: _flag(spec) for spec in field_specs(CompareSettings)
-                               if spec.name in SCENE_DEFAULTS or spec.name == "light_azimuth"}
+SCENE_OWNED: dict[str, str] = {
+    spec.name: _flag(spec)
+    for spec in field_specs(CompareSettings)
+    if spec.name in SCENE_DEFAULTS or spec.name == "light_azimuth"
+}

@@ -26,8 +26,9 @@ def _masked_rmse(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
     return float(np.sqrt(np.mean((a[mask] - b[mask]) ** 2)))
 
 
-def leaked_energy(luma_b: np.ndarray, luma_d: np.ndarray, mask: np.ndarray, obj_d: np.ndarray,
-                  *, total: np.ndarray | None = None) -> float:
+def leaked_energy(
+    luma_b: np.ndarray, luma_d: np.ndarray, mask: np.ndarray, obj_d: np.ndarray, *, total: np.ndarray | None = None
+) -> float:
     """Light wrongly received on ``mask``: sum of max(0, Y_B - Y_D) over the mask / sum of Y_D on D's object.
 
     Y is linear Rec. 709 luminance. 0 when D's object receives no light.
@@ -38,9 +39,16 @@ def leaked_energy(luma_b: np.ndarray, luma_d: np.ndarray, mask: np.ndarray, obj_
     return _ratio(excess, (luma_d if total is None else total)[obj_d].sum(dtype=np.float64))
 
 
-@register_metric("self_shadow", keys=(
-    "pixels", "rate", "radiance_rmse", "luminance_excess", "energy_share",
-))
+@register_metric(
+    "self_shadow",
+    keys=(
+        "pixels",
+        "rate",
+        "radiance_rmse",
+        "luminance_excess",
+        "energy_share",
+    ),
+)
 @per_light
 def self_shadow_metric(ctx: MetricContext) -> dict:
     """Pixels D's geometry shadows (facing the key light) that B lights (N'.L > 0, unoccluded).
@@ -60,11 +68,24 @@ def self_shadow_metric(ctx: MetricContext) -> dict:
     }
 
 
-@register_metric("averted", keys=(
-    "pixels", "rate", "coarse_pixels", "coarse_rate", "coarse_lit_pixels", "true_pixels", "true_rate",
-    "leaked_energy", "missed_pixels", "missed_energy", "max_beyond_terminator_deg", "leaked_energy_unfixed",
-    "fix_removed_share",
-))
+@register_metric(
+    "averted",
+    keys=(
+        "pixels",
+        "rate",
+        "coarse_pixels",
+        "coarse_rate",
+        "coarse_lit_pixels",
+        "true_pixels",
+        "true_rate",
+        "leaked_energy",
+        "missed_pixels",
+        "missed_energy",
+        "max_beyond_terminator_deg",
+        "leaked_energy_unfixed",
+        "fix_removed_share",
+    ),
+)
 @per_light
 def averted_metric(ctx: MetricContext) -> dict:
     """Bump normals facing the key light where the coarse or the true normal faces away.

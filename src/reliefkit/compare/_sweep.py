@@ -47,8 +47,9 @@ ENVELOPE_ANGLES = ("view_angle", "light_elevation", "light_azimuth", "camera_azi
 MAX_RENDERS = 10_000
 
 
-def resolve_budget(budget: "str | Budget | None" = None, metric: str | None = None,
-                   threshold: float | None = None, *, metrics=None) -> Budget:
+def resolve_budget(
+    budget: "str | Budget | None" = None, metric: str | None = None, threshold: float | None = None, *, metrics=None
+) -> Budget:
     """The envelope's budget from what the caller gave: a budget, or a metric and threshold, or neither.
 
     Parameters
@@ -75,8 +76,10 @@ def resolve_budget(budget: "str | Budget | None" = None, metric: str | None = No
     from ._registry import check_envelope_metric
 
     if budget is not None and (metric is not None or threshold is not None):
-        raise InputError("give the envelope's budget once: either a budget (NAME=VALUE, e.g. outline=1px) or "
-                         "an envelope metric and threshold")
+        raise InputError(
+            "give the envelope's budget once: either a budget (NAME=VALUE, e.g. outline=1px) or "
+            "an envelope metric and threshold"
+        )
     if metric is None and threshold is None:
         chosen = budget if isinstance(budget, Budget) else parse_budget(budget or DEFAULT_BUDGET)
         check_envelope_metric(chosen.metric, metrics, threshold=chosen.threshold)
@@ -84,8 +87,14 @@ def resolve_budget(budget: "str | Budget | None" = None, metric: str | None = No
     metric = metric or default_budget().metric
     bound = default_budget().threshold if threshold is None else threshold
     check_envelope_metric(metric, metrics, threshold=bound)
-    return Budget(name="metric", metric=metric, threshold=float(bound), value=float(bound), unit="",
-                  label=f"{metric} at most {float(bound):g}")
+    return Budget(
+        name="metric",
+        metric=metric,
+        threshold=float(bound),
+        value=float(bound),
+        unit="",
+        label=f"{metric} at most {float(bound):g}",
+    )
 
 
 _HOW_TO_REDUCE = "use fewer points per axis (COUNT in NAME=START:STOP:COUNT, or fewer values) or fewer axes"
@@ -128,8 +137,10 @@ def check_sweep_size(axes, *, terminator_fix: bool = False) -> int:
     if renders > MAX_RENDERS:
         per = renders_per_point(terminator_fix=terminator_fix)
         grid = " x ".join(f"{len(a.values):,} {a.name}" for a in axes)
-        raise InputError(f"the sweep would make {renders:,} renders ({grid} points x {per} paths), above the limit "
-                         f"of {MAX_RENDERS:,} renders per comparison: {_HOW_TO_REDUCE}")
+        raise InputError(
+            f"the sweep would make {renders:,} renders ({grid} points x {per} paths), above the limit "
+            f"of {MAX_RENDERS:,} renders per comparison: {_HOW_TO_REDUCE}"
+        )
     return renders
 
 
@@ -200,15 +211,19 @@ def parse_sweep(text: str) -> SweepAxis:
         raise InputError(f"sweep {text!r} is not understood: {form}") from None
     points = int(count) if ":" in spec else len(values)
     if points * renders_per_point() > MAX_RENDERS:  # before linspace allocates the points
-        raise InputError(f"sweep {name}={spec} has {points:,} points, {points * renders_per_point():,} renders (bump "
-                         f"and displacement path each), above the limit of {MAX_RENDERS:,} renders per comparison: "
-                         f"{_HOW_TO_REDUCE}")
+        raise InputError(
+            f"sweep {name}={spec} has {points:,} points, {points * renders_per_point():,} renders (bump "
+            f"and displacement path each), above the limit of {MAX_RENDERS:,} renders per comparison: "
+            f"{_HOW_TO_REDUCE}"
+        )
     if ":" in spec:
         if count < 1:
             raise InputError(f"sweep {name}={spec} has no points: the count must be >= 1, got {int(count)}")
         if count == 1 and start != stop:  # linspace would silently keep start alone
-            raise InputError(f"sweep {name}={spec}: one point cannot include both ends {start:g} and {stop:g}; "
-                             f"give a count of 2 or more, or one value as {name}={start:g}")
+            raise InputError(
+                f"sweep {name}={spec}: one point cannot include both ends {start:g} and {stop:g}; "
+                f"give a count of 2 or more, or one value as {name}={start:g}"
+            )
         values = tuple(np.linspace(start, stop, int(count)).tolist())
     if not all(np.isfinite(values)):
         raise InputError(f"sweep {text!r} has a value that is not a finite number: {form}")
@@ -313,12 +328,19 @@ class Envelope:
     budget: Budget | None = None
 
     def to_dict(self) -> dict:
-        return {"ratio": list(self.ratio), "angle_name": self.angle_name, "angles": list(self.angles),
-                "metric": self.metric, "threshold": self.threshold,
-                "values": [list(r) for r in self.values], "valid": [list(r) for r in self.valid],
-                "reduced_over": list(self.reduced_over), "amplitudes": list(self.amplitudes),
-                "max_valid_amplitude": list(self.max_valid_amplitude),
-                "budget": None if self.budget is None else self.budget.to_dict()}
+        return {
+            "ratio": list(self.ratio),
+            "angle_name": self.angle_name,
+            "angles": list(self.angles),
+            "metric": self.metric,
+            "threshold": self.threshold,
+            "values": [list(r) for r in self.values],
+            "valid": [list(r) for r in self.valid],
+            "reduced_over": list(self.reduced_over),
+            "amplitudes": list(self.amplitudes),
+            "max_valid_amplitude": list(self.max_valid_amplitude),
+            "budget": None if self.budget is None else self.budget.to_dict(),
+        }
 
 
 def metric_value(record: dict, metric: str) -> float | None:
@@ -385,14 +407,23 @@ def validity_envelope(
         cells.setdefault((s[angle_name], s["amplitude"]), []).extend(() if v is None else (v,))
     values = tuple(tuple(max(cells[(a, m)]) if cells.get((a, m)) else None for m in amps) for a in angles)
     valid = tuple(tuple(v is not None and v <= threshold for v in row) for row in values)
-    ratio = tuple(m * peak_to_peak / wavelength if math.isfinite(wavelength) and wavelength > 0 else 0.0
-                  for m in amps)
+    ratio = tuple(m * peak_to_peak / wavelength if math.isfinite(wavelength) and wavelength > 0 else 0.0 for m in amps)
     limits = []
     for row in valid:
         ok = 0
         while ok < len(row) and row[ok]:
             ok += 1
         limits.append(float(amps[ok - 1]) if ok else None)
-    return Envelope(ratio=ratio, angle_name=angle_name, angles=tuple(angles), metric=metric,
-                    threshold=float(threshold), values=values, valid=valid, reduced_over=others,
-                    amplitudes=tuple(float(a) for a in amps), max_valid_amplitude=tuple(limits), budget=budget)
+    return Envelope(
+        ratio=ratio,
+        angle_name=angle_name,
+        angles=tuple(angles),
+        metric=metric,
+        threshold=float(threshold),
+        values=values,
+        valid=valid,
+        reduced_over=others,
+        amplitudes=tuple(float(a) for a in amps),
+        max_valid_amplitude=tuple(limits),
+        budget=budget,
+    )

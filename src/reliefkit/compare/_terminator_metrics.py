@@ -13,8 +13,14 @@ from ._context import MetricContext, luminance
 from ._geometry_metrics import _ratio
 from ._registry import per_light, register_metric
 
-__all__ = ["terminator_metric", "terminator_distance", "terminator_band", "luminance_gradient", "terminator_profile",
-           "crossing_step"]
+__all__ = [
+    "terminator_metric",
+    "terminator_distance",
+    "terminator_band",
+    "luminance_gradient",
+    "terminator_profile",
+    "crossing_step",
+]
 
 # the robust companion of the maximum: one bright outlier pixel must not decide it alone
 _ROBUST_PERCENTILE = 95.0
@@ -166,8 +172,14 @@ def _jumps(grad: np.ndarray, band: np.ndarray) -> tuple[float, float, int]:
     return float(values.max()), float(np.percentile(values, _ROBUST_PERCENTILE)), int(values.size)
 
 
-def _path_jumps(luma: np.ndarray, object_id: np.ndarray, distance: np.ndarray, width: int, ndl_coarse: np.ndarray,
-                coarse_id: np.ndarray) -> dict:
+def _path_jumps(
+    luma: np.ndarray,
+    object_id: np.ndarray,
+    distance: np.ndarray,
+    width: int,
+    ndl_coarse: np.ndarray,
+    coarse_id: np.ndarray,
+) -> dict:
     """``max``, ``p95`` (per-pixel gradient on the band), ``step`` (:func:`crossing_step`) and ``pixels`` of one render."""
     oid = np.asarray(object_id)
     gmax, gp95, n = _jumps(luminance_gradient(luma, oid), _within(distance, width))
@@ -179,12 +191,31 @@ def _jump_ratio(bump: float, disp: float) -> float:
     return _ratio(bump, disp, empty=1.0 if bump == 0 else float("inf"))
 
 
-@register_metric("terminator", keys=(
-    "step_bump", "step_disp", "ratio_step", "jump_max_bump", "jump_max_disp", "ratio_max",
-    "jump_p95_bump", "jump_p95_disp", "ratio_p95", "band_pixels", "band_width_px", "step_fixed",
-    "ratio_step_fixed", "jump_max_fixed", "ratio_max_fixed", "jump_p95_fixed", "ratio_p95_fixed",
-    "fix_reduction_step", "fix_reduction_max", "fix_reduction_p95",
-))
+@register_metric(
+    "terminator",
+    keys=(
+        "step_bump",
+        "step_disp",
+        "ratio_step",
+        "jump_max_bump",
+        "jump_max_disp",
+        "ratio_max",
+        "jump_p95_bump",
+        "jump_p95_disp",
+        "ratio_p95",
+        "band_pixels",
+        "band_width_px",
+        "step_fixed",
+        "ratio_step_fixed",
+        "jump_max_fixed",
+        "ratio_max_fixed",
+        "jump_p95_fixed",
+        "ratio_p95_fixed",
+        "fix_reduction_step",
+        "fix_reduction_max",
+        "fix_reduction_p95",
+    ),
+)
 @per_light
 def terminator_metric(ctx: MetricContext) -> dict:
     """Luminance jump across the key light's coarse terminator, bump path against displacement.
@@ -215,8 +246,13 @@ def terminator_metric(ctx: MetricContext) -> dict:
     for path, values in (("bump", bump), ("disp", disp), ("fixed", fixed)):
         out.update({f"{names[stat]}_{path}": None if values is None else values[stat] for stat in stats})
     out.update({f"ratio_{stat}": _jump_ratio(bump[stat], disp[stat]) for stat in stats})
-    out.update({f"ratio_{stat}_fixed": None if fixed is None else _jump_ratio(fixed[stat], disp[stat])
-                for stat in stats})
-    out.update({f"fix_reduction_{stat}": None if fixed is None else _ratio(bump[stat] - fixed[stat], bump[stat])
-                for stat in stats})
+    out.update(
+        {f"ratio_{stat}_fixed": None if fixed is None else _jump_ratio(fixed[stat], disp[stat]) for stat in stats}
+    )
+    out.update(
+        {
+            f"fix_reduction_{stat}": None if fixed is None else _ratio(bump[stat] - fixed[stat], bump[stat])
+            for stat in stats
+        }
+    )
     return out

@@ -14,8 +14,21 @@ from dataclasses import dataclass
 
 from ._budget import default_budget
 
-__all__ = ["ERRORS", "ErrorFinding", "NOISE_LEVEL", "below_noise", "budget_sentence", "describe_key",
-           "error_findings", "fmt", "key_group", "main_index", "METRIC_GROUPS", "verdict", "verdict_parts"]
+__all__ = [
+    "ERRORS",
+    "ErrorFinding",
+    "NOISE_LEVEL",
+    "below_noise",
+    "budget_sentence",
+    "describe_key",
+    "error_findings",
+    "fmt",
+    "key_group",
+    "main_index",
+    "METRIC_GROUPS",
+    "verdict",
+    "verdict_parts",
+]
 
 #: A comparison is *below noise* when no pixel of the two display-encoded images differs by
 #: this much (one 8-bit display level, ``image.max_abs_error`` < 1/255): both renders would
@@ -39,8 +52,7 @@ METRIC_GROUPS = (
     ("2 · Silhouette", "silhouette", ("silhouette",)),
     ("3 · Cast shadow", "cast_shadow", ("cast_shadow",)),
     ("4 · Self-shadowing", "self_shadow", ("self_shadow",)),
-    ("5 · Light-averted normals and the terminator", "averted, terminator",
-     ("averted", "terminator", "bump_shadows")),
+    ("5 · Light-averted normals and the terminator", "averted, terminator", ("averted", "terminator", "bump_shadows")),
     ("Whole image", "image", ("image",)),
     ("Attribution of the error to the five masks", "attribution", ("attribution",)),
 )
@@ -112,40 +124,50 @@ for _stat in ("max", "p95"):
     _DEFINITIONS[f"terminator.ratio_{_stat}"] = ("ratio", f"jump_{_stat}_bump / jump_{_stat}_disp")
     _DEFINITIONS[f"terminator.ratio_{_stat}_fixed"] = ("ratio", f"jump_{_stat}_fixed / jump_{_stat}_disp")
     _DEFINITIONS[f"terminator.fix_reduction_{_stat}"] = (_FRACTION, f"1 − jump_{_stat}_fixed / jump_{_stat}_bump")
-_DEFINITIONS.update({
-    "image.rmse": (_DISPLAY, "root mean squared difference over the pixels either render covers"),
-    "image.psnr_db": ("dB", "quality: 10 log10(1 / MSE); higher is better, none for identical images"),
-    "image.ssim": ("quality (0–1)", "mean structural similarity; 1 for identical images"),
-    "image.dssim": (_FRACTION, "(1 − SSIM) / 2"),
-    "image.flip_mean": ("FLIP (0–1)", "mean NVIDIA FLIP difference over the pixels either render covers"),
-    "image.flip_mean_image": ("FLIP (0–1)", "FLIP's own mean over the whole image"),
-    "image.flip_object": ("FLIP (0–1)", "mean FLIP on the object and its cast shadow"),
-    "image.rmse_object": (_DISPLAY, "RMSE on the object and its cast shadow"),
-    "image.max_abs_error": (_DISPLAY, "largest difference of any pixel and channel"),
-    "image.region_pixels": ("px", "size: pixels either render covers"),
-    "image.object_pixels": ("px", "size: pixels of the object and its cast shadow, either render"),
-    "grazing.curve_area_rmse": (_DISPLAY, "RMSE by view angle, averaged over the angle bins"),
-    "grazing.uv_shift_mean_texels": ("texels", "mean of |uv_B − uv_D|: how far the texture slides"),
-    "grazing.uv_shift_median_texels": ("texels", "median of |uv_B − uv_D|"),
-    "grazing.uv_shift_p95_texels": ("texels", "95th percentile of |uv_B − uv_D|"),
-    "grazing.parallax_mean_texels": ("texels", "mean of the parallax prediction |h| tan θ"),
-    "grazing.parallax_median_texels": ("texels", "median of the parallax prediction |h| tan θ"),
-    "grazing.parallax_ratio": ("ratio", "median uv shift / median prediction (1 = the classic parallax)"),
-    "attribution.total_squared_error": ("display units²", "sum of the squared error (RGB mean) over the region"),
-    "attribution.total_flip": ("FLIP × px", "sum of the FLIP map over the region"),
-})
+_DEFINITIONS.update(
+    {
+        "image.rmse": (_DISPLAY, "root mean squared difference over the pixels either render covers"),
+        "image.psnr_db": ("dB", "quality: 10 log10(1 / MSE); higher is better, none for identical images"),
+        "image.ssim": ("quality (0–1)", "mean structural similarity; 1 for identical images"),
+        "image.dssim": (_FRACTION, "(1 − SSIM) / 2"),
+        "image.flip_mean": ("FLIP (0–1)", "mean NVIDIA FLIP difference over the pixels either render covers"),
+        "image.flip_mean_image": ("FLIP (0–1)", "FLIP's own mean over the whole image"),
+        "image.flip_object": ("FLIP (0–1)", "mean FLIP on the object and its cast shadow"),
+        "image.rmse_object": (_DISPLAY, "RMSE on the object and its cast shadow"),
+        "image.max_abs_error": (_DISPLAY, "largest difference of any pixel and channel"),
+        "image.region_pixels": ("px", "size: pixels either render covers"),
+        "image.object_pixels": ("px", "size: pixels of the object and its cast shadow, either render"),
+        "grazing.curve_area_rmse": (_DISPLAY, "RMSE by view angle, averaged over the angle bins"),
+        "grazing.uv_shift_mean_texels": ("texels", "mean of |uv_B − uv_D|: how far the texture slides"),
+        "grazing.uv_shift_median_texels": ("texels", "median of |uv_B − uv_D|"),
+        "grazing.uv_shift_p95_texels": ("texels", "95th percentile of |uv_B − uv_D|"),
+        "grazing.parallax_mean_texels": ("texels", "mean of the parallax prediction |h| tan θ"),
+        "grazing.parallax_median_texels": ("texels", "median of the parallax prediction |h| tan θ"),
+        "grazing.parallax_ratio": ("ratio", "median uv shift / median prediction (1 = the classic parallax)"),
+        "attribution.total_squared_error": ("display units²", "sum of the squared error (RGB mean) over the region"),
+        "attribution.total_flip": ("FLIP × px", "sum of the FLIP map over the region"),
+    }
+)
 
-_ATTRIBUTED = {"pixels": ("px", "pixels attributed to {mask}"),
-               "mse_share": ("%", "share of the squared error on those pixels"),
-               "flip_share": ("%", "share of FLIP on those pixels")}
+_ATTRIBUTED = {
+    "pixels": ("px", "pixels attributed to {mask}"),
+    "mse_share": ("%", "share of the squared error on those pixels"),
+    "flip_share": ("%", "share of FLIP on those pixels"),
+}
 
 # the bump path's shadow policies (docs/metrics.md, "averted"), for the verdict and the table
-_POLICIES = {"coarse": "with shadow rays meeting the coarse mesh",
-             "none": "with no shadows on the object (a rasteriser without shadow maps)",
-             "displaced": "with the displaced mesh as an unseen shadow proxy"}
+_POLICIES = {
+    "coarse": "with shadow rays meeting the coarse mesh",
+    "none": "with no shadows on the object (a rasteriser without shadow maps)",
+    "displaced": "with the displaced mesh as an unseen shadow proxy",
+}
 
-_ANGLE_WORDS = {"view_angle": "view angle", "light_elevation": "light elevation",
-                "light_azimuth": "light azimuth", "camera_azimuth": "camera azimuth"}
+_ANGLE_WORDS = {
+    "view_angle": "view angle",
+    "light_elevation": "light elevation",
+    "light_azimuth": "light azimuth",
+    "camera_azimuth": "camera azimuth",
+}
 
 
 def describe_key(key: str) -> tuple[str, str]:
@@ -190,7 +212,7 @@ def fmt(v, sig: int = 2) -> str:
     if v == 0:
         return "0"
     a = abs(v)
-    if a >= 10 ** sig:
+    if a >= 10**sig:
         return f"{v:,.0f}"
     if a < 1e-4:
         return f"{v:.{sig - 1}e}"
@@ -267,16 +289,16 @@ class ErrorFinding:
 
 _MEANING = {
     "grazing": "Bump mapping shades the coarse surface, so the texture does not shift by the real relief's "
-               "parallax: seen at a flat angle, features are drawn where the coarse surface is, not where "
-               "they stand.",
+    "parallax: seen at a flat angle, features are drawn where the coarse surface is, not where "
+    "they stand.",
     "silhouette": "The outline stays the coarse mesh's: bumps never break the silhouette, as the displaced "
-                  "surface's do.",
+    "surface's do.",
     "cast_shadow": "Shadows on the ground are cast by the coarse mesh: their borders stay smooth where the "
-                   "real relief makes them jagged.",
+    "real relief makes them jagged.",
     "self_shadow": "Bumps do not shadow each other: these pixels are lit by bump mapping but lie in a "
-                   "neighbouring bump's shadow on the real surface.",
+    "neighbouring bump's shadow on the real surface.",
     "averted": "Perturbed normals face the light where the real surface faces away (or the reverse): light "
-               "leaks past the terminator, and the coarse shadow then cuts it off in a hard line.",
+    "leaks past the terminator, and the coarse shadow then cuts it off in a hard line.",
 }
 
 
@@ -284,10 +306,14 @@ def _grazing(m: dict) -> tuple[str, str] | None:
     g = m.get("grazing")
     if not isinstance(g, dict) or not _finite(g.get("uv_shift_median_texels")):
         return None
-    number = (f"texture slides {fmt(g['uv_shift_median_texels'])} texels (median; 95th percentile "
-              f"{fmt(g.get('uv_shift_p95_texels'))} texels)")
-    clause = (f"the texture slides by {fmt(g['uv_shift_median_texels'])} texels (median; 95th percentile "
-              f"{fmt(g.get('uv_shift_p95_texels'))} texels")
+    number = (
+        f"texture slides {fmt(g['uv_shift_median_texels'])} texels (median; 95th percentile "
+        f"{fmt(g.get('uv_shift_p95_texels'))} texels)"
+    )
+    clause = (
+        f"the texture slides by {fmt(g['uv_shift_median_texels'])} texels (median; 95th percentile "
+        f"{fmt(g.get('uv_shift_p95_texels'))} texels"
+    )
     if _finite(g.get("parallax_ratio")):
         clause += f"; {fmt(g['parallax_ratio'], 3)} × the parallax h tan θ of the real relief"
     clause += ")"
@@ -295,8 +321,10 @@ def _grazing(m: dict) -> tuple[str, str] | None:
     bins = [(i, v) for i, v in enumerate(rmse) if _finite(v) and i + 1 < len(edges)]
     if len(bins) > 1:
         (i0, v0), (i1, v1) = bins[0], bins[-1]
-        clause += (f", and the RMSE grows from {fmt(v0)} face-on ({edges[i0]:g}–{edges[i0 + 1]:g}° from the "
-                   f"coarse normal) to {fmt(v1)} at {edges[i1]:g}–{edges[i1 + 1]:g}° (display units, 0–1)")
+        clause += (
+            f", and the RMSE grows from {fmt(v0)} face-on ({edges[i0]:g}–{edges[i0 + 1]:g}° from the "
+            f"coarse normal) to {fmt(v1)} at {edges[i1]:g}–{edges[i1 + 1]:g}° (display units, 0–1)"
+        )
         number += f"; RMSE {fmt(v0)} face-on, {fmt(v1)} at {edges[i1]:g}–{edges[i1 + 1]:g}°"
     return number, clause
 
@@ -311,11 +339,12 @@ def _silhouette(m: dict) -> tuple[str, str] | None:
     if _finite(s.get("contour_off_percent")) and not s.get("below_resolution"):
         area = f"{fmt(s['contour_off_percent'])}% of its length more than 1 px off; {area}"
     if s.get("below_resolution"):
-        return (f"below resolution (< 1 px); {s['pixels']:,} px differ",
-                f"the outline differs by less than a pixel (below resolution; {area})")
+        return (
+            f"below resolution (< 1 px); {s['pixels']:,} px differ",
+            f"the outline differs by less than a pixel (below resolution; {area})",
+        )
     far, mean = fmt(s.get("contour_hausdorff_px")), fmt(s.get("contour_mean_px"))
-    return (f"off by up to {far} px (mean {mean} px)",
-            f"the outline is off by up to {far} px (mean {mean} px; {area})")
+    return (f"off by up to {far} px (mean {mean} px)", f"the outline is off by up to {far} px (mean {mean} px; {area})")
 
 
 def _cast_shadow(m: dict) -> tuple[str, str] | None:
@@ -333,8 +362,10 @@ def _cast_shadow(m: dict) -> tuple[str, str] | None:
         border = "its border within a pixel, below resolution"
     else:
         border = f"its border by up to {fmt(c['contour_hausdorff_px'])} px"
-    clause = (f"the cast shadow's area is off by {fmt(pct)}% ({c['pixels']:,} px of the true shadow's "
-              f"{c.get('area_disp_px', 0):,} px; {border})")
+    clause = (
+        f"the cast shadow's area is off by {fmt(pct)}% ({c['pixels']:,} px of the true shadow's "
+        f"{c.get('area_disp_px', 0):,} px; {border})"
+    )
     return f"area off by {fmt(pct)}% ({c['pixels']:,} px)", clause
 
 
@@ -342,19 +373,25 @@ def _self_shadow(m: dict) -> tuple[str, str] | None:
     s = m.get("self_shadow")
     if not isinstance(s, dict) or not _finite(s.get("rate")):
         return None
-    return (f"{_pct(s['rate'])} of lit pixels ({s.get('pixels', 0):,} px)",
-            f"{_pct(s['rate'])} of the lit pixels ({s.get('pixels', 0):,} px) should be self-shadowed")
+    return (
+        f"{_pct(s['rate'])} of lit pixels ({s.get('pixels', 0):,} px)",
+        f"{_pct(s['rate'])} of the lit pixels ({s.get('pixels', 0):,} px) should be self-shadowed",
+    )
 
 
 def _averted(m: dict) -> tuple[str, str] | None:
     a = m.get("averted")
     if not isinstance(a, dict) or not _finite(a.get("rate")):
         return None
-    number = (f"{_pct(a['rate'])} of lit pixels; light leaked {_pct(a.get('leaked_energy'))}, "
-              f"missed {_pct(a.get('missed_energy'))}")
-    clause = (f"{_pct(a['rate'])} of the lit pixels ({a.get('pixels', 0):,} px) face away from the light on the "
-              f"real or the coarse surface: {_pct(a.get('leaked_energy'))} of the true object's light leaks in "
-              f"there, and {_pct(a.get('missed_energy'))} is missed where the real surface is lit")
+    number = (
+        f"{_pct(a['rate'])} of lit pixels; light leaked {_pct(a.get('leaked_energy'))}, "
+        f"missed {_pct(a.get('missed_energy'))}"
+    )
+    clause = (
+        f"{_pct(a['rate'])} of the lit pixels ({a.get('pixels', 0):,} px) face away from the light on the "
+        f"real or the coarse surface: {_pct(a.get('leaked_energy'))} of the true object's light leaks in "
+        f"there, and {_pct(a.get('missed_energy'))} is missed where the real surface is lit"
+    )
     t = m.get("terminator")
     if isinstance(t, dict) and t.get("available") and _finite(t.get("ratio_step")):
         clause += f"; the luminance step at the shadow terminator is {fmt(t['ratio_step'], 3)} × the true one's"
@@ -364,8 +401,13 @@ def _averted(m: dict) -> tuple[str, str] | None:
 
 _VERDICT_ORDER = ("silhouette", "cast_shadow", "self_shadow", "averted", "grazing")
 
-_FINDERS = {"grazing": _grazing, "silhouette": _silhouette, "cast_shadow": _cast_shadow,
-            "self_shadow": _self_shadow, "averted": _averted}
+_FINDERS = {
+    "grazing": _grazing,
+    "silhouette": _silhouette,
+    "cast_shadow": _cast_shadow,
+    "self_shadow": _self_shadow,
+    "averted": _averted,
+}
 
 
 def error_findings(record: dict) -> list[ErrorFinding]:
@@ -374,8 +416,7 @@ def error_findings(record: dict) -> list[ErrorFinding]:
     for name, title in ERRORS:
         found = _FINDERS[name](record.get("metrics", {}))
         if found is not None:
-            out.append(ErrorFinding(name=name, title=title, number=found[0], clause=found[1],
-                                    meaning=_MEANING[name]))
+            out.append(ErrorFinding(name=name, title=title, number=found[0], clause=found[1], meaning=_MEANING[name]))
     return out
 
 
@@ -383,18 +424,17 @@ def error_findings(record: dict) -> list[ErrorFinding]:
 
 
 def _amplitude_words(amplitude: float, relief: dict | None, diagonal: float | None) -> str:
-    """"amplitude 0.08 mesh units (2.8% of the mesh's 2.9-unit bounding-box diagonal; relief ...)"."""
+    """ "amplitude 0.08 mesh units (2.8% of the mesh's 2.9-unit bounding-box diagonal; relief ...)"."""
     extra = []
     if _finite(diagonal) and diagonal > 0:
-        extra.append(f"{_pct(amplitude / diagonal)} of the mesh's bounding-box diagonal of "
-                     f"{fmt(diagonal)} mesh units")
+        extra.append(f"{_pct(amplitude / diagonal)} of the mesh's bounding-box diagonal of {fmt(diagonal)} mesh units")
     if isinstance(relief, dict) and _finite(relief.get("peak_to_peak")) and amplitude:
         extra.append(f"relief {fmt(amplitude * relief['peak_to_peak'])} mesh units peak to peak")
     return f"amplitude {amplitude:g} mesh units" + (f" ({'; '.join(extra)})" if extra else "")
 
 
 def _and(words: list[str]) -> str:
-    """"a", "a and b", "a, b and c"."""
+    """ "a", "a and b", "a, b and c"."""
     return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " and " + words[-1]
 
 
@@ -477,8 +517,11 @@ def budget_sentence(doc: dict, record: dict, *, diagonal: float | None = None) -
             at = _and([f"{a:g}°" for a in angles])
             parts.append(f"{_limit_words(lim, amps, relief, diagonal)} at {angle}{'s' if len(angles) > 1 else ''} {at}")
         other = "light" if env.get("angle_name") in ("view_angle", "camera_azimuth") else "view"
-        where = (f", in the worst case over {_and([x.replace('_', ' ') for x in env['reduced_over']])}"
-                 if env.get("reduced_over") else f", at this {other}")
+        where = (
+            f", in the worst case over {_and([x.replace('_', ' ') for x in env['reduced_over']])}"
+            if env.get("reduced_over")
+            else f", at this {other}"
+        )
         return f"Bump mapping stays within your budget ({label}) {'; '.join(parts)}{where}."
     from ._sweep import metric_value
 
@@ -489,8 +532,10 @@ def budget_sentence(doc: dict, record: dict, *, diagonal: float | None = None) -
         amps = [r["params"]["sweep"]["amplitude"] for r in rs]
         vals = [metric_value(r, metric) for r in rs]
         limit = _amplitude_limits([[v is not None and v <= threshold for v in vals]], amps)[0]
-        return (f"Bump mapping stays within your budget ({label}) {_limit_words(limit, amps, relief, diagonal)} "
-                "at this view and light.")
+        return (
+            f"Bump mapping stays within your budget ({label}) {_limit_words(limit, amps, relief, diagonal)} "
+            "at this view and light."
+        )
     value = metric_value(record, metric)
     if value is None:
         return f"Your budget ({label}) cannot be judged: {metric} was not measured."
@@ -498,8 +543,7 @@ def budget_sentence(doc: dict, record: dict, *, diagonal: float | None = None) -
     hint = ""
     if not swept and _finite(record["params"]["settings"].get("amplitude")):
         top = record["params"]["settings"]["amplitude"]
-        hint = (f"; sweep the amplitude (--sweep amplitude=0:{2 * top:g}:5) to find up to which amplitude "
-                "it holds")
+        hint = f"; sweep the amplitude (--sweep amplitude=0:{2 * top:g}:5) to find up to which amplitude it holds"
     return f"Here bump mapping is {within} your budget ({label}: {metric} = {fmt(value, 3)}){hint}."
 
 
@@ -514,8 +558,11 @@ def _shadow_policies(record: dict) -> str:
         if isinstance(p, dict):
             tag = " (used here)" if policy == used else ""
             parts.append(f"{_pct(p.get('leaked_energy'))} / {_pct(p.get('missed_energy'))} {words}{tag}")
-    return ("Light bump mapping receives too much / misses, as a share of the true object's: "
-            + "; ".join(parts) + ".") if parts else ""
+    return (
+        ("Light bump mapping receives too much / misses, as a share of the true object's: " + "; ".join(parts) + ".")
+        if parts
+        else ""
+    )
 
 
 def verdict(doc: dict, *, diagonal: float | None = None) -> str:
@@ -553,12 +600,13 @@ def verdict_parts(doc: dict, *, diagonal: float | None = None) -> tuple[str, str
         what = "For the normal map against the given displaced mesh"
     else:
         what = "For this comparison"
-    seen = [f"seen at a view angle of {s['view_angle']:g}° (from the up axis)" if _finite(s.get("view_angle")) else "",
-            f"lit from {s['light_elevation']:g}° above the horizon" if _finite(s.get("light_elevation")) else ""]
+    seen = [
+        f"seen at a view angle of {s['view_angle']:g}° (from the up axis)" if _finite(s.get("view_angle")) else "",
+        f"lit from {s['light_elevation']:g}° above the horizon" if _finite(s.get("light_elevation")) else "",
+    ]
     view = ", ".join([what, " and ".join(x for x in seen if x)]) if any(seen) else what
     if below_noise(record):
-        body = (f"{view}, bump mapping and displacement agree: no pixel differs by one 8-bit display level "
-                "(1/255).")
+        body = f"{view}, bump mapping and displacement agree: no pixel differs by one 8-bit display level (1/255)."
     else:
         # the order of the question a reader asks: outline and shadows first, shading last
         found = {f.name: f.clause for f in error_findings(record)}

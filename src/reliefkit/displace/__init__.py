@@ -21,10 +21,20 @@ if TYPE_CHECKING:  # what the names below are, for type checkers and editors; lo
 # each public name and its module, imported on first access (PEP 562): the settings alone (what
 # `relief displace --help` needs) import no numpy
 _LAZY = {
-    "refine_adaptive": "_adaptive", "subdivide": "_api", "DisplaceResult": "_displace", "corner_heights": "_displace",
-    "displace": "_displace", "transport_normals": "_displace", "displace_files": "_files",
-    "preview_output": "_files", "MAX_FACES": "_settings", "NORMAL_SOURCES": "_settings", "SCHEMES": "_settings",
-    "DisplaceSettings": "_settings", "check_uniform_faces": "_settings", "Refined": "_subdivide",
+    "refine_adaptive": "_adaptive",
+    "subdivide": "_api",
+    "DisplaceResult": "_displace",
+    "corner_heights": "_displace",
+    "displace": "_displace",
+    "transport_normals": "_displace",
+    "displace_files": "_files",
+    "preview_output": "_files",
+    "MAX_FACES": "_settings",
+    "NORMAL_SOURCES": "_settings",
+    "SCHEMES": "_settings",
+    "DisplaceSettings": "_settings",
+    "check_uniform_faces": "_settings",
+    "Refined": "_subdivide",
     "refine_uniform": "_subdivide",
 }
 

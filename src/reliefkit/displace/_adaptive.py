@@ -44,8 +44,9 @@ def min_faces(mesh: Mesh, *, metric: str, bound: float, texture_shape: tuple[int
     return max(mesh.n_faces, int(area / (_MAX_UNIT_AREA * bound * bound)))
 
 
-def edge_lengths(mesh: Mesh, edges: np.ndarray, corner_edge: np.ndarray, *, metric: str,
-                 texture_shape: tuple[int, int] | None) -> np.ndarray:
+def edge_lengths(
+    mesh: Mesh, edges: np.ndarray, corner_edge: np.ndarray, *, metric: str, texture_shape: tuple[int, int] | None
+) -> np.ndarray:
     """Length of each welded edge in the chosen metric, shape (e,)."""
     if metric == "length":
         return np.linalg.norm(mesh.vertices[edges[:, 0]] - mesh.vertices[edges[:, 1]], axis=1)
@@ -112,8 +113,13 @@ def refine_adaptive(
     check_choice("subdivision scheme", scheme, SCHEMES)
     check_smooth_levels(smooth_levels)
     if scheme == "loop" and smooth_levels > 0:
-        check_uniform_faces(mesh.n_faces, int(smooth_levels), max_faces=max_faces, name="smooth_levels",
-                            fix="lower smooth_levels (uniform Loop levels before the adaptive splits)")
+        check_uniform_faces(
+            mesh.n_faces,
+            int(smooth_levels),
+            max_faces=max_faces,
+            name="smooth_levels",
+            fix="lower smooth_levels (uniform Loop levels before the adaptive splits)",
+        )
         mesh, domain, uv_domain = _smoothed(mesh, domain, uv_domain, int(smooth_levels), max_faces)
     # refuse a bound far too fine before the first pass, not after minutes of passes
     estimate = min_faces(mesh, metric=metric, bound=bound, texture_shape=texture_shape)
@@ -157,8 +163,9 @@ def refine_adaptive(
     raise InputError(f"adaptive subdivision did not reach the edge bound in {_MAX_PASSES} passes")
 
 
-def _smoothed(mesh: Mesh, domain: np.ndarray, uv_domain: np.ndarray | None,
-              levels: int, max_faces: int) -> tuple[Mesh, np.ndarray, np.ndarray | None]:
+def _smoothed(
+    mesh: Mesh, domain: np.ndarray, uv_domain: np.ndarray | None, levels: int, max_faces: int
+) -> tuple[Mesh, np.ndarray, np.ndarray | None]:
     """``levels`` uniform Loop levels, with the domain attributes carried linearly."""
     r = refine_uniform(mesh, domain, scheme="loop", level=levels, uv_domain=uv_domain, max_faces=max_faces)
     return r.mesh, r.domain, r.uv_domain
@@ -211,11 +218,18 @@ def _split_marked(v, f, uv, uf, dom, edges, ce, marked, longest):
         x0, x1, x2 = mids
         parts = [
             np.stack([c0, c1, c2], 1)[keep],
-            np.stack([c0, x0, c2], 1)[only0], np.stack([x0, c1, c2], 1)[only0],
-            np.stack([c0, x0, c2], 1)[with1], np.stack([x0, c1, x1], 1)[with1], np.stack([x0, x1, c2], 1)[with1],
-            np.stack([c0, x0, x2], 1)[with2], np.stack([x2, x0, c2], 1)[with2], np.stack([x0, c1, c2], 1)[with2],
-            np.stack([c0, x0, x2], 1)[both], np.stack([x2, x0, c2], 1)[both],
-            np.stack([x0, c1, x1], 1)[both], np.stack([x0, x1, c2], 1)[both],
+            np.stack([c0, x0, c2], 1)[only0],
+            np.stack([x0, c1, c2], 1)[only0],
+            np.stack([c0, x0, c2], 1)[with1],
+            np.stack([x0, c1, x1], 1)[with1],
+            np.stack([x0, x1, c2], 1)[with1],
+            np.stack([c0, x0, x2], 1)[with2],
+            np.stack([x2, x0, c2], 1)[with2],
+            np.stack([x0, c1, c2], 1)[with2],
+            np.stack([c0, x0, x2], 1)[both],
+            np.stack([x2, x0, c2], 1)[both],
+            np.stack([x0, c1, x1], 1)[both],
+            np.stack([x0, x1, c2], 1)[both],
         ]
         return np.concatenate(parts)
 

@@ -75,5 +75,13 @@ def subdivide(
         raise InputError("max_edge_texels needs texture_shape=(H, W)")
     else:
         metric, bound = "texels", max_edge_texels
-    return refine_adaptive(mesh, domain, metric=metric, bound=bound, texture_shape=texture_shape, scheme=scheme,
-                           smooth_levels=smooth_levels, max_faces=max_faces).mesh
+    return refine_adaptive(
+        mesh,
+        domain,
+        metric=metric,
+        bound=bound,
+        texture_shape=texture_shape,
+        scheme=scheme,
+        smooth_levels=smooth_levels,
+        max_faces=max_faces,
+    ).mesh

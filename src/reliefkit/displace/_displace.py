@@ -41,7 +41,6 @@ from ._subdivide import Refined, refine_uniform
 __all__ = ["DisplaceSettings", "DisplaceResult", "displace", "corner_heights", "transport_normals", "NORMAL_SOURCES"]
 
 
-
 @dataclass(frozen=True, kw_only=True)
 class DisplaceResult:
     """What :func:`displace` made.
@@ -147,13 +146,13 @@ def _mean_by(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
     count = np.maximum(np.bincount(index, minlength=n), 1)
     if values.ndim == 1:
         return np.bincount(index, weights=values, minlength=n) / count
-    return np.stack([np.bincount(index, weights=values[:, c], minlength=n) for c in range(values.shape[1])],
-                    axis=1) / count[:, None]
+    return (
+        np.stack([np.bincount(index, weights=values[:, c], minlength=n) for c in range(values.shape[1])], axis=1)
+        / count[:, None]
+    )
 
 
-def corner_heights(
-    mesh: Mesh, height: Texture, *, settings: DisplaceSettings
-) -> np.ndarray:
+def corner_heights(mesh: Mesh, height: Texture, *, settings: DisplaceSettings) -> np.ndarray:
     """One agreed height per welded vertex, sampled at every distinct UV it carries.
 
     Returns
@@ -170,8 +169,9 @@ def _scalar_samples(height: Texture, uv: np.ndarray, settings: DisplaceSettings)
     tex = height
     if tex.channels > 1:
         tex = tex.channel(settings.channel) if settings.channel is not None else tex.luminance()
-    return sample(tex, uv, filter=settings.filter, address_mode=settings.address_mode,
-                  transform=settings.transform)[:, 0].astype(np.float64)
+    return sample(tex, uv, filter=settings.filter, address_mode=settings.address_mode, transform=settings.transform)[
+        :, 0
+    ].astype(np.float64)
 
 
 def _resolve_max_edge(low: Mesh, height: Texture | None, settings: DisplaceSettings) -> tuple[str, float]:
@@ -232,13 +232,17 @@ def displace(
     """
     sources = [s for s in (height, solid, vector) if s is not None]
     if len(sources) != 1:
-        raise InputError("give exactly one of a height map (--height), a solid texture (--solid) or a vector map (--vector)")
+        raise InputError(
+            "give exactly one of a height map (--height), a solid texture (--solid) or a vector map (--vector)"
+        )
     if solid is not None:
         procedural_dims(solid)  # an unknown name fails here, not after the subdivision
     settings = settings.for_source("height" if height is not None else "solid" if solid is not None else "vector")
     check_mesh(low)
     if isinstance(settings.scale, str):  # "2%" of LOW's diagonal: in mesh units from here on
-        settings = dataclasses.replace(settings, scale=parse_signed_length(settings.scale, low.diagonal(), name="scale"))
+        settings = dataclasses.replace(
+            settings, scale=parse_signed_length(settings.scale, low.diagonal(), name="scale")
+        )
     settings.check_face_count(low.n_faces)  # before the normals, tangent frames and splits
     # a face wound the wrong way flips its contribution to the smooth normals it
     # shares, so the displacement direction is wrong around it: say so, with the fix
@@ -312,22 +316,33 @@ def _warn_if_aliased(mesh: Mesh, frequency: float, diagonal: float) -> None:
             f"the solid texture repeats every {period:.3g} mesh units but the refined mesh's edges are {edge:.3g} "
             f"long ({diagonal:.3g} across): its vertices sample it as noise (aliasing); use --frequency "
             f"{fit:.3g} or less (cycles per mesh unit), or subdivide more (--level)",
-            MeshWarning, stacklevel=3,
+            MeshWarning,
+            stacklevel=3,
         )
 
 
-def _refine(low: Mesh, domain: np.ndarray, texture: Texture | None, settings: DisplaceSettings,
-            uv_domain: np.ndarray | None) -> Refined:
+def _refine(
+    low: Mesh, domain: np.ndarray, texture: Texture | None, settings: DisplaceSettings, uv_domain: np.ndarray | None
+) -> Refined:
     if settings.max_edge is None:
         level = 0 if settings.level is None else int(settings.level)
-        refined = refine_uniform(low, domain, scheme=settings.scheme, level=level, uv_domain=uv_domain,
-                                 max_faces=settings.max_faces)
+        refined = refine_uniform(
+            low, domain, scheme=settings.scheme, level=level, uv_domain=uv_domain, max_faces=settings.max_faces
+        )
     else:
         metric, bound = _resolve_max_edge(low, texture, settings)
         shape = None if texture is None else (texture.height, texture.width)
-        refined = refine_adaptive(low, domain, metric=metric, bound=bound, texture_shape=shape,
-                                  max_faces=settings.max_faces, uv_domain=uv_domain, scheme=settings.scheme,
-                                  smooth_levels=settings.smooth_levels)
+        refined = refine_adaptive(
+            low,
+            domain,
+            metric=metric,
+            bound=bound,
+            texture_shape=shape,
+            max_faces=settings.max_faces,
+            uv_domain=uv_domain,
+            scheme=settings.scheme,
+            smooth_levels=settings.smooth_levels,
+        )
     return refined
 
 
@@ -346,11 +361,17 @@ def _low_tangent_frames(low: Mesh) -> np.ndarray:
     return out
 
 
-def _vector_offsets(mesh: Mesh, refined: Refined, vector: Texture, directions: np.ndarray,
-                    settings: DisplaceSettings) -> np.ndarray:
+def _vector_offsets(
+    mesh: Mesh, refined: Refined, vector: Texture, directions: np.ndarray, settings: DisplaceSettings
+) -> np.ndarray:
     pairs = vertex_uv_pairs(mesh)
-    rgb = sample(vector, mesh.uvs[pairs[:, 1]], filter=settings.filter, address_mode=settings.address_mode,
-                 transform=settings.transform)[:, :3].astype(np.float64)
+    rgb = sample(
+        vector,
+        mesh.uvs[pairs[:, 1]],
+        filter=settings.filter,
+        address_mode=settings.address_mode,
+        transform=settings.transform,
+    )[:, :3].astype(np.float64)
     d = settings.scale * (rgb - settings.midlevel)
     if settings.vector_space == "tangent":
         # d = x T + y B + z N in LOW's frame at this UV, as a tangent-space normal map

@@ -90,8 +90,9 @@ def displace_files(
         check_face_count(preview_faces)  # 0 too: before the work, not after the main output is written
     sources = [name for name, given in (("height", height), ("solid", solid), ("vector", vector)) if given is not None]
     if len(sources) != 1:
-        raise InputError("give exactly one of a height map (--height), a solid texture (--solid) or a vector map "
-                         "(--vector)")
+        raise InputError(
+            "give exactly one of a height map (--height), a solid texture (--solid) or a vector map (--vector)"
+        )
     settings = (DisplaceSettings() if settings is None else settings).for_source(sources[0])
     mesh = load_mesh(low_path)
     # the result keeps LOW's UVs; the preview has none (simplify drops them)
@@ -117,19 +118,22 @@ def displace_files(
         warnings.warn(
             f"the preview {preview_path.name} ({preview.n_faces:,} faces) is not watertight (decimation made "
             "non-manifold edges); the main output is: use it, or try another --preview count",
-            MeshWarning, stacklevel=2,
+            MeshWarning,
+            stacklevel=2,
         )
     timings = dict(result.timings)
     timings["write"] = time.perf_counter() - t_write
     timings["total"] = time.perf_counter() - t0
     summary = result.summary()
-    summary.update({
-        "input": str(low_path),
-        "height": None if height is None else str(height),
-        "solid": solid,
-        "vector": None if vector is None else str(vector),
-        "outputs": outputs,
-        "settings": result.settings.to_dict(),
-        "timings": timings,
-    })
+    summary.update(
+        {
+            "input": str(low_path),
+            "height": None if height is None else str(height),
+            "solid": solid,
+            "vector": None if vector is None else str(vector),
+            "outputs": outputs,
+            "settings": result.settings.to_dict(),
+            "timings": timings,
+        }
+    )
     return summary

@@ -14,8 +14,16 @@ from .._settings import Rule, check_settings
 from .._units import parse_length
 from ..errors import InputError, check_choice
 
-__all__ = ["DisplaceSettings", "SCHEMES", "NORMAL_SOURCES", "VECTOR_SPACES", "MAX_FACES", "check_uniform_faces",
-           "check_max_edge", "check_smooth_levels"]
+__all__ = [
+    "DisplaceSettings",
+    "SCHEMES",
+    "NORMAL_SOURCES",
+    "VECTOR_SPACES",
+    "MAX_FACES",
+    "check_uniform_faces",
+    "check_max_edge",
+    "check_smooth_levels",
+]
 
 NORMAL_SOURCES = ("low", "subdivided")
 VECTOR_SPACES = ("tangent", "object")
@@ -26,8 +34,14 @@ SCHEMES = ("loop", "midpoint")
 MAX_FACES = 40_000_000
 
 
-def check_uniform_faces(n_faces: int, level: int, *, max_faces: int = MAX_FACES, name: str = "level",
-                        fix: str = "lower --level or use adaptive --max-edge") -> int:
+def check_uniform_faces(
+    n_faces: int,
+    level: int,
+    *,
+    max_faces: int = MAX_FACES,
+    name: str = "level",
+    fix: str = "lower --level or use adaptive --max-edge",
+) -> int:
     """The face count of ``level`` uniform 1-to-4 splits of ``n_faces`` faces, refused above ``max_faces``.
 
     Parameters
@@ -54,8 +68,10 @@ def check_uniform_faces(n_faces: int, level: int, *, max_faces: int = MAX_FACES,
     """
     expected = int(n_faces) * 4 ** int(level)
     if expected > max_faces:
-        raise InputError(f"{name} {level} would make {expected:,} faces ({int(n_faces):,} x 4^{level}), above the "
-                         f"limit of {max_faces:,}: {fix}")
+        raise InputError(
+            f"{name} {level} would make {expected:,} faces ({int(n_faces):,} x 4^{level}), above the "
+            f"limit of {max_faces:,}: {fix}"
+        )
     return expected
 
 
@@ -141,36 +157,83 @@ class DisplaceSettings:
         40M, by default), before the work starts (:meth:`check_face_count`).
     """
 
-    scale: Annotated[float | str | None, Rule(help="Displacement per unit of height above the midlevel", unit="mesh units",
-                                              kind="length", signed=True,
-                                              default_help="0.05; 1 with a vector map")] = None
-    midlevel: Annotated[float | None, Rule(help="Height value that does not move the surface",
-                                           default_help="0.5; 0 with a vector map, as Blender")] = None
-    scheme: Annotated[str, Rule(help="Subdivision: loop (smooth) or midpoint (keeps LOW's facets)",
-                                choices=SCHEMES, panel="Subdivision")] = "loop"
-    level: Annotated[int | None, Rule(help="Uniform subdivision level (faces x 4^N)", lo=0, hi=10,
-                                      panel="Subdivision", default_help="adaptive to one texel with a map, 3 with a "
-                                      "solid texture")] = None
-    max_edge: Annotated[float | str | None, Rule(help="Adaptive: split until every edge is at most this", kind="length",
-                                                 lo=0, lo_open=True, extra=("auto",), panel="Subdivision",
-                                                 default_help="auto (one texel of the map) with a map")] = None
-    smooth_levels: Annotated[int, Rule(help="Uniform Loop levels before adaptive bisection (loop only)", lo=0,
-                                       panel="Subdivision")] = 1
-    normals: Annotated[str, Rule(help="Displacement direction: LOW's interpolated normals or the subdivided mesh's",
-                                 choices=NORMAL_SOURCES)] = "low"
+    scale: Annotated[
+        float | str | None,
+        Rule(
+            help="Displacement per unit of height above the midlevel",
+            unit="mesh units",
+            kind="length",
+            signed=True,
+            default_help="0.05; 1 with a vector map",
+        ),
+    ] = None
+    midlevel: Annotated[
+        float | None,
+        Rule(help="Height value that does not move the surface", default_help="0.5; 0 with a vector map, as Blender"),
+    ] = None
+    scheme: Annotated[
+        str,
+        Rule(help="Subdivision: loop (smooth) or midpoint (keeps LOW's facets)", choices=SCHEMES, panel="Subdivision"),
+    ] = "loop"
+    level: Annotated[
+        int | None,
+        Rule(
+            help="Uniform subdivision level (faces x 4^N)",
+            lo=0,
+            hi=10,
+            panel="Subdivision",
+            default_help="adaptive to one texel with a map, 3 with a solid texture",
+        ),
+    ] = None
+    max_edge: Annotated[
+        float | str | None,
+        Rule(
+            help="Adaptive: split until every edge is at most this",
+            kind="length",
+            lo=0,
+            lo_open=True,
+            extra=("auto",),
+            panel="Subdivision",
+            default_help="auto (one texel of the map) with a map",
+        ),
+    ] = None
+    smooth_levels: Annotated[
+        int, Rule(help="Uniform Loop levels before adaptive bisection (loop only)", lo=0, panel="Subdivision")
+    ] = 1
+    normals: Annotated[
+        str,
+        Rule(
+            help="Displacement direction: LOW's interpolated normals or the subdivided mesh's", choices=NORMAL_SOURCES
+        ),
+    ] = "low"
     filter: Annotated[str, Rule(help="Height map sampling filter", choices=FILTERS, panel="Sampling")] = "bilinear"
-    address_mode: Annotated[str, Rule(help="Texture addressing outside [0, 1]", choices=ADDRESS_MODES,
-                                      flag="--address", panel="Sampling")] = "wrap"
+    address_mode: Annotated[
+        str, Rule(help="Texture addressing outside [0, 1]", choices=ADDRESS_MODES, flag="--address", panel="Sampling")
+    ] = "wrap"
     # a TextureTransform (reliefkit.textures); named loosely so that this module needs no numpy
-    transform: Annotated[object | None, Rule(cli=False, help="Library only: the TextureTransform M_T from the "
-                                             "mesh's (u, v) to the texture's (s, t)", default_help="identity")] = None
-    channel: Annotated[int | None, Rule(help="Channel of a multi-channel height map", lo=0, cli=False,
-                                        default_help="luminance")] = None
+    transform: Annotated[
+        object | None,
+        Rule(
+            cli=False,
+            help="Library only: the TextureTransform M_T from the mesh's (u, v) to the texture's (s, t)",
+            default_help="identity",
+        ),
+    ] = None
+    channel: Annotated[
+        int | None, Rule(help="Channel of a multi-channel height map", lo=0, cli=False, default_help="luminance")
+    ] = None
     vector_space: Annotated[str, Rule(help="Space of a vector map's offsets", choices=VECTOR_SPACES)] = "tangent"
-    frequency: Annotated[float, Rule(help="Solid texture frequency", unit="cycles per mesh unit", lo=0,
-                                     lo_open=True)] = 4.0
-    solid_params: Annotated[dict, Rule(cli=False, help="Library only: further parameters of the solid texture "
-                                       "(reliefkit.textures.procedural)", default_help="none")] = field(default_factory=dict)
+    frequency: Annotated[
+        float, Rule(help="Solid texture frequency", unit="cycles per mesh unit", lo=0, lo_open=True)
+    ] = 4.0
+    solid_params: Annotated[
+        dict,
+        Rule(
+            cli=False,
+            help="Library only: further parameters of the solid texture (reliefkit.textures.procedural)",
+            default_help="none",
+        ),
+    ] = field(default_factory=dict)
     max_faces: Annotated[int, Rule(help="Refuse results with more faces", lo=1, panel="Limits")] = MAX_FACES
 
     def __post_init__(self) -> None:
@@ -195,8 +258,11 @@ class DisplaceSettings:
             an edge bound: ``max_edge='auto'`` for a map, ``level=3`` for a solid.
         """
         check_choice("displacement source", source, ("height", "solid", "vector"))
-        fill = {k: v for k, v in _SOURCE_DEFAULTS["vector" if source == "vector" else "scalar"].items()
-                if getattr(self, k) is None}
+        fill = {
+            k: v
+            for k, v in _SOURCE_DEFAULTS["vector" if source == "vector" else "scalar"].items()
+            if getattr(self, k) is None
+        }
         if self.level is None and self.max_edge is None:
             fill.update({"level": _SOLID_LEVEL} if source == "solid" else {"max_edge": "auto"})
         return dataclasses.replace(self, **fill) if fill else self

@@ -143,8 +143,15 @@ def _four_edges(f: np.ndarray, edges: np.ndarray, ce: np.ndarray, n: int) -> tup
     return faces4, edges4, ce4.reshape(-1, 3)
 
 
-def refine_uniform(mesh: Mesh, domain: np.ndarray, *, scheme: str, level: int,
-                   uv_domain: np.ndarray | None = None, max_faces: int = MAX_FACES) -> Refined:
+def refine_uniform(
+    mesh: Mesh,
+    domain: np.ndarray,
+    *,
+    scheme: str,
+    level: int,
+    uv_domain: np.ndarray | None = None,
+    max_faces: int = MAX_FACES,
+) -> Refined:
     """Subdivide every face ``level`` times with the given scheme.
 
     Parameters

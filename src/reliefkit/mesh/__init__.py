@@ -11,7 +11,16 @@ from ._tangents import SINGULAR_FRAME, bitangents, tangent_to_world, tangents, w
 from ._unwrap import UVSummary, check_unwrap_options, signed_uv_areas, unwrap, uv_summary
 from ._simplify import check_face_count, lowpoly, simplify
 from ._primitives import (
-    Cylinder, ParametricSurface, Plane, Sphere, Torus, cylinder, plane, quarter_cylinder, sphere, torus,
+    Cylinder,
+    ParametricSurface,
+    Plane,
+    Sphere,
+    Torus,
+    cylinder,
+    plane,
+    quarter_cylinder,
+    sphere,
+    torus,
 )
 
 __all__ = [

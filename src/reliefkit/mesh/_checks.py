@@ -11,8 +11,18 @@ from ..errors import InputError
 from ._mesh import Mesh
 from ._normals import double_areas
 
-__all__ = ["MeshReport", "MeshWarning", "check_mesh", "is_watertight", "edge_counts", "misoriented_edges",
-           "warn_misoriented", "check_float32_range", "MAX_COORDINATE", "MIN_RESOLUTION"]
+__all__ = [
+    "MeshReport",
+    "MeshWarning",
+    "check_mesh",
+    "is_watertight",
+    "edge_counts",
+    "misoriented_edges",
+    "warn_misoriented",
+    "check_float32_range",
+    "MAX_COORDINATE",
+    "MIN_RESOLUTION",
+]
 
 # Open3D's ray casting, xatlas, fast-simplification and the PLY writer's normals work in float32 (max ~3.4e38,
 # 24-bit mantissa). Beyond MAX_COORDINATE, squared lengths (~1e30, and sums of them) near float32's range; a
@@ -139,7 +149,8 @@ def warn_misoriented(faces: np.ndarray, what: str = "the mesh") -> int:
             f"{what} has {n} edge{'s' if n != 1 else ''} whose two faces are wound the same way (inconsistently "
             "oriented faces): normals and displacement are wrong there; re-orient the faces coherently "
             "(MeshLab 'Re-Orient all faces coherently', or trimesh `fix_normals()`)",
-            MeshWarning, stacklevel=3,
+            MeshWarning,
+            stacklevel=3,
         )
     return n
 

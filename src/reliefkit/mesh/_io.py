@@ -209,7 +209,9 @@ def _load_trimesh(path: Path) -> Mesh:
             warnings.simplefilter("ignore")
             loaded = trimesh.load(path, process=False, force=None)
     except Exception as exc:  # trimesh raises many kinds on corrupt input
-        raise InputError(f"cannot read mesh {path}: {type(exc).__name__}: {exc} (is the file complete and a valid {path.suffix} file?)") from None
+        raise InputError(
+            f"cannot read mesh {path}: {type(exc).__name__}: {exc} (is the file complete and a valid {path.suffix} file?)"
+        ) from None
     if isinstance(loaded, trimesh.Scene):
         geoms = _scene_geometry(loaded)
         if not geoms:
@@ -228,9 +230,16 @@ def _load_trimesh(path: Path) -> Mesh:
     return _assemble(path, split_v, split_f, uv, None if uv is None else split_f, normals)
 
 
-def _assemble(path: Path, split_v: np.ndarray, split_f: np.ndarray, uv: np.ndarray | None,
-              uv_index: np.ndarray | None, normals: np.ndarray | None, *,
-              corner_normals: np.ndarray | None = None) -> Mesh:
+def _assemble(
+    path: Path,
+    split_v: np.ndarray,
+    split_f: np.ndarray,
+    uv: np.ndarray | None,
+    uv_index: np.ndarray | None,
+    normals: np.ndarray | None,
+    *,
+    corner_normals: np.ndarray | None = None,
+) -> Mesh:
     """Check a loaded mesh and weld it into the two views of :class:`Mesh`.
 
     Parameters
@@ -333,8 +342,14 @@ def _ply_bytes(mesh: Mesh, uv_layout: str) -> bytes:
         vertex, uv_index, f = mesh.split_at_seams()
         v, normals, uv = v[vertex], normals[vertex], mesh.uvs[uv_index]
     vfields = [("xyz", "<f8", (3,)), ("n", "<f4", (3,))]
-    vprops = ["property double x", "property double y", "property double z",
-              "property float nx", "property float ny", "property float nz"]
+    vprops = [
+        "property double x",
+        "property double y",
+        "property double z",
+        "property float nx",
+        "property float ny",
+        "property float nz",
+    ]
     if uv is not None:
         vfields.append(("st", "<f4", (2,)))
         vprops += ["property float s", "property float t"]
@@ -352,9 +367,21 @@ def _ply_bytes(mesh: Mesh, uv_layout: str) -> bytes:
     frec["nv"], frec["vi"] = 3, f
     if corner:
         frec["nt"], frec["tc"] = 6, mesh.corner_uvs().reshape(-1, 6)
-    header = "\n".join(["ply", "format binary_little_endian 1.0", "comment written by reliefkit",
-                        f"element vertex {len(v)}", *vprops, f"element face {len(f)}", *fprops,
-                        "end_header"]) + "\n"
+    header = (
+        "\n".join(
+            [
+                "ply",
+                "format binary_little_endian 1.0",
+                "comment written by reliefkit",
+                f"element vertex {len(v)}",
+                *vprops,
+                f"element face {len(f)}",
+                *fprops,
+                "end_header",
+            ]
+        )
+        + "\n"
+    )
     return header.encode("ascii") + vrec.tobytes() + frec.tobytes()
 
 

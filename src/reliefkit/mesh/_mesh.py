@@ -71,9 +71,7 @@ class Mesh:
         if f.ndim != 2 or f.shape[1] != 3:
             raise InputError(f"faces must have shape (m, 3) (triangles), got {f.shape}")
         if f.size and (f.min() < 0 or f.max() >= len(v)):
-            raise InputError(
-                f"faces index vertices 0..{len(v) - 1} but contain {f.min()}..{f.max()}"
-            )
+            raise InputError(f"faces index vertices 0..{len(v) - 1} but contain {f.min()}..{f.max()}")
         object.__setattr__(self, "vertices", v)
         object.__setattr__(self, "faces", f)
         if (self.uvs is None) != (self.uv_faces is None):

@@ -44,9 +44,41 @@ __all__ = ["ObjTriangles", "read_obj"]
 
 # statements skipped: grouping, materials, smoothing, lines and points, and free-form geometry
 _IGNORED = (
-    "o", "g", "s", "usemtl", "mtllib", "l", "p", "mg", "lod", "bevel", "c_interp", "d_interp", "usemap",
-    "maplib", "shadow_obj", "trace_obj", "vp", "cstype", "deg", "bmat", "step", "curv", "curv2", "surf",
-    "parm", "trim", "hole", "scrv", "sp", "end", "con", "ctech", "stech", "call", "csh",
+    "o",
+    "g",
+    "s",
+    "usemtl",
+    "mtllib",
+    "l",
+    "p",
+    "mg",
+    "lod",
+    "bevel",
+    "c_interp",
+    "d_interp",
+    "usemap",
+    "maplib",
+    "shadow_obj",
+    "trace_obj",
+    "vp",
+    "cstype",
+    "deg",
+    "bmat",
+    "step",
+    "curv",
+    "curv2",
+    "surf",
+    "parm",
+    "trim",
+    "hole",
+    "scrv",
+    "sp",
+    "end",
+    "con",
+    "ctech",
+    "stech",
+    "call",
+    "csh",
 )
 _WHAT = {0: "vertex", 1: "texture coordinate", 2: "normal"}
 _RECORD = {"v": "vertex", "vt": "texture coordinate", "vn": "normal", "f": "face"}
@@ -92,9 +124,16 @@ def _scan(buf: np.ndarray) -> tuple[int, int, list[np.ndarray]]:
     n = len(buf)
     # guesses from the size (a big OBJ is ~30 bytes a vertex and ~20 a face corner); np.empty
     # pages cost nothing until written, and a guess too small costs one doubling
-    arrays = [np.empty((n // 64 + 16, 3)), np.empty((n // 128 + 16, 2)), np.empty((n // 128 + 16, 3)),
-              np.empty((3, n // 20 + 16), dtype=np.int64), np.empty((3, n // 60 + 16), dtype=np.int64),
-              np.empty(1024, dtype=np.int64), np.empty((1024, 4), dtype=np.int64), np.empty(1 << 14, dtype=np.uint8)]
+    arrays = [
+        np.empty((n // 64 + 16, 3)),
+        np.empty((n // 128 + 16, 2)),
+        np.empty((n // 128 + 16, 3)),
+        np.empty((3, n // 20 + 16), dtype=np.int64),
+        np.empty((3, n // 60 + 16), dtype=np.int64),
+        np.empty(1024, dtype=np.int64),
+        np.empty((1024, 4), dtype=np.int64),
+        np.empty(1 << 14, dtype=np.uint8),
+    ]
     counts = np.zeros(len(arrays), dtype=np.int64)
     pos = 0
     while True:
@@ -197,7 +236,8 @@ def _read(path: Path, buf: np.ndarray) -> ObjTriangles:
         warnings.warn(
             f"{path}: {unused:,} of its {len(v):,} vertices are used by no face: the file may be truncated "
             "(faces missing at its end); re-export or re-download it if the mesh looks incomplete",
-            MeshWarning, stacklevel=4,
+            MeshWarning,
+            stacklevel=4,
         )
     uv = uv_index = corner_normals = None
     if with_t:
@@ -236,8 +276,9 @@ def _compact(index: np.ndarray, count: int, tri: np.ndarray | None) -> tuple[np.
     return np.flatnonzero(used), _per_triangle(rank[index], tri)
 
 
-def _attribute_faces(path: Path, buf: np.ndarray, face_kind: np.ndarray, face_offset: np.ndarray, bit: int,
-                     what: str) -> bool:
+def _attribute_faces(
+    path: Path, buf: np.ndarray, face_kind: np.ndarray, face_offset: np.ndarray, bit: int, what: str
+) -> bool:
     """Whether every face carries the attribute; warn and say no when only some do."""
     has = (face_kind & bit) != 0
     if has.all():
@@ -248,13 +289,21 @@ def _attribute_faces(path: Path, buf: np.ndarray, face_kind: np.ndarray, face_of
             f"{path}: {int(has.sum()):,} of its {len(has):,} faces have {what} and the rest do not "
             f"(first without: face {first + 1}, line {_line_number(buf, int(face_offset[first]))}): "
             f"the {what.split(' (')[0]} are dropped",
-            MeshWarning, stacklevel=5,
+            MeshWarning,
+            stacklevel=5,
         )
     return False
 
 
-def _check_range(path: Path, buf: np.ndarray, index: np.ndarray, count: int, column: int, face_start: np.ndarray,
-                 face_offset: np.ndarray) -> None:
+def _check_range(
+    path: Path,
+    buf: np.ndarray,
+    index: np.ndarray,
+    count: int,
+    column: int,
+    face_start: np.ndarray,
+    face_offset: np.ndarray,
+) -> None:
     """Refuse the first face corner indexing a ``v``/``vt``/``vn`` record the file does not have."""
     if len(index) == 0 or (index.min() >= 0 and index.max() < count):
         return
@@ -331,8 +380,10 @@ def _record_error(path: Path, buf: np.ndarray, status: int, offset: int) -> Inpu
     where = f"{path}: line {line}: {record} {shown}"
     tail = buf[offset : offset + (1 << 16)]
     if offset + len(tail) == len(buf) and buf[-1] != 10 and not (tail == 10).any():
-        return InputError(f"{where} is incomplete and the file ends there without a newline: the file is "
-                          "truncated (re-export or re-download it)")
+        return InputError(
+            f"{where} is incomplete and the file ends there without a newline: the file is "
+            "truncated (re-export or re-download it)"
+        )
     damaged = "is the file truncated or damaged? (re-export or re-download it)"
     if status == k.UNKNOWN:
         return InputError(f"{path}: line {line}: {shown} is not an OBJ statement: {damaged}")
@@ -341,8 +392,10 @@ def _record_error(path: Path, buf: np.ndarray, status: int, offset: int) -> Inpu
     if status == k.ZERO_INDEX:
         return InputError(f"{where} uses index 0, but OBJ indices start at 1 (negative ones count back): {damaged}")
     if status == k.MIXED:
-        return InputError(f"{where} mixes corners with and without a texture coordinate or normal "
-                          f"(v, v/t, v//n, v/t/n): give every corner of a face the same form; {damaged}")
+        return InputError(
+            f"{where} mixes corners with and without a texture coordinate or normal "
+            f"(v, v/t, v//n, v/t/n): give every corner of a face the same form; {damaged}"
+        )
     if keyword in _NEEDS:
         return InputError(f"{where} is malformed: a {record} needs {_NEEDS[keyword]}: {damaged}")
     return InputError(f"{where} is malformed (corners are v, v/t, v//n or v/t/n, indices integers): {damaged}")

@@ -17,8 +17,19 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["scan_obj", "ABSENT", "HAS_T", "HAS_N", "OK", "MALFORMED", "MIXED", "UNKNOWN", "ZERO_INDEX", "NO_CORNERS",
-           "FULL"]
+__all__ = [
+    "scan_obj",
+    "ABSENT",
+    "HAS_T",
+    "HAS_N",
+    "OK",
+    "MALFORMED",
+    "MIXED",
+    "UNKNOWN",
+    "ZERO_INDEX",
+    "NO_CORNERS",
+    "FULL",
+]
 
 # statuses of scan_obj; the offset it returns is the start of the offending line
 OK = 0
@@ -174,13 +185,29 @@ def scan_obj(data, pos, v, vt, vn, corners, faces, others, slow, slow_text, coun
         (v, vt, vn, corners, faces, others, slow, slow_text) has grown.
     """
     n = data.shape[0]
-    nv, nvt, nvn, nc, nf, no, ns, nst = counts[0], counts[1], counts[2], counts[3], counts[4], counts[5], \
-        counts[6], counts[7]
+    nv, nvt, nvn, nc, nf, no, ns, nst = (
+        counts[0],
+        counts[1],
+        counts[2],
+        counts[3],
+        counts[4],
+        counts[5],
+        counts[6],
+        counts[7],
+    )
     if pos == 0 and n >= 3 and data[0] == 0xEF and data[1] == 0xBB and data[2] == 0xBF:
         pos = 3  # a UTF-8 byte order mark
     while pos < n:
-        counts[0], counts[1], counts[2], counts[3], counts[4], counts[5], counts[6], counts[7] = \
-            nv, nvt, nvn, nc, nf, no, ns, nst
+        counts[0], counts[1], counts[2], counts[3], counts[4], counts[5], counts[6], counts[7] = (
+            nv,
+            nvt,
+            nvn,
+            nc,
+            nf,
+            no,
+            ns,
+            nst,
+        )
         pos = _skip_blanks(data, pos, n)
         line = pos
         if pos >= n:
@@ -345,6 +372,14 @@ def scan_obj(data, pos, v, vt, vn, corners, faces, others, slow, slow_text, coun
             while pos < n and data[pos] != 10:
                 pos += 1
         pos += 1  # past the newline
-    counts[0], counts[1], counts[2], counts[3], counts[4], counts[5], counts[6], counts[7] = \
-        nv, nvt, nvn, nc, nf, no, ns, nst
+    counts[0], counts[1], counts[2], counts[3], counts[4], counts[5], counts[6], counts[7] = (
+        nv,
+        nvt,
+        nvn,
+        nc,
+        nf,
+        no,
+        ns,
+        nst,
+    )
     return OK, -1

@@ -40,11 +40,24 @@ __all__ = ["PlyTriangles", "read_ply", "check_face_indices"]
 
 # PLY scalar type names (PLY 1.0 and the sized aliases in the wild) -> numpy kind
 _TYPES = {
-    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
-    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
-    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-    "int64": "i8", "uint64": "u8",
-    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+    "char": "i1",
+    "int8": "i1",
+    "uchar": "u1",
+    "uint8": "u1",
+    "short": "i2",
+    "int16": "i2",
+    "ushort": "u2",
+    "uint16": "u2",
+    "int": "i4",
+    "int32": "i4",
+    "uint": "u4",
+    "uint32": "u4",
+    "int64": "i8",
+    "uint64": "u8",
+    "float": "f4",
+    "float32": "f4",
+    "double": "f8",
+    "float64": "f8",
 }
 _INDEX_NAMES = ("vertex_indices", "vertex_index")
 _UV_NAMES = (("texture_u", "texture_v"), ("u", "v"), ("s", "t"))
@@ -152,8 +165,14 @@ def _parse_header(data: bytes) -> tuple[str, list[_Element], int] | None:
         elif words[0] == "property" and elements and len(words) == 3 and words[1] in _TYPES:
             prop = _Property(words[2], _TYPES[words[1]])
             elements[-1] = _Element(elements[-1].name, elements[-1].count, elements[-1].properties + (prop,))
-        elif (words[0] == "property" and elements and len(words) == 5 and words[1] == "list"
-              and words[2] in _TYPES and words[3] in _TYPES):
+        elif (
+            words[0] == "property"
+            and elements
+            and len(words) == 5
+            and words[1] == "list"
+            and words[2] in _TYPES
+            and words[3] in _TYPES
+        ):
             prop = _Property(words[4], _TYPES[words[3]], _TYPES[words[2]])
             elements[-1] = _Element(elements[-1].name, elements[-1].count, elements[-1].properties + (prop,))
         else:

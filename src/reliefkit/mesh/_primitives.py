@@ -195,8 +195,9 @@ class Plane(ParametricSurface):
 
     def __post_init__(self) -> None:
         w, h = _positive("width", self.width), _positive("height", self.height)
-        self._set(domain=((-w / 2, w / 2), (-h / 2, h / 2)),
-                  transform=TextureTransform.scale(w, h, offset=(-w / 2, -h / 2)))
+        self._set(
+            domain=((-w / 2, w / 2), (-h / 2, h / 2)), transform=TextureTransform.scale(w, h, offset=(-w / 2, -h / 2))
+        )
 
     def position(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         u, v = _uv_pair(u, v)
@@ -259,8 +260,13 @@ class Sphere(ParametricSurface):
 
     def __post_init__(self) -> None:
         _positive("radius", self.radius)
-        self._set(domain=((0.0, _TAU), (0.0, math.pi)), transform=TextureTransform.scale(_TAU, math.pi),
-                  wrap_u=True, pole_v0=True, pole_v1=True)
+        self._set(
+            domain=((0.0, _TAU), (0.0, math.pi)),
+            transform=TextureTransform.scale(_TAU, math.pi),
+            wrap_u=True,
+            pole_v0=True,
+            pole_v1=True,
+        )
 
     def normal(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         u, v = _uv_pair(u, v)
@@ -275,8 +281,9 @@ class Sphere(ParametricSurface):
         rho = np.linalg.norm(p, axis=-1)
         with np.errstate(invalid="ignore", divide="ignore"):
             cos_v = np.where(rho > 0, -p[..., 2] / np.where(rho > 0, rho, 1.0), 1.0)
-        return np.stack([_wrap_angle(np.arctan2(p[..., 1], p[..., 0]), _TAU), np.arccos(np.clip(cos_v, -1, 1))],
-                        axis=-1)
+        return np.stack(
+            [_wrap_angle(np.arctan2(p[..., 1], p[..., 0]), _TAU), np.arccos(np.clip(cos_v, -1, 1))], axis=-1
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -294,8 +301,9 @@ class Torus(ParametricSurface):
         big, small = _positive("major_radius", self.major_radius), _positive("minor_radius", self.minor_radius)
         if small >= big:
             raise InputError(f"minor_radius ({small}) must be smaller than major_radius ({big}) for a ring torus")
-        self._set(domain=((0.0, _TAU), (0.0, _TAU)), transform=TextureTransform.scale(_TAU, _TAU),
-                  wrap_u=True, wrap_v=True)
+        self._set(
+            domain=((0.0, _TAU), (0.0, _TAU)), transform=TextureTransform.scale(_TAU, _TAU), wrap_u=True, wrap_v=True
+        )
 
     def position(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         u, v = _uv_pair(u, v)

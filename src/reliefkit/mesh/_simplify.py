@@ -39,8 +39,14 @@ def check_face_count(faces: int) -> None:
         raise InputError(f"faces must be an integer of at least {_MIN_FACES}, got {faces!r}")
 
 
-def simplify(mesh: Mesh, *, faces: int, aggressiveness: float = 7.0, repair: bool = False,
-             progress: ProgressCallback | None = None) -> Mesh:
+def simplify(
+    mesh: Mesh,
+    *,
+    faces: int,
+    aggressiveness: float = 7.0,
+    repair: bool = False,
+    progress: ProgressCallback | None = None,
+) -> Mesh:
     """Decimate ``mesh`` to about ``faces`` triangles.
 
     Parameters
@@ -104,7 +110,10 @@ def simplify(mesh: Mesh, *, faces: int, aggressiveness: float = 7.0, repair: boo
     def decimate(target: int) -> tuple[np.ndarray, np.ndarray]:
         points, triangles = fast_simplification.simplify(
             # a copy: its binding takes writable arrays only, and a Mesh's are read-only
-            np.array(mesh.vertices), mesh.faces.astype(np.int32), target_count=target, agg=float(aggressiveness)
+            np.array(mesh.vertices),
+            mesh.faces.astype(np.int32),
+            target_count=target,
+            agg=float(aggressiveness),
         )
         points, triangles = np.asarray(points, dtype=np.float64), np.asarray(triangles, dtype=np.int64)
         if not repair:
@@ -158,12 +167,14 @@ def _repair(points: np.ndarray, triangles: np.ndarray, *, faces: int, oriented: 
         length = np.linalg.norm(corners - np.roll(corners, -1, axis=1), axis=2)[degenerate]
         j = np.argmin(length, axis=1)
         bad = triangles[degenerate]
-        pairs = np.concatenate([np.stack([bad[np.arange(len(bad)), j], bad[np.arange(len(bad)), (j + 1) % 3]], axis=1),
-                                crowded])
+        pairs = np.concatenate(
+            [np.stack([bad[np.arange(len(bad)), j], bad[np.arange(len(bad)), (j + 1) % 3]], axis=1), crowded]
+        )
         points, triangles = _collapse(points, triangles, pairs)
     if len(triangles) == 0:
-        raise ProcessingError(f"decimating to {faces:,} faces left only faces folded onto each other, no surface: "
-                              "ask for more faces")
+        raise ProcessingError(
+            f"decimating to {faces:,} faces left only faces folded onto each other, no surface: ask for more faces"
+        )
     _, count, _ = edge_counts(triangles)
     crowded = int((count > 2).sum())
     if crowded:
@@ -257,8 +268,12 @@ def lowpoly(
     check_unwrap_options(resolution=resolution, padding=padding)
     # validated properly by simplify; only a usable target can be 'too large'
     if isinstance(mesh, Mesh) and _is_int(faces) and faces >= mesh.n_faces:
-        warnings.warn(f"the mesh has {mesh.n_faces:,} faces, not more than the {faces:,} asked for: it is not "
-                      "decimated, only unwrapped (ask for fewer --faces)", MeshWarning, stacklevel=2)
+        warnings.warn(
+            f"the mesh has {mesh.n_faces:,} faces, not more than the {faces:,} asked for: it is not "
+            "decimated, only unwrapped (ask for fewer --faces)",
+            MeshWarning,
+            stacklevel=2,
+        )
 
     def step(offset: int) -> ProgressCallback | None:
         if progress is None:
@@ -267,6 +282,10 @@ def lowpoly(
 
     coarse = simplify(mesh, faces=faces, repair=True, progress=step(0))
     if coarse.n_faces < mesh.n_faces and not is_watertight(coarse.faces) and is_watertight(mesh.faces):
-        warnings.warn(f"decimating to {faces:,} faces opened the watertight mesh (holes or non-manifold edges "
-                      "in the result): ask for more --faces", MeshWarning, stacklevel=2)
+        warnings.warn(
+            f"decimating to {faces:,} faces opened the watertight mesh (holes or non-manifold edges "
+            "in the result): ask for more --faces",
+            MeshWarning,
+            stacklevel=2,
+        )
     return unwrap(coarse, resolution=resolution, padding=padding, progress=step(1))

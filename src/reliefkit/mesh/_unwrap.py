@@ -103,8 +103,10 @@ def _cut_folds(uvs: np.ndarray, uv_faces: np.ndarray, side: int, *, resolution: 
     cut_faces = np.array(sorted(cut))
     # fresh UVs for each cut face, moved apart (xatlas joins charts at coincident UVs); packing
     # only translates charts, at the same texel density (texel units, one texel per unit)
-    moved = uvs[uv_faces[cut_faces]] + np.stack([2.0 + 2.0 * np.arange(len(cut_faces)),
-                                                 np.zeros(len(cut_faces))], axis=1)[:, None, :]
+    moved = (
+        uvs[uv_faces[cut_faces]]
+        + np.stack([2.0 + 2.0 * np.arange(len(cut_faces)), np.zeros(len(cut_faces))], axis=1)[:, None, :]
+    )
     uv_faces = uv_faces.copy()
     uv_faces[cut_faces] = len(uvs) + np.arange(3 * len(cut_faces)).reshape(-1, 3)
     uvs = np.vstack([uvs, moved.reshape(-1, 2)])
@@ -205,12 +207,16 @@ def unwrap(
             report(progress, 1, total, "xatlas packing")
             density = atlas.texels_per_unit * resolution / max(atlas.width, atlas.height)
             for _ in range(_TRIES):
-                atlas = _atlas(vertices, faces, resolution=int(resolution), padding=int(padding), texels_per_unit=density)
+                atlas = _atlas(
+                    vertices, faces, resolution=int(resolution), padding=int(padding), texels_per_unit=density
+                )
                 if atlas.atlas_count == 1:
                     break
                 density *= _SHRINK
     except (RuntimeError, ValueError) as exc:
-        raise ProcessingError(f"xatlas could not unwrap the mesh: {exc} (look for non-manifold or degenerate faces with reliefkit.mesh.check_mesh)") from None
+        raise ProcessingError(
+            f"xatlas could not unwrap the mesh: {exc} (look for non-manifold or degenerate faces with reliefkit.mesh.check_mesh)"
+        ) from None
     if atlas.atlas_count != 1:
         raise ProcessingError(
             f"xatlas needed {atlas.atlas_count} atlases at resolution {resolution}: use a larger --resolution"
@@ -223,8 +229,9 @@ def unwrap(
     uvs = uvs.astype(np.float64) * np.array([atlas.width, atlas.height]) / max(atlas.width, atlas.height)
     uv_faces = indices.astype(np.int64)
     try:
-        uvs, uv_faces = _cut_folds(uvs, uv_faces, max(atlas.width, atlas.height), resolution=resolution,
-                                   padding=int(padding))
+        uvs, uv_faces = _cut_folds(
+            uvs, uv_faces, max(atlas.width, atlas.height), resolution=resolution, padding=int(padding)
+        )
     except (RuntimeError, ValueError) as exc:
         raise ProcessingError(f"xatlas could not re-pack the charts: {exc}") from None
     report(progress, total, total, "unwrapped")

@@ -48,11 +48,13 @@ class BlinnPhong:
     @classmethod
     def of(cls, material) -> "BlinnPhong":
         """The lobes of a :class:`~reliefkit.render.Material`."""
-        return cls(diffuse=material.diffuse, specular=material.specular, shininess=material.shininess,
-                   mirror=material.mirror)
+        return cls(
+            diffuse=material.diffuse, specular=material.specular, shininess=material.shininess, mirror=material.mirror
+        )
 
-    def eval(self, albedo: np.ndarray, normal: np.ndarray, direction: np.ndarray, light_dir: np.ndarray,
-             n_dot_l: np.ndarray) -> np.ndarray:
+    def eval(
+        self, albedo: np.ndarray, normal: np.ndarray, direction: np.ndarray, light_dir: np.ndarray, n_dot_l: np.ndarray
+    ) -> np.ndarray:
         """The reflected radiance factor (k, 3) float32 of one light at k hits.
 
         Parameters
@@ -76,7 +78,7 @@ class BlinnPhong:
             # an exponent per hit, not a scalar: numpy squares (and square-roots) for a scalar 2 (0.5), which
             # rounds differently from powf by up to an ulp, and images must not move with the code's shape
             exponent = np.full(len(ndh), self.shininess, dtype=f32)
-            term += (f32(self.specular) * ndh ** exponent)[:, None]
+            term += (f32(self.specular) * ndh**exponent)[:, None]
         return term
 
 

@@ -184,8 +184,14 @@ class Camera:
         return f + x[..., None] * r + y[..., None] * u
 
     def to_dict(self) -> dict:
-        return {"eye": list(self.eye), "target": list(self.target), "up": list(self.up),
-                "fov": self.fov, "width": self.width, "height": self.height}
+        return {
+            "eye": list(self.eye),
+            "target": list(self.target),
+            "up": list(self.up),
+            "fov": self.fov,
+            "width": self.width,
+            "height": self.height,
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> "Camera":
@@ -193,8 +199,10 @@ class Camera:
         check_field_keys(cls, d, "[camera]", extra=("frame",))
         missing = [k for k in ("eye", "target") if k not in d]
         if missing:
-            raise InputError(f"[camera] needs {' and '.join(missing)} (with eye and target, or a [camera.frame] "
-                             "table that frames the objects)")
+            raise InputError(
+                f"[camera] needs {' and '.join(missing)} (with eye and target, or a [camera.frame] "
+                "table that frames the objects)"
+            )
         return cls(**d)
 
 
@@ -259,12 +267,20 @@ def frame_object(
         cam_up = _basis(up)[1]
     if points is not None:
         dist = _fitting_distance(np.asarray(points, float) - centre, d, cam_up, half_h, half_v, margin, radius)
-    return Camera(eye=tuple(centre + dist * d), target=tuple(centre), up=tuple(cam_up), fov=fov,
-                  width=width, height=height)
+    return Camera(
+        eye=tuple(centre + dist * d), target=tuple(centre), up=tuple(cam_up), fov=fov, width=width, height=height
+    )
 
 
-def _fitting_distance(offsets: np.ndarray, toward_eye: np.ndarray, up: np.ndarray, half_h: float, half_v: float,
-                      margin: float, radius: float) -> float:
+def _fitting_distance(
+    offsets: np.ndarray,
+    toward_eye: np.ndarray,
+    up: np.ndarray,
+    half_h: float,
+    half_v: float,
+    margin: float,
+    radius: float,
+) -> float:
     """The eye's distance from the centre at which every point (offsets from the centre) is in the frame.
 
     A point at depth z towards the eye and lateral offsets x (right), y (up)

@@ -82,8 +82,10 @@ def _differentials(directions: np.ndarray, dx, dy) -> tuple[np.ndarray, np.ndarr
     for name, a in (("dx", dx), ("dy", dy)):
         a = np.asarray(a, dtype=np.float64)
         if a.size != d.size or not np.isfinite(a).all():
-            raise InputError(f"environment lookup {name} must be finite and shaped like the directions "
-                             f"{np.shape(directions)}, got {a.shape}: pass the direction's change per pixel step")
+            raise InputError(
+                f"environment lookup {name} must be finite and shaped like the directions "
+                f"{np.shape(directions)}, got {a.shape}: pass the direction's change per pixel step"
+            )
         out.append(a.reshape(-1, 3))
     return d, out[0], out[1]
 
@@ -99,8 +101,7 @@ class _Lookup:
         """Whether lookups use direction differentials (the renderer computes them only then)."""
         return self.filter != "bilinear"
 
-    def lookup(self, directions: np.ndarray, dx: np.ndarray | None = None,
-               dy: np.ndarray | None = None) -> np.ndarray:
+    def lookup(self, directions: np.ndarray, dx: np.ndarray | None = None, dy: np.ndarray | None = None) -> np.ndarray:
         """Radiance along directions.
 
         Parameters
@@ -200,8 +201,13 @@ class EquirectMap(_Lookup):
         east = np.cos(phi) * e2 - np.sin(phi) * e1
         north = np.cos(theta) * up - np.sin(theta) * (np.cos(phi) * e1 + np.sin(phi) * e2)
         cos_t = np.maximum(np.cos(theta[:, 0]), math.sin(math.pi / (2 * self.texture.height)))
-        steps = [np.stack([np.einsum("kc,kc->k", dd, east) / (2 * math.pi * cos_t),
-                           np.einsum("kc,kc->k", dd, north) / math.pi], axis=1) for dd in (dx, dy)]
+        steps = [
+            np.stack(
+                [np.einsum("kc,kc->k", dd, east) / (2 * math.pi * cos_t), np.einsum("kc,kc->k", dd, north) / math.pi],
+                axis=1,
+            )
+            for dd in (dx, dy)
+        ]
         return footprint_texels(steps[0], steps[1], self.texture.shape[:2])
 
     def _bilinear(self, directions: np.ndarray) -> np.ndarray:
@@ -221,9 +227,16 @@ class EquirectMap(_Lookup):
 
     def to_dict(self) -> dict:
         if self.source is None:
-            raise InputError("this environment map was built in memory: save it (save_texture) and load it from the file to write the scene")
-        return {"type": "equirect", "path": self.source, "up": list(self.up), "intensity": self.intensity,
-                "filter": self.filter}
+            raise InputError(
+                "this environment map was built in memory: save it (save_texture) and load it from the file to write the scene"
+            )
+        return {
+            "type": "equirect",
+            "path": self.source,
+            "up": list(self.up),
+            "intensity": self.intensity,
+            "filter": self.filter,
+        }
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -346,8 +359,10 @@ def cube_face_cameras(position, *, size: int):
     from ._camera import Camera
 
     p = np.asarray(_vec3(position, "envmap position"))
-    return [Camera(eye=tuple(p), target=tuple(p + np.asarray(f)), up=u, fov=90.0, width=size, height=size)
-            for _, f, u in CUBE_FACES]
+    return [
+        Camera(eye=tuple(p), target=tuple(p + np.asarray(f)), up=u, fov=90.0, width=size, height=size)
+        for _, f, u in CUBE_FACES
+    ]
 
 
 def _find_face(folder: Path, stem: str) -> Path:
@@ -363,8 +378,10 @@ def envmap_from_dict(d: dict, *, base_dir: str | os.PathLike = ".") -> "Equirect
     d = table(d, "environment map")
     kind = d.pop("type", "equirect")
     if not isinstance(d.get("path"), str):
-        raise InputError(f"environment map {kind!r} needs a 'path' string (an image for equirect, a folder for "
-                         f"cube), got {d.get('path')!r}")
+        raise InputError(
+            f"environment map {kind!r} needs a 'path' string (an image for equirect, a folder for "
+            f"cube), got {d.get('path')!r}"
+        )
     raw = d.pop("path")
     path = Path(base_dir) / raw
     color_space = d.pop("color_space", "auto")
@@ -381,13 +398,19 @@ def envmap_from_dict(d: dict, *, base_dir: str | os.PathLike = ".") -> "Equirect
         check_keys(d, ("type", "path", "intensity", "filter", "color_space"), "cube environment")
         if path.is_file():
             # a cube map is six images, not one: a single file here is usually an equirect panorama
-            raise InputError(f"cube map path {path} is a file: a cube map is a folder of six faces px, nx, py, ny, "
-                             "pz, nz (write one with `relief envmap`); for one panorama image use type = "
-                             '"equirect"')
+            raise InputError(
+                f"cube map path {path} is a file: a cube map is a folder of six faces px, nx, py, ny, "
+                "pz, nz (write one with `relief envmap`); for one panorama image use type = "
+                '"equirect"'
+            )
         if not path.is_dir():
-            raise InputError(f"cube map folder not found: {path}: a cube map is a folder of six faces (write one "
-                             "with `relief envmap`)")
-        faces = tuple(decode_color_texture(load_texture(_find_face(path, FACE_STEMS[name])), color_space)
-                      for name, _, _ in CUBE_FACES)
+            raise InputError(
+                f"cube map folder not found: {path}: a cube map is a folder of six faces (write one "
+                "with `relief envmap`)"
+            )
+        faces = tuple(
+            decode_color_texture(load_texture(_find_face(path, FACE_STEMS[name])), color_space)
+            for name, _, _ in CUBE_FACES
+        )
         return CubeMap(faces=faces, intensity=intensity, filter=filter, source=str(raw))
     raise InputError(f"unknown environment map type {kind!r}: use 'equirect' or 'cube'")

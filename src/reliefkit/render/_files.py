@@ -68,8 +68,11 @@ def quick_scene(
     if isinstance(mesh, (str, os.PathLike)):
         source = str(mesh)
         mesh = load_mesh(mesh)
-    shading = "normal_map" if normal_map is not None else (
-        "bump" if height_map is not None or bump_map is not None else "geometric")
+    shading = (
+        "normal_map"
+        if normal_map is not None
+        else ("bump" if height_map is not None or bump_map is not None else "geometric")
+    )
     normal_map_y, sources = settings.normal_map_y, {}
     if isinstance(normal_map, (str, os.PathLike)):
         # the one reader of normal maps (tags checked, grey images refused); the file is remembered so that
@@ -77,19 +80,38 @@ def quick_scene(
         sources["normal_map"] = str(normal_map)
         normal_map, tagged = load_normal_map(normal_map)
         normal_map_y = normal_map_y or tagged
-    material = Material(base_color=settings.base_color, shading=shading, normal_map=normal_map,
-                        height_map=height_map, bump_map=bump_map, bump_scale=settings.bump_scale,
-                        normal_map_y=normal_map_y, sources=sources)
+    material = Material(
+        base_color=settings.base_color,
+        shading=shading,
+        normal_map=normal_map,
+        height_map=height_map,
+        bump_map=bump_map,
+        bump_scale=settings.bump_scale,
+        normal_map_y=normal_map_y,
+        sources=sources,
+    )
     # square unless both sides are given (the settings refuse a size of 0, so 'or' means "not given")
     width = settings.width or settings.height or _QUICK_SIZE
     height = settings.height or width
     up = settings.up
-    camera = frame_object(mesh, azimuth=settings.azimuth, elevation=settings.elevation, fov=settings.fov,
-                          width=width, height=height, up=up)
+    camera = frame_object(
+        mesh,
+        azimuth=settings.azimuth,
+        elevation=settings.elevation,
+        fov=settings.fov,
+        width=width,
+        height=height,
+        up=up,
+    )
     lights = tuple(DirectionalLight.from_angles(az, el, up=up) for az, el in settings.lights)
-    return Scene(objects=(SceneObject(mesh=mesh, material=material, name="object", source=source),),
-                 camera=camera, lights=lights, ground=GroundPlane(normal=up) if settings.ground else None,
-                 ambient=settings.ambient, up=up)
+    return Scene(
+        objects=(SceneObject(mesh=mesh, material=material, name="object", source=source),),
+        camera=camera,
+        lights=lights,
+        ground=GroundPlane(normal=up) if settings.ground else None,
+        ambient=settings.ambient,
+        up=up,
+    )
 
 
 def _check_writable(path: Path) -> None:
@@ -108,8 +130,9 @@ def _check_writable(path: Path) -> None:
         with tempfile.TemporaryFile(dir=ancestor):
             pass
     except OSError as exc:
-        raise InputError(f"cannot write {path}: {ancestor} is not writable ({exc.strerror}): "
-                         "choose another output folder") from None
+        raise InputError(
+            f"cannot write {path}: {ancestor} is not writable ({exc.strerror}): choose another output folder"
+        ) from None
 
 
 def _norm(path: Path) -> Path:
@@ -129,13 +152,16 @@ def _check_outputs(files: list[Path], inputs: list[Path], folders: list[Path] = 
     for folder in folders:
         for place in (_norm(folder), *_norm(folder).parents):
             if place in by_path:
-                raise InputError(f"output folder {folder} and output file {by_path[place]} collide: put the "
-                                 "buffers (--aov) in a folder apart from the image and its .json summary")
+                raise InputError(
+                    f"output folder {folder} and output file {by_path[place]} collide: put the "
+                    "buffers (--aov) in a folder apart from the image and its .json summary"
+                )
     for f in files:
         for place in _norm(f).parents:
             if place in by_path:
-                raise InputError(f"output {by_path[place]} would have to be the folder of output {f}: "
-                                 "choose other output paths")
+                raise InputError(
+                    f"output {by_path[place]} would have to be the folder of output {f}: choose other output paths"
+                )
     seen: dict[Path, Path] = {}
     for f in files:
         check_output_file(f, *inputs)
@@ -185,10 +211,12 @@ def _env_filters(scene: Scene) -> dict:
     def of(env) -> str | None:
         return env.filter if isinstance(env, (EquirectMap, CubeMap)) else None
 
-    found = {"background": of(scene.background),
-             "ground": None if scene.ground is None else of(scene.ground.material.environment),
-             "objects": {o.name: of(o.material.environment) for o in scene.objects
-                         if of(o.material.environment) is not None} or None}
+    found = {
+        "background": of(scene.background),
+        "ground": None if scene.ground is None else of(scene.ground.material.environment),
+        "objects": {o.name: of(o.material.environment) for o in scene.objects if of(o.material.environment) is not None}
+        or None,
+    }
     return {k: v for k, v in found.items() if v is not None}
 
 
@@ -264,8 +292,11 @@ def render_files(
     # the folder the scene's relative paths were resolved against: a scene file's folder, the working
     # folder for the quick form (its maps are command-line paths) and for a Scene built in memory
     base = None if kind == "mesh" or scene.base_dir is None else Path(scene.base_dir)
-    inputs = (_scene_inputs(scene, base) + _background_inputs(scene, base)
-              + ([] if isinstance(scene_or_mesh, Scene) else [Path(scene_or_mesh)]))
+    inputs = (
+        _scene_inputs(scene, base)
+        + _background_inputs(scene, base)
+        + ([] if isinstance(scene_or_mesh, Scene) else [Path(scene_or_mesh)])
+    )
     sidecar = sidecar_path(out)
     outputs = [out, sidecar]
     folders = []
@@ -284,12 +315,21 @@ def render_files(
     t_load = time.perf_counter() - t0
     result = render(scene, supersample=settings.supersample, progress=progress)
     exposure = settings.exposure
-    summary = {"output": str(out), "input": kind, "inputs": _existing(inputs),
-               "supersample": settings.supersample, "exposure": exposure, "env_filters": _env_filters(scene),
-               "background": _describe_background(scene),
-               "camera": scene.camera.to_dict(), "lights": [light.to_dict() for light in scene.lights],
-               "coverage": float(result.coverage.mean()), "render": result.info, **_describe_scene(scene),
-               "settings": settings.to_dict()}
+    summary = {
+        "output": str(out),
+        "input": kind,
+        "inputs": _existing(inputs),
+        "supersample": settings.supersample,
+        "exposure": exposure,
+        "env_filters": _env_filters(scene),
+        "background": _describe_background(scene),
+        "camera": scene.camera.to_dict(),
+        "lights": [light.to_dict() for light in scene.lights],
+        "coverage": float(result.coverage.mean()),
+        "render": result.info,
+        **_describe_scene(scene),
+        "settings": settings.to_dict(),
+    }
     # the image, its summary and the buffers are one set: all are renamed into place once all are
     # written, so an interrupted render leaves the previous render's files, never a mix
     t_write = time.perf_counter()
@@ -326,9 +366,16 @@ def _describe_scene(scene: Scene) -> dict:
             objects.append(o.to_dict())
         except InputError:
             complete = False
-            objects.append({"name": o.name, "mesh": o.source, "in_memory": True,
-                            "shading": o.material.shading, "normal_map_y": o.material.normal_map_y,
-                            "bump_scale": o.material.bump_scale})
+            objects.append(
+                {
+                    "name": o.name,
+                    "mesh": o.source,
+                    "in_memory": True,
+                    "shading": o.material.shading,
+                    "normal_map_y": o.material.normal_map_y,
+                    "bump_scale": o.material.bump_scale,
+                }
+            )
     ground = None
     if scene.ground is not None:
         placed = scene.ground.placed(scene.bounds())
@@ -336,10 +383,8 @@ def _describe_scene(scene: Scene) -> dict:
             ground = placed.to_dict()
         except InputError:
             complete = False
-            ground = {"normal": list(placed.normal), "height": placed.height, "size": placed.size,
-                      "in_memory": True}
-    d = {"objects": objects, "up": [float(x) for x in scene.up], "ambient": scene.ambient,
-         "ground": ground}
+            ground = {"normal": list(placed.normal), "height": placed.height, "size": placed.size, "in_memory": True}
+    d = {"objects": objects, "up": [float(x) for x in scene.up], "ambient": scene.ambient, "ground": ground}
     return {"scene": d, "scene_dir": scene.base_dir or ".", "scene_complete": complete}
 
 
@@ -356,8 +401,9 @@ def _describe_background(scene: Scene):
     return list(bg)
 
 
-def render_cube_map(scene: Scene, position, *, size: int = 256, supersample: int = 1,
-                    progress: ProgressCallback | None = None) -> CubeMap:
+def render_cube_map(
+    scene: Scene, position, *, size: int = 256, supersample: int = 1, progress: ProgressCallback | None = None
+) -> CubeMap:
     """Render the six faces of :data:`CUBE_FACES` from ``position`` into a :class:`CubeMap`.
 
     The faces see everything but the scene's own camera; a face that sees
@@ -365,11 +411,18 @@ def render_cube_map(scene: Scene, position, *, size: int = 256, supersample: int
     """
     faces = []
     for i, cam in enumerate(cube_face_cameras(position, size=size)):
+
         def sub(done, total, label, i=i):
             if progress is not None:
                 progress(i * total + done, 6 * total, f"face {CUBE_FACES[i][0]}")
-        result = render(scene.replace(camera=cam), supersample=supersample, progress=sub, require_hit=False,
-                        viewpoint="envmap position")
+
+        result = render(
+            scene.replace(camera=cam),
+            supersample=supersample,
+            progress=sub,
+            require_hit=False,
+            viewpoint="envmap position",
+        )
         faces.append(Texture(result.image))
     return CubeMap(faces=tuple(faces))
 
@@ -401,8 +454,10 @@ def envmap_files(
     settings = RenderSettings() if settings is None else settings
     unused = [name for name in settings.changed() if name not in _ENVMAP_SETTINGS]
     if unused:
-        raise InputError(f"options {unused} do not apply to a cube map (it takes {', '.join(_ENVMAP_SETTINGS)}; "
-                         "the face size is size)")
+        raise InputError(
+            f"options {unused} do not apply to a cube map (it takes {', '.join(_ENVMAP_SETTINGS)}; "
+            "the face size is size)"
+        )
     if suffix not in (".exr", ".png"):
         raise InputError(f"cube faces are written as .exr or .png, not {suffix!r}")
     if isinstance(size, bool) or int(size) != size or not 1 <= size <= 8192:
@@ -418,8 +473,10 @@ def envmap_files(
         raise InputError(f"cannot hide {sorted(unknown)}: the scene's objects are {[o.name for o in scene.objects]}")
     kept = tuple(o for o in scene.objects if o.name not in hide)
     if not kept and not isinstance(scene.background, (EquirectMap, CubeMap)):
-        raise InputError("hiding every object leaves nothing to render: keep one, or give the scene an "
-                         "environment-map background to convert")
+        raise InputError(
+            "hiding every object leaves nothing to render: keep one, or give the scene an "
+            "environment-map background to convert"
+        )
     out_dir = Path(out)
     base = None if scene.base_dir is None else Path(scene.base_dir)
     inputs = _scene_inputs(scene, base) + _background_inputs(scene, base)
@@ -440,17 +497,31 @@ def envmap_files(
     t_render = time.perf_counter()
     cube = render_cube_map(view, position, size=size, supersample=settings.supersample, progress=progress)
     files = [str(f) for f in face_files]
-    summary = {"output": str(out_dir), "files": files, "summary": str(sidecar), "inputs": _existing(inputs),
-               "position": [float(x) for x in position], "size": size, "supersample": settings.supersample,
-               "format": suffix.lstrip("."), "hidden": list(hide), "background": _describe_background(scene),
-               "env_filters": _env_filters(scene), "lights": [light.to_dict() for light in scene.lights]}
+    summary = {
+        "output": str(out_dir),
+        "files": files,
+        "summary": str(sidecar),
+        "inputs": _existing(inputs),
+        "position": [float(x) for x in position],
+        "size": size,
+        "supersample": settings.supersample,
+        "format": suffix.lstrip("."),
+        "hidden": list(hide),
+        "background": _describe_background(scene),
+        "env_filters": _env_filters(scene),
+        "lights": [light.to_dict() for light in scene.lights],
+    }
     t_write = time.perf_counter()
     with atomic_paths() as group:  # the six faces and envmap.json: all or none
         for face, f in zip(cube.faces, face_files):
             save_image(face.data, group.path(f))
         end = time.perf_counter()
-        summary["timings"] = {"load": t_render - t0, "render": t_write - t_render, "write": end - t_write,
-                              "total": end - t0}
+        summary["timings"] = {
+            "load": t_render - t0,
+            "render": t_write - t_render,
+            "write": end - t_write,
+            "total": end - t0,
+        }
         summary["seconds"] = round(end - t0, 3)
         _write_summary(group, sidecar, summary)
     return summary

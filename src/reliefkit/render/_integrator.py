@@ -48,9 +48,9 @@ class Shaded:
 
     radiance: np.ndarray
     hits: HitBatch
-    shadow: np.ndarray             # (k, L) bool, the light is blocked
+    shadow: np.ndarray  # (k, L) bool, the light is blocked
     n_dot_l_geometric: np.ndarray  # (k, L) float32, smooth normal . L
-    n_dot_l_shading: np.ndarray    # (k, L) float32, shading normal . L
+    n_dot_l_shading: np.ndarray  # (k, L) float32, shading normal . L
 
 
 def shade(world: World, rays: Rays, *, bounce: bool, filter_override: str | None = None) -> Shaded:
@@ -74,10 +74,18 @@ def shade(world: World, rays: Rays, *, bounce: bool, filter_override: str | None
     if k < n:
         miss = np.ones(n, dtype=bool)
         miss[hits.index] = False
-        radiance[miss] = world.background(rays.directions[miss], None if rays.ddx is None else rays.ddx[miss],
-                                          None if rays.ddy is None else rays.ddy[miss])
-    shaded = Shaded(radiance=radiance, hits=hits, shadow=np.zeros((k, n_lights), bool),
-                    n_dot_l_geometric=np.empty((k, n_lights), f32), n_dot_l_shading=np.empty((k, n_lights), f32))
+        radiance[miss] = world.background(
+            rays.directions[miss],
+            None if rays.ddx is None else rays.ddx[miss],
+            None if rays.ddy is None else rays.ddy[miss],
+        )
+    shaded = Shaded(
+        radiance=radiance,
+        hits=hits,
+        shadow=np.zeros((k, n_lights), bool),
+        n_dot_l_geometric=np.empty((k, n_lights), f32),
+        n_dot_l_shading=np.empty((k, n_lights), f32),
+    )
     if k:
         local = _direct(world, shaded)
         if bounce:
@@ -114,7 +122,7 @@ def _direct(world: World, shaded: Shaded) -> np.ndarray:
             with np.errstate(divide="ignore", invalid="ignore"):
                 g = shaded.n_dot_l_geometric[fix, li] / (ndl[fix] * ng_dot_ns)
             g = np.clip(np.nan_to_num(g, nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
-            weight[fix] *= -g ** 3 + g ** 2 + g
+            weight[fix] *= -(g**3) + g**2 + g
         local += weight[:, None] * np.asarray(light.color, f32) * term
     return local
 
@@ -181,8 +189,16 @@ def _mirror(world: World, hits: HitBatch, local: np.ndarray) -> None:
             if refl_dx is None:
                 refl_dx, refl_dy = np.zeros((k, 3)), np.zeros((k, 3))
             refl_dx[sel], refl_dy[sel] = reflection_differentials(
-                record.mesh, record.surface, technique, record.shading_normal, record.flip, record.origin,
-                *differentials, record.direction, steps=record.steps)
+                record.mesh,
+                record.surface,
+                technique,
+                record.shading_normal,
+                record.flip,
+                record.origin,
+                *differentials,
+                record.direction,
+                steps=record.steps,
+            )
     if not (mirror > 0).any():
         return
     m = np.nonzero(mirror > 0)[0]

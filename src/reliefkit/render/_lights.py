@@ -49,8 +49,9 @@ class DirectionalLight:
 
     def __post_init__(self) -> None:
         # Python floats: to_dict must hold plain numbers, not numpy scalars
-        object.__setattr__(self, "direction_to_light",
-                           tuple(float(x) for x in _unit(self.direction_to_light, "direction_to_light")))
+        object.__setattr__(
+            self, "direction_to_light", tuple(float(x) for x in _unit(self.direction_to_light, "direction_to_light"))
+        )
         object.__setattr__(self, "color", _colour(self.color, "light color"))
         object.__setattr__(self, "intensity", number(self.intensity, "light intensity", minimum=0.0))
         if not isinstance(self.cast_shadows, (bool, np.bool_)):
@@ -62,8 +63,13 @@ class DirectionalLight:
         return cls(direction_to_light=tuple(direction_from_angles(azimuth, elevation, up=up)), **kw)
 
     def to_dict(self) -> dict:
-        return {"type": "directional", "direction_to_light": list(self.direction_to_light),
-                "intensity": self.intensity, "color": list(self.color), "cast_shadows": self.cast_shadows}
+        return {
+            "type": "directional",
+            "direction_to_light": list(self.direction_to_light),
+            "intensity": self.intensity,
+            "color": list(self.color),
+            "cast_shadows": self.cast_shadows,
+        }
 
     def towards(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(unit L per point (k, 3), radiance scale per point (k,)) at ``points`` (k, 3)."""
@@ -104,8 +110,13 @@ class PointLight:
             raise InputError(f"light cast_shadows must be true or false, got {self.cast_shadows!r}")
 
     def to_dict(self) -> dict:
-        return {"type": "point", "position": list(self.position), "intensity": self.intensity,
-                "color": list(self.color), "cast_shadows": self.cast_shadows}
+        return {
+            "type": "point",
+            "position": list(self.position),
+            "intensity": self.intensity,
+            "color": list(self.color),
+            "cast_shadows": self.cast_shadows,
+        }
 
     def towards(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(unit L per point (k, 3), radiance scale I / d^2 per point (k,)) at ``points`` (k, 3)."""

@@ -73,8 +73,10 @@ def _transform(value, what: str) -> TextureTransform | None:
 
 def _check_transform(value, what: str) -> None:
     if value is not None and not isinstance(value, TextureTransform):
-        raise InputError(f"{what} must be a TextureTransform (a table of a_u, b_u, c_u, a_v, b_v, c_v in a scene "
-                         f"file) or None, got {type(value).__name__} {value!r}")
+        raise InputError(
+            f"{what} must be a TextureTransform (a table of a_u, b_u, c_u, a_v, b_v, c_v in a scene "
+            f"file) or None, got {type(value).__name__} {value!r}"
+        )
 
 
 def normal_map_tags(path: str | os.PathLike, what: str = "normal_map") -> str:
@@ -93,12 +95,16 @@ def normal_map_tags(path: str | os.PathLike, what: str = "normal_map") -> str:
     tags = png_text(path)
     kind = tags.get("reliefkit:map")
     if kind is not None and kind != "normal":
-        raise InputError(f"{what} {path} is a baked {kind} map (its reliefkit:map tag), not a normal map: "
-                         f"pass it as a {kind} map, or give the bake's normal.png")
+        raise InputError(
+            f"{what} {path} is a baked {kind} map (its reliefkit:map tag), not a normal map: "
+            f"pass it as a {kind} map, or give the bake's normal.png"
+        )
     space = tags.get("reliefkit:normal_space")
     if space is not None and space != "tangent":
-        raise InputError(f"{what} {path} is an {space}-space normal map (its reliefkit:normal_space tag); the "
-                         "renderer reads tangent-space maps: bake with --normal-space tangent")
+        raise InputError(
+            f"{what} {path} is an {space}-space normal map (its reliefkit:normal_space tag); the "
+            "renderer reads tangent-space maps: bake with --normal-space tangent"
+        )
     y = tags.get("reliefkit:y", "opengl")
     return y if y in ("opengl", "directx") else "opengl"
 
@@ -135,8 +141,12 @@ class _Sampler:
 
     def __call__(self, st: np.ndarray, dst_dx, dst_dy, filter: str) -> np.ndarray:
         if filter in ("nearest", "bilinear") or dst_dx is None:
-            return sample(self.texture, st, filter="nearest" if filter == "nearest" else "bilinear",
-                          address_mode=self.address_mode)
+            return sample(
+                self.texture,
+                st,
+                filter="nearest" if filter == "nearest" else "bilinear",
+                address_mode=self.address_mode,
+            )
         if filter == "mipmap":
             if self._mip is None:
                 self._mip = MipMap(self.texture, self.address_mode)
@@ -147,8 +157,7 @@ class _Sampler:
         return self._sat.box(st, half)
 
 
-def _uv_gradient(read, uv: np.ndarray, transform: TextureTransform | None, width: int,
-                 height: int) -> np.ndarray:
+def _uv_gradient(read, uv: np.ndarray, transform: TextureTransform | None, width: int, height: int) -> np.ndarray:
     """d h/d(u, v) per point (n, 2) by central differences one texel wide in texture space.
 
     ``read(st)`` gives the height (float64, shape (k,)) at texture coordinates
@@ -226,8 +235,9 @@ class Layer:
     def __post_init__(self) -> None:
         check_choice("layer kind", self.kind, LAYER_KINDS)
         if self.texture is None:
-            raise InputError("a layer needs a 'texture' (an image path; a colour layer may give a constant "
-                             "[r, g, b] instead)")
+            raise InputError(
+                "a layer needs a 'texture' (an image path; a colour layer may give a constant [r, g, b] instead)"
+            )
         if self.kind == "bump" and isinstance(self.texture, (tuple, list)):
             raise InputError("a bump layer needs a height map texture, not a constant colour")
         # number() refuses strings ("0.01" would pass float() here and fail mid-render) and bools
@@ -306,8 +316,12 @@ class Layer:
         return _blend(self.blend, base, rgb, alpha).astype(np.float32)
 
     def to_dict(self) -> dict:
-        d: dict = {"blend": self.blend, "opacity": self.opacity, "address_mode": self.address_mode,
-                   "color_space": self.color_space}
+        d: dict = {
+            "blend": self.blend,
+            "opacity": self.opacity,
+            "address_mode": self.address_mode,
+            "color_space": self.color_space,
+        }
         if self.kind != "color":
             d["kind"] = self.kind
             d["bump_scale"] = self.bump_scale
@@ -326,8 +340,9 @@ class Layer:
         d = table(d, "layer")
         _check_keys(cls, d, "layer")
         if "texture" not in d:
-            raise InputError("a layer needs a 'texture' (an image path; a colour layer may give a constant "
-                             "[r, g, b] instead)")
+            raise InputError(
+                "a layer needs a 'texture' (an image path; a colour layer may give a constant [r, g, b] instead)"
+            )
         sources = {}
         for key in cls.PATH_FIELDS:
             if isinstance(d.get(key), str):
@@ -343,8 +358,10 @@ class Layer:
 
 def _source(sources: dict, key: str, what: str) -> str:
     if key not in sources:
-        raise InputError(f"the {what} was given in memory, so the scene cannot be written: "
-                         "save it as an image and pass its path instead")
+        raise InputError(
+            f"the {what} was given in memory, so the scene cannot be written: "
+            "save it as an image and pass its path instead"
+        )
     return sources[key]
 
 
@@ -459,8 +476,7 @@ class Material:
         _check_transform(self.transform, "material transform")
         if self.normal_map_y is None:
             # a path given here is read relative to the working folder, as _load reads it
-            tagged = (normal_map_tags(self.normal_map) if isinstance(self.normal_map, (str, os.PathLike))
-                      else "opengl")
+            tagged = normal_map_tags(self.normal_map) if isinstance(self.normal_map, (str, os.PathLike)) else "opengl"
             object.__setattr__(self, "normal_map_y", tagged)
         elif isinstance(self.normal_map, (str, os.PathLike)):
             normal_map_tags(self.normal_map)
@@ -512,7 +528,8 @@ class Material:
     @property
     def needs_footprints(self) -> bool:
         return self.texture_filter in ("mipmap", "sat") and (
-            isinstance(self.base_color, Texture) or any(layer.uses_uvs for layer in self.layers))
+            isinstance(self.base_color, Texture) or any(layer.uses_uvs for layer in self.layers)
+        )
 
     def albedo(self, uv, duv_dx, duv_dy, n: int, filter: str | None = None) -> np.ndarray:
         """Linear base colour after all layers, shape (n, 3) float32."""
@@ -541,8 +558,7 @@ class Material:
         def height(st: np.ndarray) -> np.ndarray:
             return sampler(st, None, None, "bilinear")[:, 0].astype(np.float64)
 
-        return self.bump_scale * _uv_gradient(height, uv, self.transform, self.height_map.width,
-                                              self.height_map.height)
+        return self.bump_scale * _uv_gradient(height, uv, self.transform, self.height_map.width, self.height_map.height)
 
     # -- serialisation ---------------------------------------------------------
     def paths(self) -> list[str]:
@@ -560,8 +576,20 @@ class Material:
 
     def to_dict(self) -> dict:
         d: dict = {}
-        for name in ("diffuse", "specular", "shininess", "mirror", "shading", "normal_map_y", "bump_scale",
-                     "midlevel", "texture_filter", "address_mode", "color_space", "terminator_fix"):
+        for name in (
+            "diffuse",
+            "specular",
+            "shininess",
+            "mirror",
+            "shading",
+            "normal_map_y",
+            "bump_scale",
+            "midlevel",
+            "texture_filter",
+            "address_mode",
+            "color_space",
+            "terminator_fix",
+        ):
             value = getattr(self, name)
             if value is not None:
                 d[name] = value

@@ -43,8 +43,15 @@ def _map(value, key: str) -> None:
     raise InputError(f"{key} must be a Texture, an image path or None, got {type(value).__name__} {value!r}")
 
 
-def check_render_inputs(scene_or_mesh=None, out=None, *, normal_map=None, height_map=None, bump_map=None,
-                        settings: RenderSettings | None = None) -> None:
+def check_render_inputs(
+    scene_or_mesh=None,
+    out=None,
+    *,
+    normal_map=None,
+    height_map=None,
+    bump_map=None,
+    settings: RenderSettings | None = None,
+) -> None:
     """Refuse the inputs ``render_files`` or ``quick_scene`` would refuse, reading no file.
 
     Parameters
@@ -76,8 +83,9 @@ def check_render_inputs(scene_or_mesh=None, out=None, *, normal_map=None, height
     maps = {"normal_map": normal_map, "height_map": height_map, "bump_map": bump_map}
     if out is not None and Path(out).suffix.lower() not in IMAGE_SUFFIXES:
         raise InputError(f"output {Path(out)} must end in one of {', '.join(IMAGE_SUFFIXES)}")
-    quick = sorted([k for k, v in maps.items() if v is not None]
-                   + (settings.quick_options() if settings is not None else []))
+    quick = sorted(
+        [k for k, v in maps.items() if v is not None] + (settings.quick_options() if settings is not None else [])
+    )
     if scene_or_mesh is not None:
         if isinstance(scene_or_mesh, Scene):
             if quick:
@@ -88,8 +96,10 @@ def check_render_inputs(scene_or_mesh=None, out=None, *, normal_map=None, height
                 if quick:
                     raise InputError(f"options {quick} apply to the quick form (a mesh file), not to a scene file")
             elif suffix not in MESH_SUFFIXES:
-                raise InputError(f"{os.fspath(scene_or_mesh)} is neither a scene ({', '.join(SCENE_SUFFIXES)}) "
-                                 f"nor a mesh ({', '.join(MESH_SUFFIXES)})")
+                raise InputError(
+                    f"{os.fspath(scene_or_mesh)} is neither a scene ({', '.join(SCENE_SUFFIXES)}) "
+                    f"nor a mesh ({', '.join(MESH_SUFFIXES)})"
+                )
         else:
             raise InputError(f"render needs a Scene, a scene file or a mesh file, got {type(scene_or_mesh).__name__}")
     for key, value in maps.items():
@@ -116,5 +126,6 @@ def check_render_options(options: Mapping[str, Any]) -> None:
     """
     names = {f.name for f in dataclasses.fields(RenderSettings)}
     settings = RenderSettings(**{k: v for k, v in options.items() if k in names})
-    check_render_inputs(options.get("scene_or_mesh"), options.get("out"),
-                        **{k: options.get(k) for k in MAPS}, settings=settings)
+    check_render_inputs(
+        options.get("scene_or_mesh"), options.get("out"), **{k: options.get(k) for k in MAPS}, settings=settings
+    )

@@ -110,7 +110,7 @@ def crossings(masks: tuple[np.ndarray, ...], probe, *, where: np.ndarray | None 
         lo = [np.zeros(len(f[2])) for f in found]
         width = 1.0
         for _ in range(_CROSSING_ROUNDS):
-            t = (np.arange(1, _CROSSING_SAMPLES + 1) / (_CROSSING_SAMPLES + 1))  # interior samples of a bracket
+            t = np.arange(1, _CROSSING_SAMPLES + 1) / (_CROSSING_SAMPLES + 1)  # interior samples of a bracket
             step = width / (_CROSSING_SAMPLES + 1)
             rows, cols = [], []
             for (_, axis, r, c, _, _), start in zip(found, lo):
@@ -122,7 +122,7 @@ def crossings(masks: tuple[np.ndarray, ...], probe, *, where: np.ndarray | None 
             at = 0
             for i, (k, axis, r, c, layer, first) in enumerate(found):
                 n = len(r) * _CROSSING_SAMPLES
-                values = np.asarray(seen[k])[at:at + n]
+                values = np.asarray(seen[k])[at : at + n]
                 at += n
                 if values.ndim == 2:  # one column per light: each crossing reads its own
                     values = values.reshape(len(r), _CROSSING_SAMPLES, values.shape[1])[np.arange(len(r)), :, layer]
@@ -135,6 +135,8 @@ def crossings(masks: tuple[np.ndarray, ...], probe, *, where: np.ndarray | None 
             width = step
         for (k, axis, r, c, layer, _), start in zip(found, lo):
             tables[k][0 if axis == 1 else 1][r, c, layer] = start + 0.5 * width
-    out = tuple((pair[0], pair[1]) if masks[k].ndim == 3 else (pair[0][..., 0], pair[1][..., 0])
-                for k, pair in enumerate(tables))
+    out = tuple(
+        (pair[0], pair[1]) if masks[k].ndim == 3 else (pair[0][..., 0], pair[1][..., 0])
+        for k, pair in enumerate(tables)
+    )
     return out, total

@@ -43,10 +43,21 @@ def aov_files(n_lights: int) -> list[str]:
     """
     from ._render import RenderResult
 
-    views = ["image.png", "image.exr", "coverage.png", "object_id.png", "depth.exr", "geometric_normal.png",
-             "shading_normal.png"]
-    return ([f"{name}.npy" for name in RenderResult.BUFFERS] + views
-            + [f"shadow_{li}.png" for li in range(n_lights)] + ["aovs.json"])
+    views = [
+        "image.png",
+        "image.exr",
+        "coverage.png",
+        "object_id.png",
+        "depth.exr",
+        "geometric_normal.png",
+        "shading_normal.png",
+    ]
+    return (
+        [f"{name}.npy" for name in RenderResult.BUFFERS]
+        + views
+        + [f"shadow_{li}.png" for li in range(n_lights)]
+        + ["aovs.json"]
+    )
 
 
 def save_image(image: np.ndarray, path: str | os.PathLike, *, exposure: float = 1.0) -> Path:
@@ -54,7 +65,9 @@ def save_image(image: np.ndarray, path: str | os.PathLike, *, exposure: float = 
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in IMAGE_SUFFIXES:
-        raise InputError(f"cannot write a render as {suffix or 'no suffix'!r} ({path}): use one of {', '.join(IMAGE_SUFFIXES)}")
+        raise InputError(
+            f"cannot write a render as {suffix or 'no suffix'!r} ({path}): use one of {', '.join(IMAGE_SUFFIXES)}"
+        )
     img = np.asarray(image, dtype=np.float32)
     if suffix in (".exr", ".npy"):
         return save_texture(img * np.float32(exposure), path)
@@ -105,8 +118,10 @@ def save_aovs(result, folder: str | os.PathLike, *, exposure: float = 1.0, group
         ("depth", "depth.exr", np.where(np.isfinite(result.depth), result.depth, 0.0), None),
         ("geometric_normal", "geometric_normal.png", _normal_view(result.geometric_normal), 8),
         ("shading_normal", "shading_normal.png", _normal_view(result.shading_normal), 8),
-    ] + [(f"shadow_{li}", f"shadow_{li}.png", result.shadow[:, :, li].astype(np.float32), 8)
-         for li in range(result.shadow.shape[2])]
+    ] + [
+        (f"shadow_{li}", f"shadow_{li}.png", result.shadow[:, :, li].astype(np.float32), 8)
+        for li in range(result.shadow.shape[2])
+    ]
     views = {}
     for key, fname in (("image_png", "image.png"), ("image_exr", "image.exr")):
         save_image(result.image, group.path(folder / fname), exposure=exposure)

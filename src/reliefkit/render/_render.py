@@ -98,8 +98,20 @@ class RenderResult:
     object_crossings: tuple[np.ndarray, np.ndarray] | None = None
     shadow_crossings: tuple[np.ndarray, np.ndarray] | None = None
 
-    BUFFERS = ("image", "coverage", "object_id", "depth", "position", "uv", "geometric_normal",
-               "shading_normal", "view_dir", "shadow", "n_dot_l_geometric", "n_dot_l_shading")
+    BUFFERS = (
+        "image",
+        "coverage",
+        "object_id",
+        "depth",
+        "position",
+        "uv",
+        "geometric_normal",
+        "shading_normal",
+        "view_dir",
+        "shadow",
+        "n_dot_l_geometric",
+        "n_dot_l_shading",
+    )
 
     def to_dict(self) -> dict:
         """The buffers by name (arrays, not copies) plus ``info``."""
@@ -139,15 +151,27 @@ class RenderResult:
 def check_supersample(supersample, *, name: str = "supersample") -> int:
     """``supersample`` as an int: a whole number of samples per pixel side in 1..64, else `InputError`."""
     # a string or a bool would pass (or crash) int(): a job file's "4" or true is not a sample count
-    if (isinstance(supersample, bool) or not isinstance(supersample, (int, float, np.integer, np.floating))
-            or not np.isfinite(supersample) or int(supersample) != supersample or not 1 <= int(supersample) <= 64):
+    if (
+        isinstance(supersample, bool)
+        or not isinstance(supersample, (int, float, np.integer, np.floating))
+        or not np.isfinite(supersample)
+        or int(supersample) != supersample
+        or not 1 <= int(supersample) <= 64
+    ):
         raise InputError(f"{name} must be a whole number in 1..64 (samples per pixel side), got {supersample!r}")
     return int(supersample)
 
 
-def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | None = None,
-           require_hit: bool = True, viewpoint: str = "camera eye", refine_outlines: bool = False,
-           cache: GeometryCache | None = None) -> RenderResult:
+def render(
+    scene: Scene,
+    *,
+    supersample: int = 1,
+    progress: ProgressCallback | None = None,
+    require_hit: bool = True,
+    viewpoint: str = "camera eye",
+    refine_outlines: bool = False,
+    cache: GeometryCache | None = None,
+) -> RenderResult:
     """Render a scene by ray casting.
 
     Parameters
@@ -196,11 +220,16 @@ def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | N
     H, W, L = cam.height, cam.width, len(scene.lights)
     f32 = np.float32
     out = {
-        "image": np.zeros((H, W, 3), f32), "object_id": np.full((H, W), BACKGROUND_ID, np.int32),
-        "depth": np.full((H, W), np.inf, f32), "position": np.full((H, W, 3), np.nan, f32),
-        "uv": np.full((H, W, 2), np.nan, f32), "geometric_normal": np.full((H, W, 3), np.nan, f32),
-        "shading_normal": np.full((H, W, 3), np.nan, f32), "view_dir": np.zeros((H, W, 3), f32),
-        "shadow": np.zeros((H, W, L), bool), "n_dot_l_geometric": np.full((H, W, L), np.nan, f32),
+        "image": np.zeros((H, W, 3), f32),
+        "object_id": np.full((H, W), BACKGROUND_ID, np.int32),
+        "depth": np.full((H, W), np.inf, f32),
+        "position": np.full((H, W, 3), np.nan, f32),
+        "uv": np.full((H, W, 2), np.nan, f32),
+        "geometric_normal": np.full((H, W, 3), np.nan, f32),
+        "shading_normal": np.full((H, W, 3), np.nan, f32),
+        "view_dir": np.zeros((H, W, 3), f32),
+        "shadow": np.zeros((H, W, L), bool),
+        "n_dot_l_geometric": np.full((H, W, L), np.nan, f32),
         "n_dot_l_shading": np.full((H, W, L), np.nan, f32),
     }
     _, right, up = cam.frame()
@@ -251,22 +280,35 @@ def render(scene: Scene, *, supersample: int = 1, progress: ProgressCallback | N
     coverage = out["object_id"] != BACKGROUND_ID
     # a camera that sees only an environment map is a background preview, not a mistake
     if require_hit and not coverage.any() and not isinstance(scene.background, (EquirectMap, CubeMap)):
-        raise InputError(f"the camera sees nothing (eye {cam.eye}, target {cam.target}, fov {cam.fov}): "
-                         "aim it at the objects, e.g. with frame_object(mesh)")
+        raise InputError(
+            f"the camera sees nothing (eye {cam.eye}, target {cam.target}, fov {cam.fov}): "
+            "aim it at the objects, e.g. with frame_object(mesh)"
+        )
     refined, refined_info = {}, {}
     if refine_outlines:
         t_refine = time.perf_counter()
         # cast shadows' outlines lie on the ground; the relief's own self-shadow outlines (most of the
         # shadow crossings on a bumpy object) are not measured as outlines, and are left out
         (refined["object_crossings"],), n_obj = crossings(
-            (out["object_id"] >= 0,), lambda r, c: (sees_object(world, rays, r, c),))
+            (out["object_id"] >= 0,), lambda r, c: (sees_object(world, rays, r, c),)
+        )
         (refined["shadow_crossings"],), n_shadow = crossings(
-            (out["shadow"],), lambda r, c: (probe(world, rays, r, c)[1],), where=out["object_id"] == GROUND_ID)
+            (out["shadow"],), lambda r, c: (probe(world, rays, r, c)[1],), where=out["object_id"] == GROUND_ID
+        )
         count = n_obj + n_shadow
-        refined_info = {"outline_crossings": count,
-                        "seconds_outlines": round(time.perf_counter() - t_refine, 4)}
-    info = {"width": W, "height": H, "supersample": ss, "lights": L, "objects": len(scene.objects),
-            "triangles": int(sum(o.mesh.n_faces for o in scene.objects)), "object_pixels": n_hits,
-            "backface_pixels": n_back, "shadow_offset_ulps": SHADOW_OFFSET_ULPS,
-            "seconds_build": round(t_build, 4), "seconds": round(time.perf_counter() - t0, 4), **refined_info}
+        refined_info = {"outline_crossings": count, "seconds_outlines": round(time.perf_counter() - t_refine, 4)}
+    info = {
+        "width": W,
+        "height": H,
+        "supersample": ss,
+        "lights": L,
+        "objects": len(scene.objects),
+        "triangles": int(sum(o.mesh.n_faces for o in scene.objects)),
+        "object_pixels": n_hits,
+        "backface_pixels": n_back,
+        "shadow_offset_ulps": SHADOW_OFFSET_ULPS,
+        "seconds_build": round(t_build, 4),
+        "seconds": round(time.perf_counter() - t0, 4),
+        **refined_info,
+    }
     return RenderResult(coverage=coverage, info=info, **out, **refined)

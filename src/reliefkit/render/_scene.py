@@ -99,36 +99,45 @@ class SceneObject:
             object.__setattr__(self, "source", self.source or str(self.mesh))
             object.__setattr__(self, "mesh", load_mesh(self.mesh))
         if not isinstance(self.mesh, Mesh):
-            raise InputError(f"object {self.name!r}: mesh must be a reliefkit Mesh or a mesh file path, "
-                             f"got {type(self.mesh).__name__}")
+            raise InputError(
+                f"object {self.name!r}: mesh must be a reliefkit Mesh or a mesh file path, "
+                f"got {type(self.mesh).__name__}"
+            )
         if self.mesh.n_faces == 0:
             raise InputError(f"object {self.name!r}: the mesh has no faces")
         # an in-memory mesh has not been through load_mesh's checks: a NaN vertex would silently vanish
         # from the ray-casting scene and its faces render as holes
         if not np.isfinite(self.mesh.vertices).all():
             bad = int((~np.isfinite(self.mesh.vertices).all(axis=1)).sum())
-            raise InputError(f"object {self.name!r}: {bad} mesh vertices are not finite (NaN or inf): "
-                             "fix or remove them before rendering")
+            raise InputError(
+                f"object {self.name!r}: {bad} mesh vertices are not finite (NaN or inf): "
+                "fix or remove them before rendering"
+            )
         if self.normals not in ("smooth", "mesh"):
             raise InputError(f"object {self.name!r}: normals must be 'smooth' or 'mesh', got {self.normals!r}")
         for flag in ("visible", "casts_shadows", "receives_shadows"):
             if not isinstance(getattr(self, flag), bool):
                 raise InputError(f"object {self.name!r}: {flag} must be true or false, got {getattr(self, flag)!r}")
         if self.normals == "mesh" and self.mesh.corner_normals is None:
-            raise InputError(f"object {self.name!r}: normals = 'mesh' but the mesh carries no normals: "
-                             "use normals = 'smooth' or give the mesh corner normals")
+            raise InputError(
+                f"object {self.name!r}: normals = 'mesh' but the mesh carries no normals: "
+                "use normals = 'smooth' or give the mesh corner normals"
+            )
         if not isinstance(self.material, Material):
             raise InputError(f"object {self.name!r}: material must be a Material, got {type(self.material).__name__}")
         needs = self.material.uv_needs
         if needs and not self.mesh.has_uvs:
             raise InputError(
                 f"object {self.name!r}: the material's {', '.join(needs)} {'needs' if len(needs) == 1 else 'need'} UV coordinates but the mesh has none: "
-                "unwrap it (`relief unwrap MESH -o OUT.obj`) or drop the textures (shading = 'geometric')")
+                "unwrap it (`relief unwrap MESH -o OUT.obj`) or drop the textures (shading = 'geometric')"
+            )
 
     def to_dict(self) -> dict:
         if self.source is None:
-            raise InputError(f"object {self.name!r} holds an in-memory mesh: save it (save_mesh) and pass its path "
-                             "to write the scene")
+            raise InputError(
+                f"object {self.name!r} holds an in-memory mesh: save it (save_mesh) and pass its path "
+                "to write the scene"
+            )
         d = {"mesh": self.source, "name": self.name, "material": self.material.to_dict()}
         if self.normals != "smooth":
             d["normals"] = self.normals
@@ -182,11 +191,20 @@ class GroundPlane:
     def _placement(self, objects_bounds: np.ndarray) -> tuple[float, float]:
         """(height, size) of the plane: the given ones, else the defaults for ``objects_bounds``."""
         n = np.asarray(self.normal)
-        corners = np.array([[objects_bounds[i][0], objects_bounds[j][1], objects_bounds[k][2]]
-                            for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+        corners = np.array(
+            [
+                [objects_bounds[i][0], objects_bounds[j][1], objects_bounds[k][2]]
+                for i in (0, 1)
+                for j in (0, 1)
+                for k in (0, 1)
+            ]
+        )
         h = float(corners.dot(n).min()) if self.height is None else float(self.height)
-        size = float(self.size) if self.size is not None else 20.0 * max(
-            float(np.linalg.norm(objects_bounds[1] - objects_bounds[0])), 1e-6)
+        size = (
+            float(self.size)
+            if self.size is not None
+            else 20.0 * max(float(np.linalg.norm(objects_bounds[1] - objects_bounds[0])), 1e-6)
+        )
         return h, size
 
     def placed(self, objects_bounds: np.ndarray) -> "GroundPlane":
@@ -287,8 +305,9 @@ class Scene:
         objects = (self.objects,) if isinstance(self.objects, SceneObject) else tuple(self.objects)
         # without objects only an environment map is seen: a background preview, or a cube map of it
         if not objects and not isinstance(self.background, (EquirectMap, CubeMap)):
-            raise InputError("the scene has no objects: add at least one mesh (or an environment-map background "
-                             "to preview it alone)")
+            raise InputError(
+                "the scene has no objects: add at least one mesh (or an environment-map background to preview it alone)"
+            )
         if not all(isinstance(o, SceneObject) for o in objects):
             raise InputError("scene objects must be SceneObject instances")
         object.__setattr__(self, "objects", objects)
@@ -323,8 +342,9 @@ class Scene:
         w = cam.width if width is None else width
         h = cam.height if height is None else height
         if self.frame is not None and self.objects:
-            camera = frame_object(_objects_bounds(self.objects), **{"up": self.up, **self.frame, "width": w,
-                                                                   "height": h})
+            camera = frame_object(
+                _objects_bounds(self.objects), **{"up": self.up, **self.frame, "width": w, "height": h}
+            )
         else:
             camera = replace(cam, width=w, height=h)
         return replace(self, camera=camera)
@@ -351,8 +371,9 @@ class Scene:
         def material(m: Material) -> Material:
             return m if env(m.environment) is m.environment else replace(m, environment=env(m.environment))
 
-        objects = tuple(o if material(o.material) is o.material else replace(o, material=material(o.material))
-                        for o in self.objects)
+        objects = tuple(
+            o if material(o.material) is o.material else replace(o, material=material(o.material)) for o in self.objects
+        )
         ground = self.ground
         if ground is not None and material(ground.material) is not ground.material:
             ground = replace(ground, material=material(ground.material))
@@ -366,8 +387,9 @@ class Scene:
             "ambient": self.ambient,
             "up": list(self.up),
         }
-        d["background"] = (self.background.to_dict() if isinstance(self.background, (EquirectMap, CubeMap))
-                           else list(self.background))
+        d["background"] = (
+            self.background.to_dict() if isinstance(self.background, (EquirectMap, CubeMap)) else list(self.background)
+        )
         if self.ground is not None:
             d["ground"] = self.ground.to_dict()
         return d
@@ -388,8 +410,10 @@ class Scene:
         has_env = isinstance(background, (EquirectMap, CubeMap))
         raw_objects = tables(d.get("objects", []), "objects")
         if not raw_objects and not has_env:
-            raise InputError("the scene has no [[objects]]: add at least one mesh (or an environment-map "
-                             "background to preview it alone)")
+            raise InputError(
+                "the scene has no [[objects]]: add at least one mesh (or an environment-map "
+                "background to preview it alone)"
+            )
         objects = []
         for i, o in enumerate(raw_objects):
             what = f"scene object {i}"
@@ -404,16 +428,25 @@ class Scene:
             name = o.pop("name", Path(src).stem)
             if not isinstance(name, str):
                 raise InputError(f"{what}: name must be a string, got {name!r}")
-            objects.append(SceneObject(mesh=load_mesh(path), material=material, name=name, source=str(src),
-                                       normals=o.pop("normals", "smooth"),
-                                       **{flag: o.pop(flag) for flag in _OBJECT_FLAGS if flag in o}))
+            objects.append(
+                SceneObject(
+                    mesh=load_mesh(path),
+                    material=material,
+                    name=name,
+                    source=str(src),
+                    normals=o.pop("normals", "smooth"),
+                    **{flag: o.pop(flag) for flag in _OBJECT_FLAGS if flag in o},
+                )
+            )
         names = [o.name for o in objects]
         repeated = sorted({n for n in names if names.count(n) > 1})
         if repeated:
             # names select objects (envmap --hide, summaries): a repeated name would select several. Only
             # files are checked: scenes built in code often leave every object at the default name
-            raise InputError(f"scene object names must be unique, {repeated} repeated (an object without a name "
-                             "is named after its mesh file): give each [[objects]] its own name")
+            raise InputError(
+                f"scene object names must be unique, {repeated} repeated (an object without a name "
+                "is named after its mesh file): give each [[objects]] its own name"
+            )
         up = tuple(float(x) for x in _unit(d.get("up", (0.0, 0.0, 1.0)), "scene up"))
         cam = table(d.get("camera", {"frame": {}}), "[camera]")
         frame = None
@@ -422,11 +455,14 @@ class Scene:
             keys = ("azimuth", "elevation", "fov", "width", "height", "margin", "up")
             check_keys(frame, keys, "[camera.frame]")
             if cam:
-                raise InputError(f"[camera] has both a [camera.frame] table and {sorted(cam)}: give eye and target, "
-                                 "or frame the objects, not both")
+                raise InputError(
+                    f"[camera] has both a [camera.frame] table and {sorted(cam)}: give eye and target, "
+                    "or frame the objects, not both"
+                )
             if not objects:
-                raise InputError("[camera.frame] frames the objects but the scene has none: give [camera] eye and "
-                                 "target")
+                raise InputError(
+                    "[camera.frame] frames the objects but the scene has none: give [camera] eye and target"
+                )
             camera = frame_object(_objects_bounds(objects), **{"up": up, **frame})
         else:
             camera = Camera.from_dict(cam)
@@ -434,8 +470,17 @@ class Scene:
         ground = None
         if d.get("ground") is not None:
             ground = GroundPlane.from_dict({"normal": up, **table(d["ground"], "[ground]")}, base_dir=base)
-        return cls(objects=tuple(objects), camera=camera, lights=lights, ground=ground,
-                   background=background, ambient=d.get("ambient", 0.0), up=up, frame=frame, base_dir=str(base))
+        return cls(
+            objects=tuple(objects),
+            camera=camera,
+            lights=lights,
+            ground=ground,
+            background=background,
+            ambient=d.get("ambient", 0.0),
+            up=up,
+            frame=frame,
+            base_dir=str(base),
+        )
 
 
 def load_scene(path: str | os.PathLike) -> Scene:
@@ -466,8 +511,9 @@ def load_scene(path: str | os.PathLike) -> Scene:
         if isinstance(exc, InputError):
             raise
         if isinstance(exc, UnicodeDecodeError):
-            raise InputError(f"cannot read scene {path}: it is not UTF-8 text ({exc.reason} at byte {exc.start}); "
-                             "save it as UTF-8") from None
+            raise InputError(
+                f"cannot read scene {path}: it is not UTF-8 text ({exc.reason} at byte {exc.start}); save it as UTF-8"
+            ) from None
         raise InputError(f"cannot parse scene {path}: {exc}") from None
     except OSError as exc:
         raise InputError(f"cannot read scene {path}: {exc.strerror}") from None

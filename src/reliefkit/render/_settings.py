@@ -26,8 +26,16 @@ from .._settings import Rule, check_settings, field_specs
 from ..errors import InputError, check_choice
 from ._tables import number
 
-__all__ = ["RenderSettings", "ENV_FILTERS", "SCENE_SUFFIXES", "UP_AXES", "QUICK_PANEL", "check_supersample",
-           "check_pixels", "check_fov"]
+__all__ = [
+    "RenderSettings",
+    "ENV_FILTERS",
+    "SCENE_SUFFIXES",
+    "UP_AXES",
+    "QUICK_PANEL",
+    "check_supersample",
+    "check_pixels",
+    "check_fov",
+]
 
 #: Environment-map filters (``filter`` of an equirect or cube map, ``env_filter``), see ``_envmap``.
 ENV_FILTERS = ("bilinear", "mipmap")
@@ -49,16 +57,18 @@ _MAX_SUPERSAMPLE = 64
 
 def _whole(value) -> bool:
     """Whether ``value`` is a finite whole number (numpy's included, booleans and text not)."""
-    return (not isinstance(value, bool) and isinstance(value, numbers.Real) and math.isfinite(value)
-            and int(value) == value)
+    return (
+        not isinstance(value, bool) and isinstance(value, numbers.Real) and math.isfinite(value) and int(value) == value
+    )
 
 
 def check_supersample(value, *, name: str = "supersample") -> int:
     """``value`` as an int: a whole number of samples per pixel side in 1..64, else `InputError`."""
     # a job file's "4" or true is not a sample count
     if not _whole(value) or not 1 <= int(value) <= _MAX_SUPERSAMPLE:
-        raise InputError(f"{name} must be a whole number in 1..{_MAX_SUPERSAMPLE} (samples per pixel side), "
-                         f"got {value!r}")
+        raise InputError(
+            f"{name} must be a whole number in 1..{_MAX_SUPERSAMPLE} (samples per pixel side), got {value!r}"
+        )
     return int(value)
 
 
@@ -99,8 +109,12 @@ def _lights(value) -> tuple[tuple[float, float], ...]:
     for i, light in enumerate(value):
         if isinstance(light, Mapping) or not _sequence(light) or len(light) != 2:
             raise InputError(f"lights entry {i} must be [azimuth, elevation] in degrees ({form}), got {light!r}")
-        lights.append((number(light[0], f"lights entry {i} azimuth (degrees)"),
-                       number(light[1], f"lights entry {i} elevation (degrees)")))
+        lights.append(
+            (
+                number(light[0], f"lights entry {i} azimuth (degrees)"),
+                number(light[1], f"lights entry {i} elevation (degrees)"),
+            )
+        )
     return tuple(lights)
 
 
@@ -108,8 +122,9 @@ def _in_memory_image(value) -> bool:
     """Whether ``value`` is a Texture or a numpy array, imported neither: an instance's module is loaded."""
     np = sys.modules.get("numpy")
     textures = sys.modules.get("reliefkit.textures._texture")
-    return ((np is not None and isinstance(value, np.ndarray))
-            or (textures is not None and isinstance(value, textures.Texture)))
+    return (np is not None and isinstance(value, np.ndarray)) or (
+        textures is not None and isinstance(value, textures.Texture)
+    )
 
 
 def image_path(value, key: str) -> None:
@@ -117,8 +132,9 @@ def image_path(value, key: str) -> None:
 
     suffix = Path(value).suffix.lower()
     if suffix not in TEXTURE_SUFFIXES:
-        raise InputError(f"{key} {os.fspath(value)}: unsupported image format {suffix!r}: use one of "
-                         f"{', '.join(TEXTURE_SUFFIXES)}")
+        raise InputError(
+            f"{key} {os.fspath(value)}: unsupported image format {suffix!r}: use one of {', '.join(TEXTURE_SUFFIXES)}"
+        )
 
 
 def _base_color(value):
@@ -137,8 +153,9 @@ def _base_color(value):
     if isinstance(value, (str, os.PathLike)):
         image_path(value, "base_color")
         return value
-    raise InputError(f"base_color must be [r, g, b] (linear), a Texture or an image path, got "
-                     f"{type(value).__name__} {value!r}")
+    raise InputError(
+        f"base_color must be [r, g, b] (linear), a Texture or an image path, got {type(value).__name__} {value!r}"
+    )
 
 
 def _same(a, b) -> bool:
@@ -192,39 +209,126 @@ class RenderSettings:
         Quick form: ambient light, >= 0.
     """
 
-    supersample: Annotated[int, Rule(help="N x N samples per pixel (ground truth for filters)", lo=1,
-                                     hi=_MAX_SUPERSAMPLE, check=check_supersample, panel=_RENDER_PANEL)] = 1
-    exposure: Annotated[float, Rule(help="Radiance scale before display encoding", lo=0, lo_open=True,
-                                    panel=_RENDER_PANEL)] = 1.0
-    width: Annotated[int | None, Rule(help="Image width (overrides the scene's)", unit="px", lo=1,
-                                      hi=_MAX_PIXELS_SIDE, check=partial(check_pixels, name="image width"), panel=_RENDER_PANEL,
-                                      default_help="the scene's; 512 for a mesh")] = None
-    height: Annotated[int | None, Rule(help="Image height (overrides the scene's)", unit="px", lo=1,
-                                       hi=_MAX_PIXELS_SIDE, check=partial(check_pixels, name="image height"), flag="--height-px",
-                                       panel=_RENDER_PANEL, default_help="the scene's; the width for a mesh")] = None
-    env_filter: Annotated[str | None, Rule(help="Filter of every environment map: mipmap (anti-aliased "
-                                           "reflections) or bilinear (one point per ray); overrides the scene's",
-                                           choices=ENV_FILTERS, check=_env_filter, panel=_RENDER_PANEL,
-                                           default_help="each map's own, mipmap unless it says")] = None
+    supersample: Annotated[
+        int,
+        Rule(
+            help="N x N samples per pixel (ground truth for filters)",
+            lo=1,
+            hi=_MAX_SUPERSAMPLE,
+            check=check_supersample,
+            panel=_RENDER_PANEL,
+        ),
+    ] = 1
+    exposure: Annotated[
+        float, Rule(help="Radiance scale before display encoding", lo=0, lo_open=True, panel=_RENDER_PANEL)
+    ] = 1.0
+    width: Annotated[
+        int | None,
+        Rule(
+            help="Image width (overrides the scene's)",
+            unit="px",
+            lo=1,
+            hi=_MAX_PIXELS_SIDE,
+            check=partial(check_pixels, name="image width"),
+            panel=_RENDER_PANEL,
+            default_help="the scene's; 512 for a mesh",
+        ),
+    ] = None
+    height: Annotated[
+        int | None,
+        Rule(
+            help="Image height (overrides the scene's)",
+            unit="px",
+            lo=1,
+            hi=_MAX_PIXELS_SIDE,
+            check=partial(check_pixels, name="image height"),
+            flag="--height-px",
+            panel=_RENDER_PANEL,
+            default_help="the scene's; the width for a mesh",
+        ),
+    ] = None
+    env_filter: Annotated[
+        str | None,
+        Rule(
+            help="Filter of every environment map: mipmap (anti-aliased "
+            "reflections) or bilinear (one point per ray); overrides the scene's",
+            choices=ENV_FILTERS,
+            check=_env_filter,
+            panel=_RENDER_PANEL,
+            default_help="each map's own, mipmap unless it says",
+        ),
+    ] = None
     bump_scale: Annotated[float, Rule(help="Height per map unit", unit="mesh units", panel=QUICK_PANEL)] = 1.0
-    normal_map_y: Annotated[str | None, Rule(help="Green channel of the normal map", choices=NORMAL_MAP_Y,
-                                             panel=QUICK_PANEL, default_help="the map's reliefkit:y tag from "
-                                             "`relief bake`, else opengl")] = None
+    normal_map_y: Annotated[
+        str | None,
+        Rule(
+            help="Green channel of the normal map",
+            choices=NORMAL_MAP_Y,
+            panel=QUICK_PANEL,
+            default_help="the map's reliefkit:y tag from `relief bake`, else opengl",
+        ),
+    ] = None
     # (r, g, b), an image path, or a Texture / array in memory: typed loosely so that this module needs no numpy
-    base_color: Annotated[object, Rule(help="Base-colour image (8-bit = sRGB); linear r,g,b in the library",
-                                       flag="--texture", check=_base_color, panel=QUICK_PANEL,
-                                       default_help="grey, linear 0.8,0.8,0.8")] = (0.8, 0.8, 0.8)
-    lights: Annotated[object, Rule(help="Directional light AZ,EL about the up axis (repeatable)", unit="degrees",
-                                   flag="--light", check=_lights, panel=QUICK_PANEL)] = ((30.0, 45.0),)
-    azimuth: Annotated[float, Rule(help="Camera azimuth about the up axis", unit="degrees", flag="--view",
-                                   check=_angle("view azimuth"), panel=QUICK_PANEL)] = 30.0
-    elevation: Annotated[float, Rule(help="Camera elevation above the horizon", unit="degrees", flag="--view",
-                                     check=_angle("view elevation"), panel=QUICK_PANEL)] = 20.0
-    fov: Annotated[float, Rule(help="Vertical field of view", unit="degrees", lo=0, hi=180, lo_open=True,
-                               hi_open=True, check=check_fov, panel=QUICK_PANEL)] = 40.0
+    base_color: Annotated[
+        object,
+        Rule(
+            help="Base-colour image (8-bit = sRGB); linear r,g,b in the library",
+            flag="--texture",
+            check=_base_color,
+            panel=QUICK_PANEL,
+            default_help="grey, linear 0.8,0.8,0.8",
+        ),
+    ] = (0.8, 0.8, 0.8)
+    lights: Annotated[
+        object,
+        Rule(
+            help="Directional light AZ,EL about the up axis (repeatable)",
+            unit="degrees",
+            flag="--light",
+            check=_lights,
+            panel=QUICK_PANEL,
+        ),
+    ] = ((30.0, 45.0),)
+    azimuth: Annotated[
+        float,
+        Rule(
+            help="Camera azimuth about the up axis",
+            unit="degrees",
+            flag="--view",
+            check=_angle("view azimuth"),
+            panel=QUICK_PANEL,
+        ),
+    ] = 30.0
+    elevation: Annotated[
+        float,
+        Rule(
+            help="Camera elevation above the horizon",
+            unit="degrees",
+            flag="--view",
+            check=_angle("view elevation"),
+            panel=QUICK_PANEL,
+        ),
+    ] = 20.0
+    fov: Annotated[
+        float,
+        Rule(
+            help="Vertical field of view",
+            unit="degrees",
+            lo=0,
+            hi=180,
+            lo_open=True,
+            hi_open=True,
+            check=check_fov,
+            panel=QUICK_PANEL,
+        ),
+    ] = 40.0
     # a list from a job file stays as written in the job's arguments; the check makes it a unit tuple
-    up: Annotated[object, Rule(help="Up axis of the mesh; OBJ files are usually y", kind="direction",
-                               panel=QUICK_PANEL, default_help="z")] = (0.0, 0.0, 1.0)
+    up: Annotated[
+        object,
+        Rule(
+            help="Up axis of the mesh; OBJ files are usually y", kind="direction", panel=QUICK_PANEL, default_help="z"
+        ),
+    ] = (0.0, 0.0, 1.0)
     ground: Annotated[bool, Rule(help="A floor that receives shadows", panel=QUICK_PANEL)] = False
     ambient: Annotated[float, Rule(help="Ambient light, a fraction of the albedo", lo=0, panel=QUICK_PANEL)] = 0.05
 

@@ -28,8 +28,18 @@ import numpy as np
 from ..mesh import Mesh, face_normals, vertex_normals
 from ..mesh import tangents as mikk_tangents
 
-__all__ = ["PreparedMesh", "Surface", "prepare_mesh", "surface_at", "shading_normals", "uv_footprints",
-           "barycentric_steps", "reflection_differentials", "normal_map_normals", "bump_normals"]
+__all__ = [
+    "PreparedMesh",
+    "Surface",
+    "prepare_mesh",
+    "surface_at",
+    "shading_normals",
+    "uv_footprints",
+    "barycentric_steps",
+    "reflection_differentials",
+    "normal_map_normals",
+    "bump_normals",
+]
 
 
 def _normalize(a: np.ndarray) -> np.ndarray:
@@ -47,18 +57,19 @@ class PreparedMesh:
     the renderer derives its shadow-ray offsets.
     """
 
-    vertices: np.ndarray         # (n, 3) float64, for P_u / P_v
-    vertices32: np.ndarray       # (n, 3) float32
-    faces: np.ndarray            # (m, 3) int64
+    vertices: np.ndarray  # (n, 3) float64, for P_u / P_v
+    vertices32: np.ndarray  # (n, 3) float32
+    faces: np.ndarray  # (m, 3) int64
     vertex_normals: np.ndarray | None  # (n, 3) float32, unit; None when corner_normals is set
     corner_normals: np.ndarray | None  # (m, 3, 3) float32, unit; used instead of vertex_normals when set
     corner_uvs: np.ndarray | None  # (m, 3, 2) float32
-    tangents: np.ndarray | None    # (m, 3, 4) float32, MikkTSpace xyz + sign
-    vertex_magnitude: np.ndarray   # (n,) float32, max |coordinate| of each vertex
+    tangents: np.ndarray | None  # (m, 3, 4) float32, MikkTSpace xyz + sign
+    vertex_magnitude: np.ndarray  # (n,) float32, max |coordinate| of each vertex
 
 
-def prepare_mesh(mesh: Mesh, *, need_tangents: bool = False, flat: bool = False,
-                 mesh_normals: bool = False) -> PreparedMesh:
+def prepare_mesh(
+    mesh: Mesh, *, need_tangents: bool = False, flat: bool = False, mesh_normals: bool = False
+) -> PreparedMesh:
     """Normals (and tangents for normal mapping) of one mesh; ``flat`` for the ground (one face normal).
 
     ``mesh_normals`` uses ``mesh.corner_normals`` (normalised) instead of the
@@ -72,19 +83,23 @@ def prepare_mesh(mesh: Mesh, *, need_tangents: bool = False, flat: bool = False,
     else:
         vn = vertex_normals(mesh.vertices, mesh.faces)
     # the frames are orthogonalised against the very normals we shade with (computed once, here)
-    tangents = (np.asarray(mikk_tangents(mesh, vn if cn is None else cn), dtype=np.float32) if need_tangents
-                else None)
+    tangents = np.asarray(mikk_tangents(mesh, vn if cn is None else cn), dtype=np.float32) if need_tangents else None
     v32 = mesh.vertices.astype(np.float32)
-    return PreparedMesh(vertices=mesh.vertices, vertices32=v32, vertex_magnitude=np.abs(v32).max(axis=1),
-                        faces=mesh.faces, vertex_normals=None if vn is None else vn.astype(np.float32), corner_normals=cn,
-                        corner_uvs=mesh.corner_uvs().astype(np.float32) if mesh.has_uvs else None,
-                        tangents=tangents)
+    return PreparedMesh(
+        vertices=mesh.vertices,
+        vertices32=v32,
+        vertex_magnitude=np.abs(v32).max(axis=1),
+        faces=mesh.faces,
+        vertex_normals=None if vn is None else vn.astype(np.float32),
+        corner_normals=cn,
+        corner_uvs=mesh.corner_uvs().astype(np.float32) if mesh.has_uvs else None,
+        tangents=tangents,
+    )
 
 
 def _interp(corner_values: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Barycentric interpolation: corner_values (k, 3, C), w (k, 3) -> (k, C)."""
-    return (corner_values[:, 0] * w[:, 0:1] + corner_values[:, 1] * w[:, 1:2]
-            + corner_values[:, 2] * w[:, 2:3])
+    return corner_values[:, 0] * w[:, 0:1] + corner_values[:, 1] * w[:, 1:2] + corner_values[:, 2] * w[:, 2:3]
 
 
 def _interp_vertices(values: np.ndarray, tri: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -96,10 +111,10 @@ def _interp_vertices(values: np.ndarray, tri: np.ndarray, w: np.ndarray) -> np.n
 class Surface:
     """Attributes of k hits on one mesh (all arrays have k rows, float32)."""
 
-    faces: np.ndarray      # (k,) primitive ids
-    weights: np.ndarray    # (k, 3) barycentric weights of the corners
-    position: np.ndarray   # (k, 3)
-    normal: np.ndarray     # (k, 3) unit interpolated smooth normal
+    faces: np.ndarray  # (k,) primitive ids
+    weights: np.ndarray  # (k, 3) barycentric weights of the corners
+    position: np.ndarray  # (k, 3)
+    normal: np.ndarray  # (k, 3) unit interpolated smooth normal
     normal_raw: np.ndarray  # (k, 3) interpolated, unnormalised
     face_normal: np.ndarray  # (k, 3) unit
     uv: np.ndarray | None  # (k, 2)
@@ -123,8 +138,16 @@ def surface_at(pm: PreparedMesh, prim: np.ndarray, bary: np.ndarray, face_normal
     else:
         n_raw = _interp_vertices(pm.vertex_normals, tri, w)
     uv = _interp(pm.corner_uvs[prim], w) if pm.corner_uvs is not None else None
-    return Surface(faces=prim, weights=w, position=pos, normal=_normalize(n_raw), normal_raw=n_raw,
-                   face_normal=face_normal, uv=uv, position_scale=scale)
+    return Surface(
+        faces=prim,
+        weights=w,
+        position=pos,
+        normal=_normalize(n_raw),
+        normal_raw=n_raw,
+        face_normal=face_normal,
+        uv=uv,
+        position_scale=scale,
+    )
 
 
 def position_derivatives(pm: PreparedMesh, prim: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -141,8 +164,9 @@ def position_derivatives(pm: PreparedMesh, prim: np.ndarray) -> tuple[np.ndarray
     return pu, pv, valid
 
 
-def barycentric_steps(pm: PreparedMesh, s: Surface, origins: np.ndarray, ddir_dx: np.ndarray,
-                      ddir_dy: np.ndarray, directions: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+def barycentric_steps(
+    pm: PreparedMesh, s: Surface, origins: np.ndarray, ddir_dx: np.ndarray, ddir_dy: np.ndarray, directions: np.ndarray
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """Where the neighbouring rays (direction + ddir) meet each hit face's plane, per pixel step x and y.
 
     Returns
@@ -175,8 +199,16 @@ def barycentric_steps(pm: PreparedMesh, s: Surface, origins: np.ndarray, ddir_dx
     return out
 
 
-def uv_footprints(pm: PreparedMesh, s: Surface, origins: np.ndarray, ddir_dx: np.ndarray,
-                  ddir_dy: np.ndarray, directions: np.ndarray, *, steps=None) -> tuple[np.ndarray, np.ndarray]:
+def uv_footprints(
+    pm: PreparedMesh,
+    s: Surface,
+    origins: np.ndarray,
+    ddir_dx: np.ndarray,
+    ddir_dy: np.ndarray,
+    directions: np.ndarray,
+    *,
+    steps=None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Screen-space UV derivatives (duv/dx, duv/dy), each (k, 2), from ray differentials.
 
     The neighbouring rays (direction + ddir) are intersected with the hit
@@ -187,7 +219,7 @@ def uv_footprints(pm: PreparedMesh, s: Surface, origins: np.ndarray, ddir_dx: np
     caller has them already (a mirror needs them for its reflections too).
     """
     t = pm.corner_uvs[s.faces]
-    d = np.stack([t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]], axis=2)            # (k, 2, 2): columns duv1, duv2
+    d = np.stack([t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]], axis=2)  # (k, 2, 2): columns duv1, duv2
     out = []
     if steps is None:
         steps = barycentric_steps(pm, s, origins, ddir_dx, ddir_dy, directions)
@@ -199,9 +231,19 @@ def uv_footprints(pm: PreparedMesh, s: Surface, origins: np.ndarray, ddir_dx: np
     return out[0], out[1]
 
 
-def reflection_differentials(pm: PreparedMesh, s: Surface, material, shading: np.ndarray, flip: np.ndarray,
-                             origins: np.ndarray, ddir_dx: np.ndarray, ddir_dy: np.ndarray,
-                             directions: np.ndarray, *, steps=None) -> tuple[np.ndarray, np.ndarray]:
+def reflection_differentials(
+    pm: PreparedMesh,
+    s: Surface,
+    material,
+    shading: np.ndarray,
+    flip: np.ndarray,
+    origins: np.ndarray,
+    ddir_dx: np.ndarray,
+    ddir_dy: np.ndarray,
+    directions: np.ndarray,
+    *,
+    steps=None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Change of the unit mirror direction per pixel step (dr/dx, dr/dy), each (k, 3) float64.
 
     Finite differences through the shading normal: each neighbouring ray

@@ -175,13 +175,21 @@ def _spawn_offset(s: Surface) -> np.ndarray:
 
 def _subset(s: Surface, keep: np.ndarray) -> Surface:
     """The hits of ``s`` where ``keep``."""
-    return Surface(faces=s.faces[keep], weights=s.weights[keep], position=s.position[keep], normal=s.normal[keep],
-                   normal_raw=s.normal_raw[keep], face_normal=s.face_normal[keep],
-                   uv=None if s.uv is None else s.uv[keep], position_scale=s.position_scale[keep])
+    return Surface(
+        faces=s.faces[keep],
+        weights=s.weights[keep],
+        position=s.position[keep],
+        normal=s.normal[keep],
+        normal_raw=s.normal_raw[keep],
+        face_normal=s.face_normal[keep],
+        uv=None if s.uv is None else s.uv[keep],
+        position_scale=s.position_scale[keep],
+    )
 
 
-def _record(entry: Entry, s: Surface, rays: Rays, ray: np.ndarray, t: np.ndarray,
-            filter_override: str | None) -> SurfaceRecord:
+def _record(
+    entry: Entry, s: Surface, rays: Rays, ray: np.ndarray, t: np.ndarray, filter_override: str | None
+) -> SurfaceRecord:
     """The record of hits ``s`` of the rays ``ray`` (rows of ``rays``) on ``entry``'s mesh."""
     f32 = np.float32
     technique, pm = entry.technique, entry.mesh
@@ -194,15 +202,32 @@ def _record(entry: Entry, s: Surface, rays: Rays, ray: np.ndarray, t: np.ndarray
         steps = barycentric_steps(pm, s, o, dx, dy, d)
         duv_dx, duv_dy = uv_footprints(pm, s, o, dx, dy, d, steps=steps)
     return SurfaceRecord(
-        technique=technique, object_id=entry.object_id, mesh=pm, surface=s, rays=rays, ray=ray, t=t, direction=d,
-        flip=flip, position=s.position, normal=s.normal * flip, shading_normal=ns * flip,
-        face_normal=s.face_normal * flip, uv=s.uv, spawn_offset=_spawn_offset(s), duv_dx=duv_dx, duv_dy=duv_dy,
-        steps=steps, albedo=technique.albedo(s, duv_dx, duv_dy, filter_override),
-        receives_shadows=entry.receives_shadows)
+        technique=technique,
+        object_id=entry.object_id,
+        mesh=pm,
+        surface=s,
+        rays=rays,
+        ray=ray,
+        t=t,
+        direction=d,
+        flip=flip,
+        position=s.position,
+        normal=s.normal * flip,
+        shading_normal=ns * flip,
+        face_normal=s.face_normal * flip,
+        uv=s.uv,
+        spawn_offset=_spawn_offset(s),
+        duv_dx=duv_dx,
+        duv_dy=duv_dy,
+        steps=steps,
+        albedo=technique.albedo(s, duv_dx, duv_dy, filter_override),
+        receives_shadows=entry.receives_shadows,
+    )
 
 
-def _round(world: World, rays: Rays, ray: np.ndarray, origins: np.ndarray, t0: np.ndarray | None,
-           filter_override: str | None):
+def _round(
+    world: World, rays: Rays, ray: np.ndarray, origins: np.ndarray, t0: np.ndarray | None, filter_override: str | None
+):
     """Cast the rays ``ray`` (rows of ``rays``) from ``origins``, ``t0`` (float32) along them already (None: 0).
 
     Returns the records (each with its rows among this round's hits), the rows
@@ -268,14 +293,31 @@ def _gather(index: np.ndarray, records: list) -> HitBatch:
     if len(records) == 1 and isinstance(records[0][0], slice):
         r = records[0][1]
         uv = r.uv if r.uv is not None else np.full((k, 2), np.nan, f32)
-        return HitBatch(index=index, records=tuple(records), object_id=np.full(k, r.object_id, np.int32), t=r.t,
-                        direction=r.direction, position=r.position, uv=uv, normal=r.normal, shading=r.shading_normal,
-                        backface=r.backface, spawn_origin=r.position + r.spawn_offset[:, None] * r.face_normal,
-                        receives=np.full(k, r.receives_shadows), albedo=r.albedo)
+        return HitBatch(
+            index=index,
+            records=tuple(records),
+            object_id=np.full(k, r.object_id, np.int32),
+            t=r.t,
+            direction=r.direction,
+            position=r.position,
+            uv=uv,
+            normal=r.normal,
+            shading=r.shading_normal,
+            backface=r.backface,
+            spawn_origin=r.position + r.spawn_offset[:, None] * r.face_normal,
+            receives=np.full(k, r.receives_shadows),
+            albedo=r.albedo,
+        )
     out = {name: np.empty((k, 3), f32) for name in ("direction", "position", "normal", "shading", "albedo")}
-    out.update(uv=np.full((k, 2), np.nan, f32), object_id=np.empty(k, np.int32), t=np.empty(k, f32),
-               backface=np.zeros(k, bool), receives=np.zeros(k, bool), offset=np.empty(k, f32),
-               face_normal=np.empty((k, 3), f32))
+    out.update(
+        uv=np.full((k, 2), np.nan, f32),
+        object_id=np.empty(k, np.int32),
+        t=np.empty(k, f32),
+        backface=np.zeros(k, bool),
+        receives=np.zeros(k, bool),
+        offset=np.empty(k, f32),
+        face_normal=np.empty((k, 3), f32),
+    )
     for sel, r in records:
         out["object_id"][sel] = r.object_id
         out["t"][sel] = r.t
@@ -291,6 +333,6 @@ def _gather(index: np.ndarray, records: list) -> HitBatch:
         if r.uv is not None:
             out["uv"][sel] = r.uv
     offset, face_normal = out.pop("offset"), out.pop("face_normal")
-    return HitBatch(index=index, records=tuple(records), spawn_origin=out["position"] + offset[:, None] * face_normal,
-                    **out)
-
+    return HitBatch(
+        index=index, records=tuple(records), spawn_origin=out["position"] + offset[:, None] * face_normal, **out
+    )

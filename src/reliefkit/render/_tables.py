@@ -53,16 +53,19 @@ def check_field_keys(cls, d: Mapping, what: str, *, extra: Iterable[str] = ()) -
 def table(value, what: str) -> dict:
     """A copy of ``value`` as a dict, or an ``InputError`` saying that ``what`` must be a table."""
     if not isinstance(value, Mapping):
-        raise InputError(f"{what} must be a table (TOML [section] or JSON object), got {type(value).__name__} "
-                         f"{value!r}")
+        raise InputError(
+            f"{what} must be a table (TOML [section] or JSON object), got {type(value).__name__} {value!r}"
+        )
     return dict(value)
 
 
 def tables(value, what: str) -> list[dict]:
     """``value`` as a list of tables (TOML ``[[what]]``, a JSON list of objects), checked one by one."""
     if isinstance(value, Mapping) or not isinstance(value, (list, tuple)):
-        raise InputError(f"{what} must be a list of tables (TOML [[{what}]] sections, a JSON list of objects), "
-                         f"got {type(value).__name__} {value!r}")
+        raise InputError(
+            f"{what} must be a list of tables (TOML [[{what}]] sections, a JSON list of objects), "
+            f"got {type(value).__name__} {value!r}"
+        )
     return [table(x, f"{what} entry {i}") for i, x in enumerate(value)]
 
 

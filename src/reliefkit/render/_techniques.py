@@ -73,8 +73,16 @@ if TYPE_CHECKING:
     from ._material import Material
     from ._surface import SurfaceRecord
 
-__all__ = ["Technique", "GeometricShading", "NormalMapping", "BumpMapping", "TECHNIQUES", "CASTERS",
-           "technique_for", "technique_class"]
+__all__ = [
+    "Technique",
+    "GeometricShading",
+    "NormalMapping",
+    "BumpMapping",
+    "TECHNIQUES",
+    "CASTERS",
+    "technique_for",
+    "technique_class",
+]
 
 #: ``Technique.shadow_geometry`` of shadow rays tested against every object that casts shadows (and the ground)
 CASTERS = "casters"
@@ -121,8 +129,7 @@ class Technique:
         return self.material.needs_footprints
 
     # -- the calls, per batch of hits on one mesh -------------------------------
-    def resolve(self, mesh: PreparedMesh, surface: Surface,
-                direction: np.ndarray) -> tuple[Surface, np.ndarray | None]:
+    def resolve(self, mesh: PreparedMesh, surface: Surface, direction: np.ndarray) -> tuple[Surface, np.ndarray | None]:
         """Where the view rays (unit ``direction`` (k, 3)) really meet the surface: (surface, keep or None)."""
         return surface, None
 
@@ -130,8 +137,9 @@ class Technique:
         """Unit shading normals (k, 3) float32 at ``surface``, on the mesh's outward side."""
         raise NotImplementedError
 
-    def albedo(self, surface: Surface, duv_dx: np.ndarray | None, duv_dy: np.ndarray | None,
-               filter: str | None = None) -> np.ndarray:
+    def albedo(
+        self, surface: Surface, duv_dx: np.ndarray | None, duv_dy: np.ndarray | None, filter: str | None = None
+    ) -> np.ndarray:
         """Linear base colour (k, 3) float32 at ``surface.uv`` over the footprint (``filter``: instead of the
         material's own)."""
         return self.material.albedo(surface.uv, duv_dx, duv_dy, len(surface.faces), filter)
@@ -179,10 +187,14 @@ class BumpMapping(Technique):
 
     @classmethod
     def check(cls, material: "Material") -> None:
-        if (material.height_map is None and material.bump_map is None
-                and not any(layer.kind == "bump" for layer in material.layers)):
-            raise InputError("shading 'bump' needs a height_map, a bump_map (derivatives from `relief bake`) "
-                             "or a bump layer")
+        if (
+            material.height_map is None
+            and material.bump_map is None
+            and not any(layer.kind == "bump" for layer in material.layers)
+        ):
+            raise InputError(
+                "shading 'bump' needs a height_map, a bump_map (derivatives from `relief bake`) or a bump layer"
+            )
 
     def shade_normal(self, mesh: PreparedMesh, surface: Surface) -> np.ndarray:
         return bump_normals(mesh, surface, self.material).astype(np.float32)

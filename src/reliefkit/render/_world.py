@@ -58,8 +58,17 @@ class GeometryCache:
 
 def _geometry_key(scene: Scene) -> tuple:
     """What the ray-casting index and the prepared meshes of ``scene`` depend on (see `GeometryCache`)."""
-    objects = tuple((id(o.mesh), o.visible, o.casts_shadows, o.receives_shadows, o.normals,
-                     technique_class(o.material).needs_tangents) for o in scene.objects)
+    objects = tuple(
+        (
+            id(o.mesh),
+            o.visible,
+            o.casts_shadows,
+            o.receives_shadows,
+            o.normals,
+            technique_class(o.material).needs_tangents,
+        )
+        for o in scene.objects
+    )
     g = scene.ground
     ground = None if g is None else (g.height, g.size, tuple(g.normal))
     return objects, ground
@@ -68,10 +77,10 @@ def _geometry_key(scene: Scene) -> tuple:
 class Entry(NamedTuple):
     """One geometry that rays can meet: an object (or the ground) with its mesh arrays and its technique."""
 
-    object_id: int             # index into scene.objects, or GROUND_ID
+    object_id: int  # index into scene.objects, or GROUND_ID
     mesh: PreparedMesh
     technique: Technique
-    receives_shadows: bool     # its points test shadow rays
+    receives_shadows: bool  # its points test shadow rays
 
 
 def filtered_environment(env) -> bool:
@@ -99,15 +108,18 @@ class World:
         ground = scene.ground.material if scene.ground is not None else None
         self.entries: list[Entry] = [
             Entry(oid, pm, technique_for(ground if oid == GROUND_ID else materials[oid]), bool(receives))
-            for (oid, pm), receives in zip(built["prepared"], built["receives"])]
+            for (oid, pm), receives in zip(built["prepared"], built["receives"])
+        ]
 
     @staticmethod
     def _build(scene: Scene) -> dict:
         import open3d as o3d
 
         def triangles(rc, mesh) -> int:
-            return rc.add_triangles(o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, dtype=np.float32)),
-                                    o3d.core.Tensor(np.ascontiguousarray(mesh.faces, dtype=np.uint32)))
+            return rc.add_triangles(
+                o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, dtype=np.float32)),
+                o3d.core.Tensor(np.ascontiguousarray(mesh.faces, dtype=np.uint32)),
+            )
 
         rc = o3d.t.geometry.RaycastingScene()
         # shadow rays meet what casts shadows; a second scene only when that differs from what is seen
@@ -129,8 +141,15 @@ class World:
                 triangles(shadow_rc, obj.mesh)
             if not obj.visible:
                 continue
-            add(obj.mesh, prepare_mesh(obj.mesh, need_tangents=technique_class(obj.material).needs_tangents,
-                                       mesh_normals=obj.normals == "mesh"), index)
+            add(
+                obj.mesh,
+                prepare_mesh(
+                    obj.mesh,
+                    need_tangents=technique_class(obj.material).needs_tangents,
+                    mesh_normals=obj.normals == "mesh",
+                ),
+                index,
+            )
             receives.append(obj.receives_shadows)
         bounds = scene.bounds()
         if scene.ground is not None:
@@ -139,10 +158,16 @@ class World:
             receives.append(True)
             if split:
                 triangles(shadow_rc, gmesh)
-        return {"o3d": o3d, "rc": rc, "shadow_rc": shadow_rc, "prepared": prepared,
-                "diagonal": float(np.linalg.norm(bounds[1] - bounds[0])) or 1.0,
-                "gid_to_entry": np.asarray(gid_to_entry, dtype=np.int64), "receives": np.asarray(receives, dtype=bool),
-                "meshes": [o.mesh for o in scene.objects]}  # held, so that their ids stay theirs
+        return {
+            "o3d": o3d,
+            "rc": rc,
+            "shadow_rc": shadow_rc,
+            "prepared": prepared,
+            "diagonal": float(np.linalg.norm(bounds[1] - bounds[0])) or 1.0,
+            "gid_to_entry": np.asarray(gid_to_entry, dtype=np.int64),
+            "receives": np.asarray(receives, dtype=bool),
+            "meshes": [o.mesh for o in scene.objects],
+        }  # held, so that their ids stay theirs
 
     @staticmethod
     def _rays(origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
@@ -154,11 +179,11 @@ class World:
     def cast(self, origins: np.ndarray, directions: np.ndarray) -> dict:
         """Open3D's ``cast_rays`` answer (t_hit, geometry_ids, primitive_ids, primitive_uvs, primitive_normals)."""
         ans = self.rc.cast_rays(self.o3d.core.Tensor.from_numpy(self._rays(origins, directions)))
-        return {k: ans[k].numpy() for k in ("t_hit", "geometry_ids", "primitive_ids", "primitive_uvs",
-                                            "primitive_normals")}
+        return {
+            k: ans[k].numpy() for k in ("t_hit", "geometry_ids", "primitive_ids", "primitive_uvs", "primitive_normals")
+        }
 
-    def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar: float,
-                 geometry: str = CASTERS) -> np.ndarray:
+    def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar: float, geometry: str = CASTERS) -> np.ndarray:
         """Whether each ray meets ``geometry`` (a ``Technique.shadow_geometry``) before ``tfar``, (k,) bool."""
         rays = self.o3d.core.Tensor.from_numpy(self._rays(origins, directions))
         return self.shadow_scenes[geometry].test_occlusions(rays, tfar=tfar).numpy().view(bool)
@@ -169,10 +194,11 @@ class World:
 
     def needs_ray_differentials(self) -> bool:
         """Whether a texture or an environment map is filtered over a footprint (rays carry differentials)."""
-        return (any(e.technique.needs_footprints for e in self.entries)
-                or filtered_environment(self.scene.background)
-                or any(e.technique.bsdf.mirror > 0 and filtered_environment(e.technique.environment)
-                       for e in self.entries))
+        return (
+            any(e.technique.needs_footprints for e in self.entries)
+            or filtered_environment(self.scene.background)
+            or any(e.technique.bsdf.mirror > 0 and filtered_environment(e.technique.environment) for e in self.entries)
+        )
 
     def background(self, directions: np.ndarray, ddx=None, ddy=None) -> np.ndarray:
         """Radiance (k, 3) of rays that hit nothing; ``ddx``, ``ddy`` their direction differentials (or None)."""
@@ -184,8 +210,10 @@ class World:
     def check_view(self, viewpoint: str = "camera eye") -> None:
         """Raise when the eye is inside an object (26 rays from the eye all meet back faces of it)."""
         scene = self.scene
-        g = np.array([(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1)
-                      if (x, y, z) != (0, 0, 0)], dtype=np.float64)
+        g = np.array(
+            [(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if (x, y, z) != (0, 0, 0)],
+            dtype=np.float64,
+        )
         g /= np.linalg.norm(g, axis=1, keepdims=True)
         eye = np.broadcast_to(np.asarray(scene.camera.eye), g.shape)
         cast = self.cast(eye, g)
@@ -198,5 +226,7 @@ class World:
             object_id = self.entries[e].object_id
             if object_id >= 0 and np.sum(back & (entry == e)) >= 0.9 * len(g):
                 name = scene.objects[object_id].name
-                raise InputError(f"the {viewpoint} {tuple(round(c, 4) for c in scene.camera.eye)} is inside object "
-                                 f"{name!r}: move it outside (e.g. with frame_object) or flip the mesh's faces")
+                raise InputError(
+                    f"the {viewpoint} {tuple(round(c, 4) for c in scene.camera.eye)} is inside object "
+                    f"{name!r}: move it outside (e.g. with frame_object) or flip the mesh's faces"
+                )

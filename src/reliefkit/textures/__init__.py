@@ -5,8 +5,21 @@ Knows nothing of any stage. UV origin bottom-left, v up; image row 0 at the top.
 
 from ._sampling import ADDRESS_MODES, FILTERS, address, sample, texel_centers, uv_to_texel
 from ._texture import (
-    MAX_PIXELS, MAX_PIXELS_ENV, TEXTURE_SUFFIXES, ImageSize, Texture, as_texture, check_normal_map, image_size,
-    load_normal_map, load_texture, normal_map_convention, pixel_limit, png_add_text, png_text, save_texture,
+    MAX_PIXELS,
+    MAX_PIXELS_ENV,
+    TEXTURE_SUFFIXES,
+    ImageSize,
+    Texture,
+    as_texture,
+    check_normal_map,
+    image_size,
+    load_normal_map,
+    load_texture,
+    normal_map_convention,
+    pixel_limit,
+    png_add_text,
+    png_text,
+    save_texture,
 )
 from ._transform import TextureTransform
 from ._procedural import procedural, procedural_dims, procedural_image, procedural_names, register_texture

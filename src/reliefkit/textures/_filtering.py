@@ -180,8 +180,9 @@ class MipMap:
         lam = self.level_of(_per_point(footprint, len(uv), "footprint")[:, 0])
         return self._read_levels(uv, lam, (False, False))
 
-    def sample_levels(self, uv: np.ndarray, lam: np.ndarray,
-                      *, clamp_axes: tuple[bool, bool] = (False, False)) -> np.ndarray:
+    def sample_levels(
+        self, uv: np.ndarray, lam: np.ndarray, *, clamp_axes: tuple[bool, bool] = (False, False)
+    ) -> np.ndarray:
         """Trilinear read at given continuous levels (the second half of :meth:`sample`).
 
         Parameters
@@ -244,8 +245,10 @@ def _axis_terms(x: np.ndarray, n: int, mode: str) -> list[tuple[np.ndarray, np.n
     k = np.floor(x / (2 * n))
     r = x - k * 2 * n
     upper = r >= n
-    return [(np.where(upper, 2 * k + 2, 2 * k), np.full_like(x, n)),
-            (np.where(upper, -1.0, 1.0), np.where(upper, 2 * n - r, r))]
+    return [
+        (np.where(upper, 2 * k + 2, 2 * k), np.full_like(x, n)),
+        (np.where(upper, -1.0, 1.0), np.where(upper, 2 * n - r, r)),
+    ]
 
 
 @dataclass(frozen=True, eq=False)

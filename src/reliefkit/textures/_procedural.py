@@ -114,9 +114,7 @@ def _lookup(name: str) -> _Entry:
     try:
         return _REGISTRY[name]
     except (KeyError, TypeError):
-        raise InputError(
-            f"unknown procedural texture {name!r}: use one of {', '.join(procedural_names())}"
-        ) from None
+        raise InputError(f"unknown procedural texture {name!r}: use one of {', '.join(procedural_names())}") from None
 
 
 def procedural(name: str, points: np.ndarray, **params) -> np.ndarray:
@@ -263,8 +261,24 @@ def _hash_unit(cells: np.ndarray, seed: np.uint64, channel: int = 0) -> np.ndarr
 # Gradients indexed by the top 4 (3D) or 3 (2D) hash bits. 3D: Perlin's twelve cube-edge
 # vectors padded to sixteen with four of them repeated (Perlin 2002); 2D: eight unit directions.
 _GRAD3 = np.array(
-    [[1, 1, 0], [-1, 1, 0], [1, -1, 0], [-1, -1, 0], [1, 0, 1], [-1, 0, 1], [1, 0, -1], [-1, 0, -1],
-     [0, 1, 1], [0, -1, 1], [0, 1, -1], [0, -1, -1], [1, 1, 0], [-1, 1, 0], [0, -1, 1], [0, -1, -1]],
+    [
+        [1, 1, 0],
+        [-1, 1, 0],
+        [1, -1, 0],
+        [-1, -1, 0],
+        [1, 0, 1],
+        [-1, 0, 1],
+        [1, 0, -1],
+        [-1, 0, -1],
+        [0, 1, 1],
+        [0, -1, 1],
+        [0, 1, -1],
+        [0, -1, -1],
+        [1, 1, 0],
+        [-1, 1, 0],
+        [0, -1, 1],
+        [0, -1, -1],
+    ],
     dtype=np.float64,
 )
 _GRAD2 = np.stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)], axis=1)
@@ -309,8 +323,9 @@ def _perlin_block(p: np.ndarray, seed: np.uint64) -> np.ndarray:
     return out * _NOISE_SCALE[d]
 
 
-def _fbm_raw(p: np.ndarray, *, octaves: int, lacunarity: float, gain: float, seed: np.uint64,
-             absolute: bool = False) -> np.ndarray:
+def _fbm_raw(
+    p: np.ndarray, *, octaves: int, lacunarity: float, gain: float, seed: np.uint64, absolute: bool = False
+) -> np.ndarray:
     """Sum of octaves, normalised by the total amplitude (about [-1, 1], or [0, 1] if absolute)."""
     total = np.zeros(len(p))
     amplitude, norm, scale = 1.0, 0.0, 1.0
@@ -333,18 +348,31 @@ def _tex_perlin(p: np.ndarray, *, frequency: float = 4.0, seed: int = 0) -> np.n
 
 
 @register_texture("fbm")
-def _tex_fbm(p: np.ndarray, *, frequency: float = 4.0, octaves: int = 5, lacunarity: float = 2.0,
-             gain: float = 0.5, seed: int = 0) -> np.ndarray:
+def _tex_fbm(
+    p: np.ndarray,
+    *,
+    frequency: float = 4.0,
+    octaves: int = 5,
+    lacunarity: float = 2.0,
+    gain: float = 0.5,
+    seed: int = 0,
+) -> np.ndarray:
     """Fractional Brownian motion, 0.5 + fbm / 2; each octave ``lacunarity`` x finer, ``gain`` x weaker."""
-    n = _fbm_raw(p * _positive("frequency", frequency), octaves=_count("octaves", octaves),
-                 lacunarity=_positive("lacunarity", lacunarity), gain=_positive("gain", gain), seed=_seed(seed))
+    n = _fbm_raw(
+        p * _positive("frequency", frequency),
+        octaves=_count("octaves", octaves),
+        lacunarity=_positive("lacunarity", lacunarity),
+        gain=_positive("gain", gain),
+        seed=_seed(seed),
+    )
     # fBm rarely leaves [-0.7, 0.7]; stretch it so the values use the range
     return 0.5 + 0.7 * n
 
 
 @register_texture("marble")
-def _tex_marble(p: np.ndarray, *, frequency: float = 2.0, turbulence: float = 4.0, octaves: int = 5,
-                seed: int = 0) -> np.ndarray:
+def _tex_marble(
+    p: np.ndarray, *, frequency: float = 2.0, turbulence: float = 4.0, octaves: int = 5, seed: int = 0
+) -> np.ndarray:
     """Veins 0.5 + sin(2 pi (f x + turbulence * turb(f p))) / 2 (Perlin's marble)."""
     q = p * _positive("frequency", frequency)
     turb = _fbm_raw(q, octaves=_count("octaves", octaves), lacunarity=2.0, gain=0.5, seed=_seed(seed), absolute=True)
@@ -368,8 +396,16 @@ def _smoothstep(edge0: float, edge1: float, x: np.ndarray) -> np.ndarray:
 
 
 @register_texture("bricks")
-def _tex_bricks(p: np.ndarray, *, frequency: float = 4.0, ratio: float = 2.0, mortar: float = 0.08,
-                bevel: float = 0.05, variation: float = 0.2, seed: int = 0) -> np.ndarray:
+def _tex_bricks(
+    p: np.ndarray,
+    *,
+    frequency: float = 4.0,
+    ratio: float = 2.0,
+    mortar: float = 0.08,
+    bevel: float = 0.05,
+    variation: float = 0.2,
+    seed: int = 0,
+) -> np.ndarray:
     """Running-bond bricks: ``frequency`` courses per unit, bricks ``ratio`` times as long as high.
 
     In 2D, courses run along u and stack along v; in 3D they stack along z and
@@ -443,8 +479,9 @@ def _tex_worley(p: np.ndarray, *, frequency: float = 4.0, jitter: float = 1.0, s
 
 
 @register_texture("cobblestones")
-def _tex_cobblestones(p: np.ndarray, *, frequency: float = 4.0, gap: float = 0.1, jitter: float = 0.8,
-                      seed: int = 0) -> np.ndarray:
+def _tex_cobblestones(
+    p: np.ndarray, *, frequency: float = 4.0, gap: float = 0.1, jitter: float = 0.8, seed: int = 0
+) -> np.ndarray:
     """Domed stones in Voronoi cells: bright centres, dark gaps where F2 - F1 < ``gap`` (cell sizes)."""
     f1, f2 = _worley(p * _positive("frequency", frequency), _seed(seed), _fraction("jitter", jitter))
     border = _smoothstep(0.0, _positive("gap", gap), f2 - f1)
@@ -460,8 +497,9 @@ def _tex_checker(p: np.ndarray, *, frequency: float = 8.0, low: float = 0.0, hig
 
 
 @register_texture("sine")
-def _tex_sine(p: np.ndarray, *, frequency: float = 4.0, direction: tuple[float, ...] | None = None,
-              phase: float = 0.0) -> np.ndarray:
+def _tex_sine(
+    p: np.ndarray, *, frequency: float = 4.0, direction: tuple[float, ...] | None = None, phase: float = 0.0
+) -> np.ndarray:
     """0.5 + sin(2 pi f (direction . p) + phase) / 2; without a direction, the mean of one wave per axis."""
     f = _positive("frequency", frequency)
     if direction is None:
@@ -474,8 +512,9 @@ def _tex_sine(p: np.ndarray, *, frequency: float = 4.0, direction: tuple[float, 
 
 
 @register_texture("bumps")
-def _tex_bumps(p: np.ndarray, *, frequency: float = 4.0, radius: float = 0.2, jitter: float = 0.5,
-               seed: int = 0) -> np.ndarray:
+def _tex_bumps(
+    p: np.ndarray, *, frequency: float = 4.0, radius: float = 0.2, jitter: float = 0.5, seed: int = 0
+) -> np.ndarray:
     """Gaussian bumps exp(-r^2 / (2 radius^2)), one per grid cell (``radius`` in cell sizes), summed."""
     q = p * _positive("frequency", frequency)
     sigma = _positive("radius", radius)

@@ -39,9 +39,23 @@ from .._atomic import atomic_path
 from .._choices import NORMAL_MAP_Y, TEXTURE_SUFFIXES  # declared once, numpy-free; TEXTURE_SUFFIXES re-exported
 from ..errors import InputError
 
-__all__ = ["Texture", "load_texture", "load_normal_map", "check_normal_map", "save_texture", "as_texture", "png_text",
-           "png_add_text", "normal_map_convention", "TEXTURE_SUFFIXES", "MAX_PIXELS", "MAX_PIXELS_ENV", "ImageSize", "image_size",
-           "pixel_limit"]
+__all__ = [
+    "Texture",
+    "load_texture",
+    "load_normal_map",
+    "check_normal_map",
+    "save_texture",
+    "as_texture",
+    "png_text",
+    "png_add_text",
+    "normal_map_convention",
+    "TEXTURE_SUFFIXES",
+    "MAX_PIXELS",
+    "MAX_PIXELS_ENV",
+    "ImageSize",
+    "image_size",
+    "pixel_limit",
+]
 
 
 #: Most pixels :func:`load_texture` reads by default: 16384 x 16384 = 268,435,456 (as float32 RGBA, 4 GiB).
@@ -81,8 +95,10 @@ class Texture:
         finite = np.isfinite(d)
         if not finite.all():
             bad = d.size - int(np.count_nonzero(finite))  # counted only on failure: the check stays one pass
-            raise InputError(f"texture contains {bad} NaN or infinite value{'s' if bad != 1 else ''}: "
-                             "fix the image (replace them with finite values)")
+            raise InputError(
+                f"texture contains {bad} NaN or infinite value{'s' if bad != 1 else ''}: "
+                "fix the image (replace them with finite values)"
+            )
         if self.bit_depth not in (8, 16, 32):
             raise InputError(f"bit_depth must be 8, 16 or 32, got {self.bit_depth}")
         object.__setattr__(self, "data", d)
@@ -223,7 +239,7 @@ def _exr_said(text: str, path: Path) -> str:
     line = errs[-1] if errs else lines[-1]  # the last error names the chunk where reading stopped
     for prefix in (f"{path}:", f"{path.name}:"):
         if line.startswith(prefix):
-            line = line[len(prefix):].strip()
+            line = line[len(prefix) :].strip()
             break
     line = " ".join(line.split())
     return line if len(line) <= 160 else line[:157] + "..."
@@ -259,8 +275,10 @@ def _exr_call(path: Path, action):
     # the bindings only warn ("Exception raised reading pixel data ...") and return a file with no parts
     if failure is not None or "EXR_ERR" in text or "Exception raised" in text:
         detail = said or f"{type(failure).__name__}: {failure}"
-        raise InputError(f"cannot read image {path}: OpenEXR: {detail} (is the file complete? "
-                         "it looks truncated or damaged: write or copy it again)")
+        raise InputError(
+            f"cannot read image {path}: OpenEXR: {detail} (is the file complete? "
+            "it looks truncated or damaged: write or copy it again)"
+        )
     if text:
         # no error: what was captured may be another thread's output (a progress bar) written during the read,
         # so it goes where it was headed rather than becoming a warning
@@ -326,8 +344,10 @@ def _png_size(path: Path) -> ImageSize:
     with open(path, "rb") as fh:
         head = fh.read(24)
     if len(head) < 24 or head[:8] != _PNG_SIGNATURE or head[12:16] != b"IHDR":
-        raise InputError(f"cannot read image {path}: it does not start with a PNG signature and header "
-                         "(is it a complete, valid .png file?)")
+        raise InputError(
+            f"cannot read image {path}: it does not start with a PNG signature and header "
+            "(is it a complete, valid .png file?)"
+        )
     width, height = struct.unpack(">II", head[16:24])
     return ImageSize(width, height)
 
@@ -407,15 +427,23 @@ def image_size(path: str | os.PathLike) -> ImageSize:
     except InputError:
         raise
     except Exception as exc:
-        raise InputError(f"cannot read image {path}: {type(exc).__name__}: {exc} (is it a complete, valid {suffix} "
-                         "file?)") from None
+        raise InputError(
+            f"cannot read image {path}: {type(exc).__name__}: {exc} (is it a complete, valid {suffix} file?)"
+        ) from None
 
 
 def _whole_pixels(value, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(value) or int(value) != value or value < 1:
-        raise InputError(f"{name} must be a whole number of pixels >= 1, got {value!r}: e.g. {name}="
-                         f"{4 * MAX_PIXELS} for four times the default {MAX_PIXELS}")
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float, np.integer, np.floating))
+        or not math.isfinite(value)
+        or int(value) != value
+        or value < 1
+    ):
+        raise InputError(
+            f"{name} must be a whole number of pixels >= 1, got {value!r}: e.g. {name}="
+            f"{4 * MAX_PIXELS} for four times the default {MAX_PIXELS}"
+        )
     return int(value)
 
 
@@ -456,8 +484,9 @@ def _amount(pixels: int) -> str:
 def _check_pixels(path: Path, size: ImageSize, limit: int, explicit: bool) -> None:
     if size.pixels > limit:
         how = f"pass max_pixels={size.pixels}" if explicit else f"set {MAX_PIXELS_ENV}={size.pixels}"
-        raise InputError(f"image {path} is {size} = {_amount(size.pixels)}, above the limit of {_amount(limit)}; "
-                         f"{how} to allow it")
+        raise InputError(
+            f"image {path} is {size} = {_amount(size.pixels)}, above the limit of {_amount(limit)}; {how} to allow it"
+        )
 
 
 def load_texture(path: str | os.PathLike, *, max_pixels: int | None = None) -> Texture:
@@ -509,7 +538,9 @@ def load_texture(path: str | os.PathLike, *, max_pixels: int | None = None) -> T
     except InputError:
         raise
     except Exception as exc:
-        raise InputError(f"cannot read image {path}: {type(exc).__name__}: {exc} (is it a complete, valid {suffix} file?)") from None
+        raise InputError(
+            f"cannot read image {path}: {type(exc).__name__}: {exc} (is it a complete, valid {suffix} file?)"
+        ) from None
     return _from_int(np.asarray(a), path)
 
 
@@ -540,13 +571,16 @@ def check_normal_map(texture: Texture | None, source: str | os.PathLike | None =
         return texture
     n = texture.channels
     where = f"{os.fspath(source)}: " if source is not None else ""
-    raise InputError(f"{where}normal map has {n} channel{'s' if n != 1 else ''}; a normal map needs RGB "
-                     "(3 channels): give the normal.png of `relief bake` (a grey image is a height map: "
-                     "pass it as --height)")
+    raise InputError(
+        f"{where}normal map has {n} channel{'s' if n != 1 else ''}; a normal map needs RGB "
+        "(3 channels): give the normal.png of `relief bake` (a grey image is a height map: "
+        "pass it as --height)"
+    )
 
 
-def load_normal_map(path: str | os.PathLike, *, max_pixels: int | None = None,
-                    what: str = "normal_map") -> tuple[Texture, str]:
+def load_normal_map(
+    path: str | os.PathLike, *, max_pixels: int | None = None, what: str = "normal_map"
+) -> tuple[Texture, str]:
     """Read a tangent-space normal map and its green-channel convention: the one reader every stage uses.
 
     The tags are read first (:func:`normal_map_convention`, which refuses a map
@@ -650,10 +684,13 @@ def save_texture(
             # explicit photometric: tifffile's guess for float RGBA is deprecated (a warning, and
             # a different layout in future versions)
             channels = arr.shape[2]
-            tifffile.imwrite(tmp, arr[:, :, 0] if channels == 1 else arr,
-                             photometric="rgb" if channels >= 3 else "minisblack",
-                             planarconfig="contig" if channels > 1 else None,
-                             metadata={k: str(v) for k, v in (metadata or {}).items()} or None)
+            tifffile.imwrite(
+                tmp,
+                arr[:, :, 0] if channels == 1 else arr,
+                photometric="rgb" if channels >= 3 else "minisblack",
+                planarconfig="contig" if channels > 1 else None,
+                metadata={k: str(v) for k, v in (metadata or {}).items()} or None,
+            )
         elif suffix == ".exr":
             _write_exr(data, tmp, metadata)
         elif suffix == ".npy":
@@ -672,7 +709,9 @@ def png_add_text(png: bytes, metadata: dict) -> bytes:
     chunks = b""
     for k, v in metadata.items():
         body = str(k).encode("latin-1")[:79] + b"\0" + str(v).encode("latin-1", "replace")
-        chunks += struct.pack(">I", len(body)) + b"tEXt" + body + struct.pack(">I", zlib.crc32(b"tEXt" + body) & 0xFFFFFFFF)
+        chunks += (
+            struct.pack(">I", len(body)) + b"tEXt" + body + struct.pack(">I", zlib.crc32(b"tEXt" + body) & 0xFFFFFFFF)
+        )
     ihdr_end = 8 + 4 + 4 + 13 + 4
     return png[:ihdr_end] + chunks + png[ihdr_end:]
 
@@ -768,11 +807,15 @@ def normal_map_convention(path: str | os.PathLike | None, *, what: str = "normal
     tags = png_text(path)
     kind = tags.get("reliefkit:map")
     if kind is not None and kind != "normal":
-        raise InputError(f"{what} {path} is a baked {kind} map (its reliefkit:map tag), not a normal map: "
-                         f"pass it as a {kind} map, or give the bake's normal.png")
+        raise InputError(
+            f"{what} {path} is a baked {kind} map (its reliefkit:map tag), not a normal map: "
+            f"pass it as a {kind} map, or give the bake's normal.png"
+        )
     space = tags.get("reliefkit:normal_space")
     if space is not None and space != "tangent":
-        raise InputError(f"{what} {path} is an {space}-space normal map (its reliefkit:normal_space tag); the "
-                         "renderer reads tangent-space maps: bake with --normal-space tangent")
+        raise InputError(
+            f"{what} {path} is an {space}-space normal map (its reliefkit:normal_space tag); the "
+            "renderer reads tangent-space maps: bake with --normal-space tangent"
+        )
     y = tags.get("reliefkit:y", "opengl")
     return y if y in NORMAL_MAP_Y else "opengl"

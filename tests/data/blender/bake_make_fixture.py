@@ -95,9 +95,19 @@ def blender_main(in_dir: str, out_dir: str, size: int, front: float, rear: float
     low.select_set(True)
     bpy.context.view_layer.objects.active = low
     t0 = time.perf_counter()
-    bpy.ops.object.bake(type="NORMAL", normal_space="TANGENT", normal_r="POS_X", normal_g="POS_Y", normal_b="POS_Z",
-                        use_selected_to_active=True, cage_extrusion=front, max_ray_distance=front + rear,
-                        margin=0, use_clear=False, target="IMAGE_TEXTURES")
+    bpy.ops.object.bake(
+        type="NORMAL",
+        normal_space="TANGENT",
+        normal_r="POS_X",
+        normal_g="POS_Y",
+        normal_b="POS_Z",
+        use_selected_to_active=True,
+        cage_extrusion=front,
+        max_ray_distance=front + rear,
+        margin=0,
+        use_clear=False,
+        target="IMAGE_TEXTURES",
+    )
     seconds = time.perf_counter() - t0
     pixels = array("f", [0.0]) * (size * size * 4)
     image.pixels.foreach_get(pixels)
@@ -121,8 +131,20 @@ def run_blender(high, low, size: int, front: float, rear: float, *, timeout: flo
     with tempfile.TemporaryDirectory() as tmp:
         _dump(high, "high", tmp)
         _dump(low, "low", tmp)
-        cmd = ["blender", "-b", "--factory-startup", "-noaudio", "-P", os.path.abspath(__file__), "--",
-               tmp, tmp, str(size), repr(front), repr(rear)]
+        cmd = [
+            "blender",
+            "-b",
+            "--factory-startup",
+            "-noaudio",
+            "-P",
+            os.path.abspath(__file__),
+            "--",
+            tmp,
+            tmp,
+            str(size),
+            repr(front),
+            repr(rear),
+        ]
         t0 = time.perf_counter()
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, timeout=timeout)
         info = json.load(open(os.path.join(tmp, "info.json")))
@@ -145,9 +167,19 @@ def project_main() -> None:
     low = load_mesh(os.path.join(HERE, "bake_bunny_low.obj"))  # exactly what the test will load
     image, info = run_blender(high, low, SIZE, FRONT, REAR)
     save_texture(image, os.path.join(HERE, "bake_bunny_blender_normal.png"), bit_depth=16)
-    info.update({"high": "pymeshlab tests/sample_meshes/bunny.obj", "low": "bake_bunny_low.obj",
-                 "size": SIZE, "front": FRONT, "rear": REAR, "samples": 1, "margin": 0,
-                 "normal_space": "TANGENT", "engine": "CYCLES"})
+    info.update(
+        {
+            "high": "pymeshlab tests/sample_meshes/bunny.obj",
+            "low": "bake_bunny_low.obj",
+            "size": SIZE,
+            "front": FRONT,
+            "rear": REAR,
+            "samples": 1,
+            "margin": 0,
+            "normal_space": "TANGENT",
+            "engine": "CYCLES",
+        }
+    )
     with open(os.path.join(HERE, "bake_bunny_blender.json"), "w") as fh:
         json.dump(info, fh, indent=2)
 

@@ -73,7 +73,12 @@ def blender_main(in_dir: str, out_dir: str) -> None:
     assert len(mesh.polygons) == n_faces and len(mesh.loops) == 3 * n_faces
     mesh.calc_tangents(uvmap="UVMap")
     n_loops = len(mesh.loops)
-    for name, width, code in (("tangent", 3, "f"), ("bitangent_sign", 1, "f"), ("normal", 3, "f"), ("vertex_index", 1, "i")):
+    for name, width, code in (
+        ("tangent", 3, "f"),
+        ("bitangent_sign", 1, "f"),
+        ("normal", 3, "f"),
+        ("vertex_index", 1, "i"),
+    ):
         buf = array(code, [0]) * (width * n_loops)
         mesh.loops.foreach_get(name, buf)
         _write(os.path.join(out_dir, f"{name}.{'f32' if code == 'f' else 'i32'}"), buf)
