@@ -289,3 +289,36 @@ def test_check_scheduler_address_takes_host_and_port_forms():
 
     for address in ("tcp://127.0.0.1:8786", "tcp://scheduler.local:1", "tcp://[::1]:8786"):
         check_scheduler_address(address)
+
+
+def test_run_batch_render_scene_reruns_when_a_file_it_names_changes(tmp_path, real_assets):
+    """A scene's meshes and textures are hashed into a render job's key like its own inputs."""
+    import shutil
+
+    from reliefkit.batch import JobFileError
+
+    scene_dir = tmp_path / "scene"
+    scene_dir.mkdir()
+    shutil.copy(real_assets["spot"], scene_dir / "spot.obj")
+    shutil.copy(real_assets["brick"], scene_dir / "bumps.png")
+    (scene_dir / "scene.toml").write_text(
+        "[camera.frame]\nwidth = 32\nheight = 32\n\n[[lights]]\nazimuth = 30\nelevation = 45\n\n"
+        '[[objects]]\nmesh = "spot.obj"\n[objects.material]\nshading = "bump"\nheight_map = "bumps.png"\n'
+        "bump_scale = 0.01\n"
+    )
+    spec = {"jobs": [{"type": "render", "name": "r", "scene": "scene/scene.toml"}]}
+    plan = plan_jobs(spec, base=tmp_path, output=tmp_path / "out")
+    (job,) = plan.jobs
+    assert job.inputs == {
+        "scene_or_mesh": str(scene_dir / "scene.toml"),
+        "scene_or_mesh: objects[0].mesh": str(scene_dir / "spot.obj"),
+        "scene_or_mesh: objects[0].material.height_map": str(scene_dir / "bumps.png"),
+    }
+    assert _statuses(run_batch(plan, processes=1)) == {"r": "done"}
+    assert _statuses(run_batch(plan, processes=1)) == {"r": "skipped"}
+    shutil.copy(real_assets["gravel"], scene_dir / "bumps.png")  # the scene file itself is unchanged
+    assert _statuses(run_batch(plan, processes=1)) == {"r": "done"}
+
+    (scene_dir / "bumps.png").unlink()
+    with pytest.raises(JobFileError, match=r"objects\[0\]\.material\.height_map.*file not found.*bumps\.png"):
+        plan_jobs(spec, base=tmp_path, output=tmp_path / "out")

@@ -340,3 +340,40 @@ def test_check_nesting_allows_the_depth_a_scene_needs(assets):
     with pytest.raises(InputError, match="x is nested too deeply: more than 3 levels"):
         check_nesting({"a": [[[1]]]}, "x", limit=3)
     assert MAX_NESTING >= 8
+
+
+def test_scene_file_paths_lists_every_file_a_scene_names(tmp_path):
+    from reliefkit.render import scene_file_paths
+
+    scene = tmp_path / "s.json"
+    scene.write_text(
+        json.dumps(
+            {
+                "objects": [
+                    {
+                        "mesh": "a.obj",
+                        "material": {
+                            "base_color": "c.png",
+                            "layers": [{"texture": "t.png", "mask": "/abs/m.png"}],
+                            "environment": {"type": "equirect", "path": "env.exr"},
+                        },
+                    },
+                    {"mesh": "b.ply", "material": {"base_color": [1, 0, 0]}},
+                    "not a table",  # skipped here; Scene.from_dict says what is wrong
+                ],
+                "ground": {"material": {"bump_map": "g.png"}},
+                "background": {"type": "equirect", "path": "sky.hdr"},
+            }
+        )
+    )
+    base = tmp_path.resolve()
+    assert scene_file_paths(scene) == {
+        "objects[0].mesh": str(base / "a.obj"),
+        "objects[0].material.base_color": str(base / "c.png"),
+        "objects[0].material.layers[0].texture": str(base / "t.png"),
+        "objects[0].material.layers[0].mask": "/abs/m.png",
+        "objects[0].material.environment": str(base / "env.exr"),
+        "objects[1].mesh": str(base / "b.ply"),
+        "ground.material.bump_map": str(base / "g.png"),
+        "background": str(base / "sky.hdr"),
+    }

@@ -518,6 +518,18 @@ def _instantiate(
             if not os.path.isfile(path):  # a problem unless another job writes it (plan_jobs checks)
                 missing.append((label, key, path))
             args[key] = inputs[key] = path
+        for key, path in list(inputs.items()):
+            if not os.path.isfile(path):  # written by another job: what it names is known only then
+                continue
+            try:
+                named = job_type.references_of(key, path)
+            except InputError as exc:
+                problems.append(f"{label}: key {key!r}: {exc}")
+                return jobs
+            for where, ref in named.items():  # hashed and linked like the input itself
+                if not os.path.isfile(ref):
+                    missing.append((label, f"{key}: {where}", ref))
+                inputs[f"{key}: {where}"] = ref
         for key, default in job_type.outputs.items():
             template = args.get(key, default)
             if template is None:  # an optional output the job does not ask for

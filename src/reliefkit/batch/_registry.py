@@ -78,6 +78,11 @@ class JobType:
         (a preview, a JSON sidecar) as ``{label: absolute path}``, from its
         arguments with output paths filled in; they are checked and recorded
         as outputs (see `JobType.companions_of`).
+    references : callable or None
+        ``references(param, path)`` gives the files an input file names in turn
+        (a scene file's meshes and textures) as ``{label: path}``; they are
+        hashed into the job's key and linked to the jobs writing them like the
+        input itself (see `JobType.references_of`).
     """
 
     name: str
@@ -91,6 +96,7 @@ class JobType:
     tiling: Tiling | None = None
     precheck: Callable[[Mapping[str, Any]], None] | None = None
     companion_files: Callable[[Mapping[str, Any]], Mapping[str, str]] | None = field(default=None, repr=False)
+    references: Callable[[str, str], Mapping[str, str]] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         unknown = (set(self.outputs) | set(self.inputs)) - set(self.options)
@@ -120,6 +126,15 @@ class JobType:
         from .._settings import field_specs
 
         return frozenset(s.name for s in field_specs(self.settings) if s.rule.kind == "length")
+
+    def references_of(self, param: str, path: str) -> dict[str, str]:
+        """The files input ``param`` (an existing file at ``path``) names in turn: ``{label: absolute path}``.
+
+        Raises `InputError` when the input cannot be read for them (a malformed scene file).
+        """
+        if self.references is None:
+            return {}
+        return {label: str(Path(ref).resolve()) for label, ref in self.references(param, path).items()}
 
     @property
     def tile_folder_param(self) -> str | None:
@@ -194,8 +209,9 @@ class _Registry:
                     spec[key] = getattr(stage, spec[key])
             if "tiling" in spec:
                 spec["tiling"] = _lazy_tiling(stage, spec)
-            if isinstance(spec.get("companions"), str):  # a function of the stage, by name
-                spec["companions"] = getattr(importlib.import_module(__name__), spec["companions"])
+            for hook in ("companions", "references"):  # a function of this module, by name
+                if isinstance(spec.get(hook), str):
+                    spec[hook] = getattr(importlib.import_module(__name__), spec[hook])
         except (ImportError, AttributeError) as exc:
             raise InputError(
                 f"job type {name!r} is not available: {module}.{func} cannot be imported ({exc}); "
@@ -235,6 +251,7 @@ def register_job(
     tiling: Tiling | None = None,
     precheck: Callable[[Mapping[str, Any]], None] | None = None,
     companions: Callable[[Mapping[str, Any]], Mapping[str, str]] | None = None,
+    references: Callable[[str, str], Mapping[str, str]] | None = None,
     strict: bool = True,
 ) -> JobType:
     """Register (or replace) the job type ``name`` running ``func``.
@@ -339,6 +356,7 @@ def register_job(
         tiling=tiling,
         precheck=precheck,
         companion_files=companions,
+        references=references,
     )
     _REGISTRY.add(job_type)
     return job_type
@@ -549,6 +567,15 @@ def _render_companions(args: Mapping[str, Any]) -> dict[str, str]:
     return {"out.json": str(sidecar_path(args["out"]))}
 
 
+def _render_references(param: str, path: str) -> dict[str, str]:
+    """The meshes, maps and environments a render job's scene file names (none for a mesh)."""
+    from ..render import SCENE_SUFFIXES, scene_file_paths
+
+    if param != "scene_or_mesh" or Path(path).suffix.lower() not in SCENE_SUFFIXES:
+        return {}
+    return scene_file_paths(path)
+
+
 _REGISTRY.add_lazy(
     "displace",
     "reliefkit.displace",
@@ -588,6 +615,7 @@ _REGISTRY.add_lazy(
     aliases={"scene": "scene_or_mesh", "mesh": "scene_or_mesh"},
     precheck=_check_render_options,
     companions="_render_companions",
+    references="_render_references",
 )
 
 

@@ -29,7 +29,7 @@ if TYPE_CHECKING:  # what the names below are, for type checkers and editors; lo
     from ._options import check_render_inputs, check_render_options
     from ._output import save_aovs, save_image
     from ._render import BACKGROUND_ID, GROUND_ID, GeometryCache, RenderResult, render
-    from ._scene import GroundPlane, Scene, SceneObject, load_scene, save_scene
+    from ._scene import GroundPlane, Scene, SceneObject, load_scene, save_scene, scene_file_paths
     from ._settings import ENV_FILTERS, SCENE_SUFFIXES, UP_AXES, RenderSettings
 
 # each public name and its module, imported on first access (PEP 562): the settings alone (what
@@ -72,6 +72,7 @@ _LAZY = {
     "Scene": "_scene",
     "SceneObject": "_scene",
     "load_scene": "_scene",
+    "scene_file_paths": "_scene",
     "save_scene": "_scene",
     "ENV_FILTERS": "_settings",
     "QUICK_PANEL": "_settings",
@@ -112,6 +113,7 @@ __all__ = [
     "GroundPlane",
     "Scene",
     "load_scene",
+    "scene_file_paths",
     "save_scene",
     "RenderResult",
     "render",

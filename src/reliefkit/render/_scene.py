@@ -50,7 +50,7 @@ from ._material import Layer, Material
 from .._documents import check_nesting, nested_too_deeply
 from ._tables import check_field_keys, check_keys, number, table, tables
 
-__all__ = ["SceneObject", "GroundPlane", "Scene", "load_scene"]
+__all__ = ["SceneObject", "GroundPlane", "Scene", "load_scene", "save_scene", "scene_file_paths"]
 
 
 # an object's ray-visibility switches, all true by default (written to a scene file only when false)
@@ -493,6 +493,37 @@ def load_scene(path: str | os.PathLike) -> Scene:
         :data:`~reliefkit._documents.MAX_NESTING` tables and lists, or a bad scene (``Scene.from_dict``).
     """
     path = Path(path)
+    return Scene.from_dict(_read_scene_dict(path), base_dir=path.parent)
+
+
+def scene_file_paths(path: str | os.PathLike) -> dict[str, str]:
+    """The files a scene file names (meshes, maps, layers, environments), without reading them.
+
+    Parameters
+    ----------
+    path : path
+        A ``.toml`` or ``.json`` scene file.
+
+    Returns
+    -------
+    dict of str to str
+        Where each file is named in the scene (``objects[0].material.normal_map``)
+        and its absolute path (relative paths are relative to the scene file's
+        folder), in the order of the file. A batch hashes them into a render
+        job's key, so that a changed texture reruns the job.
+
+    Raises
+    ------
+    InputError
+        The scene file cannot be read or parsed (as `load_scene`).
+    """
+    path = Path(path)
+    d = _read_scene_dict(path)
+    base = path.parent.resolve()
+    return {label: str(base / value) for label, value, _ in _scene_paths(d)}
+
+
+def _read_scene_dict(path: Path) -> dict:
     if not path.is_file():
         raise InputError(f"scene file not found: {path}")
     try:
@@ -518,37 +549,49 @@ def load_scene(path: str | os.PathLike) -> Scene:
     except OSError as exc:
         raise InputError(f"cannot read scene {path}: {exc.strerror}") from None
     check_nesting(d, f"scene file {path}")
-    return Scene.from_dict(d, base_dir=path.parent)
+    if not isinstance(d, dict):
+        raise InputError(f"scene file {path} must hold a table of objects, camera and lights")
+    return d
 
 
-def _rebase_material(m: dict, rebase) -> None:
-    """Rebase, in place, the file paths of a material's dict (maps, layers, environment)."""
-    for key in Material.PATH_FIELDS:
-        if isinstance(m.get(key), str):
-            m[key] = rebase(m[key])
-    for layer in m.get("layers", ()):
-        for key in Layer.PATH_FIELDS:
-            if isinstance(layer.get(key), str):
-                layer[key] = rebase(layer[key])
-    if isinstance(m.get("environment"), dict):
-        m["environment"]["path"] = rebase(m["environment"]["path"])
+def _scene_paths(d: dict):
+    """Each file path of a scene dict: ``(label, path, setter)``, where ``setter(new)`` replaces it.
+
+    The one list of where a scene names files, read by `save_scene` (to rebase
+    them) and `scene_file_paths` (to list them). Entries of the wrong shape are
+    skipped: `Scene.from_dict` reports them.
+    """
+
+    def entry(table: object, key: str, label: str):
+        if isinstance(table, dict) and isinstance(table.get(key), str):
+            yield label, table[key], lambda new, t=table, k=key: t.__setitem__(k, new)
+
+    def material(m: object, label: str):
+        if not isinstance(m, dict):
+            return
+        for key in Material.PATH_FIELDS:
+            yield from entry(m, key, f"{label}.{key}")
+        layers = m.get("layers", ())
+        for i, layer in enumerate(layers if isinstance(layers, list) else ()):
+            for key in Layer.PATH_FIELDS:
+                yield from entry(layer, key, f"{label}.layers[{i}].{key}")
+        yield from entry(m.get("environment"), "path", f"{label}.environment")
+
+    objects = d.get("objects", ())
+    for i, o in enumerate(objects if isinstance(objects, list) else ()):
+        yield from entry(o, "mesh", f"objects[{i}].mesh")
+        if isinstance(o, dict):
+            yield from material(o.get("material"), f"objects[{i}].material")
+    if isinstance(d.get("ground"), dict):
+        yield from material(d["ground"].get("material"), "ground.material")
+    yield from entry(d.get("background"), "path", "background")
 
 
 def _rebased(d: dict, old: Path, new: Path) -> dict:
     """The scene dict ``d`` with its relative paths (relative to ``old``) made relative to ``new``."""
-
-    def rebase(p: str) -> str:
-        if Path(p).is_absolute():
-            return p
-        return Path(os.path.relpath(os.path.abspath(old / p), os.path.abspath(new))).as_posix()
-
-    for o in d.get("objects", ()):
-        o["mesh"] = rebase(o["mesh"])
-        _rebase_material(o["material"], rebase)
-    if "ground" in d:
-        _rebase_material(d["ground"]["material"], rebase)
-    if isinstance(d.get("background"), dict):
-        d["background"]["path"] = rebase(d["background"]["path"])
+    for _, value, set_path in list(_scene_paths(d)):
+        if not Path(value).is_absolute():
+            set_path(Path(os.path.relpath(os.path.abspath(old / value), os.path.abspath(new))).as_posix())
     return d
 
 
