@@ -70,7 +70,7 @@ __all__ = [
 
 
 def __getattr__(name: str):
-    # the compiled normals kernel (for other compiled kernels to call), imported on first use: numba loads then
+    # the compiled normals kernel, imported on first use
     if name == "angle_weighted_normals":
         from ._kernels import angle_weighted_normals
 

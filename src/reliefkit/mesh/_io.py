@@ -95,7 +95,7 @@ def weld(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     # +0.0 turns -0.0 into 0.0 so that equal coordinates compare equal bitwise too
     cols = np.ascontiguousarray(pts + 0.0, dtype=np.float64)
     if len(cols) >= _COMPILED_WELD_ROWS:
-        from ._kernels import weld_bits  # imports numba: only for inputs where it pays
+        from ._kernels import weld_bits
 
         first, inverse = weld_bits(cols.view(np.uint64).reshape(cols.shape))
         return points[first], inverse
@@ -121,7 +121,7 @@ def weld(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 # from this many rows up weld runs the compiled hash table (reliefkit.mesh._kernels.weld_bits): the same result,
-# ~10x faster on millions of rows, but its first call in a process imports numba (~0.4 s)
+# ~10x faster on millions of rows (below it the sort is as fast)
 _COMPILED_WELD_ROWS = 200_000
 
 

@@ -83,7 +83,7 @@ def _folded_face_pairs(uvs: np.ndarray, uv_faces: np.ndarray) -> np.ndarray:
     """Pairs ``(f, g)``, ``f < g``, of faces of one UV chart whose interiors overlap in UV, shape (k, 2)."""
     tri = np.ascontiguousarray(uvs[uv_faces], dtype=np.float64)
     chart = np.ascontiguousarray(_uv_charts(uv_faces, len(uvs)), dtype=np.int64)
-    from ._kernels import overlapping_uv_pairs  # imports numba: only when xatlas's charts are checked
+    from ._kernels import overlapping_uv_pairs
 
     pairs = overlapping_uv_pairs(tri, chart, _FOLD_EPS)
     return np.array(sorted(set(pairs)), dtype=np.int64).reshape(-1, 2)
