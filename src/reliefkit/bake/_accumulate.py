@@ -15,11 +15,11 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 
 from ..errors import InputError, ProcessingError
-from ._maps import _row_run_end, _row_words, fill_from, height_gradient, pad_sources
+from ._map_kernels import LANES, finish_map, valid_runs
+from ._maps import _row_words, fill_from, height_gradient, pad_sources
 from ._result import BakeResult
 from ._settings import BakeSettings
 
@@ -90,146 +90,11 @@ class Accumulation:
         return buf.getvalue()
 
 
-# --- compiled kernels (numba) -------------------------------------------------------------------
 # Turning sums into maps is a few passes over ~16 bytes per texel; as numpy, masked copies, the
-# +1 / *0.5 encoding and the masked min/max of the ranges were ~0.07 s at 2048^2. These kernels
-# walk the runs of valid texels (row-major, so a run is contiguous in every map) and do the
-# encoding and the range of a run while it is in cache, the background fill of each gap once.
-# Loops run over slices from index 0: numba's loop vectoriser skips loops with offset indices.
-_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
-_LANES = 64  # independent running minima / maxima: numba does not vectorise a float min reduction
-
-
-@_jit
-def _valid_runs(valid, words, chart):
-    # [s0, e0, s1, e1, ...]: the maximal runs [s, e) of valid texels, in order; chart = -1 on the
-    # texels between them when chart has one entry per texel (else it is left alone)
-    # the runs' ends come eight texels at a time from ``words`` (the mask as one row, _maps._row_words)
-    n = valid.shape[0]
-    clear = chart.shape[0] == n
-    out = np.empty(4096, np.int64)
-    k = 0
-    i = 0
-    while i < n:
-        if not valid[i]:
-            e = _row_run_end(words, i, n, False)
-            if clear:
-                chart[i:e] = -1
-            i = e
-            continue
-        e = _row_run_end(words, i, n, True)
-        if k + 2 > out.shape[0]:
-            grown = np.empty(2 * out.shape[0], np.int64)
-            grown[:k] = out[:k]
-            out = grown
-        out[k] = i
-        out[k + 1] = e
-        k += 2
-        i = e
-    return out[:k]
-
-
-@_jit
-def _fill_periodic(seg, pat):
-    # seg[:] = pat repeated (len(pat) a multiple of the channels; slice copies vectorise)
-    n = seg.shape[0]
-    p = pat.shape[0]
-    j = 0
-    while j + p <= n:
-        seg[j : j + p] = pat
-        j += p
-    seg[j:] = pat[: n - j]
-
-
-@_jit
-def _encode_and_reduce(seg, encode, lo, hi, nan):
-    # Optionally x -> (x + 1) * 0.5 in place (float32, as numpy's ``+= 1.0; *= 0.5``), and fold
-    # seg into the per-lane minima / maxima / NaN flags (element-wise updates, so they
-    # vectorise), a chunk at a time while it is in cache.
-    one = np.float32(1.0)
-    half = np.float32(0.5)
-    nl = lo.shape[0]
-    n = seg.shape[0]
-    m = n - n % nl
-    for j in range(0, m, nl):
-        chunk = seg[j : j + nl]
-        if encode:
-            for k in range(nl):
-                chunk[k] = (chunk[k] + one) * half
-        for k in range(nl):
-            x = chunk[k]
-            a = lo[k]
-            lo[k] = x if x < a else a
-            b = hi[k]
-            hi[k] = x if x > b else b
-            nan[k] |= x != x
-    for j in range(m, n):
-        x = seg[j]
-        if encode:
-            x = (x + one) * half
-            seg[j] = x
-        a = lo[0]
-        lo[0] = x if x < a else a
-        b = hi[0]
-        hi[0] = x if x > b else b
-        nan[0] |= x != x
-
-
-@_jit
-def _finish_map(flat, nch, runs, n_valid, normalise, divide, flip, encode, fill, background):
-    """One map from its sums, in place, and its [min, max] over the valid texels.
-
-    ``flat`` is the map, (texels * nch,) float32; ``runs`` from :func:`_valid_runs`. On each
-    valid texel in this order: ``normalise`` (3 channels: v / |v|, |v| = 0 left as is),
-    ``divide`` (v / n_valid: the mean), ``flip`` (negate channel 1), ``encode`` ((v + 1) / 2);
-    with ``fill`` every invalid texel becomes ``background`` (its nch values, repeated).
-    Returns (lo, hi, any_nan) over the valid texels' values (lo > hi when there is none).
-    """
-    lo = np.full(_LANES, np.inf, np.float32)
-    hi = np.full(_LANES, -np.inf, np.float32)
-    nan = np.zeros(_LANES, np.bool_)
-    one = np.float32(1.0)
-    prev = 0
-    for q in range(0, runs.shape[0], 2):
-        s = runs[q]
-        e = runs[q + 1]
-        if fill:
-            _fill_periodic(flat[prev * nch : s * nch], background)
-        prev = e
-        seg = flat[s * nch : e * nch]
-        if normalise:
-            # float32 throughout, as numpy's einsum then divide: sqrt((x^2 + y^2) + z^2)
-            for i in range(e - s):
-                x = seg[3 * i]
-                y = seg[3 * i + 1]
-                z = seg[3 * i + 2]
-                length = np.sqrt(x * x + y * y + z * z)
-                length = length if length > 0 else one
-                seg[3 * i] = x / length
-                seg[3 * i + 1] = y / length
-                seg[3 * i + 2] = z / length
-        if divide:
-            counts = n_valid[s:e]
-            for i in range(e - s):
-                c = np.float32(counts[i])
-                for ch in range(nch):
-                    seg[i * nch + ch] = seg[i * nch + ch] / c
-        if flip:
-            for i in range(e - s):
-                seg[3 * i + 1] = -seg[3 * i + 1]
-        _encode_and_reduce(seg, encode, lo, hi, nan)
-    if fill:
-        _fill_periodic(flat[prev * nch :], background)
-    a = lo[0]
-    b = hi[0]
-    bad = False
-    for k in range(_LANES):
-        a = min(a, lo[k])
-        b = max(b, hi[k])
-        bad |= nan[k]
-    return a, b, bad
-
-
+# +1 / *0.5 encoding and the masked min/max of the ranges were ~0.07 s at 2048^2. The compiled
+# kernels (``_map_kernels``) walk the runs of valid texels (row-major, so a run is contiguous in
+# every map) and do the encoding and the range of a run while it is in cache, the background fill
+# of each gap once.
 _NO_COUNTS = np.zeros(0, np.uint8)
 _NO_CHART = np.zeros(0, np.int32)
 
@@ -240,11 +105,11 @@ def _valid_runs_of(valid: np.ndarray, chart: np.ndarray = _NO_CHART) -> np.ndarr
     ``chart`` (int32, C-contiguous, one per texel) is set to -1 outside the runs on the way.
     """
     valid = np.ascontiguousarray(valid, dtype=np.bool_).reshape(-1)
-    return _valid_runs(valid, _row_words(valid.reshape(1, -1))[0], chart)
+    return valid_runs(valid, _row_words(valid.reshape(1, -1))[0], chart)
 
 
 def _kernel_ready(a: np.ndarray) -> bool:
-    """Whether the kernels take ``a`` as it is (float32, C-contiguous): one compiled version."""
+    """Whether the kernels take ``a`` as it is (float32, C-contiguous: their one type)."""
     return a.dtype == np.float32 and a.flags.c_contiguous
 
 
@@ -260,12 +125,12 @@ def _build(
     encode: bool = False,
     background: tuple | None = None,
 ) -> list[float] | None:
-    """Run :func:`_finish_map` on ``flat`` (float32, C-contiguous) and return its [min, max].
+    """Run ``_map_kernels.finish_map`` on ``flat`` (float32, C-contiguous) and return its [min, max].
 
     None when no texel is valid; [nan, nan] when a valid texel is NaN (as numpy's min / max).
     """
-    pattern = np.tile(np.asarray(background if background is not None else (0.0,) * nch, np.float32), _LANES)
-    lo, hi, bad = _finish_map(
+    pattern = np.tile(np.asarray(background if background is not None else (0.0,) * nch, np.float32), LANES)
+    lo, hi, bad = finish_map(
         flat.reshape(-1), int(nch), runs, n_valid, normalise, divide, flip, encode, background is not None, pattern
     )
     if bad:

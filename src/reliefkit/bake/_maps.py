@@ -10,21 +10,18 @@ is dv = -1 / H.
 
 Padding copies into each uncovered texel within ``padding`` texels (Euclidean) of
 a covered one the value of a nearest covered texel. The nearest covered texels
-are found by compiled kernels (numba) in bands of rows, so an 8192^2 map needs a
-band's few small arrays at a time and the work is about one pass over the mask
-plus a little per filled texel (see :func:`pad`).
+are found by compiled kernels (``_map_kernels``, Cython, free of the GIL) in bands
+of rows, so an 8192^2 map needs a band's few small arrays at a time and the work is
+about one pass over the mask plus a little per filled texel (see :func:`pad`).
 """
 
 from __future__ import annotations
 
 import sys
 
-import numba
 import numpy as np
 
-# one compiled version per kernel, loaded from the on-disk cache (cache=True); nogil so a caller
-# may run them beside other work; error_model="numpy" drops Python's division checks
-_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+from ._map_kernels import copy_texels, pad_pairs
 
 __all__ = ["uv_charts", "height_gradient", "pad", "pad_sources", "fill_from"]
 
@@ -96,157 +93,6 @@ def height_gradient(height: np.ndarray, chart: np.ndarray, *, band: int = 128) -
     return out
 
 
-_ONES = np.uint64(0x0101010101010101)  # eight bytes of True: a uint64 word of an all-valid bool run
-
-
-@_jit
-def _row_run_end(words, c, w, cur):
-    # First column > c whose byte differs from ``cur`` (the state at c), or w. Eight texels per
-    # step through a uint64 view of the bool row: a byte-by-byte scan was most of the padding time.
-    nw = words.shape[0]
-    pat = _ONES if cur else np.uint64(0)
-    e = c + 1
-    j = e >> 3
-    if j >= nw:
-        return w
-    b = e & 7
-    x = words[j] ^ pat  # nonzero bytes: texels that differ from cur
-    if b:
-        x = (x >> np.uint64(8 * b)) << np.uint64(8 * b)  # drop the bytes before e
-    while x == 0:
-        j += 1
-        if j >= nw:
-            return w
-        x = words[j] ^ pat
-    k = 0
-    while (
-        x & np.uint64(0xFF)
-    ) == 0:  # lowest differing byte: the first such texel (words are little-endian, see _row_words)
-        x >>= np.uint64(8)
-        k += 1
-    return min(w, max(c + 1, j * 8 + k))  # max: progress even on non-0/1 bool bytes
-
-
-@_jit
-def _row_offsets(words, w, a0, a1, p, off):
-    # off[r - a0, c], rows [a0, a1): signed column offset from c to a nearest valid texel of row r,
-    # or magnitude p + 1 where the row has none within p. p + 1 needs no special case later:
-    # (p + 1)^2 is never accepted as a padding distance. Run by run: valid runs are 0, invalid
-    # runs get the distance to their ends (the nearer one; left on ties), far middles p + 1.
-    far = p + 1
-    for r in range(a0, a1):
-        row = words[r]
-        o = off[r - a0]
-        c = 0
-        while c < w:
-            cur = (row[c >> 3] >> np.uint64(8 * (c & 7))) & np.uint64(1)
-            e = _row_run_end(row, c, w, cur != 0)
-            if cur:
-                o[c:e] = 0
-            else:
-                lft = c - 1 if c > 0 else -far - w  # no valid texel on the left: far away
-                rgt = e if e < w else 2 * w + far
-                m0 = min(e, c + far)
-                m1 = max(m0, e - far)
-                for x in range(c, m0):
-                    dl = min(x - lft, far)
-                    dr = min(rgt - x, far)
-                    o[x] = -dl if dl <= dr else dr
-                o[m0:m1] = -far
-                for x in range(m1, e):
-                    dl = min(x - lft, far)
-                    dr = min(rgt - x, far)
-                    o[x] = -dl if dl <= dr else dr
-            c = e
-
-
-@_jit
-def _pad_pairs(words, w, p, band):
-    """Flat indices (dst, src): every invalid texel within ``p`` of a valid one, and a nearest valid one.
-
-    Exact Euclidean nearest, separably: the nearest valid texel of (r, c) lies on some row
-    r + k, and on that row it is one nearest to column c, so with the per-row offsets of
-    :func:`_row_offsets` the squared distance is min over |k| <= p of k^2 + off[r + k, c]^2.
-    The scan over k goes outwards from k = 0 and stops once k^2 reaches the best so far (a
-    texel at distance d costs ~2 d look-ups). Texels with no row-nearest entry within p in the
-    2 p + 1 rows around them (an atlas' empty space, most invalid texels) are skipped through a
-    per-column count of such rows in the sliding window. Rows go in bands of ``band`` plus p of
-    halo on each side, so the working arrays are a band's: ~4 (band + 2 p) W bytes.
-    """
-    h = words.shape[0]
-    p2 = p * p
-    dst = np.empty(1 << 16, np.int64)
-    src = np.empty(1 << 16, np.int64)
-    n = 0
-    off = np.empty((min(band + 2 * p, h), w), np.int32)  # at most the whole map: 4 bytes a texel
-    cnt = np.zeros(w, np.int32)
-    for r0 in range(0, h, band):
-        r1 = min(h, r0 + band)
-        a0 = max(0, r0 - p)
-        a1 = min(h, r1 + p)  # rows r0 - p .. r1 + p - 1: all that a texel of the band can reach
-        _row_offsets(words, w, a0, a1, p, off)
-        # cnt[c]: rows of [r - p, r + p] whose row-nearest at column c is within p
-        cnt[:] = 0
-        for r in range(a0, min(a1, r0 + p + 1)):
-            o = off[r - a0]
-            for c in range(w):
-                cnt[c] += abs(o[c]) <= p
-        for r in range(r0, r1):
-            if r > r0:  # slide the window down one row
-                if r + p < a1:
-                    o = off[r + p - a0]
-                    for c in range(w):
-                        cnt[c] += abs(o[c]) <= p
-                if r - p - 1 >= a0:
-                    o = off[r - p - 1 - a0]
-                    for c in range(w):
-                        cnt[c] -= abs(o[c]) <= p
-            if n + w > dst.shape[0]:  # room for a whole row: no check per texel below
-                dst2 = np.empty(2 * dst.shape[0] + w, np.int64)
-                src2 = np.empty(2 * dst.shape[0] + w, np.int64)
-                dst2[:n] = dst[:n]
-                src2[:n] = src[:n]
-                dst = dst2
-                src = src2
-            orow = off[r - a0]
-            for c in range(w):
-                o0 = orow[c]
-                if o0 == 0 or cnt[c] == 0:  # valid (offset 0), or nothing within p rows
-                    continue
-                best = o0 * o0
-                bi = r - a0
-                k = 1
-                while k <= p and k * k < best:
-                    k2 = k * k
-                    if r - k >= a0:
-                        o1 = off[r - k - a0, c]
-                        d2 = k2 + o1 * o1
-                        bi = r - k - a0 if d2 < best else bi  # selects, not branches
-                        best = min(best, d2)
-                    if r + k < a1:
-                        o1 = off[r + k - a0, c]
-                        d2 = k2 + o1 * o1
-                        bi = r + k - a0 if d2 < best else bi
-                        best = min(best, d2)
-                    k += 1
-                if best <= p2:
-                    dst[n] = r * w + c
-                    src[n] = (bi + a0) * w + c + off[bi, c]
-                    n += 1
-    return dst[:n], src[:n]
-
-
-@_jit
-def _copy_texels(flat, dst, src):
-    # flat: (texels, C) float32. Sources are valid texels, never written, so any order is right.
-    nch = flat.shape[1]
-    for i in range(dst.shape[0]):
-        a = dst[i]
-        b = src[i]
-        for ch in range(nch):
-            flat[a, ch] = flat[b, ch]
-
-
 def _row_words(valid: np.ndarray) -> np.ndarray:
     """``valid`` (H, W) as (H, ceil(W / 8)) uint64 words, 8 texels each (padding bytes False).
 
@@ -286,7 +132,7 @@ def pad_sources(valid: np.ndarray, padding: int) -> tuple[np.ndarray, np.ndarray
     if p <= 0 or h == 0 or w == 0:
         return np.empty(0, np.int64), np.empty(0, np.int64)
     # bands of >= 4 p rows keep the halo rows computed twice (2 p per band) a small share
-    return _pad_pairs(_row_words(np.asarray(valid, dtype=np.bool_)), w, p, min(h, max(64, 4 * p)))
+    return pad_pairs(_row_words(np.asarray(valid, dtype=np.bool_)), w, p, min(h, max(64, 4 * p)))
 
 
 def fill_from(images: list[np.ndarray], dst: np.ndarray, src: np.ndarray) -> None:
@@ -299,7 +145,7 @@ def fill_from(images: list[np.ndarray], dst: np.ndarray, src: np.ndarray) -> Non
     for img in images:
         h, w = img.shape[:2]
         if img.dtype == np.float32 and img.flags.c_contiguous:
-            _copy_texels(img.reshape(h * w, -1), dst, src)
+            copy_texels(img.reshape(h * w, -1), dst, src)
         else:
             dr, dc = np.divmod(dst, w)
             sr, sc = np.divmod(src, w)
