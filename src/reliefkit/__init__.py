@@ -26,7 +26,7 @@ _STAGES = ("displace", "bake", "render", "compare", "batch")
 _CORE = ("mesh", "textures")  # subpackages too: ``import reliefkit; reliefkit.mesh.unwrap(...)``
 
 # the core's public names and the module each comes from: imported on first access (PEP 562),
-# because numpy, scipy and numba cost a second before ``relief --help`` or a Ctrl-C handler could run
+# because numpy, scipy and Open3D cost a second before ``relief --help`` or a Ctrl-C handler could run
 _LAZY = {
     "Mesh": "mesh",
     "load_mesh": "mesh",

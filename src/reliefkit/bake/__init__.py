@@ -24,8 +24,8 @@ if TYPE_CHECKING:  # what the names below are, for type checkers and editors; lo
     from ._settings import DEFAULT_SIZE, MAP_NAMES, BakeSettings
     from ._tiles import bake_tile_files, stitch_tiles, tile_rows
 
-# each public name and its module, imported on first access (PEP 562): the baker's kernels load numba
-# and Open3D (seconds), which `relief bake --help` and BakeSettings alone do not need
+# each public name and its module, imported on first access (PEP 562): the baker loads Open3D and
+# scipy (a second and more), which `relief bake --help` and BakeSettings alone do not need
 _LAZY = {
     "BakeWarning": "_bake",
     "bake": "_bake",

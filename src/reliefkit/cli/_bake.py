@@ -63,7 +63,7 @@ def bake_command(
     settings: BakeSettings,
 ) -> None:
     """Bake HIGH's detail into maps on LOW's UV layout (writes nothing on bad input)."""
-    # the baker (numba, Open3D) is imported here, not with the module, so that `relief bake --help` stays fast
+    # the baker (Open3D, scipy) is imported here, not with the module, so that `relief bake --help` stays fast
     from ..bake import BakeWarning, bake_files
 
     settings = settings.for_cage(cage is not None)  # --front with --cage: refused before the progress bar

@@ -16,7 +16,7 @@ from ._warnings import advice_warnings
 if TYPE_CHECKING:
     from ..mesh import Mesh
 
-# reliefkit.mesh (trimesh, xatlas, numba) is imported by the commands, not with the module,
+# reliefkit.mesh (trimesh, xatlas) is imported by the commands, not with the module,
 # so that `relief unwrap --help` and `relief lowpoly --help` stay fast
 
 _OUT_HELP = "Output mesh: obj, ply, glb or gltf (they hold UVs); OBJ and PLY keep positions welded."

@@ -17,17 +17,7 @@ import numpy as np
 
 __all__ = ["angle_weighted_normals", "weld_bits", "overlapping_uv_pairs"]
 
-ctypedef fused real_in:
-    float
-    double
-
-ctypedef fused real_out:
-    float
-    double
-
-ctypedef fused index_t:
-    int
-    long long
+# real_in, real_out, index_t: the fused types of _kernels.pxd
 
 
 cdef inline double _clamp(double x) noexcept nogil:
@@ -44,58 +34,66 @@ def angle_weighted_normals(const real_in[:, ::1] vertices, const index_t[:, ::1]
     nothing (libigl would spread NaN from it); a vertex of none gets (0, 0, 0).
     Faces are not bounds-checked here: callers do it. Runs without the GIL.
     """
+    cdef double[:, ::1] acc = np.zeros((vertices.shape[0], 3))
+    with nogil:
+        angle_weighted_normals_into(vertices, faces, acc, out)
+
+
+cdef void angle_weighted_normals_into(
+    const real_in[:, ::1] vertices, const index_t[:, ::1] faces, double[:, ::1] acc, real_out[:, ::1] out
+) noexcept nogil:
+    # angle_weighted_normals with the caller's zeroed (V, 3) work array ``acc``: no allocation, so a
+    # kernel that holds no GIL can call it
     cdef Py_ssize_t nv = vertices.shape[0]
-    cdef double[:, ::1] acc = np.zeros((nv, 3))
     cdef Py_ssize_t f, v
     cdef int64_t i, j, k
     cdef double ax, ay, az, bx, by, bz, cx, cy, cz
     cdef double abx, aby, abz, acx, acy, acz, bcx, bcy, bcz
     cdef double nx, ny, nz, length, lab, lac, lbc, wa, wb, wc
-    with nogil:
-        for f in range(faces.shape[0]):
-            i = faces[f, 0]
-            j = faces[f, 1]
-            k = faces[f, 2]
-            ax = vertices[i, 0]; ay = vertices[i, 1]; az = vertices[i, 2]
-            bx = vertices[j, 0]; by = vertices[j, 1]; bz = vertices[j, 2]
-            cx = vertices[k, 0]; cy = vertices[k, 1]; cz = vertices[k, 2]
-            abx = bx - ax; aby = by - ay; abz = bz - az
-            acx = cx - ax; acy = cy - ay; acz = cz - az
-            bcx = cx - bx; bcy = cy - by; bcz = cz - bz
-            nx = aby * acz - abz * acy
-            ny = abz * acx - abx * acz
-            nz = abx * acy - aby * acx
-            length = sqrt(nx * nx + ny * ny + nz * nz)
-            if length == 0.0:
-                continue  # a degenerate face has no normal and adds nothing
-            nx = nx / length
-            ny = ny / length
-            nz = nz / length
-            lab = sqrt(abx * abx + aby * aby + abz * abz)
-            lac = sqrt(acx * acx + acy * acy + acz * acz)
-            lbc = sqrt(bcx * bcx + bcy * bcy + bcz * bcz)
-            wa = acos(_clamp((abx * acx + aby * acy + abz * acz) / (lab * lac)))
-            wb = acos(_clamp(-(abx * bcx + aby * bcy + abz * bcz) / (lab * lbc)))
-            wc = acos(_clamp((acx * bcx + acy * bcy + acz * bcz) / (lac * lbc)))
-            acc[i, 0] += wa * nx
-            acc[i, 1] += wa * ny
-            acc[i, 2] += wa * nz
-            acc[j, 0] += wb * nx
-            acc[j, 1] += wb * ny
-            acc[j, 2] += wb * nz
-            acc[k, 0] += wc * nx
-            acc[k, 1] += wc * ny
-            acc[k, 2] += wc * nz
-        for v in range(nv):
-            length = sqrt(acc[v, 0] * acc[v, 0] + acc[v, 1] * acc[v, 1] + acc[v, 2] * acc[v, 2])
-            if length > 0.0:
-                out[v, 0] = <real_out>(acc[v, 0] / length)
-                out[v, 1] = <real_out>(acc[v, 1] / length)
-                out[v, 2] = <real_out>(acc[v, 2] / length)
-            else:
-                out[v, 0] = 0
-                out[v, 1] = 0
-                out[v, 2] = 0
+    for f in range(faces.shape[0]):
+        i = faces[f, 0]
+        j = faces[f, 1]
+        k = faces[f, 2]
+        ax = vertices[i, 0]; ay = vertices[i, 1]; az = vertices[i, 2]
+        bx = vertices[j, 0]; by = vertices[j, 1]; bz = vertices[j, 2]
+        cx = vertices[k, 0]; cy = vertices[k, 1]; cz = vertices[k, 2]
+        abx = bx - ax; aby = by - ay; abz = bz - az
+        acx = cx - ax; acy = cy - ay; acz = cz - az
+        bcx = cx - bx; bcy = cy - by; bcz = cz - bz
+        nx = aby * acz - abz * acy
+        ny = abz * acx - abx * acz
+        nz = abx * acy - aby * acx
+        length = sqrt(nx * nx + ny * ny + nz * nz)
+        if length == 0.0:
+            continue  # a degenerate face has no normal and adds nothing
+        nx = nx / length
+        ny = ny / length
+        nz = nz / length
+        lab = sqrt(abx * abx + aby * aby + abz * abz)
+        lac = sqrt(acx * acx + acy * acy + acz * acz)
+        lbc = sqrt(bcx * bcx + bcy * bcy + bcz * bcz)
+        wa = acos(_clamp((abx * acx + aby * acy + abz * acz) / (lab * lac)))
+        wb = acos(_clamp(-(abx * bcx + aby * bcy + abz * bcz) / (lab * lbc)))
+        wc = acos(_clamp((acx * bcx + acy * bcy + acz * bcz) / (lac * lbc)))
+        acc[i, 0] += wa * nx
+        acc[i, 1] += wa * ny
+        acc[i, 2] += wa * nz
+        acc[j, 0] += wb * nx
+        acc[j, 1] += wb * ny
+        acc[j, 2] += wb * nz
+        acc[k, 0] += wc * nx
+        acc[k, 1] += wc * ny
+        acc[k, 2] += wc * nz
+    for v in range(nv):
+        length = sqrt(acc[v, 0] * acc[v, 0] + acc[v, 1] * acc[v, 1] + acc[v, 2] * acc[v, 2])
+        if length > 0.0:
+            out[v, 0] = <real_out>(acc[v, 0] / length)
+            out[v, 1] = <real_out>(acc[v, 1] / length)
+            out[v, 2] = <real_out>(acc[v, 2] / length)
+        else:
+            out[v, 0] = 0
+            out[v, 1] = 0
+            out[v, 2] = 0
 
 
 def weld_bits(const uint64_t[:, ::1] bits):
