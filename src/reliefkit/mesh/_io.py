@@ -16,7 +16,6 @@ per-vertex attributes); OFF and STL cannot hold UVs at all.
 
 from __future__ import annotations
 
-import io
 import os
 import warnings
 from pathlib import Path
@@ -301,30 +300,16 @@ def _split_for_export(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray | 
     return mesh.vertices[vertex], faces, mesh.uvs[uv], normals[vertex]
 
 
-def _write_rows(buf: io.BytesIO, fmt: str, rows: np.ndarray, chunk: int = 65536) -> None:
-    """``np.savetxt`` without its per-row Python loop: one %-format per chunk of rows."""
-    for start in range(0, len(rows), chunk):
-        part = rows[start : start + chunk]
-        buf.write(((fmt + "\n") * len(part) % tuple(part.ravel().tolist())).encode("ascii"))
+def _obj_bytes(mesh: Mesh) -> np.ndarray:
+    """The OBJ text: ``v`` (``%.9g``), ``vt`` (``%.9g``), ``vn`` (smooth normals, ``%.6f``), ``f v/t/n`` or ``f v//n``.
 
+    One ``vn`` per vertex, so a corner's normal index is its vertex index. Formatted by
+    the compiled ``_obj_write.obj_text`` (the bytes Python's ``%`` gives, ~10x faster);
+    returned as a uint8 array, which ``write_bytes`` takes like bytes.
+    """
+    from ._obj_write import obj_text
 
-def _obj_bytes(mesh: Mesh) -> bytes:
-    normals = vertex_normals(mesh.vertices, mesh.faces)
-    buf = io.BytesIO()
-    buf.write(b"# written by reliefkit\n")
-    _write_rows(buf, "v %.9g %.9g %.9g", mesh.vertices)
-    if mesh.uvs is not None:
-        _write_rows(buf, "vt %.9g %.9g", mesh.uvs)
-    _write_rows(buf, "vn %.6f %.6f %.6f", normals)
-    f = mesh.faces + 1
-    if mesh.uvs is not None:
-        t = mesh.uv_faces + 1
-        rows = np.stack([f[:, 0], t[:, 0], f[:, 0], f[:, 1], t[:, 1], f[:, 1], f[:, 2], t[:, 2], f[:, 2]], axis=1)
-        _write_rows(buf, "f %d/%d/%d %d/%d/%d %d/%d/%d", rows)
-    else:
-        rows = np.stack([f[:, 0], f[:, 0], f[:, 1], f[:, 1], f[:, 2], f[:, 2]], axis=1)
-        _write_rows(buf, "f %d//%d %d//%d %d//%d", rows)
-    return buf.getvalue()
+    return obj_text(b"# written by reliefkit\n", mesh.vertices, mesh.uvs, mesh.normals, mesh.faces, mesh.uv_faces)
 
 
 def _ply_bytes(mesh: Mesh, uv_layout: str) -> bytes:
