@@ -10,7 +10,8 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 
 from .._interrupt import stop_if_requested
 
-console = Console(stderr=True)
+# soft_wrap: lines are not broken at 80 columns in a pipe or log, so a printed path stays one word to copy
+console = Console(stderr=True, soft_wrap=True)
 
 
 @contextlib.contextmanager
