@@ -1,15 +1,16 @@
-"""Benchmark: load_mesh of a 1.5M-triangle OBJ (positions, UVs, normals) against trimesh, in the same run.
+"""Benchmark: load_mesh and save_mesh of a 1.5M-triangle mesh as OBJ and binary PLY, against trimesh and the bare read.
 
 HIGH is Spot displaced by scikit-image's brick, midpoint level 4 (1,499,136 triangles), written by
-``save_mesh`` as OBJ (``v``, ``vt``, ``vn``, ``f v/t/n``; ~170 MB). Times, in this process:
+``save_mesh`` as OBJ (``v``, ``vt``, ``vn``, ``f v/t/n``; ~170 MB) and as binary PLY (one vertex per
+position and UV pair, ~85 MB). Times, in this process, best of ``--repeat``:
 
-- the first ``load_mesh`` (it also loads the OBJ scanner's compiled kernel from numba's cache),
-- the best of ``--repeat`` further ones (a warm process),
-- the best of ``--trimesh-repeat`` loads through trimesh (``reliefkit.mesh._io._load_trimesh``, what
-  ``load_mesh`` used for OBJ before), and whether both give the same arrays;
+- ``load_mesh`` of each (its first call in the process too), against reading the file's bytes
+  (the floor any reader pays) and, for OBJ, trimesh's loader (``reliefkit.mesh._io._load_trimesh``,
+  what ``load_mesh`` falls back to for formats it does not read itself), with a check that both
+  give the same arrays;
+- ``save_mesh`` of each (formatting, and the atomic write of a temporary file then renamed);
 
-and with ``--cold``, the first ``load_mesh`` in a fresh process with an empty numba cache (the kernel
-compiled, once per machine).
+and with ``--cold``, the first ``load_mesh`` of the OBJ in a fresh process (imports included).
 
     python benchmarks/load.py
     python benchmarks/load.py --repeat 5 --trimesh-repeat 2 --cold
@@ -19,7 +20,6 @@ compiled, once per machine).
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 import sys
 import tempfile
@@ -61,38 +61,56 @@ def _same(a, b) -> bool:
     )
 
 
+def _best(fn, *args, repeat: int) -> float:
+    return min(_seconds(fn, *args)[0] for _ in range(max(1, repeat)))
+
+
 def run(path: Path, repeat: int, trimesh_repeat: int) -> None:
+    import numpy as np
+
     import reliefkit as rk
     from reliefkit.mesh._io import _load_trimesh
 
-    # import numba and trimesh, and load the small kernels, before timing: not the work measured
+    # trimesh and the compiled modules loaded before timing: imports are not the work measured
     rk.load_mesh(ROOT / "tests" / "data" / "spot.obj")
     _load_trimesh(ROOT / "tests" / "data" / "spot.obj")
     first, ours = _seconds(rk.load_mesh, path)
-    warm = min(_seconds(rk.load_mesh, path)[0] for _ in range(repeat))
-    theirs = None
-    general = float("inf")
-    for _ in range(trimesh_repeat):
-        seconds, theirs = _seconds(_load_trimesh, path)
-        general = min(general, seconds)
+    warm = _best(rk.load_mesh, path, repeat=repeat)
+    read = _best(np.fromfile, path, np.uint8, repeat=repeat)
     print(f"{path.name}: {path.stat().st_size / 1e6:.1f} MB, {ours.n_faces:,} triangles, {ours.n_vertices:,} vertices")
-    print(f"load_mesh  first in process {first:.3f} s, best of {repeat} {warm:.3f} s")
-    if theirs is not None:
+    print(
+        f"load_mesh OBJ  first in process {first:.3f} s, best of {repeat} {warm:.3f} s ({warm / read:.1f}x the bare read)"
+    )
+    print(f"bare read      {read:.3f} s (np.fromfile of the file's bytes)")
+    if trimesh_repeat:
+        general, theirs = min((_seconds(_load_trimesh, path) for _ in range(trimesh_repeat)), key=lambda r: r[0])
         print(
-            f"trimesh    best of {trimesh_repeat} {general:.3f} s ({general / warm:.1f}x ours); "
+            f"trimesh OBJ    best of {trimesh_repeat} {general:.3f} s ({general / warm:.1f}x ours); "
             f"same arrays (UV table up to order): {_same(ours, theirs)}"
         )
+    with tempfile.TemporaryDirectory() as tmp:
+        for suffix in (".obj", ".ply"):
+            out = Path(tmp) / f"high{suffix}"
+            save = _best(rk.save_mesh, ours, out, repeat=repeat)
+            size = out.stat().st_size / 1e6
+            line = f"save_mesh {suffix[1:].upper()}  best of {repeat} {save:.3f} s ({size:.1f} MB)"
+            if suffix == ".ply":
+                load = _best(rk.load_mesh, out, repeat=repeat)
+                read = _best(np.fromfile, out, np.uint8, repeat=repeat)
+                same = np.array_equal(rk.load_mesh(out).vertices, ours.vertices)
+                line += f"; load_mesh PLY best of {repeat} {load:.3f} s ({load / read:.1f}x its bare read {read:.3f} s)"
+                line += f", same positions: {same}"
+            print(line)
 
 
 def cold(path: Path) -> None:
-    """The first load_mesh of the file in a fresh process whose numba cache is empty."""
+    """The first load_mesh of the file in a fresh process (importing reliefkit, numpy and the kernels included)."""
     code = (
-        "import time, reliefkit as rk; t = time.perf_counter(); rk.load_mesh(%r); "
-        "print(f'load_mesh  first with an empty numba cache {time.perf_counter() - t:.3f} s "
-        "(numba import, OBJ kernel compile, the load)')" % str(path)
+        "import time; t = time.perf_counter(); import reliefkit as rk; rk.load_mesh(%r); "
+        "print(f'load_mesh OBJ  first in a fresh process {time.perf_counter() - t:.3f} s (imports and the load)')"
+        % str(path)
     )
-    with tempfile.TemporaryDirectory() as cache:
-        subprocess.run([sys.executable, "-c", code], check=True, env={**os.environ, "NUMBA_CACHE_DIR": cache})
+    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def main() -> None:
@@ -100,7 +118,7 @@ def main() -> None:
     ap.add_argument("--obj", type=Path, help="an OBJ to time (default: HIGH, written to a temporary folder)")
     ap.add_argument("--repeat", type=int, default=3, help="warm load_mesh runs (best is reported)")
     ap.add_argument("--trimesh-repeat", type=int, default=1, help="trimesh runs (best is reported; 0 skips)")
-    ap.add_argument("--cold", action="store_true", help="also time a first load with an empty numba cache")
+    ap.add_argument("--cold", action="store_true", help="also time a first load in a fresh process")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         path = args.obj or make_high(Path(tmp) / "high.obj")
