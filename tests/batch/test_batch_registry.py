@@ -86,6 +86,10 @@ def test_register_job_rejects_unknown_output_parameter():
         ('height = "{brick}"\nenvelope_metric = "image.nope"\n', "unknown metric key 'image.nope'"),
         ("scale = 0.01\n", "the bump path needs a height map (height = MAP) or a normal map"),
         ('normal_map = "{brick}"\n', "the displacement path needs a height map (height = MAP) or a displaced mesh"),
+        (
+            'height = "{brick}"\nscale = 0.06\nsweep = ["amplitude=0,0.04"]\n',
+            "'scale' 0.06 and 'sweep' amplitude=0,0.04 both set the amplitude: the sweep replaces 'scale' at",
+        ),
     ],
 )
 def test_compare_jobs_are_checked_by_compares_own_checks_at_plan_time(tmp_path, spot_path, real_assets, keys, fragment):

@@ -35,8 +35,6 @@ def test_compare_command_writes_report(inputs, tmp_path, capsys, relief_exit):
         str(low),
         "--height",
         str(height),
-        "--scale",
-        "0.08",
         "--sweep",
         "amplitude=0:0.08:2",
         "--light",
@@ -167,6 +165,10 @@ def test_compare_command_terminator_band_and_fix_reach_metrics(inputs, tmp_path,
         (["--fov", "0"], "fov is the vertical field of view"),
         (["--envelope-metric", "image.flipmean"], "unknown metric key 'image.flipmean'"),
         (["-o", "{height}/x"], "cannot write the report folder"),
+        (
+            ["--scale", "0.06", "--sweep", "amplitude=0:0.08:5"],
+            "--scale 0.06 and --sweep amplitude=0,0.02,0.04,... both set the amplitude: the sweep replaces --scale",
+        ),
     ],
 )
 def test_compare_command_checks_options_before_any_work(inputs, tmp_path, relief, one_error_line, extra, message):

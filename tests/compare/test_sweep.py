@@ -193,6 +193,33 @@ def test_compare_sweep_refuses_too_many_renders_before_loading_anything(tmp_path
     assert calls == []
 
 
+@pytest.mark.parametrize("amplitude", [0.06, "2%", 0.0])
+def test_an_amplitude_with_an_amplitude_sweep_is_refused_before_loading_anything(tmp_path, amplitude):
+    from reliefkit.compare import CompareSettings, check_swept_settings, compare_files, compare_sweep
+
+    axes = [parse_sweep("amplitude=0:0.08:5")]
+    settings = CompareSettings(amplitude=amplitude)
+    shown = f"{amplitude:g}" if isinstance(amplitude, float) else amplitude
+    expected = (
+        f"--scale {shown} and --sweep amplitude=0,0.02,0.04,... both set the amplitude: the sweep replaces "
+        "--scale at every point, so leave --scale out (or sweep another parameter)"
+    )
+    # the inputs do not exist and nothing is written: the refusal comes first
+    for call in (
+        lambda: compare_sweep(tmp_path / "none.obj", tmp_path / "none.png", sweep=axes, settings=settings),
+        lambda: compare_files(
+            tmp_path / "none.obj", tmp_path / "out", height=tmp_path / "none.png", sweep=axes, settings=settings
+        ),
+    ):
+        with pytest.raises(InputError) as info:
+            call()
+        assert str(info.value) == expected
+    assert not (tmp_path / "out").exists()
+    # another axis, or no amplitude given, is fine
+    check_swept_settings([parse_sweep("view_angle=0,30")], 0.06)
+    check_swept_settings(axes, None)
+
+
 def test_batch_dry_run_refuses_a_compare_sweep_above_the_render_limit(tmp_path, spot_path, brick):
     from reliefkit.batch import JobFileError, load_jobfile
     from reliefkit.textures import save_texture

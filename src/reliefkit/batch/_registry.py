@@ -626,10 +626,18 @@ def _check_compare_options(options: Mapping[str, Any]) -> None:
     envelope's budget (`resolve_budget`) and the maps each path needs
     (`check_sources`, spelled as job-file keys) are compare's own checks.
     """
-    from ..compare import check_sources, check_sweep_size, get_metric, parse_sweep, resolve_budget
+    from ..compare import (
+        check_sources,
+        check_swept_settings,
+        check_sweep_size,
+        get_metric,
+        parse_sweep,
+        resolve_budget,
+    )
 
     axes = [parse_sweep(axis) for axis in options.get("sweep", ()) if isinstance(axis, str)]
     check_sweep_size(axes, terminator_fix=bool(options.get("terminator_fix", False)))
+    check_swept_settings(axes, options.get("amplitude"), spelling={"amplitude": "'scale'", "sweep": "'sweep'"})
     metrics = options.get("metrics")
     for name in metrics or ():
         get_metric(name)

@@ -61,7 +61,7 @@ def demo_command(
         f"watertight {'yes' if s['watertight'] else 'no'}, {s['timings']['total']:.2f} s)"
     )
     if not quick:
-        _bake_render_compare(out, low, height, SCALE, size, image)
+        _bake_render_compare(out, low, height, size, image)
     _say(f"demo outputs are in {out.resolve()}")
 
 
@@ -102,7 +102,7 @@ def _check_options(out: Path, level: int, size: int, image: int, quick: bool) ->
         raise InputError(f"--image {image}: the comparison renders at half of it, and {exc}; {fix}") from None
 
 
-def _bake_render_compare(out: Path, low: Path, height: Path, scale: float, size: int, image: int) -> None:
+def _bake_render_compare(out: Path, low: Path, height: Path, size: int, image: int) -> None:
     from ..bake import BakeSettings, BakeWarning, bake_files
     from ._warnings import advice_warnings
     from ..compare import CompareSettings, compare_files
@@ -153,7 +153,7 @@ def _bake_render_compare(out: Path, low: Path, height: Path, scale: float, size:
             low,
             out / "compare",
             height=height,
-            settings=CompareSettings(amplitude=scale, **looks),
+            settings=CompareSettings(**looks),  # the sweep sets the amplitude (an amplitude here is refused)
             sweep=("amplitude=0:0.08:3",),
             progress=cb,
         )

@@ -25,7 +25,7 @@ from ._context import MetricContext
 from ._registry import evaluate_metrics, get_metric
 from ._scenes import Surfaces, build_scenes, settings_from_scene
 from ._settings import BUMP_SHADOWS, SCENE_OWNED, CompareSettings
-from ._sweep import SweepAxis, check_sweep_size, point_label, sweep_points
+from ._sweep import SweepAxis, check_swept_settings, check_sweep_size, point_label, sweep_points
 
 __all__ = ["ComparisonResult", "evaluate", "compare", "compare_sweep", "check_sources", "json_safe", "texel_length"]
 
@@ -448,6 +448,7 @@ def compare_sweep(
             "CompareSettings(amplitude=..., ...) or CompareSettings.from_dict({...})"
         )
     check_sweep_size(sweep, terminator_fix=settings.terminator_fix)  # the renders counted before any is made
+    check_swept_settings(sweep, settings.amplitude)
     points = sweep_points(list(sweep))
     for name in metrics or ():
         get_metric(name)  # an unknown name fails now, not after the first render

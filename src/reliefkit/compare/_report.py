@@ -46,6 +46,7 @@ from ._pictures import (
 from ._sweep import (
     Budget,
     SweepAxis,
+    check_swept_settings,
     check_sweep_size,
     height_wavelength,
     parse_sweep,
@@ -144,6 +145,7 @@ def compare_files(
     check_output_folder(outdir, low, height, normal_map, high, scene)
     axes = tuple(a if isinstance(a, SweepAxis) else parse_sweep(a) for a in sweep)
     check_sweep_size(axes, terminator_fix=settings.terminator_fix)
+    check_swept_settings(axes, settings.amplitude)
     chosen = resolve_budget(budget, envelope_metric, envelope_threshold, metrics=metrics)
     out = Path(outdir)
     previous = _previous_outputs(out)

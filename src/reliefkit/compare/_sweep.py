@@ -27,6 +27,7 @@ __all__ = [
     "renders_per_point",
     "count_renders",
     "check_sweep_size",
+    "check_swept_settings",
     "point_label",
     "height_wavelength",
     "Envelope",
@@ -142,6 +143,44 @@ def check_sweep_size(axes, *, terminator_fix: bool = False) -> int:
             f"of {MAX_RENDERS:,} renders per comparison: {_HOW_TO_REDUCE}"
         )
     return renders
+
+
+# how the command line spells the options check_swept_settings names (batch passes its job-file keys)
+_CLI_SPELLING = {"amplitude": "--scale", "sweep": "--sweep"}
+
+
+def check_swept_settings(axes, amplitude=None, *, spelling: dict[str, str] = _CLI_SPELLING) -> None:
+    """Refuse an amplitude given together with an amplitude sweep, which would replace it at every point.
+
+    Only the amplitude is both a setting and a whole sweep axis: ``--camera`` and
+    ``--light`` set an azimuth and an elevation together, and a sweep over one of
+    them keeps the other, so those are not refused.
+
+    Parameters
+    ----------
+    axes : sequence of SweepAxis
+        The swept parameters.
+    amplitude : float or str, optional
+        The amplitude the caller gave (``CompareSettings.amplitude``; None: not given).
+    spelling : dict, optional
+        How the caller's user writes the amplitude and the sweep (``--scale`` and
+        ``--sweep`` on the command line).
+
+    Raises
+    ------
+    InputError
+        Both given, in one line naming both and what to do.
+    """
+    swept = next((a for a in axes if a.name == "amplitude"), None)
+    if swept is None or amplitude is None:
+        return
+    shown = f"{amplitude:g}" if isinstance(amplitude, (int, float)) else str(amplitude)
+    values = ",".join(f"{v:g}" for v in swept.values[:3]) + (",..." if len(swept.values) > 3 else "")
+    given, sweep = spelling["amplitude"], spelling["sweep"]
+    raise InputError(
+        f"{given} {shown} and {sweep} amplitude={values} both set the amplitude: the sweep replaces {given} "
+        f"at every point, so leave {given} out (or sweep another parameter)"
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
