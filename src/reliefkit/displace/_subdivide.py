@@ -5,9 +5,9 @@ welded, so a UV seam never opens: the new vertex of a seam edge is one position
 with two texture coordinates (one per side), exactly as the input had.
 
 Besides positions, subdivision carries a *domain* attribute per welded vertex --
-the LOW mesh's position and smooth normal, interpolated linearly (midpoint rule).
-After L levels these are exactly LOW's barycentric interpolation at the new
-vertex, whichever scheme moved the positions; displacement uses them as the
+for displacement, the LOW mesh's smooth normal -- interpolated linearly (midpoint
+rule). After L levels it is exactly LOW's barycentric interpolation at the new
+vertex, whichever scheme moved the positions; displacement uses it as the
 direction field the bump path shades with (docs/conventions.md).
 
 Loop's stencils (Loop 1987; boundary rules as in Hoppe et al. 1994):
@@ -26,6 +26,7 @@ import numpy as np
 from ..errors import InputError, check_choice
 from ..mesh import Mesh
 from ._edges import unique_edges
+from ._kernels import loop_level, midpoints, split_faces
 
 __all__ = ["Refined", "refine_uniform", "loop_positions", "check_uniform_faces", "SCHEMES", "MAX_FACES"]
 
@@ -42,7 +43,7 @@ class Refined:
         Refined welded positions (moved by the scheme), faces, face-corner UVs.
     domain : ndarray of shape (n, d)
         Per refined vertex, LOW's per-vertex attributes interpolated linearly
-        (columns 0:3 position on LOW, 3:6 unnormalised smooth normal, then any extra).
+        (for :func:`~reliefkit.displace.displace`: LOW's unnormalised smooth normal).
     uv_domain : ndarray of shape (k, d) or None
         Per refined UV (face-corner attribute), LOW's per-UV attributes interpolated
         linearly -- e.g. MikkTSpace tangents, which differ across seams.
@@ -53,17 +54,6 @@ class Refined:
     uv_domain: np.ndarray | None = None
 
 
-def _four(f: np.ndarray, mid: np.ndarray) -> np.ndarray:
-    """Children (v0, m01, m20), (v1, m12, m01), (v2, m20, m12), (m01, m12, m20), CCW kept."""
-    m01, m12, m20 = mid[:, 0], mid[:, 1], mid[:, 2]
-    out = np.empty((len(f), 4, 3), dtype=f.dtype)
-    out[:, 0, 0], out[:, 0, 1], out[:, 0, 2] = f[:, 0], m01, m20
-    out[:, 1, 0], out[:, 1, 1], out[:, 1, 2] = f[:, 1], m12, m01
-    out[:, 2, 0], out[:, 2, 1], out[:, 2, 2] = f[:, 2], m20, m12
-    out[:, 3] = mid
-    return out.reshape(-1, 3)
-
-
 def loop_positions(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, corner_edge: np.ndarray) -> np.ndarray:
     """Loop-subdivided positions: the even vertices, then one odd vertex per edge.
 
@@ -72,75 +62,44 @@ def loop_positions(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, c
     vertices : (n, 3) positions before the split
     faces : (m, 3)
     edges, corner_edge : from :func:`reliefkit.displace._edges.unique_edges`
+
+    Raises
+    ------
+    InputError
+        An edge shared by more than two faces (Loop's stencils need a manifold mesh).
     """
-    n = len(vertices)
-    e = len(edges)
-    face_count = np.bincount(corner_edge.ravel(), minlength=e)
-    if (face_count > 2).any():
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    out = np.empty((len(v) + len(edges), 3))
+    _loop_into(
+        v,
+        np.ascontiguousarray(faces, np.int64),
+        np.ascontiguousarray(edges, np.int64),
+        np.ascontiguousarray(corner_edge, np.int64),
+        out,
+    )
+    return out
+
+
+def _loop_into(v: np.ndarray, faces: np.ndarray, edges: np.ndarray, corner_edge: np.ndarray, out: np.ndarray) -> None:
+    bad = loop_level(v, faces, edges, corner_edge, out)
+    if bad:
         raise InputError(
-            f"Loop subdivision needs a manifold mesh: {int((face_count > 2).sum())} edges are shared by more "
+            f"Loop subdivision needs a manifold mesh: {bad} edges are shared by more "
             "than two faces; repair the mesh or use --scheme midpoint"
         )
-    boundary = face_count == 1
-    # odd vertices: opposite corners c (corner j+2 of the face owning corner edge j)
-    opp = np.roll(faces, -2, axis=1)  # opp[:, j] is the corner opposite corner edge j
-    opp_sum = np.zeros((e, 3))
-    for c in range(3):
-        opp_sum[:, c] = np.bincount(corner_edge.ravel(), weights=vertices[opp.ravel(), c], minlength=e)
-    ends = vertices[edges[:, 0]] + vertices[edges[:, 1]]
-    odd = np.where(boundary[:, None], 0.5 * ends, 0.375 * ends + 0.125 * opp_sum)
-
-    # even vertices: neighbour sums over unique edges
-    valence = np.bincount(edges.ravel(), minlength=n).astype(np.float64)
-    nb_sum = np.zeros((n, 3))
-    bnd_sum = np.zeros((n, 3))
-    bnd_edges = edges[boundary]
-    for c in range(3):
-        nb_sum[:, c] = np.bincount(edges[:, 0], weights=vertices[edges[:, 1], c], minlength=n) + np.bincount(
-            edges[:, 1], weights=vertices[edges[:, 0], c], minlength=n
-        )
-        bnd_sum[:, c] = np.bincount(bnd_edges[:, 0], weights=vertices[bnd_edges[:, 1], c], minlength=n) + np.bincount(
-            bnd_edges[:, 1], weights=vertices[bnd_edges[:, 0], c], minlength=n
-        )
-    on_boundary = np.bincount(bnd_edges.ravel(), minlength=n) > 0
-    beta = np.where(valence == 3, 3.0 / 16.0, 3.0 / (8.0 * np.maximum(valence, 1)))
-    even = (1 - valence * beta)[:, None] * vertices + beta[:, None] * nb_sum
-    even = np.where(on_boundary[:, None], 0.75 * vertices + 0.125 * bnd_sum, even)
-    return np.concatenate([even, odd])
 
 
-def _four_edges(f: np.ndarray, edges: np.ndarray, ce: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Split every face 1-to-4 and number the new edges without sorting.
+def level_sizes(n_vertices: int, n_faces: int, n_edges: int, level: int) -> list[tuple[int, int, int]]:
+    """(vertices, faces, edges) before each of ``level`` uniform splits and after the last.
 
-    Old edge i = (lo, hi) with midpoint n + i becomes edges 2i = (lo, mid) and
-    2i + 1 = (hi, mid); face k adds interior edges 2e + 3k + (0, 1, 2) =
-    (m01, m12), (m12, m20), (m20, m01). Returns new faces, edges, corner edges,
-    ordered as :func:`_four`.
+    A split adds a vertex per edge, makes four faces of each and two edges of each
+    edge plus three inside each face: exact for the numbering of :func:`refine_uniform`.
     """
-    m, e = len(f), len(edges)
-    mid = ce + n
-    faces4 = _four(f, mid)
-    # child of corner edge j adjacent to its start corner j, and to its end corner j+1
-    start_is_lo = edges[ce, 0] == f
-    near_start = 2 * ce + (~start_is_lo)
-    near_end = 2 * ce + start_is_lo
-    idx = ce.dtype
-    interior = (2 * e + 3 * np.arange(m, dtype=idx))[:, None] + np.arange(3, dtype=idx)[None, :]
-    ce4 = np.empty((m, 4, 3), dtype=idx)
-    ce4[:, 0, 0], ce4[:, 0, 1], ce4[:, 0, 2] = near_start[:, 0], interior[:, 2], near_end[:, 2]
-    ce4[:, 1, 0], ce4[:, 1, 1], ce4[:, 1, 2] = near_start[:, 1], interior[:, 0], near_end[:, 0]
-    ce4[:, 2, 0], ce4[:, 2, 1], ce4[:, 2, 2] = near_start[:, 2], interior[:, 1], near_end[:, 1]
-    ce4[:, 3] = interior
-    edges4 = np.empty((2 * e + 3 * m, 2), dtype=edges.dtype)
-    edges4[0 : 2 * e : 2, 0] = edges[:, 0]
-    edges4[1 : 2 * e : 2, 0] = edges[:, 1]
-    edges4[0 : 2 * e, 1] = np.repeat(n + np.arange(e, dtype=edges.dtype), 2)
-    a = mid
-    b = np.roll(mid, -1, axis=1)  # interior edges (m01, m12), (m12, m20), (m20, m01)
-    inner = edges4[2 * e :].reshape(m, 3, 2)
-    np.minimum(a, b, out=inner[:, :, 0])
-    np.maximum(a, b, out=inner[:, :, 1])
-    return faces4, edges4, ce4.reshape(-1, 3)
+    sizes = [(n_vertices, n_faces, n_edges)]
+    for _ in range(level):
+        n, m, e = sizes[-1]
+        sizes.append((n + e, 4 * m, 2 * e + 3 * m))
+    return sizes
 
 
 def refine_uniform(
@@ -171,8 +130,16 @@ def refine_uniform(
 
     Notes
     -----
-    Edges are numbered once with a sort and then carried through the levels
-    (:func:`_four_edges`), so each level costs O(faces) without sorting.
+    Edges are numbered once with a sort and then carried through the levels, so
+    each level costs O(faces) without sorting. Vertices: a level keeps the old
+    ones and appends the midpoint of edge i as vertex n + i. Faces: face k's
+    children are faces 4k .. 4k + 3, (v0, m01, m20), (v1, m12, m01), (v2, m20, m12),
+    (m01, m12, m20), counter-clockwise kept, where m01 is the midpoint of corner edge
+    0 (corner 0 to 1). Edges: old edge i = (lo, hi) becomes edges 2i = (lo, mid) and
+    2i + 1 = (hi, mid); face k adds 2e + 3k + (0, 1, 2) = (m01, m12), (m12, m20),
+    (m20, m01). Each array is allocated once at its final size and every level is
+    written into it in place by the compiled loops of ``_kernels`` (one pass per
+    array; the numpy form made a temporary per step and was 3-5x slower at 6M faces).
     """
     check_choice("subdivision scheme", scheme, SCHEMES)
     if level < 0:
@@ -187,27 +154,63 @@ def refine_uniform(
         uv = np.hstack([uv, np.asarray(uv_domain, dtype=np.float64)])  # carried together, split at the end
     if level == 0:
         return _finish(v, f, uv, uf, dom, uv_domain is not None)
-    # int32 indices where the final sizes allow: the levels are memory-bound gathers
-    # and scatters, so halving the index width is nearly halving the time
-    idx = np.int32 if len(f) * 4**level * 3 < 2**31 - 1 else np.int64
-    edges, ce = (a.astype(idx) for a in unique_edges(f, len(v)))
-    f = f.astype(idx)
-    if uf is not None:
-        uv_edges, uce = (a.astype(idx) for a in unique_edges(uf, len(uv)))
-        uf = uf.astype(idx)
-    for _ in range(level):
-        n = len(v)
-        if scheme == "loop":
-            v = loop_positions(v, f, edges, ce)
+    welded = _Topology(f, len(v), level)
+    if scheme == "loop":
+        # Loop moves the old vertices too: two buffers, each level reads one and writes the other
+        pos, spare = _grown(v, welded.n_final), np.empty((welded.n_final, 3))
+    else:
+        pos, spare = _grown(v, welded.n_final), None
+    dom = _grown(dom, welded.n_final)
+    texture = None if uf is None else _Topology(uf, len(uv), level)
+    uv = None if uf is None else _grown(uv, texture.n_final)
+    for step in range(level):
+        n, m, e = welded.sizes[step]
+        edges, faces, corner_edge = welded.edges[:e], welded.faces[:m], welded.corner_edge[:m]
+        if spare is not None:
+            _loop_into(pos[:n], faces, edges, corner_edge, spare[: n + e])
+            pos, spare = spare, pos
         else:
-            v = np.concatenate([v, 0.5 * (v[edges[:, 0]] + v[edges[:, 1]])])
-        dom = np.concatenate([dom, 0.5 * (dom[edges[:, 0]] + dom[edges[:, 1]])])
-        f, edges, ce = _four_edges(f, edges, ce, n)
-        if uf is not None:
-            k = len(uv)
-            uv = np.concatenate([uv, 0.5 * (uv[uv_edges[:, 0]] + uv[uv_edges[:, 1]])])
-            uf, uv_edges, uce = _four_edges(uf, uv_edges, uce, k)
-    return _finish(v, f, uv, uf, dom, uv_domain is not None)
+            midpoints(pos, edges, n)
+        if dom.shape[1]:
+            midpoints(dom, edges, n)
+        welded.split(step)
+        if texture is not None:
+            midpoints(uv, texture.edges[: texture.sizes[step][2]], texture.sizes[step][0])
+            texture.split(step)
+    uf = None if texture is None else texture.faces
+    return _finish(pos, welded.faces, uv, uf, dom, uv_domain is not None)
+
+
+def _grown(a: np.ndarray, rows: int) -> np.ndarray:
+    """``a`` (n, d) as float64 in the first rows of a new (rows, d) array; the rest is written by the levels."""
+    out = np.empty((rows, a.shape[1]))
+    out[: len(a)] = a
+    return out
+
+
+class _Topology:
+    """Faces, corner edges and edges of every level of one index space (positions, or UVs), in place.
+
+    ``sizes[l]`` is (vertices, faces, edges) before split ``l``; the buffers are
+    allocated once: faces at the final count, corner edges and edges at the
+    largest count a split still needs (the last split makes faces only).
+    """
+
+    def __init__(self, faces: np.ndarray, n_vertices: int, level: int) -> None:
+        edges, corner_edge = unique_edges(faces, n_vertices)
+        self.sizes = level_sizes(n_vertices, len(faces), len(edges), level)
+        self.level = level
+        self.n_final, m_final, _ = self.sizes[-1]
+        self.faces = np.empty((m_final, 3), np.int64)
+        self.faces[: len(faces)] = faces
+        self.corner_edge = np.empty((self.sizes[level - 1][1], 3), np.int64)
+        self.corner_edge[: len(faces)] = corner_edge
+        self.edges = np.empty((self.sizes[level - 1][2], 2), np.int64)
+        self.edges[: len(edges)] = edges
+
+    def split(self, step: int) -> None:
+        n, m, e = self.sizes[step]
+        split_faces(self.faces, self.corner_edge, self.edges, m, e, n, step < self.level - 1)
 
 
 def _finish(v, f, uv, uf, dom, has_uv_domain: bool) -> Refined:
