@@ -22,6 +22,8 @@ or tangent space ``d = scale * (x T + y B + z N)`` with LOW's MikkTSpace frame.
 from __future__ import annotations
 
 import dataclasses
+import os
+import threading
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -35,6 +37,17 @@ from ..errors import InputError
 from ..mesh import Mesh, MeshWarning, check_mesh, is_watertight, unit_rows, vertex_normals, warn_misoriented
 from ..textures import Texture, procedural, procedural_dims, sample
 from ._adaptive import refine_adaptive
+from ._kernels import (
+    accumulate_normals,
+    bilinear_heights,
+    faces_touching,
+    mark_vertices,
+    offset_vertices,
+    take_marked_rows,
+    unit_rows_into,
+    uv_owners,
+    vertex_normals_into,
+)
 from ._settings import NORMAL_SOURCES, DisplaceSettings
 from ._subdivide import Refined, refine_uniform
 
@@ -48,7 +61,8 @@ class DisplaceResult:
     Attributes
     ----------
     mesh : Mesh
-        The displaced mesh (welded, with face-corner UVs where LOW had them).
+        The displaced mesh (welded, with face-corner UVs where LOW had them); its
+        smooth normals (:attr:`Mesh.normals`) are computed already.
     base : Mesh
         The refined mesh before displacement (same topology as ``mesh``).
     directions : ndarray of shape (n, 3)
@@ -61,7 +75,8 @@ class DisplaceResult:
     watertight : bool
         Whether the result is closed and consistently oriented.
     timings : dict
-        Seconds: ``{"subdivide": s, "displace": s}``.
+        Seconds: ``{"subdivide": s, "displace": s, "normals": s}`` (``normals``: the
+        displaced mesh's smooth normals).
     settings : DisplaceSettings
         The settings used, with the source's defaults filled in.
     """
@@ -104,8 +119,7 @@ class DisplaceResult:
             Displaced positions over the same base, e.g. ``base.vertices + a * offsets``
             for another amplitude ``a``; default: this result's mesh.
         """
-        v = self.mesh.vertices if vertices is None else vertices
-        own = vertex_normals(v, self.mesh.faces)
+        own = self.mesh.normals if vertices is None else vertex_normals(vertices, self.mesh.faces)
         return transport_normals(own, self.base_normals, self.directions)
 
     def summary(self) -> dict:
@@ -159,19 +173,50 @@ def corner_heights(mesh: Mesh, height: Texture, *, settings: DisplaceSettings) -
     -------
     ndarray of shape (n,), float64
         Mean over the vertex's distinct (vertex, uv) pairs of the sampled height.
+
+    Notes
+    -----
+    The bilinear filter without a texture transform (the defaults) runs as one
+    compiled pass (``_kernels.bilinear_heights``: :func:`reliefkit.textures.sample`'s
+    float32 steps, the mean's sums in UV order), the same bits as the general path
+    below, which every other filter and transform takes.
     """
+    mesh.require_uvs("splitting at UV seams")
+    tex = _height_channel(height, settings)
+    mode = _ADDRESS_CODES.get(settings.address_mode)
+    identity = settings.transform is None or settings.transform.is_identity()
+    if settings.filter == "bilinear" and identity and mode is not None:
+        owner = np.empty(len(mesh.uvs), np.int64)
+        if uv_owners(mesh.faces, mesh.uv_faces, owner):  # else a UV of two positions: pair them by sorting
+            out = np.empty(mesh.n_vertices)
+            if not bilinear_heights(tex.data[:, :, 0], mesh.uvs, owner, mode, out):
+                raise InputError(_NONFINITE_UV)
+            return out
     pairs = vertex_uv_pairs(mesh)
-    h = _scalar_samples(height, mesh.uvs[pairs[:, 1]], settings)
+    h = _scalar_samples(tex, mesh.uvs[pairs[:, 1]], settings)
     return _mean_by(pairs[:, 0], h, mesh.n_vertices)
 
 
+# reliefkit.textures.address's modes as the height kernel numbers them
+_ADDRESS_CODES = {"wrap": 0, "clamp": 1, "mirror": 2}
+_NONFINITE_UV = "uv contains NaN or infinite values: drop missed rays or unmapped points before sampling"
+
+
+def _height_channel(height: Texture, settings: DisplaceSettings) -> Texture:
+    """The one channel of ``height`` that displaces: ``settings.channel``, else the luminance."""
+    if height.channels > 1:
+        return height.channel(settings.channel) if settings.channel is not None else height.luminance()
+    return height
+
+
 def _scalar_samples(height: Texture, uv: np.ndarray, settings: DisplaceSettings) -> np.ndarray:
-    tex = height
-    if tex.channels > 1:
-        tex = tex.channel(settings.channel) if settings.channel is not None else tex.luminance()
-    return sample(tex, uv, filter=settings.filter, address_mode=settings.address_mode, transform=settings.transform)[
-        :, 0
-    ].astype(np.float64)
+    return sample(
+        _height_channel(height, settings),
+        uv,
+        filter=settings.filter,
+        address_mode=settings.address_mode,
+        transform=settings.transform,
+    )[:, 0].astype(np.float64)
 
 
 def _resolve_max_edge(low: Mesh, height: Texture | None, settings: DisplaceSettings) -> tuple[str, float]:
@@ -253,8 +298,8 @@ def displace(
         raise InputError(f"a vector displacement map needs 3 channels (RGB), got {vector.channels}")
     report(progress, 0, 3, "subdivide")
     t0 = time.perf_counter()
-    # LOW's position and smooth normal ride along linearly (the direction field)
-    domain = np.hstack([low.vertices, vertex_normals(low.vertices, low.faces)])
+    # LOW's smooth normal rides along linearly: the direction field
+    domain = vertex_normals(low.vertices, low.faces)
     uv_frames = None
     if vector is not None and settings.vector_space == "tangent":
         uv_frames = _low_tangent_frames(low)
@@ -264,28 +309,40 @@ def displace(
     report(progress, 1, 3, "displace")
 
     if settings.normals == "low":
-        directions = unit_rows(refined.domain[:, 3:6])[0]
+        directions = np.empty((mesh.n_vertices, 3))
+        unit_rows_into(refined.domain, directions)  # unit_rows(domain)[0], one pass
     else:
         directions = vertex_normals(mesh.vertices, mesh.faces)
 
-    if height is not None:
-        h = corner_heights(mesh, height, settings=settings)
-        offsets = (settings.scale * (h - settings.midlevel))[:, None] * directions
-    elif solid is not None:
-        params = {"frequency": settings.frequency, **settings.solid_params}
-        _warn_if_aliased(mesh, settings.frequency, low.diagonal())
-        h = procedural(solid, mesh.vertices, **params).astype(np.float64)
-        offsets = (settings.scale * (h - settings.midlevel))[:, None] * directions
+    if vector is None:
+        if height is not None:
+            h = corner_heights(mesh, height, settings=settings)
+        else:
+            params = {"frequency": settings.frequency, **settings.solid_params}
+            _warn_if_aliased(mesh, settings.frequency, low.diagonal())
+            h = np.ascontiguousarray(procedural(solid, mesh.vertices, **params), dtype=np.float64)
+        # offsets = scale (h - midlevel) n and the moved positions in one pass, with the checks' figures
+        offsets = np.empty_like(directions)
+        moved = np.empty_like(directions)
+        longest, finite = offset_vertices(
+            mesh.vertices, h, directions, float(settings.scale), float(settings.midlevel), offsets, moved
+        )
     else:
         offsets = _vector_offsets(mesh, refined, vector, directions, settings)
-    displaced = mesh.replace(vertices=mesh.vertices + offsets)
-    t2 = time.perf_counter()
+        moved = mesh.vertices + offsets
+        finite = bool(np.isfinite(moved).all())
+        longest = float(np.linalg.norm(offsets, axis=1).max(initial=0.0)) if finite else 0.0
     report(progress, 2, 3, "check")
-    if not np.isfinite(displaced.vertices).all():
+    if not finite:
         raise InputError("displacement produced non-finite positions: check the scale and the map for NaNs")
-    watertight = is_watertight(displaced.faces)
+    displaced = mesh.replace(vertices=moved)
+    t2 = time.perf_counter()
+    # the displaced surface's own smooth normals, which every writer and renderer asks for: computed
+    # here with the faces known in range, and kept on the mesh (Mesh.normals)
+    _keep_normals(displaced, _smooth_normals(moved, displaced.faces))
+    t3 = time.perf_counter()
+    watertight = _uniform_watertight(low, displaced) if settings.max_edge is None else is_watertight(displaced.faces)
     report(progress, 3, 3, "done")
-    lengths = np.linalg.norm(offsets, axis=1)
     return DisplaceResult(
         mesh=displaced,
         base=mesh,
@@ -293,11 +350,94 @@ def displace(
         offsets=offsets,
         faces_in=low.n_faces,
         faces_out=displaced.n_faces,
-        max_displacement=float(lengths.max(initial=0.0)),
+        max_displacement=float(longest),
         watertight=watertight,
-        timings={"subdivide": t1 - t0, "displace": t2 - t1},
+        timings={"subdivide": t1 - t0, "displace": t2 - t1, "normals": t3 - t2},
         settings=settings,
     )
+
+
+# below this many faces the normals take one thread: a second one would save under ~20 ms
+_PARALLEL_FACES = 400_000
+
+
+def _smooth_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """:func:`reliefkit.mesh.vertex_normals` of int64 ``faces`` known to be in range: the same bits, on two cores.
+
+    The kernel sums each vertex's face contributions in face order. Each half of the
+    faces is summed on its own core; a vertex used by both halves then gets the
+    second half's contributions added to the first half's sum, again in face order,
+    so every sum is the one a single pass makes (the same rounding, not just ~1e-16).
+    """
+    n, m = len(vertices), len(faces)
+    out = np.empty((n, 3))
+    if m < _PARALLEL_FACES or (os.cpu_count() or 1) < 2:
+        vertex_normals_into(vertices, faces, out)
+        return out
+    first, second = faces[: m // 2], faces[m // 2 :]
+    in_first = np.zeros(n, np.uint8)
+    mark_vertices(first, in_first)
+    sums, second_sums, spare = np.zeros((n, 3)), np.zeros((n, 3)), np.empty((n, 3))
+    _concurrently(
+        lambda: accumulate_normals(vertices, first, sums, out),
+        lambda: accumulate_normals(vertices, second, second_sums, spare),
+    )
+    # the shared vertices: the first half's sums continued over the second half's faces that use them
+    # (their other corners' sums are garbage here, and not taken)
+    accumulate_normals(vertices, np.ascontiguousarray(second[faces_touching(second, in_first)]), sums, spare)
+    take_marked_rows(in_first, sums, second_sums)
+    accumulate_normals(vertices, faces[:0], second_sums, out)  # no faces: normalise only
+    return out
+
+
+def _concurrently(*calls) -> None:
+    """Run ``calls`` at once, the first in this thread, each of the others in its own; re-raise the first error.
+
+    For compiled kernels that release the GIL: each runs on its own core.
+    """
+    errors: list[BaseException] = []
+
+    def run(call) -> None:
+        try:
+            call()
+        except BaseException as exc:  # re-raised in the caller's thread below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=run, args=(call,), name="reliefkit-displace", daemon=True) for call in calls[1:]]
+    for t in threads:
+        t.start()
+    try:
+        calls[0]()
+    finally:
+        for t in threads:
+            t.join()
+    if errors:
+        raise errors[0]
+
+
+def _keep_normals(mesh: Mesh, normals: np.ndarray) -> None:
+    """Store ``normals`` as ``mesh.normals`` (what :attr:`Mesh.normals` would compute, by the same kernel)."""
+    normals.flags.writeable = False
+    mesh.__dict__["normals"] = normals  # Mesh.normals is a functools.cached_property: this is its cache
+
+
+def _uniform_watertight(low: Mesh, refined: Mesh) -> bool:
+    """:func:`is_watertight` of ``refined``, a uniform subdivision of ``low``, decided on ``low``'s faces.
+
+    A 1-to-4 split maps each directed edge a -> b of a face to a -> m_ab and
+    m_ab -> b, and adds inside each face three edges with both directions. When no
+    face of ``low`` repeats an index and no two faces share their three vertices
+    (so no two faces share two edges), the inner edges of different faces are
+    distinct, the children have distinct indices, and so the children's directed
+    edges are distinct and closed under reversal exactly when ``low``'s are; the
+    children keep both properties, so this holds for every level. Otherwise (rare,
+    e.g. two triangles glued along all three edges) the refined faces are tested.
+    """
+    f = low.faces
+    distinct = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
+    if distinct.all() and len(np.unique(np.sort(f, axis=1), axis=0)) == len(f):
+        return is_watertight(f)
+    return is_watertight(refined.faces)
 
 
 def _warn_if_aliased(mesh: Mesh, frequency: float, diagonal: float) -> None:

@@ -58,7 +58,9 @@ def displace_files(
     -------
     dict
         Summary: inputs, outputs, settings, faces in/out, max displacement,
-        watertight (of the main output), seconds.
+        watertight (of the main output), ``timings`` in seconds: ``load`` (the
+        checks and reading the inputs), those of :class:`DisplaceResult`, ``write``
+        (the outputs, with the preview's decimation) and ``total``.
 
     Raises
     ------
@@ -100,6 +102,7 @@ def displace_files(
     settings.check_face_count(mesh.n_faces)  # LOW's faces x 4**level: refused before the maps are read
     height_tex = load_texture(height) if height is not None else None
     vector_tex = load_texture(vector) if vector is not None else None
+    t_load = time.perf_counter()
     result = displace(mesh, height=height_tex, solid=solid, vector=vector_tex, settings=settings, progress=progress)
     t_write = time.perf_counter()
     outputs = [str(out_path)]
@@ -121,7 +124,7 @@ def displace_files(
             MeshWarning,
             stacklevel=2,
         )
-    timings = dict(result.timings)
+    timings = {"load": t_load - t0, **result.timings}
     timings["write"] = time.perf_counter() - t_write
     timings["total"] = time.perf_counter() - t0
     summary = result.summary()
