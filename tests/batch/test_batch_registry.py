@@ -113,3 +113,45 @@ def test_a_good_compare_job_passes_the_plan_time_checks(tmp_path, spot_path, rea
     )
     (job,) = plan_jobs(tomllib.loads(text), base=tmp_path, output=tmp_path / "out").jobs
     assert job.args["sweep"] == ("amplitude=0:0.02:3",)
+
+
+def test_compare_and_bake_jobs_take_the_clis_names(tmp_path, spot_path, real_assets):
+    from reliefkit.batch import describe_job_type, plan_jobs
+
+    brick = real_assets["brick"]
+    text = (
+        f'[[jobs]]\ntype = "compare"\nname = "c"\nbump_from = "{spot_path}"\nnormal_map = "{brick}"\n'
+        f'disp_from = "{spot_path}"\nout = "report"\n'
+        f'[[jobs]]\ntype = "bake"\nname = "b"\nhigh = "{spot_path}"\nlow = "{spot_path}"\nout = "maps"\n'
+    )
+    compare, bake = plan_jobs(tomllib.loads(text), base=tmp_path, output=tmp_path / "out").jobs
+    # the stage's own parameters behind them: the manifest's keys do not change
+    assert compare.args["low"] == compare.args["high"] == str(spot_path.resolve())
+    assert compare.outputs == {"outdir": str(tmp_path / "out" / "report")}
+    assert bake.outputs == {"outdir": str(tmp_path / "out" / "maps")}
+    rows = {key: meaning for key, _, meaning in describe_job_type("compare")}
+    assert rows["bump_from"] == "required (also: low)" and rows["disp_from"] == "optional (also: high)"
+    assert "low" not in rows and "high" not in rows and "outdir" not in rows and "out" in rows
+
+
+@pytest.mark.parametrize(
+    ("keys", "fragment"),
+    [
+        # a missing input, as the job file wrote it
+        ('disp_from = "nope.ply"\nnormal_map = "{brick}"\n', "key 'disp_from': file not found"),
+        ('high = "nope.ply"\nnormal_map = "{brick}"\n', "key 'high': file not found"),
+        ('normal_map = "{brick}"\n', "or a displaced mesh (disp_from = MESH)"),
+        ('height = "{brick}"\nlow = "{spot}"\n', "keys 'bump_from' and 'low' are the same option; keep one"),
+        ('height = "{brick}"\nmesh = "{spot}"\n', "unknown key 'mesh' (compare takes bump_from, out, height,"),
+    ],
+)
+def test_compare_job_problems_name_the_keys_as_written(tmp_path, spot_path, real_assets, keys, fragment):
+    from reliefkit.batch import JobFileError, plan_jobs
+
+    text = f'[[jobs]]\ntype = "compare"\nname = "c"\nbump_from = "{spot_path}"\n' + keys.format(
+        brick=real_assets["brick"], spot=spot_path
+    )
+    with pytest.raises(JobFileError) as info:
+        plan_jobs(tomllib.loads(text), base=tmp_path, output=tmp_path / "out")
+    assert len(info.value.problems) == 1 and fragment in info.value.problems[0], info.value.problems
+    assert not any("high_path" in p or "outdir" in p for p in info.value.problems)

@@ -364,4 +364,6 @@ def test_batch_list_types_names_every_key_with_its_default(relief_exit, capsys):
         assert f'type = "{kind}"' in out
     # the CLI's names (not high_path), outputs with their default paths, options with their defaults
     assert "high" in out and "high_path" not in out and "displaced.ply" in out
+    assert "bump_from" in out and "disp_from" in out  # compare's meshes as relief compare names them
+    assert "[defaults] and [defaults.TYPE] tables" in out  # text, not console markup
     assert "2048)" in out and "(default: loop)" in out.replace("│ ", "")

@@ -95,19 +95,20 @@ def link_jobs(jobs: Sequence[Job], problems: list[str], *, index: OutputIndex | 
                 )
             else:
                 needs.add(name)
+        name_of = get_job_type(job.type).key_name  # a key as job files spell it
         for key, path in job.inputs.items():
             for writer, param, written in index.writers(path):
                 if writer != job.name:
                     needs.add(writer)
                 elif written == path:  # outputs never overwrite inputs (docs/conventions.md)
                     problems.append(
-                        f"job {job.name!r}: key {param!r}: the output {path} is its own input, and inputs "
+                        f"job {job.name!r}: key {name_of(param)!r}: the output {path} is its own input, and inputs "
                         "are never overwritten; write the output elsewhere"
                     )
                 else:
                     problems.append(
-                        f"job {job.name!r}: key {key!r}: the input {path} is inside its own output "
-                        f"folder {written} (key {param!r}), and a job cannot read what it writes; "
+                        f"job {job.name!r}: key {name_of(key)!r}: the input {path} is inside its own output "
+                        f"folder {written} (key {name_of(param)!r}), and a job cannot read what it writes; "
                         "read it in another job"
                     )
         linked.append(dataclasses.replace(job, after=tuple(sorted(needs, key=order.__getitem__))))

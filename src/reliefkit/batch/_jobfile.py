@@ -1,7 +1,9 @@
 """Job files: TOML with defaults at the top, one table per job, globs expanding to many.
 
 A job file looks like this (every key but ``type`` is an option of that stage's
-``*_files`` function, spelled as its parameter)::
+``*_files`` function, spelled as its parameter or as the CLI names it: compare's
+``bump_from``/``disp_from`` for ``low``/``high``, ``out`` for a folder's ``outdir``;
+problems name a key as the job wrote it)::
 
     output = "out"            # batch output folder, relative to this file
 
@@ -305,7 +307,7 @@ def _check_typed_defaults(kind: str, table: dict[str, Any], problems: list[str])
         problems.append(f"defaults.{kind}: {exc}")
         return
     alias = job_type.aliases
-    takes = ", ".join([*job_type.options, *alias])
+    takes = ", ".join(job_type.keys)
     for key, value in table.items():
         param = alias.get(key, key)
         if param not in job_type.options:
@@ -335,7 +337,7 @@ def _folder_clashes(jobs: list[Job], output: Path) -> list[str]:
             folder = Path(path)
             if folder == output or folder in output.parents:
                 problems.append(
-                    f"job {job.name!r}: key {param!r}: the output folder {folder} is or holds the batch "
+                    f"job {job.name!r}: key {job_type.key_name(param)!r}: the output folder {folder} is or holds the batch "
                     f"output folder {output}, so it would claim every job's files; use a subfolder "
                     f'(the default is "{{name}}")'
                 )
@@ -348,8 +350,9 @@ def _folder_clashes(jobs: list[Job], output: Path) -> list[str]:
                 if folder in other_path.parents or other_path in folder.parents:
                     reported.add(frozenset((job.name, other.name)))
                     problems.append(
-                        f"job {job.name!r}: key {param!r}: the output folder {folder} overlaps job "
-                        f"{other.name!r}'s output {other_path} (key {other_param!r}); give each job "
+                        f"job {job.name!r}: key {job_type.key_name(param)!r}: the output folder {folder} overlaps "
+                        f"job {other.name!r}'s output {other_path} (key "
+                        f"{get_job_type(other.type).key_name(other_param)!r}); give each job "
                         "its own folder"
                     )
     return problems
@@ -392,7 +395,7 @@ def _expand(
     before = len(problems)
 
     # options and where each came from, so a message can name the key's source
-    takes = ", ".join([*job_type.options, *job_type.aliases])
+    takes = ", ".join(job_type.keys)
     alias = job_type.aliases
     values: dict[str, tuple[Any, str]] = {}
     for key, value in defaults.items():
@@ -415,10 +418,9 @@ def _expand(
             problems.append(f"{label}: keys {given[param]!r} and {key!r} are the same option; keep one")
         given[param] = key
         values[param] = (value, f"key {key!r}")
-    shown = {p: a for a, p in alias.items()}  # name a required parameter as the CLI does
-    needs = ", ".join(sorted(shown.get(p, p) for p in job_type.required))
+    needs = ", ".join(sorted(job_type.key_name(p) for p in job_type.required))  # named as the CLI does
     for key in sorted(job_type.required - set(values)):
-        problems.append(f"{label}: missing key {shown.get(key, key)!r} ({kind} needs {needs})")
+        problems.append(f"{label}: missing key {job_type.key_name(key)!r} ({kind} needs {needs})")
 
     checked: dict[str, Any] = {}
     for key, (value, where) in values.items():
@@ -451,7 +453,9 @@ def _expand(
     if not isinstance(after, list) or not all(isinstance(a, str) for a in after):
         problems.append(f"{label}: key 'after': expected a list of job names (strings), got {_show(after)}")
         return []
-    return _instantiate(job_type, label, entry.get("name"), checked, base, output, problems, missing, tiles, after)
+    return _instantiate(
+        job_type, label, entry.get("name"), checked, base, output, problems, missing, tiles, after, spelled=given
+    )
 
 
 def _instantiate(
@@ -465,11 +469,18 @@ def _instantiate(
     missing: list[tuple[str, str, str]],
     tiles: tuple[tuple[int, int], ...] = (),
     after: list[str] | None = None,
+    spelled: dict[str, str] | None = None,
 ) -> list[Job]:
+    spelled = spelled or {}
+
+    def spelt(param: str) -> str:
+        """A parameter as its job's file wrote it, else as job files spell it (the CLI's name)."""
+        return spelled.get(param) or job_type.key_name(param)
+
     globbed = [k for k in job_type.inputs if isinstance(values.get(k), str) and is_glob(values[k])]
     if len(globbed) > 1:
         problems.append(
-            f"{label}: keys {globbed} are all globs; glob one input and name the others with {{stem}}, {{dir}} or {{filename}}"
+            f"{label}: keys {[spelt(k) for k in globbed]} are all globs; glob one input and name the others with {{stem}}, {{dir}} or {{filename}}"
         )
         return []
     if globbed:
@@ -477,11 +488,11 @@ def _instantiate(
         try:
             matches = glob_files(values[key], base)
         except GlobError as exc:
-            problems.append(f"{label}: key {key!r}: {exc}")
+            problems.append(f"{label}: key {spelt(key)!r}: {exc}")
             return []
         if not matches:
             problems.append(
-                f"{label}: key {key!r}: the glob {values[key]!r} matches no file under {base}; check the pattern"
+                f"{label}: key {spelt(key)!r}: the glob {values[key]!r} matches no file under {base}; check the pattern"
             )
             return []
     else:
@@ -511,12 +522,12 @@ def _instantiate(
         for key in job_type.inputs:
             if not isinstance(args.get(key), str):
                 continue
-            path = match if key in globbed else _fill(args[key], fields, label, key, problems)
+            path = match if key in globbed else _fill(args[key], fields, label, spelt(key), problems)
             if path is None:
                 return jobs
             path = str((base / path).resolve())
             if not os.path.isfile(path):  # a problem unless another job writes it (plan_jobs checks)
-                missing.append((label, key, path))
+                missing.append((label, spelt(key), path))
             args[key] = inputs[key] = path
         for key, path in list(inputs.items()):
             if not os.path.isfile(path):  # written by another job: what it names is known only then
@@ -524,20 +535,20 @@ def _instantiate(
             try:
                 named = job_type.references_of(key, path)
             except InputError as exc:
-                problems.append(f"{label}: key {key!r}: {exc}")
+                problems.append(f"{label}: key {spelt(key)!r}: {exc}")
                 return jobs
             for where, ref in named.items():  # hashed and linked like the input itself
                 if not os.path.isfile(ref):
-                    missing.append((label, f"{key}: {where}", ref))
+                    missing.append((label, f"{spelt(key)}: {where}", ref))
                 inputs[f"{key}: {where}"] = ref
         for key, default in job_type.outputs.items():
             template = args.get(key, default)
             if template is None:  # an optional output the job does not ask for
                 continue
             if not isinstance(template, str):
-                problems.append(f"{label}: key {key!r}: expected a path (string), got {_show(template)}")
+                problems.append(f"{label}: key {spelt(key)!r}: expected a path (string), got {_show(template)}")
                 continue
-            path = _fill(template, fields, label, key, problems)
+            path = _fill(template, fields, label, spelt(key), problems)
             if path is None:
                 return jobs
             resolved = (output / path).resolve()  # through symbolic links: where the bytes would land
@@ -547,7 +558,7 @@ def _instantiate(
             if why is None and resolved.parent == output and resolved.name in RESERVED_NAMES:
                 why = f"{resolved.name} in the batch output folder is the batch's own file; choose another name"
             if why is not None:
-                problems.append(f"{label}: key {key!r}: {why}")
+                problems.append(f"{label}: key {spelt(key)!r}: {why}")
                 return jobs
             args[key] = outputs[key] = str(resolved)
         for key, path in job_type.companions(args).items():

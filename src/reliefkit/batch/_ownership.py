@@ -138,21 +138,22 @@ def check_ownership(jobs: Sequence[Job], folder: Path, manifest: Manifest, claim
         job_type = get_job_type(job.type)
         for param, path in job.outputs.items():
             target = Path(path)
+            key = job_type.key_name(param)  # as job files spell it
             if job_type.is_folder_output(param):
                 if target.exists() and not target.is_dir():
-                    problems.append(f"job {job.name!r}: key {param!r}: {path} is an existing file, not a folder")
+                    problems.append(f"job {job.name!r}: key {key!r}: {path} is an existing file, not a folder")
                 elif target.is_dir() and not claims.owns(path):
                     foreign = [p for p in _files_under(target) if not ours(p)]
                     if foreign:
                         problems.append(
-                            f"job {job.name!r}: key {param!r}: the folder {path} holds files this batch "
+                            f"job {job.name!r}: key {key!r}: the folder {path} holds files this batch "
                             f"did not write ({_show(foreign, target)})"
                         )
             elif target.is_dir():
-                problems.append(f"job {job.name!r}: key {param!r}: {path} is an existing folder, not a file")
+                problems.append(f"job {job.name!r}: key {key!r}: {path} is an existing folder, not a file")
             elif target.exists() and not ours(path):
                 read = f", and job {readers[path]!r} reads it" if path in readers else ""
-                problems.append(f"job {job.name!r}: key {param!r}: {path} exists and this batch did not write it{read}")
+                problems.append(f"job {job.name!r}: key {key!r}: {path} exists and this batch did not write it{read}")
     if problems:
         more = f" (and {len(problems) - _SHOWN} more)" if len(problems) > _SHOWN else ""
         raise InputError(

@@ -118,6 +118,19 @@ class JobType:
                 "give it one, e.g. outputs={'outdir': '{name}'}"
             )
 
+    def key_name(self, param: str) -> str:
+        """How job files and messages spell parameter ``param``: its alias where it has one (the CLI's name,
+        ``disp_from`` for compare's ``high``), else the parameter itself; a label ``param: what`` (a file a
+        scene names) keeps its ``what``."""
+        head, sep, rest = param.partition(": ")
+        shown = {p: a for a, p in self.aliases.items()}
+        return shown.get(head, head) + sep + rest
+
+    @property
+    def keys(self) -> list[str]:
+        """Every key a job may set, spelled as :meth:`key_name` spells it, in the parameters' order."""
+        return [self.key_name(p) for p in self.options]
+
     @property
     def length_options(self) -> frozenset[str]:
         """Options that are lengths of the settings (a number of mesh units or ``N%`` of the diagonal)."""
@@ -376,10 +389,9 @@ def describe_job_type(name: str) -> list[tuple[str, str, str]]:
     job_type = get_job_type(name)
     specs = {s.name: s for s in field_specs(job_type.settings)} if job_type.settings is not None else {}
     params = inspect.signature(job_type.func).parameters
-    shown = {p: a for a, p in job_type.aliases.items()}
     rows = []
     for key in job_type.options:
-        label = shown.get(key, key)
+        label = job_type.key_name(key)
         if key in job_type.inputs:
             rows.append((label, "input", "required" if key in job_type.required else "optional"))
         elif key in job_type.outputs:
@@ -400,6 +412,10 @@ def describe_job_type(name: str) -> list[tuple[str, str, str]]:
                 else ""
             )
             rows.append((label, "option", f"{describe_type(job_type.options[key])}; {default}".rstrip("; ")))
+        # a job file written with the library's names (or an older one) still reads: say which others it takes
+        others = [a for a, p in job_type.aliases.items() if p == key and a != label] + ([key] if key != label else [])
+        if others:
+            rows[-1] = (*rows[-1][:2], f"{rows[-1][2]} (also: {', '.join(others)})")
     return rows
 
 
@@ -591,6 +607,7 @@ _REGISTRY.add_lazy(
     "bake_files",
     # settings named here too: the tiling reads its size default before bake_files' signature is looked at
     outputs={"outdir": "{name}", "gltf": None},
+    aliases={"out": "outdir"},  # the CLI's -o/--out
     settings="BakeSettings",
     tiling={"split": "tile_rows", "tile": "bake_tile_files", "stitch": "stitch_tiles"},
 )
@@ -648,17 +665,18 @@ def _check_compare_options(options: Mapping[str, Any]) -> None:
         options.get("height"),
         options.get("normal_map"),
         options.get("high"),
-        spelling={"height": "height = MAP", "normal_map": "normal_map = MAP", "high": "high = MESH"},
+        spelling={"height": "height = MAP", "normal_map": "normal_map = MAP", "high": "disp_from = MESH"},
     )
 
 
-# its options are CompareSettings' fields, read from compare_files' `settings` annotation; `scale` is the CLI's
-# name (--scale) of the amplitude
+# its options are CompareSettings' fields, read from compare_files' `settings` annotation; the keys are the
+# CLI's names: `scale` (--scale) for the amplitude, `bump_from` and `disp_from` (--bump-from, --disp-from) for
+# the meshes of the two paths, `out` (-o/--out) for the report folder
 _REGISTRY.add_lazy(
     "compare",
     "reliefkit.compare",
     "compare_files",
     outputs={"outdir": "{name}"},
-    aliases={"scale": "amplitude"},
+    aliases={"scale": "amplitude", "bump_from": "low", "disp_from": "high", "out": "outdir"},
     precheck=_check_compare_options,
 )

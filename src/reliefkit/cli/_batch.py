@@ -12,8 +12,9 @@ from typing import Annotated, Optional
 
 import typer
 from rich.table import Table
+from rich.text import Text
 
-from ..batch import BatchPlan, JobResult, check_plan, load_jobfile, run_batch, tile_count_label
+from ..batch import BatchPlan, JobResult, check_plan, get_job_type, load_jobfile, run_batch, tile_count_label
 from ..errors import InputError, ProcessingError
 from ._progress import console, progress_bar
 
@@ -69,19 +70,20 @@ def _print_plan(plan: BatchPlan) -> None:
     for column in columns:
         table.add_column(column, overflow="fold")
     for job in plan.jobs:
-        options = {k: v for k, v in job.args.items() if k not in job.inputs and k not in job.outputs}
+        key = get_job_type(job.type).key_name  # each key as the job file spells it
+        options = {key(k): v for k, v in job.args.items() if k not in job.inputs and k not in job.outputs}
         row = [
             job.name,
             job.type,
-            "\n".join(f"{k}={v}" for k, v in job.inputs.items()),
-            "\n".join(f"{k}={v}" for k, v in job.outputs.items()),
+            "\n".join(f"{key(k)}={v}" for k, v in job.inputs.items()),
+            "\n".join(f"{key(k)}={v}" for k, v in job.outputs.items()),
             json.dumps(options, default=str),
         ]
         if chained:
             row.append("\n".join(job.after))
         if tiled:
             row.append(str(len(job.tiles)) if job.tiles else "")
-        table.add_row(*row)
+        table.add_row(*map(Text, row))  # as text: a path or name with [brackets] is not console markup
     console.print(table)
     for job in tiled:  # below the table, where a narrow terminal does not fold the bands
         console.print(f"{job.name}: {tile_count_label(job.tiles)}, then one stitch", highlight=False)
@@ -99,12 +101,13 @@ def _print_types() -> None:
         for column in ("key", "kind", "meaning"):
             table.add_column(column, overflow="fold")
         for key, kind, meaning in describe_job_type(name):
-            table.add_row(key, kind, meaning)
+            table.add_row(Text(key), Text(kind), Text(meaning))
         console.print(table)
     console.print(
         "Every job also takes type, name (a template of {stem} {filename} {dir} {type}) and after "
         "(a list of job names); [defaults] and [defaults.TYPE] tables set keys for many jobs.",
         highlight=False,
+        markup=False,  # [defaults] is text, not a console style
     )
 
 
