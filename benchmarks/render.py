@@ -5,9 +5,10 @@ triangles), 1024 x 1024 pixels, one directional light with shadows, a ground pla
 
 "Bare" is what any ray caster must do for this image: build the Embree scene, ``cast_rays`` the
 primary rays, and ``test_occlusions`` one shadow ray from every hit -- in the same run, on the same
-machine. The target is ours within 2x of bare.
+machine, each repeat timing ours then bare back to back (best of ``--repeat``). The target is ours
+within 1.5x of bare. ``ours_first_seconds`` is the first render of the process (Open3D's first use).
 
-Run: ``python benchmarks/render.py [--size 1024] [--levels 4] [--out render_bench.png]``
+Run: ``python benchmarks/render.py [--size 1024] [--levels 4] [--repeat 3] [--out render_bench.png]``
 
 ``--envmap`` instead times environment-map filtering: spot with scikit-image's brick as a bump map,
 a full mirror, reflecting a fine checker (2-texel squares) as an equirect (1024 x 512) and as a cube
@@ -207,7 +208,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", type=int, default=1024)
     ap.add_argument("--levels", type=int, default=4)
-    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--demo", type=Path, default=None, help="write the README pictures into this folder instead")
     ap.add_argument("--envmap", action="store_true", help="time bilinear vs mip-mapped environment lookups instead")
@@ -229,24 +230,20 @@ def main() -> None:
         objects=(SceneObject(mesh=mesh),), camera=camera, lights=(light,), ground=GroundPlane(normal=up), ambient=0.05
     )
 
-    ours = []
-    for _ in range(args.repeat):
-        t0 = time.perf_counter()
-        result = render(scene)
-        ours.append(time.perf_counter() - t0)
-
     # bare: the same primary rays and one shadow ray per hit, straight through Open3D
     ground = scene.ground.mesh(scene.bounds())
     rows, cols = np.meshgrid(np.arange(args.size) + 0.5, np.arange(args.size) + 0.5, indexing="ij")
     d = camera.directions(rows, cols).reshape(-1, 3)
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     rays = np.concatenate([np.broadcast_to(camera.eye, d.shape), d], axis=1).astype(np.float32)
-    bare, bare_cast = [], []
-    for _ in range(args.repeat):
+
+    def bare_render() -> tuple[float, float]:
+        """Seconds of the whole bare render, and of its index (Embree builds it on the first cast)."""
         t0 = time.perf_counter()
         rc = o3d.t.geometry.RaycastingScene()
         for m in (mesh, ground):
             rc.add_triangles(o3d.core.Tensor(m.vertices.astype(np.float32)), o3d.core.Tensor(m.faces.astype(np.uint32)))
+        rc.cast_rays(o3d.core.Tensor(rays[:1]))
         t1 = time.perf_counter()
         ans = rc.cast_rays(o3d.core.Tensor(rays))
         t_hit = ans["t_hit"].numpy()
@@ -259,22 +256,34 @@ def main() -> None:
         ).astype(np.float32)
         rc.test_occlusions(o3d.core.Tensor(shadow_rays)).numpy()
         t2 = time.perf_counter()
-        bare.append(t2 - t0)
-        bare_cast.append(t2 - t1)
+        return t2 - t0, t1 - t0
 
-    ours_s, bare_s, cast_s = min(ours), min(bare), min(bare_cast)
-    build_s = result.timings["build"]
+    ours, ours_build, bare, bare_build = [], [], [], []
+    for _ in range(args.repeat):  # back to back, so that the machine's load weighs on both alike
+        t0 = time.perf_counter()
+        result = render(scene)
+        ours.append(time.perf_counter() - t0)
+        ours_build.append(result.timings["build"])
+        whole, build = bare_render()
+        bare.append(whole)
+        bare_build.append(build)
+
+    best, best_bare = int(np.argmin(ours)), int(np.argmin(bare))
+    ours_s, bare_s = ours[best], bare[best_bare]
     summary = {
         "triangles": mesh.n_faces,
         "pixels": args.size**2,
         "hits": int(result.coverage.sum()),
         "ours_seconds": round(ours_s, 3),
-        "ours_build_seconds": round(build_s, 3),
+        "ours_first_seconds": round(ours[0], 3),
+        "ours_build_seconds": round(ours_build[best], 3),
         "bare_seconds": round(bare_s, 3),
-        "bare_cast_only_seconds": round(cast_s, 3),
+        "bare_build_seconds": round(bare_build[best_bare], 3),
         "ratio": round(ours_s / bare_s, 2),
-        "ratio_after_build": round((ours_s - build_s) / cast_s, 2),
-        "target_ratio": 2.0,
+        "ratio_after_build": round((ours_s - ours_build[best]) / (bare_s - bare_build[best_bare]), 2),
+        "all_ours_seconds": [round(t, 3) for t in ours],
+        "all_bare_seconds": [round(t, 3) for t in bare],
+        "target_ratio": 1.5,
     }
     print(json.dumps(summary, indent=2))
     if args.out:

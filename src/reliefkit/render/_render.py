@@ -1,8 +1,13 @@
 """The ray-cast renderer: primary rays in bands of rows, supersampling, outline refinement, the buffers.
 
 Every pixel's visible point is found with Open3D's ``RaycastingScene`` (Embree,
-multithreaded); everything per hit is vectorised numpy. The image is rendered
-in bands of rows so that memory stays bounded (about 2^18 rays per band).
+multithreaded); everything per hit is vectorised numpy, or, for the scenes
+that need none of the techniques' hooks (one colour per surface, smooth
+normals, no mirror: ``_plain``), two compiled loops per band that give the
+same bits. The image is rendered in bands of rows so that memory stays bounded
+(about 2^18 rays per band). Open3D builds its index on one core holding the
+GIL; what a render needs before any ray (the meshes' normals, the buffers'
+fills) runs on the other meanwhile (``_threads``).
 
 The work is split as Mitsuba 3 splits it: ``_world`` holds the ray-casting
 scenes and what each geometry is; ``_surface`` turns a batch of hits into
@@ -28,13 +33,39 @@ from ..errors import InputError
 from ._envmap import CubeMap, EquirectMap
 from ._integrator import shade, write_buffers
 from ._outlines import crossings, probe, sees_object
+from . import _kernels
+from ._plain import PlainPath
 from ._scene import Scene
 from ._surface import SHADOW_OFFSET_ULPS, Rays
+from ._threads import KernelThread
 from ._world import BACKGROUND_ID, GROUND_ID, GeometryCache, World
 
 __all__ = ["RenderResult", "render", "GeometryCache", "GROUND_ID", "BACKGROUND_ID"]
 
 _RAYS_PER_BAND = 1 << 18
+
+
+def _bits(value, dtype) -> int:
+    return int(np.asarray(value, dtype).view(np.uint32))
+
+
+def _BUFFERS(n_lights: int) -> dict:
+    """Each buffer's per-pixel shape, dtype and the bits of its value where no ray meets anything (None: zeros)."""
+    f32 = np.float32
+    nan = _bits(np.nan, f32)
+    return {
+        "image": ((3,), f32, 0),
+        "object_id": ((), np.int32, _bits(BACKGROUND_ID, np.int32)),
+        "depth": ((), f32, _bits(np.inf, f32)),
+        "position": ((3,), f32, nan),
+        "uv": ((2,), f32, nan),
+        "geometric_normal": ((3,), f32, nan),
+        "shading_normal": ((3,), f32, nan),
+        "view_dir": ((3,), f32, 0),
+        "shadow": ((n_lights,), bool, None),
+        "n_dot_l_geometric": ((n_lights,), f32, nan),
+        "n_dot_l_shading": ((n_lights,), f32, nan),
+    }
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -212,29 +243,31 @@ def render(
     if not isinstance(scene, Scene):
         raise InputError(f"render needs a Scene, got {type(scene).__name__}")
     ss = check_supersample(supersample)
-    t0 = time.perf_counter()
-    world = World(scene, cache)
-    world.check_view(viewpoint)
-    t_build = time.perf_counter() - t0
     cam = scene.camera
     H, W, L = cam.height, cam.width, len(scene.lights)
     f32 = np.float32
-    out = {
-        "image": np.zeros((H, W, 3), f32),
-        "object_id": np.full((H, W), BACKGROUND_ID, np.int32),
-        "depth": np.full((H, W), np.inf, f32),
-        "position": np.full((H, W, 3), np.nan, f32),
-        "uv": np.full((H, W, 2), np.nan, f32),
-        "geometric_normal": np.full((H, W, 3), np.nan, f32),
-        "shading_normal": np.full((H, W, 3), np.nan, f32),
-        "view_dir": np.zeros((H, W, 3), f32),
-        "shadow": np.zeros((H, W, L), bool),
-        "n_dot_l_geometric": np.full((H, W, L), np.nan, f32),
-        "n_dot_l_shading": np.full((H, W, L), np.nan, f32),
-    }
+    t0 = time.perf_counter()
+    out = {name: np.empty((H, W, *shape), dtype) for name, (shape, dtype, _) in _BUFFERS(L).items()}
+    out["shadow"] = np.zeros((H, W, L), bool)
+    # what a pixel holds until a ray meets something there, filled on the other core during the index build
+    fills = [(name, fill) for name, (_, _, fill) in _BUFFERS(L).items() if fill is not None]
+    filling = KernelThread(
+        _kernels.fill,
+        [out[name].reshape(-1).view(np.uint32) for name, _ in fills],
+        [fill for _, fill in fills],
+        name="reliefkit-render-fill",
+    )
+    filling.start_and_wait()
+    try:
+        world = World(scene, cache)
+        world.check_view(viewpoint)
+    finally:
+        filling.result()
+    t_build = time.perf_counter() - t0
+    band = max(1, _RAYS_PER_BAND // (W * ss * ss))
+    plain = PlainPath.of(world, ss, band)
     _, right, up = cam.frame()
     step = cam.pixel_size
-    band = max(1, _RAYS_PER_BAND // (W * ss * ss))
     eye = np.asarray(cam.eye)
     eye32 = eye.astype(f32)
     footprints = world.needs_ray_differentials()
@@ -255,6 +288,12 @@ def render(
 
     for r0 in range(0, H, band):
         r1 = min(H, r0 + band)
+        if plain is not None:
+            band_hits, band_back = plain.band(r0, r1, flat)
+            n_hits += band_hits
+            n_back += band_back
+            report(progress, r1, H, "rows")
+            continue
         rows, cols = np.meshgrid(np.arange(r0, r1) + 0.5, np.arange(W) + 0.5, indexing="ij")
         unit, ddx, ddy = rays(rows, cols)
         origins = np.broadcast_to(eye32, unit.shape)

@@ -25,13 +25,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mesh import Mesh, face_normals, vertex_normals
+from ..mesh import Mesh, face_normals
 from ..mesh import tangents as mikk_tangents
 
 __all__ = [
     "PreparedMesh",
     "Surface",
     "prepare_mesh",
+    "MeshPreparation",
     "surface_at",
     "shading_normals",
     "uv_footprints",
@@ -75,13 +76,12 @@ def prepare_mesh(
     ``mesh_normals`` uses ``mesh.corner_normals`` (normalised) instead of the
     angle-weighted vertex normals, for shading and for the tangent frames.
     """
-    vn = cn = None
+    if not (flat or mesh_normals):
+        return MeshPreparation(mesh, need_tangents=need_tangents).result()
     if mesh_normals:
-        cn = _normalize(mesh.corner_normals.astype(np.float32))
-    elif flat:
-        vn = np.repeat(face_normals(mesh.vertices, mesh.faces[:1]), mesh.n_vertices, axis=0)
+        vn, cn = None, _normalize(mesh.corner_normals.astype(np.float32))
     else:
-        vn = vertex_normals(mesh.vertices, mesh.faces)
+        vn, cn = np.repeat(face_normals(mesh.vertices, mesh.faces[:1]), mesh.n_vertices, axis=0), None
     # the frames are orthogonalised against the very normals we shade with (computed once, here)
     tangents = np.asarray(mikk_tangents(mesh, vn if cn is None else cn), dtype=np.float32) if need_tangents else None
     v32 = mesh.vertices.astype(np.float32)
@@ -95,6 +95,74 @@ def prepare_mesh(
         corner_uvs=mesh.corner_uvs().astype(np.float32) if mesh.has_uvs else None,
         tangents=tangents,
     )
+
+
+class MeshPreparation:
+    """:func:`prepare_mesh` of a mesh shaded with its angle-weighted vertex normals, able to run beside Open3D.
+
+    Its loops (``_kernels.prepare_mesh_arrays``: the vertex normals, each
+    vertex's magnitude, the corner UVs) hold no GIL, so that
+    :meth:`start_and_wait` runs them on the idle core while Open3D builds the
+    ray-casting index on the other (``_threads``); :meth:`result` waits for
+    them, then adds the tangents (MikkTSpace, which needs the normals). Without
+    a start, :meth:`result` runs them itself.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    need_tangents : bool
+    vertices32 : ndarray of shape (n, 3), float32, optional
+        ``mesh.vertices`` in float32, when the caller has them already (Open3D's copy).
+    """
+
+    def __init__(self, mesh: Mesh, *, need_tangents: bool = False, vertices32: np.ndarray | None = None) -> None:
+        from . import _kernels
+        from ._threads import KernelThread
+
+        self.mesh, self.need_tangents = mesh, need_tangents
+        nv = mesh.n_vertices
+        self.vertices32 = mesh.vertices.astype(np.float32) if vertices32 is None else vertices32
+        self.magnitude = np.empty(nv, np.float32)
+        # the tangents are computed from the float64 normals, as from vertex_normals
+        self.normals64 = np.empty((nv, 3)) if need_tangents else None
+        self.normals32 = np.empty((nv, 3), np.float32)
+        self.corner_uvs = np.empty((mesh.n_faces, 3, 2), np.float32) if mesh.has_uvs else None
+        self.thread = KernelThread(
+            _kernels.prepare_mesh_arrays,
+            mesh.vertices,
+            mesh.faces,
+            self.vertices32,
+            self.magnitude,
+            self.normals64,
+            self.normals32,
+            mesh.uvs,
+            mesh.uv_faces,
+            self.corner_uvs,
+            name="reliefkit-render-prepare",
+        )
+
+    def start_and_wait(self) -> "MeshPreparation":
+        """Start the loops in their thread; return once they run."""
+        self.thread.start_and_wait()
+        return self
+
+    def result(self) -> PreparedMesh:
+        """The prepared mesh, once the loops are done."""
+        self.thread.result()
+        mesh = self.mesh
+        tangents = None
+        if self.need_tangents:
+            tangents = np.asarray(mikk_tangents(mesh, self.normals64), dtype=np.float32)
+        return PreparedMesh(
+            vertices=mesh.vertices,
+            vertices32=self.vertices32,
+            vertex_magnitude=self.magnitude,
+            faces=mesh.faces,
+            vertex_normals=self.normals32,
+            corner_normals=None,
+            corner_uvs=self.corner_uvs,
+            tangents=tangents,
+        )
 
 
 def _interp(corner_values: np.ndarray, w: np.ndarray) -> np.ndarray:

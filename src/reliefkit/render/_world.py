@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import InputError
 from ._envmap import CubeMap, EquirectMap
 from ._scene import Scene
-from ._shading import PreparedMesh, prepare_mesh
+from ._shading import MeshPreparation, PreparedMesh, prepare_mesh
 from ._techniques import CASTERS, Technique, technique_class, technique_for
 
 __all__ = ["GeometryCache", "World", "Entry", "GROUND_ID", "BACKGROUND_ID"]
@@ -115,9 +115,11 @@ class World:
     def _build(scene: Scene) -> dict:
         import open3d as o3d
 
-        def triangles(rc, mesh) -> int:
+        def triangles(rc, mesh, vertices32=None) -> int:
             return rc.add_triangles(
-                o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, dtype=np.float32)),
+                o3d.core.Tensor(
+                    vertices32 if vertices32 is not None else np.ascontiguousarray(mesh.vertices, dtype=np.float32)
+                ),
                 o3d.core.Tensor(np.ascontiguousarray(mesh.faces, dtype=np.uint32)),
             )
 
@@ -125,12 +127,12 @@ class World:
         # shadow rays meet what casts shadows; a second scene only when that differs from what is seen
         split = any(not (o.visible and o.casts_shadows) for o in scene.objects)
         shadow_rc = o3d.t.geometry.RaycastingScene() if split else rc
-        prepared: list[tuple[int, PreparedMesh]] = []
+        prepared: list[tuple[int, object]] = []  # a PreparedMesh, or the MeshPreparation running it
         receives = []  # per entry: its points test shadow rays
         gid_to_entry = []
 
-        def add(mesh, pm, object_id) -> None:
-            gid = triangles(rc, mesh)
+        def add(mesh, pm, object_id, vertices32=None) -> None:
+            gid = triangles(rc, mesh, vertices32)
             while len(gid_to_entry) <= gid:
                 gid_to_entry.append(-1)
             gid_to_entry[gid] = len(prepared)
@@ -141,15 +143,15 @@ class World:
                 triangles(shadow_rc, obj.mesh)
             if not obj.visible:
                 continue
-            add(
-                obj.mesh,
-                prepare_mesh(
-                    obj.mesh,
-                    need_tangents=technique_class(obj.material).needs_tangents,
-                    mesh_normals=obj.normals == "mesh",
-                ),
-                index,
-            )
+            need_tangents = technique_class(obj.material).needs_tangents
+            if obj.normals == "mesh":
+                add(obj.mesh, prepare_mesh(obj.mesh, need_tangents=need_tangents, mesh_normals=True), index)
+            else:
+                # the mesh's normals and the rest are computed on the other core while Open3D builds
+                # the index (below), from the float32 vertices Open3D is given
+                v32 = np.ascontiguousarray(obj.mesh.vertices, dtype=np.float32)
+                job = MeshPreparation(obj.mesh, need_tangents=need_tangents, vertices32=v32).start_and_wait()
+                add(obj.mesh, job, index, v32)
             receives.append(obj.receives_shadows)
         bounds = scene.bounds()
         if scene.ground is not None:
@@ -158,6 +160,11 @@ class World:
             receives.append(True)
             if split:
                 triangles(shadow_rc, gmesh)
+        if any(isinstance(pm, MeshPreparation) for _, pm in prepared):
+            # Embree builds the index on the first ray cast (one core, holding the GIL): now, while the
+            # preparations run beside it, rather than at the first band
+            rc.cast_rays(o3d.core.Tensor(np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 1.0]], np.float32)))
+            prepared = [(oid, pm.result() if isinstance(pm, MeshPreparation) else pm) for oid, pm in prepared]
         return {
             "o3d": o3d,
             "rc": rc,
@@ -182,6 +189,18 @@ class World:
         return {
             k: ans[k].numpy() for k in ("t_hit", "geometry_ids", "primitive_ids", "primitive_uvs", "primitive_normals")
         }
+
+    def cast_rays(self, rays: np.ndarray) -> dict:
+        """:meth:`cast` of rays packed as Open3D takes them: (n, 6) float32, origin then direction."""
+        ans = self.rc.cast_rays(self.o3d.core.Tensor.from_numpy(rays))
+        return {
+            k: ans[k].numpy() for k in ("t_hit", "geometry_ids", "primitive_ids", "primitive_uvs", "primitive_normals")
+        }
+
+    def occluded_rays(self, rays: np.ndarray, tfar: float, geometry: str = CASTERS) -> np.ndarray:
+        """:meth:`occluded` of rays packed as Open3D takes them: (k, 6) float32, origin then direction."""
+        tensor = self.o3d.core.Tensor.from_numpy(rays)
+        return self.shadow_scenes[geometry].test_occlusions(tensor, tfar=tfar).numpy().view(bool)
 
     def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar: float, geometry: str = CASTERS) -> np.ndarray:
         """Whether each ray meets ``geometry`` (a ``Technique.shadow_geometry``) before ``tfar``, (k,) bool."""
