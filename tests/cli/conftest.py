@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
+
 import pytest
 
 from reliefkit.cli import main
@@ -31,6 +34,20 @@ def relief(capsys):
         return code, capsys.readouterr().err
 
     return run
+
+
+@pytest.fixture(scope="session")
+def demo_run(tmp_path_factory) -> tuple:
+    """One complete ``relief demo`` (Loop level 2, 64-texel maps, 32 px renders): ``(folder, exit code, stderr)``.
+
+    Every stage runs, which takes seconds at any size; the tests that read its
+    outputs share this one run (one per xdist worker) rather than each running it.
+    """
+    out = tmp_path_factory.mktemp("demo-run") / "demo"
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):  # rich's console and the warnings write to sys.stderr when they print
+        code = _exit_code(["demo", "-o", str(out), "--level", "2", "--size", "64", "--image", "32"])
+    return out, code, err.getvalue()
 
 
 def _one_error_line(err: str, pattern: str) -> None:

@@ -39,11 +39,10 @@ def test_demo_quick_does_not_check_the_bake_options(tmp_path, relief):
 
 
 @pytest.mark.slow
-def test_demo_compares_the_baked_normal_map_with_its_displaced_mesh(tmp_path, relief):
+def test_demo_compares_the_baked_normal_map_with_its_displaced_mesh(demo_run):
     import json
 
-    out = tmp_path / "demo"
-    code, err = relief(["demo", "-o", str(out), "--level", "1", "--size", "64", "--image", "32"])
+    out, code, err = demo_run
     assert code == 0, err
     inputs = json.loads((out / "compare_normal_map" / "metrics.json").read_text())["inputs"]
     assert inputs["height"] is None

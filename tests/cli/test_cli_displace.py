@@ -108,10 +108,11 @@ def test_displace_cli_refuses_to_overwrite_input(tmp_path, spot_path, brick_png,
     assert src.read_bytes() == before
 
 
-def test_demo_writes_displaced_mesh(tmp_path, relief):
-    code, err = relief(["demo", "-o", str(tmp_path / "demo"), "--level", "2", "--size", "128", "--image", "96"])
-    assert code == 0
-    m = load_mesh(tmp_path / "demo" / "spot_displaced.ply")
+@pytest.mark.slow
+def test_demo_writes_displaced_mesh(demo_run):
+    out, code, err = demo_run
+    assert code == 0, err
+    m = load_mesh(out / "spot_displaced.ply")
     assert m.n_faces == 5856 * 16 and is_watertight(m.faces)
     assert "demo outputs" in err
     for name in (
@@ -125,7 +126,7 @@ def test_demo_writes_displaced_mesh(tmp_path, relief):
         "compare/report.html",
         "compare/metrics.json",
     ):
-        assert (tmp_path / "demo" / name).is_file(), name
+        assert (out / name).is_file(), name
 
 
 def test_displace_cli_preview_is_decimated(tmp_path, spot_path, brick_png, relief):
