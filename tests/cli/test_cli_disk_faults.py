@@ -9,12 +9,16 @@ The read-only folder and the small disk are a read-only bind mount and a tmpfs i
 mount namespace of the test's own (``unshare -rm``, which needs no privileges, or
 ``unshare -m`` as root), so nothing outside the test changes. The size limit is
 RLIMIT_FSIZE (``ulimit -f``) set in the child: Python ignores SIGXFSZ, so writes fail
-with EFBIG, and OpenEXR then raises its own RuntimeError.
+with EFBIG, and OpenEXR then raises its own RuntimeError. The earlier outputs are made
+in the test's own process (only its files matter, and a process start is seconds); the
+run under the fault is a real ``relief`` process.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import io
 import json
 import resource
 import shutil
@@ -26,15 +30,12 @@ import numpy as np
 import pytest
 from _relief_process import files_under, relief_argv, stderr_lines, temporaries_under
 
-# run inside the namespace: mount, make the earlier outputs, remount, run relief, list what is left
+# run inside the namespace: mount (the earlier outputs moved in), remount, run relief, list what is left
 _INNER = r"""
 import hashlib, json, os, subprocess, sys
 spec = json.load(open(sys.argv[1]))
 for cmd in spec["setup"]:
     subprocess.run(cmd, check=True, capture_output=True)
-for cmd in spec["before"]:
-    done = subprocess.run(cmd, capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
 listing = lambda: {os.path.relpath(os.path.join(r, n), spec["folder"]):
                    hashlib.sha256(open(os.path.join(r, n), "rb").read()).hexdigest()
                    for r, _, names in os.walk(spec["folder"]) for n in names}
@@ -63,7 +64,23 @@ def _unshare() -> list[str] | None:
     return None
 
 
-def _in_namespace(tmp_path: Path, *, setup, before, then, argv, folder) -> dict:
+def _earlier_run(argv: list[str]) -> None:
+    """Run ``argv`` (a ``relief_argv``) in this process, to make the earlier outputs a fault must leave as they are.
+
+    The run under the fault is a real ``relief`` process; the earlier one only
+    writes the files the folder holds before it, and here skips a process start.
+    """
+    from reliefkit.cli import main
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        try:
+            main(argv[len(relief_argv()) :])
+        except SystemExit as exc:
+            assert not exc.code, err.getvalue()
+
+
+def _in_namespace(tmp_path: Path, *, setup, then, argv, folder) -> dict:
     cmd = _unshare()
     if cmd is None:
         pytest.skip(
@@ -76,7 +93,6 @@ def _in_namespace(tmp_path: Path, *, setup, before, then, argv, folder) -> dict:
         json.dumps(
             {
                 "setup": setup,
-                "before": before,
                 "then": then,
                 "argv": argv,
                 "folder": str(folder),
@@ -161,10 +177,10 @@ def test_read_only_output_folder_is_refused_with_exit_2_before_any_work(command,
     out = tmp_path / "out"
     out.mkdir()
     argv = COMMANDS[command]
+    _earlier_run(argv(inputs, out, big=False))
     got = _in_namespace(
         tmp_path,
         setup=[],
-        before=[argv(inputs, out, big=False)],
         then=[["mount", "--bind", out, out], ["mount", "-o", "remount,bind,ro", out]],
         argv=argv(inputs, out, big=True),
         folder=out,
@@ -183,10 +199,16 @@ def test_full_disk_is_one_line_exit_1_and_leaves_the_earlier_outputs(command, in
     # room for the small earlier run, not for the new one (a 5 MB mesh, 1024^2 maps, 256^2 buffers)
     size = {"displace": "3m", "bake": "2m", "render": "1m"}[command]
     argv = COMMANDS[command]
+    _earlier_run(argv(inputs, out, big=False))
+    # the earlier outputs move onto the small disk, at the same path, so they are what a run there left
+    kept = tmp_path / "kept"
     got = _in_namespace(
         tmp_path,
-        setup=[["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", out]],
-        before=[argv(inputs, out, big=False)],
+        setup=[
+            ["cp", "-a", out, kept],
+            ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", out],
+            ["cp", "-a", f"{kept}/.", out],
+        ],
         then=[],
         argv=argv(inputs, out, big=True),
         folder=out,
@@ -210,8 +232,7 @@ def test_file_size_limit_is_one_line_exit_1_and_leaves_the_earlier_outputs(comma
     # displace's PLY is written by Python (EFBIG); bake's height.exr and render's img.exr, the first files
     # of their sets, by OpenEXR (C++), whose error is its own RuntimeError
     argv = functools.partial(_bake, maps="height") if command == "bake" else COMMANDS[command]
-    first = subprocess.run(argv(inputs, out, big=False), capture_output=True, text=True, timeout=300)
-    assert first.returncode == 0, first.stderr
+    _earlier_run(argv(inputs, out, big=False))
     old = files_under(out)
     limit = {"displace": 2_000_000, "bake": 100_000, "render": 100_000}[command]
     assert max(len(data) for data in old.values()) < limit  # the earlier outputs fit; the new ones do not
