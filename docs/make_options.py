@@ -17,6 +17,7 @@ HERE = Path(__file__).resolve().parent
 
 def options_markdown() -> str:
     """The content of docs/options.md."""
+    from reliefkit._choices import solid_texture_help
     from reliefkit._settings import settings_table
     from reliefkit.bake import BakeSettings
     from reliefkit.compare import CompareSettings
@@ -38,6 +39,8 @@ def options_markdown() -> str:
     ):
         parts.append(f"\n## `{command}`: `{cls.__module__.rsplit('._', 1)[0]}.{cls.__name__}`\n\n")
         parts.append(settings_table(cls))
+        if cls is DisplaceSettings:  # an input, not a setting, whose names are the texture registry's
+            parts.append(f"\n`--solid NAME` (a displace job's `solid`): {solid_texture_help()}.\n")
     return "".join(parts)
 
 

@@ -155,3 +155,16 @@ def test_compare_job_problems_name_the_keys_as_written(tmp_path, spot_path, real
         plan_jobs(tomllib.loads(text), base=tmp_path, output=tmp_path / "out")
     assert len(info.value.problems) == 1 and fragment in info.value.problems[0], info.value.problems
     assert not any("high_path" in p or "outdir" in p for p in info.value.problems)
+
+
+def test_a_displace_jobs_solid_texture_is_checked_at_plan_time_and_listed(tmp_path, spot_path):
+    from reliefkit.batch import JobFileError, describe_job_type, plan_jobs
+    from reliefkit.textures import procedural_names
+
+    text = f'[[jobs]]\ntype = "displace"\nname = "d"\nlow = "{spot_path}"\nsolid = "lava"\n'
+    with pytest.raises(JobFileError) as info:
+        plan_jobs(tomllib.loads(text), base=tmp_path, output=tmp_path / "out")
+    (problem,) = info.value.problems
+    assert problem.startswith("job 1 ('d'): key 'solid': unknown procedural texture 'lava': use one of bricks,")
+    rows = {key: meaning for key, _, meaning in describe_job_type("displace")}
+    assert rows["solid"].endswith("one of " + ", ".join(procedural_names()))

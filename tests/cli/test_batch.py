@@ -233,7 +233,7 @@ def test_batch_refuses_to_replace_the_users_mesh_another_job_reads(tmp_path, spo
     shutil.copy(spot_path, tmp_path / "spot_keep.obj")
     before = (tmp_path / "out" / "spot.obj").read_bytes()
     (tmp_path / "jobs.toml").write_text(
-        'output = "out"\n[defaults]\nsolid = "noise"\nlevel = 0\n'
+        'output = "out"\n[defaults]\nsolid = "perlin"\nlevel = 0\n'
         '[[jobs]]\ntype = "displace"\nname = "a"\nlow = "{output}/spot.obj"\n'
         '[[jobs]]\ntype = "displace"\nname = "b"\nlow = "spot_keep.obj"\nout = "spot.obj"\n'
     )
@@ -248,7 +248,7 @@ def test_batch_refuses_to_replace_the_users_mesh_another_job_reads(tmp_path, spo
 
 def test_batch_refuses_outputs_outside_its_folder(tmp_path, spot_path, relief):
     (tmp_path / "jobs.toml").write_text(
-        f'output = "out"\n[[jobs]]\ntype = "displace"\nname = "b"\nlow = "{spot_path}"\nsolid = "noise"\n'
+        f'output = "out"\n[[jobs]]\ntype = "displace"\nname = "b"\nlow = "{spot_path}"\nsolid = "perlin"\n'
         f'out = "{tmp_path / "spot.obj"}"\n'
     )
     for dry in ([], ["--dry-run"]):
@@ -337,10 +337,10 @@ size = 2048
 type = "displace"
 name = "after-bake"
 low = "{{output}}/bake/height.exr"
-solid = "noise"
+solid = "perlin"
 """.replace(
-            'low = "{output}/bake/height.exr"\nsolid = "noise"',
-            f'low = "{spot_path}"\nsolid = "noise"\nafter = ["bake"]',
+            'low = "{output}/bake/height.exr"\nsolid = "perlin"',
+            f'low = "{spot_path}"\nsolid = "perlin"\nafter = ["bake"]',
         )
     )
     out = jobfile.parent / "out"

@@ -165,6 +165,15 @@ def test_displace_cli_solid_texture_without_uvs(tmp_path, relief):
     assert load_mesh(out).n_faces == 320 * 4
 
 
+def test_displace_cli_help_lists_every_solid_texture(relief_exit, capsys):
+    from reliefkit.textures import procedural_dims, procedural_names
+
+    assert relief_exit(["displace", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.replace("│", " ").split())  # the help wraps its cells
+    names = [n for n in procedural_names() if 3 in procedural_dims(n)]
+    assert f"one of {', '.join(names)}" in text and "..." not in text.split("--solid", 1)[1].split("--", 1)[0]
+
+
 def test_displace_cli_unknown_solid_lists_names(tmp_path, spot_path, relief):
     out = tmp_path / "o.obj"
     code, err = relief(["displace", str(spot_path), "--solid", "lava", "-o", str(out)])

@@ -175,3 +175,41 @@ def test_register_texture_adds_and_validates():
         from reliefkit.textures._procedural import _REGISTRY
 
         _REGISTRY.pop("_test_ramp")
+
+
+def test_solid_names_before_import_are_the_registrys_built_ins():
+    # what `relief displace --help` lists without importing numpy is what the registry holds once imported
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from reliefkit._choices import solid_texture_names\n"
+        "before = solid_texture_names()\n"
+        "assert 'numpy' not in sys.modules\n"
+        "from reliefkit.textures import procedural_dims, procedural_names\n"
+        "after = tuple(n for n in procedural_names() if 3 in procedural_dims(n))\n"
+        "assert before == after == solid_texture_names(), (before, after)\n"
+        "print(','.join(before))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert set(done.stdout.strip().split(",")) == EXPECTED
+
+
+def test_solid_names_include_a_texture_registered_later(monkeypatch):
+    from reliefkit._choices import solid_texture_names
+    from reliefkit.textures import _procedural
+
+    monkeypatch.setattr(_procedural, "_REGISTRY", dict(_procedural._REGISTRY))  # the others' registry is kept
+
+    @register_texture("flat_for_solid_names_test", dims=(3,))
+    def _flat(p, *, level: float = 0.5):
+        return np.full(len(p), level)
+
+    @register_texture("plane_only_for_solid_names_test", dims=(2,))
+    def _plane(p, *, level: float = 0.5):
+        return np.full(len(p), level)
+
+    names = solid_texture_names()
+    assert "flat_for_solid_names_test" in names and "plane_only_for_solid_names_test" not in names

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from .._choices import solid_texture_help
 from ..errors import InputError
 from ._call import settings_class
 from ._tiles import TILE_OPTIONS, Tiling
@@ -83,6 +84,9 @@ class JobType:
         (a scene file's meshes and textures) as ``{label: path}``; they are
         hashed into the job's key and linked to the jobs writing them like the
         input itself (see `JobType.references_of`).
+    option_help : dict of str to callable
+        ``--list-types``' meaning of options that are no settings field, as
+        ``help()`` gives it (the CLI's help of the same option), instead of their type.
     """
 
     name: str
@@ -97,6 +101,7 @@ class JobType:
     precheck: Callable[[Mapping[str, Any]], None] | None = None
     companion_files: Callable[[Mapping[str, Any]], Mapping[str, str]] | None = field(default=None, repr=False)
     references: Callable[[str, str], Mapping[str, str]] | None = field(default=None, repr=False)
+    option_help: dict[str, Callable[[], str]] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         unknown = (set(self.outputs) | set(self.inputs)) - set(self.options)
@@ -265,6 +270,7 @@ def register_job(
     precheck: Callable[[Mapping[str, Any]], None] | None = None,
     companions: Callable[[Mapping[str, Any]], Mapping[str, str]] | None = None,
     references: Callable[[str, str], Mapping[str, str]] | None = None,
+    option_help: Mapping[str, Callable[[], str]] | None = None,
     strict: bool = True,
 ) -> JobType:
     """Register (or replace) the job type ``name`` running ``func``.
@@ -302,6 +308,8 @@ def register_job(
     companions : callable, optional
         ``companions(args) -> {label: path}``: files written beside the outputs
         (see `JobType.companions`).
+    option_help : mapping of str to callable, optional
+        ``help()`` of options that are no settings field (see `JobType.option_help`).
     strict : bool
         Whether naming an input, alias or optional output that is not a
         parameter is an error (True) or ignored (False, for the built-ins).
@@ -370,6 +378,7 @@ def register_job(
         precheck=precheck,
         companion_files=companions,
         references=references,
+        option_help=dict(option_help or {}),
     )
     _REGISTRY.add(job_type)
     return job_type
@@ -400,6 +409,8 @@ def describe_job_type(name: str) -> list[tuple[str, str, str]]:
             rows.append((label, "output", f"{what}, default {default!r}" if default else f"optional {what}"))
         elif key in specs:
             rows.append((label, "option", specs[key].help()))
+        elif key in job_type.option_help:
+            rows.append((label, "option", job_type.option_help[key]()))
         elif key in TILE_OPTIONS:
             rows.append((label, "option", "split the job into this many tile tasks and a stitch (or tile_rows = N)"))
         else:
@@ -592,6 +603,19 @@ def _render_references(param: str, path: str) -> dict[str, str]:
     return scene_file_paths(path)
 
 
+def _check_displace_options(options: Mapping[str, Any]) -> None:
+    """What ``displace_files`` refuses beyond `DisplaceSettings` without reading a file: a solid texture's name,
+    by the texture registry's own lookup."""
+    solid = options.get("solid")
+    if solid is not None:
+        from ..textures import procedural_dims
+
+        try:
+            procedural_dims(solid)
+        except InputError as exc:
+            raise InputError(f"key 'solid': {exc}") from None
+
+
 _REGISTRY.add_lazy(
     "displace",
     "reliefkit.displace",
@@ -599,7 +623,9 @@ _REGISTRY.add_lazy(
     # binary PLY: welded, with per-corner UVs, 1/4 of an OBJ's size and read 2x faster by our reader
     outputs={"out": "{name}/displaced.ply"},
     aliases={"address": "address_mode", "preview": "preview_faces"},
+    precheck=_check_displace_options,
     companions="_displace_companions",
+    option_help={"solid": solid_texture_help},
 )
 _REGISTRY.add_lazy(
     "bake",

@@ -12,6 +12,7 @@ from typing import Annotated, Optional
 
 import typer
 
+from .._choices import solid_texture_help
 from ..displace import DisplaceSettings  # the package loads its heavy modules on first use only
 from ._progress import console, progress_bar
 from ._settings_options import with_settings
@@ -39,7 +40,7 @@ def displace_command(
         Optional[str],
         typer.Option(
             "--solid",
-            help="Procedural solid texture by name (no UVs needed): bricks, checker, cobblestones, fbm, marble, perlin, sine, wood, worley, ...",
+            help=solid_texture_help(),  # the names from the texture registry
             rich_help_panel="Inputs and outputs",
         ),
     ] = None,
