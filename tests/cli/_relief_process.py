@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import signal
@@ -75,6 +77,24 @@ def signal_after(proc: subprocess.Popen, delay: float, sig: int = signal.SIGINT)
 def run(args: list, **kw) -> subprocess.CompletedProcess:
     """Run ``relief ARGS`` to its end."""
     return subprocess.run(relief_argv(*args), capture_output=True, text=True, timeout=STOP_BOUND_S, **kw)
+
+
+def run_here(args: list) -> str:
+    """Run ``relief ARGS`` in this process to its end and return what it printed to stderr; it must succeed.
+
+    For the earlier outputs a test starts from: only their files matter, and a
+    ``relief`` process costs a second or more of start-up (Python, numpy, Open3D)
+    before its work. The runs a test is about are real processes.
+    """
+    from reliefkit.cli import main
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):  # rich's console and the warnings look sys.stderr up as they print
+        try:
+            main([str(a) for a in args])
+        except SystemExit as exc:
+            assert not exc.code, f"relief {' '.join(map(str, args))}: exit {exc.code}: {err.getvalue()}"
+    return err.getvalue()
 
 
 def files_under(folder: Path) -> dict[str, bytes]:

@@ -16,9 +16,7 @@ run under the fault is a real ``relief`` process.
 
 from __future__ import annotations
 
-import contextlib
 import functools
-import io
 import json
 import resource
 import shutil
@@ -28,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _relief_process import files_under, relief_argv, stderr_lines, temporaries_under
+from _relief_process import files_under, relief_argv, run_here, stderr_lines, temporaries_under
 
 # run inside the namespace: mount (the earlier outputs moved in), remount, run relief, list what is left
 _INNER = r"""
@@ -65,19 +63,8 @@ def _unshare() -> list[str] | None:
 
 
 def _earlier_run(argv: list[str]) -> None:
-    """Run ``argv`` (a ``relief_argv``) in this process, to make the earlier outputs a fault must leave as they are.
-
-    The run under the fault is a real ``relief`` process; the earlier one only
-    writes the files the folder holds before it, and here skips a process start.
-    """
-    from reliefkit.cli import main
-
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err):
-        try:
-            main(argv[len(relief_argv()) :])
-        except SystemExit as exc:
-            assert not exc.code, err.getvalue()
+    """Make the earlier outputs of ``argv`` (a ``relief_argv``) in this process (``_relief_process.run_here``)."""
+    run_here(argv[len(relief_argv()) :])
 
 
 def _in_namespace(tmp_path: Path, *, setup, then, argv, folder) -> dict:

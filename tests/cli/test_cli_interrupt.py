@@ -28,6 +28,7 @@ from _relief_process import (
     check_complete,
     files_under,
     run,
+    run_here,
     signal_after,
     start,
     stderr_lines,
@@ -135,8 +136,7 @@ def _check_left(out: Path, old: dict[str, bytes], rc: int, err: str, what: str) 
 def test_sigint_at_any_moment_leaves_one_line_and_the_old_or_the_new_set(command, inputs, tmp_path):
     argv = SETS[command]
     out, ref = tmp_path / "out", tmp_path / "ref"
-    first = run(argv(inputs, out, new=False))
-    assert first.returncode == 0, first.stderr
+    run_here(argv(inputs, out, new=False))  # the earlier outputs: only their files matter
     old = files_under(out)
     # a complete run of the new options: its duration spreads the signals over start-up, work and writing
     proc = start(argv(inputs, ref, new=True))
