@@ -11,6 +11,7 @@ from reliefkit.mesh import sphere, vertex_normals
 from reliefkit.render import (
     Camera,
     DirectionalLight,
+    EquirectMap,
     GroundPlane,
     Material,
     PointLight,
@@ -21,7 +22,6 @@ from reliefkit.render import (
 )
 from reliefkit.render import _kernels, _plain
 from reliefkit.render._shading import MeshPreparation, prepare_mesh
-from reliefkit.render._world import World
 from reliefkit.textures import Texture
 
 # On x86-64 numpy's three-term einsum and the float32 arithmetic have one order everywhere, and so the
@@ -123,6 +123,7 @@ def _assert_same(plain, general):
     assert plain.info["backface_pixels"] == general.info["backface_pixels"]
 
 
+@pytest.mark.parametrize("split", [False, True], ids=["one piece", "halves"])
 @pytest.mark.parametrize(
     "name",
     [
@@ -134,9 +135,11 @@ def _assert_same(plain, general):
         "no lights, Z up",
     ],
 )
-def test_plain_path_gives_the_general_paths_buffers(spot, name, monkeypatch):
+def test_plain_path_gives_the_general_paths_buffers(spot, name, split, monkeypatch):
+    # "halves": each band's loops in two halves, one in the worker thread (as big bands are)
+    monkeypatch.setattr(_plain, "_MIN_SPLIT", 16 if split else 1 << 40)
     scene = _scenes(spot)[name]
-    assert _plain.PlainPath.of(World(scene), 1, 8) is not None  # these scenes do take the plain path
+    assert _plain.PlainPath.applies(scene, 1)  # these scenes do take the plain path
     plain, general = _render_both(scene, monkeypatch)
     _assert_same(plain, general)
     if name == "back faces":
@@ -146,9 +149,11 @@ def test_plain_path_gives_the_general_paths_buffers(spot, name, monkeypatch):
 
 
 def test_plain_path_with_outline_refinement_and_small_bands(spot, monkeypatch):
-    # a band of one row (rows of 2^18 rays) and the outline refinement, which probes with the general path
+    # bands of one row (instead of 2^18 rays) in halves, and the outline refinement, which probes with the
+    # general path
     scene = _scenes(spot)["three lights, specular, background"]
     monkeypatch.setattr("reliefkit.render._render._RAYS_PER_BAND", 50)
+    monkeypatch.setattr(_plain, "_MIN_SPLIT", 16)
     plain, general = _render_both(scene, monkeypatch, refine_outlines=True)
     _assert_same(plain, general)
     for a, b in zip(
@@ -163,7 +168,7 @@ def test_plain_path_is_taken_only_where_its_formulas_are_the_general_ones(spot, 
 
     def path(material=Material(), supersample=1, **kw):
         scene = Scene(objects=(SceneObject(mesh=spot, material=material),), camera=cam, **kw)
-        return _plain.PlainPath.of(World(scene), supersample, 4) is not None
+        return _plain.PlainPath.applies(scene, supersample)
 
     assert path() and path(Material(specular=1.0, diffuse=0.3, base_color=(0.1, 0.2, 0.3)))
     assert not path(supersample=2)
@@ -172,6 +177,12 @@ def test_plain_path_is_taken_only_where_its_formulas_are_the_general_ones(spot, 
     assert not path(Material(terminator_fix=True))
     assert not path(Material(shading="bump", height_map=checker))
     assert not path(ground=GroundPlane(normal=UP, material=Material(base_color=checker)))
+    sky = EquirectMap(texture=Texture(np.ones((4, 8, 3), np.float32)))
+    assert not path(background=sky)
+    # what rays cannot see does not count; with nothing to see, the general path says so
+    hidden = SceneObject(mesh=spot, material=Material(base_color=checker), visible=False)
+    assert _plain.PlainPath.applies(Scene(objects=(hidden,), camera=cam, ground=GroundPlane(normal=UP)), 1)
+    assert not _plain.PlainPath.applies(Scene(objects=(hidden,), camera=cam), 1)
 
 
 def test_mesh_preparation_beside_the_build_equals_prepare_mesh(uv_sphere):
@@ -201,6 +212,8 @@ def test_kernel_thread_reraises_what_the_kernel_raised():
     words = [np.zeros(5, np.uint32), np.zeros(0, np.uint32)]
     KernelThread(_kernels.fill, words, [7, 9]).result()  # not started: runs here
     assert words[0].tolist() == [7] * 5
+    _kernels.fill(np.zeros(1, np.uint8), words, [3, 9], 2)  # every other word: a page of every 1024
+    assert words[0].tolist() == [3, 7, 3, 7, 3]
 
 
 def test_plain_kernels_check_their_arguments():

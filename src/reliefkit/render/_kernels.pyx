@@ -78,15 +78,20 @@ cdef struct Lobes:
     float shininess
 
 
-def fill(uint8_t[::1] started, list words, list values):
-    """Set every element of each array of ``words`` (uint32 views, 1-D) to its ``values`` bit pattern, without the GIL.
+def fill(uint8_t[::1] started, list words, list values, Py_ssize_t step=1):
+    """Set every ``step``-th element of each array of ``words`` (uint32 views, 1-D) to its ``values`` bit pattern,
+    without the GIL.
 
     ``started[0]`` turns 1 once the loop runs (as :func:`prepare_mesh_arrays`).
-    ``render`` fills its buffers so (NaN, inf, -1, 0 as bits) beside the index build.
+    ``render`` fills its buffers so (NaN, inf, -1, 0 as bits) beside the index
+    build, or, where the plain path writes every element itself, touches one
+    word of each page (``step`` 1024) so that the pages are mapped by then.
     """
     cdef Py_ssize_t k, i, n_arrays = len(words)
     if len(values) != n_arrays:
         raise ValueError("one value per array")
+    if step < 1:
+        raise ValueError(f"step must be >= 1, got {step}")
     cdef uint32_t** ptr = <uint32_t**>malloc(max(n_arrays, 1) * sizeof(uint32_t*))
     cdef Py_ssize_t* size = <Py_ssize_t*>malloc(max(n_arrays, 1) * sizeof(Py_ssize_t))
     cdef uint32_t* value = <uint32_t*>malloc(max(n_arrays, 1) * sizeof(uint32_t))
@@ -107,8 +112,10 @@ def fill(uint8_t[::1] started, list words, list values):
             for k in range(n_arrays):
                 q = ptr[k]
                 x = value[k]
-                for i in range(size[k]):
+                i = 0
+                while i < size[k]:
                     q[i] = x
+                    i += step
     finally:
         free(ptr)
         free(size)

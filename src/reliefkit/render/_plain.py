@@ -3,7 +3,7 @@
 Most renders of a displaced or baked mesh need none of the techniques' hooks:
 every surface shades with its smooth normal (``shading = 'geometric'``), has
 one colour (no texture, no layers), no mirror, no terminator fix, and the
-background is a colour. For such a scene (:meth:`PlainPath.of`) ``render``
+background is a colour. For such a scene (:meth:`PlainPath.applies`) ``render``
 shades each band with ``_kernels.surface`` (the hits' surface records, written
 straight into the image's buffers, and the shadow rays) and
 ``_kernels.radiance`` (the local model after the shadow rays), around Open3D's
@@ -11,13 +11,15 @@ straight into the image's buffers, and the shadow rays) and
 the same image and buffers, bit for bit, as ``_surface.find_hits`` and
 ``_integrator.shade`` give (tests/render/test_plain.py compares them), at the
 cost of two passes over the band instead of some sixty numpy passes and their
-temporaries. Supersampling, outline refinement and every other scene take the
-general path.
+temporaries; a big band's passes run in two halves, one per core. Supersampling
+and every other scene take the general path, and so do the outline
+refinement's probes.
 """
 
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -26,13 +28,15 @@ from ._bsdf import BlinnPhong
 from ._envmap import CubeMap, EquirectMap
 from ._lights import DirectionalLight
 from ._surface import SHADOW_OFFSET_ULPS
-from ._techniques import CASTERS, GeometricShading
+from ._techniques import CASTERS, GeometricShading, technique_for
 from ._world import World
 
 __all__ = ["PlainPath"]
 
 #: False sends every render down the general path (tests compare the two)
 ENABLED = True
+# a band of fewer rays is shaded in one piece (a hand-over to the worker thread costs ~0.1 ms)
+_MIN_SPLIT = 1 << 14
 
 
 def _plain_technique(technique) -> bool:
@@ -98,73 +102,116 @@ class PlainPath:
         n = rows * self.width
         self.rays = np.empty((n, 6), np.float32)
         self.entry_of = np.empty(n, np.int32)
-        self.shadow_rays = np.empty((len(self.tfar), n, 6), np.float32)
-        self.shadow_index = np.empty((len(self.tfar), n), np.int32)
+        # per part of a band (below), room for a shadow ray per ray of the part and slot
+        rooms = (n, n - n // 2)
+        self.shadow_rays = [np.empty((len(self.tfar), room, 6), np.float32) for room in rooms]
+        self.shadow_index = [np.empty((len(self.tfar), room), np.int32) for room in rooms]
+        self._worker: ThreadPoolExecutor | None = None
 
-    @classmethod
-    def of(cls, world: World, supersample: int, rows: int) -> "PlainPath | None":
-        """The plain path of ``world`` for bands of ``rows`` rows, or None when a surface or the scene needs the
-        general one."""
-        if not ENABLED or supersample != 1 or isinstance(world.scene.background, (EquirectMap, CubeMap)):
-            return None
-        if not world.entries or not all(_plain_technique(e.technique) for e in world.entries):
-            return None
-        return cls(world, rows)
+    @staticmethod
+    def applies(scene, supersample: int) -> bool:
+        """Whether a render of ``scene`` takes the plain path: every surface rays can see is plain, the
+        background is a colour and there is one sample per pixel."""
+        if not ENABLED or supersample != 1 or isinstance(scene.background, (EquirectMap, CubeMap)):
+            return False
+        materials = [o.material for o in scene.objects if o.visible]
+        if scene.ground is not None:
+            materials.append(scene.ground.material)
+        return bool(materials) and all(_plain_technique(technique_for(m)) for m in materials)
 
     def band(self, r0: int, r1: int, flat: dict) -> tuple[int, int]:
         """Shade rows ``r0`` .. ``r1`` - 1 into the image's flattened buffers; (object hits, on a face's back)."""
         W = self.width
         start, n = r0 * W, (r1 - r0) * W
-        px = slice(start, start + n)
         rays = self.rays[:n]
         forward, right, up = self.frame
         _kernels.primary_rays(rays, r0, r1, W, self.eye, forward, right, up, self.pixel, W / 2.0, self.height / 2.0)
         world = self.world
         cast = world.cast_rays(rays)
-        counts, hits, back = _kernels.surface(
-            rays,
-            cast["t_hit"],
-            cast["geometry_ids"],
-            cast["primitive_ids"],
-            cast["primitive_uvs"],
-            cast["primitive_normals"],
-            world.gid_to_entry,
-            self.meshes,
-            self.lights,
-            self.eye,
-            self.offset_scale,
-            self.entry_of[:n],
-            flat["object_id"][px],
-            flat["depth"][px],
-            flat["position"][px],
-            flat["uv"][px],
-            flat["geometric_normal"][px],
-            flat["shading_normal"][px],
-            flat["view_dir"][px],
-            flat["n_dot_l_geometric"][px],
-            flat["n_dot_l_shading"][px],
-            self.shadow_rays,
-            self.shadow_index,
-        )
+        # the loops hold no GIL: the band's halves run on both cores (Open3D's casts use both already)
+        half = n // 2 if n >= _MIN_SPLIT else 0
+        parts = [(0, half), (half, n)] if half else [(0, n)]
+
+        def surface(k):
+            i0, i1 = parts[k]
+            px = slice(start + i0, start + i1)
+            return _kernels.surface(
+                rays[i0:i1],
+                cast["t_hit"][i0:i1],
+                cast["geometry_ids"][i0:i1],
+                cast["primitive_ids"][i0:i1],
+                cast["primitive_uvs"][i0:i1],
+                cast["primitive_normals"][i0:i1],
+                world.gid_to_entry,
+                self.meshes,
+                self.lights,
+                self.eye,
+                self.offset_scale,
+                self.entry_of[i0:i1],
+                flat["object_id"][px],
+                flat["depth"][px],
+                flat["position"][px],
+                flat["uv"][px],
+                flat["geometric_normal"][px],
+                flat["shading_normal"][px],
+                flat["view_dir"][px],
+                flat["n_dot_l_geometric"][px],
+                flat["n_dot_l_shading"][px],
+                self.shadow_rays[k],
+                self.shadow_index[k],
+            )
+
+        surfaces = self._both(surface, range(len(parts)))
+        # each part's shadow rays, cast one part after the other (Open3D's casts use both cores), then its
+        # radiance; the rows in a part's shadow_index are the part's own
         blocked = []
-        for s, count in enumerate(counts):
-            if count:
-                answer = world.occluded_rays(self.shadow_rays[s, :count], self.tfar[s])
-                blocked.append((self.shadow_index[s, :count], answer.view(np.uint8)))
-            else:
-                blocked.append(None)
-        _kernels.radiance(
-            rays,
-            self.entry_of[:n],
-            self.lobes,
-            self.lights,
-            flat["position"][px],
-            flat["shading_normal"][px],
-            flat["n_dot_l_shading"][px],
-            blocked,
-            self.background,
-            self.ambient,
-            flat["shadow"][px].view(np.uint8),
-            flat["image"][px],
-        )
-        return hits, back
+        for k, (counts, _, _) in enumerate(surfaces):
+            answers = []
+            for s, count in enumerate(counts):
+                if count:
+                    answer = world.occluded_rays(self.shadow_rays[k][s, :count], self.tfar[s])
+                    answers.append((self.shadow_index[k][s, :count], answer.view(np.uint8)))
+                else:
+                    answers.append(None)
+            blocked.append(answers)
+
+        def radiance(k):
+            i0, i1 = parts[k]
+            px = slice(start + i0, start + i1)
+            _kernels.radiance(
+                rays[i0:i1],
+                self.entry_of[i0:i1],
+                self.lobes,
+                self.lights,
+                flat["position"][px],
+                flat["shading_normal"][px],
+                flat["n_dot_l_shading"][px],
+                blocked[k],
+                self.background,
+                self.ambient,
+                flat["shadow"][px].view(np.uint8),
+                flat["image"][px],
+            )
+
+        self._both(radiance, range(len(parts)))
+        return sum(s[1] for s in surfaces), sum(s[2] for s in surfaces)
+
+    def _both(self, work, parts) -> list:
+        """``work(part)`` of every part, the first in the worker thread and the others here, in order."""
+        parts = list(parts)
+        if len(parts) == 1:
+            return [work(parts[0])]
+        if self._worker is None:
+            self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="reliefkit-render-plain")
+        first = self._worker.submit(work, parts[0])
+        try:
+            rest = [work(part) for part in parts[1:]]
+        finally:
+            result = first.result()
+        return [result, *rest]
+
+    def close(self) -> None:
+        """Let the worker thread go."""
+        if self._worker is not None:
+            self._worker.shutdown()
+            self._worker = None

@@ -43,6 +43,8 @@ from ._world import BACKGROUND_ID, GROUND_ID, GeometryCache, World
 __all__ = ["RenderResult", "render", "GeometryCache", "GROUND_ID", "BACKGROUND_ID"]
 
 _RAYS_PER_BAND = 1 << 18
+# uint32 words in a page of memory (4 KiB): the stride at which the plain path's buffers are touched
+_PAGE_WORDS = 1024
 
 
 def _bits(value, dtype) -> int:
@@ -249,13 +251,15 @@ def render(
     t0 = time.perf_counter()
     out = {name: np.empty((H, W, *shape), dtype) for name, (shape, dtype, _) in _BUFFERS(L).items()}
     out["shadow"] = np.zeros((H, W, L), bool)
-    # what a pixel holds until a ray meets something there, filled on the other core during the index build
-    fills = [(name, fill) for name, (_, _, fill) in _BUFFERS(L).items() if fill is not None]
+    # what a pixel holds until a ray meets something there, filled on the other core during the index
+    # build; the plain path writes every pixel itself, and only one word per page is touched for it
+    fills = [
+        (out[name].reshape(-1).view(np.uint32), fill) for name, (_, _, fill) in _BUFFERS(L).items() if fill is not None
+    ]
+    words, values = [w for w, _ in fills], [v for _, v in fills]
+    plain_scene = PlainPath.applies(scene, ss)
     filling = KernelThread(
-        _kernels.fill,
-        [out[name].reshape(-1).view(np.uint32) for name, _ in fills],
-        [fill for _, fill in fills],
-        name="reliefkit-render-fill",
+        _kernels.fill, words, values, _PAGE_WORDS if plain_scene else 1, name="reliefkit-render-fill"
     )
     filling.start_and_wait()
     try:
@@ -265,7 +269,7 @@ def render(
         filling.result()
     t_build = time.perf_counter() - t0
     band = max(1, _RAYS_PER_BAND // (W * ss * ss))
-    plain = PlainPath.of(world, ss, band)
+    plain = PlainPath(world, band) if plain_scene else None
     _, right, up = cam.frame()
     step = cam.pixel_size
     eye = np.asarray(cam.eye)
@@ -286,36 +290,42 @@ def render(
         ddy = (-step * up + unit * (unit @ up)[:, None] * step) / (norm * ss)
         return unit.astype(f32), ddx, ddy
 
-    for r0 in range(0, H, band):
-        r1 = min(H, r0 + band)
-        if plain is not None:
-            band_hits, band_back = plain.band(r0, r1, flat)
-            n_hits += band_hits
-            n_back += band_back
+    try:
+        for r0 in range(0, H, band):
+            r1 = min(H, r0 + band)
+            if plain is not None:
+                band_hits, band_back = plain.band(r0, r1, flat)
+                n_hits += band_hits
+                n_back += band_back
+                report(progress, r1, H, "rows")
+                continue
+            rows, cols = np.meshgrid(np.arange(r0, r1) + 0.5, np.arange(W) + 0.5, indexing="ij")
+            unit, ddx, ddy = rays(rows, cols)
+            origins = np.broadcast_to(eye32, unit.shape)
+            shaded = shade(world, Rays(origins=origins, directions=unit, ddx=ddx, ddy=ddy), bounce=True)
+            radiance = shaded.radiance
+            if ss > 1:
+                offsets = (np.arange(ss) + 0.5) / ss - 0.5
+                acc = np.zeros((len(unit), 3), np.float64)
+                for oy in offsets:
+                    for ox in offsets:  # ss^2 passes over the whole band, each vectorised
+                        sub, sdx, sdy = rays(rows + oy, cols + ox)
+                        acc += shade(
+                            world, Rays(origins=origins, directions=sub, ddx=sdx, ddy=sdy), bounce=True
+                        ).radiance
+                radiance = (acc / (ss * ss)).astype(f32)
+            band_px = slice(r0 * W, r1 * W)
+            flat["image"][band_px] = radiance
+            flat["view_dir"][band_px] = -unit
+            write_buffers(flat, r0 * W, shaded, eye32)
+            hits = shaded.hits
+            obj = hits.object_id >= 0
+            n_hits += int(obj.sum())
+            n_back += int((hits.backface & obj).sum())
             report(progress, r1, H, "rows")
-            continue
-        rows, cols = np.meshgrid(np.arange(r0, r1) + 0.5, np.arange(W) + 0.5, indexing="ij")
-        unit, ddx, ddy = rays(rows, cols)
-        origins = np.broadcast_to(eye32, unit.shape)
-        shaded = shade(world, Rays(origins=origins, directions=unit, ddx=ddx, ddy=ddy), bounce=True)
-        radiance = shaded.radiance
-        if ss > 1:
-            offsets = (np.arange(ss) + 0.5) / ss - 0.5
-            acc = np.zeros((len(unit), 3), np.float64)
-            for oy in offsets:
-                for ox in offsets:  # ss^2 passes over the whole band, each vectorised
-                    sub, sdx, sdy = rays(rows + oy, cols + ox)
-                    acc += shade(world, Rays(origins=origins, directions=sub, ddx=sdx, ddy=sdy), bounce=True).radiance
-            radiance = (acc / (ss * ss)).astype(f32)
-        band_px = slice(r0 * W, r1 * W)
-        flat["image"][band_px] = radiance
-        flat["view_dir"][band_px] = -unit
-        write_buffers(flat, r0 * W, shaded, eye32)
-        hits = shaded.hits
-        obj = hits.object_id >= 0
-        n_hits += int(obj.sum())
-        n_back += int((hits.backface & obj).sum())
-        report(progress, r1, H, "rows")
+    finally:
+        if plain is not None:
+            plain.close()
     coverage = out["object_id"] != BACKGROUND_ID
     # a camera that sees only an environment map is a background preview, not a mistake
     if require_hit and not coverage.any() and not isinstance(scene.background, (EquirectMap, CubeMap)):
