@@ -40,22 +40,29 @@ def test_bake_height_field_matches_analytic_height_normal_bump(flat_low, field_h
     angle = np.degrees(np.arccos(np.clip((baked * n).sum(-1), -1, 1)))
     assert np.median(angle) < 0.2 and angle.max() < 1.0
     bump = result.maps["bump"]
-    inner = (slice(1, -1), slice(1, -1))  # central differences: O(h^2) = 0.3% of the slope
+    inner = (slice(2, -2), slice(2, -2))  # central differences: O(h^2) = 0.3% of the slope
     slope = field.amplitude * 2 * np.pi
     assert np.abs(bump[inner][..., 0] - gx[inner]).max() < 0.01 * slope
     assert np.abs(bump[inner][..., 1] - gy[inner]).max() < 0.01 * slope
+    # the chart's border ring and the ring inside it difference the interior only (one-sided: O(h),
+    # h |g''| = 10% of the slope at 64^2)
+    error = np.abs(bump - np.stack([gx, gy], -1)).max()
+    assert error < 0.12 * slope
 
 
 def test_bake_bump_is_finite_differences_of_height(flat_low, field_high):
     result = _bake_field(flat_low, field_high, maps=("height", "bump"))
     h = result.maps["height"][..., 0].astype(np.float64)
     w = 64
+    bump = result.maps["bump"]
     b_u = (h[:, 2:] - h[:, :-2]) * w / 2  # du = 1/W per column
     b_v = (h[:-2, :] - h[2:, :]) * w / 2  # dv = -1/H per row down
-    assert np.allclose(result.maps["bump"][:, 1:-1, 0], b_u, atol=1e-4)
-    assert np.allclose(result.maps["bump"][1:-1, :, 1], b_v, atol=1e-4)
-    # one-sided at the map's border
-    assert np.allclose(result.maps["bump"][:, 0, 0], (h[:, 1] - h[:, 0]) * w, atol=1e-4)
+    # central inside the chart (the texels of its border ring, the map's edge here, are no partners)
+    assert np.allclose(bump[1:-1, 2:-2, 0], b_u[1:-1, 1:-1], atol=1e-4)
+    assert np.allclose(bump[2:-2, 1:-1, 1], b_v[1:-1, 1:-1], atol=1e-4)
+    # one-sided into the chart next to its border ring, and the border ring takes that derivative
+    assert np.allclose(bump[1:-1, 1, 0], (h[1:-1, 2] - h[1:-1, 1]) * w, atol=1e-4)
+    assert np.allclose(bump[1:-1, 0, 0], bump[1:-1, 1, 0])
 
 
 def test_bake_directx_flips_green_only(flat_low, field_high):

@@ -15,7 +15,7 @@ from libc.string cimport memcpy
 
 import numpy as np
 
-__all__ = ["pad_pairs", "copy_texels", "valid_runs", "finish_map", "LANES"]
+__all__ = ["pad_pairs", "copy_texels", "valid_runs", "finish_map", "height_bump", "LANES"]
 
 # independent running minima / maxima in finish_map: element-wise updates vectorise where a
 # float min reduction does not (without -ffast-math)
@@ -410,3 +410,132 @@ def finish_map(float[::1] flat, Py_ssize_t nch, const int64_t[::1] runs, const u
             b = hi[i] if hi[i] > b else b
             bad |= nan[i]
     return a, b, bad
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# bump from height (see ``_maps.height_gradient``)
+
+
+cdef void _interior_mask(const int32_t[:, ::1] chart, uint8_t* inner) noexcept nogil:
+    # inner[r * w + c]: the texel and its four neighbours are in one chart (texels at the map's
+    # edge are not: a neighbour is missing)
+    cdef Py_ssize_t h = chart.shape[0], w = chart.shape[1], r, c
+    cdef int32_t k
+    for r in range(h):
+        for c in range(w):
+            k = chart[r, c]
+            inner[r * w + c] = (
+                k >= 0 and 0 < r < h - 1 and 0 < c < w - 1 and chart[r - 1, c] == k and chart[r + 1, c] == k
+                and chart[r, c - 1] == k and chart[r, c + 1] == k
+            )
+
+
+cdef inline float _raw(const float* h, const int32_t* ch, Py_ssize_t i, Py_ssize_t step, bint has_lo, bint has_hi,
+                       float two_s, float one_s) noexcept nogil:
+    # the chart-aware difference of the texel's own neighbours: central, one-sided, or 0
+    cdef bint lo = has_lo and ch[i - step] == ch[i]
+    cdef bint hi = has_hi and ch[i + step] == ch[i]
+    if lo and hi:
+        return (h[i + step] - h[i - step]) / two_s
+    if hi:
+        return (h[i + step] - h[i]) / one_s
+    if lo:
+        return (h[i] - h[i - step]) / one_s
+    return 0.0
+
+
+cdef inline float _inner(const float* h, const uint8_t* inner, Py_ssize_t i, Py_ssize_t step, float two_s,
+                         float one_s) noexcept nogil:
+    # the derivative at an interior texel i from its interior neighbours along the axis (its
+    # neighbours are in its chart and exist): central, one-sided, or central over the border
+    # texels where it has no interior neighbour (a chart two texels wide)
+    cdef bint lo = inner[i - step] != 0, hi = inner[i + step] != 0
+    if hi and not lo:
+        return (h[i + step] - h[i]) / one_s
+    if lo and not hi:
+        return (h[i] - h[i - step]) / one_s
+    return (h[i + step] - h[i - step]) / two_s
+
+
+def height_bump(const float[:, ::1] height, const int32_t[:, ::1] chart, float[:, :, ::1] out, su, sv):
+    """(dh/du, dh/dv) of every texel into ``out`` (H, W, 2) float32, differencing inside charts only.
+
+    ``chart`` (H, W) int32 is the UV chart of each texel (-1: none); ``su`` and ``sv`` are
+    the UV steps of one column and one row down (1 / W and -1 / H). A texel is *interior*
+    when its four neighbours are in its chart; the others (its border) straddle the chart's
+    edge: their samples lie on or next to a UV seam, where HIGH may hold what both sides of
+    the seam make of it, so they are no partners of a difference. Along each axis:
+
+    - an interior texel takes the central difference of its interior neighbours, the
+      one-sided one towards its one interior neighbour (central over the border texels
+      if it has none);
+    - a border texel takes its interior neighbours' central difference if it lies between
+      two, else the derivative of its interior neighbour along the axis, else the mean of
+      those of its interior neighbours across it; with none of these (a chart one or two
+      texels wide) the chart-aware difference of its own neighbours (central, one-sided,
+      0 alone).
+
+    Texels outside every chart get 0. Central differences are ``(h1 - h0) / (2 s)``, one-sided
+    ``(h1 - h0) / s``, in float32. Runs without the GIL.
+    """
+    cdef Py_ssize_t h = height.shape[0], w = height.shape[1], r, c, i, a
+    if chart.shape[0] != h or chart.shape[1] != w or out.shape[0] != h or out.shape[1] != w or out.shape[2] != 2:
+        raise ValueError(f"height_bump: height {h}x{w}, chart and out (H, W, 2) must match")
+    if h == 0 or w == 0:
+        return
+    mask_a = np.empty(h * w, np.uint8)
+    cdef uint8_t[::1] mask_v = mask_a
+    cdef uint8_t* inner = &mask_v[0]
+    cdef const float* hp = &height[0, 0]
+    cdef const int32_t* cp = &chart[0, 0]
+    cdef float* op = &out[0, 0, 0]
+    cdef float s_[2]
+    s_[0] = np.float32(su)
+    s_[1] = np.float32(sv)
+    cdef float two_s, one_s, acc, d
+    cdef Py_ssize_t step, cross, pos, n_pos, span
+    cdef int32_t k
+    cdef int got
+    cdef bint lo, hi
+    with nogil:
+        _interior_mask(chart, inner)
+        for r in range(h):
+            for c in range(w):
+                i = r * w + c
+                k = cp[i]
+                for a in range(2):
+                    if k < 0:
+                        op[2 * i + a] = 0.0
+                        continue
+                    one_s = s_[a]
+                    two_s = <float>2.0 * one_s
+                    # a = 0: along the row (step 1), across it rows; a = 1: along the column
+                    step = 1 if a == 0 else w
+                    cross = w if a == 0 else 1
+                    pos = c if a == 0 else r
+                    n_pos = w if a == 0 else h
+                    if inner[i]:
+                        op[2 * i + a] = _inner(hp, inner, i, step, two_s, one_s)
+                        continue
+                    lo = pos > 0 and inner[i - step] != 0 and cp[i - step] == k
+                    hi = pos < n_pos - 1 and inner[i + step] != 0 and cp[i + step] == k
+                    if lo and hi:
+                        op[2 * i + a] = (hp[i + step] - hp[i - step]) / two_s
+                    elif hi:
+                        op[2 * i + a] = _inner(hp, inner, i + step, step, two_s, one_s)
+                    elif lo:
+                        op[2 * i + a] = _inner(hp, inner, i - step, step, two_s, one_s)
+                    else:
+                        got = 0
+                        acc = 0.0
+                        span = c if a == 1 else r  # the position across the axis
+                        if span > 0 and inner[i - cross] != 0 and cp[i - cross] == k:
+                            acc = acc + _inner(hp, inner, i - cross, step, two_s, one_s)
+                            got += 1
+                        if span < (w if a == 1 else h) - 1 and inner[i + cross] != 0 and cp[i + cross] == k:
+                            acc = acc + _inner(hp, inner, i + cross, step, two_s, one_s)
+                            got += 1
+                        if got:
+                            op[2 * i + a] = acc / <float>got
+                        else:
+                            op[2 * i + a] = _raw(hp, cp, i, step, pos > 0, pos < n_pos - 1, two_s, one_s)

@@ -3,8 +3,9 @@
 Bump (docs/conventions.md): (b_u, b_v) = partial derivatives of the height with respect
 to u and v, in height units (mesh units) per UV unit. They are finite differences of
 the baked height map itself, so the two maps are consistent by construction:
-central differences where both neighbours belong to the same UV chart, one-sided
-at a chart's border, zero for an isolated texel. Texel (r, c) has u = (c + 0.5) / W
+central differences inside a UV chart, one-sided next to its border, whose own texels
+(straddling the seam) take their interior neighbours' derivative rather than being
+differenced (see :func:`height_gradient`); zero for an isolated texel. Texel (r, c) has u = (c + 0.5) / W
 and v = 1 - (r + 0.5) / H, so a step of one column is du = 1 / W and one row *down*
 is dv = -1 / H.
 
@@ -21,7 +22,7 @@ import sys
 
 import numpy as np
 
-from ._map_kernels import copy_texels, pad_pairs
+from ._map_kernels import copy_texels, height_bump, pad_pairs
 
 __all__ = ["uv_charts", "height_gradient", "pad", "pad_sources", "fill_from"]
 
@@ -38,30 +39,6 @@ def uv_charts(uv_faces: np.ndarray, n_uvs: int) -> np.ndarray:
     return labels[:m].astype(np.int32)
 
 
-def _axis_derivative(h: np.ndarray, chart: np.ndarray, axis: int, step: float) -> np.ndarray:
-    """dh / d(index along axis) / step with chart-aware one-sided fallbacks (float32)."""
-    n = h.shape[axis]
-
-    def part(a: int, b: int) -> tuple:
-        idx = [slice(None)] * h.ndim
-        idx[axis] = slice(a, b)
-        return tuple(idx)
-
-    lo, hi = part(0, n - 1), part(1, n)
-    # neighbours i and i + 1 in one chart (chart -1 is no chart)
-    same = (chart[hi] == chart[lo]) & (chart[lo] >= 0)
-    h_next = h.copy()
-    h_next[lo] = np.where(same, h[hi], h[lo])
-    h_prev = h.copy()
-    h_prev[hi] = np.where(same, h[lo], h[hi])
-    # central where both neighbours are in the chart, one-sided where one is, 0 where none
-    span = np.zeros(h.shape, np.float32)
-    span[lo] += same
-    span[hi] += same
-    h_next -= h_prev
-    return np.where(span > 0, h_next / (np.maximum(span, 1.0) * np.float32(step)), np.float32(0.0))
-
-
 def height_gradient(height: np.ndarray, chart: np.ndarray, *, band: int = 128) -> np.ndarray:
     """Bump map (b_u, b_v) from a height map, shape (H, W, 2), float32.
 
@@ -72,24 +49,34 @@ def height_gradient(height: np.ndarray, chart: np.ndarray, *, band: int = 128) -
     chart : ndarray of shape (H, W), int
         UV chart of each texel, -1 where nothing was baked.
     band : int
-        Rows computed at once (memory bound for large maps).
+        Unused; accepted for compatibility (the kernel needs no working memory beyond one
+        byte per texel).
 
     Returns
     -------
     ndarray of shape (H, W, 2), float32
         dh/du and dh/dv, mesh units per UV unit; 0 where ``chart`` is -1.
+
+    Notes
+    -----
+    Differences stay inside a chart and leave out its border texels (those with a neighbour
+    in another chart or none): their samples lie on or next to the UV seam, where HIGH holds
+    what both sides of the seam make of it (a displaced mesh the mean of both sides' heights),
+    so differencing them against the chart's inside gave spikes along every seam (the demo's
+    bump range was +-23 at 1024^2, its 99.9th percentile 9). A border texel takes the
+    derivative of its interior neighbours instead (:func:`._map_kernels.height_bump` has the
+    rules).
     """
+    del band
     h, w = height.shape
     out = np.empty((h, w, 2), dtype=np.float32)
-    for r0 in range(0, h, band):
-        r1 = min(h, r0 + band)
-        a0, a1 = max(0, r0 - 1), min(h, r1 + 1)
-        hh = height[a0:a1].astype(np.float32)
-        cc = chart[a0:a1]
-        inner = slice(r0 - a0, r0 - a0 + (r1 - r0))
-        out[r0:r1, :, 0] = _axis_derivative(hh, cc, axis=1, step=1.0 / w)[inner]
-        # one row down is v - 1/H
-        out[r0:r1, :, 1] = _axis_derivative(hh, cc, axis=0, step=-1.0 / h)[inner]
+    height_bump(
+        np.ascontiguousarray(height, dtype=np.float32),
+        np.ascontiguousarray(chart, dtype=np.int32),
+        out,
+        1.0 / w,
+        -1.0 / h,
+    )
     return out
 
 
