@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from reliefkit import InputError, save_mesh
-from reliefkit.bake import BakeSettings, bake, bake_files, bake_tile_files, stitch_tiles
+from reliefkit.bake import BakeSettings, BakeWarning, bake, bake_files, bake_tile_files, stitch_tiles
 
 
 @pytest.fixture(scope="module")
@@ -90,7 +90,9 @@ def test_bake_settings_are_optional_everywhere():
 
 
 def test_bake_result_has_settings_timings_and_a_json_summary(field_high, flat_low):
-    result = bake(field_high, flat_low, settings=BakeSettings(maps=("height", "normal"), size=32, rear=0.05))
+    # the default front (1% of LOW's diagonal, 0.014) is below the field's crests (0.03): reported
+    with pytest.warns(BakeWarning, match="at an end of the ray window"):
+        result = bake(field_high, flat_low, settings=BakeSettings(maps=("height", "normal"), size=32, rear=0.05))
     assert result.settings.front == "1%"  # the default filled in
     assert result.settings == BakeSettings(maps=("height", "normal"), size=32, front="1%", rear=0.05)
     assert {"scene", "probe", "raster", "rays", "shade", "maps", "padding", "total"} <= set(result.timings)

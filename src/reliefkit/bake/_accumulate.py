@@ -23,12 +23,27 @@ from ._maps import _row_words, fill_from, height_gradient, pad_sources
 from ._result import BakeResult
 from ._settings import BakeSettings
 
-__all__ = ["Accumulation", "finish", "SUM_CHANNELS", "COUNTS"]
+__all__ = [
+    "Accumulation",
+    "finish",
+    "SUM_CHANNELS",
+    "COUNTS",
+    "PER_TEXEL",
+    "WINDOW_START",
+    "WINDOW_END",
+    "INWARD",
+    "SKEWED",
+]
 
 #: Channels of the summed quantities, per map that needs them (``height`` is always summed).
 SUM_CHANNELS = {"height": 1, "normal": 3, "ao": 1, "position": 3, "curvature": 1}
 #: Per-texel counts: samples with a value, samples whose ray hit, samples on LOW's UVs.
 COUNTS = ("n_valid", "n_hit", "n_cov")
+#: Every per-texel array of an accumulation (what a tile file holds besides the sums).
+PER_TEXEL = COUNTS + ("chart", "face", "flags")
+#: Bits of ``Accumulation.flags``: a sample's hit at the start / the end of the ray window, a sample
+#: whose HIGH normal points into LOW's surface, one whose tangent-space z < 0 though it does not.
+WINDOW_START, WINDOW_END, INWARD, SKEWED = 1, 2, 4, 8
 
 
 @dataclass(kw_only=True)
@@ -43,6 +58,14 @@ class Accumulation:
     n_valid, n_hit, n_cov : ndarray of shape (n,), uint8
     chart : ndarray of shape (n,), int32
         UV chart of the face that covered the texel (-1: none).
+    face : ndarray of shape (n,), int32
+        LOW face that covered the texel (its last sample's; -1: none), for padding by
+        adjacent faces.
+    flags : ndarray of shape (n,), uint8
+        What was seen in the texel's samples, bits :data:`WINDOW_START` and :data:`WINDOW_END`
+        (a hit within ``_bake._WINDOW_END`` of the window's start or end), :data:`INWARD`
+        (HIGH's normal against LOW's) and :data:`SKEWED` (tangent-space z < 0 from a skewed
+        tangent frame, the normal itself facing outwards).
     overlap : int
         Texels strictly inside several UV faces.
     width : int
@@ -61,6 +84,8 @@ class Accumulation:
     n_hit: np.ndarray
     n_cov: np.ndarray
     chart: np.ndarray
+    face: np.ndarray
+    flags: np.ndarray
     overlap: int = 0
     width: int = 0
     early: list = field(default_factory=list)
@@ -78,6 +103,8 @@ class Accumulation:
             n_hit=np.zeros(n, np.uint8),
             n_cov=np.zeros(n, np.uint8),
             chart=np.full(n, -1, np.int32),
+            face=np.full(n, -1, np.int32),
+            flags=np.zeros(n, np.uint8),
             width=settings.shape[1],
         )
 
@@ -85,7 +112,7 @@ class Accumulation:
         """The arrays and ``meta`` (JSON) as an uncompressed .npz."""
         buf = io.BytesIO()
         arrays = {f"sum_{k}": v for k, v in self.sums.items()}
-        arrays |= {"n_valid": self.n_valid, "n_hit": self.n_hit, "n_cov": self.n_cov, "chart": self.chart}
+        arrays |= {name: getattr(self, name) for name in PER_TEXEL}
         np.savez(buf, meta=np.array(json.dumps(meta)), **arrays)
         return buf.getvalue()
 
@@ -215,6 +242,8 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
             "reaches another part of the surface (a fold), so they read height ~ front and that "
             f"part's normal: use --hit nearest or {fix}"
         )
+    quality, advice = _quality(acc, maps, valid, settings=s, front=front, rear=rear)
+    messages += advice
     if overlap:
         messages.append(
             f"LOW's UVs overlap on {overlap} texels ({100 * overlap / (h * w):.3f}% of the UV square): "
@@ -234,6 +263,7 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
         "misses": covered_samples - hit_samples,
         "uv_overlap_texels": overlap,
         "early_hit_texels": early,
+        **quality,
         "uv_outside": info["uv_outside"],
         "ranges": ranges,
         "warnings": messages,
@@ -248,6 +278,126 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
         settings=s,
         timings=timings,
     )
+
+
+#: Charts listed per kind of suspect texel in the statistics (the ones holding the most).
+_WHERE_CHARTS = 5
+
+
+def _where(texels: np.ndarray, chart: np.ndarray, shape: tuple[int, int]) -> list[dict]:
+    """The UV charts holding ``texels`` (flat indices), the most first: JSON-ready.
+
+    Each entry: ``chart`` (its number, :func:`._maps.uv_charts`), ``texels`` (of ``texels`` in it),
+    ``chart_texels`` (the chart's baked texels) and ``uv`` (the mean (u, v) of its ``texels``).
+    """
+    h, w = shape
+    charts = chart[texels]
+    count = np.bincount(charts, minlength=1)
+    top = np.argsort(-count, kind="stable")[:_WHERE_CHARTS]
+    top = top[count[top] > 0]
+    size = np.bincount(chart[chart >= 0], minlength=len(count))
+    rows, cols = np.divmod(texels, w)
+    out = []
+    for c in top:
+        sel = charts == c
+        u = float((cols[sel] + 0.5).mean() / w)
+        v = float(1.0 - (rows[sel] + 0.5).mean() / h)
+        out.append({"chart": int(c), "texels": int(count[c]), "chart_texels": int(size[c]), "uv": [u, v]})
+    return out
+
+
+def _in_charts(where: list[dict]) -> str:
+    """``"most in UV chart 12 (40 of its 350 texels, around u, v = 0.412, 0.733)"``: where to look first."""
+    top = where[0]
+    return (
+        f"the most in UV chart {top['chart']} ({top['texels']} of its {top['chart_texels']} texels, around "
+        f"u, v = {top['uv'][0]:.3f}, {top['uv'][1]:.3f})"
+    )
+
+
+def _quality(
+    acc: Accumulation, maps: dict, valid: np.ndarray, *, settings: BakeSettings, front: float | None, rear: float
+) -> tuple[dict, list[str]]:
+    """Statistics of the suspect texels (``flags``), and a one-line warning for each kind present.
+
+    ``inward``: texels with a sample whose HIGH normal points into LOW's surface (their normal
+    map texel tilts more than 90 degrees from LOW's normal), of them ``missed``: all of whose
+    rays missed, the closest point of HIGH standing in. ``skewed_frame`` (tangent space): a
+    tangent-space z < 0 though the normal faces outwards: LOW's tangent is nearly parallel to
+    its normal there, which a renderer that orthonormalises the frame reads as inward.
+    ``window_end``: a sample's hit within ``_bake._WINDOW_END`` of the window's ``start`` (height
+    ~ front) or ``end`` (height ~ -rear), and the height range of the other texels.
+    """
+    s = settings
+    shape = s.shape
+    flags, chart = acc.flags, acc.chart
+    suspect = np.flatnonzero(flags)
+    suspect = suspect[valid[suspect]]
+    bits = flags[suspect]
+    stats: dict = {}
+    messages: list[str] = []
+    baked = max(int(np.count_nonzero(valid)), 1)
+    if "normal" in s.maps:
+        inward = suspect[(bits & INWARD) != 0]
+        missed = int(np.count_nonzero(acc.n_hit[inward] == 0))
+        stats["inward_texels"] = {
+            "texels": len(inward),
+            "fraction": len(inward) / baked,
+            "missed": missed,
+            "charts": _where(inward, chart, shape),
+        }
+        if len(inward):
+            if s.hit == "first":
+                fix = "rays met the back of a thin part of HIGH or started inside it: try --hit nearest"
+            else:
+                fix = "HIGH turns away from LOW there (a thin or folded part LOW's few faces do not follow): give LOW more faces"
+            if missed:
+                fix += f"; {missed} of them are rays that missed, filled from the closest point of HIGH: widen --rear or use --miss mark"
+            messages.append(
+                f"{len(inward)} texels ({100 * len(inward) / baked:.2f}%) of the normal map point into LOW's surface "
+                f"(more than 90 degrees from LOW's normal), {_in_charts(stats['inward_texels']['charts'])}: {fix}"
+            )
+        if s.normal_space == "tangent":
+            skewed = suspect[(bits & (SKEWED | INWARD)) == SKEWED]
+            stats["skewed_frame_texels"] = {
+                "texels": len(skewed),
+                "fraction": len(skewed) / baked,
+                "charts": _where(skewed, chart, shape),
+            }
+            if len(skewed):
+                messages.append(
+                    f"{len(skewed)} texels have tangent-space z < 0 although their normal faces outwards: LOW's "
+                    f"tangent is nearly parallel to its normal there (faces whose vertex normals differ widely), "
+                    f"{_in_charts(stats['skewed_frame_texels']['charts'])}; a renderer that "
+                    "orthonormalises the tangent frame reads them as pointing inwards: give LOW more faces there"
+                )
+    start = suspect[(bits & WINDOW_START) != 0]
+    end = suspect[(bits & WINDOW_END) != 0]
+    ends = np.union1d(start, end)
+    others = None
+    if len(ends) and "height" in maps:
+        keep = valid.copy()
+        keep[ends] = False
+        rest = maps["height"].reshape(-1)[keep]
+        others = [float(rest.min()), float(rest.max())] if len(rest) else None
+    stats["window_end_texels"] = {
+        "start": len(start),
+        "end": len(end),
+        "height_range_of_others": others,
+        "charts": _where(ends, chart, shape),
+    }
+    if len(ends):
+        window = (
+            f"+{front:.4g} / -{rear:.4g}" if front is not None else f"the cage / -{rear:.4g}"
+        )  # front is None with a cage
+        spread = f" (the other texels span {others[0]:.4g} to {others[1]:.4g})" if others is not None else ""
+        messages.append(
+            f"{len(ends)} texels' hit lies at an end of the ray window ({len(start)} at its start, {len(end)} at its "
+            f"end, {window} mesh units), {_in_charts(stats['window_end_texels']['charts'])}: HIGH reaches "
+            f"beyond the window there, or the window reaches another part of HIGH; their heights set the height "
+            f"range{spread}: widen --front / --rear if the relief is deeper, narrow them if it is not"
+        )
+    return stats, messages
 
 
 def _sum_array(sums: dict, name: str) -> np.ndarray:

@@ -71,6 +71,11 @@ _CHUNK = 1 << 17
 # face, means the ray started inside HIGH: the pushed-out origin crossed another part of the surface
 # (a fold, spot's snout), and the texel reads height ~ front with the normal of that other part.
 _EARLY_HIT = 0.05
+# A hit within this fraction of the front part from the window's start, or of the rear part from
+# its end, lies at an end of the window: HIGH may reach beyond it there (the relief is deeper than
+# the window), or the window reaches another part of HIGH (a height of ~ front or ~ -rear that is
+# no relief at all); either way the texel's height is suspect and sets the map's range.
+_WINDOW_END = 0.05
 
 
 class BakeWarning(UserWarning):
@@ -218,21 +223,28 @@ def _uv_outside(low: Mesh) -> tuple[dict, list[str]]:
     return stats, msgs
 
 
-def _probe(low: Mesh, table: _Low, high: HighSurface, *, front: float, rear: float) -> tuple[float, float]:
-    """Miss rate of a coarse bake, and a window that would reach HIGH (p99 of the distance)."""
+def _probe(low: Mesh, table: _Low, high: HighSurface, *, front: float, rear: float) -> tuple[float, float, float]:
+    """Miss rate of a coarse bake, a window that would reach HIGH (p99 of the distance), and the
+    fraction of its hits on the front of HIGH's faces (below one half: HIGH is wound inside out)."""
     shape = (_PROBE_SIZE, _PROBE_SIZE)
     frags = rasterize(texel_triangles(low.corner_uvs(), shape), shape, (0, _PROBE_SIZE))
     if len(frags.index) == 0:
-        return 0.0, 0.0
+        return 0.0, 0.0, 1.0
     values, rays, reach = table.rays(frags.face, frags.bary, front)
     t, prim, _ = high.cast(rays)  # the first query also builds Embree's BVH
     hit = (prim != _kernels.MISS) & (t <= reach + rear)
     miss_rate = 1.0 - float(hit.mean())
+    sel = np.flatnonzero(hit)
+    front_share = (
+        float(_kernels.front_facing(high.mesh.vertices, high.faces, prim[sel], sel, rays, 1).mean())
+        if len(sel)
+        else 1.0
+    )
     if miss_rate <= 0.5:
-        return miss_rate, 0.0
+        return miss_rate, 0.0, front_share
     points = values[:, :3].astype(np.float64) + high.center
     q, _, _ = high.closest(points)
-    return miss_rate, float(np.percentile(np.linalg.norm(q - points, axis=1), 99))
+    return miss_rate, float(np.percentile(np.linalg.norm(q - points, axis=1), 99)), front_share
 
 
 def _cage_distances(low: Mesh, cage: Mesh | None) -> dict | None:
@@ -347,7 +359,7 @@ def _prepare(
         table = _Low(low, cage, center=surface.center, tangent=tangent)
         timings["frames"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        miss_probe, need = _probe(low, table, surface, front=front, rear=rear)
+        miss_probe, need, front_share = _probe(low, table, surface, front=front, rear=rear)
         timings["probe"] = time.perf_counter() - t0
     finally:
         t0 = time.perf_counter()
@@ -367,6 +379,15 @@ def _prepare(
             f"{100 * miss_probe:.1f}% of LOW's rays miss HIGH inside the window (front {front:.4g}, rear {rear:.4g} "
             f"mesh units): HIGH lies up to {need:.4g} from LOW (99th percentile), so try "
             f"--front {suggestion:.3g} --rear {suggestion:.3g} (are both meshes in the same place and units?)"
+        )
+    if front_share < 0.5:
+        # most rays meet the backs of HIGH's faces: its winding is clockwise seen from outside, so its
+        # normals (from the winding) point into it; ``hit="nearest"`` takes the fronts of that winding
+        surface.orientation = -1
+        messages.append(
+            f"{100 * (1 - front_share):.0f}% of the probe's rays meet the back of HIGH's faces: HIGH is wound "
+            "inside out (clockwise seen from outside), so its normals point into it and the normal map is "
+            "inverted: flip HIGH's faces"
         )
     info = {
         "front": front if cage is None else None,
@@ -455,7 +476,9 @@ def _shade(
     else:
         t, hface, huv = surface.cast(rays)
     t2 = time.perf_counter()
-    hit, misses = _kernels.accumulate_hits(idx, t, hface, reach, ctx.rear, acc.sums["height"], acc.n_hit, acc.n_valid)
+    hit, misses = _kernels.accumulate_hits(
+        idx, t, hface, reach, ctx.rear, acc.sums["height"], acc.n_hit, acc.n_valid, acc.flags, _WINDOW_END
+    )
     if s.hit == "first":
         _note_early_hits(surface, acc, idx, t, hface, rays, reach)
     point = None
@@ -490,6 +513,7 @@ def _shade(
             ctx.low.tangent.start if ctx.tangent else -1,
             SINGULAR_FRAME,
             first,
+            acc.flags,
         )
     if "position" in want:
         _add_rows(acc.sums["position"], idx, (point + surface.center).astype(np.float32))
@@ -539,6 +563,7 @@ def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback
             idx = frags.index + (b0 - r0) * w
             acc.n_cov[idx] += 1
             acc.chart[idx] = ctx.face_chart[frags.face]
+            acc.face[idx] = frags.face
             # the sample's global identity: AO's random numbers are hashed from it
             keys = (frags.index + b0 * w) * s.samples + si if "ao" in s.maps else None
             timings["raster"] += time.perf_counter() - t0

@@ -50,6 +50,9 @@ class HighSurface:
         )
         self._curvature: np.ndarray | None = None
         self._diagonal = float(np.linalg.norm(hi - lo))
+        #: +1 where HIGH's faces are counter-clockwise seen from outside (docs/conventions.md), -1 for a
+        #: HIGH wound inside out; the bake's probe sets it (:meth:`cast_nearest` reads it)
+        self.orientation = 1
 
     @property
     def normals(self) -> np.ndarray:
@@ -82,19 +85,27 @@ class HighSurface:
     def cast_nearest(
         self, rays: np.ndarray, target: np.ndarray | float, limit: np.ndarray | float
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Of all hits with ``t <= limit``, the one whose ``t`` is closest to ``target`` (per ray).
+        """Of the hits on the front of HIGH with ``t <= limit``, the one whose ``t`` is closest to ``target``.
 
         Same arguments and results as :meth:`cast` (``target`` and ``limit`` are
-        scalars or one value per ray). Every intersection along the rays comes from
-        Open3D's ``list_intersections`` and the choice is vectorised (one sort).
-        Where the nearest hit is the first one in the window (ties go to the
-        first, and so do hits within 1e-5 of HIGH's diagonal of it), the result
-        is :meth:`cast`'s, bit for bit (``list_intersections`` can differ from
-        ``cast_rays`` in the last bits of ``t``), so this equals the first hit
-        wherever the two agree. ``list_intersections`` has no far limit: the
-        cost grows with the number of HIGH layers each whole ray crosses. A ray whose listed hits all lie
-        beyond ``limit`` keeps :meth:`cast`'s first hit (the caller's window test
-        rejects it, as for a first-hit bake).
+        scalars or one value per ray). A hit is on the front when its face's normal
+        (its winding, times :attr:`orientation`) points against the ray, i.e. the way
+        LOW's normal points: the surface LOW stands for. The back of a face is the
+        other side of a thin part of HIGH (an eyelid, a tooth, an ear) or where the ray
+        leaves HIGH; taken, it reads that side's normal, which points into LOW's surface.
+        A ray whose window holds only backs of faces finds no surface: it is a miss
+        (t inf, face 4294967295), for the bake's ``miss`` rule.
+
+        Every intersection along the rays comes from Open3D's ``list_intersections``
+        and the choice is vectorised (one sort). Where the nearest front hit is the
+        first hit in the window (ties go to the first, and so do hits within 1e-5
+        of HIGH's diagonal of it), the result is :meth:`cast`'s, bit for bit
+        (``list_intersections`` can differ from ``cast_rays`` in the last bits of
+        ``t``), so this equals the first hit wherever the two agree.
+        ``list_intersections`` has no far limit: the cost grows with the number of
+        HIGH layers each whole ray crosses. A ray whose listed hits all lie beyond
+        ``limit`` keeps :meth:`cast`'s first hit (the caller's window test rejects
+        it, as for a first-hit bake).
         """
         import open3d as o3d
 
@@ -108,21 +119,29 @@ class HighSurface:
         inside = np.flatnonzero(t_all <= limit[ids])
         if len(inside) == 0:
             return t, face, uv
+        prim = out["primitive_ids"].numpy()
         ids, t_in = ids[inside], t_all[inside]
+        front = _kernels.front_facing(self.mesh.vertices, self.faces, prim[inside], ids, rays, self.orientation)
         score = np.abs(target[ids] - t_in)
-        order = np.lexsort((t_in, score, ids))  # by ray, then nearest the target, then first
+        # by ray, then front before back, then nearest the target, then first
+        order = np.lexsort((t_in, score, ~front, ids))
         ids_sorted = ids[order]
         starts = np.flatnonzero(np.r_[True, ids_sorted[1:] != ids_sorted[:-1]])
-        t_first = np.minimum.reduceat(t_in[order], starts)
+        t_first = np.minimum.reduceat(t_in[order], starts)  # the first hit in the window, front or back
         pick = order[starts]
-        # the nearest hit is not the first: take it from the list. Within 1e-5 of the diagonal of the first
-        # it counts as the first (a hit on an edge or vertex is listed once per face, t a few ulps apart)
-        later = t_in[pick] > t_first + np.float32(1e-5 * self._diagonal)
-        rid, best = ids_sorted[starts][later], inside[pick[later]]
+        rid_all = ids_sorted[starts]
+        t, face, uv = t.copy(), face.copy(), uv.copy()
+        # only backs of faces in the window: no surface facing LOW
+        back = ~front[pick]
+        t[rid_all[back]] = np.inf
+        face[rid_all[back]] = _kernels.MISS
+        # the nearest front hit is not the first: take it from the list. Within 1e-5 of the diagonal of the
+        # first it counts as the first (a hit on an edge or vertex is listed once per face, t a few ulps apart)
+        later = ~back & (t_in[pick] > t_first + np.float32(1e-5 * self._diagonal))
+        rid, best = rid_all[later], inside[pick[later]]
         if len(rid):
-            t, face, uv = t.copy(), face.copy(), uv.copy()
             t[rid] = t_all[best]
-            face[rid] = out["primitive_ids"].numpy()[best]
+            face[rid] = prim[best]
             uv[rid] = out["primitive_uvs"].numpy()[best]
         return t, face, uv
 

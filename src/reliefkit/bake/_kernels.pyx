@@ -34,6 +34,7 @@ __all__ = [
     "encode_tangents",
     "shade_normals",
     "accumulate_hits",
+    "front_facing",
     "ao_rays",
     "prefetch",
 ]
@@ -398,6 +399,44 @@ def low_rays(const float[:, :, ::1] table, face, bary, front, cage):
     return values_a, rays_a, reach_a
 
 
+def front_facing(const double[:, ::1] vertices, const int[:, ::1] faces, face, ray, const float[:, ::1] rays,
+                 orientation):
+    """Whether each listed hit is on the front of its HIGH face: the face's normal against the ray.
+
+    ``vertices`` (V, 3) float64 and ``faces`` (n, 3) int32 are HIGH's; hit i is on face
+    ``face[i]`` (Open3D's primitive id) of ray ``ray[i]`` (a row of ``rays``, (k, 6) float32:
+    origin and direction). The face normal is ``(v1 - v0) x (v2 - v0)`` times ``orientation``
+    (+1, or -1 for a HIGH wound inside out); an edge-on face (dot 0) is not in front.
+    Returns (h,) bool.
+    """
+    face_a = _check_index(face, faces.shape[0], "HIGH face")
+    ray_a = _check_index(ray, rays.shape[0], "ray")
+    cdef const int64_t[::1] fv = face_a, rv = ray_a
+    cdef double sign = float(orientation)
+    cdef Py_ssize_t n = fv.shape[0], i
+    cdef int64_t f, r
+    cdef int a, b, c
+    cdef double ex, ey, ez, gx, gy, gz
+    out_a = np.empty(n, np.bool_)
+    cdef uint8_t[::1] out = out_a.view(np.uint8)
+    with nogil:
+        for i in range(n):
+            f = fv[i]
+            r = rv[i]
+            a = faces[f, 0]
+            b = faces[f, 1]
+            c = faces[f, 2]
+            ex = vertices[b, 0] - vertices[a, 0]
+            ey = vertices[b, 1] - vertices[a, 1]
+            ez = vertices[b, 2] - vertices[a, 2]
+            gx = vertices[c, 0] - vertices[a, 0]
+            gy = vertices[c, 1] - vertices[a, 1]
+            gz = vertices[c, 2] - vertices[a, 2]
+            out[i] = sign * ((ey * gz - ez * gy) * rays[r, 3] + (ez * gx - ex * gz) * rays[r, 4]
+                             + (ex * gy - ey * gx) * rays[r, 5]) < 0.0
+    return out_a
+
+
 cdef inline void _hit_normal(const int[:, ::1] faces, const float[:, ::1] normals, int64_t f, float u, float v,
                              double* x, double* y, double* z) noexcept nogil:
     # the bare barycentric blend of HIGH's unit vertex normals at Open3D's (u, v); the weight of
@@ -495,16 +534,22 @@ def shade_normals(
     tangent_col,
     singular,
     first,
+    flags=None,
 ):
     """Add (or with ``first`` store) each hit's encoded normal into rows ``idx`` of ``acc`` (n, 3) float32.
 
     One hit per row: HIGH's normal at the hit (``faces`` int32, ``normals`` float32),
     in LOW's tangent frame (``tangent_col >= 0``: the column of LOW's interpolated
     tangent and sign in ``values``, LOW's normal in columns 3..5) or in object
-    space (unit).
+    space (unit). Rows of ``flags`` (one per row of ``acc``) get bit 4 where HIGH's
+    normal points against LOW's (into LOW's surface), bit 8 where its tangent-space
+    z is negative although it does not (a skewed tangent frame); None: not kept.
     """
     idx_a = _check_index(idx, acc.shape[0], "texel")
     face_a = _check_index(face, faces.shape[0], "HIGH face")
+    cdef uint8_t[::1] fl = np.zeros(acc.shape[0], np.uint8) if flags is None else flags
+    if fl.shape[0] != acc.shape[0]:
+        raise ValueError(f"flags has {fl.shape[0]} rows, the sums {acc.shape[0]}")
     cdef const int64_t[::1] iv = idx_a, fv = face_a
     cdef const float[:, ::1] uvv = np.ascontiguousarray(uv, np.float32)
     cdef const float[:, ::1] val = np.ascontiguousarray(values, np.float32)
@@ -514,12 +559,16 @@ def shade_normals(
     cdef Py_ssize_t i
     cdef int64_t r
     cdef double x, y, z, length
+    cdef uint8_t seen
     with nogil:
         for i in range(fv.shape[0]):
             _hit_normal(faces, normals, fv[i], uvv[i, 0], uvv[i, 1], &x, &y, &z)
+            seen = 4 if x * val[i, 3] + y * val[i, 4] + z * val[i, 5] < 0.0 else 0
             if c >= 0:
                 _encode(x, y, z, val[i, c], val[i, c + 1], val[i, c + 2], val[i, c + 3], val[i, 3], val[i, 4],
                         val[i, 5], s, &x, &y, &z)
+                if z < 0.0 and seen == 0:
+                    seen = 8
             else:
                 length = sqrt(x * x + y * y + z * z)
                 if length > 0:
@@ -527,6 +576,7 @@ def shade_normals(
                     y = y / length
                     z = z / length
             r = iv[i]
+            fl[r] |= seen
             if first_b:
                 acc[r, 0] = <float>x
                 acc[r, 1] = <float>y
@@ -609,17 +659,26 @@ def accumulate_hits(
     float[::1] height_sum,
     uint8_t[::1] n_hit,
     uint8_t[::1] n_valid,
+    uint8_t[::1] flags,
+    end_fraction,
 ):
     """Count the rays that hit inside the window and add their heights (``reach - t``) at rows ``idx``.
 
     ``t``, ``face`` and ``reach`` (k,) are Open3D's float32 distances and uint32 ids
     and the rays' float32 front parts; the sums are float32 and the counts uint8
-    (wrapping at 256, as the accumulation's). Returns the hit mask (k,) and the
-    number of misses; a miss changes no sum.
+    (wrapping at 256, as the accumulation's). A hit within ``end_fraction`` of the
+    front part from the window's start (``t < end_fraction * reach``) sets bit 1 of
+    its row of ``flags``, one within ``end_fraction`` of ``rear`` from its end
+    (``t > reach + (1 - end_fraction) * rear``) bit 2. Returns the hit mask (k,) and
+    the number of misses; a miss changes no sum.
     """
     idx_a = _check_index(idx, n_hit.shape[0], "texel")
+    if flags.shape[0] != n_hit.shape[0]:
+        raise ValueError(f"flags has {flags.shape[0]} rows, the counts {n_hit.shape[0]}")
     cdef const int64_t[::1] iv = idx_a
     cdef float rr = np.float32(rear)
+    cdef float ef = np.float32(end_fraction)
+    cdef float keep = np.float32(1.0) - ef
     cdef Py_ssize_t k = face.shape[0], i, misses = 0
     cdef int64_t r
     cdef bint ok
@@ -634,6 +693,10 @@ def accumulate_hits(
                 n_hit[r] += 1
                 n_valid[r] += 1
                 height_sum[r] += reach[i] - t[i]
+                if t[i] < ef * reach[i]:
+                    flags[r] |= 1
+                if t[i] > reach[i] + keep * rr:
+                    flags[r] |= 2
             else:
                 misses += 1
     return hit_a, int(misses)

@@ -2,8 +2,10 @@
 
 ``bake_tile_files`` bakes rows ``[r0, r1)`` of the full map and stores, in one
 ``.npz``, everything per texel that finishing the maps needs: the sums of the
-samples' values, the counts of valid, hit and covered samples, and the UV chart
-of each texel (for the chart-aware bump derivative). ``stitch_tiles`` loads the
+samples' values, the counts of valid, hit and covered samples, the UV chart and
+LOW face of each texel (for the chart-aware bump derivative and padding by adjacent
+faces) and what its samples saw (hits at an end of the ray window, normals pointing
+into LOW). ``stitch_tiles`` loads the
 tiles, checks that they cover every row exactly once and were made with the same
 settings and LOW, and finishes the maps exactly as a whole bake does: means,
 normal encoding, bump derivatives and padding run on the whole map, across tile
@@ -13,7 +15,7 @@ files are byte-identical to those of :func:`~reliefkit.bake.bake_files`.
 
 Tile file (``.npz``, uncompressed): ``meta`` (a JSON string: format, rows,
 settings, LOW's digest, the bake's facts and timings), ``sum_<map>`` float32,
-``n_valid``/``n_hit``/``n_cov`` uint8 and ``chart`` int32, all flat over the
+``n_valid``/``n_hit``/``n_cov`` uint8, ``chart`` and ``face`` int32 and ``flags`` uint8, all flat over the
 tile's rows (row-major, ``(r1 - r0) * W`` texels).
 """
 
@@ -35,7 +37,7 @@ from .._outputs import check_output_file, check_output_folder
 from .._progress import ProgressCallback, report
 from ..errors import InputError
 from ..mesh import Mesh, load_mesh
-from ._accumulate import COUNTS, Accumulation, finish
+from ._accumulate import PER_TEXEL, Accumulation, finish
 from ._bake import BakeWarning, _bake_rows, _prepare
 from ._files import check_gltf, input_paths, write_outputs
 from ._settings import BakeSettings
@@ -43,7 +45,8 @@ from ._settings import BakeSettings
 __all__ = ["bake_tile_files", "stitch_tiles", "tile_rows"]
 
 _FORMAT = "reliefkit.bake.tile"
-_VERSION = 1
+# 2: the per-texel LOW face (padding by adjacent faces) and flags (window ends, inward normals)
+_VERSION = 2
 
 
 def tile_rows(size: int, n_tiles: int) -> list[tuple[int, int]]:
@@ -328,7 +331,7 @@ def stitch_tiles(
         try:
             for name, total in acc.sums.items():
                 total[sl] = data[f"sum_{name}"]
-            for name in COUNTS + ("chart",):
+            for name in PER_TEXEL:
                 getattr(acc, name)[sl] = data[name]
         except (KeyError, ValueError, OSError, zipfile.BadZipFile) as exc:
             raise InputError(
