@@ -62,73 +62,108 @@ def real_assets(tmp_path_factory, sample_mesh_path, spot_path) -> dict[str, Path
     }
 
 
-@pytest.fixture(scope="module")
-def cluster(tmp_path_factory):
-    """A scheduler and two single-threaded workers on 127.0.0.1, each its own process (one per test module)."""
-    distributed = pytest.importorskip("distributed")
-    folder = tmp_path_factory.mktemp("dask")
-    sched_file = folder / "scheduler.json"
-    common = ["--no-dashboard", "--dashboard-address", ":0"]
-    logs = [open(folder / f"{n}.log", "w") for n in ("scheduler", "worker0", "worker1")]
-    # the scheduler (which unpickles task graphs) and the workers import the toy job types and
-    # the test modules by name
-    here = str(Path(__file__).parent)
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [here, os.environ.get("PYTHONPATH")]))}
-    procs = [
-        subprocess.Popen(
+class _Cluster:
+    """A Dask scheduler and two single-threaded ``--no-nanny`` workers on 127.0.0.1, each its own process.
+
+    The scheduler listens on a free port (``--port 0``, read back from its
+    scheduler file), so clusters of parallel test processes never meet.
+    """
+
+    N_WORKERS = 2
+
+    def __init__(self, folder: Path) -> None:
+        import distributed
+
+        self.folder = folder
+        self.sched_file = folder / "scheduler.json"
+        self.common = ["--no-dashboard", "--dashboard-address", ":0"]
+        # the scheduler (which unpickles task graphs) and the workers import the toy job types and
+        # the test modules by name
+        here = str(Path(__file__).parent)
+        self.env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [here, os.environ.get("PYTHONPATH")]))}
+        self.logs: list = []
+        self.scheduler = self._start(
+            "scheduler",
             [
-                sys.executable,
-                "-m",
                 "distributed.cli.dask_scheduler",
                 "--host",
                 "127.0.0.1",
                 "--port",
                 "0",
                 "--scheduler-file",
-                str(sched_file),
-                *common,
+                str(self.sched_file),
             ],
-            stdout=subprocess.DEVNULL,
-            stderr=logs[0],
-            env=env,
         )
-    ]
-    try:
+        self.workers: list[subprocess.Popen] = []
+        self.started = 0  # workers started so far: a replacement gets a name of its own
         deadline = time.monotonic() + 30
-        while not sched_file.exists() and time.monotonic() < deadline:
+        while not self.sched_file.exists() and time.monotonic() < deadline:
             time.sleep(0.1)
-        for i in range(2):
-            procs.append(
-                subprocess.Popen(
-                    [
-                        sys.executable,
-                        "-m",
-                        "distributed.cli.dask_worker",
-                        "--scheduler-file",
-                        str(sched_file),
-                        "--nthreads",
-                        "1",
-                        "--no-nanny",
-                        "--name",
-                        f"w{i}",
-                        "--host",
-                        "127.0.0.1",
-                        *common,
-                    ],
-                    stdout=subprocess.DEVNULL,
-                    stderr=logs[1 + i],
-                    env=env,
-                )
-            )
-        address = json.loads(sched_file.read_text())["address"]
-        client = distributed.Client(address, timeout="30s", set_as_default=False)
-        client.wait_for_workers(2, timeout=60)
-        yield address, client, procs
-        client.close()
+        for _ in range(self.N_WORKERS):
+            self.workers.append(self._start_worker())
+        self.address = json.loads(self.sched_file.read_text())["address"]
+        self.client = distributed.Client(self.address, timeout="30s", set_as_default=False)
+        self.client.wait_for_workers(self.N_WORKERS, timeout=60)
+
+    def _start(self, name: str, args: list[str]) -> subprocess.Popen:
+        log = open(self.folder / f"{name}.log", "w")
+        self.logs.append(log)
+        return subprocess.Popen(
+            [sys.executable, "-m", *args, *self.common], stdout=subprocess.DEVNULL, stderr=log, env=self.env
+        )
+
+    def _start_worker(self) -> subprocess.Popen:
+        name = f"w{self.started}"
+        self.started += 1
+        args = ["distributed.cli.dask_worker", "--scheduler-file", str(self.sched_file), "--nthreads", "1"]
+        return self._start(name, [*args, "--no-nanny", "--name", name, "--host", "127.0.0.1"])
+
+    def _scheduler_workers(self) -> int:
+        return len(self.client.scheduler_info()["workers"])
+
+    def mend(self) -> None:
+        """Replace the workers a test killed, so that every test starts with both (whatever ran before it)."""
+        alive = [w for w in self.workers if w.poll() is None]
+        if len(alive) == self.N_WORKERS:
+            return
+        for dead in set(self.workers) - set(alive):
+            dead.wait()
+        # the scheduler forgets a killed worker when its connection drops; until then it would count it
+        deadline = time.monotonic() + 60
+        while self._scheduler_workers() > len(alive) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        self.workers = alive + [self._start_worker() for _ in range(self.N_WORKERS - len(alive))]
+        self.client.wait_for_workers(self.N_WORKERS, timeout=60)
+
+    def close(self) -> None:
+        try:
+            self.client.close()
+        finally:
+            for proc in [self.scheduler, *self.workers]:  # nothing of theirs needs a graceful end
+                if proc.poll() is None:
+                    proc.kill()
+                proc.wait()
+            for log in self.logs:
+                log.close()
+
+
+@pytest.fixture(scope="session")
+def _dask_cluster(tmp_path_factory):
+    """The one `_Cluster` of this test process (an xdist worker has its own), started by its first test."""
+    pytest.importorskip("distributed")
+    started = _Cluster(tmp_path_factory.mktemp("dask"))
+    try:
+        yield started
     finally:
-        for proc in procs:  # nothing of theirs needs a graceful end
-            if proc.poll() is None:
-                proc.kill()
-            proc.wait()
-        for log in logs:
-            log.close()
+        started.close()
+
+
+@pytest.fixture
+def cluster(_dask_cluster):
+    """``(address, client, worker processes)`` of a Dask cluster with both its workers running.
+
+    A test may kill a worker (a crashed machine): the next test gets a replacement,
+    so no test depends on which ran before it.
+    """
+    _dask_cluster.mend()
+    return _dask_cluster.address, _dask_cluster.client, list(_dask_cluster.workers)

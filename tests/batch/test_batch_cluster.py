@@ -151,7 +151,7 @@ def test_run_batch_local_dask_cluster_matches_local_pool(local_result, real_jobf
 
 
 def test_run_batch_dask_worker_killed_mid_job_loses_nothing(local_result, real_jobfile, cluster, tmp_path):
-    # last in this module: it leaves the cluster one worker short
+    # it leaves the cluster one worker short: the `cluster` fixture gives the next test a new one
     plan_local, _ = local_result
     address, client, _ = cluster
     plan = load_jobfile(real_jobfile, output=tmp_path / "out-kill")

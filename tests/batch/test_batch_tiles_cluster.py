@@ -143,7 +143,7 @@ def test_run_batch_dask_tiled_bake_matches_untiled(cluster, bake_jobfile, tmp_pa
 
 
 def test_run_batch_dask_worker_killed_mid_tile_loses_nothing(cluster, tmp_path, toy_rows_type, toy_assets):
-    # last in this module: it leaves the cluster one worker short
+    # it leaves the cluster one worker short: the `cluster` fixture gives the next test a new one
     address, client, _ = cluster
     untiled = _toy_plan(tmp_path, "", sleep=0.0, output="untiled")
     run_batch(untiled, processes=1)
