@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from reliefkit.displace import DisplaceSettings, corner_heights, displace, refine_uniform
-from reliefkit.displace import _displace
+from reliefkit.displace import _displace, _threads
 from reliefkit.mesh import Mesh, is_watertight, vertex_normals
 from reliefkit.textures import as_texture, sample
 
@@ -118,7 +118,7 @@ def test_displace_keeps_the_normals_of_its_result(spot, brick):
 @pytest.mark.parametrize("scheme", ["midpoint", "loop"])
 def test_normals_on_two_cores_are_the_one_pass_bits(spot, monkeypatch, scheme):
     # the halves' sums are joined so that every vertex's sum is the single pass's: exactly equal
-    monkeypatch.setattr(_displace, "_PARALLEL_FACES", 0)
+    monkeypatch.setattr(_threads, "PARALLEL_FACES", 0)
     r = refine_uniform(spot, np.zeros((spot.n_vertices, 0)), scheme=scheme, level=2).mesh
     v = r.vertices + 0.01 * np.sin(40 * r.vertices)
     np.testing.assert_array_equal(_displace._smooth_normals(v, r.faces), vertex_normals(v, r.faces))
@@ -151,3 +151,26 @@ def test_uniform_watertight_decided_on_low_is_that_of_the_refined_faces(spot, na
 def test_uniform_watertight_of_spot(spot):
     refined = refine_uniform(spot, np.zeros((spot.n_vertices, 0)), scheme="loop", level=2).mesh
     assert _displace._uniform_watertight(spot, refined) and is_watertight(refined.faces)
+
+
+@pytest.mark.parametrize("scheme", ["midpoint", "loop"])
+def test_displace_on_two_cores_is_displace_on_one(spot, brick, monkeypatch, scheme):
+    # the welded and UV levels, the heights and directions, the normals' halves: each thread its own arrays
+    settings = DisplaceSettings(scheme=scheme, level=2, scale=0.02)
+    monkeypatch.setattr(_threads, "PARALLEL_FACES", 10**12)
+    one = displace(spot, height=as_texture(brick), settings=settings)
+    monkeypatch.setattr(_threads, "PARALLEL_FACES", 0)
+    two = displace(spot, height=as_texture(brick), settings=settings)
+    for a, b in ((one.mesh, two.mesh), (one.base, two.base)):
+        for name in ("vertices", "faces", "uvs", "uv_faces", "normals"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    np.testing.assert_array_equal(one.directions, two.directions)
+    np.testing.assert_array_equal(one.offsets, two.offsets)
+
+
+def test_an_error_in_the_second_thread_is_raised_in_the_caller():
+    def fails():
+        raise ValueError("in the worker")
+
+    with pytest.raises(ValueError, match="in the worker"):
+        _threads.concurrently(lambda: None, fails)

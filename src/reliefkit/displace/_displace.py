@@ -22,8 +22,6 @@ or tangent space ``d = scale * (x T + y B + z N)`` with LOW's MikkTSpace frame.
 from __future__ import annotations
 
 import dataclasses
-import os
-import threading
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -50,6 +48,7 @@ from ._kernels import (
 )
 from ._settings import NORMAL_SOURCES, DisplaceSettings
 from ._subdivide import Refined, refine_uniform
+from ._threads import concurrently, parallel
 
 __all__ = ["DisplaceSettings", "DisplaceResult", "displace", "corner_heights", "transport_normals", "NORMAL_SOURCES"]
 
@@ -308,15 +307,26 @@ def displace(
     t1 = time.perf_counter()
     report(progress, 1, 3, "displace")
 
-    if settings.normals == "low":
-        directions = np.empty((mesh.n_vertices, 3))
-        unit_rows_into(refined.domain, directions)  # unit_rows(domain)[0], one pass
-    else:
-        directions = vertex_normals(mesh.vertices, mesh.faces)
+    found = {}
 
+    def find_directions() -> None:
+        if settings.normals == "low":
+            # unit_rows(domain)[0], in place: the interpolated normals are this run's own array
+            found["directions"] = np.ascontiguousarray(refined.domain)
+            unit_rows_into(found["directions"], found["directions"])
+        else:
+            found["directions"] = vertex_normals(mesh.vertices, mesh.faces)
+
+    def find_heights() -> None:
+        if height is not None:
+            found["h"] = corner_heights(mesh, height, settings=settings)
+
+    # a height map's samples and the directions are independent: one core each on a large mesh
+    concurrently(find_directions, find_heights, threads=height is not None and parallel(mesh.n_faces))
+    directions = found["directions"]
     if vector is None:
         if height is not None:
-            h = corner_heights(mesh, height, settings=settings)
+            h = found["h"]
         else:
             params = {"frequency": settings.frequency, **settings.solid_params}
             _warn_if_aliased(mesh, settings.frequency, low.diagonal())
@@ -357,10 +367,6 @@ def displace(
     )
 
 
-# below this many faces the normals take one thread: a second one would save under ~20 ms
-_PARALLEL_FACES = 400_000
-
-
 def _smooth_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """:func:`reliefkit.mesh.vertex_normals` of int64 ``faces`` known to be in range: the same bits, on two cores.
 
@@ -371,14 +377,14 @@ def _smooth_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """
     n, m = len(vertices), len(faces)
     out = np.empty((n, 3))
-    if m < _PARALLEL_FACES or (os.cpu_count() or 1) < 2:
+    if not parallel(m):
         vertex_normals_into(vertices, faces, out)
         return out
     first, second = faces[: m // 2], faces[m // 2 :]
     in_first = np.zeros(n, np.uint8)
     mark_vertices(first, in_first)
     sums, second_sums, spare = np.zeros((n, 3)), np.zeros((n, 3)), np.empty((n, 3))
-    _concurrently(
+    concurrently(
         lambda: accumulate_normals(vertices, first, sums, out),
         lambda: accumulate_normals(vertices, second, second_sums, spare),
     )
@@ -388,31 +394,6 @@ def _smooth_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     take_marked_rows(in_first, sums, second_sums)
     accumulate_normals(vertices, faces[:0], second_sums, out)  # no faces: normalise only
     return out
-
-
-def _concurrently(*calls) -> None:
-    """Run ``calls`` at once, the first in this thread, each of the others in its own; re-raise the first error.
-
-    For compiled kernels that release the GIL: each runs on its own core.
-    """
-    errors: list[BaseException] = []
-
-    def run(call) -> None:
-        try:
-            call()
-        except BaseException as exc:  # re-raised in the caller's thread below
-            errors.append(exc)
-
-    threads = [threading.Thread(target=run, args=(call,), name="reliefkit-displace", daemon=True) for call in calls[1:]]
-    for t in threads:
-        t.start()
-    try:
-        calls[0]()
-    finally:
-        for t in threads:
-            t.join()
-    if errors:
-        raise errors[0]
 
 
 def _keep_normals(mesh: Mesh, normals: np.ndarray) -> None:

@@ -27,6 +27,7 @@ from ..errors import InputError, check_choice
 from ..mesh import Mesh
 from ._edges import unique_edges
 from ._kernels import loop_level, midpoints, split_faces
+from ._threads import concurrently, parallel
 
 __all__ = ["Refined", "refine_uniform", "loop_positions", "check_uniform_faces", "SCHEMES", "MAX_FACES"]
 
@@ -155,30 +156,40 @@ def refine_uniform(
     if level == 0:
         return _finish(v, f, uv, uf, dom, uv_domain is not None)
     welded = _Topology(f, len(v), level)
-    if scheme == "loop":
-        # Loop moves the old vertices too: two buffers, each level reads one and writes the other
-        pos, spare = _grown(v, welded.n_final), np.empty((welded.n_final, 3))
-    else:
-        pos, spare = _grown(v, welded.n_final), None
-    dom = _grown(dom, welded.n_final)
     texture = None if uf is None else _Topology(uf, len(uv), level)
-    uv = None if uf is None else _grown(uv, texture.n_final)
-    for step in range(level):
-        n, m, e = welded.sizes[step]
-        edges, faces, corner_edge = welded.edges[:e], welded.faces[:m], welded.corner_edge[:m]
-        if spare is not None:
-            _loop_into(pos[:n], faces, edges, corner_edge, spare[: n + e])
-            pos, spare = spare, pos
-        else:
-            midpoints(pos, edges, n)
-        if dom.shape[1]:
-            midpoints(dom, edges, n)
-        welded.split(step)
+    out = {}
+
+    def positions() -> None:
+        # Loop moves the old vertices too: two buffers, each level reads one and writes the other
+        pos = _grown(v, welded.n_final)
+        spare = np.empty((welded.n_final, 3)) if scheme == "loop" else None
+        carried = _grown(dom, welded.n_final)
+        for step in range(level):
+            n, m, e = welded.sizes[step]
+            edges, faces, corner_edge = welded.edges[:e], welded.faces[:m], welded.corner_edge[:m]
+            if spare is not None:
+                _loop_into(pos[:n], faces, edges, corner_edge, spare[: n + e])
+                pos, spare = spare, pos
+            else:
+                midpoints(pos, edges, n)
+            if carried.shape[1]:
+                midpoints(carried, edges, n)
+            welded.split(step)
+        out["positions"], out["domain"] = pos, carried
+
+    def texture_coordinates() -> None:
         if texture is not None:
-            midpoints(uv, texture.edges[: texture.sizes[step][2]], texture.sizes[step][0])
-            texture.split(step)
+            coords = _grown(uv, texture.n_final)
+            for step in range(level):
+                k, _, e = texture.sizes[step]
+                midpoints(coords, texture.edges[:e], k)
+                texture.split(step)
+            out["uvs"] = coords
+
+    # the welded and the UV topology are independent: one core each on a large mesh
+    concurrently(positions, texture_coordinates, threads=parallel(welded.sizes[-1][1]))
     uf = None if texture is None else texture.faces
-    return _finish(pos, welded.faces, uv, uf, dom, uv_domain is not None)
+    return _finish(out["positions"], welded.faces, out.get("uvs"), uf, out["domain"], uv_domain is not None)
 
 
 def _grown(a: np.ndarray, rows: int) -> np.ndarray:
