@@ -186,21 +186,28 @@ def test_plain_path_is_taken_only_where_its_formulas_are_the_general_ones(spot, 
 
 
 def test_mesh_preparation_beside_the_build_equals_prepare_mesh(uv_sphere):
-    mesh = uv_sphere
-    expected_normals = vertex_normals(mesh.vertices, mesh.faces)
+    from reliefkit.mesh import tangents
+
+    expected_normals = vertex_normals(uv_sphere.vertices, uv_sphere.faces)
+    expected_tangents = np.asarray(tangents(uv_sphere, expected_normals), dtype=np.float32)
     for need_tangents in (False, True):
-        started = MeshPreparation(mesh, need_tangents=need_tangents).start_and_wait().result()
-        here = prepare_mesh(mesh, need_tangents=need_tangents)  # run in the caller's thread
-        for pm in (started, here):
+        fresh = uv_sphere.replace(vertices=uv_sphere.vertices)  # a new Mesh: nothing kept on it yet
+        assert "normals" not in vars(fresh)
+        started = MeshPreparation(fresh, need_tangents=need_tangents).start_and_wait().result()
+        # the normals are kept on the mesh, as Mesh.normals computes them, and read by the next preparation
+        np.testing.assert_array_equal(fresh.normals, expected_normals)
+        assert not fresh.normals.flags.writeable
+        again = prepare_mesh(fresh, need_tangents=need_tangents)  # the kept normals, the loops run here
+        for pm in (started, again):
             np.testing.assert_array_equal(pm.vertex_normals, expected_normals.astype(np.float32))
-            np.testing.assert_array_equal(pm.vertices32, mesh.vertices.astype(np.float32))
-            np.testing.assert_array_equal(pm.vertex_magnitude, np.abs(mesh.vertices.astype(np.float32)).max(axis=1))
-            np.testing.assert_array_equal(pm.corner_uvs, mesh.corner_uvs().astype(np.float32))
+            np.testing.assert_array_equal(pm.vertices32, fresh.vertices.astype(np.float32))
+            np.testing.assert_array_equal(pm.vertex_magnitude, np.abs(fresh.vertices.astype(np.float32)).max(axis=1))
+            np.testing.assert_array_equal(pm.corner_uvs, fresh.corner_uvs().astype(np.float32))
             assert pm.corner_normals is None
-        if need_tangents:
-            np.testing.assert_array_equal(started.tangents, here.tangents)
-        else:
-            assert started.tangents is None
+            if need_tangents:
+                np.testing.assert_array_equal(pm.tangents, expected_tangents)
+            else:
+                assert pm.tangents is None
 
 
 def test_kernel_thread_reraises_what_the_kernel_raised():

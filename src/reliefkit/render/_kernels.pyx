@@ -142,8 +142,8 @@ def prepare_mesh_arrays(
     ``normals32`` (V, 3) float32 the angle-weighted vertex normals of
     :func:`reliefkit.mesh.vertex_normals` (the float32 ones are the float64
     ones rounded); ``corner_uvs`` (m, 3, 2) float32 ``uvs[uv_faces]``. A None
-    output is skipped (``uvs`` and ``uv_faces`` then too). The caller checks
-    the face indices (a Mesh has).
+    output is skipped (``uvs`` and ``uv_faces`` may then be None). The caller
+    checks the face indices (a Mesh has).
     """
     cdef bint n64 = normals64 is not None, n32 = normals32 is not None, has_uv = corner_uvs is not None
     cdef double[:, ::1] acc = np.zeros((vertices.shape[0], 3)) if (n64 or n32) else None

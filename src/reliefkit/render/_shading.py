@@ -105,7 +105,10 @@ class MeshPreparation:
     :meth:`start_and_wait` runs them on the idle core while Open3D builds the
     ray-casting index on the other (``_threads``); :meth:`result` waits for
     them, then adds the tangents (MikkTSpace, which needs the normals). Without
-    a start, :meth:`result` runs them itself.
+    a start, :meth:`result` runs them itself. The normals are the mesh's own
+    :attr:`~reliefkit.mesh.Mesh.normals` (the same kernel), read when the mesh
+    holds them already and kept on it otherwise, so that the next render or
+    bake of the mesh has them.
 
     Parameters
     ----------
@@ -123,9 +126,10 @@ class MeshPreparation:
         nv = mesh.n_vertices
         self.vertices32 = mesh.vertices.astype(np.float32) if vertices32 is None else vertices32
         self.magnitude = np.empty(nv, np.float32)
-        # the tangents are computed from the float64 normals, as from vertex_normals
-        self.normals64 = np.empty((nv, 3)) if need_tangents else None
-        self.normals32 = np.empty((nv, 3), np.float32)
+        # Mesh.normals is a functools.cached_property: its value, once computed, is in the instance's dict
+        self.kept = vars(mesh).get("normals")
+        self.normals64 = np.empty((nv, 3)) if self.kept is None else None
+        self.normals32 = np.empty((nv, 3), np.float32) if self.kept is None else self.kept.astype(np.float32)
         self.corner_uvs = np.empty((mesh.n_faces, 3, 2), np.float32) if mesh.has_uvs else None
         self.thread = KernelThread(
             _kernels.prepare_mesh_arrays,
@@ -134,7 +138,7 @@ class MeshPreparation:
             self.vertices32,
             self.magnitude,
             self.normals64,
-            self.normals32,
+            None if self.kept is not None else self.normals32,
             mesh.uvs,
             mesh.uv_faces,
             self.corner_uvs,
@@ -150,9 +154,15 @@ class MeshPreparation:
         """The prepared mesh, once the loops are done."""
         self.thread.result()
         mesh = self.mesh
+        normals = self.kept
+        if normals is None:
+            normals = self.normals64
+            normals.flags.writeable = False
+            vars(mesh).setdefault("normals", normals)  # what Mesh.normals computes, by the same kernel
         tangents = None
         if self.need_tangents:
-            tangents = np.asarray(mikk_tangents(mesh, self.normals64), dtype=np.float32)
+            # orthogonalised against the float64 normals, as prepare_mesh always did
+            tangents = np.asarray(mikk_tangents(mesh, normals), dtype=np.float32)
         return PreparedMesh(
             vertices=mesh.vertices,
             vertices32=self.vertices32,
