@@ -70,14 +70,15 @@ def loop_positions(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray, c
         An edge shared by more than two faces (Loop's stencils need a manifold mesh).
     """
     v = np.ascontiguousarray(vertices, dtype=np.float64)
-    out = np.empty((len(v) + len(edges), 3))
-    _loop_into(
-        v,
-        np.ascontiguousarray(faces, np.int64),
-        np.ascontiguousarray(edges, np.int64),
-        np.ascontiguousarray(corner_edge, np.int64),
-        out,
-    )
+    f, ed, ce = (np.ascontiguousarray(a, np.int64) for a in (faces, edges, corner_edge))
+    # the kernel does not bounds-check
+    if v.ndim != 2 or v.shape[1] != 3 or f.shape[1:] != (3,) or ce.shape != f.shape or ed.shape[1:] != (2,):
+        raise InputError("loop_positions needs vertices (n, 3), faces and corner_edge (m, 3), edges (e, 2)")
+    for index, size in ((f, len(v)), (ed, len(v)), (ce, len(ed))):
+        if index.size and (index.min() < 0 or index.max() >= size):
+            raise InputError(f"loop_positions: an index outside [0, {size})")
+    out = np.empty((len(v) + len(ed), 3))
+    _loop_into(v, f, ed, ce, out)
     return out
 
 
@@ -140,7 +141,7 @@ def refine_uniform(
     2i + 1 = (hi, mid); face k adds 2e + 3k + (0, 1, 2) = (m01, m12), (m12, m20),
     (m20, m01). Each array is allocated once at its final size and every level is
     written into it in place by the compiled loops of ``_kernels`` (one pass per
-    array; the numpy form made a temporary per step and was 3-5x slower at 6M faces).
+    array; the numpy form made a temporary per step and was 5-6x slower at 6M faces).
     """
     check_choice("subdivision scheme", scheme, SCHEMES)
     if level < 0:
