@@ -2,8 +2,10 @@
 
     python docs/make_images.py            # ~2 minutes on 2 cores
 
-Spot (tests/data, CC0) with scikit-image's brick photograph, and pymeshlab's
-bunny10k_textured with gravel: displacement vs the baked normal map under one light,
+Spot (tests/data, CC0) with ``relief demo``'s height map (scikit-image's brick photograph
+inverted, so that the bricks stand above the mortar, and tiled 3 x 3), and pymeshlab's
+bunny10k_textured with gravel: displacement vs the baked normal map under one light, as the
+demo makes and renders them,
 then ``compare_files`` amplitude sweeps (strips of displaced | bump | |B-D| | FLIP |
 error masks at the largest amplitude, and every metric against amplitude), the top of
 spot's report (its verdict and five error panels) as headless Chromium shows it, and the
@@ -70,6 +72,7 @@ def main() -> None:
     import skimage.data
 
     from reliefkit.bake import BakeSettings, bake_files
+    from reliefkit.cli._demo import SCALE, brick_height
     from reliefkit.compare import CompareSettings, compare_files
     from reliefkit.displace import DisplaceSettings, displace_files
     from reliefkit.render import RenderSettings, render_files
@@ -79,12 +82,12 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="reliefkit-images-"))
     spot = ROOT / "tests" / "data" / "spot.obj"
     bunny = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes" / "bunny10k_textured.obj"
-    brick = save_texture(skimage.data.brick(), tmp / "brick.png")
+    brick = save_texture(brick_height(), tmp / "brick_height.png")  # the demo's own
     gravel = save_texture(skimage.data.gravel(), tmp / "gravel.png")
 
-    # displacement path vs bump path (baked normal map), same camera and light
+    # displacement path vs bump path (baked normal map), same camera and light: the demo's settings
     displace_files(
-        spot, tmp / "spot_d.ply", height=brick, settings=DisplaceSettings(scale=0.06, scheme="loop", level=4)
+        spot, tmp / "spot_d.ply", height=brick, settings=DisplaceSettings(scale=SCALE, scheme="loop", level=4)
     )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # spot's UVs poke 0.4% outside [0, 1] (BakeWarning)
@@ -92,7 +95,7 @@ def main() -> None:
             tmp / "spot_d.ply",
             spot,
             tmp / "bake",
-            settings=BakeSettings(maps=("normal",), size=1024, front="1%", rear="1%"),
+            settings=BakeSettings(maps=("normal",), size=1024, front="1%", rear="1%", hit="nearest", padding=8),
         )
     view = RenderSettings(
         lights=((60.0, 35.0),), azimuth=35.0, elevation=15.0, width=512, height=512, up="y", ground=True
@@ -101,9 +104,10 @@ def main() -> None:
     render_files(spot, tmp / "nmap.png", normal_map=tmp / "bake" / "normal.png", settings=view)
     strip([tmp / "disp.png", tmp / "nmap.png"], OUT / "render_spot_displaced_vs_normal_map.png")
 
-    # compare sweeps: camera and key light from the same side, so the relief is lit
-    cases = {"spot_brick": (spot, brick, 0.08, 35.0), "bunny_gravel": (bunny, gravel, 0.6, 30.0)}
-    for name, (mesh, height, amp, cam_az) in cases.items():
+    # compare sweeps: camera and key light from the same side, so the relief is lit; spot at the demo's level 4
+    # (1.5M triangles), not one edge per texel of its 1536-texel map (7.6M)
+    cases = {"spot_brick": (spot, brick, 0.08, 35.0, 4), "bunny_gravel": (bunny, gravel, 0.6, 30.0, None)}
+    for name, (mesh, height, amp, cam_az, level) in cases.items():
         folder = tmp / name
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -120,6 +124,7 @@ def main() -> None:
                     camera_elevation=15.0,
                     light_azimuth=cam_az + 35.0,
                     light_elevation=35.0,
+                    level=level,
                 ),
             )
         strip([folder / f"p04_{k}.png" for k in ("disp", "bump", "diff", "flip", "masks")], OUT / f"compare_{name}.png")
@@ -133,7 +138,7 @@ def main() -> None:
         height=brick,
         sweep=("amplitude=0:0.16:5", "view_angle=10:80:4"),
         settings=CompareSettings(
-            up="y", width=128, height_px=128, camera_azimuth=35.0, light_azimuth=70.0, light_elevation=35.0
+            up="y", width=128, height_px=128, camera_azimuth=35.0, light_azimuth=70.0, light_elevation=35.0, level=4
         ),
         envelope_threshold=0.01,
     )

@@ -48,6 +48,9 @@ def test_demo_compares_the_baked_normal_map_with_its_displaced_mesh(demo_run):
     assert inputs["height"] is None
     assert inputs["normal_map"].endswith("normal.png") and inputs["high"].endswith("spot_displaced.ply")
     assert (out / "compare" / "report.html").is_file()  # the amplitude sweep as before
+    swept = json.loads((out / "compare" / "metrics.json").read_text())
+    assert swept["inputs"]["height"].endswith("brick_height.png")
+    assert [r["params"]["settings"]["amplitude"] for r in swept["records"]] == [0.0, 0.04, 0.08]
 
 
 def test_demo_too_large_image_says_use_a_smaller_one(tmp_path, relief, one_error_line):
@@ -55,3 +58,19 @@ def test_demo_too_large_image_says_use_a_smaller_one(tmp_path, relief, one_error
     assert code == 2
     one_error_line(err, "use a smaller --image")
     assert not (tmp_path / "d").exists()
+
+
+def test_demo_height_map_raises_the_bricks_not_the_mortar():
+    import numpy as np
+    import skimage.data
+
+    from reliefkit.cli._demo import BRICK_TILES, brick_height
+
+    photo = skimage.data.brick()
+    height = brick_height()
+    assert height.shape == (photo.shape[0] * BRICK_TILES, photo.shape[1] * BRICK_TILES)
+    tile = height[: photo.shape[0], : photo.shape[1]]
+    np.testing.assert_array_equal(tile, 255 - photo)  # height = 1 - luminance
+    # the photograph's mortar is its brightest tenth: as height it is the lowest
+    mortar = photo >= np.percentile(photo, 90)
+    assert tile[mortar].mean() < np.percentile(tile, 10) < tile[~mortar].mean()

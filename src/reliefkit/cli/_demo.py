@@ -1,11 +1,11 @@
 """``relief demo``: every stage end to end on data the package ships or generates.
 
-Spot the cow (shipped, CC0) is displaced by scikit-image's brick photograph, the
-displaced mesh is baked back onto Spot as normal/height/bump maps, both paths are
-rendered under the same light, and ``relief compare`` measures the difference
-twice: height-map bump shading against displacement over an amplitude sweep
-(``compare/``), and the baked normal map on coarse Spot against the demo's
-displaced mesh (``compare_normal_map/``).
+Spot the cow (shipped, CC0) is displaced by a height map made from scikit-image's
+brick photograph (:func:`brick_height`), the displaced mesh is baked back onto
+Spot as normal/height/bump maps, both paths are rendered under the same light,
+and ``relief compare`` measures the difference twice: height-map bump shading
+against displacement over an amplitude sweep (``compare/``), and the baked normal
+map on coarse Spot against the demo's displaced mesh (``compare_normal_map/``).
 """
 
 from __future__ import annotations
@@ -20,7 +20,29 @@ from ..errors import InputError
 from ._progress import console, progress_bar
 
 DATA = Path(__file__).resolve().parent.parent / "data"
-SCALE = 0.06  # displacement of the brick photograph, mesh units (Spot is about 2 units tall)
+SCALE = 0.03  # displacement of the brick height map, mesh units (Spot is about 2 units tall)
+#: Copies of the brick photograph across the height map (and so across Spot's UV square), per side.
+BRICK_TILES = 3
+
+
+def brick_height():
+    """The demo's height map: scikit-image's brick photograph inverted and tiled ``BRICK_TILES`` times a side.
+
+    The photograph's mortar is bright and its bricks dark, so taken as height as it
+    is (height = luminance) the mortar stands out as ridges and the bricks sink
+    between them, which reads as cracks; inverted (height = 1 - luminance) the
+    bricks stand above sunken joints. Tiled 3 x 3 over Spot's UV atlas, each part
+    of the cow carries rows of whole bricks rather than a few long grooves.
+
+    Returns
+    -------
+    ndarray of shape (1536, 1536), uint8
+        Row 0 at the top, as every image (docs/conventions.md); 255 is the highest.
+    """
+    import numpy as np
+    import skimage.data
+
+    return np.tile(255 - skimage.data.brick(), (BRICK_TILES, BRICK_TILES))
 
 
 def _say(text: str) -> None:
@@ -34,9 +56,7 @@ def demo_command(
     image: Annotated[int, typer.Option("--image", help="Rendered image size in pixels.")] = 512,
     quick: Annotated[bool, typer.Option("--quick", help="Displace only (skip bake, render and compare).")] = False,
 ) -> None:
-    """Displace Spot by a brick photograph, bake it back, render both paths and compare them."""
-    import skimage.data
-
+    """Displace Spot by a brick height map, bake it back, render both paths and compare them."""
     from ..displace import DisplaceSettings, displace_files
     from ..textures import save_texture
 
@@ -46,7 +66,7 @@ def demo_command(
     except OSError as exc:  # a read-only or full file system: one line, as for any output
         raise write_error(out, exc) from None
     low = DATA / "spot.obj"
-    height = save_texture(skimage.data.brick(), out / "brick.png")
+    height = save_texture(brick_height(), out / "brick_height.png")
     with progress_bar("displace") as cb:
         s = displace_files(
             low,
@@ -56,12 +76,12 @@ def demo_command(
             settings=DisplaceSettings(scale=SCALE, midlevel=0.5, scheme="loop", level=level),
         )
     _say(
-        f"displace: spot.obj ({s['faces_in']:,} faces) + brick.png -> {s['outputs'][0]} "
+        f"displace: spot.obj ({s['faces_in']:,} faces) + {height.name} -> {s['outputs'][0]} "
         f"({s['faces_out']:,} faces, max displacement {s['max_displacement']:.4f}, "
         f"watertight {'yes' if s['watertight'] else 'no'}, {s['timings']['total']:.2f} s)"
     )
     if not quick:
-        _bake_render_compare(out, low, height, size, image)
+        _bake_render_compare(out, low, height, level, size, image)
     _say(f"demo outputs are in {out.resolve()}")
 
 
@@ -102,7 +122,7 @@ def _check_options(out: Path, level: int, size: int, image: int, quick: bool) ->
         raise InputError(f"--image {image}: the comparison renders at half of it, and {exc}; {fix}") from None
 
 
-def _bake_render_compare(out: Path, low: Path, height: Path, size: int, image: int) -> None:
+def _bake_render_compare(out: Path, low: Path, height: Path, level: int, size: int, image: int) -> None:
     from ..bake import BakeSettings, BakeWarning, bake_files
     from ._warnings import advice_warnings
     from ..compare import CompareSettings, compare_files
@@ -153,7 +173,9 @@ def _bake_render_compare(out: Path, low: Path, height: Path, size: int, image: i
             low,
             out / "compare",
             height=height,
-            settings=CompareSettings(**looks),  # the sweep sets the amplitude (an amplitude here is refused)
+            # the sweep sets the amplitude (an amplitude here is refused); the displaced mesh's level, not one
+            # edge per texel of the 1536-texel map (7.6M faces)
+            settings=CompareSettings(level=level, **looks),
             sweep=("amplitude=0:0.08:3",),
             progress=cb,
         )
