@@ -147,23 +147,47 @@ class _Cluster:
                 log.close()
 
 
-@pytest.fixture(scope="session")
-def _dask_cluster(tmp_path_factory):
-    """The one `_Cluster` of this test process (an xdist worker has its own), started by its first test."""
-    pytest.importorskip("distributed")
-    started = _Cluster(tmp_path_factory.mktemp("dask"))
-    try:
-        yield started
-    finally:
-        started.close()
+# the cluster of this test process (an xdist worker has its own), while consecutive tests use it
+_running: _Cluster | None = None
 
 
 @pytest.fixture
-def cluster(_dask_cluster):
+def cluster(tmp_path_factory):
     """``(address, client, worker processes)`` of a Dask cluster with both its workers running.
 
-    A test may kill a worker (a crashed machine): the next test gets a replacement,
-    so no test depends on which ran before it.
+    The cluster starts with the first test that asks for it and stays up while
+    the tests that follow are in a module that uses it (``pytest_runtest_teardown``):
+    its processes cost CPU even when idle. A test may kill a worker (a crashed
+    machine): the next test gets a replacement, so no test depends on which ran
+    before it.
     """
-    _dask_cluster.mend()
-    return _dask_cluster.address, _dask_cluster.client, list(_dask_cluster.workers)
+    global _running
+    pytest.importorskip("distributed")
+    if _running is None:
+        _running = _Cluster(tmp_path_factory.mktemp("dask"))
+    _running.mend()
+    return _running.address, _running.client, list(_running.workers)
+
+
+def _stop_cluster() -> None:
+    global _running
+    if _running is not None:
+        running, _running = _running, None
+        running.close()
+
+
+def pytest_runtest_teardown(item, nextitem):
+    if nextitem is None or nextitem.path not in _cluster_modules(item.session):
+        _stop_cluster()
+
+
+def _cluster_modules(session) -> set:
+    """The test files with a test that uses the cluster."""
+    if not hasattr(session, "_reliefkit_cluster_modules"):
+        uses = {i.path for i in session.items if "cluster" in getattr(i, "fixturenames", ())}
+        session._reliefkit_cluster_modules = uses
+    return session._reliefkit_cluster_modules
+
+
+def pytest_sessionfinish(session):
+    _stop_cluster()
