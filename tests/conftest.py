@@ -50,3 +50,16 @@ def brick() -> np.ndarray:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_collection_modifyitems(items):
+    """Modules holding a ``slow`` test run first, each module's tests staying together and in order.
+
+    Under xdist the run ends when the busiest worker does: a long test started
+    last keeps one worker busy while the other waits. Started first, the slow
+    modules leave the short tests to fill both workers at the end. Sorting by
+    module keeps module-scoped fixtures to one setup per worker.
+    """
+    slow = {item.nodeid.split("::")[0] for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.nodeid.split("::")[0] not in slow)  # stable: the rest keep their order

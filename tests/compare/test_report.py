@@ -518,6 +518,7 @@ def test_attribution_bars_leave_out_comparisons_below_noise(monkeypatch, report)
     assert "No bar for amplitude=0, view_angle=30; amplitude=0, view_angle=60: below noise" in page
 
 
+@pytest.mark.slow
 def test_every_plot_axis_names_its_unit(monkeypatch, report):
     from reliefkit.compare import _pictures
     from reliefkit.compare._sweep import Envelope

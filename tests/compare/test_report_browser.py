@@ -85,6 +85,7 @@ def spot_report(tmp_path_factory, spot_path, brick):
     return out / "report.html"
 
 
+@pytest.mark.slow
 def test_report_in_headless_chromium_loads_every_picture_and_says_the_verdict_first(spot_report, tmp_path):
     profile = tmp_path / "profile"
     shot = tmp_path / "report_top.png"  # kept: what the page looks like

@@ -76,6 +76,7 @@ def _near_outline(mask: np.ndarray) -> np.ndarray:
     return ndimage.binary_dilation(mask) & ndimage.binary_dilation(~mask)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("elevation", [10.0])
 def test_self_shadow_of_a_sine_plane_agrees_with_the_exact_answer(elevation):
     # max slope 2 pi A / lambda = 0.251 (14.1 degrees): lit at 10-12 degrees, the ridges shadow the troughs
