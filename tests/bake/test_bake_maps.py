@@ -333,7 +333,10 @@ def _finish_info() -> dict:
 
 @pytest.mark.parametrize("size", [(40, 56), (520, 512)])  # the larger map finds its pad sources on a thread
 def test_finish_pads_the_fused_maps(rng, size):
-    settings = BakeSettings(maps=("normal", "height", "ao", "bump"), size=size, samples=1, padding=6)
+    # nearest: the padding whose sources this test knows (the other modes: test_bake_padding_modes.py)
+    settings = BakeSettings(
+        maps=("normal", "height", "ao", "bump"), size=size, samples=1, padding=6, padding_mode="nearest"
+    )
     acc = _random_accumulation(rng, settings)
     acc.info = _finish_info()
     reference = copy.deepcopy(acc)

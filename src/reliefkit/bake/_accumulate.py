@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import InputError, ProcessingError
 from ._map_kernels import LANES, finish_map, valid_runs
-from ._maps import _row_words, fill_from, height_gradient, pad_sources
+from ._maps import UVLayout, _row_words, height_gradient, pad_plan
 from ._result import BakeResult
 from ._settings import BakeSettings
 
@@ -172,8 +172,11 @@ def _build(
 _PAD_ASIDE_TEXELS = 1 << 18
 
 
-def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeResult:
+def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool, layout: UVLayout | None = None) -> BakeResult:
     """Maps, coverage and statistics from the sums of a whole map (``acc`` is consumed).
+
+    ``layout``: LOW's UV layout at the map's size (:func:`._maps.uv_layout`), which padding
+    by adjacent faces needs.
 
     Raises
     ------
@@ -201,13 +204,15 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
     timings = dict(info.get("timings", {}))
     t0 = time.perf_counter()
     valid = acc.n_valid > 0
-    # The texels padding fills and their sources depend on the coverage only: on a big map they
-    # are found on another core (the kernel holds no GIL) while this thread builds the maps.
-    # timings["padding"] is then what is left of it: the wait, if any, and the copies.
-    pool = sources = None
+    # What padding fills and from where depends on the coverage (and LOW) only: on a big map it is
+    # found on another core (the kernels hold no GIL) while this thread builds the maps.
+    # timings["padding"] is then what is left of it: the wait, if any, and applying it.
+    pool = plan = None
+    plan_args = (valid.reshape(h, w), s.padding, s.padding_mode)
+    plan_kw = {"face": acc.face, "layout": layout}
     if s.padding > 0 and h * w >= _PAD_ASIDE_TEXELS:
         pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="reliefkit-pad")
-        sources = pool.submit(pad_sources, valid.reshape(h, w), s.padding)
+        plan = pool.submit(pad_plan, *plan_args, **plan_kw)
     try:
         kernel_chart = acc.chart.dtype == np.int32 and acc.chart.flags.c_contiguous
         runs = _valid_runs_of(valid, acc.chart if kernel_chart else _NO_CHART)  # chart -1 where invalid
@@ -216,9 +221,13 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
         maps, ranges = _maps_and_ranges(acc, runs, settings=s, tangent=tangent)
         timings["maps"] = timings.get("maps", 0.0) + time.perf_counter() - t0
         t0 = time.perf_counter()
+        padded = None
         if s.padding > 0:
-            dst, src = sources.result() if sources is not None else pad_sources(valid.reshape(h, w), s.padding)
-            fill_from(list(maps.values()), dst, src)
+            padded = plan.result() if plan is not None else pad_plan(*plan_args, **plan_kw)
+            # what a value read in another chart means: tangent-space normals and UV slopes turn with the chart
+            kind_of = {"normal": "tangent" if tangent else "plain", "bump": "bump"}
+            kinds = [kind_of.get(name, "plain") for name in maps]
+            padded.apply(list(maps.values()), kinds, y=s.y)
     finally:
         if pool is not None:
             pool.shutdown(wait=True)
@@ -262,6 +271,7 @@ def finish(acc: Accumulation, *, settings: BakeSettings, tangent: bool) -> BakeR
         "miss_rate": miss_rate,
         "misses": covered_samples - hit_samples,
         "uv_overlap_texels": overlap,
+        "padding_texels": padded.counts if padded is not None else None,
         "early_hit_texels": early,
         **quality,
         "uv_outside": info["uv_outside"],

@@ -7,10 +7,11 @@ the tangent frame, normalised as n for the ray) and the MikkTSpace tangent T wit
 its sign s. The ray starts at P + front n and runs along -n for front + rear (or,
 with a cage, from the cage's point towards P and rear beyond it); the first HIGH
 surface inside that window is the hit, as in Blender's "selected to active" bake
-from its cage. With ``settings.hit = "nearest"`` the hit is instead, of all HIGH
-surfaces inside the window, the one nearest P (smallest |height|): in concave
-regions the pushed-out origin can lie inside HIGH, and the first hit (at t ~ 0)
-would read the full front distance. The height is the signed distance from P to
+from its cage. With ``settings.hit = "nearest"`` the hit is instead, of the fronts of
+HIGH's faces inside the window (facing the way LOW does), the one nearest P (smallest
+|height|): in concave regions the pushed-out origin can lie inside HIGH, and the first
+hit (at t ~ 0) would read the full front distance; the back of a thin part nearer P
+than its front would read that side's normal, pointing into LOW. The height is the signed distance from P to
 the hit along the ray, positive outwards (along n without a cage). With ``"first"``
 the bake counts the texels whose first hit is the back of a HIGH face at the very
 start of the window (the origin pushed out by front lies inside HIGH, behind another
@@ -51,7 +52,7 @@ from ..errors import InputError
 from ..mesh import SINGULAR_FRAME, Mesh, check_float32_range, check_mesh, signed_uv_areas, tangents, vertex_normals
 from ._accumulate import Accumulation, finish
 from ._high import HighSurface
-from ._maps import uv_charts
+from ._maps import UVLayout, uv_charts, uv_layout
 from . import _kernels
 from ._raster import _INSIDE_EPS, _OVERLAP_EPS, _REACH, Fragments, Triangles, rasterize, texel_triangles
 from ._sampling import jitter_offsets
@@ -590,6 +591,24 @@ def _bake_rows(ctx: _Prepared, rows: tuple[int, int], progress: ProgressCallback
     return acc
 
 
+def padding_layout(low: Mesh, settings: BakeSettings, *, tangent: bool, table: _Low | None = None) -> UVLayout | None:
+    """LOW's UV layout for padding by adjacent faces (None when the settings pad otherwise).
+
+    With ``tangent`` (a tangent-space normal map) it carries LOW's per-corner frame, from
+    ``table`` when the bake has it, else computed as the bake computes it.
+    """
+    if settings.padding <= 0 or settings.padding_mode != "adjacent":
+        return None
+    normal = frame = None
+    if tangent:
+        if table is not None and table.tangent is not None:
+            normal, frame = table.table[..., 3:6], table.table[..., table.tangent]
+        else:
+            n = vertex_normals(low.vertices, low.faces)
+            normal, frame = n[low.faces], _corner_tangents(low, n)
+    return uv_layout(low.faces, low.corner_uvs(), settings.shape, normal=normal, tangent=frame)
+
+
 def bake(
     high: Mesh,
     low: Mesh,
@@ -639,7 +658,8 @@ def bake(
     t_start = time.perf_counter()
     ctx = _prepare(high, low, settings, cage)
     acc = _bake_rows(ctx, (0, ctx.settings.shape[0]), progress)
-    result = finish(acc, settings=ctx.settings, tangent=ctx.tangent)
+    layout = padding_layout(low, ctx.settings, tangent=ctx.tangent, table=ctx.low)
+    result = finish(acc, settings=ctx.settings, tangent=ctx.tangent, layout=layout)
     for msg in result.stats["warnings"]:
         warnings.warn(msg, BakeWarning, stacklevel=2)
     return dataclasses.replace(result, timings={**result.timings, "total": time.perf_counter() - t_start})

@@ -8,14 +8,25 @@ sources on another thread while this one builds the maps. Compiled when reliefki
 installed (``setup.py``); the Python callers check shapes and dtypes, the loops do not.
 """
 
-from libc.math cimport INFINITY, sqrtf
-from libc.stdint cimport int32_t, int64_t, uint8_t, uint64_t
+from libc.math cimport INFINITY, floor, sqrt, sqrtf
+from libc.stdint cimport int8_t, int32_t, int64_t, uint8_t, uint64_t
 from libc.stdlib cimport free, malloc, realloc
 from libc.string cimport memcpy
 
 import numpy as np
 
-__all__ = ["pad_pairs", "copy_texels", "valid_runs", "finish_map", "height_bump", "LANES"]
+__all__ = [
+    "pad_pairs",
+    "copy_texels",
+    "valid_runs",
+    "finish_map",
+    "height_bump",
+    "extend_plan",
+    "extend_apply",
+    "adjacent_plan",
+    "taps_apply",
+    "LANES",
+]
 
 # independent running minima / maxima in finish_map: element-wise updates vectorise where a
 # float min reduction does not (without -ffast-math)
@@ -539,3 +550,359 @@ def height_bump(const float[:, ::1] height, const int32_t[:, ::1] chart, float[:
                             op[2 * i + a] = acc / <float>got
                         else:
                             op[2 * i + a] = _raw(hp, cp, i, step, pos > 0, pos < n_pos - 1, two_s, one_s)
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# padding by averaging (Blender's "extend") and by adjacent faces (see ``_maps.pad``)
+
+# the eight neighbours in the order Blender's extend filter sums them (x offset outer, y inner), and
+# their weights: 2 beside, 1 diagonal
+cdef int _DX[8]
+cdef int _DY[8]
+cdef float _WT[8]
+_DX[:] = [-1, -1, -1, 0, 0, 1, 1, 1]
+_DY[:] = [-1, 0, 1, -1, 1, -1, 0, 1]
+_WT[:] = [1.0, 2.0, 1.0, 2.0, 2.0, 1.0, 2.0, 1.0]
+
+
+def extend_plan(uint8_t[::1] assigned, Py_ssize_t w, const int64_t[::1] candidates, Py_ssize_t passes):
+    """The texels ``passes`` rounds of Blender's extend filter fill, in fill order, and their sources.
+
+    ``assigned`` (H * W, 1 = holds a value) is updated in place. In each round every texel of
+    ``candidates`` (flat indices) not yet assigned, with an assigned texel beside it (4-neighbour),
+    takes the weighted mean of its assigned 8-neighbours (weights 2 beside, 1 diagonal) as they
+    were before the round. Returns ``dst`` (k,) int64 in fill order and ``nbrs`` (k,) uint8: bit
+    i set where neighbour i (order ``_DX``, ``_DY``) was assigned; since a texel only reads texels
+    filled in earlier rounds, applying the plan texel by texel in this order is the filter.
+    """
+    cdef Py_ssize_t n = assigned.shape[0], h = n // w if w else 0, m = candidates.shape[0]
+    if w <= 0 or h * w != n:
+        raise ValueError(f"extend_plan: {n} texels are not whole rows of {w}")
+    dst_a = np.empty(m, np.int64)
+    nb_a = np.empty(m, np.uint8)
+    todo_a = np.empty(m, np.int64)
+    cdef int64_t[::1] dst = dst_a, todo = todo_a
+    cdef uint8_t[::1] nbrs = nb_a
+    cdef Py_ssize_t k = 0, start, nt, i, j, q, rnd
+    cdef int64_t p, r, c, rr, cc
+    cdef uint8_t bits
+    cdef bint beside
+    with nogil:
+        nt = 0
+        for i in range(m):
+            if not assigned[candidates[i]]:
+                todo[nt] = candidates[i]
+                nt += 1
+        for rnd in range(passes):
+            start = k
+            q = 0
+            for i in range(nt):
+                p = todo[i]
+                r = p // w
+                c = p - r * w
+                bits = 0
+                beside = False
+                for j in range(8):
+                    rr = r + _DY[j]
+                    cc = c + _DX[j]
+                    if 0 <= rr < h and 0 <= cc < w and assigned[rr * w + cc] == 1:
+                        bits |= <uint8_t>(1 << j)
+                        if _DX[j] == 0 or _DY[j] == 0:
+                            beside = True
+                if beside:
+                    dst[k] = p
+                    nbrs[k] = bits
+                    k += 1
+                else:
+                    todo[q] = p
+                    q += 1
+            nt = q
+            if k == start:
+                break
+            for i in range(start, k):  # assigned after the round: the round read the texels before it
+                assigned[dst[i]] = 1
+    return dst_a[:k], nb_a[:k]
+
+
+def extend_apply(float[:, ::1] flat, Py_ssize_t w, const int64_t[::1] dst, const uint8_t[::1] nbrs):
+    """Run an :func:`extend_plan` on ``flat`` (texels x channels, float32) in place."""
+    cdef Py_ssize_t nch = flat.shape[1], i, j, ch
+    cdef int64_t p, q
+    cdef float acc[16]
+    cdef float wsum, wt
+    if nch > 16:
+        raise ValueError(f"extend_apply: at most 16 channels, got {nch}")
+    with nogil:
+        for i in range(dst.shape[0]):
+            p = dst[i]
+            for ch in range(nch):
+                acc[ch] = 0.0
+            wsum = 0.0
+            for j in range(8):
+                if nbrs[i] & (1 << j):
+                    q = p + _DY[j] * w + _DX[j]
+                    wt = _WT[j]
+                    wsum = wsum + wt
+                    for ch in range(nch):
+                        acc[ch] = acc[ch] + wt * flat[q, ch]
+            for ch in range(nch):
+                flat[p, ch] = acc[ch] / wsum
+
+
+cdef inline bint _cross_edge(const double* tri, const int32_t* nb, const int8_t* ca, const int8_t* cb, int64_t f,
+                             double px, double py, int64_t* g_out, double* qx, double* qy, double* d_out,
+                             int* edge_out, double* t_out, double* lin) noexcept nogil:
+    # The edge of face f nearest to p among those p lies outside of and projects onto (0 <= t <= 1),
+    # and p continued across it into the face beyond: at the same fraction t along the edge and the
+    # same distance from it in units of the edge's length, on the neighbour's side. ``lin`` gets the
+    # linear part of that map (row-major 2 x 2: the edge to the neighbour's edge, the outward normal
+    # to its inward one). False when p lies outside no edge that way (beyond a corner) or the edge
+    # has no neighbour (LOW's boundary).
+    cdef const double* a
+    cdef const double* b
+    cdef const double* o
+    cdef double ex, ey, len2, t, side, inner, d, best_d = -1.0, best_t = 0.0, best_len = 0.0
+    cdef double fx, fy, nx, ny, s, ux, uy, wx, wy, det
+    cdef int j, best = -1, ia, ib, ic
+    cdef int64_t g
+    for j in range(3):
+        a = tri + 6 * f + 2 * j
+        b = tri + 6 * f + 2 * ((j + 1) % 3)
+        o = tri + 6 * f + 2 * ((j + 2) % 3)
+        ex = b[0] - a[0]
+        ey = b[1] - a[1]
+        len2 = ex * ex + ey * ey
+        if len2 <= 0.0:
+            continue
+        t = ((px - a[0]) * ex + (py - a[1]) * ey) / len2
+        if t < 0.0 or t > 1.0:
+            continue
+        side = ex * (py - a[1]) - ey * (px - a[0])
+        inner = ex * (o[1] - a[1]) - ey * (o[0] - a[0])
+        if side * inner >= 0.0:  # on the face's side of the edge, or on it
+            continue
+        d = (side if side > 0.0 else -side) / sqrt(len2)
+        if best < 0 or d < best_d:
+            best = j
+            best_d = d
+            best_t = t
+            best_len = sqrt(len2)
+    if best < 0:
+        return False
+    g = nb[3 * f + best]
+    if g < 0:
+        return False
+    a = tri + 6 * f + 2 * best
+    b = tri + 6 * f + 2 * ((best + 1) % 3)
+    o = tri + 6 * f + 2 * ((best + 2) % 3)
+    ux = b[0] - a[0]
+    uy = b[1] - a[1]
+    wx = -uy  # f's outward normal, |w| = |u|
+    wy = ux
+    if wx * (o[0] - a[0]) + wy * (o[1] - a[1]) > 0.0:
+        wx = -wx
+        wy = -wy
+    ia = ca[3 * f + best]
+    ib = cb[3 * f + best]
+    ic = 3 - ia - ib
+    a = tri + 6 * g + 2 * ia  # the neighbour's corners of the edge's two ends, in f's order
+    b = tri + 6 * g + 2 * ib
+    o = tri + 6 * g + 2 * ic
+    ex = b[0] - a[0]
+    ey = b[1] - a[1]
+    if ex * ex + ey * ey <= 0.0:
+        return False
+    fx = a[0] + best_t * ex
+    fy = a[1] + best_t * ey
+    nx = -ey  # |n| = the neighbour's edge length, towards its third corner
+    ny = ex
+    if nx * (o[0] - a[0]) + ny * (o[1] - a[1]) < 0.0:
+        nx = -nx
+        ny = -ny
+    s = best_d / best_len
+    qx[0] = fx + s * nx
+    qy[0] = fy + s * ny
+    g_out[0] = g
+    d_out[0] = best_d
+    edge_out[0] = best
+    t_out[0] = best_t
+    # lin [u w] = [e n]: lin = [e n] [u w]^-1
+    det = ux * wy - uy * wx
+    lin[0] = (ex * wy - nx * uy) / det
+    lin[1] = (-ex * wx + nx * ux) / det
+    lin[2] = (ey * wy - ny * uy) / det
+    lin[3] = (-ey * wx + ny * ux) / det
+    return True
+
+
+cdef inline bint _inside(const double* tri, int64_t g, double px, double py) noexcept nogil:
+    # p inside face g's UV triangle (on its edges included), whatever its winding
+    cdef const double* a = tri + 6 * g
+    cdef double d1 = (a[2] - a[0]) * (py - a[1]) - (a[3] - a[1]) * (px - a[0])
+    cdef double d2 = (a[4] - a[2]) * (py - a[3]) - (a[5] - a[3]) * (px - a[2])
+    cdef double d3 = (a[0] - a[4]) * (py - a[5]) - (a[1] - a[5]) * (px - a[4])
+    cdef double eps = 1e-9
+    return (d1 >= -eps and d2 >= -eps and d3 >= -eps) or (d1 <= eps and d2 <= eps and d3 <= eps)
+
+
+def adjacent_plan(const int64_t[::1] dst, const int64_t[::1] src, const int32_t[::1] face, Py_ssize_t w,
+                  Py_ssize_t h, const double[:, :, ::1] tri, const int32_t[:, ::1] neighbour,
+                  const int8_t[:, ::1] corner_a, const int8_t[:, ::1] corner_b, const uint8_t[::1] assigned,
+                  Py_ssize_t hops):
+    """Where each padding texel continues the face beside its island's edge, as bilinear taps.
+
+    For texel ``dst[i]`` (flat index) with nearest baked texel ``src[i]``, whose LOW face is
+    ``face[src[i]]``: the face's nearest edge that the texel centre lies outside of leads,
+    across the 3-D edge (``neighbour``, with ``corner_a`` / ``corner_b`` the neighbour's corners
+    of the edge's two ends), to the face on the other side of the UV seam, and the texel centre
+    is carried there (:func:`_cross_edge`, in texel coordinates ``tri`` (m, 3, 2)). Where no
+    edge of that face fits (beyond a corner), its neighbours' edges are tried, the nearest
+    kept. If the point lands outside the face it was carried into, it is carried on from
+    there, ``hops`` times at most. The value is the bilinear mean of the four texels around
+    the point that hold a value (``assigned``), weights renormalised.
+
+    Returns
+    -------
+    ok : ndarray of shape (n,), bool
+        The texels so continued (the others are left to the extend filter).
+    taps : ndarray of shape (n, 4), int64
+        Flat indices of the four texels around the point (any where a weight is 0).
+    weights : ndarray of shape (n, 4), float32
+    where : ndarray of shape (n, 6), float64
+        Per texel: the face whose edge it was first carried across, that edge (0..2, corners
+        j and j + 1), the fraction along it, the face it landed in, and the point there
+        (texel coordinates x, y).
+    jacobian : ndarray of shape (n, 4), float64
+        The linear part of the whole carry (row-major 2 x 2, texel coordinates): how a step
+        beside the first face maps to a step in the last.
+    """
+    cdef Py_ssize_t n = dst.shape[0], i, hop, k, j
+    cdef int64_t f, g, g2, h2, c0, r0, cc, rr, f0
+    cdef double px, py, qx, qy, tx, ty, d, dbest, fx, fy, wsum, wt, t, tbest, m0, m1, m2, m3
+    cdef double wx[2]
+    cdef double wy[2]
+    cdef double lin[4]
+    cdef double lbest[4]
+    cdef int edge, ebest
+    cdef bint found, ok
+    cdef const double* tp = &tri[0, 0, 0] if tri.shape[0] else NULL
+    cdef const int32_t* nbp = &neighbour[0, 0] if neighbour.shape[0] else NULL
+    cdef const int8_t* cap = &corner_a[0, 0] if corner_a.shape[0] else NULL
+    cdef const int8_t* cbp = &corner_b[0, 0] if corner_b.shape[0] else NULL
+    if face.shape[0] != w * h or assigned.shape[0] != w * h:
+        raise ValueError("adjacent_plan: face and assigned must have one entry per texel")
+    ok_a = np.zeros(n, np.bool_)
+    taps_a = np.zeros((n, 4), np.int64)
+    wts_a = np.zeros((n, 4), np.float32)
+    where_a = np.zeros((n, 6), np.float64)
+    jac_a = np.zeros((n, 4), np.float64)
+    cdef uint8_t[::1] okv = ok_a.view(np.uint8)
+    cdef int64_t[:, ::1] taps = taps_a
+    cdef float[:, ::1] wts = wts_a
+    cdef double[:, ::1] where = where_a, jac = jac_a
+    if tp == NULL:
+        return ok_a, taps_a, wts_a, where_a, jac_a
+    with nogil:
+        for i in range(n):
+            f = face[src[i]]
+            if f < 0:
+                continue
+            rr = dst[i] // w
+            cc = dst[i] - rr * w
+            px = <double>cc
+            py = <double>rr
+            f0 = f
+            found = _cross_edge(tp, nbp, cap, cbp, f, px, py, &g, &qx, &qy, &dbest, &ebest, &tbest, lbest)
+            if not found:
+                # beyond a corner of f: the edges of its neighbours, the nearest
+                for j in range(3):
+                    h2 = nbp[3 * f + j]
+                    if h2 < 0:
+                        continue
+                    if _cross_edge(tp, nbp, cap, cbp, h2, px, py, &g2, &tx, &ty, &d, &edge, &t, lin):
+                        if not found or d < dbest:
+                            found = True
+                            dbest = d
+                            g = g2
+                            qx = tx
+                            qy = ty
+                            f0 = h2
+                            ebest = edge
+                            tbest = t
+                            lbest[0] = lin[0]
+                            lbest[1] = lin[1]
+                            lbest[2] = lin[2]
+                            lbest[3] = lin[3]
+            if not found:
+                continue
+            ok = False
+            for hop in range(hops):
+                if _inside(tp, g, qx, qy):
+                    ok = True
+                    break
+                if not _cross_edge(tp, nbp, cap, cbp, g, qx, qy, &g2, &tx, &ty, &d, &edge, &t, lin):
+                    break
+                g = g2
+                qx = tx
+                qy = ty
+                m0 = lin[0] * lbest[0] + lin[1] * lbest[2]
+                m1 = lin[0] * lbest[1] + lin[1] * lbest[3]
+                m2 = lin[2] * lbest[0] + lin[3] * lbest[2]
+                m3 = lin[2] * lbest[1] + lin[3] * lbest[3]
+                lbest[0] = m0
+                lbest[1] = m1
+                lbest[2] = m2
+                lbest[3] = m3
+            if not ok:
+                continue
+            c0 = <int64_t>floor(qx)
+            r0 = <int64_t>floor(qy)
+            fx = qx - <double>c0
+            fy = qy - <double>r0
+            wx[0] = 1.0 - fx
+            wx[1] = fx
+            wy[0] = 1.0 - fy
+            wy[1] = fy
+            wsum = 0.0
+            for k in range(4):
+                rr = r0 + k // 2
+                cc = c0 + k % 2
+                if 0 <= rr < h and 0 <= cc < w and assigned[rr * w + cc]:
+                    taps[i, k] = rr * w + cc
+                    wt = wy[k // 2] * wx[k % 2]
+                    wts[i, k] = <float>wt
+                    wsum += wt
+                else:
+                    taps[i, k] = dst[i]
+                    wts[i, k] = 0.0
+            if wsum <= 0.0:
+                continue
+            for k in range(4):
+                wts[i, k] = <float>(wts[i, k] / wsum)
+            okv[i] = 1
+            where[i, 0] = <double>f0
+            where[i, 1] = <double>ebest
+            where[i, 2] = tbest
+            where[i, 3] = <double>g
+            where[i, 4] = qx
+            where[i, 5] = qy
+            for k in range(4):
+                jac[i, k] = lbest[k]
+    return ok_a, taps_a, wts_a, where_a, jac_a
+
+
+def taps_apply(const float[:, ::1] flat, const int64_t[::1] dst, const int64_t[:, ::1] taps,
+               const float[:, ::1] weights):
+    """``sum_k weights[i, k] flat[taps[i, k]]`` for every i: (n, channels) float32 (``flat``: texels x channels)."""
+    cdef Py_ssize_t n = dst.shape[0], nch = flat.shape[1], i, k, ch
+    out_a = np.empty((n, nch), np.float32)
+    cdef float[:, ::1] out = out_a
+    cdef float acc
+    with nogil:
+        for i in range(n):
+            for ch in range(nch):
+                acc = 0.0
+                for k in range(4):
+                    acc = acc + weights[i, k] * flat[taps[i, k], ch]
+                out[i, ch] = acc
+    return out_a

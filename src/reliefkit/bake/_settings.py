@@ -28,6 +28,7 @@ __all__ = [
     "MISS_MODES",
     "HIT_MODES",
     "HEIGHT_FORMATS",
+    "PADDING_MODES",
 ]
 
 #: Maps :func:`reliefkit.bake.bake` knows, in the order they are written.
@@ -46,6 +47,10 @@ NORMAL_SPACES = ("tangent", "object")
 MISS_MODES = ("closest", "mark")
 HIT_MODES = ("first", "nearest")
 HEIGHT_FORMATS = ("exr", "png")
+#: How padding fills the texels around the islands (:func:`reliefkit.bake._maps.pad_plan`):
+#: Blender's two margin types, "Adjacent Faces" (its default) and "Extend", and a copy of the
+#: nearest baked texel.
+PADDING_MODES = ("adjacent", "extend", "nearest")
 
 # "coverage.png" is always written: naming it among the maps is accepted and changes nothing
 _ALWAYS = "coverage"
@@ -80,6 +85,12 @@ class BakeSettings:
     padding : int
         Edge padding (dilation) in texels around every UV island, so mip-mapped
         lookups do not bleed background across seams; 0 to 256.
+    padding_mode : {'adjacent', 'extend', 'nearest'}
+        How padding fills those texels: ``adjacent`` (the default, Blender's "Adjacent
+        Faces") continues the face on the other side of the island's UV seam, so a
+        bilinear or mip-mapped lookup past the island's edge reads the surface beyond
+        the seam; ``extend`` (Blender's "Extend") averages the filled neighbours, round
+        after round; ``nearest`` copies a nearest baked texel.
     normal_space : {'tangent', 'object'}
         Tangent space (MikkTSpace, the default) or object space normals.
     y : {'opengl', 'directx'}
@@ -160,6 +171,15 @@ class BakeSettings:
     padding: Annotated[
         int, Rule(help="Edge padding around every UV island", unit="texels", lo=0, hi=256, panel="Maps")
     ] = 8
+    padding_mode: Annotated[
+        str,
+        Rule(
+            help="How padding fills: adjacent (continue the face beyond each UV seam, as Blender's Adjacent Faces), "
+            "extend (average the filled neighbours, as Blender's Extend) or nearest (copy the nearest baked texel)",
+            choices=PADDING_MODES,
+            panel="Maps",
+        ),
+    ] = "adjacent"
     normal_space: Annotated[
         str, Rule(help="Normal map space (tangent: MikkTSpace)", choices=NORMAL_SPACES, panel="Maps")
     ] = "tangent"

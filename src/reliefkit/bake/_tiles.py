@@ -38,7 +38,7 @@ from .._progress import ProgressCallback, report
 from ..errors import InputError
 from ..mesh import Mesh, load_mesh
 from ._accumulate import PER_TEXEL, Accumulation, finish
-from ._bake import BakeWarning, _bake_rows, _prepare
+from ._bake import BakeWarning, _bake_rows, _prepare, padding_layout
 from ._files import check_gltf, input_paths, write_outputs
 from ._settings import BakeSettings
 
@@ -347,7 +347,8 @@ def stitch_tiles(
     early = sorted(i for meta in metas for i in meta["info"].get("early_hits", ()))
     acc.info = first["info"] | {"timings": timings, "early_hits": early}
     t_stitch = time.perf_counter()
-    result = finish(acc, settings=settings, tangent=bool(first["tangent"]))
+    tangent = bool(first["tangent"])
+    result = finish(acc, settings=settings, tangent=tangent, layout=padding_layout(low_mesh, settings, tangent=tangent))
     for msg in result.stats["warnings"]:
         warnings.warn(msg, BakeWarning, stacklevel=2)
     # the tiles' phases summed (their totals too), and the stitch (reading the tiles and LOW included)
