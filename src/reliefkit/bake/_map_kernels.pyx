@@ -25,6 +25,7 @@ __all__ = [
     "extend_apply",
     "adjacent_plan",
     "taps_apply",
+    "reframe_normals",
     "LANES",
 ]
 
@@ -906,3 +907,108 @@ def taps_apply(const float[:, ::1] flat, const int64_t[::1] dst, const int64_t[:
                     acc = acc + weights[i, k] * flat[taps[i, k], ch]
                 out[i, ch] = acc
     return out_a
+
+
+cdef inline void _frame(const float* normal, const float* tangent, int64_t f, double w0, double w1, double w2,
+                        double* t_out, double* b_out) noexcept nogil:
+    # the orthonormal tangent and bitangent (s n x t) of face f's frame interpolated with weights w
+    # (``normal`` (m, 3, 3) and ``tangent`` (m, 3, 4) as flat pointers: a memoryview argument would be
+    # acquired on every call)
+    cdef double n[3]
+    cdef double t[3]
+    cdef double s, d, ln, lt
+    cdef int c
+    cdef const float* nf = normal + 9 * f
+    cdef const float* tf = tangent + 12 * f
+    for c in range(3):
+        n[c] = w0 * nf[c] + w1 * nf[3 + c] + w2 * nf[6 + c]
+        t[c] = w0 * tf[c] + w1 * tf[4 + c] + w2 * tf[8 + c]
+    s = w0 * tf[3] + w1 * tf[7] + w2 * tf[11]
+    ln = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+    if ln > 0.0:
+        for c in range(3):
+            n[c] = n[c] / ln
+    d = t[0] * n[0] + t[1] * n[1] + t[2] * n[2]
+    for c in range(3):
+        t[c] = t[c] - d * n[c]
+    lt = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2])
+    if lt > 0.0:
+        for c in range(3):
+            t[c] = t[c] / lt
+    s = -1.0 if s < 0.0 else 1.0
+    for c in range(3):
+        t_out[c] = t[c]
+    b_out[0] = s * (n[1] * t[2] - n[2] * t[1])
+    b_out[1] = s * (n[2] * t[0] - n[0] * t[2])
+    b_out[2] = s * (n[0] * t[1] - n[1] * t[0])
+
+
+def reframe_normals(float[:, ::1] values, const double[:, ::1] where, const double[:, :, ::1] tri,
+                    const float[:, :, ::1] normal, const float[:, :, ::1] tangent, bint directx):
+    """Turn encoded tangent-space normals read beyond a seam into the padded island's frame, in place.
+
+    Row i of ``values`` (k, 3), ``(n + 1) / 2`` with green flipped for ``directx``, was read at
+    ``where[i]`` (see :func:`adjacent_plan`): in face ``where[i, 3]`` at texel point
+    ``where[i, 4:6]``, having left face ``where[i, 0]`` across its edge ``where[i, 1]`` at
+    fraction ``where[i, 2]``. Its (x, y) are mapped by the 2 x 2 map between the orthonormal
+    frames (LOW's ``normal`` (m, 3, 3) and ``tangent`` (m, 3, 4) per corner, interpolated) at
+    those two places, z kept, and the vector renormalised. Runs without the GIL.
+    """
+    cdef Py_ssize_t k = values.shape[0], i
+    cdef int64_t f, g
+    cdef int j
+    cdef double tt, ax, ay, bx, by, cx, cy, det, l1, l2, px, py, x, y, z, ln
+    cdef double ta[3]
+    cdef double ba[3]
+    cdef double tg[3]
+    cdef double bg[3]
+    cdef double wa[3]
+    cdef const float* np_ = &normal[0, 0, 0] if normal.shape[0] else NULL
+    cdef const float* tp_ = &tangent[0, 0, 0] if tangent.shape[0] else NULL
+    if np_ == NULL or tp_ == NULL:
+        return
+    with nogil:
+        for i in range(k):
+            g = <int64_t>where[i, 3]
+            ax = tri[g, 0, 0]
+            ay = tri[g, 0, 1]
+            bx = tri[g, 1, 0] - ax
+            by = tri[g, 1, 1] - ay
+            cx = tri[g, 2, 0] - ax
+            cy = tri[g, 2, 1] - ay
+            det = bx * cy - by * cx
+            if det == 0.0:
+                continue
+            px = where[i, 4] - ax
+            py = where[i, 5] - ay
+            l1 = (px * cy - py * cx) / det
+            l2 = (bx * py - by * px) / det
+            _frame(np_, tp_, g, 1.0 - l1 - l2, l1, l2, tg, bg)
+            f = <int64_t>where[i, 0]
+            j = <int>where[i, 1]
+            tt = where[i, 2]
+            wa[0] = 0.0
+            wa[1] = 0.0
+            wa[2] = 0.0
+            wa[j] = 1.0 - tt
+            wa[(j + 1) % 3] = tt
+            _frame(np_, tp_, f, wa[0], wa[1], wa[2], ta, ba)
+            x = 2.0 * values[i, 0] - 1.0
+            y = 2.0 * values[i, 1] - 1.0
+            z = 2.0 * values[i, 2] - 1.0
+            if directx:
+                y = -y
+            # the read vector's tangent-plane part, world = x tg + y bg, in the island's (ta, ba)
+            px = x * (tg[0] * ta[0] + tg[1] * ta[1] + tg[2] * ta[2]) + y * (bg[0] * ta[0] + bg[1] * ta[1] + bg[2] * ta[2])
+            py = x * (tg[0] * ba[0] + tg[1] * ba[1] + tg[2] * ba[2]) + y * (bg[0] * ba[0] + bg[1] * ba[1] + bg[2] * ba[2])
+            ln = sqrt(px * px + py * py + z * z)
+            if ln <= 0.0:
+                continue
+            px = px / ln
+            py = py / ln
+            z = z / ln
+            if directx:
+                py = -py
+            values[i, 0] = <float>((<float>px + 1.0) * 0.5)
+            values[i, 1] = <float>((<float>py + 1.0) * 0.5)
+            values[i, 2] = <float>((<float>z + 1.0) * 0.5)

@@ -32,7 +32,16 @@ import numpy as np
 
 from dataclasses import dataclass
 
-from ._map_kernels import adjacent_plan, copy_texels, extend_apply, extend_plan, height_bump, pad_pairs, taps_apply
+from ._map_kernels import (
+    adjacent_plan,
+    copy_texels,
+    extend_apply,
+    extend_plan,
+    height_bump,
+    pad_pairs,
+    reframe_normals,
+    taps_apply,
+)
 from ._raster import texel_triangles
 
 __all__ = [
@@ -353,13 +362,6 @@ class PadPlan:
                 img[...] = flat.reshape(img.shape).astype(img.dtype)
 
 
-def _frame_at(layout: UVLayout, face: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """LOW's interpolated (unnormalised) normal (k, 3) and tangent and sign (k, 4) at (face, barycentrics)."""
-    n = np.einsum("kj,kjc->kc", bary, layout.normal[face])
-    t = np.einsum("kj,kjc->kc", bary, layout.tangent[face])
-    return n.astype(np.float32), t.astype(np.float32)
-
-
 def _reframe_normals(values: np.ndarray, where: np.ndarray, layout: UVLayout, y: str) -> np.ndarray:
     """Encoded tangent-space normals read in the chart beyond a seam, re-expressed in the padded island's frame.
 
@@ -367,53 +369,20 @@ def _reframe_normals(values: np.ndarray, where: np.ndarray, layout: UVLayout, y:
     normal relative to the padded island's frame continued there, not to the other chart's
     (whose tangent turns by any angle at a seam: 83 degrees in the median on the bunny's
     xatlas charts). The normal axis is shared across the seam (LOW's welded smooth normals),
-    so the two frames differ by a turn (or a mirror) in the tangent plane: (x, y) are turned
-    by the 2 x 2 map between the frame where the value was read (the face landed in, at its
-    barycentrics) and the island's frame at its edge where the texel left it (orthonormalised
-    frames), z is kept, and the result renormalised.
+    so the two frames differ by a turn (or a mirror) in the tangent plane
+    (:func:`._map_kernels.reframe_normals`).
     """
-    k = len(values)
-    if k == 0:
-        return values
-    g = where[:, 3].astype(np.int64)
-    tri = layout.tri[g]
-    p = where[:, 4:6]
-    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    det = np.where(det != 0, det, 1.0)
-    d = p - tri[:, 0]
-    l1 = (d[:, 0] * e2[:, 1] - d[:, 1] * e2[:, 0]) / det
-    l2 = (e1[:, 0] * d[:, 1] - e1[:, 1] * d[:, 0]) / det
-    t_g, b_g = _tangent_plane(*_frame_at(layout, g, np.stack([1.0 - l1 - l2, l1, l2], axis=1)))
-    f = where[:, 0].astype(np.int64)
-    j = where[:, 1].astype(np.int64)
-    t = where[:, 2]
-    bary = np.zeros((k, 3))
-    bary[np.arange(k), j] = 1.0 - t
-    bary[np.arange(k), (j + 1) % 3] = t
-    t_a, b_a = _tangent_plane(*_frame_at(layout, f, bary))
-    v = 2.0 * values.astype(np.float64) - 1.0
-    if y == "directx":
-        v[:, 1] = -v[:, 1]
-    dot = lambda a, b: np.einsum("ij,ij->i", a, b)  # noqa: E731
-    x = v[:, 0] * dot(t_g, t_a) + v[:, 1] * dot(b_g, t_a)
-    yy = v[:, 0] * dot(t_g, b_a) + v[:, 1] * dot(b_g, b_a)
-    out = np.stack([x, yy, v[:, 2]], axis=1)
-    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-30)
-    if y == "directx":
-        out[:, 1] = -out[:, 1]
-    return ((out.astype(np.float32) + np.float32(1.0)) * np.float32(0.5)).astype(np.float32)
-
-
-def _tangent_plane(normal: np.ndarray, tangent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Orthonormal tangent and bitangent (``B = s N x T``) of interpolated frames, (k, 3) each."""
-    n = normal.astype(np.float64)
-    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
-    t = tangent[:, :3].astype(np.float64)
-    t -= np.einsum("ij,ij->i", t, n)[:, None] * n
-    t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-30)
-    sign = np.where(tangent[:, 3] < 0, -1.0, 1.0)[:, None]
-    return t, sign * np.cross(n, t)
+    values = np.ascontiguousarray(values, dtype=np.float32)
+    if len(values):
+        reframe_normals(
+            values,
+            np.ascontiguousarray(where, dtype=np.float64),
+            layout.tri,
+            np.ascontiguousarray(layout.normal, dtype=np.float32),
+            np.ascontiguousarray(layout.tangent, dtype=np.float32),
+            y == "directx",
+        )
+    return values
 
 
 def _turn_slopes(values: np.ndarray, jacobian: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -421,14 +390,12 @@ def _turn_slopes(values: np.ndarray, jacobian: np.ndarray, shape: tuple[int, int
 
     The height there is the neighbour's at the carried point, so its gradient is the
     neighbour's pulled back by the carry's linear part: grad_A = J^T grad_B, with J in UV units
-    (texel x = u W - 0.5, y = (1 - v) H - 0.5).
+    (texel x = u W - 0.5, y = (1 - v) H - 0.5: J_uv = D^-1 J D, D = diag(W, -H)).
     """
     h, w = shape
-    j = jacobian.reshape(-1, 2, 2)
-    scale = np.array([w, -h], np.float64)
-    j_uv = j * scale[None, None, :] / scale[None, :, None]  # D^-1 J D, D = diag(W, -H)
-    grad = np.einsum("kij,ki->kj", j_uv, values.astype(np.float64))
-    return grad.astype(np.float32)
+    j00, j01, j10, j11 = jacobian[:, 0], jacobian[:, 1] * (-h / w), jacobian[:, 2] * (-w / h), jacobian[:, 3]
+    gu, gv = values[:, 0].astype(np.float64), values[:, 1].astype(np.float64)
+    return np.stack([j00 * gu + j10 * gv, j01 * gu + j11 * gv], axis=1).astype(np.float32)
 
 
 def pad_plan(
