@@ -51,7 +51,7 @@ def _bits(value, dtype) -> int:
     return int(np.asarray(value, dtype).view(np.uint32))
 
 
-def _BUFFERS(n_lights: int) -> dict:
+def _buffer_specs(n_lights: int) -> dict:
     """Each buffer's per-pixel shape, dtype and the bits of its value where no ray meets anything (None: zeros)."""
     f32 = np.float32
     nan = _bits(np.nan, f32)
@@ -249,17 +249,21 @@ def render(
     H, W, L = cam.height, cam.width, len(scene.lights)
     f32 = np.float32
     t0 = time.perf_counter()
-    out = {name: np.empty((H, W, *shape), dtype) for name, (shape, dtype, _) in _BUFFERS(L).items()}
-    out["shadow"] = np.zeros((H, W, L), bool)
+    specs = _buffer_specs(L)
+    out = {
+        name: (np.zeros if fill is None else np.empty)((H, W, *shape), dtype)
+        for name, (shape, dtype, fill) in specs.items()
+    }
     # what a pixel holds until a ray meets something there, filled on the other core during the index
     # build; the plain path writes every pixel itself, and only one word per page is touched for it
-    fills = [
-        (out[name].reshape(-1).view(np.uint32), fill) for name, (_, _, fill) in _BUFFERS(L).items() if fill is not None
-    ]
-    words, values = [w for w, _ in fills], [v for _, v in fills]
+    fills = [(name, fill) for name, (_, _, fill) in specs.items() if fill is not None]
     plain_scene = PlainPath.applies(scene, ss)
     filling = KernelThread(
-        _kernels.fill, words, values, _PAGE_WORDS if plain_scene else 1, name="reliefkit-render-fill"
+        _kernels.fill,
+        [out[name].reshape(-1).view(np.uint32) for name, _ in fills],
+        [fill for _, fill in fills],
+        _PAGE_WORDS if plain_scene else 1,
+        name="reliefkit-render-fill",
     )
     filling.start_and_wait()
     try:
