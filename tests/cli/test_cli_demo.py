@@ -74,3 +74,19 @@ def test_demo_height_map_raises_the_bricks_not_the_mortar():
     # the photograph's mortar is its brightest tenth: as height it is the lowest
     mortar = photo >= np.percentile(photo, 90)
     assert tile[mortar].mean() < np.percentile(tile, 10) < tile[~mortar].mean()
+
+
+@pytest.mark.slow
+def test_the_demo_writes_every_file_the_readme_examples_read(demo_run):
+    import importlib.util
+    from pathlib import Path
+
+    out, code, err = demo_run
+    assert code == 0, err
+    spec = importlib.util.spec_from_file_location("test_readme", Path(__file__).parents[1] / "test_readme.py")
+    readme = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(readme)
+    read = sorted(p[len(readme.DEMO) :] for p in readme.example_inputs() if p.startswith(readme.DEMO))
+    assert "brick_height.png" in read
+    for name in read:
+        assert list(out.glob(name)), f"README reads relief-demo/{name}, which relief demo does not write"
