@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import pytest
 
+from reliefkit import load_mesh
+from reliefkit.mesh import is_watertight
+
 
 @pytest.mark.parametrize(
     ("options", "fragment"),
@@ -51,6 +54,27 @@ def test_demo_compares_the_baked_normal_map_with_its_displaced_mesh(demo_run):
     swept = json.loads((out / "compare" / "metrics.json").read_text())
     assert swept["inputs"]["height"].endswith("brick_height.png")
     assert [r["params"]["settings"]["amplitude"] for r in swept["records"]] == [0.0, 0.04, 0.08]
+
+
+@pytest.mark.slow
+def test_demo_writes_displaced_mesh(demo_run):
+    out, code, err = demo_run
+    assert code == 0, err
+    m = load_mesh(out / "spot_displaced.ply")
+    assert m.n_faces == 5856 * 16 and is_watertight(m.faces)
+    assert "demo outputs" in err
+    for name in (
+        "bake/normal.png",
+        "bake/height.exr",
+        "bake/bump.png",
+        "bake/bake.json",
+        "spot_normal_mapped.glb",
+        "render_displaced.png",
+        "render_normal_map.png",
+        "compare/report.html",
+        "compare/metrics.json",
+    ):
+        assert (out / name).is_file(), name
 
 
 def test_demo_too_large_image_says_use_a_smaller_one(tmp_path, relief, one_error_line):

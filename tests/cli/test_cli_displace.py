@@ -108,27 +108,6 @@ def test_displace_cli_refuses_to_overwrite_input(tmp_path, spot_path, brick_png,
     assert src.read_bytes() == before
 
 
-@pytest.mark.slow
-def test_demo_writes_displaced_mesh(demo_run):
-    out, code, err = demo_run
-    assert code == 0, err
-    m = load_mesh(out / "spot_displaced.ply")
-    assert m.n_faces == 5856 * 16 and is_watertight(m.faces)
-    assert "demo outputs" in err
-    for name in (
-        "bake/normal.png",
-        "bake/height.exr",
-        "bake/bump.png",
-        "bake/bake.json",
-        "spot_normal_mapped.glb",
-        "render_displaced.png",
-        "render_normal_map.png",
-        "compare/report.html",
-        "compare/metrics.json",
-    ):
-        assert (out / name).is_file(), name
-
-
 def test_displace_cli_preview_is_decimated(tmp_path, spot_path, brick_png, relief):
     out = tmp_path / "d.ply"
     code, _ = relief(
