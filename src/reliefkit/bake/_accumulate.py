@@ -325,6 +325,11 @@ def _in_charts(where: list[dict]) -> str:
     )
 
 
+# Suspect texels are always counted in bake.json; a warning is printed only from this fraction of the baked
+# texels up (1 in 10,000): a single suspect texel of a 1024^2 map is no advice worth a line, a ring around an eye is
+_WARN_FRACTION = 1e-4
+
+
 def _quality(
     acc: Accumulation, maps: dict, valid: np.ndarray, *, settings: BakeSettings, front: float | None, rear: float
 ) -> tuple[dict, list[str]]:
@@ -336,7 +341,8 @@ def _quality(
     tangent-space z < 0 though the normal faces outwards: LOW's tangent is nearly parallel to
     its normal there, which a renderer that orthonormalises the frame reads as inward.
     ``window_end``: a sample's hit within ``_bake._WINDOW_END`` of the window's ``start`` (height
-    ~ front) or ``end`` (height ~ -rear), and the height range of the other texels.
+    ~ front) or ``end`` (height ~ -rear), and the height range of the other texels. Each kind is
+    warned of only from ``_WARN_FRACTION`` of the baked texels up.
     """
     s = settings
     shape = s.shape
@@ -347,6 +353,7 @@ def _quality(
     stats: dict = {}
     messages: list[str] = []
     baked = max(int(np.count_nonzero(valid)), 1)
+    loud = max(1, int(np.ceil(_WARN_FRACTION * baked)))
     if "normal" in s.maps:
         inward = suspect[(bits & INWARD) != 0]
         missed = int(np.count_nonzero(acc.n_hit[inward] == 0))
@@ -356,7 +363,7 @@ def _quality(
             "missed": missed,
             "charts": _where(inward, chart, shape),
         }
-        if len(inward):
+        if len(inward) >= loud:
             if s.hit == "first":
                 fix = "rays met the back of a thin part of HIGH or started inside it: try --hit nearest"
             else:
@@ -374,7 +381,7 @@ def _quality(
                 "fraction": len(skewed) / baked,
                 "charts": _where(skewed, chart, shape),
             }
-            if len(skewed):
+            if len(skewed) >= loud:
                 messages.append(
                     f"{len(skewed)} texels have tangent-space z < 0 although their normal faces outwards: LOW's "
                     f"tangent is nearly parallel to its normal there (faces whose vertex normals differ widely), "
@@ -396,7 +403,7 @@ def _quality(
         "height_range_of_others": others,
         "charts": _where(ends, chart, shape),
     }
-    if len(ends):
+    if len(ends) >= loud:
         window = (
             f"+{front:.4g} / -{rear:.4g}" if front is not None else f"the cage / -{rear:.4g}"
         )  # front is None with a cage
