@@ -27,3 +27,22 @@ def test_mesh_normals_and_tangents_are_computed_once_and_match_the_functions(spo
     np.testing.assert_array_equal(spot.normals, vertex_normals(spot.vertices, spot.faces))
     np.testing.assert_array_equal(spot.corner_tangents, tangents(spot))
     assert not spot.normals.flags.writeable and not spot.corner_tangents.flags.writeable
+
+
+def test_keep_normals_is_what_normals_returns_and_checks_its_shape():
+    import numpy as np
+    import pytest
+
+    from reliefkit.errors import InputError
+    from reliefkit.mesh import Mesh
+
+    v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    mesh = Mesh(v, np.array([[0, 1, 2]]))
+    assert mesh.cached_normals is None
+    mine = np.tile([0.0, 0.0, 1.0], (3, 1))
+    mesh.keep_normals(mine)
+    assert mesh.normals is mesh.cached_normals
+    assert np.array_equal(mesh.normals, mine) and not mesh.normals.flags.writeable
+    assert mine.flags.writeable  # the caller's array is not frozen: a copy is kept
+    with pytest.raises(InputError, match="shape"):
+        Mesh(v, np.array([[0, 1, 2]])).keep_normals(np.zeros((2, 3)))

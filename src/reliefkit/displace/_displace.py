@@ -398,8 +398,8 @@ def _smooth_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 def _keep_normals(mesh: Mesh, normals: np.ndarray) -> None:
     """Store ``normals`` as ``mesh.normals`` (what :attr:`Mesh.normals` would compute, by the same kernel)."""
-    normals.flags.writeable = False
-    mesh.__dict__["normals"] = normals  # Mesh.normals is a functools.cached_property: this is its cache
+    normals.flags.writeable = False  # ours alone: keep_normals then stores it without a copy
+    mesh.keep_normals(normals)
 
 
 def _uniform_watertight(low: Mesh, refined: Mesh) -> bool:

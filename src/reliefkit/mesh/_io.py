@@ -26,7 +26,6 @@ from .._atomic import atomic_path
 from ..errors import InputError, check_choice
 from ._checks import check_float32_range
 from ._mesh import Mesh
-from ._normals import vertex_normals
 from ._obj import read_obj
 from ._ply import check_face_indices, read_ply
 
@@ -293,7 +292,7 @@ def _scene_geometry(scene) -> list:
 
 def _split_for_export(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
     """One vertex per distinct (position, uv) pair, as GPU formats need."""
-    normals = vertex_normals(mesh.vertices, mesh.faces)
+    normals = mesh.normals
     if mesh.uvs is None:
         return mesh.vertices, mesh.faces, None, normals
     vertex, uv, faces = mesh.split_at_seams()
@@ -321,7 +320,7 @@ def _ply_bytes(mesh: Mesh, uv_layout: str) -> bytes:
     seams and stores ``s, t`` per vertex, for readers that know only that.
     Positions are double so that no two distinct vertices merge on reading.
     """
-    normals = vertex_normals(mesh.vertices, mesh.faces)
+    normals = mesh.normals
     v, f, uv = mesh.vertices, mesh.faces, None
     if mesh.uvs is not None and uv_layout == "vertex":
         vertex, uv_index, f = mesh.split_at_seams()
@@ -398,8 +397,6 @@ def save_mesh(mesh: Mesh, path: str | os.PathLike, *, ply_uvs: str = "corner") -
     embedded as a data URI). OFF and STL hold no UVs; they are dropped (the CLI
     refuses those formats for a mesh with UVs, see :func:`check_mesh_output`).
     """
-    import trimesh
-
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in MESH_SUFFIXES:
@@ -411,6 +408,8 @@ def save_mesh(mesh: Mesh, path: str | os.PathLike, *, ply_uvs: str = "corner") -
         elif suffix == ".ply":
             tmp.write_bytes(_ply_bytes(mesh, ply_uvs))
         else:
+            import trimesh  # ~0.7 s to import: only the formats written through it pay
+
             v, f, uv, n = _split_for_export(mesh)
             visual = trimesh.visual.TextureVisuals(uv=uv) if uv is not None else None
             tm = trimesh.Trimesh(v, f, vertex_normals=n, visual=visual, process=False)

@@ -107,6 +107,34 @@ class Mesh:
         n.flags.writeable = False
         return n
 
+    @property
+    def cached_normals(self) -> np.ndarray | None:
+        """:attr:`normals` if they are computed or kept already, else None (nothing is computed)."""
+        return self.__dict__.get("normals")
+
+    def keep_normals(self, normals: np.ndarray) -> None:
+        """Keep ``normals`` as :attr:`normals`, so that they are not computed again.
+
+        For a stage that computed this mesh's angle-weighted smooth vertex normals
+        with the mesh (displacement does, in its own compiled pass): they must be
+        what :attr:`normals` would compute. Stored as a read-only float64 copy when
+        they are not one already.
+
+        Raises
+        ------
+        InputError
+            When ``normals`` is not of shape (n_vertices, 3).
+        """
+        n = np.asarray(normals, dtype=np.float64)
+        if n.shape != self.vertices.shape:
+            raise InputError(f"normals must have shape {self.vertices.shape}, got {n.shape}")
+        if n.flags.writeable:
+            if n is normals:  # the caller's own array: freeze a copy, not theirs
+                n = n.copy()
+            n.flags.writeable = False
+        # Mesh.normals is a functools.cached_property: its value lives in the instance's __dict__
+        self.__dict__["normals"] = n
+
     @cached_property
     def corner_tangents(self) -> np.ndarray:
         """MikkTSpace tangents per face corner, shape (m, 3, 4): xyz and the bitangent sign (read-only).

@@ -126,8 +126,7 @@ class MeshPreparation:
         nv = mesh.n_vertices
         self.vertices32 = mesh.vertices.astype(np.float32) if vertices32 is None else vertices32
         self.magnitude = np.empty(nv, np.float32)
-        # Mesh.normals is a functools.cached_property: its value, once computed, is in the instance's dict
-        self.kept = vars(mesh).get("normals")
+        self.kept = mesh.cached_normals
         self.normals64 = np.empty((nv, 3)) if self.kept is None else None
         self.normals32 = np.empty((nv, 3), np.float32) if self.kept is None else self.kept.astype(np.float32)
         self.corner_uvs = np.empty((mesh.n_faces, 3, 2), np.float32) if mesh.has_uvs else None
@@ -158,7 +157,7 @@ class MeshPreparation:
         if normals is None:
             normals = self.normals64
             normals.flags.writeable = False
-            vars(mesh).setdefault("normals", normals)  # what Mesh.normals computes, by the same kernel
+            mesh.keep_normals(normals)  # what Mesh.normals computes, by the same kernel
         tangents = None
         if self.need_tangents:
             # orthogonalised against the float64 normals, as prepare_mesh always did
