@@ -30,17 +30,30 @@ def inputs(tmp_path_factory, brick):
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory, inputs):
+def _report_run(tmp_path_factory, inputs):
+    """A report over a 2 x 2 sweep with the envelope: its folder, its metrics and the figures of its plots."""
+    from reliefkit.compare import _pictures
+
     low, height = inputs
     out = tmp_path_factory.mktemp("report")
-    doc = compare_files(
-        low,
-        out,
-        height=height,
-        sweep=("amplitude=0:0.1:2", "view_angle=30,60"),
-        settings=CompareSettings(width=64, height_px=64, level=2, max_edge=None, terminator_fix=True),
-        envelope_threshold=0.02,
-    )
+    figures = []
+    png = _pictures._png
+    with pytest.MonkeyPatch.context() as mp:  # each plot's figure, as drawn into the report's PNGs
+        mp.setattr(_pictures, "_png", lambda fig: figures.append(fig) or png(fig))
+        doc = compare_files(
+            low,
+            out,
+            height=height,
+            sweep=("amplitude=0:0.1:2", "view_angle=30,60"),
+            settings=CompareSettings(width=64, height_px=64, level=2, max_edge=None, terminator_fix=True),
+            envelope_threshold=0.02,
+        )
+    return out, doc, figures
+
+
+@pytest.fixture(scope="module")
+def report(_report_run):
+    out, doc, _ = _report_run
     return out, doc
 
 
@@ -256,13 +269,23 @@ def test_report_header_shows_the_scene_size_and_no_unused_amplitude(tmp_path, in
     assert "amplitude" not in text.split("<h2 id='errors'>")[1].split("</h2>")[0]
 
 
-@pytest.mark.parametrize("name", ["p00_bump.png", "sweep_height.png"])
-def test_compare_files_refuses_an_input_it_would_replace_or_remove(tmp_path, inputs, name):
+@pytest.fixture(scope="module")
+def small_sweep_report(tmp_path_factory, inputs) -> Path:
+    """The folder of a small two-point sweep report, made once; a test that changes it works on a copy."""
     low, height = inputs
-    out = tmp_path / "rep"
+    out = tmp_path_factory.mktemp("small-sweep") / "rep"
     compare_files(
         low, out, height=height, sweep=("amplitude=0:0.1:2",), metrics=["image"], settings=CompareSettings(**TINY)
     )
+    return out
+
+
+@pytest.mark.parametrize("name", ["p00_bump.png", "sweep_height.png"])
+def test_compare_files_refuses_an_input_it_would_replace_or_remove(tmp_path, inputs, small_sweep_report, name):
+    import shutil
+
+    low, height = inputs
+    out = shutil.copytree(small_sweep_report, tmp_path / "rep")
     if name == "sweep_height.png":  # a name the first report listed as its own
         doc = json.loads((out / "metrics.json").read_text())
         doc["outputs"].append(name)
@@ -518,29 +541,17 @@ def test_attribution_bars_leave_out_comparisons_below_noise(monkeypatch, report)
     assert "No bar for amplitude=0, view_angle=30; amplitude=0, view_angle=60: below noise" in page
 
 
-@pytest.mark.slow
-def test_every_plot_axis_names_its_unit(monkeypatch, report):
+def test_every_plot_axis_names_its_unit(_report_run):
     from reliefkit.compare import _pictures
-    from reliefkit.compare._sweep import Envelope
 
-    _, doc = report
-    figures = []
-    png = _pictures._png
-    monkeypatch.setattr(_pictures, "_png", lambda fig: figures.append(fig) or png(fig))
-    records = doc["records"]
-    _pictures.sweep_plot(records, "amplitude")
-    _pictures.sweep_plot(records, "view_angle")
-    _pictures.angle_plot(records)
-    _pictures.attribution_plot(records)
-    env = {k: v for k, v in doc["envelope"].items() if k in Envelope.__dataclass_fields__ and k != "budget"}
-    _pictures.envelope_plot(
-        Envelope(
-            **{
-                k: tuple(map(tuple, v)) if k in ("values", "valid") else (tuple(v) if isinstance(v, list) else v)
-                for k, v in env.items()
-            }
-        )
-    )
+    _, doc, figures = _report_run
+    # the report's own plots: a sweep plot per swept axis, the angles, the attribution bars, the envelope
+    assert {f"sweep_{axis}.png" for axis in ("amplitude", "view_angle")} | {
+        "angles.png",
+        "attribution.png",
+        "envelope.png",
+    } <= set(doc["outputs"])
+    assert len(figures) == 5
     unit = re.compile(r"\(.+\)|%")
     checked = 0
     for fig in figures:
