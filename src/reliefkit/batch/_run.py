@@ -17,11 +17,13 @@ its error naming the prerequisite.
 
 from __future__ import annotations
 
+import contextlib
 import re
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
+from pathlib import Path
 from typing import Any, Literal
 
 from .._atomic import atomic_write_text, remove_stale_temporaries
@@ -262,6 +264,7 @@ class _Run:
 
     def run(self, *, processes: int | None, workers: int | None, scheduler: str | None, retries: int) -> BatchResult:
         plan, manifest, keys = self.plan, self.manifest, self.keys
+        begun = time.time()
         by_name = {job.name: job for job in plan.jobs}
         pending = [by_name[name] for names in plan.waves() for name in names]  # dependency order
         to_run: list[Job] = []  # every job handed to the executor, over all waves
@@ -306,6 +309,8 @@ class _Run:
         except KeyboardInterrupt:
             started_tasks = executor.interrupt() if executor is not None else set()
             started = {t.split("@", 1)[0] for t in started_tasks}  # a tiled job's tasks are NAME@tileI
+            # a task a worker began between the executor's last look and the cancel may have written its outputs
+            started |= _wrote_since(to_run, begun)
             for job in to_run:  # their workers were stopped: what they were writing is left behind
                 remove_temporaries(job)
             _adopt_recorded(to_run, keys, manifest, self.results)
@@ -315,6 +320,19 @@ class _Run:
             if executor is not None:
                 executor.close()
         return self.write_report()
+
+
+def _wrote_since(jobs: Sequence[Job], since: float) -> set[str]:
+    """The jobs with an output (a file, or a file directly in an output folder) modified since ``since``."""
+
+    def fresh(path: Path) -> bool:
+        with contextlib.suppress(OSError):
+            if path.is_dir():
+                return any(child.stat().st_mtime >= since for child in path.iterdir() if child.is_file())
+            return path.stat().st_mtime >= since
+        return False
+
+    return {job.name for job in jobs if any(fresh(Path(p)) for p in job.outputs.values())}
 
 
 def check_scheduler_address(address: str) -> None:
