@@ -5,6 +5,7 @@ Dask workers import this module by name too (``executing`` runs on them).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -71,6 +72,10 @@ def kill_busy_worker_during(client, run: Callable[[], object], busy: Callable[[l
             if busy(keys):
                 killed_pid, lost_keys = pids[addr], keys
                 os.kill(killed_pid, signal.SIGKILL)
+                # reaped at once, as a crashed machine's process is gone: a zombie would still count as
+                # running, and its half-written temporary would not be stale for the job's retry
+                with contextlib.suppress(ChildProcessError):
+                    os.waitpid(killed_pid, 0)
                 break
         time.sleep(0.01)
     runner.join(timeout=120)

@@ -335,6 +335,7 @@ def test_load_scene_refuses_a_file_nested_too_deeply_in_one_line(tmp_path, suffi
 def test_check_nesting_allows_the_depth_a_scene_needs(assets):
     from reliefkit._documents import MAX_NESTING, check_nesting
 
+    (assets / "scene.toml").write_text(SCENE_TOML)  # written here too: no test relies on another having run
     check_nesting(load_scene(assets / "scene.toml").to_dict(), "scene")
     check_nesting({"a": [[[1]]]}, "x", limit=4)
     with pytest.raises(InputError, match="x is nested too deeply: more than 3 levels"):
