@@ -68,7 +68,10 @@ def kill_busy_worker_during(client, run: Callable[[], object], busy: Callable[[l
     killed_pid, lost_keys = None, []
     deadline = time.monotonic() + 60
     while killed_pid is None and time.monotonic() < deadline and runner.is_alive():
-        for addr, keys in client.run(executing).items():
+        for addr in pids:
+            # one worker at a time: a run on all of them answers when the slowest does (one busy
+            # importing a stage holds the GIL), by which time the others' keys may have finished
+            keys = client.run(executing, workers=[addr]).get(addr, [])
             if busy(keys):
                 killed_pid, lost_keys = pids[addr], keys
                 os.kill(killed_pid, signal.SIGKILL)

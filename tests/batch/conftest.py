@@ -169,6 +169,12 @@ def cluster(tmp_path_factory):
     return _running.address, _running.client, list(_running.workers)
 
 
+@pytest.fixture
+def mend_cluster(cluster):
+    """``mend_cluster()``: replace the workers this test killed, for a test that kills one again."""
+    return _running.mend
+
+
 def _stop_cluster() -> None:
     global _running
     if _running is not None:

@@ -150,17 +150,26 @@ def test_run_batch_local_dask_cluster_matches_local_pool(local_result, real_jobf
     assert _outputs(plan) == expected
 
 
-def test_run_batch_dask_worker_killed_mid_job_loses_nothing(local_result, real_jobfile, cluster, tmp_path):
+def test_run_batch_dask_worker_killed_mid_job_loses_nothing(
+    local_result, real_jobfile, cluster, mend_cluster, tmp_path
+):
     # it leaves the cluster one worker short: the `cluster` fixture gives the next test a new one
     plan_local, _ = local_result
     address, client, _ = cluster
-    plan = load_jobfile(real_jobfile, output=tmp_path / "out-kill")
-    batch, killed_pid, lost_keys = kill_busy_worker_during(
-        client, lambda: run_batch(plan, scheduler=address), busy=bool
-    )
-    assert lost_keys, "no worker was running a job: nothing was killed mid-job"
+    for attempt in range(3):
+        # a job takes a tenth of a second: the SIGKILL may land just after the killed worker finished
+        # it and handed its result over, and then nothing was lost mid-job; try again, on both workers
+        if attempt:
+            mend_cluster()
+        plan = load_jobfile(real_jobfile, output=tmp_path / f"out-kill-{attempt}")
+        batch, killed_pid, lost_keys = kill_busy_worker_during(
+            client, lambda: run_batch(plan, scheduler=address), busy=bool
+        )
+        assert lost_keys, "no worker was running a job: nothing was killed mid-job"
+        lost = [r for r in batch.results if any(k.startswith(f"relief-{r.name}-") for k in lost_keys)]
+        if not (len(lost) == 1 and lost[0].worker.endswith(f":{killed_pid}")):
+            break
     assert [r.status for r in batch.results] == ["done"] * 4, [r.error for r in batch.results]
-    lost = [r for r in batch.results if any(k.startswith(f"relief-{r.name}-") for k in lost_keys)]
     assert len(lost) == 1
     assert not lost[0].worker.endswith(f":{killed_pid}")  # redone by the surviving worker
     assert _outputs(plan) == _outputs(plan_local)
