@@ -79,7 +79,7 @@ def main() -> None:
     from reliefkit import load_mesh
 
     t0 = time.perf_counter()
-    from reliefkit.bake import BakeSettings, bake  # start-up too (numba and its registries): printed
+    from reliefkit.bake import BakeSettings, bake  # start-up too (Open3D, scipy): printed
 
     t_import = time.perf_counter() - t0
     from reliefkit.displace import DisplaceSettings, displace
@@ -138,7 +138,7 @@ def main() -> None:
         "displace_seconds": round(t_displace, 3),
         "bake_seconds": round(t_bake, 3),
         "bake_seconds_all_runs": [round(t, 3) for t, _ in runs],
-        # the first run also loads the compiled kernels from numba's cache (once per process)
+        # the first run of a process also pays Open3D's first use
         "first_bake_seconds_in_process": round(runs[0][0], 3),
         "first_bake_over_bare_rays_with_bvh_build": None,
         "bare_cast_rays_seconds_with_bvh_build": round(t_rays_cold, 3),
