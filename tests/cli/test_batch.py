@@ -286,9 +286,18 @@ def _interrupt_group(
     [(None, 0.3, "-j1"), (None, 1.5, "-j1"), (1, 0.0, "-j1"), (1, 0.3, "--workers=2")],
     ids=["starting", "workers-starting", "mid-run", "dask-mid-run"],
 )
-def test_batch_ctrl_c_stops_everything_at_once_at_any_stage(jobfile, finished, delay, executor):
+def test_batch_ctrl_c_stops_everything_at_once_at_any_stage(jobfile, spot_path, finished, delay, executor):
     out = jobfile.parent / "out"
-    jobfile.write_text(jobfile.read_text().replace("level = 1", "level = 3"))  # ~0.5 s a job: some stay queued
+    text = jobfile.read_text().replace("level = 1", "level = 3")  # ~0.25 s a job: some stay queued
+    n_jobs = len(SCALES)
+    if executor.startswith("--workers"):
+        # two workers 0.3 s past the first job could finish all six: six more, so that some are still queued
+        text += "".join(
+            f'[[jobs]]\ntype = "displace"\nname = "spot-{n_jobs + i}"\nlow = "{spot_path}"\nscale = {s}\n'
+            for i, s in enumerate(SCALES)
+        )
+        n_jobs *= 2
+    jobfile.write_text(text)
     proc = _relief(str(jobfile), executor)
     took, err = _interrupt_group(proc, out / "manifest.json", finished=finished, delay=delay)
     assert proc.returncode == 130, err
@@ -309,7 +318,7 @@ def test_batch_ctrl_c_stops_everything_at_once_at_any_stage(jobfile, finished, d
         assert set(json.loads((out / "manifest.json").read_text())["jobs"]) == done
         assert {p.name for p in out.iterdir() if p.is_dir() and (p / "displaced.ply").exists()} <= started
         if finished is not None:
-            assert len(done) < len(SCALES) and "not run" in statuses.values(), statuses
+            assert len(done) < n_jobs and "not run" in statuses.values(), statuses
     # and the next run finishes the rest
     rerun = _relief(str(jobfile), "-j", "2")
     _, stderr = rerun.communicate(timeout=180)
