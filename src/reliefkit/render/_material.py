@@ -23,8 +23,9 @@ from typing import ClassVar
 
 import numpy as np
 
+from .._choices import NORMAL_MAP_Y
 from ..errors import InputError, check_choice
-from ..textures import Texture, TextureTransform, check_normal_map, load_texture, png_text, sample
+from ..textures import Texture, TextureTransform, check_normal_map, load_texture, normal_map_convention, sample
 from ..textures import MipMap, SummedAreaTable, footprint_texels
 from ._color import COLOR_SPACES, _rgb, decode_color_texture
 from ._lights import _colour
@@ -77,36 +78,6 @@ def _check_transform(value, what: str) -> None:
             f"{what} must be a TextureTransform (a table of a_u, b_u, c_u, a_v, b_v, c_v in a scene "
             f"file) or None, got {type(value).__name__} {value!r}"
         )
-
-
-def normal_map_tags(path: str | os.PathLike, what: str = "normal_map") -> str:
-    """Check the ``relief bake`` tags of a normal map file; return its green convention (``reliefkit:y``).
-
-    A map tagged as another kind (``reliefkit:map`` other than ``normal``, e.g.
-    ``bump.png``) or as an object-space normal map (``reliefkit:normal_space``)
-    would be decoded as a tangent-space map and shade silently wrong, so it is
-    refused. Untagged images (from other tools) are accepted as they are.
-
-    Returns
-    -------
-    str
-        ``'opengl'`` or ``'directx'``: the ``reliefkit:y`` tag, else ``'opengl'``.
-    """
-    tags = png_text(path)
-    kind = tags.get("reliefkit:map")
-    if kind is not None and kind != "normal":
-        raise InputError(
-            f"{what} {path} is a baked {kind} map (its reliefkit:map tag), not a normal map: "
-            f"pass it as a {kind} map, or give the bake's normal.png"
-        )
-    space = tags.get("reliefkit:normal_space")
-    if space is not None and space != "tangent":
-        raise InputError(
-            f"{what} {path} is an {space}-space normal map (its reliefkit:normal_space tag); the "
-            "renderer reads tangent-space maps: bake with --normal-space tangent"
-        )
-    y = tags.get("reliefkit:y", "opengl")
-    return y if y in ("opengl", "directx") else "opengl"
 
 
 def _blend(mode: str, base: np.ndarray, top: np.ndarray, alpha: np.ndarray) -> np.ndarray:
@@ -390,7 +361,7 @@ class Material:
         (None): the ``reliefkit:y`` tag of a normal map given as a path (written
         by ``relief bake --y``), else ``'opengl'``; an explicit value wins over
         the tag. A map tagged as another kind (``bump.png``) or as object space
-        is refused (:func:`normal_map_tags`).
+        is refused (:func:`reliefkit.textures.normal_map_convention`).
     height_map : Texture or path, optional
         Height for ``bump`` (first channel): derivatives by central differences
         of one texel, times ``bump_scale`` (mesh units per unit of the map).
@@ -469,17 +440,19 @@ class Material:
         check_choice("address mode", self.address_mode, ("wrap", "clamp", "mirror"))
         check_choice("color_space", self.color_space, COLOR_SPACES)
         if self.normal_map_y is not None:
-            check_choice("normal_map_y", self.normal_map_y, ("opengl", "directx"))
+            check_choice("normal_map_y", self.normal_map_y, NORMAL_MAP_Y)
         if not isinstance(self.terminator_fix, (bool, np.bool_)):
             raise InputError(f"material terminator_fix must be true or false, got {self.terminator_fix!r}")
         object.__setattr__(self, "terminator_fix", bool(self.terminator_fix))
         _check_transform(self.transform, "material transform")
         if self.normal_map_y is None:
             # a path given here is read relative to the working folder, as _load reads it
-            tagged = normal_map_tags(self.normal_map) if isinstance(self.normal_map, (str, os.PathLike)) else "opengl"
+            tagged = (
+                normal_map_convention(self.normal_map) if isinstance(self.normal_map, (str, os.PathLike)) else "opengl"
+            )
             object.__setattr__(self, "normal_map_y", tagged)
         elif isinstance(self.normal_map, (str, os.PathLike)):
-            normal_map_tags(self.normal_map)
+            normal_map_convention(self.normal_map)
         for name in ("diffuse", "specular"):
             object.__setattr__(self, name, number(getattr(self, name), f"material {name}", minimum=0.0))
         object.__setattr__(self, "shininess", number(self.shininess, "material shininess", positive=True))
@@ -619,7 +592,7 @@ class Material:
                 if name == "normal_map":
                     # the tags are read where the scene resolves the path (its folder), as the quick form
                     # reads them; an explicit normal_map_y wins over the tag
-                    y = normal_map_tags(Path(base_dir or ".") / d[name], f"material {name}")
+                    y = normal_map_convention(Path(base_dir or ".") / d[name], what=f"material {name}")
                     d.setdefault("normal_map_y", y)
                 sources[name] = d[name]
                 d[name], _ = _load(d[name], f"material {name}", base_dir)
