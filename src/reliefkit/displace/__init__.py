@@ -7,8 +7,9 @@ and the subdivision building blocks :func:`subdivide`.
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
+
+from .._lazy import lazy_names
 
 if TYPE_CHECKING:  # what the names below are, for type checkers and editors; loaded on first use
     from ._adaptive import refine_adaptive
@@ -39,17 +40,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    """A public name of the package, imported from its module on first use."""
-    if name in _LAZY:
-        value = getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
-        globals()[name] = value  # later accesses are plain attribute lookups
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_names(__name__, _LAZY, globals())
 
 
 __all__ = [

@@ -16,8 +16,9 @@ out; used by the CLI and batch), :func:`quick_scene`, :func:`envmap_files`, and
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
+
+from .._lazy import lazy_names
 
 if TYPE_CHECKING:  # what the names below are, for type checkers and editors; loaded on first use
     from ._camera import Camera, angles_from_direction, direction_from_angles, frame_object
@@ -82,17 +83,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    """A public name of the package, imported from its module on first use."""
-    if name in _LAZY:
-        value = getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
-        globals()[name] = value  # later accesses are plain attribute lookups
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_names(__name__, _LAZY, globals())
 
 
 __all__ = [
