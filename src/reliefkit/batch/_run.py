@@ -18,12 +18,12 @@ its error naming the prerequisite.
 from __future__ import annotations
 
 import contextlib
+import os
 import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
-from pathlib import Path
 from typing import Any, Literal
 
 from .._atomic import atomic_write_text, remove_stale_temporaries
@@ -323,16 +323,14 @@ class _Run:
 
 
 def _wrote_since(jobs: Sequence[Job], since: float) -> set[str]:
-    """The jobs with an output (a file, or a file directly in an output folder) modified since ``since``."""
+    """The jobs with an output file (:func:`collect_outputs`: in its folder outputs too) modified since ``since``."""
 
-    def fresh(path: Path) -> bool:
+    def fresh(path: str) -> bool:
         with contextlib.suppress(OSError):
-            if path.is_dir():
-                return any(child.stat().st_mtime >= since for child in path.iterdir() if child.is_file())
-            return path.stat().st_mtime >= since
+            return os.stat(path).st_mtime >= since
         return False
 
-    return {job.name for job in jobs if any(fresh(Path(p)) for p in job.outputs.values())}
+    return {job.name for job in jobs if any(fresh(p) for p in collect_outputs(job, None))}
 
 
 def check_scheduler_address(address: str) -> None:
